@@ -1,0 +1,74 @@
+"""Input validation shared by the public functions.
+
+Every check raises ``TypeError`` or ``ValueError`` whose message starts with the argument's name,
+so a user sees at once which input was wrong and what it looked like.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+
+
+def check_tensor(name: str, value: object) -> torch.Tensor:
+    """Raise ``TypeError`` unless ``value`` is a floating-point tensor."""
+    if not isinstance(value, torch.Tensor):
+        raise TypeError(f"{name} must be a torch.Tensor, got {type(value).__name__}")
+    if not value.is_floating_point():
+        raise TypeError(f"{name} must be a floating-point tensor, got dtype {value.dtype}")
+    return value
+
+
+def check_shape(name: str, value: torch.Tensor, shape: Sequence[int | str]) -> None:
+    """Check ``value.shape`` against ``shape``; an ``int`` entry must match, a ``str`` is a free size.
+
+    Equal strings must be equal sizes, so ``("B", "T", 3)`` pins the trailing size to 3 only.
+    """
+    expected = "(" + ", ".join(str(s) for s in shape) + ")"
+    if value.dim() != len(shape):
+        raise ValueError(f"{name} must have shape {expected}, got {tuple(value.shape)}")
+    for size, want in zip(value.shape, shape, strict=True):
+        if isinstance(want, int) and size != want:
+            raise ValueError(f"{name} must have shape {expected}, got {tuple(value.shape)}")
+
+
+def check_finite(name: str, value: torch.Tensor) -> None:
+    """Raise ``ValueError`` if ``value`` holds a NaN or an infinity."""
+    if not bool(torch.isfinite(value).all()):
+        bad = int((~torch.isfinite(value)).sum())
+        raise ValueError(f"{name} must be finite, got {bad} NaN/Inf value(s)")
+
+
+def check_same_batch(names_values: Sequence[tuple[str, torch.Tensor]]) -> int:
+    """Return the common leading (batch) size of the tensors, or raise ``ValueError``."""
+    sizes = {name: int(value.shape[0]) for name, value in names_values}
+    if len(set(sizes.values())) != 1:
+        listed = ", ".join(f"{n}={s}" for n, s in sizes.items())
+        raise ValueError(f"batch sizes differ: {listed}")
+    return next(iter(sizes.values()))
+
+
+def check_same_device_dtype(reference: tuple[str, torch.Tensor], *others: tuple[str, torch.Tensor]) -> None:
+    """Raise ``TypeError`` when a tensor's dtype or device differs from the reference tensor's."""
+    ref_name, ref = reference
+    for name, value in others:
+        if value.dtype != ref.dtype:
+            raise TypeError(f"{name} has dtype {value.dtype} but {ref_name} has {ref.dtype}; use one dtype")
+        if value.device != ref.device:
+            raise TypeError(f"{name} is on {value.device} but {ref_name} is on {ref.device}")
+
+
+def check_choice(name: str, value: object, choices: Sequence[str]) -> None:
+    """Raise ``ValueError`` unless ``value`` is one of ``choices``."""
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {list(choices)}, got {value!r}")
+
+
+def check_int(name: str, value: object, minimum: int) -> int:
+    """Return ``value`` as an int, raising unless it is an integer ≥ ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise TypeError(f"{name} must be an int, got {type(value).__name__}")
+    if value < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value}")
+    return value

@@ -1,0 +1,33 @@
+"""Small builders shared by the tests."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from kornia.filters import gaussian_blur2d
+
+
+def tolerance(dtype: torch.dtype) -> float:
+    """Absolute tolerance for values of order one."""
+    return 1e-4 if dtype == torch.float32 else 1e-9
+
+
+def textured_image(size: int = 128, seed: int = 0, dtype=torch.float32, device="cpu") -> torch.Tensor:
+    """A ``(1, 1, size, size)`` image in [0, 1]: smooth noise plus hard-edged discs and bars."""
+    gen = torch.Generator().manual_seed(seed)
+    noise = torch.rand(1, 1, size, size, generator=gen, dtype=torch.float64)
+    image = gaussian_blur2d(noise, (9, 9), (2.0, 2.0))
+    image = (image - image.min()) / (image.max() - image.min())
+    yy, xx = torch.meshgrid(torch.arange(size), torch.arange(size), indexing="ij")
+    for _ in range(6):
+        cx, cy, radius = (torch.rand(3, generator=gen) * torch.tensor([size, size, size / 6])).tolist()
+        image[0, 0][(xx - cx) ** 2 + (yy - cy) ** 2 < (radius + 3) ** 2] = torch.rand(1, generator=gen).item()
+    image[0, 0, :, size // 3 : size // 3 + 4] = 1.0
+    image[0, 0, size // 2 : size // 2 + 3, :] = 0.0
+    return image.to(dtype=dtype, device=device)
+
+
+def yaw_length(focal: float, rate: float, duration: float) -> float:
+    """Kernel length in pixels of a constant yaw at the principal point."""
+    return focal * math.tan(rate * duration)

@@ -1,0 +1,188 @@
+"""imu_to_poses / imu_to_homographies: analytic motions, integration schemes, batching, bad input."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+from helpers import tolerance
+
+from imuedge import imu_to_homographies, imu_to_poses, pinhole_intrinsics, project_points
+from imuedge.imu import constant_motion_trace
+
+FOCAL = 500.0
+SIZE = (256, 256)
+
+
+def _trace(duration=0.1, gyro=(0.0, 0.0, 0.0), accel=(0.0, 0.0, 0.0), dtype=torch.float32, device="cpu", **kw):
+    return constant_motion_trace(duration, gyro=gyro, accel=accel, dtype=dtype, device=device, **kw)
+
+
+def _intrinsics(dtype=torch.float32, device="cpu", batch_size=1):
+    return pinhole_intrinsics(FOCAL, SIZE, batch_size=batch_size, dtype=dtype, device=device)
+
+
+def test_shapes_and_identity_first_pose(device, dtype):
+    trace = _trace(gyro=(0.3, -0.2, 0.1), accel=(0.5, 0.2, -0.1), dtype=dtype, device=device, batch_size=2)
+    h = imu_to_homographies(**trace, intrinsics=_intrinsics(dtype, device, 2), num_poses=7)
+    assert h.shape == (2, 7, 3, 3) and h.dtype == dtype and h.device.type == device.type
+    eye = torch.eye(3, dtype=dtype, device=device).expand(2, 3, 3)
+    torch.testing.assert_close(h[:, 0], eye, atol=tolerance(dtype), rtol=0)
+
+
+def test_yaw_pans_right_and_moves_content_left(device, dtype):
+    rate, duration = 0.4, 0.05
+    trace = _trace(duration, gyro=(0.0, rate, 0.0), dtype=dtype, device=device)
+    k = _intrinsics(dtype, device)
+    h = imu_to_homographies(**trace, intrinsics=k, num_poses=11)
+    path = project_points(h, k[:, :2, 2])[0]
+    times = torch.linspace(0, duration, 11, dtype=torch.float64)
+    expected_x = k[0, 0, 2].item() - FOCAL * torch.tan(rate * times)
+    torch.testing.assert_close(path[:, 0].double().cpu(), expected_x, atol=2e-3, rtol=0)
+    torch.testing.assert_close(path[:, 1].double().cpu(), torch.full((11,), k[0, 1, 2].item(), dtype=torch.float64))
+
+
+def test_pitch_moves_content_down():
+    # Positive rate about +x (x right, y down, z forward) tilts the camera up: content moves down.
+    trace = _trace(0.05, gyro=(0.3, 0.0, 0.0))
+    k = _intrinsics()
+    end = project_points(imu_to_homographies(**trace, intrinsics=k), k[:, :2, 2])[0, -1]
+    assert end[1].item() == pytest.approx(k[0, 1, 2].item() + FOCAL * math.tan(0.3 * 0.05), abs=2e-3)
+
+
+def test_roll_keeps_principal_point_and_turns_the_rest():
+    rate, duration = 0.5, 0.1
+    trace = _trace(duration, gyro=(0.0, 0.0, rate))
+    k = _intrinsics()
+    h = imu_to_homographies(**trace, intrinsics=k)
+    centre = k[:, :2, 2]
+    torch.testing.assert_close(project_points(h, centre)[0], centre.expand(30, 2), atol=1e-4, rtol=0)
+    # A point 100 px right of the centre turns about it by -rate·T (content moves up).
+    end = project_points(h, centre + torch.tensor([[100.0, 0.0]]))[0, -1] - centre[0]
+    angle = rate * duration
+    torch.testing.assert_close(end, torch.tensor([100 * math.cos(angle), -100 * math.sin(angle)]), atol=1e-3, rtol=0)
+
+
+def test_linearly_varying_rate_is_integrated_exactly():
+    # ω_y(t) = α t over the 200 Hz samples: the yaw angle at the close is α T² / 2 exactly.
+    alpha, duration = 20.0, 0.1
+    trace = _trace(duration, dtype=torch.float64)
+    trace["gyro"][0, :, 1] = alpha * trace["timestamps"][0]
+    rotation, _ = imu_to_poses(**trace, num_poses=5)
+    yaw = torch.atan2(-rotation[0, -1, 0, 2], rotation[0, -1, 0, 0])  # R = Ry(-θ), R[0, 2] = -sin θ
+    assert yaw.item() == pytest.approx(alpha * duration**2 / 2, rel=1e-9)
+
+
+@pytest.mark.parametrize("depth", [1.0, 2.5])
+def test_constant_acceleration_gives_a_line_of_predicted_length(depth):
+    acc, duration = 2.0, 0.1
+    trace = _trace(duration, accel=(acc, 0.0, 0.0), dtype=torch.float64)
+    k = _intrinsics(torch.float64)
+    h = imu_to_homographies(**trace, intrinsics=k, depth=depth, num_poses=21)
+    path = project_points(h, k[:, :2, 2])[0] - k[0, :2, 2]
+    times = torch.linspace(0, duration, 21, dtype=torch.float64)
+    torch.testing.assert_close(path[:, 0], -FOCAL * acc * times**2 / (2 * depth), atol=1e-9, rtol=0)
+    torch.testing.assert_close(path[:, 1], torch.zeros(21, dtype=torch.float64), atol=1e-12, rtol=0)
+
+
+def test_depth_tensor_per_item_matches_floats():
+    trace = _trace(0.1, accel=(1.0, -0.5, 0.2), batch_size=2, dtype=torch.float64)
+    k = _intrinsics(torch.float64, batch_size=2)
+    both = imu_to_homographies(**trace, intrinsics=k, depth=torch.tensor([1.0, 3.0], dtype=torch.float64))
+    for item, depth in enumerate((1.0, 3.0)):
+        single = {name: value[item : item + 1] for name, value in trace.items()}
+        alone = imu_to_homographies(**single, intrinsics=k[:1], depth=depth)
+        torch.testing.assert_close(both[item : item + 1], alone)
+
+
+def test_exp_and_first_order_agree_to_second_order():
+    gaps = []
+    for scale in (1.0, 0.5, 0.25):
+        trace = _trace(0.1, gyro=(0.8 * scale, -0.6 * scale, 0.4 * scale), dtype=torch.float64)
+        exact, _ = imu_to_poses(**trace, integration="exp", substeps=1)
+        first, _ = imu_to_poses(**trace, integration="first_order", substeps=1)
+        gaps.append((exact - first).abs().max().item())
+        eye = torch.eye(3, dtype=torch.float64)
+        torch.testing.assert_close(exact[0, -1] @ exact[0, -1].T, eye, atol=1e-12, rtol=0)
+    # Halving the rates quarters the gap: the schemes differ at O(θ²).
+    assert 3.5 < gaps[0] / gaps[1] < 4.5 and 3.5 < gaps[1] / gaps[2] < 4.5
+    assert gaps[0] < 0.1**2
+
+
+def test_first_order_has_the_corrected_skew_sign():
+    # Eq. (4) prints -dθx at entry (3, 2), making I + [dθ]× symmetric for a pitch; it must be +dθx.
+    trace = _trace(0.05, gyro=(1.0, 0.0, 0.0), dtype=torch.float64)
+    first, _ = imu_to_poses(**trace, integration="first_order", num_poses=2, substeps=1)
+    a = 0.05
+    update = torch.tensor([[1.0, 0.0, 0.0], [0.0, 1.0, -a], [0.0, a, 1.0]], dtype=torch.float64)
+    torch.testing.assert_close(first[0, -1], update.T)  # R = Qᵀ with Q = I + [dθ]×
+
+
+def test_batch_with_different_exposures_matches_items_alone():
+    trace = _trace(0.2, gyro=(0.3, -0.4, 0.2), accel=(0.3, 0.1, 0.0), batch_size=3, dtype=torch.float64)
+    trace["gyro"] = trace["gyro"] + 0.2 * torch.randn_like(trace["gyro"])
+    trace["exposure"] = torch.tensor([[0.0, 0.2], [0.05, 0.1], [0.01, 0.03]], dtype=torch.float64)
+    k = _intrinsics(torch.float64, batch_size=3)
+    batched = imu_to_homographies(**trace, intrinsics=k)
+    for item in range(3):
+        single = {name: value[item : item + 1] for name, value in trace.items()}
+        torch.testing.assert_close(batched[item : item + 1], imu_to_homographies(**single, intrinsics=k[:1]))
+
+
+def test_large_clock_values_keep_precision():
+    trace = _trace(0.05, gyro=(0.0, 0.4, 0.0))
+    shifted = dict(trace, timestamps=trace["timestamps"] + 1.0e5, exposure=trace["exposure"] + 1.0e5)
+    k = _intrinsics()
+    torch.testing.assert_close(
+        imu_to_homographies(**shifted, intrinsics=k), imu_to_homographies(**trace, intrinsics=k), atol=1e-5, rtol=0
+    )
+
+
+def test_gradcheck_wrt_gyro_and_accel():
+    trace = _trace(0.05, gyro=(0.2, 0.3, 0.1), accel=(0.5, 0.1, 0.2), dtype=torch.float64, rate_hz=100)
+    k = _intrinsics(torch.float64)
+
+    def fn(gyro, accel):
+        return imu_to_homographies(trace["timestamps"], gyro, accel, k, trace["exposure"], num_poses=4, substeps=2)
+
+    gyro = trace["gyro"].clone().requires_grad_()
+    accel = trace["accel"].clone().requires_grad_()
+    assert torch.autograd.gradcheck(fn, (gyro, accel))
+
+
+def _good():
+    trace = _trace(0.1, gyro=(0.1, 0.1, 0.1))
+    return dict(trace, intrinsics=_intrinsics())
+
+
+@pytest.mark.parametrize(
+    ("change", "error", "match"),
+    [
+        (lambda a: a["gyro"].__setitem__((0, 3, 1), float("nan")), ValueError, "gyro must be finite"),
+        (lambda a: a["accel"].__setitem__((0, 2, 0), float("inf")), ValueError, "accel must be finite"),
+        (lambda a: a["timestamps"].__setitem__((0, 5), 0.0), ValueError, "timestamps must be strictly increasing"),
+        (lambda a: a.__setitem__("exposure", torch.tensor([[0.0, 5.0]], dtype=torch.float64)), ValueError,
+         "not covered"),
+        (lambda a: a.__setitem__("exposure", torch.tensor([[0.05, 0.01]], dtype=torch.float64)), ValueError,
+         "open < close"),
+        (lambda a: a.__setitem__("gyro", a["gyro"][..., :2]), ValueError, "gyro must have shape"),
+        (lambda a: a.__setitem__("accel", a["accel"][:, :-1]), ValueError, "one sample per timestamp"),
+        (lambda a: a.__setitem__("accel", a["accel"].double()), TypeError, "accel has dtype"),
+        (lambda a: a.__setitem__("intrinsics", a["intrinsics"].double()), TypeError, "intrinsics has dtype"),
+        (lambda a: a.__setitem__("gyro", a["gyro"].long()), TypeError, "gyro must be a floating-point"),
+        (lambda a: a.__setitem__("gyro", a["gyro"].tolist()), TypeError, "gyro must be a torch.Tensor"),
+        (lambda a: a.__setitem__("depth", 0.0), ValueError, "depth must be"),
+        (lambda a: a.__setitem__("depth", torch.tensor([-1.0])), ValueError, "depth must be > 0"),
+        (lambda a: a.__setitem__("depth", "far"), TypeError, "depth must be a float"),
+        (lambda a: a.__setitem__("num_poses", 1), ValueError, "num_poses must be >= 2"),
+        (lambda a: a.__setitem__("integration", "euler"), ValueError, "integration must be one of"),
+        (lambda a: a["intrinsics"].__setitem__((0, 2, 0), 1.0), ValueError, "last row"),
+        (lambda a: a.__setitem__("exposure", torch.zeros(2, 2, dtype=torch.float64)), ValueError, "batch sizes"),
+    ],
+)
+def test_bad_input_names_the_argument(change, error, match):
+    args = _good()
+    change(args)
+    with pytest.raises(error, match=match):
+        imu_to_homographies(**args)

@@ -114,9 +114,7 @@ def _rate_integral(times: torch.Tensor, rates: torch.Tensor, query: torch.Tensor
         ),
         dim=1,
     )
-    index = (torch.searchsorted(times.contiguous(), query.contiguous(), right=True) - 1).clamp(
-        0, times.shape[1] - 2
-    )
+    index = (torch.searchsorted(times.contiguous(), query.contiguous(), right=True) - 1).clamp(0, times.shape[1] - 2)
     t0 = torch.gather(times, 1, index)
     h = torch.gather(step, 1, index)
     alpha = ((query - t0) / h).unsqueeze(-1)
@@ -274,9 +272,7 @@ def imu_to_poses(
     velocity = torch.cat(
         (zero, torch.cumsum(0.5 * (accel_world[:, 1:] + accel_world[:, :-1]), dim=1) * dt.unsqueeze(-1)), 1
     )
-    position = torch.cat(
-        (zero, torch.cumsum(0.5 * (velocity[:, 1:] + velocity[:, :-1]), dim=1) * dt.unsqueeze(-1)), 1
-    )
+    position = torch.cat((zero, torch.cumsum(0.5 * (velocity[:, 1:] + velocity[:, :-1]), dim=1) * dt.unsqueeze(-1)), 1)
 
     pose_index = torch.arange(0, steps + 1, substeps, device=gyro.device)
     rotation = orientation[:, pose_index].transpose(-1, -2)

@@ -1,0 +1,1 @@
+"""Hydra configs (installed as the package ``imuedge.conf``, read through ``pkg://imuedge.conf``)."""

@@ -1,0 +1,147 @@
+"""Throughput of the inertial physics core: is it ever the bottleneck of training?
+
+Measures, on this machine and in one run:
+
+* kernels per second at batch 256 (IMU trace → homographies → 65 × 65 kernel) for the default
+  windowed Kornia warp, the splat cross-check and the literal full-canvas warp of Algorithm 1;
+* blurred 256 × 256 patches per second with 30 poses (eq. 1), grayscale and RGB, against a
+  uniform 65 × 65 convolution of the same images as the in-run reference.
+
+Targets (issue 2): ≥ 1,000 kernels/s and ≥ 20 blurred patches/s on 2 cores. Run with
+``python experiments/benchmark_physics.py [--threads 2] [--repeats 5]``; the table is printed and
+written to ``experiments/results/physics_benchmark.{md,json}``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+import time
+from pathlib import Path
+
+import torch
+from rich.console import Console
+from rich.table import Table
+
+from imuedge import homography_blur, imu_to_homographies, imu_to_kernel, kernel_blur, pinhole_intrinsics
+from imuedge.imu import constant_motion_trace
+from imuedge.io import atomic_path
+
+RESULTS = Path(__file__).parent / "results"
+
+
+def _median_seconds(fn, repeats: int) -> float:
+    fn()  # warm-up
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def _shake_batch(batch: int, seed: int = 0) -> dict[str, torch.Tensor]:
+    """Random hand-shake traces, exposures 20–100 ms, blur up to ~25 px at f = 500 px."""
+    gen = torch.Generator().manual_seed(seed)
+    trace = constant_motion_trace(0.1, batch_size=batch)
+    trace["gyro"] = 0.15 * torch.randn(trace["gyro"].shape, generator=gen)
+    trace["accel"] = 0.2 * torch.randn(trace["accel"].shape, generator=gen)
+    close = 0.02 + 0.08 * torch.rand(batch, generator=gen, dtype=torch.float64)
+    trace["exposure"] = torch.stack((torch.zeros_like(close), close), dim=1)
+    return trace
+
+
+def run(repeats: int) -> list[dict[str, object]]:
+    rows: list[dict[str, object]] = []
+    batch = 256
+    trace = _shake_batch(batch)
+    k = pinhole_intrinsics(500.0, (256, 256), batch_size=batch)
+
+    def add(task: str, variant: str, items: int, seconds: float, reference: float | None, target: float | None):
+        rate = items / seconds
+        rows.append(
+            {
+                "task": task,
+                "variant": variant,
+                "items_per_s": round(rate, 1),
+                "ms_per_item": round(1000 * seconds / items, 3),
+                "vs_reference": None if reference is None else round(reference / seconds, 2),
+                "target_per_s": target,
+                "meets_target": None if target is None else rate >= target,
+            }
+        )
+
+    homography_s = _median_seconds(lambda: imu_to_homographies(**trace, intrinsics=k), repeats)
+    add("homographies (30 poses)", "imu_to_homographies", batch, homography_s, None, None)
+    full_s = _median_seconds(lambda: imu_to_kernel(**trace, intrinsics=k, method="warp_full"), max(1, repeats // 2))
+    for method in ("warp", "splat"):
+        seconds = _median_seconds(lambda m=method: imu_to_kernel(**trace, intrinsics=k, method=m), repeats)
+        add("kernels 65x65, batch 256", method, batch, seconds, full_s, 1000.0)
+    add("kernels 65x65, batch 256", "warp_full (reference)", batch, full_s, full_s, None)
+
+    single = {name: value[:4] for name, value in trace.items()}
+    homographies = imu_to_homographies(**single, intrinsics=k[:4])
+    kernels = imu_to_kernel(**single, intrinsics=k[:4])
+    for channels, count in ((1, 1), (1, 4), (3, 4)):
+        image = torch.rand(count, channels, 256, 256)
+        h = homographies[:count]
+        reference = _median_seconds(lambda i=image, c=count: kernel_blur(i, kernels[:c]), repeats)
+        seconds = _median_seconds(lambda i=image, h=h: homography_blur(i, h), repeats)
+        label = f"blur 256x256, {channels} ch, batch {count}"
+        add(label, "homography_blur, 30 poses", count, seconds, reference, 20.0)
+        add(label, "kernel_blur 65x65 (reference)", count, reference, reference, None)
+    return rows
+
+
+def write(rows: list[dict[str, object]], threads: int) -> None:
+    meta = {
+        "threads": threads,
+        "torch": torch.__version__,
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "processor": platform.processor() or "unknown",
+        "date": time.strftime("%Y-%m-%d"),
+    }
+    header = ["task", "variant", "items/s", "ms/item", "speed vs reference", "target/s", "meets target"]
+    lines = [
+        f"# Physics benchmark ({meta['date']}, {threads} threads, torch {meta['torch']}, {meta['machine']})",
+        "",
+        "`speed vs reference` = reference time / this time, measured in the same run.",
+        "",
+        "| " + " | ".join(header) + " |",
+        "|" + "---|" * len(header),
+    ]
+    for row in rows:
+        cells = [row["task"], row["variant"], row["items_per_s"], row["ms_per_item"], row["vs_reference"]]
+        cells += [row["target_per_s"], row["meets_target"]]
+        lines.append("| " + " | ".join("" if c is None else str(c) for c in cells) + " |")
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    with atomic_path(RESULTS / "physics_benchmark.md") as tmp:
+        tmp.write_text("\n".join(lines) + "\n")
+    with atomic_path(RESULTS / "physics_benchmark.json") as tmp:
+        tmp.write_text(json.dumps({"meta": meta, "rows": rows}, indent=2) + "\n")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--threads", type=int, default=2, help="torch intra-op threads (default 2)")
+    parser.add_argument("--repeats", type=int, default=5, help="timed repeats per case; the median is reported")
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    rows = run(args.repeats)
+    table = Table(title=f"imuedge physics throughput ({args.threads} threads)")
+    for column in ("task", "variant", "items/s", "ms/item", "vs reference", "target/s", "ok"):
+        table.add_column(column)
+    for row in rows:
+        cells = [row["task"], row["variant"], row["items_per_s"], row["ms_per_item"], row["vs_reference"]]
+        cells += [row["target_per_s"], row["meets_target"]]
+        table.add_row(*("" if c is None else str(c) for c in cells))
+    Console().print(table)
+    write(rows, args.threads)
+    print(f"wrote {RESULTS / 'physics_benchmark.md'} and .json")
+
+
+if __name__ == "__main__":
+    main()

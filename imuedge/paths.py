@@ -1,0 +1,33 @@
+"""Where the read-only shared material lives.
+
+The project expects ``../shared`` beside its root (the layout of this project's machines and CI).
+Each path can be overridden by an environment variable, so an installed copy works anywhere:
+
+* ``IMUEDGE_SHARED``: the shared folder (default ``<project root>/../shared``);
+* ``IMUEDGE_BSDS500``: the BSDS500 root holding ``data/{images,groundTruth}`` (default
+  ``$IMUEDGE_SHARED/BSDS500``);
+* ``IMUEDGE_BSDS_BENCH``: the BSDS benchmark example with expected outputs (default
+  ``$IMUEDGE_SHARED/bsds-bench``).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+
+
+def shared_dir() -> Path:
+    """The shared folder: ``$IMUEDGE_SHARED`` or ``../shared`` next to the project root."""
+    return Path(os.environ.get("IMUEDGE_SHARED", PROJECT_ROOT.parent / "shared"))
+
+
+def bsds500_root() -> Path:
+    """The BSDS500 root: ``$IMUEDGE_BSDS500`` or ``<shared>/BSDS500``."""
+    return Path(os.environ.get("IMUEDGE_BSDS500", shared_dir() / "BSDS500"))
+
+
+def bsds_bench_dir() -> Path:
+    """The benchmark example: ``$IMUEDGE_BSDS_BENCH`` or ``<shared>/bsds-bench``."""
+    return Path(os.environ.get("IMUEDGE_BSDS_BENCH", shared_dir() / "bsds-bench"))

@@ -1,0 +1,143 @@
+"""``imuedge-data-stats``: how much blur an IMU preset makes and how wrong its estimated kernels are.
+
+For ``num_traces`` draws of the simulator it reports the true kernel's extent (farthest point of
+the image centre's trajectory from its shutter-open position, px) and path length (px), and the
+kernel error: normalised cross-correlation (NCC) between the true and the estimated kernel, and
+the distance between their centroids (px). Printed as a table; written as JSON and a PNG of
+histograms under the run folder.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import hydra
+import matplotlib
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+from rich.console import Console
+from rich.progress import track
+from rich.table import Table
+
+from imuedge.geometry import imu_to_homographies, project_points
+from imuedge.imu.simulator import IMUConfig, simulate_trace
+from imuedge.io import atomic_path
+from imuedge.kernels import kernel_from_homographies
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+CHUNK = 256
+
+
+def _ncc(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    a = a.flatten(1) - a.flatten(1).mean(1, keepdim=True)
+    b = b.flatten(1) - b.flatten(1).mean(1, keepdim=True)
+    return (a * b).sum(1) / (a.norm(dim=1) * b.norm(dim=1)).clamp_min(1e-12)
+
+
+def _centroid(kernel: torch.Tensor) -> torch.Tensor:
+    k = kernel[:, 0]
+    grid = torch.arange(k.shape[-1], dtype=k.dtype)
+    return torch.stack(((k.sum(1) * grid).sum(-1), (k.sum(2) * grid).sum(-1)), dim=1)
+
+
+def measure(config: IMUConfig, error_level: float, num_traces: int, image_size, num_poses: int,
+            kernel_size: int, measure_kernel_size: int, seed: int, progress: bool = True) -> dict[str, np.ndarray]:  # fmt: skip
+    """Per-draw statistics (arrays of length ``num_traces``)."""
+    height, width = image_size
+    rng = np.random.default_rng(seed)
+    draws = [simulate_trace(config, rng, error_level) for _ in range(num_traces)]
+    centre = torch.tensor([[(width - 1) / 2, (height - 1) / 2]], dtype=torch.float64)
+    out: dict[str, list] = {k: [] for k in ("extent_px", "length_px", "ncc", "centroid_error_px", "fits")}
+    chunks = range(0, num_traces, CHUNK)
+    for start in track(chunks, description="simulating") if progress else chunks:
+        batch = draws[start : start + CHUNK]
+        stack = lambda name: torch.from_numpy(np.stack([d[name] for d in batch]))  # noqa: E731
+        shift = stack("principal_shift") * torch.tensor([width, height], dtype=torch.float64)
+        k = torch.zeros(len(batch), 3, 3, dtype=torch.float64)
+        k[:, 0, 0] = k[:, 1, 1] = config.focal
+        k[:, :2, 2] = centre + shift
+        k[:, 2, 2] = 1
+        common = {"intrinsics": k, "depth": config.depth, "num_poses": num_poses}
+        exact = imu_to_homographies(stack("timestamps"), stack("gyro"), stack("accel"), exposure=stack("exposure"), **common)
+        measured = imu_to_homographies(
+            stack("timestamps"), stack("gyro_measured"), stack("accel_measured"),
+            exposure=stack("exposure_measured"), **common,
+        )  # fmt: skip
+        centres = centre.expand(len(batch), 2)
+        path = project_points(exact, centres) - centres[:, None]
+        out["extent_px"].append(path.norm(dim=-1).amax(1))
+        out["length_px"].append((path[:, 1:] - path[:, :-1]).norm(dim=-1).sum(1))
+        true = kernel_from_homographies(exact, centres, measure_kernel_size)
+        estimate = kernel_from_homographies(measured, centres, measure_kernel_size)
+        out["ncc"].append(_ncc(true, estimate))
+        out["centroid_error_px"].append((_centroid(true) - _centroid(estimate)).norm(dim=1))
+        measured_path = project_points(measured, centres) - centres[:, None]
+        reach = torch.maximum(path.abs().amax(dim=(1, 2)), measured_path.abs().amax(dim=(1, 2)))
+        out["fits"].append(reach <= kernel_size // 2 - 1)
+    result = {name: torch.cat(values).numpy() for name, values in out.items()}
+    result["delay_s"] = np.array([float(d["delay"]) for d in draws])
+    result["exposure_s"] = np.array([d["exposure"][1] for d in draws])
+    return result
+
+
+def summarise(stats: dict[str, np.ndarray]) -> dict[str, dict[str, float]]:
+    summary = {}
+    for name in ("extent_px", "length_px", "ncc", "centroid_error_px", "delay_s", "exposure_s"):
+        v = stats[name]
+        summary[name] = {
+            "mean": float(v.mean()), "std": float(v.std()), "p10": float(np.percentile(v, 10)),
+            "median": float(np.median(v)), "p90": float(np.percentile(v, 90)), "max": float(v.max()),
+        }  # fmt: skip
+    summary["fits_kernel"] = {"fraction": float(stats["fits"].mean())}
+    return summary
+
+
+def run(cfg: DictConfig) -> Path:
+    config = IMUConfig.from_dict(OmegaConf.to_container(cfg.imu, resolve=True))
+    stats = measure(config, cfg.error_level, cfg.num_traces, tuple(cfg.image_size), cfg.num_poses,
+                    cfg.kernel_size, cfg.measure_kernel_size, cfg.seed)  # fmt: skip
+    summary = summarise(stats)
+    table = Table(title=f"{cfg.num_traces} draws, error level {cfg.error_level}, image {tuple(cfg.image_size)}")
+    for column in ("quantity", "mean", "p10", "median", "p90", "max"):
+        table.add_column(column)
+    for name, row in summary.items():
+        if name == "fits_kernel":
+            continue
+        table.add_row(name, *(f"{row[k]:.4g}" for k in ("mean", "p10", "median", "p90", "max")))
+    Console().print(table)
+    print(f"draws that fit kernel_size={cfg.kernel_size}: {100 * summary['fits_kernel']['fraction']:.1f} %")
+    output = Path(cfg.output_dir)
+    record = {"imu": config.as_dict(), "error_level": cfg.error_level, "num_traces": cfg.num_traces,
+              "image_size": list(cfg.image_size), "num_poses": cfg.num_poses, "summary": summary}  # fmt: skip
+    with atomic_path(output / "data_stats.json") as tmp:
+        tmp.write_text(json.dumps(record, indent=2))
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
+    axes[0].hist(stats["extent_px"], bins=50, color="tab:blue")
+    axes[0].set_xlabel("true kernel extent (px)")
+    axes[1].hist(stats["ncc"], bins=50, range=(min(0.0, float(stats["ncc"].min())), 1.0), color="tab:orange")
+    axes[1].set_xlabel("NCC(true, estimated kernel)")
+    axes[2].hist(stats["centroid_error_px"], bins=50, color="tab:green")
+    axes[2].set_xlabel("centroid error (px)")
+    for ax in axes:
+        ax.set_ylabel("draws")
+    fig.suptitle(f"error level {cfg.error_level}: median extent {summary['extent_px']['median']:.1f} px, "
+                 f"median NCC {summary['ncc']['median']:.2f}")  # fmt: skip
+    fig.tight_layout()
+    with atomic_path(output / "data_stats.png") as tmp:
+        fig.savefig(tmp, dpi=90)
+    plt.close(fig)
+    print(f"wrote {output / 'data_stats.json'} and {output / 'data_stats.png'}")
+    return output
+
+
+@hydra.main(version_base="1.3", config_path="pkg://imuedge.conf", config_name="data_stats")
+def main(cfg: DictConfig) -> None:
+    run(cfg)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,296 @@
+"""The synthetic motion-blur data set of the paper (§3.4), over BSDS500 or procedural scenes.
+
+Each item is made from its own random stream, seeded by ``(seed, split, index)`` only, so it is
+the same on every run, in every DataLoader worker and in any order. Steps per item:
+
+1. the sharp image and its edge target (a BSDS500 patch or whole image, or a dead-leaves scene);
+2. an IMU draw (:func:`imuedge.imu.simulate_trace`): exact and measured traces;
+3. ``blurred = homography_blur(sharp, H_exact) + N(0, noise_std²)``, clipped to [0, 1];
+4. ``kernel_true`` from the exact trace and ``kernel`` (the estimate the network gets) from the
+   measured one, both for the image centre.
+
+A draw whose kernel leaves the ``kernel_size`` support is redrawn from the same stream (the
+count is in ``redraws``), so the distribution is that of the simulator conditioned on fitting.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Mapping
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from imuedge._checks import check_choice, check_int
+from imuedge.blur import homography_blur
+from imuedge.data import bsds
+from imuedge.data.deadleaves import dead_leaves
+from imuedge.data.patches import LONG_SIDE, PATCH, PATCHES_PER_IMAGE, SHORT_SIDE, patch_location
+from imuedge.geometry import imu_to_homographies
+from imuedge.imu.presets import load_preset
+from imuedge.imu.simulator import IMUConfig, simulate_trace
+from imuedge.io import atomic_path
+from imuedge.kernels import kernel_from_homographies
+
+SOURCES = ("bsds500", "deadleaves")
+_SPLIT_CODES = {"train": 0, "val": 1, "test": 2}
+DEADLEAVES_LENGTHS = {"train": 4096, "val": 32, "test": 64}
+CACHE_VERSION = 1  # bump when the generation of an item changes
+
+
+def _as_imu_config(imu: IMUConfig | Mapping | str) -> IMUConfig:
+    if isinstance(imu, IMUConfig):
+        return imu
+    if isinstance(imu, str):
+        return load_preset(imu)
+    if isinstance(imu, Mapping):
+        return IMUConfig.from_dict(dict(imu))
+    raise TypeError(f"imu must be an IMUConfig, a mapping or a preset name, got {type(imu).__name__}")
+
+
+class SyntheticBlurDataset(Dataset):
+    """Blurred / sharp / kernel / edge items for training and evaluation.
+
+    Args:
+        source: ``"deadleaves"`` (embedded, no download) or ``"bsds500"``.
+        split: ``"train"``, ``"val"`` or ``"test"``.
+        root: BSDS500 root (default ``../shared/BSDS500`` or ``$IMUEDGE_BSDS500``).
+        imu: an :class:`~imuedge.imu.IMUConfig`, its fields as a mapping, or a preset name
+            (``"paper"``, ``"handshake"``).
+        error_level: sensor-error level k (1, 2, 3 in the paper).
+        seed: base seed of every item.
+        kernel_size: odd kernel support. num_poses: poses per exposure.
+        noise_std: std of the Gaussian image noise added to the blurred image.
+        channels: 1 (luminance, the network's input) or 3 (RGB).
+        edge_rule: how BSDS500 annotators become the target (:func:`imuedge.data.bsds.edge_target`).
+        image_size: dead-leaves scene size (BSDS500 training patches are always 256).
+        length: number of dead-leaves items (default 4096 / 32 / 64 for train / val / test).
+        cache_dir: if set, items are stored there once generated and read back afterwards.
+        max_redraws: IMU draws tried per item before giving up.
+
+    Items (dicts of tensors unless said): ``sharp``, ``blurred`` ``(C, H, W)``; ``kernel``,
+    ``kernel_true`` ``(1, k, k)``; ``edges`` ``(1, H, W)`` in [0, 1]; the exact and measured
+    traces ``timestamps (T,)`` float64, ``gyro``, ``accel``, ``gyro_measured``, ``accel_measured``
+    ``(T, 3)``, ``exposure``, ``exposure_measured`` ``(2,)`` float64, ``delay``, ``intrinsics
+    (3, 3)``, ``depth``, ``noise_std``; and ``index``, ``redraws``, ``crop`` (row, col of a
+    training patch, else 0, 0), ``transposed`` (portrait image turned), ``image_id`` (str).
+    BSDS500 validation and test items are whole images in their own orientation (481 × 321 or
+    321 × 481), so batch them one at a time.
+    """
+
+    def __init__(
+        self,
+        source: str = "deadleaves",
+        split: str = "train",
+        root: str | Path | None = None,
+        imu: IMUConfig | Mapping | str = "handshake",
+        error_level: float = 1.0,
+        seed: int = 0,
+        kernel_size: int = 65,
+        num_poses: int = 30,
+        noise_std: float = 0.01,
+        channels: int = 1,
+        edge_rule: str = "mean",
+        image_size: int = 128,
+        length: int | None = None,
+        cache_dir: str | Path | None = None,
+        max_redraws: int = 50,
+    ):
+        check_choice("source", source, SOURCES)
+        check_choice("split", split, tuple(_SPLIT_CODES))
+        check_choice("edge_rule", edge_rule, bsds.EDGE_RULES)
+        if channels not in (1, 3):
+            raise ValueError(f"channels must be 1 or 3, got {channels}")
+        if not error_level > 0:
+            raise ValueError(f"error_level must be > 0, got {error_level}")
+        if noise_std < 0:
+            raise ValueError(f"noise_std must be >= 0, got {noise_std}")
+        check_int("kernel_size", kernel_size, 3)
+        if kernel_size % 2 == 0:
+            raise ValueError(f"kernel_size must be odd, got {kernel_size}")
+        check_int("num_poses", num_poses, 2)
+        check_int("max_redraws", max_redraws, 1)
+        self.source, self.split, self.seed = source, split, int(seed)
+        self.imu = _as_imu_config(imu)
+        self.error_level = float(error_level)
+        self.kernel_size, self.num_poses = kernel_size, num_poses
+        self.noise_std, self.channels, self.edge_rule = float(noise_std), channels, edge_rule
+        self.image_size, self.max_redraws = int(image_size), max_redraws
+        if source == "bsds500":
+            self.root = bsds.resolve_root(root)
+            self.ids = bsds.list_ids(self.root, split)
+            self._length = len(self.ids) * PATCHES_PER_IMAGE if split == "train" else len(self.ids)
+        else:
+            self.root, self.ids = None, []
+            check_int("image_size", self.image_size, 8)
+            self._length = int(length if length is not None else DEADLEAVES_LENGTHS[split])
+        if length is not None and source == "bsds500":
+            raise ValueError("length applies to source='deadleaves' only; BSDS500 splits have fixed sizes")
+        self.cache_dir = self._prepare_cache(cache_dir) if cache_dir is not None else None
+
+    # ----------------------------------------------------------------------------- identity
+    def config(self) -> dict:
+        """Everything an item depends on besides its index (the cache key)."""
+        return {
+            "version": CACHE_VERSION,
+            "source": self.source,
+            "split": self.split,
+            "ids": self.ids,
+            "imu": self.imu.as_dict(),
+            "error_level": self.error_level,
+            "seed": self.seed,
+            "kernel_size": self.kernel_size,
+            "num_poses": self.num_poses,
+            "noise_std": self.noise_std,
+            "channels": self.channels,
+            "edge_rule": self.edge_rule,
+            "image_size": self.image_size if self.source == "deadleaves" else None,
+            "length": self._length,
+        }
+
+    def config_hash(self) -> str:
+        return hashlib.sha256(json.dumps(self.config(), sort_keys=True).encode()).hexdigest()[:16]
+
+    def __len__(self) -> int:
+        return self._length
+
+    # ----------------------------------------------------------------------------- items
+    def __getitem__(self, index: int) -> dict:
+        if not 0 <= index < self._length:
+            raise IndexError(f"index {index} out of range for {self._length} items")
+        if self.cache_dir is not None:
+            path = self.cache_dir / f"{index:06d}.pt"
+            if path.is_file():
+                try:
+                    return torch.load(path, weights_only=True)
+                except Exception:  # noqa: BLE001  (an unreadable entry is regenerated, never trusted)
+                    path.unlink(missing_ok=True)
+            item = self.generate(index)
+            with atomic_path(path) as tmp:
+                torch.save(item, tmp)
+            return item
+        return self.generate(index)
+
+    def _scene(self, index: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, dict]:
+        """Sharp RGB-or-grey image ``(H, W, 3)`` float32, edge target ``(H, W)`` and provenance."""
+        if self.source == "deadleaves":
+            grey, boundaries = dead_leaves(self.image_size, rng)
+            return np.repeat(grey[..., None], 3, axis=2), boundaries.astype(np.float32), {"image_id": f"dl{index}"}
+        if self.split == "train":
+            image_index, row, col = patch_location(index)
+        else:
+            image_index, row, col = index, 0, 0
+        image_id = self.ids[image_index]
+        rgb = bsds.read_image(bsds.image_path(self.root, self.split, image_id))
+        target = bsds.edge_target(bsds.read_boundaries(bsds.truth_path(self.root, self.split, image_id)), self.edge_rule)
+        if rgb.shape[:2] != target.shape:
+            raise ValueError(f"image {image_id} and its ground truth differ in size: {rgb.shape[:2]} vs {target.shape}")
+        transposed = False
+        if self.split == "train":
+            if rgb.shape[0] > rgb.shape[1]:  # portrait: turn to landscape for the patch grid
+                rgb, target, transposed = rgb.transpose(1, 0, 2), target.T, True
+            if rgb.shape[:2] != (SHORT_SIDE, LONG_SIDE):
+                raise ValueError(f"BSDS500 image {image_id} is {rgb.shape[:2]}, expected 321 × 481 or 481 × 321")
+            rgb = rgb[row : row + PATCH, col : col + PATCH]
+            target = target[row : row + PATCH, col : col + PATCH]
+        info = {"image_id": image_id, "crop": (row, col), "transposed": transposed}
+        return rgb.astype(np.float32) / 255.0, np.ascontiguousarray(target, dtype=np.float32), info
+
+    def _kernels(self, trace: dict, intrinsics: torch.Tensor, centre: torch.Tensor):
+        """Exact homographies and both kernels, or ``None`` if a kernel leaves the support."""
+        times = torch.from_numpy(trace["timestamps"])[None]
+        as32 = lambda name: torch.from_numpy(trace[name]).float()[None]  # noqa: E731
+        common = {"intrinsics": intrinsics, "depth": self.imu.depth, "num_poses": self.num_poses}
+        exact = imu_to_homographies(times, as32("gyro"), as32("accel"), exposure=torch.from_numpy(trace["exposure"])[None], **common)
+        measured = imu_to_homographies(
+            times, as32("gyro_measured"), as32("accel_measured"),
+            exposure=torch.from_numpy(trace["exposure_measured"])[None], **common,
+        )  # fmt: skip
+        try:
+            kernel_true = kernel_from_homographies(exact, centre, self.kernel_size)
+            kernel = kernel_from_homographies(measured, centre, self.kernel_size)
+        except ValueError:
+            return None
+        return exact, kernel_true[0], kernel[0]
+
+    def generate(self, index: int) -> dict:
+        """Make item ``index`` from scratch (no cache)."""
+        scene_seed, motion_seed, noise_seed = np.random.SeedSequence([self.seed, _SPLIT_CODES[self.split], index]).spawn(3)
+        rgb, target, info = self._scene(index, np.random.default_rng(scene_seed))
+        height, width = target.shape
+        image = rgb if self.channels == 3 else cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)[..., None]
+        sharp = torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1)))
+        centre = torch.tensor([[(width - 1) / 2, (height - 1) / 2]])
+        motion_rng = np.random.default_rng(motion_seed)
+        for redraws in range(self.max_redraws):
+            trace = simulate_trace(self.imu, motion_rng, self.error_level)
+            shift = trace["principal_shift"] * np.array([width, height])
+            cx, cy = (width - 1) / 2 + shift[0], (height - 1) / 2 + shift[1]
+            focal = self.imu.focal
+            intrinsics = torch.tensor([[[focal, 0, cx], [0, focal, cy], [0, 0, 1]]], dtype=torch.float32)
+            rendered = self._kernels(trace, intrinsics, centre)
+            if rendered is not None:
+                break
+        else:
+            raise RuntimeError(
+                f"item {index}: no IMU draw in {self.max_redraws} fits kernel_size={self.kernel_size}; "
+                "raise kernel_size or lower the motion"
+            )
+        homographies, kernel_true, kernel = rendered
+        blurred = homography_blur(sharp[None], homographies)[0]
+        noise = np.random.default_rng(noise_seed).standard_normal(blurred.shape).astype(np.float32) * self.noise_std
+        blurred = (blurred + torch.from_numpy(noise)).clamp(0, 1)
+        item = {
+            "sharp": sharp,
+            "blurred": blurred,
+            "kernel": kernel,
+            "kernel_true": kernel_true,
+            "edges": torch.from_numpy(target)[None],
+            "intrinsics": intrinsics[0],
+            "depth": torch.tensor(self.imu.depth),
+            "noise_std": torch.tensor(self.noise_std),
+            "index": index,
+            "redraws": redraws,
+            "crop": torch.tensor(info.get("crop", (0, 0))),
+            "transposed": info.get("transposed", False),
+            "image_id": info["image_id"],
+        }
+        for name in ("timestamps", "exposure", "exposure_measured", "delay"):
+            item[name] = torch.from_numpy(np.asarray(trace[name], dtype=np.float64))
+        for name in ("gyro", "accel", "gyro_measured", "accel_measured", "principal_shift"):
+            item[name] = torch.from_numpy(trace[name]).float()
+        return item
+
+    # ----------------------------------------------------------------------------- cache
+    def _prepare_cache(self, cache_dir: str | Path) -> Path:
+        folder = Path(cache_dir) / f"{self.source}-{self.split}-{self.config_hash()}"
+        manifest = folder / "manifest.json"
+        config = self.config()
+        if manifest.is_file():
+            stored = json.loads(manifest.read_text())
+            if stored.get("config") != json.loads(json.dumps(config)):
+                raise ValueError(f"cache manifest {manifest} does not match this dataset's config; delete the folder")
+        else:
+            folder.mkdir(parents=True, exist_ok=True)
+            with atomic_path(manifest) as tmp:
+                tmp.write_text(json.dumps({"hash": self.config_hash(), "config": config}, indent=1, sort_keys=True))
+        return folder
+
+    def fill_cache(self, progress: bool = True) -> int:
+        """Generate every missing cached item (resumable: present ones are kept); returns how many were made."""
+        if self.cache_dir is None:
+            raise ValueError("fill_cache needs a dataset built with cache_dir")
+        missing = [i for i in range(self._length) if not (self.cache_dir / f"{i:06d}.pt").is_file()]
+        if progress:
+            from rich.progress import track
+
+            iterator = track(missing, description=f"caching {self.source}/{self.split}")
+        else:
+            iterator = missing
+        for index in iterator:
+            self[index]
+        return len(missing)

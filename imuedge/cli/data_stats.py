@@ -44,8 +44,17 @@ def _centroid(kernel: torch.Tensor) -> torch.Tensor:
     return torch.stack(((k.sum(1) * grid).sum(-1), (k.sum(2) * grid).sum(-1)), dim=1)
 
 
-def measure(config: IMUConfig, error_level: float, num_traces: int, image_size, num_poses: int,
-            kernel_size: int, measure_kernel_size: int, seed: int, progress: bool = True) -> dict[str, np.ndarray]:  # fmt: skip
+def measure(
+    config: IMUConfig,
+    error_level: float,
+    num_traces: int,
+    image_size,
+    num_poses: int,
+    kernel_size: int,
+    measure_kernel_size: int,
+    seed: int,
+    progress: bool = True,
+) -> dict[str, np.ndarray]:
     """Per-draw statistics (arrays of length ``num_traces``)."""
     height, width = image_size
     rng = np.random.default_rng(seed)
@@ -55,18 +64,26 @@ def measure(config: IMUConfig, error_level: float, num_traces: int, image_size, 
     chunks = range(0, num_traces, CHUNK)
     for start in track(chunks, description="simulating") if progress else chunks:
         batch = draws[start : start + CHUNK]
-        stack = lambda name: torch.from_numpy(np.stack([d[name] for d in batch]))  # noqa: E731
+
+        def stack(name: str, batch: list[dict] = batch) -> torch.Tensor:
+            return torch.from_numpy(np.stack([d[name] for d in batch]))
+
         shift = stack("principal_shift") * torch.tensor([width, height], dtype=torch.float64)
         k = torch.zeros(len(batch), 3, 3, dtype=torch.float64)
         k[:, 0, 0] = k[:, 1, 1] = config.focal
         k[:, :2, 2] = centre + shift
         k[:, 2, 2] = 1
         common = {"intrinsics": k, "depth": config.depth, "num_poses": num_poses}
-        exact = imu_to_homographies(stack("timestamps"), stack("gyro"), stack("accel"), exposure=stack("exposure"), **common)
+        exact = imu_to_homographies(
+            stack("timestamps"), stack("gyro"), stack("accel"), exposure=stack("exposure"), **common
+        )
         measured = imu_to_homographies(
-            stack("timestamps"), stack("gyro_measured"), stack("accel_measured"),
-            exposure=stack("exposure_measured"), **common,
-        )  # fmt: skip
+            stack("timestamps"),
+            stack("gyro_measured"),
+            stack("accel_measured"),
+            exposure=stack("exposure_measured"),
+            **common,
+        )
         centres = centre.expand(len(batch), 2)
         path = project_points(exact, centres) - centres[:, None]
         out["extent_px"].append(path.norm(dim=-1).amax(1))
@@ -89,17 +106,29 @@ def summarise(stats: dict[str, np.ndarray]) -> dict[str, dict[str, float]]:
     for name in ("extent_px", "length_px", "ncc", "centroid_error_px", "delay_s", "exposure_s"):
         v = stats[name]
         summary[name] = {
-            "mean": float(v.mean()), "std": float(v.std()), "p10": float(np.percentile(v, 10)),
-            "median": float(np.median(v)), "p90": float(np.percentile(v, 90)), "max": float(v.max()),
-        }  # fmt: skip
+            "mean": float(v.mean()),
+            "std": float(v.std()),
+            "p10": float(np.percentile(v, 10)),
+            "median": float(np.median(v)),
+            "p90": float(np.percentile(v, 90)),
+            "max": float(v.max()),
+        }
     summary["fits_kernel"] = {"fraction": float(stats["fits"].mean())}
     return summary
 
 
 def run(cfg: DictConfig) -> Path:
     config = IMUConfig.from_dict(OmegaConf.to_container(cfg.imu, resolve=True))
-    stats = measure(config, cfg.error_level, cfg.num_traces, tuple(cfg.image_size), cfg.num_poses,
-                    cfg.kernel_size, cfg.measure_kernel_size, cfg.seed)  # fmt: skip
+    stats = measure(
+        config,
+        cfg.error_level,
+        cfg.num_traces,
+        tuple(cfg.image_size),
+        cfg.num_poses,
+        cfg.kernel_size,
+        cfg.measure_kernel_size,
+        cfg.seed,
+    )
     summary = summarise(stats)
     table = Table(title=f"{cfg.num_traces} draws, error level {cfg.error_level}, image {tuple(cfg.image_size)}")
     for column in ("quantity", "mean", "p10", "median", "p90", "max"):
@@ -111,8 +140,14 @@ def run(cfg: DictConfig) -> Path:
     Console().print(table)
     print(f"draws that fit kernel_size={cfg.kernel_size}: {100 * summary['fits_kernel']['fraction']:.1f} %")
     output = Path(cfg.output_dir)
-    record = {"imu": config.as_dict(), "error_level": cfg.error_level, "num_traces": cfg.num_traces,
-              "image_size": list(cfg.image_size), "num_poses": cfg.num_poses, "summary": summary}  # fmt: skip
+    record = {
+        "imu": config.as_dict(),
+        "error_level": cfg.error_level,
+        "num_traces": cfg.num_traces,
+        "image_size": list(cfg.image_size),
+        "num_poses": cfg.num_poses,
+        "summary": summary,
+    }
     with atomic_path(output / "data_stats.json") as tmp:
         tmp.write_text(json.dumps(record, indent=2))
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
@@ -124,8 +159,10 @@ def run(cfg: DictConfig) -> Path:
     axes[2].set_xlabel("centroid error (px)")
     for ax in axes:
         ax.set_ylabel("draws")
-    fig.suptitle(f"error level {cfg.error_level}: median extent {summary['extent_px']['median']:.1f} px, "
-                 f"median NCC {summary['ncc']['median']:.2f}")  # fmt: skip
+    fig.suptitle(
+        f"error level {cfg.error_level}: median extent {summary['extent_px']['median']:.1f} px, "
+        f"median NCC {summary['ncc']['median']:.2f}"
+    )
     fig.tight_layout()
     with atomic_path(output / "data_stats.png") as tmp:
         fig.savefig(tmp, dpi=90)

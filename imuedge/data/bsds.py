@@ -46,8 +46,10 @@ def list_ids(root: str | Path | None, split: str) -> list[str]:
         raise FileNotFoundError(f"no BSDS500 images in {base / 'images' / split}")
     missing = sorted(images - truths)
     if missing:
-        raise FileNotFoundError(f"ground truth missing for {len(missing)} image(s), e.g. "
-                                f"{base / 'groundTruth' / split / (missing[0] + '.mat')}")
+        raise FileNotFoundError(
+            f"ground truth missing for {len(missing)} image(s), e.g. "
+            f"{base / 'groundTruth' / split / (missing[0] + '.mat')}"
+        )
     return sorted(images, key=int)
 
 

@@ -186,7 +186,8 @@ class SyntheticBlurDataset(Dataset):
             image_index, row, col = index, 0, 0
         image_id = self.ids[image_index]
         rgb = bsds.read_image(bsds.image_path(self.root, self.split, image_id))
-        target = bsds.edge_target(bsds.read_boundaries(bsds.truth_path(self.root, self.split, image_id)), self.edge_rule)
+        boundaries = bsds.read_boundaries(bsds.truth_path(self.root, self.split, image_id))
+        target = bsds.edge_target(boundaries, self.edge_rule)
         if rgb.shape[:2] != target.shape:
             raise ValueError(f"image {image_id} and its ground truth differ in size: {rgb.shape[:2]} vs {target.shape}")
         transposed = False
@@ -205,11 +206,16 @@ class SyntheticBlurDataset(Dataset):
         times = torch.from_numpy(trace["timestamps"])[None]
         as32 = lambda name: torch.from_numpy(trace[name]).float()[None]  # noqa: E731
         common = {"intrinsics": intrinsics, "depth": self.imu.depth, "num_poses": self.num_poses}
-        exact = imu_to_homographies(times, as32("gyro"), as32("accel"), exposure=torch.from_numpy(trace["exposure"])[None], **common)
+        exact = imu_to_homographies(
+            times, as32("gyro"), as32("accel"), exposure=torch.from_numpy(trace["exposure"])[None], **common
+        )
         measured = imu_to_homographies(
-            times, as32("gyro_measured"), as32("accel_measured"),
-            exposure=torch.from_numpy(trace["exposure_measured"])[None], **common,
-        )  # fmt: skip
+            times,
+            as32("gyro_measured"),
+            as32("accel_measured"),
+            exposure=torch.from_numpy(trace["exposure_measured"])[None],
+            **common,
+        )
         try:
             kernel_true = kernel_from_homographies(exact, centre, self.kernel_size)
             kernel = kernel_from_homographies(measured, centre, self.kernel_size)
@@ -219,14 +225,15 @@ class SyntheticBlurDataset(Dataset):
 
     def generate(self, index: int) -> dict:
         """Make item ``index`` from scratch (no cache)."""
-        scene_seed, motion_seed, noise_seed = np.random.SeedSequence([self.seed, _SPLIT_CODES[self.split], index]).spawn(3)
+        streams = np.random.SeedSequence([self.seed, _SPLIT_CODES[self.split], index]).spawn(3)
+        scene_seed, motion_seed, noise_seed = streams  # independent streams: scene, motion, image noise
         rgb, target, info = self._scene(index, np.random.default_rng(scene_seed))
         height, width = target.shape
         image = rgb if self.channels == 3 else cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)[..., None]
         sharp = torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1)))
         centre = torch.tensor([[(width - 1) / 2, (height - 1) / 2]])
         motion_rng = np.random.default_rng(motion_seed)
-        for redraws in range(self.max_redraws):
+        for redraws in range(self.max_redraws):  # noqa: B007  (the count is reported in the item)
             trace = simulate_trace(self.imu, motion_rng, self.error_level)
             shift = trace["principal_shift"] * np.array([width, height])
             cx, cy = (width - 1) / 2 + shift[0], (height - 1) / 2 + shift[1]

@@ -81,8 +81,8 @@ class IMUConfig:
         unknown = set(values) - names
         if unknown:
             raise ValueError(f"unknown imu setting(s) {sorted(unknown)}; valid: {sorted(names)}")
-        converted = {k: tuple(v) if isinstance(v, Sequence) and not isinstance(v, str) else v for k, v in values.items()}
-        return cls(**converted)
+        as_tuple = {k: tuple(v) for k, v in values.items() if isinstance(v, Sequence) and not isinstance(v, str)}
+        return cls(**{**values, **as_tuple})
 
     def as_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}

@@ -1,0 +1,20 @@
+# The embedded default: procedural dead-leaves scenes (no download), 128 × 128, blurred by the
+# `imu` preset. Lengths are per split; every item is reproducible from (seed, split, index).
+_target_: imuedge.data.BlurEdgeDataModule
+source: deadleaves
+root: null
+imu: ${imu}
+error_level: 1
+seed: 0
+kernel_size: 65          # use 129 for error_level 2 and 3 (longer exposures)
+num_poses: 30
+noise_std: 0.01
+channels: 1
+edge_rule: mean
+image_size: 128
+lengths: {train: 4096, val: 32, test: 64}
+batch_size: 4
+eval_batch_size: 4
+num_workers: 0
+cache_dir: null
+prefill_cache: false

@@ -29,7 +29,6 @@ def test_console_script_runs_end_to_end(tmp_path):
             f"hydra.run.dir={tmp_path}",
             "image_size=64",
             "num_poses=10",
-            "kernel_size=33",
         ],
         capture_output=True,
         text=True,

@@ -1,7 +1,7 @@
 """``imuedge-demo``: IMU trace → kernels → spatially varying blur, drawn as one PNG panel.
 
-The README's main job until training lands: it needs no data (the scene is procedural) and runs
-in seconds on a CPU.
+The README's main job until training lands: it needs no data (the scene is a procedural dead-leaves
+scene, the embedded default data) and runs in seconds on a CPU.
 """
 
 from __future__ import annotations
@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import cv2
 import hydra
 import matplotlib
 import numpy as np
@@ -23,33 +22,12 @@ from imuedge import (
     kernel_from_homographies,
     pinhole_intrinsics,
 )
+from imuedge.data.deadleaves import dead_leaves
 from imuedge.geometry import project_points
 from imuedge.io import atomic_path
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
-
-
-def procedural_scene(size: int, rng: np.random.Generator) -> np.ndarray:
-    """A grey ``size × size`` float image in [0, 1] of overlapping textured shapes and thin bars."""
-    image = np.full((size, size), 0.5, dtype=np.float32)
-    for _ in range(40):
-        layer = np.zeros_like(image)
-        value = float(rng.uniform(0.05, 0.95))
-        centre = tuple(int(v) for v in rng.integers(0, size, 2))
-        extent = int(rng.integers(size // 24, size // 5))
-        kind = rng.integers(3)
-        if kind == 0:
-            cv2.circle(layer, centre, extent, 1.0, thickness=-1, lineType=cv2.LINE_AA)
-        elif kind == 1:
-            box = ((float(centre[0]), float(centre[1])), (2.0 * extent, float(extent)), float(rng.uniform(0, 180)))
-            cv2.fillPoly(layer, [cv2.boxPoints(box).astype(np.int32)], 1.0, lineType=cv2.LINE_AA)
-        else:
-            end = tuple(int(v) for v in rng.integers(0, size, 2))
-            cv2.line(layer, centre, end, 1.0, thickness=int(rng.integers(1, 4)), lineType=cv2.LINE_AA)
-        texture = 1 + 0.15 * np.sin(np.arange(size) * rng.uniform(0.2, 1.0))[None, :]
-        image = image * (1 - layer) + layer * np.clip(value * texture, 0, 1)
-    return image.astype(np.float32)
 
 
 def shake_trace(cfg: DictConfig, rng: np.random.Generator) -> dict[str, torch.Tensor]:
@@ -80,7 +58,7 @@ def run_demo(cfg: DictConfig) -> Path:
     """Simulate, render and blur as configured; write the panel to ``cfg.output`` and return its path."""
     rng = np.random.default_rng(cfg.seed)
     size = int(cfg.image_size)
-    sharp = torch.from_numpy(procedural_scene(size, rng))[None, None]
+    sharp = torch.from_numpy(dead_leaves(size, rng)[0])[None, None]
     trace = shake_trace(cfg, rng)
     intrinsics = pinhole_intrinsics(cfg.focal, (size, size))
     homographies = imu_to_homographies(**trace, intrinsics=intrinsics, depth=cfg.depth, num_poses=cfg.num_poses)

@@ -1,31 +1,36 @@
 """imuedge: gyro/accelerometer-aided deblurring for edge detection, as differentiable Kornia modules.
 
 The pipeline, in import order: IMU trace → :func:`imu_to_homographies` → :class:`IMUToKernel`
-(estimated kernel) and :func:`homography_blur` (spatially varying blur of eq. 1).
+(estimated kernel) and :func:`homography_blur` (spatially varying blur of eq. 1) →
+:class:`TLSDeblur` (unrolled TLS deblurring) → :class:`CannyEdgeHead` → the losses; the BSDS
+benchmark in :mod:`imuedge.metrics` stands on its own.
+
+Names are imported lazily, so ``import imuedge.metrics`` (the benchmark) does not load torch.
 """
 
-from imuedge.blur import HomographyBlur, homography_blur, kernel_blur
-from imuedge.geometry import (
-    imu_to_homographies,
-    imu_to_poses,
-    pinhole_intrinsics,
-    poses_to_homographies,
-    project_points,
-)
-from imuedge.kernels import IMUToKernel, imu_to_kernel, kernel_from_homographies
+from __future__ import annotations
+
+import importlib
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "HomographyBlur",
-    "IMUToKernel",
-    "homography_blur",
-    "imu_to_homographies",
-    "imu_to_kernel",
-    "imu_to_poses",
-    "kernel_blur",
-    "kernel_from_homographies",
-    "pinhole_intrinsics",
-    "poses_to_homographies",
-    "project_points",
-]
+_EXPORTS = {
+    "imuedge.geometry": ["imu_to_homographies", "imu_to_poses", "pinhole_intrinsics", "poses_to_homographies",
+                         "project_points"],
+    "imuedge.kernels": ["IMUToKernel", "imu_to_kernel", "kernel_from_homographies"],
+    "imuedge.blur": ["HomographyBlur", "homography_blur", "kernel_blur"],
+}  # fmt: skip
+_WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str):
+    if name in _WHERE:
+        value = getattr(importlib.import_module(_WHERE[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'imuedge' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(list(globals()) + __all__)

@@ -7,10 +7,33 @@ from pathlib import Path
 
 import lightning as L
 import torch
-from torch.utils.data import DataLoader
+from torch.utils.data import DataLoader, Sampler
 
 from imuedge.data.synthetic import SyntheticBlurDataset
 from imuedge.imu.simulator import IMUConfig
+
+
+class EpochShuffleSampler(Sampler[int]):
+    """A random order that depends only on ``(seed, epoch)``.
+
+    Lightning calls ``set_epoch`` before every epoch, so a run resumed from a checkpoint sees
+    the same order in each epoch as an uninterrupted one (a plain shuffling DataLoader would
+    restart its generator). Under DDP Lightning swaps in its ``DistributedSampler``, which is
+    seeded the same way.
+    """
+
+    def __init__(self, length: int, seed: int):
+        self.length, self.seed, self.epoch = length, seed, 0
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = epoch
+
+    def __iter__(self):
+        generator = torch.Generator().manual_seed(self.seed * 1_000_003 + self.epoch)
+        return iter(torch.randperm(self.length, generator=generator).tolist())
+
+    def __len__(self) -> int:
+        return self.length
 
 
 class BlurEdgeDataModule(L.LightningDataModule):
@@ -93,14 +116,14 @@ class BlurEdgeDataModule(L.LightningDataModule):
 
     def _loader(self, split: str, batch_size: int, shuffle: bool) -> DataLoader:
         workers = self.hparams.num_workers
-        generator = torch.Generator().manual_seed(self.hparams.seed) if shuffle else None
+        dataset = self.dataset(split)
+        sampler = EpochShuffleSampler(len(dataset), self.hparams.seed) if shuffle else None
         return DataLoader(
-            self.dataset(split),
+            dataset,
             batch_size=batch_size,
-            shuffle=shuffle,
+            sampler=sampler,
             num_workers=workers,
             persistent_workers=workers > 0,
-            generator=generator,
             drop_last=shuffle,
         )
 

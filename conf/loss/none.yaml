@@ -1,0 +1,9 @@
+# loss=none: Nan & Ji's eq. (12), no edge information
+mode: none
+mu: 0.8
+balance: false           # HED class balancing of the edge BCE
+image_weight: 0.0        # weight of eq. (12) added to an edge loss
+edge_head:               # CannyEdgeHead, thresholds in Kornia 0.9 units (unit step ≈ 2.59)
+  low_threshold: 0.2
+  high_threshold: 0.5
+  temperature: 0.1

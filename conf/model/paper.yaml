@@ -1,0 +1,5 @@
+# The paper's sizes: DnCNN 17 layers × 64 channels, DP-UNet 64-128-256-256, N = 4 (for a GPU).
+preset: paper
+overrides: {}
+lr: 1.0e-4
+weight_decay: 0.0

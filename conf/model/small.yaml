@@ -1,0 +1,5 @@
+# A TLSDeblur that trains on 2 CPU cores (see the README for its size and speed).
+preset: small
+overrides: {}            # TLSDeblur arguments replacing the preset's, e.g. {num_iters: 2}
+lr: 1.0e-4
+weight_decay: 0.0

@@ -1,0 +1,100 @@
+"""``imuedge-train``: Hydra entry point over ``conf/train.yaml`` (train, validate, test).
+
+Writes into the run folder (printed at the end): ``checkpoints/`` (best and ``last.ckpt``),
+``csv/`` or ``tensorboard/`` logs with example panels, and ``metrics.json`` (validation and test
+metrics, checkpoint paths, wall time).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from pathlib import Path
+
+import hydra
+import lightning as L
+import torch
+from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+
+from imuedge.io import atomic_path
+from imuedge.lit import DeblurEdgeModule
+
+log = logging.getLogger(__name__)
+
+
+def build_module(cfg: DictConfig) -> DeblurEdgeModule:
+    """The LightningModule from the ``model`` and ``loss`` groups, as primitive arguments."""
+    plain = lambda node: OmegaConf.to_container(node, resolve=True)  # noqa: E731
+    return DeblurEdgeModule(
+        model=cfg.model.preset,
+        model_overrides=plain(cfg.model.overrides),
+        loss=cfg.loss.mode,
+        mu=cfg.loss.mu,
+        balance=cfg.loss.balance,
+        image_weight=cfg.loss.image_weight,
+        edge_head=plain(cfg.loss.edge_head),
+        lr=cfg.model.lr,
+        weight_decay=cfg.model.weight_decay,
+    )
+
+
+def _in_multirun() -> bool:
+    return HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN
+
+
+def build_trainer(cfg: DictConfig) -> L.Trainer:
+    trainer_cfg = OmegaConf.to_container(cfg.trainer, resolve=True)
+    if trainer_cfg.get("strategy") == "ddp" and _in_multirun():
+        # Plain DDP re-launches sys.argv with hydra.run.dir=..., which breaks inside a sweep
+        # (hydra#2070, Lightning#11300); ddp_spawn keeps every rank in this job's process tree.
+        log.warning("trainer.strategy=ddp inside a Hydra multirun: using ddp_spawn instead")
+        trainer_cfg["strategy"] = "ddp_spawn"
+    callbacks = [instantiate(c) for c in (cfg.get("callbacks") or {}).values()]
+    loggers = [instantiate(c) for c in (cfg.get("logger") or {}).values()]
+    return instantiate(trainer_cfg, callbacks=callbacks, logger=loggers or False)
+
+
+def _scalars(metrics: dict) -> dict[str, float]:
+    return {k: float(v) for k, v in metrics.items() if torch.is_tensor(v) and v.numel() == 1 or isinstance(v, float)}
+
+
+def train(cfg: DictConfig) -> dict:
+    """Run one configured job; returns the metrics it wrote to ``metrics.json``."""
+    start = time.perf_counter()
+    L.seed_everything(cfg.seed, workers=True)
+    datamodule = instantiate(cfg.data, _convert_="all")
+    module = build_module(cfg)
+    trainer = build_trainer(cfg)
+    output = Path(cfg.paths.output_dir)
+    job_keys = [key for key in cfg if key != "hydra"]  # composed in tests with return_hydra_config
+    result: dict = {"config": OmegaConf.to_container(OmegaConf.masked_copy(cfg, job_keys), resolve=True)}
+    if cfg.train:
+        trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.ckpt_path)
+        result["fit"] = _scalars(trainer.callback_metrics)
+    checkpoint = trainer.checkpoint_callback
+    best = checkpoint.best_model_path if checkpoint is not None else ""
+    if cfg.test:
+        tested = trainer.test(module, datamodule=datamodule, ckpt_path=best or None, verbose=False)
+        result["test"] = _scalars(tested[0]) if tested else {}
+    result["best_checkpoint"] = best
+    result["last_checkpoint"] = str(Path(checkpoint.dirpath) / "last.ckpt") if checkpoint is not None else ""
+    result["wall_time_s"] = round(time.perf_counter() - start, 2)
+    if trainer.is_global_zero:
+        with atomic_path(output / "metrics.json") as tmp:
+            tmp.write_text(json.dumps(result, indent=2) + "\n")
+        print(f"run folder: {output}\nmetrics: {output / 'metrics.json'}\ncheckpoint: {best or 'none'}")
+    return result
+
+
+@hydra.main(version_base="1.3", config_path="pkg://imuedge.conf", config_name="train")
+def main(cfg: DictConfig) -> float | None:
+    result = train(cfg)
+    return result.get("test", {}).get("test/loss")  # for Hydra sweepers that optimise a value
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,166 @@
+"""Training system: configs, fast runs of every loss, sweeps, DDP on CPU, checkpoints, resume, bad config."""
+
+from __future__ import annotations
+
+import inspect
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import lightning as L
+import pytest
+import torch
+from hydra import compose, initialize_config_module
+from hydra.core.global_hydra import GlobalHydra
+from hydra.core.hydra_config import HydraConfig
+from hydra.errors import MissingConfigException
+from hydra.utils import get_class, instantiate
+from omegaconf import open_dict
+
+from imuedge.cli.train import build_module, build_trainer, train
+from imuedge.lit import DeblurEdgeModule
+from imuedge.paths import bsds500_root
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "experiments"))
+from collect_multirun import collect  # noqa: E402
+
+TINY = [
+    "data.image_size=48",
+    "data.kernel_size=33",
+    "data.lengths={train: 8, val: 4, test: 4}",
+    "data.batch_size=4",
+    "data.eval_batch_size=4",
+    "+model.overrides.num_iters=2",
+    "trainer.max_epochs=1",
+    "~callbacks.progress",
+    "+trainer.enable_progress_bar=false",
+]
+OPTIONS = {
+    "data": ["deadleaves", "bsds500"],
+    "imu": ["paper", "handshake"],
+    "model": ["small", "paper"],
+    "loss": ["none", "output", "all"],
+    "trainer": ["cpu", "gpu", "ddp", "ddp_sim"],
+    "logger": ["csv", "tensorboard"],
+    "experiment": ["demo", "paper", "ablation"],
+}
+
+
+def _compose(tmp_path: Path, *overrides: str):
+    GlobalHydra.instance().clear()
+    with initialize_config_module(config_module="imuedge.conf", version_base="1.3"):
+        cfg = compose("train", overrides=[*overrides], return_hydra_config=True)
+    HydraConfig.instance().set_config(cfg)
+    with open_dict(cfg):
+        cfg.paths.output_dir = str(tmp_path)
+    return cfg
+
+
+@pytest.mark.parametrize(("group", "option"), [(g, o) for g, opts in OPTIONS.items() for o in opts])
+def test_every_group_option_composes_and_instantiates(tmp_path, group, option):
+    cfg = _compose(tmp_path, f"{group}={option}")
+    build_module(cfg)  # the model and loss groups
+    if cfg.data.source == "deadleaves" or (bsds500_root() / "data" / "images").is_dir():
+        instantiate(cfg.data, _convert_="all")
+    trainer_args = dict(cfg.trainer)
+    if trainer_args["accelerator"] == "cpu":
+        build_trainer(cfg)
+    else:  # no GPU here: check that every key is a Trainer argument
+        accepted = inspect.signature(get_class(trainer_args.pop("_target_"))).parameters
+        assert set(trainer_args) <= set(accepted)
+    for node in (cfg.get("logger") or {}).values():
+        instantiate(node)
+
+
+@pytest.mark.parametrize("launcher", ["basic", "joblib", "submitit_slurm", "slurm"])
+def test_launchers_compose(tmp_path, launcher):
+    cfg = _compose(tmp_path, f"hydra/launcher={launcher}")
+    assert get_class(cfg.hydra.launcher._target_)
+    if launcher == "slurm":
+        assert cfg.hydra.launcher.tasks_per_node == 1 and cfg.hydra.launcher.timeout_min == 1440
+
+
+@pytest.mark.parametrize("loss", ["none", "output", "all"])
+def test_fast_dev_run_trains_every_loss(tmp_path, loss):
+    cfg = _compose(tmp_path, *TINY, f"loss={loss}", "+trainer.fast_dev_run=true")
+    result = train(cfg)
+    assert result["test"]["test/loss"] > 0
+    assert json.loads((tmp_path / "metrics.json").read_text())["config"]["loss"]["mode"] == loss
+
+
+def test_multirun_over_the_three_losses(tmp_path):
+    command = [sys.executable, "-m", "imuedge.cli.train", "-m", "loss=none,output,all", *TINY,
+               "+trainer.fast_dev_run=true", f"hydra.sweep.dir={tmp_path}"]  # fmt: skip
+    done = subprocess.run(command, capture_output=True, text=True, timeout=600, check=False)
+    assert done.returncode == 0, done.stderr[-3000:]
+    rows = collect(tmp_path)
+    assert sorted(r["overrides"].split()[0] for r in rows) == ["loss=all", "loss=none", "loss=output"]
+    assert all(r["test/loss"] > 0 for r in rows)
+
+
+def test_ddp_sim_completes_a_tiny_fit(tmp_path):
+    cfg = _compose(tmp_path, *TINY, "trainer=ddp_sim", "+trainer.max_steps=1",
+                   "test=false", "+trainer.limit_val_batches=1")  # fmt: skip
+    train(cfg)
+    assert (tmp_path / "checkpoints" / "last.ckpt").is_file()
+
+
+def _fixed_input():
+    gen = torch.Generator().manual_seed(0)
+    kernel = torch.rand(1, 1, 9, 9, generator=gen)
+    return torch.rand(1, 1, 48, 48, generator=gen), kernel / kernel.sum()
+
+
+def test_checkpoint_reloads_with_defaults_and_same_outputs(tmp_path):
+    cfg = _compose(tmp_path, *TINY, "test=false")
+    train(cfg)
+    checkpoint = tmp_path / "checkpoints" / "last.ckpt"
+    reloaded = DeblurEdgeModule.load_from_checkpoint(checkpoint)  # Lightning's defaults: weights_only
+    saved = torch.load(checkpoint, weights_only=True)
+    module = build_module(cfg)
+    module.load_state_dict(saved["state_dict"])
+    module.eval()
+    reloaded.eval()
+    blurred, kernel = _fixed_input()
+    with torch.no_grad():
+        for a, b in zip(reloaded(blurred, kernel), module(blurred, kernel), strict=True):
+            torch.testing.assert_close(a, b, rtol=0, atol=0)
+    assert reloaded.hparams.loss == "all" and reloaded.hparams.model_overrides == {"num_iters": 2}
+
+
+def test_resumed_run_ends_with_the_weights_of_an_uninterrupted_one(tmp_path):
+    straight = _compose(tmp_path / "straight", *TINY, "trainer.max_epochs=2", "test=false")
+    train(straight)
+    first = _compose(tmp_path / "resumed", *TINY, "trainer.max_epochs=1", "test=false")
+    train(first)
+    last = tmp_path / "resumed" / "checkpoints" / "last.ckpt"
+    second = _compose(tmp_path / "resumed", *TINY, "trainer.max_epochs=2", "test=false", f"ckpt_path={last}")
+    train(second)
+    a = torch.load(tmp_path / "straight" / "checkpoints" / "last.ckpt", weights_only=True)["state_dict"]
+    b = torch.load(last, weights_only=True)["state_dict"]
+    assert torch.load(last, weights_only=True)["global_step"] == 4
+    for name in a:
+        torch.testing.assert_close(a[name], b[name], rtol=0, atol=0, msg=name)
+
+
+def test_unknown_loss_lists_the_valid_ones(tmp_path):
+    with pytest.raises(ValueError, match=r"loss must be one of \['none', 'output', 'all'\], got 'edges'"):
+        build_module(_compose(tmp_path, "loss.mode=edges"))
+    with pytest.raises(MissingConfigException, match="Could not find 'loss/edges'") as error:
+        _compose(tmp_path, "loss=edges")
+    assert all(name in str(error.value) for name in ("none", "output", "all"))
+
+
+def test_missing_bsds_root_says_where_it_looked(tmp_path):
+    cfg = _compose(tmp_path, "data=bsds500", f"data.root={tmp_path / 'nowhere'}")
+    with pytest.raises(FileNotFoundError, match=r"BSDS500 not found at .*nowhere.*IMUEDGE_BSDS500"):
+        instantiate(cfg.data, _convert_="all").setup("fit")
+
+
+def test_seeded_runs_are_reproducible(tmp_path):
+    L.seed_everything(0)
+    one = train(_compose(tmp_path / "a", *TINY, "test=false"))["fit"]
+    two = train(_compose(tmp_path / "b", *TINY, "test=false"))["fit"]
+    assert one["val/loss"] == two["val/loss"]

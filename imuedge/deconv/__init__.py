@@ -1,0 +1,18 @@
+"""Deconvolution: Fourier tools and the eq. (9) f-step, the framelet prior, the unrolled TLS network."""
+
+from imuedge.deconv.fft import FFTDeconv, edgetaper, fft_convolve, fft_deconv, kernel_to_otf
+from imuedge.deconv.framelets import framelet_filters, framelet_weights
+from imuedge.deconv.tls import TLS_PRESETS, TLSDeblur, TLSStage
+
+__all__ = [
+    "TLS_PRESETS",
+    "FFTDeconv",
+    "TLSDeblur",
+    "TLSStage",
+    "edgetaper",
+    "fft_convolve",
+    "fft_deconv",
+    "framelet_filters",
+    "framelet_weights",
+    "kernel_to_otf",
+]

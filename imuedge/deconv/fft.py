@@ -1,0 +1,288 @@
+"""Fourier tools of the deblurring network: OTFs, FFT convolution, edgetaper and the eq. (9) f-step.
+
+The f-step minimises, for one-channel images,
+
+    ``‖k ⊛ f − (g − u)‖² + Σ_j λ_j ‖γ_j ⊛ (f − z)‖²``,   ``λ_j = λ / Σ|γ_j|``
+
+whose minimiser under periodic boundaries is, with ``K̂`` and ``Γ̂_j`` the transfer functions,
+
+    ``F = [conj(K̂) F(g − u) + R F(z)] / [|K̂|² + R]``,   ``R = Σ_j λ_j |Γ̂_j|²``.
+
+Only ``|Γ̂_j|²`` enters, so it does not matter whether the Γ filters correlate or convolve. They are
+high-pass (``R(0) = 0``), so the mean of ``f`` always comes from the data: as ``λ → ∞`` the
+solution tends to ``z`` plus the constant that gives it the mean of ``(g − u) / Σk``.
+
+Boundaries. The FFT treats the image as periodic, while a photo is not: the mismatch between
+opposite borders rings through the whole solution. ``boundary="taper"`` (default) pads the image by
+replicating its border, then blends the padded image towards its own circular blur near the
+border (MATLAB's ``edgetaper``, as in FDN and Nan & Ji's noisy-input model, three passes), solves on
+the padded grid and crops; ``"pad"`` pads without the taper; ``"circular"`` solves on the image grid.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from imuedge._checks import check_choice, check_finite, check_int, check_same_device_dtype, check_shape, check_tensor
+from imuedge.deconv.framelets import framelet_filters, framelet_weights
+
+BOUNDARIES = ("taper", "pad", "circular")
+CONVOLUTION_BORDERS = ("circular", "replicate", "reflect")
+
+
+def _check_kernel(kernel: torch.Tensor, image: torch.Tensor, image_name: str = "image") -> None:
+    check_tensor("kernel", kernel)
+    check_shape("kernel", kernel, ("B", 1, "k", "k"))
+    check_same_device_dtype((image_name, image), ("kernel", kernel))
+    if kernel.shape[0] not in (1, image.shape[0]):
+        raise ValueError(f"kernel must have batch size 1 or {image.shape[0]}, got {kernel.shape[0]}")
+    # check_shape does not tie the two "k" sizes together: square is checked here.
+    if kernel.shape[-1] != kernel.shape[-2]:
+        raise ValueError(f"kernel must have shape (B, 1, k, k), got {tuple(kernel.shape)}")
+    if kernel.shape[-1] % 2 == 0:
+        raise ValueError(f"kernel must have odd sizes, got {tuple(kernel.shape[-2:])}")
+
+
+def _check_image(name: str, image: torch.Tensor) -> None:
+    check_tensor(name, image)
+    check_shape(name, image, ("B", "C", "H", "W"))
+
+
+def kernel_to_otf(kernel: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+    """Optical transfer function of a centred kernel on an ``H × W`` periodic grid (half spectrum).
+
+    The kernel is zero-padded to ``H × W`` and rolled so that its centre pixel ``(h // 2, w // 2)``
+    (zero offset, see :func:`imuedge.kernel_blur`) lands on pixel ``(0, 0)``; then
+    ``irfft2(rfft2(f) · otf) = f ⊛ k`` with circular boundaries and no shift.
+
+    Args:
+        kernel: ``(..., h, w)`` with odd ``h, w ≤ H, W``.
+        size: ``(H, W)``.
+
+    Returns:
+        ``(..., H, W // 2 + 1)`` complex.
+
+    Example:
+        >>> delta = torch.zeros(1, 1, 3, 3)
+        >>> delta[..., 1, 1] = 1
+        >>> kernel_to_otf(delta, (4, 4)).abs().sub(1).abs().max().item()
+        0.0
+    """
+    height, width = size
+    kh, kw = kernel.shape[-2:]
+    if kh > height or kw > width:
+        raise ValueError(f"kernel of size {(kh, kw)} does not fit a grid of size {(height, width)}")
+    padded = F.pad(kernel, (0, width - kw, 0, height - kh))
+    padded = torch.roll(padded, shifts=(-(kh // 2), -(kw // 2)), dims=(-2, -1))
+    return torch.fft.rfft2(padded)
+
+
+def _circular_convolve(image: torch.Tensor, kernel: torch.Tensor) -> torch.Tensor:
+    size = image.shape[-2:]
+    return torch.fft.irfft2(torch.fft.rfft2(image) * kernel_to_otf(kernel, size), s=size)
+
+
+def fft_convolve(image: torch.Tensor, kernel: torch.Tensor, border_type: str = "replicate") -> torch.Tensor:
+    """True convolution ``g = f ⊛ k`` computed with the FFT; fast for large kernels.
+
+    With ``"replicate"`` or ``"reflect"`` the image is padded by ``k // 2`` first, so the result
+    equals :func:`imuedge.kernel_blur` with the same ``border_type``; ``"circular"`` wraps around.
+
+    Args:
+        image: ``(B, C, H, W)``.
+        kernel: ``(B, 1, k, k)`` or ``(1, 1, k, k)``, odd ``k``.
+        border_type: ``"replicate"``, ``"reflect"`` or ``"circular"``.
+
+    Returns:
+        ``(B, C, H, W)``.
+
+    Example:
+        >>> image, kernel = torch.rand(2, 1, 16, 16), torch.full((2, 1, 5, 5), 1 / 25)
+        >>> from imuedge import kernel_blur
+        >>> torch.allclose(fft_convolve(image, kernel), kernel_blur(image, kernel, "replicate"), atol=1e-6)
+        True
+    """
+    _check_image("image", image)
+    _check_kernel(kernel, image)
+    check_choice("border_type", border_type, CONVOLUTION_BORDERS)
+    if border_type == "circular":
+        return _circular_convolve(image, kernel)
+    radius = kernel.shape[-1] // 2
+    padded = F.pad(image, (radius,) * 4, mode=border_type)
+    return _circular_convolve(padded, kernel)[..., radius:-radius, radius:-radius] if radius else padded
+
+
+def _taper_profile(projection: torch.Tensor, length: int) -> torch.Tensor:
+    # 1 − normalised circular autocorrelation of the kernel's projection on one axis, over length − 1
+    # samples with the first repeated at the end: 0 on both borders, 1 a kernel width inside.
+    spectrum = torch.fft.rfft(projection, n=length - 1)
+    power = spectrum.real.square() + spectrum.imag.square()
+    auto = torch.fft.irfft(power, n=length - 1)
+    auto = torch.cat((auto, auto[..., :1]), dim=-1)
+    return 1.0 - auto / auto.amax(dim=-1, keepdim=True)
+
+
+def edgetaper(image: torch.Tensor, kernel: torch.Tensor, num_tapers: int = 3) -> torch.Tensor:
+    """Blend the image towards its circular blur near the borders, so it becomes nearly periodic.
+
+    ``f ← α f + (1 − α) (k ⊛_circ f)``, repeated ``num_tapers`` times, with
+    ``α = w_y ⊗ w_x`` and ``w`` one minus the normalised autocorrelation of the kernel's projection
+    on each axis (MATLAB's ``edgetaper``): ``α`` is 0 on the borders and 1 farther than a kernel
+    width inside, where the image is left as it is.
+
+    Args:
+        image: ``(B, C, H, W)``, ``H, W > k``.
+        kernel: ``(B, 1, k, k)`` or ``(1, 1, k, k)``, odd ``k``.
+        num_tapers: passes of the blend.
+
+    Returns:
+        ``(B, C, H, W)``.
+
+    Example:
+        >>> out = edgetaper(torch.rand(1, 1, 32, 32), torch.full((1, 1, 5, 5), 1 / 25))
+        >>> out.shape
+        torch.Size([1, 1, 32, 32])
+    """
+    _check_image("image", image)
+    _check_kernel(kernel, image)
+    check_int("num_tapers", num_tapers, 0)
+    height, width = image.shape[-2:]
+    if min(height, width) <= kernel.shape[-1]:
+        raise ValueError(f"image of size {(height, width)} must be larger than the kernel ({kernel.shape[-1]})")
+    rows = _taper_profile(kernel.sum(dim=-1), height)  # (B, 1, H)
+    cols = _taper_profile(kernel.sum(dim=-2), width)  # (B, 1, W)
+    alpha = rows[..., :, None] * cols[..., None, :]
+    for _ in range(num_tapers):
+        image = alpha * image + (1.0 - alpha) * _circular_convolve(image, kernel)
+    return image
+
+
+def _as_batch_lambda(lam: float | torch.Tensor, reference: torch.Tensor) -> float | torch.Tensor:
+    if isinstance(lam, torch.Tensor):
+        check_tensor("lam", lam)
+        if lam.numel() not in (1, reference.shape[0]):
+            raise ValueError(f"lam must hold 1 or {reference.shape[0]} values, got shape {tuple(lam.shape)}")
+        # A value check reads the tensor back, which would split a compiled graph: eager only.
+        if not torch.compiler.is_compiling():
+            check_finite("lam", lam.detach())
+            if bool((lam.detach() <= 0).any()):
+                raise ValueError(f"lam must be > 0, got {lam.detach().flatten().tolist()}")
+        return lam.to(reference).reshape(-1, 1, 1, 1)
+    if isinstance(lam, bool) or not isinstance(lam, int | float):
+        raise TypeError(f"lam must be a float or a tensor, got {type(lam).__name__}")
+    if not 0 < lam < math.inf:
+        raise ValueError(f"lam must be finite and > 0, got {lam}")
+    return float(lam)
+
+
+def fft_deconv(
+    g: torch.Tensor,
+    kernel: torch.Tensor,
+    u: torch.Tensor | None = None,
+    z: torch.Tensor | None = None,
+    lam: float | torch.Tensor = 0.005,
+    filters: torch.Tensor | None = None,
+    boundary: str = "taper",
+    padding: int | None = None,
+    num_tapers: int = 3,
+) -> torch.Tensor:
+    """The closed-form f-step of eq. (9), solved in Fourier (module docstring).
+
+    Args:
+        g: ``(B, C, H, W)`` blurred image (``C = 1`` in the network; channels are solved alike).
+        kernel: ``(B, 1, k, k)`` or ``(1, 1, k, k)``, odd ``k``, centre = zero offset.
+        u: kernel-error correction, shape of ``g``; ``None`` means 0.
+        z: prior image, shape of ``g``; ``None`` means 0.
+        lam: ``λ > 0``, a float or a tensor of 1 or ``B`` values (may require grad).
+        filters: ``(J, h, w)`` high-pass filters; ``None`` = the eight framelets. Each is weighted
+            by ``1 / Σ|γ_j|``.
+        boundary: ``"taper"`` (replicate padding + edgetaper), ``"pad"`` (padding only) or
+            ``"circular"``.
+        padding: pixels added on each side for ``"taper"``/``"pad"``; ``None`` = the kernel size.
+        num_tapers: edgetaper passes for ``"taper"``.
+
+    Returns:
+        ``(B, C, H, W)`` estimate ``f``.
+
+    Example:
+        >>> from imuedge import kernel_blur
+        >>> sharp, kernel = torch.rand(1, 1, 32, 32), torch.full((1, 1, 3, 3), 1 / 9)
+        >>> blurred = kernel_blur(sharp, kernel, border_type="circular")
+        >>> f = fft_deconv(blurred, kernel, z=sharp, lam=1e6, boundary="circular")
+        >>> (f - sharp).abs().max().item() < 1e-3
+        True
+    """
+    _check_image("g", g)
+    _check_kernel(kernel, g, "g")
+    for name, value in (("u", u), ("z", z)):
+        if value is not None:
+            check_tensor(name, value)
+            check_shape(name, value, tuple(g.shape))
+            check_same_device_dtype(("g", g), (name, value))
+    check_choice("boundary", boundary, BOUNDARIES)
+    check_int("num_tapers", num_tapers, 0)
+    lam_b = _as_batch_lambda(lam, g)
+    if filters is None:
+        filters = framelet_filters(include_lowpass=False, dtype=g.dtype, device=g.device)
+    else:
+        check_tensor("filters", filters)
+        check_shape("filters", filters, ("J", "h", "w"))
+        check_same_device_dtype(("g", g), ("filters", filters))
+    height, width = g.shape[-2:]
+    data = g if u is None else g - u
+    if boundary == "circular":
+        pad = 0
+        prior = z
+    else:
+        pad = kernel.shape[-1] if padding is None else check_int("padding", padding, kernel.shape[-1] // 2)
+        data = F.pad(data, (pad,) * 4, mode="replicate")
+        if boundary == "taper":
+            data = edgetaper(data, kernel, num_tapers=num_tapers)
+        prior = None if z is None else F.pad(z, (pad,) * 4, mode="replicate")
+    size = data.shape[-2:]
+    otf = kernel_to_otf(kernel, size)
+    filter_otf = kernel_to_otf(filters, size)
+    weights = framelet_weights(filters).reshape(-1, 1, 1)
+    # R = Σ_j λ_j |Γ̂_j|²: only the power of each filter matters.
+    regulariser = lam_b * (weights * (filter_otf.real.square() + filter_otf.imag.square())).sum(0)
+    numerator = otf.conj() * torch.fft.rfft2(data)
+    if prior is not None:
+        numerator = numerator + regulariser * torch.fft.rfft2(prior)
+    denominator = otf.real.square() + otf.imag.square() + regulariser
+    estimate = torch.fft.irfft2(numerator / denominator, s=size)
+    if pad:
+        estimate = estimate[..., pad : pad + height, pad : pad + width]
+    return estimate
+
+
+class FFTDeconv(nn.Module):
+    """Module form of :func:`fft_deconv` with a fixed ``λ`` and boundary handling.
+
+    Shape:
+        ``forward(g (B, C, H, W), kernel (B, 1, k, k), u=None, z=None)`` → ``(B, C, H, W)``.
+    """
+
+    def __init__(self, lam: float = 0.005, boundary: str = "taper", padding: int | None = None, num_tapers: int = 3):
+        super().__init__()
+        if not isinstance(lam, int | float) or isinstance(lam, bool) or not lam > 0:
+            raise ValueError(f"lam must be a float > 0, got {lam!r}")
+        check_choice("boundary", boundary, BOUNDARIES)
+        check_int("num_tapers", num_tapers, 0)
+        if padding is not None:
+            check_int("padding", padding, 0)
+        self.lam = float(lam)
+        self.boundary = boundary
+        self.padding = padding
+        self.num_tapers = num_tapers
+
+    def forward(
+        self, g: torch.Tensor, kernel: torch.Tensor, u: torch.Tensor | None = None, z: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        return fft_deconv(g, kernel, u, z, self.lam, None, self.boundary, self.padding, self.num_tapers)
+
+    def extra_repr(self) -> str:
+        return f"lam={self.lam}, boundary={self.boundary!r}, padding={self.padding}, num_tapers={self.num_tapers}"

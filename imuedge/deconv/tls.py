@@ -1,0 +1,189 @@
+"""The unrolled TLS deblurring network (paper §3.2 and Algorithm 1 steps 6–9; Nan & Ji 2020).
+
+``f⁰`` is the f-step of eq. (9) with ``z = u = 0`` and ``λ⁽⁰⁾``; then each of the ``N`` stages
+computes, from the previous estimate ``f``,
+
+* ``z = DnCNN(f)`` (eq. 10, the prior image),
+* ``u = DualPathUNet(g − k̂ ⊛ f, f)`` (eq. 11, the kernel-error correction),
+* ``f ← fft_deconv(g, k̂, u, z, λ⁽ᵗ⁾)`` (eq. 9),
+
+with its own weights. :class:`TLSDeblur` returns every estimate ``[f⁰, f¹, …, f^N]`` as a Python
+list, so the losses of eqs. (12)–(14) can weight each stage; ``torch.stack(out, 1)`` gives a
+``(B, N + 1, 1, H, W)`` tensor.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import torch
+from torch import nn
+
+from imuedge._checks import check_choice, check_int, check_shape, check_tensor
+from imuedge.deconv.fft import BOUNDARIES, _check_kernel, fft_convolve, fft_deconv
+from imuedge.nets import DnCNN, DualPathUNet
+
+#: Size presets. ``paper``: the sizes of the paper and Nan & Ji (17-layer, 64-channel DnCNN,
+#: DP-UNet widths 64-128-256-256), for a GPU. ``small``: a network that trains on 2 CPU cores
+#: (see ``experiments/benchmark_model.py`` for its measured cost).
+TLS_PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {"denoiser_depth": 17, "denoiser_width": 64, "unet_widths": (64, 128, 256, 256)},
+    "small": {"denoiser_depth": 5, "denoiser_width": 16, "unet_widths": (8, 16, 32, 32)},
+}
+
+
+def _check_lambda(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+        raise ValueError(f"{name} must be a number > 0, got {value!r}")
+    return float(value)
+
+
+def _residual_border(boundary: str) -> str:
+    # The residual g − k ⊛ f uses the border model the f-step assumes: periodic, or replicated.
+    return "circular" if boundary == "circular" else "replicate"
+
+
+class TLSStage(nn.Module):
+    """One TLS iteration: ``z`` from the denoiser, ``u`` from the corrector, then the f-step.
+
+    Any networks with the same call signatures fit: ``denoiser(f) → z`` and
+    ``corrector(residual, f) → u``, all ``(B, 1, H, W)``.
+
+    Args:
+        denoiser: z-step network, e.g. :class:`imuedge.DnCNN`.
+        corrector: u-step network, e.g. :class:`imuedge.DualPathUNet`.
+        lam: ``λ⁽ᵗ⁾`` of the f-step (0.5 in the paper).
+        boundary, padding, num_tapers: boundary handling of :func:`imuedge.deconv.fft_deconv`.
+
+    Shape:
+        ``forward(blurred (B, 1, H, W), kernel (B, 1, k, k), estimate (B, 1, H, W))`` → ``(B, 1, H, W)``.
+
+    Example:
+        >>> from imuedge.nets import DnCNN, DualPathUNet
+        >>> stage = TLSStage(DnCNN(depth=3, width=4), DualPathUNet(widths=(2, 2, 2, 2)))
+        >>> g, k = torch.rand(1, 1, 32, 32), torch.full((1, 1, 5, 5), 1 / 25)
+        >>> stage(g, k, g).shape
+        torch.Size([1, 1, 32, 32])
+    """
+
+    def __init__(
+        self,
+        denoiser: nn.Module,
+        corrector: nn.Module,
+        lam: float = 0.5,
+        boundary: str = "taper",
+        padding: int | None = None,
+        num_tapers: int = 3,
+    ):
+        super().__init__()
+        check_choice("boundary", boundary, BOUNDARIES)
+        check_int("num_tapers", num_tapers, 0)
+        self.denoiser = denoiser
+        self.corrector = corrector
+        self.lam = _check_lambda("lam", lam)
+        self.boundary = boundary
+        self.padding = padding
+        self.num_tapers = num_tapers
+
+    def forward(self, blurred: torch.Tensor, kernel: torch.Tensor, estimate: torch.Tensor) -> torch.Tensor:
+        check_tensor("blurred", blurred)
+        check_shape("blurred", blurred, ("B", 1, "H", "W"))
+        check_tensor("estimate", estimate)
+        check_shape("estimate", estimate, tuple(blurred.shape))
+        _check_kernel(kernel, blurred, "blurred")
+        z = self.denoiser(estimate)
+        residual = blurred - fft_convolve(estimate, kernel, _residual_border(self.boundary))
+        u = self.corrector(residual, estimate)
+        return fft_deconv(blurred, kernel, u, z, self.lam, None, self.boundary, self.padding, self.num_tapers)
+
+    def extra_repr(self) -> str:
+        return f"lam={self.lam}, boundary={self.boundary!r}"
+
+
+class TLSDeblur(nn.Module):
+    """The unrolled TLS network of the paper: ``forward(blurred, kernel) → [f⁰, …, f^N]``.
+
+    Args:
+        num_iters: ``N`` learned stages (4 in the paper).
+        lambdas: ``(λ⁽⁰⁾, λ)``: ``λ⁽⁰⁾`` for the initial f-step and ``λ`` for every stage (paper:
+            ``(0.005, 0.5)``), or ``N + 1`` values, one per f-step.
+        denoiser_depth, denoiser_width: :class:`imuedge.DnCNN` sizes per stage.
+        unet_widths: :class:`imuedge.DualPathUNet` encoder widths per stage.
+        batch_norm: batch normalisation in both networks.
+        residual_denoiser: DnCNN residual learning (``z = f − net(f)``).
+        boundary, padding, num_tapers: boundary handling of every f-step (see
+            :mod:`imuedge.deconv.fft`).
+
+    Shape:
+        ``blurred (B, 1, H, W)``, ``kernel (B, 1, k, k)`` or ``(1, 1, k, k)`` → a list of ``N + 1``
+        tensors ``(B, 1, H, W)``; the last is the output. ``H, W ≥ 8``. Grayscale only: convert RGB
+        first, e.g. with :func:`kornia.color.rgb_to_grayscale`.
+
+    Example:
+        >>> net = TLSDeblur.from_preset("small", num_iters=2)
+        >>> estimates = net(torch.rand(1, 1, 32, 32), torch.full((1, 1, 5, 5), 1 / 25))
+        >>> len(estimates), estimates[-1].shape
+        (3, torch.Size([1, 1, 32, 32]))
+    """
+
+    def __init__(
+        self,
+        num_iters: int = 4,
+        lambdas: Sequence[float] = (0.005, 0.5),
+        denoiser_depth: int = 17,
+        denoiser_width: int = 64,
+        unet_widths: Sequence[int] = (64, 128, 256, 256),
+        batch_norm: bool = True,
+        residual_denoiser: bool = True,
+        boundary: str = "taper",
+        padding: int | None = None,
+        num_tapers: int = 3,
+    ):
+        super().__init__()
+        check_int("num_iters", num_iters, 0)
+        check_choice("boundary", boundary, BOUNDARIES)
+        check_int("num_tapers", num_tapers, 0)
+        lambdas = tuple(lambdas)
+        if len(lambdas) == 2:
+            lambdas = (lambdas[0],) + (lambdas[1],) * num_iters
+        if len(lambdas) != num_iters + 1:
+            raise ValueError(f"lambdas must hold 2 or num_iters + 1 = {num_iters + 1} values, got {len(lambdas)}")
+        self.lambdas = tuple(_check_lambda("lambdas", value) for value in lambdas)
+        self.num_iters = num_iters
+        self.boundary = boundary
+        self.padding = padding
+        self.num_tapers = num_tapers
+        self.stages = nn.ModuleList(
+            TLSStage(
+                DnCNN(depth=denoiser_depth, width=denoiser_width, batch_norm=batch_norm, residual=residual_denoiser),
+                DualPathUNet(widths=unet_widths, batch_norm=batch_norm),
+                lam=lam,
+                boundary=boundary,
+                padding=padding,
+                num_tapers=num_tapers,
+            )
+            for lam in self.lambdas[1:]
+        )
+
+    @classmethod
+    def from_preset(cls, name: str, **overrides: Any) -> TLSDeblur:
+        """Build a preset of :data:`TLS_PRESETS` (``"paper"`` or ``"small"``), with any argument overridden."""
+        check_choice("name", name, tuple(TLS_PRESETS))
+        return cls(**{**TLS_PRESETS[name], **overrides})
+
+    def forward(self, blurred: torch.Tensor, kernel: torch.Tensor) -> list[torch.Tensor]:
+        check_tensor("blurred", blurred)
+        check_shape("blurred", blurred, ("B", 1, "H", "W"))
+        _check_kernel(kernel, blurred, "blurred")
+        estimate = fft_deconv(
+            blurred, kernel, None, None, self.lambdas[0], None, self.boundary, self.padding, self.num_tapers
+        )
+        estimates = [estimate]
+        for stage in self.stages:
+            estimate = stage(blurred, kernel, estimate)
+            estimates.append(estimate)
+        return estimates
+
+    def extra_repr(self) -> str:
+        return f"num_iters={self.num_iters}, lambdas={self.lambdas}, boundary={self.boundary!r}"

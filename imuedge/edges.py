@@ -1,0 +1,212 @@
+"""Canny edge head (paper §3.3): a soft, differentiable edge probability and the binary Canny map.
+
+Both come from :func:`kornia.filters.canny`. Its non-maximum-suppressed (NMS) gradient magnitude
+``m`` is differentiable with respect to the image; its binary edge map (thresholds + hysteresis)
+is not. The trainable output is therefore
+
+    ``p = sigmoid((m − threshold) / temperature)``
+
+per pixel: close to 1 on a suppressed-magnitude ridge well above ``threshold``, and
+``sigmoid(−threshold / temperature)`` (small) off the ridges, where ``m = 0``. The binary map, for
+evaluation, is Kornia's own, at the same blur and thresholds.
+
+Units. Kornia 0.9 thresholds compare against the **unnormalised** Sobel magnitude of the
+blurred image: an axis-aligned ramp of slope ``s`` reads ``8 |s|``, and a unit step in a [0, 1]
+image reads about 2.59 after the default 5 × 5, σ = 1 blur. So a step of contrast ``c`` reads about
+``2.59 c``; the defaults (low 0.2, high 0.5, soft threshold 0.35, temperature 0.1) keep steps of
+contrast above about 0.08 (low) / 0.19 (high), and the soft probability crosses ½ at
+contrast ≈ 0.135.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from kornia.filters import canny
+from torch import nn
+
+from imuedge._checks import check_shape, check_tensor
+
+
+def _check_image(image: torch.Tensor) -> None:
+    check_tensor("image", image)
+    check_shape("image", image, ("B", "C", "H", "W"))
+    if image.shape[1] not in (1, 3):
+        raise ValueError(f"image must have 1 or 3 channels (RGB is converted to gray), got {image.shape[1]}")
+
+
+def _as_sigma(sigma: object) -> tuple[float, float] | torch.Tensor:
+    # Kornia's canny takes a tuple or a tensor only: a list (or a Hydra ListConfig) raises there.
+    if isinstance(sigma, torch.Tensor):
+        return sigma
+    if isinstance(sigma, int | float) and not isinstance(sigma, bool):
+        values = (float(sigma), float(sigma))
+    elif not isinstance(sigma, str) and (isinstance(sigma, Sequence) or hasattr(sigma, "__iter__")):
+        values = tuple(float(value) for value in sigma)  # type: ignore[union-attr]
+    else:
+        raise TypeError(f"sigma must be a number, a pair or a tensor, got {type(sigma).__name__}")
+    if len(values) != 2 or min(values) <= 0:
+        raise ValueError(f"sigma must be two values > 0 (sigma_y, sigma_x), got {values}")
+    return values
+
+
+def _as_kernel_size(kernel_size: object) -> tuple[int, int]:
+    values = (kernel_size, kernel_size) if isinstance(kernel_size, int) else tuple(kernel_size)  # type: ignore[arg-type]
+    if len(values) != 2 or any(isinstance(v, bool) or not isinstance(v, int) or v < 1 or v % 2 == 0 for v in values):
+        raise ValueError(f"kernel_size must be an odd int or a pair of odd ints, got {kernel_size!r}")
+    return values  # type: ignore[return-value]
+
+
+def _check_thresholds(low_threshold: float, high_threshold: float) -> None:
+    if not 0 < low_threshold <= high_threshold:
+        raise ValueError(
+            f"low_threshold must satisfy 0 < low_threshold <= high_threshold, got low_threshold={low_threshold}, "
+            f"high_threshold={high_threshold} (Kornia 0.9 units: a unit step reads about 2.59)"
+        )
+
+
+def _check_soft(threshold: float, temperature: float) -> None:
+    if not threshold >= 0:
+        raise ValueError(f"threshold must be >= 0, got {threshold}")
+    if not temperature > 0:
+        raise ValueError(f"temperature must be > 0, got {temperature}")
+
+
+def canny_edge_logits(
+    image: torch.Tensor,
+    threshold: float = 0.35,
+    temperature: float = 0.1,
+    kernel_size: int | tuple[int, int] = (5, 5),
+    sigma: float | tuple[float, float] | torch.Tensor = (1.0, 1.0),
+    eps: float = 1e-6,
+) -> torch.Tensor:
+    """Logits ``(m − threshold) / temperature`` of the soft Canny edge probability.
+
+    Args:
+        image: ``(B, 1, H, W)`` or RGB ``(B, 3, H, W)`` in [0, 1].
+        threshold: NMS magnitude where the probability is ½, Kornia 0.9 units (module docstring).
+        temperature: width of the sigmoid, same units.
+        kernel_size, sigma: the Gaussian blur before the Sobel gradient (``sigma`` as
+            ``(sigma_y, sigma_x)``; a list is accepted and converted).
+        eps: inside the magnitude's square root, as in :func:`kornia.filters.canny`.
+
+    Returns:
+        ``(B, 1, H, W)``.
+    """
+    _check_image(image)
+    _check_soft(threshold, temperature)
+    # The magnitude does not depend on the thresholds; hysteresis=False skips the eager tracking loop.
+    magnitude, _ = canny(image, 1.0, 1.0, _as_kernel_size(kernel_size), _as_sigma(sigma), hysteresis=False, eps=eps)
+    return (magnitude - threshold) / temperature
+
+
+def canny_edge_probability(
+    image: torch.Tensor,
+    threshold: float = 0.35,
+    temperature: float = 0.1,
+    kernel_size: int | tuple[int, int] = (5, 5),
+    sigma: float | tuple[float, float] | torch.Tensor = (1.0, 1.0),
+    eps: float = 1e-6,
+) -> torch.Tensor:
+    """Soft, differentiable edge probability ``sigmoid((m − threshold) / temperature)``.
+
+    Args: as :func:`canny_edge_logits`.
+
+    Returns:
+        ``(B, 1, H, W)`` in (0, 1).
+
+    Example:
+        >>> image = torch.zeros(1, 1, 16, 16)
+        >>> image[..., 8:] = 1.0  # a vertical unit step: NMS magnitude ≈ 2.59 on one column
+        >>> p = canny_edge_probability(image)
+        >>> round(p[0, 0, 8, 7].item(), 3), round(p[0, 0, 8, 2].item(), 3)
+        (1.0, 0.029)
+    """
+    return torch.sigmoid(canny_edge_logits(image, threshold, temperature, kernel_size, sigma, eps))
+
+
+class CannyEdgeHead(nn.Module):
+    """Canny on a deblurred image: soft probability for training, binary edges for evaluation.
+
+    Args:
+        low_threshold, high_threshold: hysteresis thresholds of the binary map, Kornia 0.9 units
+            (a unit step reads about 2.59; module docstring). ``0 < low ≤ high``.
+        threshold: where the soft probability is ½; ``None`` = ``(low + high) / 2``.
+        temperature: sigmoid width of the soft probability, same units.
+        kernel_size, sigma: Gaussian blur of :func:`kornia.filters.canny` (``sigma`` is stored as
+            a tuple, so a list or a Hydra ListConfig works).
+        hysteresis: hysteresis tracking for the binary map.
+        eps: as in :func:`kornia.filters.canny`.
+
+    Shape:
+        ``forward(image (B, 1 or 3, H, W))`` → soft probability ``(B, 1, H, W)``;
+        :meth:`logits` the same before the sigmoid; :meth:`binary` → Kornia's edges ``(B, 1, H, W)``
+        in {0, 1}, without gradient; :meth:`detect` → ``(probability, edges)`` from one Canny pass.
+
+    Example:
+        >>> head = CannyEdgeHead()
+        >>> image = torch.rand(2, 3, 32, 32, requires_grad=True)
+        >>> head(image).sum().backward()
+        >>> image.grad.shape, head.binary(image).unique().tolist() in ([0.0, 1.0], [0.0], [1.0])
+        (torch.Size([2, 3, 32, 32]), True)
+    """
+
+    def __init__(
+        self,
+        low_threshold: float = 0.2,
+        high_threshold: float = 0.5,
+        threshold: float | None = None,
+        temperature: float = 0.1,
+        kernel_size: int | tuple[int, int] = (5, 5),
+        sigma: float | tuple[float, float] | torch.Tensor = (1.0, 1.0),
+        hysteresis: bool = True,
+        eps: float = 1e-6,
+    ):
+        super().__init__()
+        _check_thresholds(low_threshold, high_threshold)
+        threshold = 0.5 * (low_threshold + high_threshold) if threshold is None else threshold
+        _check_soft(threshold, temperature)
+        self.low_threshold = float(low_threshold)
+        self.high_threshold = float(high_threshold)
+        self.threshold = float(threshold)
+        self.temperature = float(temperature)
+        self.kernel_size = _as_kernel_size(kernel_size)
+        self.sigma = _as_sigma(sigma)
+        self.hysteresis = bool(hysteresis)
+        self.eps = float(eps)
+
+    def logits(self, image: torch.Tensor) -> torch.Tensor:
+        return canny_edge_logits(image, self.threshold, self.temperature, self.kernel_size, self.sigma, self.eps)
+
+    def forward(self, image: torch.Tensor) -> torch.Tensor:
+        return torch.sigmoid(self.logits(image))
+
+    def _canny(self, image: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        _check_image(image)
+        return canny(
+            image,
+            self.low_threshold,
+            self.high_threshold,
+            self.kernel_size,
+            self.sigma,
+            hysteresis=self.hysteresis,
+            eps=self.eps,
+        )
+
+    @torch.no_grad()
+    def binary(self, image: torch.Tensor) -> torch.Tensor:
+        """Kornia's Canny edges at this head's settings, ``(B, 1, H, W)`` in {0, 1}."""
+        return self._canny(image)[1]
+
+    def detect(self, image: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(soft probability, binary edges)`` from a single Canny pass."""
+        magnitude, edges = self._canny(image)
+        return torch.sigmoid((magnitude - self.threshold) / self.temperature), edges.detach()
+
+    def extra_repr(self) -> str:
+        return (
+            f"low_threshold={self.low_threshold}, high_threshold={self.high_threshold}, threshold={self.threshold}, "
+            f"temperature={self.temperature}, kernel_size={self.kernel_size}, sigma={self.sigma}, "
+            f"hysteresis={self.hysteresis}"
+        )

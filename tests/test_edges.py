@@ -1,0 +1,153 @@
+"""CannyEdgeHead: soft probability on Kornia's NMS magnitude, binary edges equal to Kornia's, units, bad input."""
+
+from __future__ import annotations
+
+import doctest
+
+import pytest
+import torch
+from helpers import textured_image
+from kornia.filters import canny
+from omegaconf import OmegaConf
+
+import imuedge.edges as edges_module
+from imuedge.edges import CannyEdgeHead, canny_edge_logits, canny_edge_probability
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    # Small tensors: OpenMP hand-offs dominate, and on the shared 2-core machine a second
+    # (spinning) thread made these tests up to 10x slower (same results).
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)
+
+
+def _step(contrast: float, size: int = 24, dtype=torch.float64) -> torch.Tensor:
+    image = torch.full((1, 1, size, size), 0.2, dtype=dtype)
+    image[..., size // 2 :] += contrast
+    return image
+
+
+def test_soft_output_gradcheck_float64():
+    gen = torch.Generator().manual_seed(0)
+    for channels in (1, 3):
+        image = torch.rand(1, channels, 10, 11, generator=gen, dtype=torch.float64, requires_grad=True)
+        head = CannyEdgeHead(temperature=0.5)
+        assert torch.autograd.gradcheck(head, (image,))
+
+
+@pytest.mark.parametrize(
+    ("low", "high", "kernel_size", "sigma", "hysteresis"),
+    [(0.2, 0.5, (5, 5), (1.0, 1.0), True), (0.05, 0.1, 3, (0.8, 1.5), True), (0.3, 0.9, (7, 7), (2.0, 2.0), False)],
+)
+@pytest.mark.parametrize("channels", [1, 3])
+def test_binary_edges_equal_kornia_canny_at_the_same_settings(low, high, kernel_size, sigma, hysteresis, channels):
+    image = textured_image(48, seed=4).expand(2, channels, 48, 48).clone()
+    image[1] = image[1].flip(-1)
+    head = CannyEdgeHead(low, high, kernel_size=kernel_size, sigma=sigma, hysteresis=hysteresis)
+    magnitude, expected = canny(image, low, high, kernel_size, sigma, hysteresis)
+    edges = head.binary(image)
+    assert torch.equal(edges, expected)
+    assert 0 < edges.sum() < edges.numel()  # a non-trivial map
+    # The soft output is the sigmoid of the same NMS magnitude.
+    soft = head(image)
+    torch.testing.assert_close(soft, torch.sigmoid((magnitude - head.threshold) / head.temperature))
+    probability, binary = head.detect(image)
+    torch.testing.assert_close(probability, soft)
+    assert torch.equal(binary, expected)
+
+
+def test_unit_step_reads_2_59_and_soft_values_are_analytic():
+    head = CannyEdgeHead()
+    logits = head.logits(_step(1.0))
+    magnitude = logits * head.temperature + head.threshold
+    ridge = magnitude[0, 0, 12]
+    assert ridge.max().item() == pytest.approx(2.587, abs=0.01)  # Kornia 0.9 units
+    assert int((ridge > 0).sum()) == 1  # NMS keeps one column
+    probability = head(_step(1.0))
+    off_ridge = torch.sigmoid(torch.tensor(-head.threshold / head.temperature, dtype=torch.float64))
+    torch.testing.assert_close(probability[0, 0, :, 3], off_ridge.expand(24))  # flat region: m = 0
+    assert probability[0, 0, 12].max().item() > 0.999
+
+
+def test_soft_probability_crosses_one_half_at_the_documented_contrast():
+    # Default threshold 0.35 ≈ 2.59 × 0.135: weaker steps stay below ½, stronger ones go above.
+    head = CannyEdgeHead()
+    assert head.threshold == pytest.approx(0.35)
+    assert head(_step(0.11)).max().item() < 0.5
+    assert head(_step(0.16)).max().item() > 0.5
+    assert head.binary(_step(0.07)).sum().item() == 0  # below the low threshold (≈ 0.08 contrast)
+    assert head.binary(_step(0.25)).sum().item() > 0  # above the high threshold (≈ 0.19 contrast)
+
+
+def test_functional_equals_module_and_rgb_is_converted_to_gray():
+    image = torch.rand(2, 3, 20, 20)
+    head = CannyEdgeHead(threshold=0.4, temperature=0.2)
+    torch.testing.assert_close(head(image), canny_edge_probability(image, 0.4, 0.2))
+    torch.testing.assert_close(head.logits(image), canny_edge_logits(image, 0.4, 0.2))
+    gray = 0.299 * image[:, :1] + 0.587 * image[:, 1:2] + 0.114 * image[:, 2:]
+    torch.testing.assert_close(head(image), head(gray), atol=1e-5, rtol=0)
+
+
+def test_sigma_given_as_list_or_listconfig_works():
+    image = torch.rand(1, 1, 16, 16)
+    reference = CannyEdgeHead(sigma=(1.2, 0.7))
+    for sigma in ([1.2, 0.7], OmegaConf.create([1.2, 0.7])):
+        head = CannyEdgeHead(sigma=sigma)
+        assert head.sigma == (1.2, 0.7)
+        torch.testing.assert_close(head(image), reference(image))
+        assert torch.equal(head.binary(image), reference.binary(image))
+    assert CannyEdgeHead(sigma=1.5).sigma == (1.5, 1.5)
+
+
+def test_binary_map_carries_no_gradient_and_soft_does():
+    image = torch.rand(1, 1, 16, 16, requires_grad=True)
+    head = CannyEdgeHead()
+    assert not head.binary(image).requires_grad
+    probability, edges = head.detect(image)
+    assert probability.requires_grad and not edges.requires_grad
+
+
+def test_device_and_dtype(device, dtype):
+    image = torch.rand(2, 1, 16, 16, device=device, dtype=dtype)
+    head = CannyEdgeHead()
+    assert head(image).dtype == dtype and head(image).device.type == device.type
+    assert head.binary(image).dtype == dtype
+
+
+def test_repr_lists_the_settings():
+    text = repr(CannyEdgeHead(0.1, 0.3))
+    assert "low_threshold=0.1" in text and "threshold=0.2" in text and "sigma=(1.0, 1.0)" in text
+
+
+def test_bad_input_names_the_argument():
+    head = CannyEdgeHead()
+    with pytest.raises(ValueError, match="^image must have 1 or 3 channels"):
+        head(torch.rand(1, 2, 8, 8))
+    with pytest.raises(ValueError, match="^image must have shape"):
+        head(torch.rand(8, 8))
+    with pytest.raises(TypeError, match="^image must be a torch.Tensor"):
+        head.binary([[0.0]])
+    with pytest.raises(ValueError, match="^low_threshold must satisfy"):
+        CannyEdgeHead(0.5, 0.2)
+    with pytest.raises(ValueError, match="^low_threshold must satisfy"):
+        CannyEdgeHead(0.0, 0.2)
+    with pytest.raises(ValueError, match="^temperature must be > 0"):
+        CannyEdgeHead(temperature=0.0)
+    with pytest.raises(ValueError, match="^threshold must be >= 0"):
+        canny_edge_probability(torch.rand(1, 1, 8, 8), threshold=-1.0)
+    with pytest.raises(ValueError, match="^kernel_size must be an odd int"):
+        CannyEdgeHead(kernel_size=4)
+    with pytest.raises(ValueError, match="^sigma must be two values > 0"):
+        CannyEdgeHead(sigma=(1.0, 1.0, 1.0))
+    with pytest.raises(TypeError, match="^sigma must be a number"):
+        CannyEdgeHead(sigma=None)
+    with pytest.raises(TypeError, match="^sigma must be a number"):
+        CannyEdgeHead(sigma="12")
+
+
+def test_docstring_examples():
+    result = doctest.testmod(edges_module, optionflags=doctest.ELLIPSIS)
+    assert result.attempted > 0 and result.failed == 0

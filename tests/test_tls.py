@@ -1,0 +1,233 @@
+"""TLSStage / TLSDeblur: the unrolled graph, N + 1 estimates, gradients, presets, drop-in training, compile."""
+
+from __future__ import annotations
+
+import doctest
+
+import kornia
+import pytest
+import torch
+from helpers import textured_image
+from torch import nn
+
+import imuedge.deconv.tls as tls_module
+from imuedge import kernel_blur
+from imuedge.deconv import TLS_PRESETS, TLSDeblur, TLSStage, fft_deconv
+from imuedge.edges import CannyEdgeHead
+from imuedge.losses import DeblurLoss, ImageLoss
+from imuedge.nets import DnCNN, DualPathUNet
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    # Small tensors: OpenMP hand-offs dominate, and on the shared 2-core machine a second
+    # (spinning) thread made this file 10x slower (60 s against 6 s, same results).
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)
+
+
+def _box(size: int = 5, batch: int = 1, dtype=torch.float32) -> torch.Tensor:
+    return torch.full((batch, 1, size, size), 1.0 / size**2, dtype=dtype)
+
+
+def _line_kernel(length: int = 7, batch: int = 1) -> torch.Tensor:
+    kernel = torch.zeros(batch, 1, length, length)
+    kernel[:, 0, length // 2, : length // 2 + 1] = 1.0  # a horizontal smear ending at the centre
+    return kernel / kernel.sum(dim=(-2, -1), keepdim=True)
+
+
+def _tiny(num_iters: int = 4, **overrides) -> TLSDeblur:
+    sizes = {"denoiser_depth": 3, "denoiser_width": 4, "unet_widths": (2, 4, 4, 4)}
+    return TLSDeblur(num_iters=num_iters, **{**sizes, **overrides})
+
+
+def test_returns_n_plus_one_estimates_of_the_input_shape():
+    torch.manual_seed(0)
+    net = TLSDeblur.from_preset("small")
+    blurred = torch.rand(2, 1, 24, 28)
+    estimates = net(blurred, _line_kernel(7, batch=2))
+    assert isinstance(estimates, list) and len(estimates) == net.num_iters + 1 == 5
+    assert all(e.shape == blurred.shape and e.dtype == blurred.dtype for e in estimates)
+    assert len(_tiny(num_iters=2)(blurred, _box())) == 3
+
+
+def test_the_unrolled_graph_is_algorithm_1():
+    torch.manual_seed(0)
+    net = _tiny(num_iters=2).eval()
+    blurred, kernel = textured_image(24, seed=5), _line_kernel()
+    estimates = net(blurred, kernel)
+    # f⁰: the f-step with z = u = 0 and λ⁽⁰⁾.
+    torch.testing.assert_close(estimates[0], fft_deconv(blurred, kernel, lam=0.005))
+    with torch.no_grad():
+        for index, stage in enumerate(net.stages):
+            previous = estimates[index]
+            z = stage.denoiser(previous)
+            # The residual by direct convolution (kernel_blur), not by the stage's FFT route.
+            u = stage.corrector(blurred - kernel_blur(previous, kernel, border_type="replicate"), previous)
+            expected = fft_deconv(blurred, kernel, u, z, lam=0.5)
+            torch.testing.assert_close(estimates[index + 1], expected, atol=1e-5, rtol=0)
+
+
+def test_gradients_reach_every_parameter():
+    torch.manual_seed(0)
+    net = TLSDeblur.from_preset("small")
+    blurred = torch.rand(2, 1, 16, 16)
+    ImageLoss()(net(blurred, _line_kernel()), torch.rand(2, 1, 16, 16)).backward()
+    names = [n for n, _ in net.named_parameters()]
+    assert len(names) > 0 and any(n.startswith("stages.3.") for n in names)
+    missing = [n for n, p in net.named_parameters() if p.grad is None or not bool((p.grad != 0).any())]
+    assert not missing
+
+
+def test_every_stage_has_its_own_weights():
+    net = _tiny(num_iters=3)
+    pointers = [{p.data_ptr() for p in stage.parameters()} for stage in net.stages]
+    assert all(a.isdisjoint(b) for i, a in enumerate(pointers) for b in pointers[i + 1 :])
+    first = [s.denoiser.body[0].weight for s in net.stages]
+    assert not torch.equal(first[0], first[1])  # independently initialised
+
+
+def test_presets_and_the_paper_architecture():
+    with torch.device("meta"):  # sizes only: skips the (slow on CPU) orthogonal initialisation
+        paper, default = TLSDeblur.from_preset("paper"), TLSDeblur()
+    stage = paper.stages[0]
+    assert isinstance(stage.denoiser, DnCNN) and stage.denoiser.depth == 17 and stage.denoiser.width == 64
+    assert isinstance(stage.corrector, DualPathUNet) and stage.corrector.widths == (64, 128, 256, 256)
+    assert paper.num_iters == 4 and paper.lambdas == (0.005, 0.5, 0.5, 0.5, 0.5)
+    # 4 stages × (DnCNN 556,097 + DP-UNet 5,983,169), see test_nets for the per-net counts.
+    assert sum(p.numel() for p in paper.parameters()) == 4 * (556_097 + 5_979_841) == 26_143_752
+    assert sum(p.numel() for p in default.parameters()) == 26_143_752  # the defaults are the paper's
+    small = TLSDeblur.from_preset("small", num_iters=2, lambdas=(0.01, 0.2))
+    assert small.num_iters == 2 and small.lambdas == (0.01, 0.2, 0.2)
+    assert small.stages[0].denoiser.width == TLS_PRESETS["small"]["denoiser_width"]
+    assert sum(p.numel() for p in TLSDeblur.from_preset("small").parameters()) == 406_440
+
+
+def test_lambdas_per_stage():
+    net = _tiny(num_iters=2, lambdas=(0.01, 0.2, 0.4))
+    assert [s.lam for s in net.stages] == [0.2, 0.4]
+    blurred = torch.rand(1, 1, 16, 16)
+    torch.testing.assert_close(net(blurred, _box())[0], fft_deconv(blurred, _box(), lam=0.01))
+
+
+def test_batched_kernels_match_single_items():
+    torch.manual_seed(0)
+    net = _tiny(num_iters=2).eval()  # eval: batch norm must not mix the items
+    blurred = torch.rand(2, 1, 20, 20)
+    kernels = torch.cat((_line_kernel(), _box(7)))
+    both = net(blurred, kernels)
+    for i in range(2):
+        single = net(blurred[i : i + 1], kernels[i : i + 1])
+        torch.testing.assert_close(both[-1][i : i + 1], single[-1], atol=1e-5, rtol=0)
+
+
+def test_stage_accepts_any_networks_with_the_same_signature():
+    class ZeroCorrector(nn.Module):
+        def forward(self, residual, image):
+            return torch.zeros_like(image)
+
+    stage = TLSStage(nn.Identity(), ZeroCorrector(), lam=0.3, boundary="circular")
+    blurred, estimate = torch.rand(1, 1, 16, 16), torch.rand(1, 1, 16, 16)
+    torch.testing.assert_close(
+        stage(blurred, _box(), estimate), fft_deconv(blurred, _box(), None, estimate, 0.3, None, "circular")
+    )
+    assert "boundary='circular'" in repr(stage)
+
+
+def test_device_and_dtype(device, dtype):
+    net = _tiny(num_iters=1).to(device=device, dtype=dtype)
+    out = net(torch.rand(1, 1, 16, 16, device=device, dtype=dtype), _box(dtype=dtype).to(device))
+    assert out[-1].dtype == dtype and out[-1].device.type == device.type
+
+
+class _DeblurThenEdges(nn.Module):
+    """A user pipeline: RGB → gray (Kornia) → TLSDeblur → soft edges of every estimate."""
+
+    def __init__(self):
+        super().__init__()
+        self.gray = kornia.color.RgbToGrayscale()
+        self.deblur = TLSDeblur.from_preset("small", num_iters=2)
+        self.edges = nn.Sequential(kornia.filters.GaussianBlur2d((3, 3), (0.5, 0.5)), CannyEdgeHead(temperature=0.2))
+
+    def forward(self, rgb: torch.Tensor, kernel: torch.Tensor) -> list[torch.Tensor]:
+        return self.deblur(self.gray(rgb), kernel)
+
+
+def test_drop_in_pipeline_with_kornia_ops_trains():
+    torch.manual_seed(0)
+    model = _DeblurThenEdges()
+    sharp_gray = torch.cat([textured_image(32, seed=s) for s in range(2)])
+    sharp = sharp_gray.expand(2, 3, 32, 32) * torch.tensor([1.0, 0.9, 0.8]).view(1, 3, 1, 1)
+    kernel = _line_kernel(7, batch=2)
+    blurred = kornia.augmentation.ColorJitter(0.05, p=1.0)(kernel_blur(sharp, kernel)).clamp(0, 1)
+    edges = CannyEdgeHead().binary(sharp_gray)  # ground truth from the sharp image
+    loss_fn = DeblurLoss("all", head=model.edges, image_weight=1.0)  # a Sequential: scored as probabilities
+    optimizer = torch.optim.Adam(model.parameters(), lr=3e-3)
+    losses = []
+    for _ in range(6):
+        estimates = model(blurred, kernel)
+        loss = loss_fn(estimates, kornia.color.rgb_to_grayscale(sharp), edges)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        losses.append(loss.item())
+    assert all(torch.isfinite(torch.tensor(losses)))
+    assert losses[-1] < losses[0]
+    probability = model.edges(model(blurred, kernel)[-1])
+    assert probability.shape == (2, 1, 32, 32) and 0 < probability.min() and probability.max() < 1
+
+
+def test_dynamo_captures_tls_deblur_in_one_graph():
+    net = _tiny(num_iters=1)
+    explanation = torch._dynamo.explain(net)(torch.rand(1, 1, 16, 16), _box())
+    assert explanation.graph_break_count == 0 and explanation.graph_count == 1
+
+
+@pytest.mark.slow
+@pytest.mark.filterwarnings("ignore:Torchinductor does not support code generation for complex")
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")
+def test_torch_compile_inductor_matches_eager_forward_and_backward():
+    torch.manual_seed(0)
+    net = _tiny(num_iters=2)
+    blurred, kernel = torch.rand(2, 1, 24, 24), _line_kernel()
+    compiled = torch.compile(net, fullgraph=True)
+    eager_out = net(blurred, kernel)
+    sum(o.square().sum() for o in eager_out).backward()
+    eager_grads = torch.cat([p.grad.flatten() for p in net.parameters()])
+    net.zero_grad()
+    compiled_out = compiled(blurred, kernel)
+    sum(o.square().sum() for o in compiled_out).backward()
+    compiled_grads = torch.cat([p.grad.flatten() for p in net.parameters()])
+    for a, b in zip(compiled_out, eager_out, strict=True):
+        torch.testing.assert_close(a, b, atol=1e-4, rtol=1e-4)
+    scale = eager_grads.abs().max().item()
+    torch.testing.assert_close(compiled_grads, eager_grads, atol=1e-3 * scale, rtol=1e-3)
+
+
+def test_bad_input_names_the_argument():
+    net = _tiny(num_iters=1)
+    with pytest.raises(ValueError, match="^blurred must have shape"):
+        net(torch.rand(1, 3, 16, 16), _box())
+    with pytest.raises(ValueError, match="^kernel must have odd"):
+        net(torch.rand(1, 1, 16, 16), torch.full((1, 1, 4, 4), 1 / 16))
+    with pytest.raises(ValueError, match="^kernel must have batch size"):
+        net(torch.rand(2, 1, 16, 16), _box(batch=3))
+    with pytest.raises(ValueError, match="^lambdas must hold 2 or num_iters"):
+        TLSDeblur(num_iters=3, lambdas=(0.1, 0.2, 0.3))
+    with pytest.raises(ValueError, match="^lambdas must be a number > 0"):
+        _tiny(lambdas=(0.005, -0.5))
+    with pytest.raises(ValueError, match=r"^name must be one of \['paper', 'small'\], got 'huge'"):
+        TLSDeblur.from_preset("huge")
+    with pytest.raises(ValueError, match="^boundary must be one of"):
+        _tiny(boundary="periodic")
+    with pytest.raises(ValueError, match="^estimate must have shape"):
+        net.stages[0](torch.rand(1, 1, 16, 16), _box(), torch.rand(1, 1, 16, 8))
+    with pytest.raises(ValueError, match="^lam must be a number > 0"):
+        TLSStage(nn.Identity(), nn.Identity(), lam=0)
+
+
+def test_docstring_examples():
+    result = doctest.testmod(tls_module, optionflags=doctest.ELLIPSIS)
+    assert result.attempted > 0 and result.failed == 0

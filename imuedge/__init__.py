@@ -19,6 +19,12 @@ _EXPORTS = {
                          "project_points"],
     "imuedge.kernels": ["IMUToKernel", "imu_to_kernel", "kernel_from_homographies"],
     "imuedge.blur": ["HomographyBlur", "homography_blur", "kernel_blur"],
+    "imuedge.deconv": ["TLSDeblur", "TLSStage", "TLS_PRESETS", "FFTDeconv", "fft_deconv", "fft_convolve", "edgetaper",
+                       "kernel_to_otf", "framelet_filters", "framelet_weights"],
+    "imuedge.nets": ["DnCNN", "DualPathUNet"],
+    "imuedge.edges": ["CannyEdgeHead", "canny_edge_probability", "canny_edge_logits"],
+    "imuedge.losses": ["DeblurLoss", "ImageLoss", "EdgeLoss"],
+    "imuedge.lit": ["DeblurEdgeModule"],
 }  # fmt: skip
 _WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
 __all__ = sorted(_WHERE)

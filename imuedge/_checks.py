@@ -28,8 +28,13 @@ def check_shape(name: str, value: torch.Tensor, shape: Sequence[int | str]) -> N
     expected = "(" + ", ".join(str(s) for s in shape) + ")"
     if value.dim() != len(shape):
         raise ValueError(f"{name} must have shape {expected}, got {tuple(value.shape)}")
+    named: dict[str, int] = {}
     for size, want in zip(value.shape, shape, strict=True):
-        if isinstance(want, int) and size != want:
+        if isinstance(want, int):
+            matches = size == want
+        else:
+            matches = named.setdefault(want, size) == size
+        if not matches:
             raise ValueError(f"{name} must have shape {expected}, got {tuple(value.shape)}")
 
 

@@ -192,3 +192,11 @@ def test_bad_input_names_the_argument(change, error, match):
     change(args)
     with pytest.raises(error, match=match):
         imu_to_homographies(**args)
+
+
+def test_check_shape_matches_repeated_size_names():
+    from imuedge._checks import check_shape
+
+    check_shape("kernel", torch.zeros(2, 1, 5, 5), ("B", 1, "k", "k"))
+    with pytest.raises(ValueError, match=r"kernel must have shape \(B, 1, k, k\), got \(2, 1, 5, 3\)"):
+        check_shape("kernel", torch.zeros(2, 1, 5, 3), ("B", 1, "k", "k"))

@@ -4,10 +4,11 @@ It is built from primitive hyperparameters only (preset names, numbers, plain di
 checkpoint reloads with Lightning's defaults (``torch.load(weights_only=True)``):
 ``DeblurEdgeModule.load_from_checkpoint(path)``.
 
-Logged metrics: ``train/loss``; ``val/loss``, ``val/psnr`` (last stage, dB), ``val/edge_f`` (a
+Logged metrics: ``train/loss``; ``val/loss``, ``val/psnr`` (last stage, dB; ``val/psnr_blurred`` for
+the input), ``val/edge_f`` (a
 quick pixel F-measure of the binary Canny edges of the last stage with a 2-pixel tolerance
-against the ground truth; not the BSDS benchmark, which ``imuedge.metrics`` implements) and the
-same under ``test/``. On each validation epoch an example panel (blurred, every stage, sharp,
+against the ground truth; not the BSDS benchmark, which ``imuedge.metrics`` implements;
+``val/edge_f_blurred`` for the input) and the same under ``test/``. On each validation epoch an example panel (blurred, every stage, sharp,
 soft edges of the output, ground-truth edges) is written as a PNG under ``<run>/panels`` and,
 with a TensorBoard logger, logged as an image.
 """
@@ -100,6 +101,8 @@ class DeblurEdgeModule(L.LightningModule):
                 self.log(f"{stage}/psnr_blurred", blurred_psnr, batch_size=size, sync_dist=True)
                 edges = self.edge_head.binary(estimates[-1].clamp(0, 1))
                 self.log(f"{stage}/edge_f", tolerant_f_measure(edges, batch["edges"]), batch_size=size, sync_dist=True)
+                reference = tolerant_f_measure(self.edge_head.binary(batch["blurred"]), batch["edges"])
+                self.log(f"{stage}/edge_f_blurred", reference, batch_size=size, sync_dist=True)
         return loss, estimates
 
     def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:

@@ -164,3 +164,28 @@ def test_seeded_runs_are_reproducible(tmp_path):
     one = train(_compose(tmp_path / "a", *TINY, "test=false"))["fit"]
     two = train(_compose(tmp_path / "b", *TINY, "test=false"))["fit"]
     assert one["val/loss"] == two["val/loss"]
+
+
+def test_predict_writes_deblurred_images_and_edges(tmp_path):
+    import cv2
+    import numpy as np
+
+    from imuedge.cli.predict import main as predict_main
+
+    train(_compose(tmp_path / "run", *TINY, "test=false"))
+    images, kernels, out = tmp_path / "images", tmp_path / "kernels", tmp_path / "out"
+    images.mkdir()
+    kernels.mkdir()
+    blurred, kernel = _fixed_input()
+    cv2.imwrite(str(images / "shot.png"), (blurred[0, 0].numpy() * 255).astype(np.uint8))
+    np.save(kernels / "shot.npy", kernel[0, 0].numpy())
+    predict_main(["--ckpt", str(tmp_path / "run" / "checkpoints" / "last.ckpt"), "--images", str(images),
+                  "--kernels", str(kernels), "--out", str(out)])  # fmt: skip
+    for suffix in ("deblurred", "edges", "edge_probability"):
+        written = cv2.imread(str(out / f"shot_{suffix}.png"), cv2.IMREAD_UNCHANGED)
+        assert written.shape == (48, 48)
+    assert set(np.unique(cv2.imread(str(out / "shot_edges.png"), 0))) <= {0, 255}
+    (kernels / "shot.npy").unlink()
+    with pytest.raises(SystemExit):
+        predict_main(["--ckpt", str(tmp_path / "run" / "checkpoints" / "last.ckpt"), "--images", str(images),
+                      "--kernels", str(kernels), "--out", str(out)])  # fmt: skip

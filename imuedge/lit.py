@@ -4,13 +4,13 @@ It is built from primitive hyperparameters only (preset names, numbers, plain di
 checkpoint reloads with Lightning's defaults (``torch.load(weights_only=True)``):
 ``DeblurEdgeModule.load_from_checkpoint(path)``.
 
-Logged metrics: ``train/loss``; ``val/loss``, ``val/psnr`` (last stage, dB; ``val/psnr_blurred`` for
-the input), ``val/edge_f`` (a
+Logged metrics: ``train/loss``; ``val/loss``, ``val/psnr`` (last stage, dB), ``val/edge_f`` (a
 quick pixel F-measure of the binary Canny edges of the last stage with a 2-pixel tolerance
-against the ground truth; not the BSDS benchmark, which ``imuedge.metrics`` implements;
-``val/edge_f_blurred`` for the input) and the same under ``test/``. On each validation epoch an example panel (blurred, every stage, sharp,
-soft edges of the output, ground-truth edges) is written as a PNG under ``<run>/panels`` and,
-with a TensorBoard logger, logged as an image.
+against the ground truth; not the BSDS benchmark, which ``imuedge.metrics`` implements),
+``val/psnr_blurred`` and ``val/edge_f_blurred`` (the same for the input), and all of them under
+``test/``. On each validation epoch an example panel (blurred, every stage, sharp, soft edges of
+the output, ground-truth edges) is written as a PNG under ``<run>/panels`` and, with a
+TensorBoard logger, logged as an image.
 """
 
 from __future__ import annotations

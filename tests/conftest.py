@@ -21,3 +21,13 @@ def device(request) -> torch.device:
 @pytest.fixture(params=[torch.float32, torch.float64], ids=["float32", "float64"])
 def dtype(request) -> torch.dtype:
     return request.param
+
+
+@pytest.fixture
+def one_thread():
+    """Run a test on one torch thread: for small tensors OpenMP hand-offs dominate, and on a busy
+    2-core machine a second, spinning thread made such tests up to 10× slower."""
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)

@@ -15,15 +15,7 @@ from imuedge import imu_to_kernel, kernel_blur, pinhole_intrinsics
 from imuedge.deconv import FFTDeconv, edgetaper, fft_convolve, fft_deconv, framelet_filters, kernel_to_otf
 from imuedge.imu import constant_motion_trace
 
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    # Small tensors: OpenMP hand-offs dominate, and on the shared 2-core machine a second
-    # (spinning) thread made these tests up to 10x slower (same results).
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(previous)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def _psnr(a: torch.Tensor, b: torch.Tensor) -> float:

@@ -13,15 +13,7 @@ from omegaconf import OmegaConf
 import imuedge.edges as edges_module
 from imuedge.edges import CannyEdgeHead, canny_edge_logits, canny_edge_probability
 
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    # Small tensors: OpenMP hand-offs dominate, and on the shared 2-core machine a second
-    # (spinning) thread made these tests up to 10x slower (same results).
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(previous)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def _step(contrast: float, size: int = 24, dtype=torch.float64) -> torch.Tensor:

@@ -17,15 +17,7 @@ from imuedge.edges import CannyEdgeHead
 from imuedge.losses import DeblurLoss, ImageLoss
 from imuedge.nets import DnCNN, DualPathUNet
 
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    # Small tensors: OpenMP hand-offs dominate, and on the shared 2-core machine a second
-    # (spinning) thread made this file 10x slower (60 s against 6 s, same results).
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(previous)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def _box(size: int = 5, batch: int = 1, dtype=torch.float32) -> torch.Tensor:

@@ -6,9 +6,11 @@ it measures, in one run on this machine:
 * data only: training items per second from ``BlurEdgeDataModule`` with 0 and 2 workers;
 * model only: training steps per second of the small ``TLSDeblur`` (forward, MSE on every stage,
   backward, Adam) on one fixed batch of 4;
-* both: steps per second when the same loop is fed live by the DataModule with 2 workers.
+* both: steps per second when the same loop is fed live by the DataModule, with 0 and 2 workers.
 
-Data is not the bottleneck when "both" runs at the model-only rate (ratio ≈ 1). Run
+Data is not the bottleneck when "both" runs at the model-only rate (ratio ≈ 1). On 2 cores the
+worker processes compete with the training process for the same cores, so in-process loading
+(0 workers) can be the faster choice there. Run
 ``python experiments/benchmark_data.py [--steps 30]``; the table is printed and written to
 ``experiments/results/data_benchmark.{md,json}``.
 """
@@ -56,24 +58,25 @@ def _train_step(net, optimizer, batch) -> None:
     optimizer.step()
 
 
-def _step_rates(source: str, steps: int) -> tuple[float, float]:
+def _step_rates(source: str, steps: int) -> tuple[float, float, float]:
+    """Training steps/s on a fixed batch, then fed live with 0 and with 2 workers."""
     torch.manual_seed(0)
     net = TLSDeblur.from_preset("small")
     optimizer = torch.optim.Adam(net.parameters(), lr=1e-4)
-    loader = _module(source, 2).train_dataloader()
-    iterator = iter(loader)
-    fixed = next(iterator)
+    fixed = next(iter(_module(source, 0).train_dataloader()))
     _train_step(net, optimizer, fixed)  # warm-up
     start = time.perf_counter()
     for _ in range(steps):
         _train_step(net, optimizer, fixed)
-    model_only = steps / (time.perf_counter() - start)
-    next(iterator)
-    start = time.perf_counter()
-    for _ in range(steps):
-        _train_step(net, optimizer, next(iterator))
-    live = steps / (time.perf_counter() - start)
-    return model_only, live
+    rates = [steps / (time.perf_counter() - start)]
+    for workers in (0, 2):
+        iterator = iter(_module(source, workers).train_dataloader())
+        next(iterator)
+        start = time.perf_counter()
+        for _ in range(steps):
+            _train_step(net, optimizer, next(iterator))
+        rates.append(steps / (time.perf_counter() - start))
+    return rates[0], rates[1], rates[2]
 
 
 def run(steps: int) -> list[dict]:
@@ -82,16 +85,17 @@ def run(steps: int) -> list[dict]:
     for source in sources:
         data0 = _data_rate(source, 0, steps)
         data2 = _data_rate(source, 2, steps)
-        model_only, live = _step_rates(source, steps)
+        model_only, live0, live2 = _step_rates(source, steps)
         rows.append(
             {
                 "source": source,
                 "data_items_per_s_0_workers": round(data0, 1),
                 "data_items_per_s_2_workers": round(data2, 1),
                 "model_items_per_s": round(4 * model_only, 1),
-                "live_items_per_s": round(4 * live, 1),
-                "live_over_model": round(live / model_only, 2),
-                "data_over_model": round(data2 / (4 * model_only), 2),
+                "live_items_per_s_0_workers": round(4 * live0, 1),
+                "live_items_per_s_2_workers": round(4 * live2, 1),
+                "live_over_model_0_workers": round(live0 / model_only, 2),
+                "live_over_model_2_workers": round(live2 / model_only, 2),
             }
         )
     return rows

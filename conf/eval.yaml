@@ -1,0 +1,37 @@
+# imuedge-eval: score one method on a synthetic test set with the BSDS boundary benchmark and add
+# its row to a results folder (table, PR curves of every row, an example panel).
+#   imuedge-eval method=blurred                       # embedded dead-leaves test split
+#   imuedge-eval data=bsds500 method=hl               # the paper's test set (200 images)
+#   imuedge-eval data=bsds500 data.error_level=2 data.kernel_size=129 method=wiener
+#   imuedge-eval method=checkpoint checkpoint=logs/train/runs/<date>/checkpoints/last.ckpt name=ours
+#   imuedge-eval -m method=sharp,blurred,wiener,hl    # several rows in one go
+defaults:
+  - data: deadleaves
+  - imu: handshake
+  - _self_
+
+method: blurred               # sharp | blurred | wiener | hl | checkpoint
+checkpoint: null              # a DeblurEdgeModule .ckpt, for method=checkpoint
+name: ${method}               # the row's name in the results table
+split: test
+limit: null                   # score only the first N images (null: all)
+nthresh: 99
+workers: 2                    # benchmark worker processes
+edge_scale: 2.59              # NMS magnitude of a unit step: edge map = magnitude / edge_scale
+align:
+  max_shift: 10
+  subpixel: true
+  border: 15
+options:                      # per-method settings
+  wiener: {nsr: 0.01}
+  hl: {}
+results_dir: results/${data.source}_level${data.error_level}
+
+hydra:
+  run:
+    dir: outputs/eval/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: multirun/eval/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false

@@ -1,0 +1,288 @@
+"""Hyper-Laplacian non-blind deconvolution (Krishnan & Fergus, NIPS 2009), the sparse-prior baseline.
+
+The estimate minimises, with ``∂_x, ∂_y`` the circular forward differences ``[1, −1]``,
+
+    ``(λ/2) ‖k ⊛ f − g‖² + Σ_{i ∈ {x, y}} Σ_pixels |∂_i f|^α``,
+
+by half-quadratic splitting: auxiliary gradients ``w_i`` and a weight ``β`` give
+
+    ``(λ/2) ‖k ⊛ f − g‖² + (β/2) Σ_i ‖w_i − ∂_i f‖² + Σ_i |w_i|^α``,
+
+minimised alternately over ``w`` and ``f`` while ``β`` grows from ``beta_init`` by ``beta_rate``
+as long as ``β < beta_max`` (1, 2√2, … 256: six values), ``inner_iters`` alternations each.
+
+* **w-step** (per pixel, separable): ``w = argmin_w |w|^α + (β/2)(w − v)²`` with ``v = ∂_i f``, see
+  :func:`hyper_laplacian_prox`.
+* **f-step** (quadratic, solved by the FFT):
+  ``F̂ = [conj(K̂) Ĝ + (β/λ) F(∂_xᵀ w_x + ∂_yᵀ w_y)] / [|K̂|² + (β/λ)(|∂̂_x|² + |∂̂_y|²)]``.
+
+``f`` starts at ``g``. Images are in [0, 1]; the default ``λ = 2000`` is the value the notes confirm
+for [0, 1] intensities (``example.py`` of the ``mingyang-tu/fastdeconv-deblur`` port, with
+``α = 2/3``). Scaling the image by ``s`` scales the data term by ``s²`` and the prior by ``s^α``,
+so the same result on ``[0, 255]`` needs ``λ · 255^(α − 2)``. A larger ``λ`` trusts the data more
+(less noise removal); roughly ``λ ∝ 1 / σ²`` for noise std ``σ``.
+
+Boundaries follow :func:`imuedge.deconv.fft_deconv`: ``"taper"`` (default) pads by replicating the
+border by the kernel size, applies three :func:`imuedge.deconv.edgetaper` passes, solves on the
+padded (periodic) grid and crops; ``"pad"`` skips the taper; ``"circular"`` solves on the image grid.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from imuedge._checks import check_choice, check_int, check_tensor
+from imuedge.deconv.fft import BOUNDARIES, _as_batch_lambda, _check_image, _check_kernel, edgetaper, kernel_to_otf
+
+_TWO_THIRDS = 2.0 / 3.0
+_NEWTON_ITERS = 30
+_NUM_TAPERS = 3  # as fft_deconv's default
+
+
+def _check_positive(name: str, value: object, above: float = 0.0) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise TypeError(f"{name} must be a float, got {type(value).__name__}")
+    if not above < value < math.inf:
+        raise ValueError(f"{name} must be finite and > {above}, got {value}")
+    return float(value)
+
+
+def _check_alpha(alpha: object) -> float:
+    if isinstance(alpha, bool) or not isinstance(alpha, int | float):
+        raise TypeError(f"alpha must be a float, got {type(alpha).__name__}")
+    if not 0 < alpha <= 1:
+        raise ValueError(f"alpha must be in (0, 1], got {alpha}")
+    return float(alpha)
+
+
+def _prox_two_thirds(v: torch.Tensor, beta: float) -> torch.Tensor:
+    # For w > 0 the stationarity condition (2/3) w^(-1/3) = β (v − w) becomes, with s = w^(1/3),
+    # the depressed quartic s⁴ − |v| s + c = 0, c = 2 / (3β) (the paper's quartic in w, cubed out).
+    # Ferrari: (s² + m)² = 2m s² + |v| s + m² − c is a perfect square when m solves the resolvent
+    # cubic m³ − c m − v² / 8 = 0 (its largest root is > 0); then s² − a s + m − |v| / (2a) = 0 with
+    # a = √(2m), whose larger root s = (a + √(2|v|/a − a²)) / 2 is the local minimum in w.
+    mag = v.abs()
+    c = 2.0 / (3.0 * beta)
+    q = mag.square() / 16.0
+    r3 = (c / 3.0) ** 1.5
+    disc3 = q.square() - (c / 3.0) ** 3
+    # One real root (disc3 ≥ 0): Cardano, written as u + (c/3)/u to avoid cancellation.
+    u = (q + disc3.clamp_min(0.0).sqrt()).pow(1.0 / 3.0)
+    m_cardano = u + (c / 3.0) / u
+    # Three real roots: the largest, trigonometric form.
+    m_trig = 2.0 * math.sqrt(c / 3.0) * torch.cos(torch.acos((q / r3).clamp(-1.0, 1.0)) / 3.0)
+    m = torch.where(disc3 >= 0, m_cardano, m_trig)
+    a = (2.0 * m).sqrt()
+    disc = 2.0 * mag / a - a.square()
+    s = 0.5 * (a + disc.clamp_min(0.0).sqrt())
+    w = s.pow(3)
+    # The local minimum must exist and beat w = 0, whose cost is (β/2) v².
+    better = s.square() + 0.5 * beta * (w - mag).square() < 0.5 * beta * mag.square()
+    return torch.where((disc >= 0) & better, torch.sign(v) * w, torch.zeros_like(v))
+
+
+def _prox_newton(v: torch.Tensor, beta: float, alpha: float) -> torch.Tensor:
+    # h(w) = α w^(α−1) + β (w − |v|) is convex and increasing right of its larger root r₂ < |v|, so
+    # Newton from w = |v| decreases monotonically to r₂; a step to w ≤ 0 or a point of h' ≤ 0 means
+    # there is no root (the cost is then increasing on w > 0 and w = 0 wins).
+    mag = v.abs()
+    tiny = torch.finfo(v.dtype).tiny
+    w = mag.clone()
+    alive = mag > 0
+    for _ in range(_NEWTON_ITERS):
+        safe = w.clamp_min(tiny)
+        grad = alpha * safe.pow(alpha - 1.0) + beta * (safe - mag)
+        curv = alpha * (alpha - 1.0) * safe.pow(alpha - 2.0) + beta
+        step = safe - grad / curv
+        alive = alive & (curv > 0) & (step > 0)
+        w = torch.where(alive, step, torch.zeros_like(w))
+    cost = w.pow(alpha) + 0.5 * beta * (w - mag).square()
+    better = alive & (cost < 0.5 * beta * mag.square())
+    return torch.where(better, torch.sign(v) * w, torch.zeros_like(v))
+
+
+def hyper_laplacian_prox(v: torch.Tensor, beta: float, alpha: float = _TWO_THIRDS) -> torch.Tensor:
+    """The w-step: elementwise ``argmin_w |w|^α + (β/2)(w − v)²``.
+
+    ``α = 2/3`` is solved in closed form: the paper's quartic in ``w``, rewritten in
+    ``s = w^(1/3)`` as the depressed quartic ``s⁴ − |v| s + 2/(3β) = 0``, has its roots from Ferrari's
+    resolvent cubic (no lookup table); the root is kept when it beats ``w = 0``. ``α = 1`` is soft
+    thresholding. Any other ``α ∈ (0, 1)`` uses 30 Newton steps on the stationarity condition from
+    ``w = v`` (slower; exact to rounding except right at the threshold).
+
+    Args:
+        v: tensor of any shape (the gradients ``∂_i f``).
+        beta: splitting weight ``β > 0``.
+        alpha: exponent in ``(0, 1]``.
+
+    Returns:
+        ``w``, the shape of ``v``; ``sign(w) = sign(v)`` and ``|w| < |v|`` or ``w = 0``.
+
+    Example:
+        >>> hyper_laplacian_prox(torch.tensor([0.0, 0.05, 1.0]), beta=8.0)
+        tensor([0.0000, 0.0000, 0.9141])
+    """
+    check_tensor("v", v)
+    beta = _check_positive("beta", beta)
+    alpha = _check_alpha(alpha)
+    if math.isclose(alpha, _TWO_THIRDS, rel_tol=0.0, abs_tol=1e-12):
+        return _prox_two_thirds(v, beta)
+    if alpha == 1.0:
+        return torch.sign(v) * (v.abs() - 1.0 / beta).clamp_min(0.0)
+    return _prox_newton(v, beta, alpha)
+
+
+def _grad(f: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    # Circular forward differences f(x + 1) − f(x) and f(y + 1) − f(y).
+    return f.roll(-1, dims=-1) - f, f.roll(-1, dims=-2) - f
+
+
+def _grad_adjoint(wx: torch.Tensor, wy: torch.Tensor) -> torch.Tensor:
+    return wx.roll(1, dims=-1) - wx + wy.roll(1, dims=-2) - wy
+
+
+def _difference_power(size: tuple[int, int], reference: torch.Tensor) -> torch.Tensor:
+    # |∂̂_x|² + |∂̂_y|² of the forward differences above, as true-convolution kernels centred at (1, 1).
+    filters = torch.zeros(2, 3, 3, dtype=reference.dtype, device=reference.device)
+    filters[0, 1, 0], filters[0, 1, 1] = 1.0, -1.0  # f(x + 1) − f(x)
+    filters[1, 0, 1], filters[1, 1, 1] = 1.0, -1.0  # f(y + 1) − f(y)
+    otf = kernel_to_otf(filters, size)
+    return (otf.real.square() + otf.imag.square()).sum(0)
+
+
+def _beta_schedule(beta_init: float, beta_rate: float, beta_max: float) -> list[float]:
+    betas, beta = [], beta_init
+    while beta < beta_max:
+        betas.append(beta)
+        beta *= beta_rate
+    return betas
+
+
+def hyper_laplacian_deconv(
+    blurred: torch.Tensor,
+    kernel: torch.Tensor,
+    lam: float | torch.Tensor = 2e3,
+    alpha: float = _TWO_THIRDS,
+    beta_init: float = 1.0,
+    beta_rate: float = 2.0 * math.sqrt(2.0),
+    beta_max: float = 256.0,
+    inner_iters: int = 1,
+    boundary: str = "taper",
+) -> torch.Tensor:
+    """Krishnan & Fergus hyper-Laplacian deconvolution with the kernel known (module docstring).
+
+    Args:
+        blurred: ``(B, C, H, W)`` blurred image in [0, 1]; channels are solved alike.
+        kernel: ``(B, 1, k, k)`` or ``(1, 1, k, k)``, odd ``k``, sum 1, for ``g = f ⊛ k``.
+        lam: data weight ``λ > 0`` (default ``2000``, for [0, 1] images), a float or a tensor of
+            1 or ``B`` values.
+        alpha: prior exponent in ``(0, 1]``; ``2/3`` (default) has a closed-form w-step, ``1`` is
+            soft thresholding, others use Newton (:func:`hyper_laplacian_prox`).
+        beta_init, beta_rate, beta_max: continuation ``β ← β · beta_rate`` while ``β < beta_max``
+            (needs ``beta_init < beta_max`` and ``beta_rate > 1``).
+        inner_iters: w/f alternations per ``β``.
+        boundary: ``"taper"`` (replicate padding + edgetaper), ``"pad"`` or ``"circular"``.
+
+    Returns:
+        ``(B, C, H, W)`` estimate of the sharp image (not clipped).
+
+    Example:
+        >>> from imuedge import kernel_blur
+        >>> sharp, kernel = torch.rand(1, 1, 32, 32), torch.full((1, 1, 3, 3), 1 / 9)
+        >>> hyper_laplacian_deconv(kernel_blur(sharp, kernel), kernel).shape
+        torch.Size([1, 1, 32, 32])
+    """
+    _check_image("blurred", blurred)
+    _check_kernel(kernel, blurred, "blurred")
+    check_choice("boundary", boundary, BOUNDARIES)
+    lam_b = _as_batch_lambda(lam, blurred)
+    alpha = _check_alpha(alpha)
+    beta_init = _check_positive("beta_init", beta_init)
+    beta_rate = _check_positive("beta_rate", beta_rate, above=1.0)
+    beta_max = _check_positive("beta_max", beta_max, above=beta_init)
+    check_int("inner_iters", inner_iters, 1)
+
+    height, width = blurred.shape[-2:]
+    data, pad = blurred, 0
+    if boundary != "circular":
+        pad = kernel.shape[-1]  # fft_deconv's default padding
+        data = F.pad(blurred, (pad,) * 4, mode="replicate")
+        if boundary == "taper":
+            data = edgetaper(data, kernel, num_tapers=_NUM_TAPERS)
+    size = (data.shape[-2], data.shape[-1])
+    otf = kernel_to_otf(kernel, size)
+    data_numerator = otf.conj() * torch.fft.rfft2(data)
+    kernel_power = otf.real.square() + otf.imag.square()
+    difference_power = _difference_power(size, data)
+
+    estimate = data
+    for beta in _beta_schedule(beta_init, beta_rate, beta_max):
+        ratio = beta / lam_b
+        denominator = kernel_power + ratio * difference_power
+        for _ in range(inner_iters):
+            gx, gy = _grad(estimate)
+            wx, wy = hyper_laplacian_prox(gx, beta, alpha), hyper_laplacian_prox(gy, beta, alpha)
+            numerator = data_numerator + ratio * torch.fft.rfft2(_grad_adjoint(wx, wy))
+            estimate = torch.fft.irfft2(numerator / denominator, s=size)
+    if pad:
+        estimate = estimate[..., pad : pad + height, pad : pad + width]
+    return estimate
+
+
+class HyperLaplacianDeconv(nn.Module):
+    """Module form of :func:`hyper_laplacian_deconv` with fixed parameters.
+
+    Args:
+        lam, alpha, beta_init, beta_rate, beta_max, inner_iters, boundary: as in
+            :func:`hyper_laplacian_deconv` (``lam`` a float here).
+
+    Shape:
+        ``forward(blurred (B, C, H, W), kernel (B, 1, k, k))`` → ``(B, C, H, W)``.
+
+    Example:
+        >>> HyperLaplacianDeconv()(torch.rand(2, 1, 32, 32), torch.full((1, 1, 5, 5), 1 / 25)).shape
+        torch.Size([2, 1, 32, 32])
+    """
+
+    def __init__(
+        self,
+        lam: float = 2e3,
+        alpha: float = _TWO_THIRDS,
+        beta_init: float = 1.0,
+        beta_rate: float = 2.0 * math.sqrt(2.0),
+        beta_max: float = 256.0,
+        inner_iters: int = 1,
+        boundary: str = "taper",
+    ):
+        super().__init__()
+        self.lam = _check_positive("lam", lam)
+        self.alpha = _check_alpha(alpha)
+        self.beta_init = _check_positive("beta_init", beta_init)
+        self.beta_rate = _check_positive("beta_rate", beta_rate, above=1.0)
+        self.beta_max = _check_positive("beta_max", beta_max, above=self.beta_init)
+        self.inner_iters = check_int("inner_iters", inner_iters, 1)
+        check_choice("boundary", boundary, BOUNDARIES)
+        self.boundary = boundary
+
+    def forward(self, blurred: torch.Tensor, kernel: torch.Tensor) -> torch.Tensor:
+        return hyper_laplacian_deconv(
+            blurred,
+            kernel,
+            self.lam,
+            self.alpha,
+            self.beta_init,
+            self.beta_rate,
+            self.beta_max,
+            self.inner_iters,
+            self.boundary,
+        )
+
+    def extra_repr(self) -> str:
+        return (
+            f"lam={self.lam}, alpha={self.alpha:.4g}, beta_init={self.beta_init}, beta_rate={self.beta_rate:.4g}, "
+            f"beta_max={self.beta_max}, inner_iters={self.inner_iters}, boundary={self.boundary!r}"
+        )

@@ -1,0 +1,79 @@
+"""``imuedge-eval``: one results row (ODS, OIS, AP, R50, PSNR) per method, over ``conf/eval.yaml``.
+
+See :mod:`imuedge.evaluation` for the protocol. Writes into ``results_dir``: ``<name>.json`` (row
+and curves), ``results.{md,csv}`` (every row of the folder), ``pr_curves.png`` (every row) and
+``<name>_example.png`` (the first test image: blurred, estimate, edge maps).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import hydra
+import matplotlib
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from imuedge.data.synthetic import SyntheticBlurDataset
+from imuedge.evaluation import evaluate_method, load_summaries, make_method, write_row
+from imuedge.io import atomic_path
+from imuedge.metrics import plot_pr_curves
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+DATASET_KEYS = ("source", "root", "imu", "error_level", "seed", "kernel_size", "num_poses", "noise_std",
+                "edge_rule", "image_size")  # fmt: skip
+
+
+def build_dataset(cfg: DictConfig) -> SyntheticBlurDataset:
+    data = OmegaConf.to_container(cfg.data, resolve=True)
+    settings = {key: data[key] for key in DATASET_KEYS}
+    if data["source"] == "deadleaves":
+        settings["length"] = (data.get("lengths") or {}).get(cfg.split)
+    return SyntheticBlurDataset(split=cfg.split, channels=1, **settings)
+
+
+def _example_panel(path: Path, examples: dict, name: str, threshold: float) -> None:
+    fig, axes = plt.subplots(1, 4, figsize=(14, 3.8))
+    panels = [("blurred", examples["blurred"]), (name, examples["estimate"]),
+              (f"{name}: edges ≥ ODS threshold {threshold:.2f}", examples["edges"] >= threshold),
+              ("ground truth (annotator 1)", examples["truth"])]  # fmt: skip
+    for ax, (title, image) in zip(axes, panels, strict=True):
+        ax.imshow(np.asarray(image, dtype=np.float32), cmap="gray", vmin=0, vmax=1)
+        ax.set_title(title, fontsize=9)
+        ax.set_axis_off()
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=90)
+    plt.close(fig)
+
+
+def run(cfg: DictConfig) -> dict:
+    dataset = build_dataset(cfg)
+    options = OmegaConf.to_container(cfg.options, resolve=True).get(cfg.method, {})
+    method = make_method(cfg.method, options, cfg.checkpoint)
+    summary, extra = evaluate_method(dataset, method, cfg.limit, cfg.nthresh, cfg.workers,
+                                     OmegaConf.to_container(cfg.align), cfg.edge_scale)  # fmt: skip
+    row = {"name": cfg.name, "method": cfg.method, "source": dataset.source, "split": cfg.split,
+           "error_level": dataset.error_level, "images": len(summary.names),
+           "ODS": round(summary.ods_f, 4), "OIS": round(summary.ois_f, 4), "AP": round(summary.ap, 4),
+           "R50": round(summary.r50, 4), "PSNR": round(extra["psnr"], 2), "seconds": extra["seconds"]}  # fmt: skip
+    results = Path(cfg.results_dir)
+    write_row(results, row, summary)
+    summaries, names = load_summaries(results)
+    plot_pr_curves(summaries, results / "pr_curves.png", labels=names, title=f"{dataset.source}, error level "
+                   f"{dataset.error_level}")  # fmt: skip
+    _example_panel(results / f"{cfg.name}_example.png", extra["examples"], cfg.name, summary.ods_threshold)
+    print(" ".join(f"{k}={v}" for k, v in row.items()))
+    print(f"wrote {results / 'results.md'}, {results / 'pr_curves.png'}")
+    return row
+
+
+@hydra.main(version_base="1.3", config_path="pkg://imuedge.conf", config_name="eval")
+def main(cfg: DictConfig) -> None:
+    run(cfg)
+
+
+if __name__ == "__main__":
+    main()

@@ -100,3 +100,15 @@ def test_bad_arguments_are_named():
         crop_border(image, 80)
     with pytest.raises(ValueError, match="order"):
         apply_alignment(image, Alignment((0.0, 0.0), (0, 0), 1.0, 0), order=7)
+
+
+def test_fft_shift_search_equals_the_direct_ncc_at_every_shift():
+    from imuedge.metrics.align import _ncc, _ncc_all_shifts
+
+    rng = np.random.default_rng(3)
+    image, target = rng.random((60, 80)), rng.random((60 - 14, 80 - 14))
+    scores = _ncc_all_shifts(image, target, margin=7, max_shift=5)
+    for dy in range(-5, 6):
+        for dx in range(-5, 6):
+            window = image[7 - dy : 60 - 7 - dy, 7 - dx : 80 - 7 - dx]
+            assert scores[dy + 5, dx + 5] == pytest.approx(_ncc(window, target), abs=1e-12)

@@ -19,7 +19,7 @@ import math
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
-from scipy import ndimage
+from scipy import ndimage, signal
 
 
 @dataclass(frozen=True)
@@ -65,6 +65,30 @@ def _ncc(a: np.ndarray, b: np.ndarray) -> float:
     b = b - b.mean()
     denom = math.sqrt(float((a * a).sum()) * float((b * b).sum()))
     return float((a * b).sum() / denom) if denom > 0 else 0.0
+
+
+def _ncc_all_shifts(image: np.ndarray, target: np.ndarray, margin: int, max_shift: int) -> np.ndarray:
+    """NCC of ``target`` with every window ``image[margin - dy :, margin - dx :]`` of its size.
+
+    Returns ``(2 max_shift + 1, 2 max_shift + 1)`` scores indexed by ``(dy + max_shift, dx + max_shift)``:
+    the same values as :func:`_ncc` per shift, from one FFT correlation and box sums, instead of
+    ``(2 max_shift + 1)²`` full passes.
+    """
+    h, w = target.shape
+    n = h * w
+    t = target - target.mean()
+    cross = signal.fftconvolve(image, t[::-1, ::-1], mode="valid")  # Σ window · (t - mean t)
+
+    def box(values: np.ndarray) -> np.ndarray:
+        c = np.pad(values.cumsum(0).cumsum(1), ((1, 0), (1, 0)))
+        return c[h:, w:] - c[:-h, w:] - c[h:, :-w] + c[:-h, :-w]
+
+    window_sum, window_sq = box(image), box(image * image)
+    variance = np.maximum(window_sq - window_sum**2 / n, 0.0) * float((t * t).sum())
+    scores = np.where(variance > 0, cross / np.sqrt(np.where(variance > 0, variance, 1.0)), 0.0)
+    # scores[a, b] is the window at offset (a, b) = (margin - dy, margin - dx).
+    offsets = margin - np.arange(-max_shift, max_shift + 1)
+    return scores[np.ix_(offsets, offsets)]
 
 
 def crop_border(image: np.ndarray, crop: int) -> np.ndarray:
@@ -141,15 +165,12 @@ def align_images(
     window = (slice(margin, height - margin), slice(margin, width - margin))
     target = grey_ref[window]
 
-    best, best_score = (0, 0), -np.inf
-    for dy in range(-max_shift, max_shift + 1):
-        for dx in range(-max_shift, max_shift + 1):
-            moved = grey_est[margin - dy : height - margin - dy, margin - dx : width - margin - dx]
-            score = _ncc(moved, target)
-            if score > best_score:
-                best, best_score = (dy, dx), score
+    scores = _ncc_all_shifts(grey_est, target, margin, max_shift)
+    flat = int(np.argmax(scores))  # first maximum in (dy, dx) order, as a nested loop would pick
+    best = (flat // scores.shape[1] - max_shift, flat % scores.shape[1] - max_shift)
+    moved = grey_est[margin - best[0] : height - margin - best[0], margin - best[1] : width - margin - best[1]]
     shift = (float(best[0]), float(best[1]))
-    score = best_score
+    score = _ncc(moved, target)  # exact value at the chosen shift
     if subpixel:
         coefficients = ndimage.spline_filter(grey_est, order=3, mode="nearest")
 

@@ -15,6 +15,6 @@ image_size: 256          # unused for BSDS500 (patches are 256 × 256)
 lengths: null
 batch_size: 4
 eval_batch_size: 1       # whole images in two orientations
-num_workers: 2
+num_workers: 0           # on 2 cores in-process generation is fastest (experiments/results/data_benchmark.md); use 2+ with spare cores
 cache_dir: null
 prefill_cache: false

@@ -25,24 +25,8 @@ import math
 import torch
 from torch import nn
 
-from imuedge._checks import check_choice, check_finite, check_tensor
-from imuedge.deconv.fft import BOUNDARIES, _check_image, _check_kernel, fft_deconv
-
-
-def _check_nsr(nsr: object, reference: torch.Tensor) -> float | torch.Tensor:
-    if isinstance(nsr, torch.Tensor):
-        check_tensor("nsr", nsr)
-        if nsr.numel() not in (1, reference.shape[0]):
-            raise ValueError(f"nsr must hold 1 or {reference.shape[0]} values, got shape {tuple(nsr.shape)}")
-        check_finite("nsr", nsr.detach())
-        if bool((nsr.detach() <= 0).any()):
-            raise ValueError(f"nsr must be > 0, got {nsr.detach().flatten().tolist()}")
-        return nsr.to(reference).reshape(-1)
-    if isinstance(nsr, bool) or not isinstance(nsr, int | float):
-        raise TypeError(f"nsr must be a float or a tensor, got {type(nsr).__name__}")
-    if not 0 < nsr < math.inf:
-        raise ValueError(f"nsr must be finite and > 0, got {nsr}")
-    return float(nsr)
+from imuedge._checks import check_choice
+from imuedge.deconv.fft import BOUNDARIES, _as_batch_lambda, _check_image, _check_kernel, fft_deconv
 
 
 def wiener_deconv(
@@ -73,7 +57,7 @@ def wiener_deconv(
     _check_image("blurred", blurred)
     _check_kernel(kernel, blurred, "blurred")
     check_choice("boundary", boundary, BOUNDARIES)
-    nsr_value = _check_nsr(nsr, blurred)
+    nsr_value = _as_batch_lambda(nsr, blurred, name="nsr")
     # ‖k ⊛ f − g‖² + nsr ‖δ ⊛ f‖²: the f-step with the delta as its only filter (weight 1 / Σ|δ| = 1).
     delta = torch.ones(1, 1, 1, dtype=blurred.dtype, device=blurred.device)
     return fft_deconv(blurred, kernel, lam=nsr_value, filters=delta, boundary=boundary)

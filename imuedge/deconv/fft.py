@@ -161,21 +161,22 @@ def edgetaper(image: torch.Tensor, kernel: torch.Tensor, num_tapers: int = 3) ->
     return image
 
 
-def _as_batch_lambda(lam: float | torch.Tensor, reference: torch.Tensor) -> float | torch.Tensor:
+def _as_batch_lambda(lam: float | torch.Tensor, reference: torch.Tensor, name: str = "lam") -> float | torch.Tensor:
+    """A positive weight as a float or a ``(B or 1, 1, 1, 1)`` tensor; errors name the argument ``name``."""
     if isinstance(lam, torch.Tensor):
-        check_tensor("lam", lam)
+        check_tensor(name, lam)
         if lam.numel() not in (1, reference.shape[0]):
-            raise ValueError(f"lam must hold 1 or {reference.shape[0]} values, got shape {tuple(lam.shape)}")
+            raise ValueError(f"{name} must hold 1 or {reference.shape[0]} values, got shape {tuple(lam.shape)}")
         # A value check reads the tensor back, which would split a compiled graph: eager only.
         if not torch.compiler.is_compiling():
-            check_finite("lam", lam.detach())
+            check_finite(name, lam.detach())
             if bool((lam.detach() <= 0).any()):
-                raise ValueError(f"lam must be > 0, got {lam.detach().flatten().tolist()}")
+                raise ValueError(f"{name} must be > 0, got {lam.detach().flatten().tolist()}")
         return lam.to(reference).reshape(-1, 1, 1, 1)
     if isinstance(lam, bool) or not isinstance(lam, int | float):
-        raise TypeError(f"lam must be a float or a tensor, got {type(lam).__name__}")
+        raise TypeError(f"{name} must be a float or a tensor, got {type(lam).__name__}")
     if not 0 < lam < math.inf:
-        raise ValueError(f"lam must be finite and > 0, got {lam}")
+        raise ValueError(f"{name} must be finite and > 0, got {lam}")
     return float(lam)
 
 

@@ -62,19 +62,25 @@ def pinhole_intrinsics(
     batch_size: int = 1,
     dtype: torch.dtype = torch.float32,
     device: torch.device | str | None = None,
+    principal_shift: torch.Tensor | None = None,
 ) -> torch.Tensor:
-    """Intrinsics ``K`` (eq. 3) with the principal point at the image centre.
+    """Intrinsics ``K`` (eq. 3) with the principal point at the image centre, optionally shifted.
 
     Args:
         focal: focal length in pixels, a float or a ``(B,)`` tensor.
         image_size: ``(H, W)`` of the image.
-        batch_size: ``B`` when ``focal`` is a float.
+        batch_size: ``B`` when neither ``focal`` nor ``principal_shift`` gives it.
+        principal_shift: ``(B, 2)`` or ``(2,)`` pixels added to the centre (the rotation-centre
+            offset of the synthetic data).
 
     Returns:
-        ``(B, 3, 3)`` with ``c_x = (W - 1) / 2`` and ``c_y = (H - 1) / 2``.
+        ``(B, 3, 3)`` with ``c_x = (W - 1) / 2 + shift_x`` and ``c_y = (H - 1) / 2 + shift_y``.
     """
     height, width = image_size
     focal = torch.as_tensor(focal, dtype=dtype, device=device).reshape(-1)
+    if principal_shift is not None:
+        principal_shift = torch.as_tensor(principal_shift, dtype=dtype, device=device).reshape(-1, 2)
+        batch_size = max(batch_size, principal_shift.shape[0])
     if focal.numel() == 1:
         focal = focal.expand(batch_size)
     if not bool((focal > 0).all()):
@@ -84,6 +90,8 @@ def pinhole_intrinsics(
     k[:, 1, 1] = focal
     k[:, 0, 2] = (width - 1) / 2
     k[:, 1, 2] = (height - 1) / 2
+    if principal_shift is not None:
+        k[:, :2, 2] += principal_shift
     k[:, 2, 2] = 1
     return k
 

@@ -21,7 +21,7 @@ from rich.console import Console
 from rich.progress import track
 from rich.table import Table
 
-from imuedge.geometry import imu_to_homographies, project_points
+from imuedge.geometry import imu_to_homographies, pinhole_intrinsics, project_points
 from imuedge.imu.simulator import IMUConfig, simulate_trace
 from imuedge.io import atomic_path
 from imuedge.kernels import kernel_from_homographies
@@ -69,10 +69,7 @@ def measure(
             return torch.from_numpy(np.stack([d[name] for d in batch]))
 
         shift = stack("principal_shift") * torch.tensor([width, height], dtype=torch.float64)
-        k = torch.zeros(len(batch), 3, 3, dtype=torch.float64)
-        k[:, 0, 0] = k[:, 1, 1] = config.focal
-        k[:, :2, 2] = centre + shift
-        k[:, 2, 2] = 1
+        k = pinhole_intrinsics(config.focal, (height, width), dtype=torch.float64, principal_shift=shift)
         common = {"intrinsics": k, "depth": config.depth, "num_poses": num_poses}
         exact = imu_to_homographies(
             stack("timestamps"), stack("gyro"), stack("accel"), exposure=stack("exposure"), **common

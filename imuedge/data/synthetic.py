@@ -30,7 +30,7 @@ from imuedge.blur import homography_blur
 from imuedge.data import bsds
 from imuedge.data.deadleaves import dead_leaves
 from imuedge.data.patches import LONG_SIDE, PATCH, PATCHES_PER_IMAGE, SHORT_SIDE, patch_location
-from imuedge.geometry import imu_to_homographies
+from imuedge.geometry import imu_to_homographies, pinhole_intrinsics
 from imuedge.imu.presets import load_preset
 from imuedge.imu.simulator import IMUConfig, simulate_trace
 from imuedge.io import atomic_path
@@ -235,10 +235,10 @@ class SyntheticBlurDataset(Dataset):
         motion_rng = np.random.default_rng(motion_seed)
         for redraws in range(self.max_redraws):  # noqa: B007  (the count is reported in the item)
             trace = simulate_trace(self.imu, motion_rng, self.error_level)
-            shift = trace["principal_shift"] * np.array([width, height])
-            cx, cy = (width - 1) / 2 + shift[0], (height - 1) / 2 + shift[1]
-            focal = self.imu.focal
-            intrinsics = torch.tensor([[[focal, 0, cx], [0, focal, cy], [0, 0, 1]]], dtype=torch.float32)
+            shift = torch.from_numpy(trace["principal_shift"] * np.array([width, height]))
+            # Formed in float64 and then rounded, as the trace values are.
+            intrinsics = pinhole_intrinsics(self.imu.focal, (height, width), dtype=torch.float64, principal_shift=shift)
+            intrinsics = intrinsics.float()
             rendered = self._kernels(trace, intrinsics, centre)
             if rendered is not None:
                 break

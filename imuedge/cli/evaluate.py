@@ -12,6 +12,7 @@ from pathlib import Path
 import hydra
 import matplotlib
 import numpy as np
+from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from imuedge.data.synthetic import SyntheticBlurDataset
@@ -22,16 +23,13 @@ from imuedge.metrics import plot_pr_curves
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-DATASET_KEYS = ("source", "root", "imu", "error_level", "seed", "kernel_size", "num_poses", "noise_std",
-                "edge_rule", "image_size")  # fmt: skip
-
 
 def build_dataset(cfg: DictConfig) -> SyntheticBlurDataset:
-    data = OmegaConf.to_container(cfg.data, resolve=True)
-    settings = {key: data[key] for key in DATASET_KEYS}
-    if data["source"] == "deadleaves":
-        settings["length"] = (data.get("lengths") or {}).get(cfg.split)
-    return SyntheticBlurDataset(split=cfg.split, channels=1, **settings)
+    """The test split exactly as training's DataModule builds it from the same ``data`` config."""
+    dataset = instantiate(cfg.data, _convert_="all").dataset(cfg.split)
+    if dataset.channels != 1:
+        raise ValueError(f"imuedge-eval scores grey images: set data.channels=1, got {dataset.channels}")
+    return dataset
 
 
 def _example_panel(path: Path, examples: dict, name: str, threshold: float) -> None:

@@ -31,7 +31,7 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from imuedge.io import atomic_path
+from imuedge.io import atomic_path, markdown_table
 from imuedge.metrics.bsds import evaluate_files, run_benchmark, summarize
 from imuedge.paths import bsds500_root, bsds_bench_dir
 
@@ -184,7 +184,7 @@ def main() -> None:
     columns = ("repeat", "images", "total s", "s/image (wall)", "s/image/worker", "max s/image", "load 1 min", "ODS")
     for column in columns:
         table.add_column(column, justify="right")
-    md = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    cell_rows = []
     for r in runs:
         cells = [
             str(r["repeat"]),
@@ -197,7 +197,7 @@ def main() -> None:
             f"{r['ods']:.4f}",
         ]
         table.add_row(*cells)
-        md.append("| " + " | ".join(cells) + " |")
+        cell_rows.append(cells)
     console = Console()
     console.print(table)
     best = min(r["seconds_total"] for r in runs)
@@ -208,7 +208,7 @@ def main() -> None:
         f"Edge maps: {record['edge_maps']}. {args.nthresh} thresholds, {args.workers} worker processes, "
         f"{os.cpu_count()} CPUs shared with other work (load averages in the table).",
         "",
-        *md,
+        *markdown_table(columns, cell_rows),
         "",
         f"Best total {best:.1f} s: {verdict} the target of {TARGET_SECONDS:.0f} s for 200 images.",
         "",

@@ -28,7 +28,7 @@ from rich.table import Table
 
 from imuedge.data import BlurEdgeDataModule
 from imuedge.deconv import TLSDeblur
-from imuedge.io import atomic_path
+from imuedge.io import atomic_path, markdown_table
 from imuedge.paths import bsds500_root
 
 RESULTS = Path(__file__).parent / "results"
@@ -118,10 +118,8 @@ def main() -> None:
     lines = [
         f"# Data vs training throughput ({time.strftime('%Y-%m-%d')}, {args.threads} threads, {args.steps} steps)",
         "",
-        "| " + " | ".join(columns) + " |",
-        "|" + "---|" * len(columns),
+        *markdown_table(columns, ([row[c] for c in columns] for row in rows)),
     ]
-    lines += ["| " + " | ".join(str(row[c]) for c in columns) + " |" for row in rows]
     RESULTS.mkdir(parents=True, exist_ok=True)
     with atomic_path(RESULTS / "data_benchmark.md") as tmp:
         tmp.write_text("\n".join(lines) + "\n")

@@ -43,7 +43,7 @@ from rich.table import Table
 from torch import nn
 
 from imuedge.deconv import TLSDeblur
-from imuedge.io import atomic_path
+from imuedge.io import atomic_path, markdown_table
 from imuedge.losses import ImageLoss
 
 RESULTS = Path(__file__).parent / "results"
@@ -246,10 +246,8 @@ def write(rows: list[dict], models: dict, meta: dict) -> None:
         f"Kernels {KERNEL_SIZE}×{KERNEL_SIZE}; times are medians after a warm-up step; load average "
         f"{meta['load_before']} before, {meta['load_after']} after (shared machine).",
         "",
-        "| " + " | ".join(HEADER) + " |",
-        "|" + "---|" * len(HEADER),
+        *markdown_table(HEADER, (_cells(row) for row in rows)),
     ]
-    lines += ["| " + " | ".join(_cells(row)) + " |" for row in rows]
     lines += [""] + _epoch_lines(models)
     RESULTS.mkdir(parents=True, exist_ok=True)
     with atomic_path(RESULTS / "model_benchmark.md") as tmp:

@@ -27,7 +27,7 @@ from rich.table import Table
 
 from imuedge import homography_blur, imu_to_homographies, imu_to_kernel, kernel_blur, pinhole_intrinsics
 from imuedge.imu import constant_motion_trace
-from imuedge.io import atomic_path
+from imuedge.io import atomic_path, markdown_table
 
 RESULTS = Path(__file__).parent / "results"
 
@@ -110,13 +110,9 @@ def write(rows: list[dict[str, object]], threads: int) -> None:
         "",
         "`speed vs reference` = reference time / this time, measured in the same run.",
         "",
-        "| " + " | ".join(header) + " |",
-        "|" + "---|" * len(header),
     ]
-    for row in rows:
-        cells = [row["task"], row["variant"], row["items_per_s"], row["ms_per_item"], row["vs_reference"]]
-        cells += [row["target_per_s"], row["meets_target"]]
-        lines.append("| " + " | ".join("" if c is None else str(c) for c in cells) + " |")
+    keys = ("task", "variant", "items_per_s", "ms_per_item", "vs_reference", "target_per_s", "meets_target")
+    lines += markdown_table(header, ([row[k] for k in keys] for row in rows))
     RESULTS.mkdir(parents=True, exist_ok=True)
     with atomic_path(RESULTS / "physics_benchmark.md") as tmp:
         tmp.write_text("\n".join(lines) + "\n")

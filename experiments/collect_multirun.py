@@ -18,7 +18,7 @@ from pathlib import Path
 
 import yaml
 
-from imuedge.io import atomic_path
+from imuedge.io import atomic_path, markdown_table
 
 
 def collect(folder: Path) -> list[dict]:
@@ -44,9 +44,7 @@ def collect(folder: Path) -> list[dict]:
 
 def to_markdown(rows: list[dict]) -> str:
     columns = list(dict.fromkeys(k for row in rows for k in row))
-    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
-    lines += ["| " + " | ".join(str(row.get(c, "")) for c in columns) + " |" for row in rows]
-    return "\n".join(lines) + "\n"
+    return "\n".join(markdown_table(columns, ([row.get(c, "") for c in columns] for row in rows))) + "\n"
 
 
 def to_csv(rows: list[dict]) -> str:

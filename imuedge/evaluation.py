@@ -31,7 +31,7 @@ from kornia.filters import canny
 from rich.progress import track
 
 from imuedge.data.synthetic import SyntheticBlurDataset
-from imuedge.io import atomic_path
+from imuedge.io import atomic_path, markdown_table
 from imuedge.metrics import BenchmarkSummary, align_images, apply_alignment, crop_border, evaluate_image, summarize
 
 METHODS = ("sharp", "blurred", "wiener", "hl", "checkpoint")
@@ -148,8 +148,7 @@ def write_row(results_dir: Path, row: dict, summary: BenchmarkSummary) -> Path:
     with atomic_path(path) as tmp:
         tmp.write_text(json.dumps({"row": row, "summary": summary_to_dict(summary)}, indent=1))
     rows = [json.loads(p.read_text())["row"] for p in sorted(Path(results_dir).glob("*.json"))]
-    lines = ["| " + " | ".join(ROW_COLUMNS) + " |", "|" + "---|" * len(ROW_COLUMNS)]
-    lines += ["| " + " | ".join(str(r.get(c, "")) for c in ROW_COLUMNS) + " |" for r in rows]
+    lines = markdown_table(ROW_COLUMNS, ([r.get(c, "") for c in ROW_COLUMNS] for r in rows))
     with atomic_path(Path(results_dir) / "results.md") as tmp:
         tmp.write_text("\n".join(lines) + "\n")
     with atomic_path(Path(results_dir) / "results.csv") as tmp:

@@ -77,3 +77,30 @@ def check_int(name: str, value: object, minimum: int) -> int:
     if value < minimum:
         raise ValueError(f"{name} must be >= {minimum}, got {value}")
     return value
+
+
+def check_odd_size(name: str, value: object, minimum: int = 3) -> int:
+    """Return ``value`` as an int, raising unless it is an odd integer ≥ ``minimum``."""
+    check_int(name, value, minimum)
+    if value % 2 == 0:
+        raise ValueError(f"{name} must be odd, got {value}")
+    return value
+
+
+def check_image(name: str, image: object) -> torch.Tensor:
+    """Raise unless ``image`` is a floating-point ``(B, C, H, W)`` tensor."""
+    check_tensor(name, image)
+    check_shape(name, image, ("B", "C", "H", "W"))
+    return image
+
+
+def check_kernel(kernel: object, image: torch.Tensor, image_name: str = "image") -> torch.Tensor:
+    """Raise unless ``kernel`` is ``(B or 1, 1, k, k)`` with odd ``k``, matching ``image``'s batch, dtype, device."""
+    check_tensor("kernel", kernel)
+    check_shape("kernel", kernel, ("B", 1, "k", "k"))
+    check_same_device_dtype((image_name, image), ("kernel", kernel))
+    if kernel.shape[0] not in (1, image.shape[0]):
+        raise ValueError(f"kernel must have batch size 1 or {image.shape[0]}, got {kernel.shape[0]}")
+    if kernel.shape[-1] % 2 == 0:
+        raise ValueError(f"kernel must have odd sizes, got {tuple(kernel.shape[-2:])}")
+    return kernel

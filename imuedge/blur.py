@@ -7,7 +7,15 @@ from kornia.filters import filter2d
 from kornia.geometry.transform import warp_perspective
 from torch import nn
 
-from imuedge._checks import check_choice, check_int, check_same_device_dtype, check_shape, check_tensor
+from imuedge._checks import (
+    check_choice,
+    check_image,
+    check_int,
+    check_kernel,
+    check_same_device_dtype,
+    check_shape,
+    check_tensor,
+)
 
 PADDING_MODES = ("zeros", "border", "reflection")
 BORDER_TYPES = ("constant", "reflect", "replicate", "circular")
@@ -106,15 +114,8 @@ def kernel_blur(image: torch.Tensor, kernel: torch.Tensor, border_type: str = "r
     Returns:
         ``(B, C, H, W)``.
     """
-    check_tensor("image", image)
-    check_shape("image", image, ("B", "C", "H", "W"))
-    check_tensor("kernel", kernel)
-    check_shape("kernel", kernel, ("B", 1, "k", "k"))
-    check_same_device_dtype(("image", image), ("kernel", kernel))
+    check_image("image", image)
+    check_kernel(kernel, image)
     check_choice("border_type", border_type, BORDER_TYPES)
-    if kernel.shape[0] not in (1, image.shape[0]):
-        raise ValueError(f"kernel must have batch size 1 or {image.shape[0]}, got {kernel.shape[0]}")
-    if kernel.shape[-1] % 2 == 0 or kernel.shape[-2] % 2 == 0:
-        raise ValueError(f"kernel must have odd sizes, got {tuple(kernel.shape[-2:])}")
     flipped = kernel[:, 0].flip(-2, -1)
     return filter2d(image, flipped, border_type=border_type, padding="same")

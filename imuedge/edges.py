@@ -26,12 +26,11 @@ import torch
 from kornia.filters import canny
 from torch import nn
 
-from imuedge._checks import check_shape, check_tensor
+from imuedge._checks import check_image
 
 
-def _check_image(image: torch.Tensor) -> None:
-    check_tensor("image", image)
-    check_shape("image", image, ("B", "C", "H", "W"))
+def _check_grey_or_rgb(image: torch.Tensor) -> None:
+    check_image("image", image)
     if image.shape[1] not in (1, 3):
         raise ValueError(f"image must have 1 or 3 channels (RGB is converted to gray), got {image.shape[1]}")
 
@@ -94,7 +93,7 @@ def canny_edge_logits(
     Returns:
         ``(B, 1, H, W)``.
     """
-    _check_image(image)
+    _check_grey_or_rgb(image)
     _check_soft(threshold, temperature)
     # The magnitude does not depend on the thresholds; hysteresis=False skips the eager tracking loop.
     magnitude, _ = canny(image, 1.0, 1.0, _as_kernel_size(kernel_size), _as_sigma(sigma), hysteresis=False, eps=eps)
@@ -183,7 +182,7 @@ class CannyEdgeHead(nn.Module):
         return torch.sigmoid(self.logits(image))
 
     def _canny(self, image: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        _check_image(image)
+        _check_grey_or_rgb(image)
         return canny(
             image,
             self.low_threshold,

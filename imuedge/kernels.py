@@ -27,7 +27,7 @@ import torch
 from kornia.geometry.transform import warp_perspective
 from torch import nn
 
-from imuedge._checks import check_choice, check_int, check_shape, check_tensor
+from imuedge._checks import check_choice, check_int, check_odd_size, check_shape, check_tensor
 from imuedge.geometry import INTEGRATION_METHODS, imu_to_homographies, project_points
 
 RENDER_METHODS = ("warp", "splat", "warp_full")
@@ -128,9 +128,7 @@ def kernel_from_homographies(
     check_shape("homographies", homographies, ("B", "P", 3, 3))
     check_tensor("center", center)
     check_shape("center", center, (homographies.shape[0], 2))
-    check_int("kernel_size", kernel_size, 3)
-    if kernel_size % 2 == 0:
-        raise ValueError(f"kernel_size must be odd, got {kernel_size}")
+    check_odd_size("kernel_size", kernel_size)
     check_choice("method", method, RENDER_METHODS)
     center = center.to(homographies)
     offsets = project_points(homographies, center) - center[:, None, :]  # (B, P, 2) px
@@ -208,9 +206,7 @@ class IMUToKernel(nn.Module):
 
     def __init__(self, kernel_size: int = 65, num_poses: int = 30, integration: str = "exp", method: str = "warp"):
         super().__init__()
-        check_int("kernel_size", kernel_size, 3)
-        if kernel_size % 2 == 0:
-            raise ValueError(f"kernel_size must be odd, got {kernel_size}")
+        check_odd_size("kernel_size", kernel_size)
         check_int("num_poses", num_poses, 2)
         check_choice("integration", integration, INTEGRATION_METHODS)
         check_choice("method", method, RENDER_METHODS)

@@ -35,8 +35,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from imuedge._checks import check_choice, check_int, check_tensor
-from imuedge.deconv.fft import BOUNDARIES, _as_batch_lambda, _check_image, _check_kernel, edgetaper, kernel_to_otf
+from imuedge._checks import check_choice, check_image, check_int, check_kernel, check_tensor
+from imuedge.deconv.fft import BOUNDARIES, _as_batch_lambda, edgetaper, kernel_to_otf
 
 _TWO_THIRDS = 2.0 / 3.0
 _NEWTON_ITERS = 30
@@ -196,8 +196,8 @@ def hyper_laplacian_deconv(
         >>> hyper_laplacian_deconv(kernel_blur(sharp, kernel), kernel).shape
         torch.Size([1, 1, 32, 32])
     """
-    _check_image("blurred", blurred)
-    _check_kernel(kernel, blurred, "blurred")
+    check_image("blurred", blurred)
+    check_kernel(kernel, blurred, "blurred")
     check_choice("boundary", boundary, BOUNDARIES)
     lam_b = _as_batch_lambda(lam, blurred)
     alpha = _check_alpha(alpha)

@@ -25,8 +25,8 @@ import math
 import torch
 from torch import nn
 
-from imuedge._checks import check_choice
-from imuedge.deconv.fft import BOUNDARIES, _as_batch_lambda, _check_image, _check_kernel, fft_deconv
+from imuedge._checks import check_choice, check_image, check_kernel
+from imuedge.deconv.fft import BOUNDARIES, _as_batch_lambda, fft_deconv
 
 
 def wiener_deconv(
@@ -54,8 +54,8 @@ def wiener_deconv(
         >>> wiener_deconv(kernel_blur(sharp, kernel), kernel).shape
         torch.Size([1, 1, 32, 32])
     """
-    _check_image("blurred", blurred)
-    _check_kernel(kernel, blurred, "blurred")
+    check_image("blurred", blurred)
+    check_kernel(kernel, blurred, "blurred")
     check_choice("boundary", boundary, BOUNDARIES)
     nsr_value = _as_batch_lambda(nsr, blurred, name="nsr")
     # ‖k ⊛ f − g‖² + nsr ‖δ ⊛ f‖²: the f-step with the delta as its only filter (weight 1 / Σ|δ| = 1).

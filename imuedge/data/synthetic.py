@@ -25,7 +25,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from imuedge._checks import check_choice, check_int
+from imuedge._checks import check_choice, check_int, check_odd_size
 from imuedge.blur import homography_blur
 from imuedge.data import bsds
 from imuedge.data.deadleaves import dead_leaves
@@ -109,9 +109,7 @@ class SyntheticBlurDataset(Dataset):
             raise ValueError(f"error_level must be > 0, got {error_level}")
         if noise_std < 0:
             raise ValueError(f"noise_std must be >= 0, got {noise_std}")
-        check_int("kernel_size", kernel_size, 3)
-        if kernel_size % 2 == 0:
-            raise ValueError(f"kernel_size must be odd, got {kernel_size}")
+        check_odd_size("kernel_size", kernel_size)
         check_int("num_poses", num_poses, 2)
         check_int("max_redraws", max_redraws, 1)
         self.source, self.split, self.seed = source, split, int(seed)

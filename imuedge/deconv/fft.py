@@ -27,29 +27,20 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from imuedge._checks import check_choice, check_finite, check_int, check_same_device_dtype, check_shape, check_tensor
+from imuedge._checks import (
+    check_choice,
+    check_finite,
+    check_image,
+    check_int,
+    check_kernel,
+    check_same_device_dtype,
+    check_shape,
+    check_tensor,
+)
 from imuedge.deconv.framelets import framelet_filters, framelet_weights
 
 BOUNDARIES = ("taper", "pad", "circular")
 CONVOLUTION_BORDERS = ("circular", "replicate", "reflect")
-
-
-def _check_kernel(kernel: torch.Tensor, image: torch.Tensor, image_name: str = "image") -> None:
-    check_tensor("kernel", kernel)
-    check_shape("kernel", kernel, ("B", 1, "k", "k"))
-    check_same_device_dtype((image_name, image), ("kernel", kernel))
-    if kernel.shape[0] not in (1, image.shape[0]):
-        raise ValueError(f"kernel must have batch size 1 or {image.shape[0]}, got {kernel.shape[0]}")
-    # check_shape does not tie the two "k" sizes together: square is checked here.
-    if kernel.shape[-1] != kernel.shape[-2]:
-        raise ValueError(f"kernel must have shape (B, 1, k, k), got {tuple(kernel.shape)}")
-    if kernel.shape[-1] % 2 == 0:
-        raise ValueError(f"kernel must have odd sizes, got {tuple(kernel.shape[-2:])}")
-
-
-def _check_image(name: str, image: torch.Tensor) -> None:
-    check_tensor(name, image)
-    check_shape(name, image, ("B", "C", "H", "W"))
 
 
 def kernel_to_otf(kernel: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
@@ -106,8 +97,8 @@ def fft_convolve(image: torch.Tensor, kernel: torch.Tensor, border_type: str = "
         >>> torch.allclose(fft_convolve(image, kernel), kernel_blur(image, kernel, "replicate"), atol=1e-6)
         True
     """
-    _check_image("image", image)
-    _check_kernel(kernel, image)
+    check_image("image", image)
+    check_kernel(kernel, image)
     check_choice("border_type", border_type, CONVOLUTION_BORDERS)
     if border_type == "circular":
         return _circular_convolve(image, kernel)
@@ -147,8 +138,8 @@ def edgetaper(image: torch.Tensor, kernel: torch.Tensor, num_tapers: int = 3) ->
         >>> out.shape
         torch.Size([1, 1, 32, 32])
     """
-    _check_image("image", image)
-    _check_kernel(kernel, image)
+    check_image("image", image)
+    check_kernel(kernel, image)
     check_int("num_tapers", num_tapers, 0)
     height, width = image.shape[-2:]
     if min(height, width) <= kernel.shape[-1]:
@@ -217,8 +208,8 @@ def fft_deconv(
         >>> (f - sharp).abs().max().item() < 1e-3
         True
     """
-    _check_image("g", g)
-    _check_kernel(kernel, g, "g")
+    check_image("g", g)
+    check_kernel(kernel, g, "g")
     for name, value in (("u", u), ("z", z)):
         if value is not None:
             check_tensor(name, value)

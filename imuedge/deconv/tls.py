@@ -20,8 +20,8 @@ from typing import Any
 import torch
 from torch import nn
 
-from imuedge._checks import check_choice, check_int, check_shape, check_tensor
-from imuedge.deconv.fft import BOUNDARIES, _check_kernel, fft_convolve, fft_deconv
+from imuedge._checks import check_choice, check_int, check_kernel, check_shape, check_tensor
+from imuedge.deconv.fft import BOUNDARIES, fft_convolve, fft_deconv
 from imuedge.nets import DnCNN, DualPathUNet
 
 #: Size presets. ``paper``: the sizes of the paper and Nan & Ji (17-layer, 64-channel DnCNN,
@@ -91,7 +91,7 @@ class TLSStage(nn.Module):
         check_shape("blurred", blurred, ("B", 1, "H", "W"))
         check_tensor("estimate", estimate)
         check_shape("estimate", estimate, tuple(blurred.shape))
-        _check_kernel(kernel, blurred, "blurred")
+        check_kernel(kernel, blurred, "blurred")
         z = self.denoiser(estimate)
         residual = blurred - fft_convolve(estimate, kernel, _residual_border(self.boundary))
         u = self.corrector(residual, estimate)
@@ -175,7 +175,7 @@ class TLSDeblur(nn.Module):
     def forward(self, blurred: torch.Tensor, kernel: torch.Tensor) -> list[torch.Tensor]:
         check_tensor("blurred", blurred)
         check_shape("blurred", blurred, ("B", 1, "H", "W"))
-        _check_kernel(kernel, blurred, "blurred")
+        check_kernel(kernel, blurred, "blurred")
         estimate = fft_deconv(
             blurred, kernel, None, None, self.lambdas[0], None, self.boundary, self.padding, self.num_tapers
         )

@@ -77,7 +77,6 @@ class BlurEdgeDataModule(L.LightningDataModule):
         if isinstance(imu, IMUConfig):
             imu = imu.as_dict()
         self.save_hyperparameters()
-        self.lengths = dict(lengths or {})
         self.datasets: dict[str, SyntheticBlurDataset] = {}
 
     def dataset(self, split: str) -> SyntheticBlurDataset:
@@ -97,7 +96,7 @@ class BlurEdgeDataModule(L.LightningDataModule):
                 channels=h.channels,
                 edge_rule=h.edge_rule,
                 image_size=h.image_size,
-                length=self.lengths.get(split) if h.source == "deadleaves" else None,
+                length=(h.lengths or {}).get(split) if h.source == "deadleaves" else None,
                 cache_dir=Path(h.cache_dir) if h.cache_dir else None,
             )
         return self.datasets[split]

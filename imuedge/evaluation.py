@@ -56,10 +56,10 @@ def make_method(method: str, options: Mapping | None = None, checkpoint: str | N
 
         return lambda blurred, kernel, sharp: hyper_laplacian_deconv(blurred, kernel, **options)
     if not checkpoint or not Path(checkpoint).is_file():
-        raise FileNotFoundError(f"checkpoint must name an existing DeblurEdgeModule .ckpt file, got {checkpoint!r}")
-    from imuedge.lit import DeblurEdgeModule
+        raise FileNotFoundError(f"checkpoint must name an existing imuedge-train .ckpt file, got {checkpoint!r}")
+    from imuedge.lit import load_module
 
-    module = DeblurEdgeModule.load_from_checkpoint(checkpoint, map_location="cpu").eval()
+    module = load_module(checkpoint, map_location="cpu")  # any trained family: ours or a competitor
     return lambda blurred, kernel, sharp: module(blurred, kernel)[-1]
 
 

@@ -1,5 +1,10 @@
 """``DeblurEdgeModule``: TLSDeblur + CannyEdgeHead + the selected loss, as a LightningModule.
 
+Every deblurring method that ``imuedge-train`` trains (this one and the competitors of
+:mod:`imuedge.competitors`) derives from :class:`DeblurModule`, which gives them the same
+validation/test metrics, example panels, ``predict_step`` and a checkpoint tag naming the method
+family, so :func:`load_module` reloads any of them from its checkpoint alone.
+
 It is built from primitive hyperparameters only (preset names, numbers, plain dicts), so a
 checkpoint reloads with Lightning's defaults (``torch.load(weights_only=True)``):
 ``DeblurEdgeModule.load_from_checkpoint(path)``.
@@ -15,8 +20,9 @@ TensorBoard logger, logged as an image.
 
 from __future__ import annotations
 
+import importlib
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import cv2
 import lightning as L
@@ -47,7 +53,104 @@ def tolerant_f_measure(edges: torch.Tensor, truth: torch.Tensor, tolerance: int 
     return 2 * precision * recall / (precision + recall).clamp_min(1e-12)
 
 
-class DeblurEdgeModule(L.LightningModule):
+#: Method family → ``module:Class`` of its LightningModule (the ``family`` of ``conf/model``).
+MODULE_FAMILIES: dict[str, str] = {
+    "tls": "imuedge.lit:DeblurEdgeModule",
+    "ircnn": "imuedge.competitors.ircnn:IRCNNModule",
+    "fdn": "imuedge.competitors.fdn:FDNModule",
+    "deblurgan_v2": "imuedge.competitors.deblurgan_v2:DeblurGANv2Module",
+}
+_FAMILY_KEY = "imuedge_family"
+
+
+def module_class(family: str) -> type[DeblurModule]:
+    """The LightningModule class of a method family (a key of :data:`MODULE_FAMILIES`)."""
+    if family not in MODULE_FAMILIES:
+        raise ValueError(f"family must be one of {list(MODULE_FAMILIES)}, got {family!r}")
+    module_name, class_name = MODULE_FAMILIES[family].split(":")
+    return getattr(importlib.import_module(module_name), class_name)
+
+
+def load_module(checkpoint: str | Path, map_location: str | torch.device = "cpu") -> DeblurModule:
+    """Reload any ``imuedge-train`` checkpoint as its own LightningModule class, in eval mode.
+
+    The class comes from the family tag :class:`DeblurModule` writes into every checkpoint
+    (checkpoints without one are ``DeblurEdgeModule``'s).
+    """
+    path = Path(checkpoint)
+    if not path.is_file():
+        raise FileNotFoundError(f"checkpoint {str(path)!r} is not an existing .ckpt file")
+    stored = torch.load(path, map_location="cpu", weights_only=True, mmap=True)
+    family = stored.get(_FAMILY_KEY, "tls")
+    return module_class(family).load_from_checkpoint(path, map_location=map_location).eval()
+
+
+class DeblurModule(L.LightningModule):
+    """What every trained deblurring method shares: metrics, panels, prediction, checkpoint tag.
+
+    A subclass sets ``family`` (a key of :data:`MODULE_FAMILIES`) and ``self.edge_head`` (a
+    :class:`CannyEdgeHead`, used for the edge metrics, panels and predictions), and implements
+    ``forward(blurred, kernel) → list of estimates`` (the last one is the result),
+    ``training_step`` and :meth:`evaluation_loss` (logged as ``val/loss`` and ``test/loss``, which
+    the best checkpoint monitors).
+    """
+
+    family: ClassVar[str] = ""
+    edge_head: CannyEdgeHead
+
+    def evaluation_loss(self, estimates: list[torch.Tensor], batch: dict) -> torch.Tensor:
+        raise NotImplementedError
+
+    def _evaluate(self, batch: dict, stage: str) -> list[torch.Tensor]:
+        estimates = self(batch["blurred"], batch["kernel"])
+        loss = self.evaluation_loss(estimates, batch)
+        size = batch["blurred"].shape[0]
+        self.log(f"{stage}/loss", loss, on_epoch=True, prog_bar=True, batch_size=size, sync_dist=True)
+        with torch.no_grad():
+            self.log(f"{stage}/psnr", psnr(estimates[-1], batch["sharp"]), batch_size=size, sync_dist=True)
+            blurred_psnr = psnr(batch["blurred"], batch["sharp"])
+            self.log(f"{stage}/psnr_blurred", blurred_psnr, batch_size=size, sync_dist=True)
+            edges = self.edge_head.binary(estimates[-1].clamp(0, 1))
+            self.log(f"{stage}/edge_f", tolerant_f_measure(edges, batch["edges"]), batch_size=size, sync_dist=True)
+            reference = tolerant_f_measure(self.edge_head.binary(batch["blurred"]), batch["edges"])
+            self.log(f"{stage}/edge_f_blurred", reference, batch_size=size, sync_dist=True)
+        return estimates
+
+    def validation_step(self, batch: dict, batch_idx: int) -> None:
+        estimates = self._evaluate(batch, "val")
+        every = self.hparams.get("panel_every", 1)
+        if batch_idx == 0 and every and self.current_epoch % every == 0 and self.global_rank == 0:
+            self._write_panel(batch, estimates)
+
+    def test_step(self, batch: dict, batch_idx: int) -> None:
+        self._evaluate(batch, "test")
+
+    def predict_step(self, batch: dict, batch_idx: int = 0) -> dict[str, torch.Tensor]:
+        output = self(batch["blurred"], batch["kernel"])[-1].clamp(0, 1)
+        return {"deblurred": output, "edges": self.edge_head.binary(output), "edge_probability": self.edge_head(output)}
+
+    def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        checkpoint[_FAMILY_KEY] = self.family
+
+    @torch.no_grad()
+    def _write_panel(self, batch: dict, estimates: list[torch.Tensor]) -> None:
+        """One row per example (at most 2): blurred, every estimate, sharp, soft edges of the last, ground truth."""
+        rows = []
+        for i in range(min(2, batch["blurred"].shape[0])):
+            tiles = [batch["blurred"][i], *(e[i].clamp(0, 1) for e in estimates), batch["sharp"][i]]
+            tiles += [self.edge_head(estimates[-1][i : i + 1].clamp(0, 1))[0], batch["edges"][i]]
+            rows.append(torch.cat([t[:1] for t in tiles], dim=-1))
+        panel = torch.cat(rows, dim=-2)[0].float().cpu().numpy()
+        # Not trainer.log_dir: under DDP it is a collective, and only rank 0 gets here.
+        folder = Path(self.trainer.default_root_dir) / "panels"
+        with atomic_path(folder / f"val_epoch{self.current_epoch:03d}.png") as tmp:
+            cv2.imwrite(str(tmp), (np.clip(panel, 0, 1) * 255).astype(np.uint8))
+        experiment = getattr(self.logger, "experiment", None)
+        if hasattr(experiment, "add_image"):
+            experiment.add_image("val/panel", torch.from_numpy(panel)[None], self.global_step)
+
+
+class DeblurEdgeModule(DeblurModule):
     """The paper's method as a LightningModule.
 
     Args:
@@ -63,6 +166,8 @@ class DeblurEdgeModule(L.LightningModule):
     Shape:
         ``forward(blurred (B, 1, H, W), kernel (B, 1, k, k))`` → list of ``N + 1`` estimates.
     """
+
+    family = "tls"
 
     def __init__(
         self,
@@ -88,55 +193,15 @@ class DeblurEdgeModule(L.LightningModule):
     def forward(self, blurred: torch.Tensor, kernel: torch.Tensor) -> list[torch.Tensor]:
         return self.net(blurred, kernel)
 
-    def _shared_step(self, batch: dict, stage: str) -> tuple[torch.Tensor, list[torch.Tensor]]:
+    def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
         estimates = self(batch["blurred"], batch["kernel"])
         loss = self.criterion(estimates, batch["sharp"], batch["edges"])
         size = batch["blurred"].shape[0]
-        on_step = stage == "train"
-        self.log(f"{stage}/loss", loss, on_step=on_step, on_epoch=True, prog_bar=True, batch_size=size, sync_dist=True)
-        if stage != "train":
-            with torch.no_grad():
-                self.log(f"{stage}/psnr", psnr(estimates[-1], batch["sharp"]), batch_size=size, sync_dist=True)
-                blurred_psnr = psnr(batch["blurred"], batch["sharp"])
-                self.log(f"{stage}/psnr_blurred", blurred_psnr, batch_size=size, sync_dist=True)
-                edges = self.edge_head.binary(estimates[-1].clamp(0, 1))
-                self.log(f"{stage}/edge_f", tolerant_f_measure(edges, batch["edges"]), batch_size=size, sync_dist=True)
-                reference = tolerant_f_measure(self.edge_head.binary(batch["blurred"]), batch["edges"])
-                self.log(f"{stage}/edge_f_blurred", reference, batch_size=size, sync_dist=True)
-        return loss, estimates
+        self.log("train/loss", loss, on_step=True, on_epoch=True, prog_bar=True, batch_size=size, sync_dist=True)
+        return loss
 
-    def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
-        return self._shared_step(batch, "train")[0]
-
-    def validation_step(self, batch: dict, batch_idx: int) -> None:
-        _, estimates = self._shared_step(batch, "val")
-        every = self.hparams.panel_every
-        if batch_idx == 0 and every and self.current_epoch % every == 0 and self.global_rank == 0:
-            self._write_panel(batch, estimates)
-
-    def test_step(self, batch: dict, batch_idx: int) -> None:
-        self._shared_step(batch, "test")
-
-    def predict_step(self, batch: dict, batch_idx: int) -> dict[str, torch.Tensor]:
-        output = self(batch["blurred"], batch["kernel"])[-1].clamp(0, 1)
-        return {"deblurred": output, "edges": self.edge_head.binary(output), "edge_probability": self.edge_head(output)}
+    def evaluation_loss(self, estimates: list[torch.Tensor], batch: dict) -> torch.Tensor:
+        return self.criterion(estimates, batch["sharp"], batch["edges"])
 
     def configure_optimizers(self) -> torch.optim.Optimizer:
         return torch.optim.Adam(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
-
-    @torch.no_grad()
-    def _write_panel(self, batch: dict, estimates: list[torch.Tensor]) -> None:
-        """One row per example (at most 2): blurred, f⁰ … f^N, sharp, soft edges of f^N, ground truth."""
-        rows = []
-        for i in range(min(2, batch["blurred"].shape[0])):
-            tiles = [batch["blurred"][i], *(e[i].clamp(0, 1) for e in estimates), batch["sharp"][i]]
-            tiles += [self.edge_head(estimates[-1][i : i + 1].clamp(0, 1))[0], batch["edges"][i]]
-            rows.append(torch.cat([t[:1] for t in tiles], dim=-1))
-        panel = torch.cat(rows, dim=-2)[0].float().cpu().numpy()
-        # Not trainer.log_dir: under DDP it is a collective, and only rank 0 gets here.
-        folder = Path(self.trainer.default_root_dir) / "panels"
-        with atomic_path(folder / f"val_epoch{self.current_epoch:03d}.png") as tmp:
-            cv2.imwrite(str(tmp), (np.clip(panel, 0, 1) * 255).astype(np.uint8))
-        experiment = getattr(self.logger, "experiment", None)
-        if hasattr(experiment, "add_image"):
-            experiment.add_image("val/panel", torch.from_numpy(panel)[None], self.global_step)

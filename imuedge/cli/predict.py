@@ -20,7 +20,7 @@ import torch
 from rich.progress import track
 
 from imuedge.io import atomic_path
-from imuedge.lit import DeblurEdgeModule
+from imuedge.lit import load_module
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 
@@ -59,8 +59,7 @@ def predict_folder(ckpt: Path, images: Path, kernels: Path, out: Path, device: s
     files = sorted(p for p in images.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
     if not files:
         raise FileNotFoundError(f"--images folder {images} holds no {'/'.join(IMAGE_SUFFIXES)} file")
-    module = DeblurEdgeModule.load_from_checkpoint(ckpt, map_location=device)
-    module.eval()
+    module = load_module(ckpt, map_location=device)
     written = []
     for path in track(files, description="deblurring"):
         blurred = torch.from_numpy(_read_gray(path))[None, None].to(device)
@@ -76,7 +75,7 @@ def predict_folder(ckpt: Path, images: Path, kernels: Path, out: Path, device: s
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="imuedge-predict", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--ckpt", type=Path, required=True, help="a DeblurEdgeModule checkpoint (.ckpt)")
+    parser.add_argument("--ckpt", type=Path, required=True, help="an imuedge-train checkpoint (.ckpt), any method")
     parser.add_argument("--images", type=Path, required=True, help="folder of blurred images")
     parser.add_argument("--kernels", type=Path, required=True, help="folder of <name>.npy kernels")
     parser.add_argument("--out", type=Path, required=True, help="output folder")

@@ -21,24 +21,36 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from imuedge.io import atomic_path
-from imuedge.lit import DeblurEdgeModule
+from imuedge.lit import DeblurEdgeModule, DeblurModule, module_class
 
 log = logging.getLogger(__name__)
 
 
-def build_module(cfg: DictConfig) -> DeblurEdgeModule:
-    """The LightningModule from the ``model`` and ``loss`` groups, as primitive arguments."""
+def build_module(cfg: DictConfig) -> DeblurModule:
+    """The LightningModule of ``cfg.model.family`` (``tls``: ours, with the ``loss`` group; or a
+    competitor of :mod:`imuedge.competitors`, which trains with its own loss), from primitive arguments."""
     plain = lambda node: OmegaConf.to_container(node, resolve=True)  # noqa: E731
-    return DeblurEdgeModule(
-        model=cfg.model.preset,
-        model_overrides=plain(cfg.model.overrides),
-        loss=cfg.loss.mode,
-        mu=cfg.loss.mu,
-        balance=cfg.loss.balance,
-        image_weight=cfg.loss.image_weight,
-        edge_head=plain(cfg.loss.edge_head),
+    family = cfg.model.get("family", "tls")
+    if family == "tls":
+        return DeblurEdgeModule(
+            model=cfg.model.preset,
+            model_overrides=plain(cfg.model.overrides),
+            loss=cfg.loss.mode,
+            mu=cfg.loss.mu,
+            balance=cfg.loss.balance,
+            image_weight=cfg.loss.image_weight,
+            edge_head=plain(cfg.loss.edge_head),
+            lr=cfg.model.lr,
+            weight_decay=cfg.model.weight_decay,
+        )
+    log.info("model.family=%s trains with its own loss; the loss group only sets the edge head of the metrics", family)
+    return module_class(family)(
+        preset=cfg.model.preset,
+        overrides=plain(cfg.model.overrides),
         lr=cfg.model.lr,
         weight_decay=cfg.model.weight_decay,
+        edge_head=plain(cfg.loss.edge_head),
+        **plain(cfg.model.get("options") or {}),
     )
 
 

@@ -6,6 +6,7 @@ so a user sees at once which input was wrong and what it looked like.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import torch
@@ -77,6 +78,15 @@ def check_int(name: str, value: object, minimum: int) -> int:
     if value < minimum:
         raise ValueError(f"{name} must be >= {minimum}, got {value}")
     return value
+
+
+def check_number(name: str, value: object, minimum: float = 0.0, inclusive: bool = False) -> float:
+    """Return ``value`` as a float, raising unless it is a finite real ``> minimum`` (``>=`` if ``inclusive``)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
+    if not (math.isfinite(value) and (value >= minimum if inclusive else value > minimum)):
+        raise ValueError(f"{name} must be a finite number {'>=' if inclusive else '>'} {minimum:g}, got {value!r}")
+    return float(value)
 
 
 def check_odd_size(name: str, value: object, minimum: int = 3) -> int:

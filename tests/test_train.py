@@ -40,7 +40,7 @@ TINY = [
 OPTIONS = {
     "data": ["deadleaves", "bsds500"],
     "imu": ["paper", "handshake"],
-    "model": ["small", "paper"],
+    "model": ["small", "paper", "ircnn", "fdn", "deblurgan_v2"],
     "loss": ["none", "output", "all"],
     "trainer": ["cpu", "gpu", "ddp", "ddp_sim"],
     "logger": ["csv", "tensorboard"],

@@ -50,7 +50,7 @@ def build_module(cfg: DictConfig) -> DeblurModule:
         lr=cfg.model.lr,
         weight_decay=cfg.model.weight_decay,
         edge_head=plain(cfg.loss.edge_head),
-        **plain(cfg.model.get("options") or {}),
+        **(plain(cfg.model.options) if cfg.model.get("options") else {}),
     )
 
 

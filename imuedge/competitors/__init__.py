@@ -1,0 +1,35 @@
+"""Competing learned methods of the paper's Table 2, retrained on our synthetic data.
+
+IRCNN and FDN are non-blind (they take the estimated kernel); DeblurGAN-v2 is blind. Each has a
+network with ``PRESETS`` (``small`` for 2 CPU cores, ``paper`` for the original's size) and a
+:class:`imuedge.lit.DeblurModule` that ``imuedge-train model=<family>`` trains and
+``imuedge-eval method=checkpoint`` scores like every other row.
+"""
+
+from imuedge.competitors.deblurgan_v2 import (
+    ContentLoss,
+    DeblurGANv2Generator,
+    DeblurGANv2Module,
+    DoubleScaleDiscriminator,
+    RelativisticLSLoss,
+)
+from imuedge.competitors.fdn import FDN, FDNModule, adjusted_observation, dct_filter_basis, fdn_update
+from imuedge.competitors.ircnn import IRCNNDeblur, IRCNNDenoiser, IRCNNDenoiserBank, IRCNNModule, hqs_schedule
+
+__all__ = [
+    "FDN",
+    "ContentLoss",
+    "DeblurGANv2Generator",
+    "DeblurGANv2Module",
+    "DoubleScaleDiscriminator",
+    "FDNModule",
+    "IRCNNDeblur",
+    "IRCNNDenoiser",
+    "IRCNNDenoiserBank",
+    "IRCNNModule",
+    "RelativisticLSLoss",
+    "adjusted_observation",
+    "dct_filter_basis",
+    "fdn_update",
+    "hqs_schedule",
+]

@@ -1,0 +1,118 @@
+"""Competing methods through the project's own commands: imuedge-train → checkpoint → imuedge-eval.
+
+Every learned row of the paper's Table 2 (IRCNN, FDN, DeblurGAN-v2) is trained by ``imuedge-train
+model=<family>`` and scored by ``imuedge-eval method=checkpoint`` with the same alignment, Canny
+protocol and benchmark as the other rows. The faithfulness tests of each method are in
+``test_ircnn.py``, ``test_fdn.py`` and ``test_deblurgan_v2.py``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_module
+from hydra.core.global_hydra import GlobalHydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import open_dict
+
+from imuedge.cli.evaluate import run as evaluate
+from imuedge.cli.train import build_module, train
+from imuedge.lit import MODULE_FAMILIES, DeblurModule, load_module, module_class
+
+COMPETITORS = ["ircnn", "fdn", "deblurgan_v2"]
+# Small images, few items, and each method's cheapest settings, so each run takes seconds.
+TINY = [
+    "data.image_size=64",
+    "data.kernel_size=33",
+    "data.lengths={train: 8, val: 4, test: 4}",
+    "data.batch_size=4",
+    "data.eval_batch_size=4",
+    "~callbacks.progress",
+    "+trainer.enable_progress_bar=false",
+]
+CHEAP = {
+    "ircnn": ["+model.overrides.num_iters=4"],
+    "fdn": ["+model.overrides.num_stages=2", "model.options.greedy_steps=1"],
+    "deblurgan_v2": [],
+}
+
+
+def _compose(name: str, *overrides: str, output: Path | None = None):
+    GlobalHydra.instance().clear()
+    with initialize_config_module(config_module="imuedge.conf", version_base="1.3"):
+        cfg = compose(name, overrides=[*overrides], return_hydra_config=True)
+    HydraConfig.instance().set_config(cfg)
+    if output is not None:
+        with open_dict(cfg):
+            cfg.paths.output_dir = str(output)
+    return cfg
+
+
+@pytest.mark.parametrize("family", COMPETITORS)
+def test_family_maps_to_its_module_class(family):
+    cls = module_class(family)
+    assert issubclass(cls, DeblurModule) and cls.family == family
+    assert MODULE_FAMILIES[family].endswith(cls.__name__)
+
+
+def test_unknown_family_lists_the_valid_ones():
+    with pytest.raises(ValueError, match=r"family must be one of \['tls', 'ircnn', 'fdn', 'deblurgan_v2'\], got 'gan'"):
+        module_class("gan")
+
+
+@pytest.mark.parametrize("family", COMPETITORS)
+@pytest.mark.parametrize("preset", ["small", "paper"])
+def test_both_sizes_compose_and_build(tmp_path, family, preset):
+    cfg = _compose("train", f"model={family}", f"model.preset={preset}", output=tmp_path)
+    module = build_module(cfg)
+    assert type(module) is module_class(family) and module.hparams.preset == preset
+
+
+def test_paper_sizes_are_larger_than_small_ones(tmp_path):
+    for family in COMPETITORS:
+        sizes = {}
+        for preset in ("small", "paper"):
+            module = build_module(_compose("train", f"model={family}", f"model.preset={preset}", output=tmp_path))
+            sizes[preset] = sum(p.numel() for p in module.parameters())
+        assert sizes["paper"] > 2 * sizes["small"], (family, sizes)
+
+
+@pytest.mark.parametrize("family", COMPETITORS)
+def test_fast_dev_run_through_imuedge_train(tmp_path, family):
+    cfg = _compose("train", f"model={family}", *TINY, *CHEAP[family], "+trainer.fast_dev_run=true", output=tmp_path)
+    result = train(cfg)
+    assert torch.isfinite(torch.tensor(result["test"]["test/loss"]))
+    assert 0 < result["test"]["test/psnr"] < 100
+    assert json.loads((tmp_path / "metrics.json").read_text())["config"]["model"]["family"] == family
+
+
+@pytest.mark.parametrize("family", COMPETITORS)
+def test_checkpoint_reloads_and_runs_through_imuedge_eval(tmp_path, family):
+    run = tmp_path / "run"
+    cfg = _compose("train", f"model={family}", *TINY, *CHEAP[family], "trainer.max_epochs=1", "+trainer.max_steps=2",
+                   "+trainer.limit_val_batches=1", "test=false", output=run)  # fmt: skip
+    train(cfg)
+    checkpoint = run / "checkpoints" / "last.ckpt"
+    module = load_module(checkpoint)
+    assert type(module) is module_class(family) and not module.training
+    saved = torch.load(checkpoint, weights_only=True)
+    fresh = build_module(cfg).eval()
+    fresh.load_state_dict(saved["state_dict"])
+    gen = torch.Generator().manual_seed(0)
+    blurred, kernel = torch.rand(1, 1, 48, 40, generator=gen), torch.rand(1, 1, 9, 9, generator=gen)
+    kernel = kernel / kernel.sum()
+    with torch.no_grad():
+        for a, b in zip(module(blurred, kernel), fresh(blurred, kernel), strict=True):
+            assert a.shape == blurred.shape
+            torch.testing.assert_close(a, b, rtol=0, atol=0)
+    results = tmp_path / "results"
+    eval_cfg = _compose("eval", "method=checkpoint", f"checkpoint={checkpoint}", f"name={family}",
+                        f"results_dir={results}", "data.image_size=64", "data.kernel_size=33",
+                        "data.lengths.test=2", "nthresh=5", "workers=1")  # fmt: skip
+    row = evaluate(eval_cfg)
+    assert row["name"] == family and row["images"] == 2 and 0 <= row["ODS"] <= 1 and row["PSNR"] > 5
+    assert f"| {family} | checkpoint | deadleaves |" in (results / "results.md").read_text()
+    assert (results / f"{family}_example.png").stat().st_size > 0

@@ -10,8 +10,9 @@ defaults:
   - imu: handshake
   - _self_
 
-method: blurred               # sharp | blurred | wiener | hl | checkpoint
-checkpoint: null              # a DeblurEdgeModule .ckpt, for method=checkpoint
+method: blurred               # sharp | blurred | wiener | hl | checkpoint (ours, ircnn, fdn, deblurgan_v2)
+checkpoint: null              # any imuedge-train .ckpt (ours or a competitor), for method=checkpoint
+checkpoint_overrides: {}      # stored hyperparameters to replace, e.g. {final_sigma: 10} (IRCNN)
 name: ${method}               # the row's name in the results table
 split: test
 limit: null                   # score only the first N images (null: all)

@@ -3,11 +3,12 @@
 For each family (``tls``, ``ircnn``, ``fdn``, ``deblurgan_v2``) and its ``small`` preset, built by
 ``imuedge-train``'s own ``build_module`` from ``conf/``, the script measures
 
-* parameter counts of the ``small`` and ``paper`` presets;
-* the time of one training step inside a Lightning ``Trainer`` (what ``imuedge-train`` runs: the
-  method's own ``training_step``, backward, optimiser step(s); for DeblurGAN-v2 one D and one G
-  step) at batch 4 of grey 128 × 128 patches with 33 × 33 kernels; median over the steps after
-  two warm-up steps, as a ratio to ours measured in the same run (the machine is shared);
+* parameter counts of the ``small`` and ``paper`` presets (DeblurGAN-v2: generator + discriminator);
+* the time of one training step (one batch) inside a Lightning ``Trainer``, what ``imuedge-train``
+  runs: the method's own ``training_step``, backward, optimiser step(s); for DeblurGAN-v2 one D and
+  one G step; for FDN a joint step through all stages, its dearest. Batch 4 of grey 128 × 128
+  patches with 33 × 33 kernels; median over the steps after two warm-up steps, and the ratio to
+  ours measured in the same run (the machine is shared);
 * inference (eval, no gradient) of one 321 × 481 grey image (a BSDS test image size).
 
 Run with ``python experiments/benchmark_competitors.py [--threads 2] [--steps 8]``; the table is
@@ -70,8 +71,10 @@ class StepTimer(L.Callback):
 
 
 def build(config: str, preset: str):
+    # FDN: no greedy phase, so every timed step is a joint step through all stages (the dearest).
+    extra = ["model.options.greedy_steps=0"] if config == "fdn" else []
     with initialize_config_module(config_module="imuedge.conf", version_base="1.3"):
-        cfg = compose("train", overrides=[f"model={config}", f"model.preset={preset}"])
+        cfg = compose("train", overrides=[f"model={config}", f"model.preset={preset}", *extra])
     return build_module(cfg)
 
 
@@ -80,7 +83,8 @@ def measure(family: str, steps: int) -> dict:
     module = build(FAMILIES[family], "small")
     sizes = {p: sum(t.numel() for t in build(FAMILIES[family], p).parameters()) for p in ("small", "paper")}
     timer = StepTimer()
-    trainer = L.Trainer(accelerator="cpu", max_steps=steps + 2, limit_val_batches=0, logger=False,
+    # One epoch of steps + 2 batches (not max_steps: DeblurGAN-v2's D and G steps count 2 per batch).
+    trainer = L.Trainer(accelerator="cpu", max_epochs=1, limit_val_batches=0, logger=False,
                         enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False,
                         callbacks=[timer], num_sanity_val_steps=0)  # fmt: skip
     loader = DataLoader(FixedBatches(steps + 2), batch_size=None)
@@ -113,7 +117,7 @@ def main() -> None:
         table.add_column(column)
     for row in rows:
         table.add_row(*(f"{row[c]:,}" if isinstance(row[c], int) else str(row[c]) for c in columns))
-    Console().print(table)
+    Console(width=150).print(table)
     meta = {"threads": args.threads, "steps": args.steps, "torch": torch.__version__, "cpu": platform.processor(),
             "cores": os.cpu_count(), "load_average": os.getloadavg()}  # fmt: skip
     RESULTS.mkdir(parents=True, exist_ok=True)

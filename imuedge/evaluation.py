@@ -38,8 +38,17 @@ METHODS = ("sharp", "blurred", "wiener", "hl", "checkpoint")
 UNIT_STEP_MAGNITUDE = 2.59
 
 
-def make_method(method: str, options: Mapping | None = None, checkpoint: str | None = None) -> Callable:
-    """A function ``(blurred (1,1,H,W), kernel (1,1,k,k), sharp) → estimate (1,1,H,W)``."""
+def make_method(
+    method: str,
+    options: Mapping | None = None,
+    checkpoint: str | None = None,
+    checkpoint_overrides: Mapping | None = None,
+) -> Callable:
+    """A function ``(blurred (1,1,H,W), kernel (1,1,k,k), sharp) → estimate (1,1,H,W)``.
+
+    ``checkpoint_overrides`` replace hyperparameters stored in the checkpoint (see
+    :func:`imuedge.lit.load_module`), e.g. ``{"final_sigma": 10}`` for IRCNN.
+    """
     options = dict(options or {})
     if method not in METHODS:
         raise ValueError(f"method must be one of {list(METHODS)}, got {method!r}")
@@ -59,7 +68,8 @@ def make_method(method: str, options: Mapping | None = None, checkpoint: str | N
         raise FileNotFoundError(f"checkpoint must name an existing imuedge-train .ckpt file, got {checkpoint!r}")
     from imuedge.lit import load_module
 
-    module = load_module(checkpoint, map_location="cpu")  # any trained family: ours or a competitor
+    # Any trained family: ours or a competitor.
+    module = load_module(checkpoint, map_location="cpu", **dict(checkpoint_overrides or {}))
     return lambda blurred, kernel, sharp: module(blurred, kernel)[-1]
 
 

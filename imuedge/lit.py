@@ -71,18 +71,19 @@ def module_class(family: str) -> type[DeblurModule]:
     return getattr(importlib.import_module(module_name), class_name)
 
 
-def load_module(checkpoint: str | Path, map_location: str | torch.device = "cpu") -> DeblurModule:
+def load_module(checkpoint: str | Path, map_location: str | torch.device = "cpu", **hparams: Any) -> DeblurModule:
     """Reload any ``imuedge-train`` checkpoint as its own LightningModule class, in eval mode.
 
     The class comes from the family tag :class:`DeblurModule` writes into every checkpoint
-    (checkpoints without one are ``DeblurEdgeModule``'s).
+    (checkpoints without one are ``DeblurEdgeModule``'s). ``hparams`` replace stored
+    hyperparameters that do not change the weights' shapes, e.g. IRCNN's ``final_sigma``.
     """
     path = Path(checkpoint)
     if not path.is_file():
         raise FileNotFoundError(f"checkpoint {str(path)!r} is not an existing .ckpt file")
     stored = torch.load(path, map_location="cpu", weights_only=True, mmap=True)
     family = stored.get(_FAMILY_KEY, "tls")
-    return module_class(family).load_from_checkpoint(path, map_location=map_location).eval()
+    return module_class(family).load_from_checkpoint(path, map_location=map_location, **hparams).eval()
 
 
 class DeblurModule(L.LightningModule):

@@ -116,3 +116,18 @@ def test_checkpoint_reloads_and_runs_through_imuedge_eval(tmp_path, family):
     assert row["name"] == family and row["images"] == 2 and 0 <= row["ODS"] <= 1 and row["PSNR"] > 5
     assert f"| {family} | checkpoint | deadleaves |" in (results / "results.md").read_text()
     assert (results / f"{family}_example.png").stat().st_size > 0
+
+
+def test_eval_can_replace_a_stored_inference_setting(tmp_path):
+    """IRCNN's last denoiser level only acts at inference: imuedge-eval tunes it without retraining."""
+    run = tmp_path / "run"
+    train(_compose("train", "model=ircnn", *TINY, *CHEAP["ircnn"], "trainer.max_epochs=1", "+trainer.max_steps=1",
+                   "+trainer.limit_val_batches=1", "test=false", output=run))  # fmt: skip
+    checkpoint = run / "checkpoints" / "last.ckpt"
+    assert load_module(checkpoint).net.schedule()[0][-1].item() == pytest.approx(2.55)
+    assert load_module(checkpoint, final_sigma=10.0).net.schedule()[0][-1].item() == pytest.approx(10.0)
+    eval_cfg = _compose("eval", "method=checkpoint", f"checkpoint={checkpoint}", "name=ircnn_s10",
+                        f"results_dir={tmp_path / 'results'}", "data.image_size=64", "data.kernel_size=33",
+                        "data.lengths.test=1", "nthresh=5", "workers=1",
+                        "+checkpoint_overrides.final_sigma=10")  # fmt: skip
+    assert evaluate(eval_cfg)["checkpoint_overrides"] == {"final_sigma": 10}

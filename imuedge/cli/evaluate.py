@@ -50,10 +50,14 @@ def _example_panel(path: Path, examples: dict, name: str, threshold: float) -> N
 def run(cfg: DictConfig) -> dict:
     dataset = build_dataset(cfg)
     options = OmegaConf.to_container(cfg.options, resolve=True).get(cfg.method, {})
-    method = make_method(cfg.method, options, cfg.checkpoint)
+    overrides = (
+        OmegaConf.to_container(cfg.checkpoint_overrides, resolve=True) if cfg.get("checkpoint_overrides") else {}
+    )
+    method = make_method(cfg.method, options, cfg.checkpoint, overrides)
     summary, extra = evaluate_method(dataset, method, cfg.limit, cfg.nthresh, cfg.workers,
                                      OmegaConf.to_container(cfg.align), cfg.edge_scale)  # fmt: skip
-    row = {"name": cfg.name, "method": cfg.method, "source": dataset.source, "split": cfg.split,
+    row = {"name": cfg.name, "method": cfg.method, "checkpoint_overrides": overrides,
+           "source": dataset.source, "split": cfg.split,
            "error_level": dataset.error_level, "images": len(summary.names),
            "ODS": round(summary.ods_f, 4), "OIS": round(summary.ois_f, 4), "AP": round(summary.ap, 4),
            "R50": round(summary.r50, 4), "PSNR": round(extra["psnr"], 2), "seconds": extra["seconds"]}  # fmt: skip

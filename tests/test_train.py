@@ -44,7 +44,7 @@ OPTIONS = {
     "loss": ["none", "output", "all"],
     "trainer": ["cpu", "gpu", "ddp", "ddp_sim"],
     "logger": ["csv", "tensorboard"],
-    "experiment": ["demo", "paper", "ablation"],
+    "experiment": ["demo", "paper", "ablation", "table2_cpu", "competitors"],
 }
 
 

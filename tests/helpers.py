@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import lightning as L
 import torch
 from kornia.filters import gaussian_blur2d
 
@@ -31,3 +32,10 @@ def textured_image(size: int = 128, seed: int = 0, dtype=torch.float32, device="
 def yaw_length(focal: float, rate: float, duration: float) -> float:
     """Kernel length in pixels of a constant yaw at the principal point."""
     return focal * math.tan(rate * duration)
+
+
+def quiet_trainer(root, **overrides) -> L.Trainer:
+    """A CPU Lightning ``Trainer`` without logger, checkpoints, progress bar or summary, under ``root``."""
+    settings = {"accelerator": "cpu", "logger": False, "enable_checkpointing": False, "enable_progress_bar": False,
+                "enable_model_summary": False, "default_root_dir": root}  # fmt: skip
+    return L.Trainer(**{**settings, **overrides})

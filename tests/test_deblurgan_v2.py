@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import doctest
 
-import lightning as L
 import pytest
 import torch
 import torch.nn.functional as F
+from helpers import quiet_trainer
 from torch import nn
 from torch.utils.data import DataLoader
 
@@ -47,12 +47,6 @@ def _batches(count: int = 3, size: int = 2, side: int = 64) -> list[dict]:
         edges = (torch.rand(1, side, side, generator=gen) > 0.9).float()
         items.append({"blurred": blurred, "kernel": kernel / kernel.sum(), "sharp": sharp, "edges": edges})
     return items
-
-
-def _trainer(tmp_path, **kwargs) -> L.Trainer:
-    settings = {"accelerator": "cpu", "logger": False, "enable_checkpointing": False, "enable_progress_bar": False,
-                "enable_model_summary": False, "default_root_dir": tmp_path}  # fmt: skip
-    return L.Trainer(**{**settings, **kwargs})
 
 
 def _snapshot(tensors) -> list[torch.Tensor]:
@@ -328,7 +322,7 @@ def test_module_steps_touch_only_their_network(tmp_path, one_thread):
         return losses
 
     module.discriminator_step, module.generator_step = discriminator_step, generator_step
-    _trainer(tmp_path, fast_dev_run=True, limit_val_batches=0).fit(module, DataLoader(_batches(1), batch_size=2))
+    quiet_trainer(tmp_path, fast_dev_run=True, limit_val_batches=0).fit(module, DataLoader(_batches(1), batch_size=2))
     assert seen == dict.fromkeys(seen, True) and len(seen) == 6, seen
 
 
@@ -337,7 +331,7 @@ def test_module_trains_reloads_and_resumes(tmp_path, one_thread):
     module = _tiny_module()
     before_g, before_d = _snapshot(module.generator.parameters()), _snapshot(module.discriminator.parameters())
     loader = DataLoader(_batches(3), batch_size=2)
-    trainer = _trainer(tmp_path, fast_dev_run=True)
+    trainer = quiet_trainer(tmp_path, fast_dev_run=True)
     trainer.fit(module, loader, DataLoader(_batches(1), batch_size=2))
     logged = {"train/loss", "train/d_loss", "train/adv", "train/content", "val/loss", "val/psnr"}
     assert logged <= set(trainer.callback_metrics)
@@ -358,7 +352,7 @@ def test_module_trains_reloads_and_resumes(tmp_path, one_thread):
     # Resume: weights, both Adam states and the loop come back; two more batches (2 optimiser steps each).
     resumed = _tiny_module()
     middle_g, middle_d = _snapshot(module.generator.parameters()), _snapshot(module.discriminator.parameters())
-    resume = _trainer(tmp_path, max_steps=6, limit_val_batches=0)
+    resume = quiet_trainer(tmp_path, max_steps=6, limit_val_batches=0)
     resume.fit(resumed, loader, ckpt_path=path)
     steps = [[float(state["step"]) for state in opt.state_dict()["state"].values()] for opt in resume.optimizers]
     assert all(set(s) == {3.0} for s in steps) and len(steps) == 2

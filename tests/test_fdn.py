@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import doctest
 
-import lightning as L
 import numpy as np
 import pytest
 import scipy.fft
 import torch
 import torch.nn.functional as F
+from helpers import quiet_trainer
 from torch.utils.data import DataLoader
 
 import imuedge.competitors.fdn as fdn_module
@@ -349,33 +349,21 @@ def _snapshot(module: FDNModule) -> list[torch.Tensor]:
     return [torch.cat([p.detach().flatten().clone() for p in stage.parameters()]) for stage in module.net.stages]
 
 
-def _trainer(tmp_path, max_steps: int) -> L.Trainer:
-    return L.Trainer(
-        max_steps=max_steps,
-        accelerator="cpu",
-        logger=False,
-        enable_checkpointing=False,
-        enable_progress_bar=False,
-        enable_model_summary=False,
-        num_sanity_val_steps=0,
-        limit_val_batches=0,
-        default_root_dir=tmp_path,
-    )
-
-
 def test_schedule_follows_global_step_across_a_resume(tmp_path, one_thread):
     """Greedy steps 1, 3 stages: steps 0, 1 train stages 1, 2; the resumed step 2 trains stage 3 only."""
     torch.manual_seed(0)
     module = FDNModule(overrides=TINY, greedy_steps=1, lr=1e-2)
     loader = DataLoader([_batch(batch=1, size=16, seed=s) for s in range(4)], batch_size=None)
     before = _snapshot(module)
-    trainer = _trainer(tmp_path, 2)
+    trainer = quiet_trainer(tmp_path, max_steps=2, num_sanity_val_steps=0, limit_val_batches=0)
     trainer.fit(module, loader)
     middle = _snapshot(module)
     assert [not torch.equal(a, b) for a, b in zip(before, middle, strict=True)] == [True, True, False]
     trainer.save_checkpoint(tmp_path / "greedy.ckpt")
     resumed = FDNModule(overrides=TINY, greedy_steps=1, lr=1e-2)
-    _trainer(tmp_path, 3).fit(resumed, loader, ckpt_path=tmp_path / "greedy.ckpt")
+    quiet_trainer(tmp_path, max_steps=3, num_sanity_val_steps=0, limit_val_batches=0).fit(
+        resumed, loader, ckpt_path=tmp_path / "greedy.ckpt"
+    )
     assert resumed.global_step == 3
     after = _snapshot(resumed)
     assert [not torch.equal(a, b) for a, b in zip(middle, after, strict=True)] == [False, False, True]
@@ -385,15 +373,7 @@ def test_module_trains_saves_and_reloads(tmp_path, one_thread):
     torch.manual_seed(0)
     module = FDNModule(preset="small", overrides=TINY, greedy_steps=1, panel_every=0)
     loader = DataLoader([_batch(batch=2, size=24, seed=s) for s in range(2)], batch_size=None)
-    trainer = L.Trainer(
-        fast_dev_run=True,
-        accelerator="cpu",
-        logger=False,
-        enable_checkpointing=False,
-        enable_progress_bar=False,
-        enable_model_summary=False,
-        default_root_dir=tmp_path,
-    )
+    trainer = quiet_trainer(tmp_path, fast_dev_run=True)
     trainer.fit(module, loader, loader)
     assert torch.isfinite(trainer.callback_metrics["train/loss"])
     assert torch.isfinite(trainer.callback_metrics["val/loss"])

@@ -6,9 +6,9 @@ from __future__ import annotations
 import doctest
 import math
 
-import lightning as L
 import pytest
 import torch
+from helpers import quiet_trainer
 from torch import nn
 
 import imuedge.competitors.ircnn as ircnn_module
@@ -392,15 +392,7 @@ def test_lightning_fit_checkpoint_and_reload(tmp_path):
     module = IRCNNModule(overrides={"num_denoisers": 2, "width": 4, "num_iters": 3}, noise_std=0.02, final_sigma=5.0)
     data = [{k: v[0] for k, v in _tiny_batch(1, 48, 33, seed=s).items()} for s in range(4)]
     loader = torch.utils.data.DataLoader(data, batch_size=2)
-    trainer = L.Trainer(
-        fast_dev_run=True,
-        accelerator="cpu",
-        logger=False,
-        enable_checkpointing=False,
-        enable_progress_bar=False,
-        enable_model_summary=False,
-        default_root_dir=tmp_path,
-    )
+    trainer = quiet_trainer(tmp_path, fast_dev_run=True)
     trainer.fit(module, train_dataloaders=loader, val_dataloaders=loader)
     assert torch.isfinite(trainer.callback_metrics["train/loss"])
     assert torch.isfinite(trainer.callback_metrics["val/loss"])

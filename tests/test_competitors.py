@@ -11,6 +11,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import cv2
+import numpy as np
 import pytest
 import torch
 from hydra import compose, initialize_config_module
@@ -19,6 +21,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import open_dict
 
 from imuedge.cli.evaluate import run as evaluate
+from imuedge.cli.predict import predict_folder
 from imuedge.cli.train import build_module, train
 from imuedge.lit import MODULE_FAMILIES, DeblurModule, load_module, module_class
 
@@ -116,6 +119,14 @@ def test_checkpoint_reloads_and_runs_through_imuedge_eval(tmp_path, family):
     assert row["name"] == family and row["images"] == 2 and 0 <= row["ODS"] <= 1 and row["PSNR"] > 5
     assert f"| {family} | checkpoint | deadleaves |" in (results / "results.md").read_text()
     assert (results / f"{family}_example.png").stat().st_size > 0
+    # imuedge-predict takes any family's checkpoint too (the blind one ignores the kernel file).
+    images, kernels = tmp_path / "images", tmp_path / "kernels"
+    images.mkdir()
+    kernels.mkdir()
+    cv2.imwrite(str(images / "shot.png"), (blurred[0, 0].numpy() * 255).astype(np.uint8))
+    np.save(kernels / "shot.npy", kernel[0, 0].numpy())
+    written = predict_folder(checkpoint, images, kernels, tmp_path / "out")
+    assert cv2.imread(str(written[0]), cv2.IMREAD_UNCHANGED).shape == (48, 40)
 
 
 def test_eval_can_replace_a_stored_inference_setting(tmp_path):

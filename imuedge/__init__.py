@@ -3,7 +3,8 @@
 The pipeline, in import order: IMU trace → :func:`imu_to_homographies` → :class:`IMUToKernel`
 (estimated kernel) and :func:`homography_blur` (spatially varying blur of eq. 1) →
 :class:`TLSDeblur` (unrolled TLS deblurring) → :class:`CannyEdgeHead` → the losses; the BSDS
-benchmark in :mod:`imuedge.metrics` stands on its own.
+benchmark in :mod:`imuedge.metrics` stands on its own. The competing methods of the paper's
+Table 2 (IRCNN, FDN, DeblurGAN-v2) are in :mod:`imuedge.competitors`.
 
 Names are imported lazily, so ``import imuedge.metrics`` (the benchmark) does not load torch.
 """
@@ -24,7 +25,8 @@ _EXPORTS = {
     "imuedge.nets": ["DnCNN", "DualPathUNet"],
     "imuedge.edges": ["CannyEdgeHead", "canny_edge_probability", "canny_edge_logits"],
     "imuedge.losses": ["DeblurLoss", "ImageLoss", "EdgeLoss"],
-    "imuedge.lit": ["DeblurEdgeModule"],
+    "imuedge.lit": ["DeblurEdgeModule", "DeblurModule", "load_module"],
+    "imuedge.competitors": ["IRCNNDeblur", "FDN", "DeblurGANv2Generator"],
 }  # fmt: skip
 _WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
 __all__ = sorted(_WHERE)

@@ -20,12 +20,10 @@ value several times larger often gives a higher PSNR. ``nsr → 0`` is the inver
 
 from __future__ import annotations
 
-import math
-
 import torch
 from torch import nn
 
-from imuedge._checks import check_choice, check_image, check_kernel
+from imuedge._checks import check_choice, check_image, check_kernel, check_number
 from imuedge.deconv.fft import BOUNDARIES, _as_batch_lambda, fft_deconv
 
 
@@ -80,10 +78,8 @@ class WienerDeconv(nn.Module):
 
     def __init__(self, nsr: float = 1e-2, boundary: str = "taper"):
         super().__init__()
-        if isinstance(nsr, bool) or not isinstance(nsr, int | float) or not 0 < nsr < math.inf:
-            raise ValueError(f"nsr must be a finite float > 0, got {nsr!r}")
+        self.nsr = check_number("nsr", nsr)
         check_choice("boundary", boundary, BOUNDARIES)
-        self.nsr = float(nsr)
         self.boundary = boundary
 
     def forward(self, blurred: torch.Tensor, kernel: torch.Tensor) -> torch.Tensor:

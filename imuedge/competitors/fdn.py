@@ -46,7 +46,7 @@ from imuedge._checks import (
 )
 from imuedge.deconv.fft import _as_batch_lambda, edgetaper, fft_convolve, kernel_to_otf
 from imuedge.edges import CannyEdgeHead
-from imuedge.lit import DeblurModule
+from imuedge.lit import DeblurModule, psnr
 
 #: Noise std of the 8-bit images ω_t was defined on, per unit of our [0, 1] intensities.
 _EIGHT_BIT = 255.0
@@ -357,8 +357,7 @@ def negative_psnr(estimate: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
         >>> negative_psnr(torch.full((1, 1, 2, 2), 0.1), torch.zeros(1, 1, 2, 2)).item()
         -20.0
     """
-    mse = (estimate - target).square().flatten(1).mean(1).clamp_min(1e-10)
-    return (10 * torch.log10(mse)).mean()
+    return -psnr(estimate, target, clamp=False)
 
 
 class FDNModule(DeblurModule):

@@ -32,8 +32,12 @@ def wiener_deconv(
     kernel: torch.Tensor,
     nsr: float | torch.Tensor = 1e-2,
     boundary: str = "taper",
+    prior: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Wiener filter ``F̂ = conj(K̂) Ĝ / (|K̂|² + nsr)`` with the kernel known (module docstring).
+
+    With a ``prior`` image ``z`` it is the minimiser of ``‖k ⊛ f − g‖² + nsr ‖f − z‖²``,
+    ``F̂ = (conj(K̂) Ĝ + nsr Ẑ) / (|K̂|² + nsr)`` (the x-step of half-quadratic splitting).
 
     Args:
         blurred: ``(B, C, H, W)`` blurred image in [0, 1]; channels are filtered alike.
@@ -42,6 +46,7 @@ def wiener_deconv(
             Default ``1e-2``; from a noise std ``σ`` take about ``σ² / var(blurred)`` or a few
             times more.
         boundary: ``"taper"`` (replicate padding + edgetaper), ``"pad"`` or ``"circular"``.
+        prior: ``(B, C, H, W)`` image the solution is pulled towards; ``None`` means 0 (Wiener).
 
     Returns:
         ``(B, C, H, W)`` estimate of the sharp image (not clipped).
@@ -58,7 +63,7 @@ def wiener_deconv(
     nsr_value = _as_batch_lambda(nsr, blurred, name="nsr")
     # ‖k ⊛ f − g‖² + nsr ‖δ ⊛ f‖²: the f-step with the delta as its only filter (weight 1 / Σ|δ| = 1).
     delta = torch.ones(1, 1, 1, dtype=blurred.dtype, device=blurred.device)
-    return fft_deconv(blurred, kernel, lam=nsr_value, filters=delta, boundary=boundary)
+    return fft_deconv(blurred, kernel, z=prior, lam=nsr_value, filters=delta, boundary=boundary)
 
 
 class WienerDeconv(nn.Module):

@@ -39,7 +39,8 @@ import torch.nn.functional as F
 from torch import nn
 
 from imuedge._checks import check_choice, check_image, check_int, check_kernel, check_number, check_shape, check_tensor
-from imuedge.deconv.fft import BOUNDARIES, fft_deconv
+from imuedge.baselines.wiener import wiener_deconv
+from imuedge.deconv.fft import BOUNDARIES, _as_batch_lambda
 from imuedge.edges import CannyEdgeHead
 from imuedge.lit import DeblurModule
 from imuedge.nets.dncnn import _orthogonal_init
@@ -242,8 +243,8 @@ def hqs_data_step(
 ) -> torch.Tensor:
     """The x-step ``argmin_x ‖k ⊛ x − y‖² + ρ ‖x − z‖²``: ``F⁻¹[(conj(K̂) Ŷ + ρ Ẑ) / (|K̂|² + ρ)]``.
 
-    :func:`imuedge.deconv.fft_deconv` with a single 1 × 1 delta filter, whose regulariser
-    ``ρ · |Γ̂|² / Σ|γ|`` is ``ρ`` at every frequency.
+    :func:`imuedge.baselines.wiener_deconv` with ``nsr = ρ`` and the prior ``z`` (the f-step
+    :func:`imuedge.deconv.fft_deconv` with a single 1 × 1 delta filter, regulariser ``ρ``).
 
     Args:
         blurred: ``(B, C, H, W)`` image ``y``.
@@ -263,8 +264,8 @@ def hqs_data_step(
         True
     """
     check_image("blurred", blurred)
-    delta = torch.ones(1, 1, 1, dtype=blurred.dtype, device=blurred.device)
-    return fft_deconv(blurred, kernel, z=z, lam=rho, filters=delta, boundary=boundary)
+    _as_batch_lambda(rho, blurred, "rho")  # so a bad value is reported under its own name
+    return wiener_deconv(blurred, kernel, nsr=rho, boundary=boundary, prior=z)
 
 
 class IRCNNDeblur(nn.Module):

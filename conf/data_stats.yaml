@@ -8,8 +8,8 @@ error_level: 1.0
 num_traces: 2000
 image_size: [256, 256]     # (H, W): the kernel is the image centre's (training patches are 256 × 256)
 num_poses: 30
-kernel_size: 65            # the data set's support: draws beyond it are redrawn there; reported here
-measure_kernel_size: 161   # support used to measure, so that no draw is cut
+kernel_size: 129           # the data set's support: draws beyond it are redrawn there; reported here
+measure_kernel_size: 257   # support used to measure, so that no draw is cut
 seed: 0
 output_dir: ${hydra:runtime.output_dir}
 

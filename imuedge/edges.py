@@ -10,6 +10,14 @@ per pixel: close to 1 on a suppressed-magnitude ridge well above ``threshold``, 
 ``sigmoid(−threshold / temperature)`` (small) off the ridges, where ``m = 0``. The binary map, for
 evaluation, is Kornia's own, at the same blur and thresholds.
 
+``soft="gradient"`` uses the magnitude *before* non-maximum suppression instead. The reason is a
+training one: Kornia multiplies the suppressed magnitude by a hard 0/1 ridge mask, so off the
+ridges the gradient of any loss of ``p`` is exactly zero. A loss of the NMS probability can
+therefore only weaken edges that exist; it cannot create a missing one (a blurred edge whose
+ridge is displaced or too weak gets no signal). The unsuppressed magnitude is smooth everywhere,
+so an edge loss of it (with the ground truth widened by a tolerance, see
+:class:`imuedge.losses.EdgeLoss`) can pull contrast towards where an edge should be.
+
 Units. Kornia 0.9 thresholds compare against the **unnormalised** Sobel magnitude of the
 blurred image: an axis-aligned ramp of slope ``s`` reads ``8 |s|``, and a unit step in a [0, 1]
 image reads about 2.59 after the default 5 × 5, σ = 1 blur. So a step of contrast ``c`` reads about
@@ -23,10 +31,14 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import torch
-from kornia.filters import canny
+from kornia.color import rgb_to_grayscale
+from kornia.filters import canny, gaussian_blur2d, spatial_gradient
 from torch import nn
 
-from imuedge._checks import check_image
+from imuedge._checks import check_choice, check_image
+
+#: What the soft edge probability is made of (:class:`CannyEdgeHead`'s ``soft``).
+SOFT_MAPS = ("nms", "gradient")
 
 
 def _check_grey_or_rgb(image: torch.Tensor) -> None:
@@ -100,6 +112,34 @@ def canny_edge_logits(
     return (magnitude - threshold) / temperature
 
 
+def gradient_edge_logits(
+    image: torch.Tensor,
+    threshold: float = 0.35,
+    temperature: float = 0.1,
+    kernel_size: int | tuple[int, int] = (5, 5),
+    sigma: float | tuple[float, float] | torch.Tensor = (1.0, 1.0),
+    eps: float = 1e-6,
+) -> torch.Tensor:
+    """Logits ``(m − threshold) / temperature`` of Canny's magnitude *before* suppression.
+
+    The same blur, Sobel gradient and units as :func:`kornia.filters.canny` (so a unit step peaks
+    at about 2.59 and the thresholds mean the same), without the non-maximum suppression: the
+    result has a gradient at every pixel (module docstring).
+
+    Args: as :func:`canny_edge_logits`.
+
+    Returns:
+        ``(B, 1, H, W)``.
+    """
+    _check_grey_or_rgb(image)
+    _check_soft(threshold, temperature)
+    grey = rgb_to_grayscale(image) if image.shape[1] == 3 else image
+    blurred = gaussian_blur2d(grey, _as_kernel_size(kernel_size), _as_sigma(sigma))
+    gradient = spatial_gradient(blurred, normalized=False)
+    magnitude = torch.sqrt(gradient[:, :, 0].square() + gradient[:, :, 1].square() + eps)
+    return (magnitude - threshold) / temperature
+
+
 def canny_edge_probability(
     image: torch.Tensor,
     threshold: float = 0.35,
@@ -137,6 +177,9 @@ class CannyEdgeHead(nn.Module):
             a tuple, so a list or a Hydra ListConfig works).
         hysteresis: hysteresis tracking for the binary map.
         eps: as in :func:`kornia.filters.canny`.
+        soft: what the soft probability is made of: ``"nms"`` (the suppressed magnitude, thin
+            edges, no gradient off the ridges) or ``"gradient"`` (the magnitude before
+            suppression, wide edges, a gradient everywhere; for training, module docstring).
 
     Shape:
         ``forward(image (B, 1 or 3, H, W))`` → soft probability ``(B, 1, H, W)``;
@@ -161,8 +204,10 @@ class CannyEdgeHead(nn.Module):
         sigma: float | tuple[float, float] | torch.Tensor = (1.0, 1.0),
         hysteresis: bool = True,
         eps: float = 1e-6,
+        soft: str = "nms",
     ):
         super().__init__()
+        check_choice("soft", soft, SOFT_MAPS)
         _check_thresholds(low_threshold, high_threshold)
         threshold = 0.5 * (low_threshold + high_threshold) if threshold is None else threshold
         _check_soft(threshold, temperature)
@@ -174,9 +219,11 @@ class CannyEdgeHead(nn.Module):
         self.sigma = _as_sigma(sigma)
         self.hysteresis = bool(hysteresis)
         self.eps = float(eps)
+        self.soft = soft
 
     def logits(self, image: torch.Tensor) -> torch.Tensor:
-        return canny_edge_logits(image, self.threshold, self.temperature, self.kernel_size, self.sigma, self.eps)
+        logits = canny_edge_logits if self.soft == "nms" else gradient_edge_logits
+        return logits(image, self.threshold, self.temperature, self.kernel_size, self.sigma, self.eps)
 
     def forward(self, image: torch.Tensor) -> torch.Tensor:
         return torch.sigmoid(self.logits(image))
@@ -199,13 +246,15 @@ class CannyEdgeHead(nn.Module):
         return self._canny(image)[1]
 
     def detect(self, image: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """``(soft probability, binary edges)`` from a single Canny pass."""
+        """``(soft probability, binary edges)``, from a single Canny pass when ``soft="nms"``."""
         magnitude, edges = self._canny(image)
+        if self.soft != "nms":
+            return self(image), edges.detach()
         return torch.sigmoid((magnitude - self.threshold) / self.temperature), edges.detach()
 
     def extra_repr(self) -> str:
         return (
             f"low_threshold={self.low_threshold}, high_threshold={self.high_threshold}, threshold={self.threshold}, "
             f"temperature={self.temperature}, kernel_size={self.kernel_size}, sigma={self.sigma}, "
-            f"hysteresis={self.hysteresis}"
+            f"hysteresis={self.hysteresis}, soft={self.soft!r}"
         )

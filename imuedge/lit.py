@@ -165,6 +165,7 @@ class DeblurEdgeModule(DeblurModule):
         loss: ``"none"`` (eq. 12), ``"output"`` or ``"all"`` (eq. 14).
         mu: weight of intermediate stages. balance: HED class balancing of the edge BCE.
         image_weight: weight of eq. (12) added to an edge loss (0 in the paper).
+        tolerance: pixels by which the edge loss widens the ground truth (0 in the paper).
         edge_head: ``CannyEdgeHead`` arguments (thresholds in Kornia 0.9 units).
         lr: Adam learning rate (paper 1e-4). weight_decay: Adam weight decay.
         panel_every: write an example panel every this many validation epochs (0: never).
@@ -184,6 +185,7 @@ class DeblurEdgeModule(DeblurModule):
         balance: bool = False,
         image_weight: float = 0.0,
         edge_head: dict[str, Any] | None = None,
+        tolerance: int = 0,
         lr: float = 1e-4,
         weight_decay: float = 0.0,
         panel_every: int = 1,
@@ -194,7 +196,9 @@ class DeblurEdgeModule(DeblurModule):
         self.save_hyperparameters()
         self.net = TLSDeblur.from_preset(model, **(model_overrides or {}))
         self.edge_head = CannyEdgeHead(**(edge_head or {}))
-        self.criterion = DeblurLoss(loss, head=self.edge_head, mu=mu, balance=balance, image_weight=image_weight)
+        self.criterion = DeblurLoss(
+            loss, head=self.edge_head, mu=mu, balance=balance, image_weight=image_weight, tolerance=tolerance
+        )
 
     def forward(self, blurred: torch.Tensor, kernel: torch.Tensor) -> list[torch.Tensor]:
         return self.net(blurred, kernel)

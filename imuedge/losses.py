@@ -28,7 +28,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from imuedge._checks import check_choice, check_same_device_dtype, check_shape, check_tensor
+from imuedge._checks import check_choice, check_int, check_same_device_dtype, check_shape, check_tensor
 from imuedge.edges import CannyEdgeHead
 
 LOSS_MODES = ("none", "output", "all")
@@ -136,6 +136,56 @@ def edge_bce(
     return _reduce(positive + negative, reduction)
 
 
+def tolerant_edge_bce(
+    logits: torch.Tensor,
+    target: torch.Tensor,
+    tolerance: int,
+    balance: bool = True,
+    reduction: str = "mean",
+) -> torch.Tensor:
+    """Edge cross-entropy that forgives what the boundary benchmark forgives: offsets ≤ ``tolerance``.
+
+    * a ground-truth edge pixel counts as found if the prediction is high *anywhere* within
+      ``tolerance`` pixels: its positive term uses the largest logit of the ``(2t + 1)²`` window
+      (the gradient goes to that pixel, so an edge one pixel off is pulled up, not punished);
+    * pixels within ``tolerance`` of an edge, but not on it, are ignored: a sharp edge's response
+      there is neither rewarded nor punished;
+    * every other pixel is a negative: a blurred edge spreads its response beyond the band and is
+      punished there, a sharp one is not.
+
+    Widening the target instead (calling every band pixel an edge) would reward wide, i.e. blurred,
+    responses. Soft targets (the annotators' mean) weight the positives; the band is the max filter
+    of the target, and a pixel's negative weight is ``1 − band``. ``balance=True`` weights positives
+    by the negatives' share of the total weight and negatives by the positives' (HED), per image.
+
+    Args:
+        logits: ``(B, 1, H, W)`` edge logits, e.g. :meth:`imuedge.CannyEdgeHead.logits`.
+        target: ``(B, 1, H, W)`` ground truth in [0, 1].
+        tolerance: pixels, ``≥ 1`` (0 is the plain :func:`edge_bce`).
+        balance, reduction: as :func:`edge_bce`.
+
+    Returns:
+        Scalar.
+    """
+    check_tensor("logits", logits)
+    check_shape("logits", logits, ("B", 1, "H", "W"))
+    check_tensor("target", target)
+    check_shape("target", target, tuple(logits.shape))
+    check_int("tolerance", tolerance, 1)
+    check_choice("reduction", reduction, REDUCTIONS)
+    size = 2 * tolerance + 1
+    best_nearby = F.max_pool2d(logits, size, stride=1, padding=tolerance)
+    band = F.max_pool2d(target, size, stride=1, padding=tolerance)
+    positive_weight, negative_weight = target, 1.0 - band
+    if balance:
+        pos_total = positive_weight.sum(dim=(1, 2, 3), keepdim=True)
+        neg_total = negative_weight.sum(dim=(1, 2, 3), keepdim=True)
+        beta = neg_total / (pos_total + neg_total).clamp_min(1e-12)
+        positive_weight, negative_weight = beta * positive_weight, (1.0 - beta) * negative_weight
+    per_pixel = -positive_weight * F.logsigmoid(best_nearby) - negative_weight * F.logsigmoid(-logits)
+    return _reduce(per_pixel, reduction)
+
+
 class ImageLoss(nn.Module):
     """Eq. (12): weighted squared error of every estimate to the sharp image.
 
@@ -185,6 +235,9 @@ class EdgeLoss(nn.Module):
         balance: HED class balancing.
         include_initial: weight ``f⁰`` by ``mu`` too (``"all"`` only).
         reduction: ``"mean"`` or ``"sum"``.
+        tolerance: match edges within this many pixels, as the boundary benchmark does
+            (:func:`tolerant_edge_bce`; needs a head with ``logits``). 0 is the plain cross-entropy
+            of eq. (13).
 
     Shape:
         ``forward(estimates [(B, 1, H, W)] × (N + 1), edges (B, 1, H, W))`` → scalar.
@@ -198,10 +251,12 @@ class EdgeLoss(nn.Module):
         balance: bool = False,
         include_initial: bool = False,
         reduction: str = "mean",
+        tolerance: int = 0,
     ):
         super().__init__()
         check_choice("mode", mode, EDGE_MODES)
         check_choice("reduction", reduction, REDUCTIONS)
+        self.tolerance = check_int("tolerance", tolerance, 0)
         self.mode = mode
         self.head = CannyEdgeHead() if head is None else head
         self.mu = _check_mu(mu)
@@ -213,16 +268,24 @@ class EdgeLoss(nn.Module):
         _check_estimates(estimates, "edges", edges)
         weights = stage_weights(len(estimates), self.mu, self.mode, self.include_initial)
         from_logits = callable(getattr(self.head, "logits", None))
+        if self.tolerance and not from_logits:
+            raise TypeError(f"tolerance={self.tolerance} needs an edge head with a logits(image) method")
         total = edges.new_zeros(())
         for weight, estimate in zip(weights, estimates, strict=True):
             if weight:
                 prediction = self.head.logits(estimate) if from_logits else self.head(estimate)
-                bce = edge_bce(prediction, edges, from_logits, self.balance, self.reduction)
+                if self.tolerance:
+                    bce = tolerant_edge_bce(prediction, edges, self.tolerance, self.balance, self.reduction)
+                else:
+                    bce = edge_bce(prediction, edges, from_logits, self.balance, self.reduction)
                 total = total + weight * bce
         return total
 
     def extra_repr(self) -> str:
-        return f"mode={self.mode!r}, mu={self.mu}, balance={self.balance}, reduction={self.reduction!r}"
+        return (
+            f"mode={self.mode!r}, mu={self.mu}, balance={self.balance}, reduction={self.reduction!r}, "
+            f"tolerance={self.tolerance}"
+        )
 
 
 class DeblurLoss(nn.Module):
@@ -236,6 +299,7 @@ class DeblurLoss(nn.Module):
         head, balance: of :class:`EdgeLoss` (edge modes).
         mu, include_initial, reduction: shared by both losses.
         image_weight: weight of eq. (12) added to an edge mode (0 in the paper).
+        tolerance: of :class:`EdgeLoss` (edge modes).
 
     Shape:
         ``forward(estimates, sharp (B, 1, H, W), edges (B, 1, H, W) or None)`` → scalar; ``edges`` is
@@ -257,6 +321,7 @@ class DeblurLoss(nn.Module):
         include_initial: bool = False,
         reduction: str = "mean",
         image_weight: float = 0.0,
+        tolerance: int = 0,
     ):
         super().__init__()
         check_choice("mode", mode, LOSS_MODES)
@@ -265,7 +330,9 @@ class DeblurLoss(nn.Module):
         self.mode = mode
         self.image_weight = float(image_weight)
         self.image_loss = ImageLoss(mu, include_initial, reduction)
-        self.edge_loss = None if mode == "none" else EdgeLoss(mode, head, mu, balance, include_initial, reduction)
+        self.edge_loss = None if mode == "none" else EdgeLoss(
+            mode, head, mu, balance, include_initial, reduction, tolerance
+        )
 
     def forward(
         self, estimates: Sequence[torch.Tensor], sharp: torch.Tensor, edges: torch.Tensor | None = None

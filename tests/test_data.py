@@ -24,7 +24,8 @@ needs_bsds = pytest.mark.skipif(not HAS_BSDS, reason=f"BSDS500 not found at {bsd
 
 
 def _small(**kwargs) -> SyntheticBlurDataset:
-    settings = {"source": "deadleaves", "image_size": 48, "length": 12, "kernel_size": 41}
+    # The mild shake keeps small scenes and supports fast (the calibrated preset needs 129).
+    settings = {"source": "deadleaves", "image_size": 48, "length": 12, "kernel_size": 41, "imu": "handshake_mild"}
     settings.update(kwargs)
     return SyntheticBlurDataset(**settings)
 
@@ -198,6 +199,7 @@ def test_datamodule_from_hydra_config_yields_batches():
             "data_stats",
             overrides=[
                 "+data=deadleaves",
+                "imu=handshake_mild",
                 "data.image_size=32",
                 "data.kernel_size=33",
                 "data.lengths={train: 8, val: 4, test: 4}",
@@ -264,3 +266,45 @@ def test_bsds_edges_load_for_every_annotator(split):
         assert all(m.any() for m in maps)
         target = bsds.edge_target(maps)
         assert target.max() <= 1 and np.isin(target * maps.shape[0], np.arange(maps.shape[0] + 1)).all()
+
+
+# ----------------------------------------------------------------------------- training options
+def test_crop_is_a_window_of_the_whole_blurred_item_with_the_windows_kernels():
+    whole, cropped = _small(split="train", noise_std=0.0), _small(split="train", noise_std=0.0, crop_size=24)
+    for index in (0, 7):
+        full, item = whole[index], cropped[index]
+        row, col = item["crop"].tolist()
+        window = (slice(row, row + 24), slice(col, col + 24))
+        assert item["blurred"].shape == (1, 24, 24) and 0 <= row <= 24 and 0 <= col <= 24
+        # Blurred first, cropped after: the window is exactly the whole item's (true borders).
+        for name in ("sharp", "blurred", "edges"):
+            torch.testing.assert_close(item[name], full[name][:, window[0], window[1]], rtol=0, atol=0)
+        h = imu_to_homographies(item["timestamps"][None], item["gyro"][None], item["accel"][None],
+                                item["intrinsics"][None], item["exposure"][None],
+                                depth=float(item["depth"]), num_poses=30)  # fmt: skip
+        centre = torch.tensor([[col + 11.5, row + 11.5]])
+        torch.testing.assert_close(item["kernel_true"], kernel_from_homographies(h, centre, 41)[0])
+    assert _small(split="val", crop_size=24)[0]["blurred"].shape == (1, 48, 48)  # training split only
+    with pytest.raises(ValueError, match="crop_size"):
+        _small(split="train", crop_size=64)
+
+
+def test_recentred_kernel_has_the_true_centroid_and_the_oracle_is_the_true_kernel():
+    from imuedge.data.synthetic import kernel_centroid
+
+    plain, moved = _small(split="train")[2], _small(split="train", recenter_kernel=True)[2]
+    before = (kernel_centroid(plain["kernel"][0]) - kernel_centroid(plain["kernel_true"][0])).norm()
+    after = (kernel_centroid(moved["kernel"][0]) - kernel_centroid(moved["kernel_true"][0])).norm()
+    assert before > 0.3 and after < 0.02
+    assert moved["kernel"].min() >= 0 and moved["kernel"].sum().item() == pytest.approx(1.0, abs=1e-5)
+    assert torch.corrcoef(torch.stack([plain["kernel"].flatten(), moved["kernel"].flatten()]))[0, 1] < 1
+    _same(
+        {k: plain[k] for k in ("sharp", "blurred", "kernel_true")},
+        {k: moved[k] for k in ("sharp", "blurred", "kernel_true")},
+    )
+    # Validation and test items keep the honest estimate.
+    _same({"k": _small(split="val")[1]["kernel"]}, {"k": _small(split="val", recenter_kernel=True)[1]["kernel"]})
+    oracle = _small(split="val", kernel_source="true")[1]
+    torch.testing.assert_close(oracle["kernel"], oracle["kernel_true"], rtol=0, atol=0)
+    with pytest.raises(ValueError, match="kernel_source"):
+        _small(kernel_source="exact")

@@ -7,11 +7,12 @@ import math
 
 import pytest
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 import imuedge.losses as losses_module
 from imuedge.edges import CannyEdgeHead
-from imuedge.losses import LOSS_MODES, DeblurLoss, EdgeLoss, ImageLoss, edge_bce, stage_weights
+from imuedge.losses import LOSS_MODES, DeblurLoss, EdgeLoss, ImageLoss, edge_bce, stage_weights, tolerant_edge_bce
 
 
 class _ImageIsProbability(nn.Module):
@@ -165,3 +166,63 @@ def test_bad_input_names_the_argument():
 def test_docstring_examples():
     result = doctest.testmod(losses_module, optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0
+
+
+def test_gradient_edge_loss_reaches_a_missing_edge_and_the_nms_loss_cannot():
+    # Issue 11: the ground truth has a vertical edge at column 10 where the estimate, a smooth
+    # quadratic ramp whose gradient grows to the right, has none: non-maximum suppression removes
+    # every pixel but the last columns. The unsuppressed-magnitude loss has a gradient at the
+    # missing edge; the NMS one is exactly zero there (Kornia's hard ridge mask): it cannot create it.
+    columns = torch.arange(32, dtype=torch.float32)
+    estimate = (0.3 * (columns / 31) ** 2).repeat(1, 1, 32, 1)
+    truth = torch.zeros(1, 1, 32, 32)
+    truth[..., 10] = 1.0
+    gradients = {}
+    for soft in ("gradient", "nms"):
+        image = estimate.clone().requires_grad_(True)
+        loss = EdgeLoss("output", CannyEdgeHead(soft=soft), balance=True, tolerance=1)
+        loss([image], truth).backward()
+        gradients[soft] = image.grad[0, 0]
+    rows = slice(8, 24)  # away from the top and bottom borders
+    assert gradients["gradient"][rows, 9:12].abs().min() > 0
+    assert gradients["nms"][rows, 9:12].abs().max() == 0
+
+
+def test_tolerant_bce_matches_hand_computed_terms():
+    # One edge pixel (target 0.5) at the centre of a 9 × 9 image, tolerance 2: its positive term
+    # takes the largest logit of the 5 × 5 window, the rest of the window is ignored, and every
+    # pixel outside is a negative of weight 1 − 0.5 ... (band = 0.5 inside, 0 outside).
+    truth = torch.zeros(1, 1, 9, 9)
+    truth[0, 0, 4, 4] = 0.5
+    logits = torch.randn(1, 1, 9, 9, generator=torch.Generator().manual_seed(0))
+    band = torch.zeros(9, 9, dtype=torch.bool)
+    band[2:7, 2:7] = True
+    positive = -0.5 * F.logsigmoid(logits[0, 0, 2:7, 2:7].max())
+    negative_inside = -(0.5 * F.logsigmoid(-logits[0, 0][band])).sum()  # weight 1 − 0.5 in the band
+    negative_outside = -F.logsigmoid(-logits[0, 0][~band]).sum()
+    expected = (positive + negative_inside + negative_outside) / 81
+    got = tolerant_edge_bce(logits, truth, tolerance=2, balance=False)
+    torch.testing.assert_close(got, expected)
+    head = CannyEdgeHead(soft="gradient")
+    image = torch.rand(1, 1, 9, 9)
+    torch.testing.assert_close(EdgeLoss("output", head, tolerance=2)([image], truth),
+                               tolerant_edge_bce(head.logits(image), truth, 2, balance=False))  # fmt: skip
+    with pytest.raises(ValueError, match="tolerance"):
+        EdgeLoss("output", head, tolerance=-1)
+    with pytest.raises(TypeError, match="logits"):
+        EdgeLoss("output", nn.Sigmoid(), tolerance=1)([image], truth)
+
+
+def test_balanced_gradient_loss_prefers_the_sharp_edge_to_the_blurred_one_and_to_no_edge():
+    # What the edge loss is for: with the target widened by the benchmark's tolerance and classes
+    # balanced, a sharp step scores better than its blurred version, which beats a flat image.
+    from kornia.filters import gaussian_blur2d
+
+    sharp = torch.zeros(1, 1, 32, 32)
+    sharp[..., 16:] = 0.6
+    truth = torch.zeros(1, 1, 32, 32)
+    truth[..., 15] = 1.0
+    loss = EdgeLoss("output", CannyEdgeHead(soft="gradient"), balance=True, tolerance=2)
+    values = [loss([image], truth).item() for image in (sharp, gaussian_blur2d(sharp, (15, 15), (3.0, 3.0)),
+                                                         torch.full_like(sharp, 0.3))]  # fmt: skip
+    assert values[0] < values[1] < values[2]

@@ -62,15 +62,76 @@ def test_the_unrolled_graph_is_algorithm_1():
             torch.testing.assert_close(estimates[index + 1], expected, atol=1e-5, rtol=0)
 
 
+def _params_without_gradient(net: nn.Module) -> list[str]:
+    return [n for n, p in net.named_parameters() if p.grad is None or not bool((p.grad != 0).any())]
+
+
 def test_gradients_reach_every_parameter():
     torch.manual_seed(0)
-    net = TLSDeblur.from_preset("small")
+    net = TLSDeblur.from_preset("small", zero_init=False, learn_lambdas=True)
     blurred = torch.rand(2, 1, 16, 16)
     ImageLoss()(net(blurred, _line_kernel()), torch.rand(2, 1, 16, 16)).backward()
     names = [n for n, _ in net.named_parameters()]
     assert len(names) > 0 and any(n.startswith("stages.3.") for n in names)
-    missing = [n for n, p in net.named_parameters() if p.grad is None or not bool((p.grad != 0).any())]
-    assert not missing
+    assert "initial_lambda.raw" in names and "stages.3.lam_weight.raw" in names
+    assert not _params_without_gradient(net)
+
+
+def test_zero_init_stages_start_as_plain_f_steps_and_learn_after_one_step():
+    torch.manual_seed(0)
+    net = TLSDeblur.from_preset("small")  # zero_init=True by default
+    blurred, kernel, sharp = torch.rand(2, 1, 16, 16), _line_kernel(), torch.rand(2, 1, 16, 16)
+    estimates = net(blurred, kernel)
+    for index in range(1, len(estimates)):
+        # z = f (identity denoiser) and u = 0: exactly the f-step regularised towards the previous estimate.
+        expected = fft_deconv(blurred, kernel, None, estimates[index - 1], lam=0.5)
+        torch.testing.assert_close(estimates[index], expected, atol=1e-5, rtol=0)
+    ImageLoss()(estimates, sharp).backward()
+    # At first only the zeroed last layers get a gradient (the rest sits behind a zero weight);
+    # after one Adam step every parameter does.
+    last = [s.denoiser.body[-1].weight for s in net.stages] + [s.corrector.out.weight for s in net.stages]
+    assert all(bool((p.grad != 0).any()) for p in last)
+    assert _params_without_gradient(net)
+    torch.optim.Adam(net.parameters(), lr=1e-3).step()
+    net.zero_grad()
+    ImageLoss()(net(blurred, kernel), sharp).backward()
+    assert not _params_without_gradient(net)
+
+
+def test_untrained_network_does_not_make_the_estimate_worse():
+    # Issue 11: with zero-initialised last layers no stage of an untrained network is more than
+    # 0.5 dB below the initial f-step on blurred dead-leaves items, in training mode (batch
+    # statistics) and in evaluation mode; Nan & Ji's orthogonal init everywhere loses ~10 dB in
+    # training mode, where batch norm scales the random output up to unit variance.
+    from imuedge.data import SyntheticBlurDataset
+    from imuedge.lit import psnr
+
+    items = [SyntheticBlurDataset("deadleaves", "val", length=4)[i] for i in range(4)]
+    blurred, kernel, sharp = (torch.stack([item[key] for item in items]) for key in ("blurred", "kernel", "sharp"))
+
+    def stage_psnrs(zero_init: bool, train: bool) -> list[float]:
+        torch.manual_seed(0)
+        net = TLSDeblur.from_preset("small", zero_init=zero_init).train(train)
+        with torch.no_grad():
+            return [psnr(e, sharp).item() for e in net(blurred, kernel)]
+
+    for train in (True, False):
+        harmless = stage_psnrs(True, train)
+        assert min(harmless[1:]) > harmless[0] - 0.5, (train, harmless)
+    noisy = stage_psnrs(False, True)
+    assert min(noisy[1:]) < noisy[0] - 3.0, noisy  # the failure the option fixes, kept visible
+
+
+def test_learned_lambdas_start_at_the_given_values_and_stay_positive():
+    net = _tiny(num_iters=2, lambdas=(0.005, 0.5), learn_lambdas=True)
+    torch.testing.assert_close(torch.tensor(net.current_lambdas()), torch.tensor([0.005, 0.5, 0.5]))
+    with torch.no_grad():
+        for parameter in net.parameters():
+            if parameter.ndim == 0:
+                parameter.fill_(-30.0)  # far below zero: softplus keeps λ > 0
+    assert min(net.current_lambdas()) > 0
+    fixed = _tiny(num_iters=2)
+    assert fixed.current_lambdas() == [0.005, 0.5, 0.5] and not any(p.ndim == 0 for p in fixed.parameters())
 
 
 def test_every_stage_has_its_own_weights():
@@ -140,7 +201,7 @@ class _DeblurThenEdges(nn.Module):
     def __init__(self):
         super().__init__()
         self.gray = kornia.color.RgbToGrayscale()
-        self.deblur = TLSDeblur.from_preset("small", num_iters=2)
+        self.deblur = TLSDeblur.from_preset("small", num_iters=2, learn_lambdas=True)
         self.edges = nn.Sequential(kornia.filters.GaussianBlur2d((3, 3), (0.5, 0.5)), CannyEdgeHead(temperature=0.2))
 
     def forward(self, rgb: torch.Tensor, kernel: torch.Tensor) -> list[torch.Tensor]:

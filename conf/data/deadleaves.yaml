@@ -6,7 +6,7 @@ root: null
 imu: ${imu}
 error_level: 1
 seed: 0
-kernel_size: 65          # use 129 for error_level 2 and 3 (longer exposures)
+kernel_size: 129         # the calibrated handshake blur needs it (65 fits handshake_mild at level 1)
 num_poses: 30
 noise_std: 0.01
 channels: 1
@@ -18,3 +18,6 @@ eval_batch_size: 4
 num_workers: 0
 cache_dir: null
 prefill_cache: false
+crop_size: null          # training split: a random crop of this size after blurring (e.g. 128)
+recenter_kernel: false   # training split: move the estimated kernel's centroid onto the true one's
+kernel_source: estimated  # the network's kernel: estimated (erroneous IMU) | true (oracle)

@@ -21,6 +21,7 @@ from rich.console import Console
 from rich.progress import track
 from rich.table import Table
 
+from imuedge.data.synthetic import kernel_centroid
 from imuedge.geometry import imu_to_homographies, pinhole_intrinsics, project_points
 from imuedge.imu.simulator import IMUConfig, simulate_trace
 from imuedge.io import atomic_path
@@ -36,12 +37,6 @@ def _ncc(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     a = a.flatten(1) - a.flatten(1).mean(1, keepdim=True)
     b = b.flatten(1) - b.flatten(1).mean(1, keepdim=True)
     return (a * b).sum(1) / (a.norm(dim=1) * b.norm(dim=1)).clamp_min(1e-12)
-
-
-def _centroid(kernel: torch.Tensor) -> torch.Tensor:
-    k = kernel[:, 0]
-    grid = torch.arange(k.shape[-1], dtype=k.dtype)
-    return torch.stack(((k.sum(1) * grid).sum(-1), (k.sum(2) * grid).sum(-1)), dim=1)
 
 
 def measure(
@@ -88,7 +83,7 @@ def measure(
         true = kernel_from_homographies(exact, centres, measure_kernel_size)
         estimate = kernel_from_homographies(measured, centres, measure_kernel_size)
         out["ncc"].append(_ncc(true, estimate))
-        out["centroid_error_px"].append((_centroid(true) - _centroid(estimate)).norm(dim=1))
+        out["centroid_error_px"].append((kernel_centroid(true[:, 0]) - kernel_centroid(estimate[:, 0])).norm(dim=1))
         measured_path = project_points(measured, centres) - centres[:, None]
         reach = torch.maximum(path.abs().amax(dim=(1, 2)), measured_path.abs().amax(dim=(1, 2)))
         out["fits"].append(reach <= kernel_size // 2 - 1)

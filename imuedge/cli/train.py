@@ -40,6 +40,7 @@ def build_module(cfg: DictConfig) -> DeblurModule:
             balance=cfg.loss.balance,
             image_weight=cfg.loss.image_weight,
             edge_head=plain(cfg.loss.edge_head),
+            tolerance=cfg.loss.get("tolerance", 0),
             lr=cfg.model.lr,
             weight_decay=cfg.model.weight_decay,
         )

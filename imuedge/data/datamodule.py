@@ -46,7 +46,9 @@ class BlurEdgeDataModule(L.LightningDataModule):
 
     Args:
         source, root, imu, error_level, seed, kernel_size, num_poses, noise_std, channels,
-            edge_rule, image_size, cache_dir: as in :class:`SyntheticBlurDataset`.
+            edge_rule, image_size, cache_dir, crop_size, recenter_kernel, kernel_source: as in
+            :class:`SyntheticBlurDataset` (``crop_size`` and ``recenter_kernel`` change the training
+            split only).
         lengths: dead-leaves items per split, e.g. ``{"train": 512, "val": 16, "test": 16}``.
         batch_size: training batch (paper: 4). eval_batch_size: validation/test batch.
         num_workers: DataLoader worker processes. prefill_cache: generate the whole cache in
@@ -60,7 +62,7 @@ class BlurEdgeDataModule(L.LightningDataModule):
         imu: Mapping | str = "handshake",
         error_level: float = 1.0,
         seed: int = 0,
-        kernel_size: int = 65,
+        kernel_size: int = 129,
         num_poses: int = 30,
         noise_std: float = 0.01,
         channels: int = 1,
@@ -72,6 +74,9 @@ class BlurEdgeDataModule(L.LightningDataModule):
         num_workers: int = 0,
         cache_dir: str | None = None,
         prefill_cache: bool = False,
+        crop_size: int | None = None,
+        recenter_kernel: bool = False,
+        kernel_source: str = "estimated",
     ):
         super().__init__()
         if isinstance(imu, IMUConfig):
@@ -98,6 +103,9 @@ class BlurEdgeDataModule(L.LightningDataModule):
                 image_size=h.image_size,
                 length=(h.lengths or {}).get(split) if h.source == "deadleaves" else None,
                 cache_dir=Path(h.cache_dir) if h.cache_dir else None,
+                crop_size=h.get("crop_size"),
+                recenter_kernel=h.get("recenter_kernel", False),
+                kernel_source=h.get("kernel_source", "estimated"),
             )
         return self.datasets[split]
 

@@ -11,6 +11,17 @@ the same on every run, in every DataLoader worker and in any order. Steps per it
 
 A draw whose kernel leaves the ``kernel_size`` support is redrawn from the same stream (the
 count is in ``redraws``), so the distribution is that of the simulator conditioned on fitting.
+
+Two training-split options (validation and test items are never changed by them):
+
+* ``crop_size``: a random ``crop_size²`` window of the blurred patch (from a fourth stream), with
+  the kernels of the window's centre. Blurring first and cropping after gives the window true
+  borders: content from outside it is blurred in, as in a photo.
+* ``recenter_kernel``: the estimated kernel is shifted (bilinear, sub-pixel) so that its
+  centroid is the true kernel's, as Nan & Ji do when they make training data. The clock delay
+  moves the estimate's centroid by pixels; without this the sharp target sits at an offset the
+  network cannot know, and the image loss teaches it to blur. At test time the output comes out
+  shifted instead, and the evaluation aligns it.
 """
 
 from __future__ import annotations
@@ -23,6 +34,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import torch
+from scipy import ndimage
 from torch.utils.data import Dataset
 
 from imuedge._checks import check_choice, check_int, check_odd_size
@@ -37,6 +49,7 @@ from imuedge.io import atomic_path
 from imuedge.kernels import kernel_from_homographies
 
 SOURCES = ("bsds500", "deadleaves")
+KERNEL_SOURCES = ("estimated", "true")
 _SPLIT_CODES = {"train": 0, "val": 1, "test": 2}
 DEADLEAVES_LENGTHS = {"train": 4096, "val": 32, "test": 64}
 CACHE_VERSION = 1  # bump when the generation of an item changes
@@ -50,6 +63,29 @@ def _as_imu_config(imu: IMUConfig | Mapping | str) -> IMUConfig:
     if isinstance(imu, Mapping):
         return IMUConfig.from_dict(dict(imu))
     raise TypeError(f"imu must be an IMUConfig, a mapping or a preset name, got {type(imu).__name__}")
+
+
+def kernel_centroid(kernel: torch.Tensor) -> torch.Tensor:
+    """Centroid ``(x, y)`` in pixels of kernels ``(..., k, k)`` (``(k − 1) / 2`` is the centre)."""
+    grid = torch.arange(kernel.shape[-1], dtype=kernel.dtype, device=kernel.device)
+    mass = kernel.sum((-2, -1)).clamp_min(1e-12)
+    x = (kernel.sum(-2) * grid).sum(-1) / mass
+    y = (kernel.sum(-1) * grid).sum(-1) / mass
+    return torch.stack((x, y), dim=-1)
+
+
+def recenter_kernel(kernel: torch.Tensor, reference: torch.Tensor) -> torch.Tensor:
+    """``kernel (1, k, k)`` shifted (bilinear, sub-pixel) so that its centroid is ``reference``'s.
+
+    Mass moved out of the support is dropped and the kernel renormalised to sum 1.
+    """
+    dx, dy = (kernel_centroid(reference[0].double()) - kernel_centroid(kernel[0].double())).tolist()
+    moved = ndimage.shift(kernel[0].double().numpy(), (dy, dx), order=1, mode="constant", cval=0.0)
+    moved = np.clip(moved, 0, None)
+    total = moved.sum()
+    if not total > 0:
+        return kernel
+    return torch.from_numpy(moved / total).to(kernel.dtype)[None]
 
 
 class SyntheticBlurDataset(Dataset):
@@ -71,6 +107,13 @@ class SyntheticBlurDataset(Dataset):
         length: number of dead-leaves items (default 4096 / 32 / 64 for train / val / test).
         cache_dir: if set, items are stored there once generated and read back afterwards.
         max_redraws: IMU draws tried per item before giving up.
+        crop_size: training split only: crop a random window of this size after blurring
+            (module docstring); ``None`` keeps the whole patch or scene.
+        recenter_kernel: training split only: move the estimated kernel's centroid onto the true
+            kernel's (module docstring).
+        kernel_source: which kernel ``kernel`` (the network's input) holds on every split:
+            ``"estimated"`` (from the erroneous IMU trace, the real task) or ``"true"`` (the exact
+            kernel: an oracle, the upper bound of a method without kernel error).
 
     Items (dicts of tensors unless said): ``sharp``, ``blurred`` ``(C, H, W)``; ``kernel``,
     ``kernel_true`` ``(1, k, k)``; ``edges`` ``(1, H, W)`` in [0, 1]; the exact and measured
@@ -90,7 +133,7 @@ class SyntheticBlurDataset(Dataset):
         imu: IMUConfig | Mapping | str = "handshake",
         error_level: float = 1.0,
         seed: int = 0,
-        kernel_size: int = 65,
+        kernel_size: int = 129,
         num_poses: int = 30,
         noise_std: float = 0.01,
         channels: int = 1,
@@ -99,8 +142,12 @@ class SyntheticBlurDataset(Dataset):
         length: int | None = None,
         cache_dir: str | Path | None = None,
         max_redraws: int = 50,
+        crop_size: int | None = None,
+        recenter_kernel: bool = False,
+        kernel_source: str = "estimated",
     ):
         check_choice("source", source, SOURCES)
+        check_choice("kernel_source", kernel_source, KERNEL_SOURCES)
         check_choice("split", split, tuple(_SPLIT_CODES))
         check_choice("edge_rule", edge_rule, bsds.EDGE_RULES)
         if channels not in (1, 3):
@@ -118,6 +165,14 @@ class SyntheticBlurDataset(Dataset):
         self.kernel_size, self.num_poses = kernel_size, num_poses
         self.noise_std, self.channels, self.edge_rule = float(noise_std), channels, edge_rule
         self.image_size, self.max_redraws = int(image_size), max_redraws
+        if crop_size is not None:
+            check_int("crop_size", crop_size, 8)
+            full = PATCH if source == "bsds500" else self.image_size
+            if crop_size > full:
+                raise ValueError(f"crop_size must be at most the training image size {full}, got {crop_size}")
+        self.crop_size = None if crop_size is None or split != "train" else int(crop_size)
+        self.recenter_kernel = bool(recenter_kernel) and split == "train"
+        self.kernel_source = kernel_source
         if source == "bsds500":
             self.root = bsds.resolve_root(root)
             self.ids = bsds.list_ids(self.root, split)
@@ -148,6 +203,9 @@ class SyntheticBlurDataset(Dataset):
             "edge_rule": self.edge_rule,
             "image_size": self.image_size if self.source == "deadleaves" else None,
             "length": self._length,
+            "crop_size": self.crop_size,
+            "recenter_kernel": self.recenter_kernel,
+            "kernel_source": self.kernel_source,
         }
 
     def config_hash(self) -> str:
@@ -223,13 +281,22 @@ class SyntheticBlurDataset(Dataset):
 
     def generate(self, index: int) -> dict:
         """Make item ``index`` from scratch (no cache)."""
-        streams = np.random.SeedSequence([self.seed, _SPLIT_CODES[self.split], index]).spawn(3)
-        scene_seed, motion_seed, noise_seed = streams  # independent streams: scene, motion, image noise
+        streams = np.random.SeedSequence([self.seed, _SPLIT_CODES[self.split], index]).spawn(4)
+        # Independent streams: scene, motion, image noise, crop (the first three as before crops existed).
+        scene_seed, motion_seed, noise_seed, crop_seed = streams
         rgb, target, info = self._scene(index, np.random.default_rng(scene_seed))
         height, width = target.shape
         image = rgb if self.channels == 3 else cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)[..., None]
         sharp = torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1)))
-        centre = torch.tensor([[(width - 1) / 2, (height - 1) / 2]])
+        window = None
+        if self.crop_size is not None:
+            crop_rng = np.random.default_rng(crop_seed)
+            top = int(crop_rng.integers(0, height - self.crop_size + 1))
+            left = int(crop_rng.integers(0, width - self.crop_size + 1))
+            window = (slice(top, top + self.crop_size), slice(left, left + self.crop_size))
+            centre = torch.tensor([[left + (self.crop_size - 1) / 2, top + (self.crop_size - 1) / 2]])
+        else:
+            centre = torch.tensor([[(width - 1) / 2, (height - 1) / 2]])
         motion_rng = np.random.default_rng(motion_seed)
         for redraws in range(self.max_redraws):  # noqa: B007  (the count is reported in the item)
             trace = simulate_trace(self.imu, motion_rng, self.error_level)
@@ -249,6 +316,15 @@ class SyntheticBlurDataset(Dataset):
         blurred = homography_blur(sharp[None], homographies)[0]
         noise = np.random.default_rng(noise_seed).standard_normal(blurred.shape).astype(np.float32) * self.noise_std
         blurred = (blurred + torch.from_numpy(noise)).clamp(0, 1)
+        if window is not None:
+            sharp, blurred = sharp[:, window[0], window[1]], blurred[:, window[0], window[1]]
+            target = np.ascontiguousarray(target[window])
+            row, col = info.get("crop", (0, 0))
+            info["crop"] = (row + window[0].start, col + window[1].start)
+        if self.kernel_source == "true":
+            kernel = kernel_true.clone()
+        elif self.recenter_kernel:
+            kernel = recenter_kernel(kernel, kernel_true)
         item = {
             "sharp": sharp,
             "blurred": blurred,

@@ -14,10 +14,12 @@ list, so the losses of eqs. (12)–(14) can weight each stage; ``torch.stack(out
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from imuedge._checks import check_choice, check_int, check_kernel, check_shape, check_tensor
@@ -39,6 +41,35 @@ def _check_lambda(name: str, value: object) -> float:
     return float(value)
 
 
+class LearnableLambda(nn.Module):
+    """A weight ``λ > 0`` of the f-step, fixed or learned as ``softplus(ρ)`` (initialised at ``value``).
+
+    Softplus keeps ``λ`` positive whatever the optimiser does, and its gradient does not vanish
+    for small ``λ`` as an exponential's step size would grow for large ones.
+
+    Example:
+        >>> lam = LearnableLambda(0.5, learn=True)
+        >>> round(lam().item(), 6), sum(p.numel() for p in lam.parameters())
+        (0.5, 1)
+    """
+
+    def __init__(self, value: float, learn: bool = False):
+        super().__init__()
+        value = _check_lambda("lam", value)
+        self.learn = bool(learn)
+        if self.learn:
+            # softplus⁻¹(λ) = λ + log(1 − e^{−λ}), written stably.
+            self.raw = nn.Parameter(torch.tensor(value + math.log(-math.expm1(-value))))
+        else:
+            self.value = value
+
+    def forward(self) -> torch.Tensor | float:
+        return F.softplus(self.raw) if self.learn else self.value
+
+    def extra_repr(self) -> str:
+        return f"learn={self.learn}" if self.learn else f"value={self.value}"
+
+
 def _residual_border(boundary: str) -> str:
     # The residual g − k ⊛ f uses the border model the f-step assumes: periodic, or replicated.
     return "circular" if boundary == "circular" else "replicate"
@@ -55,6 +86,7 @@ class TLSStage(nn.Module):
         corrector: u-step network, e.g. :class:`imuedge.DualPathUNet`.
         lam: ``λ⁽ᵗ⁾`` of the f-step (0.5 in the paper).
         boundary, padding, num_tapers: boundary handling of :func:`imuedge.deconv.fft_deconv`.
+        learn_lambda: learn ``λ⁽ᵗ⁾`` (``softplus``-parametrised, starting at ``lam``).
 
     Shape:
         ``forward(blurred (B, 1, H, W), kernel (B, 1, k, k), estimate (B, 1, H, W))`` → ``(B, 1, H, W)``.
@@ -75,6 +107,7 @@ class TLSStage(nn.Module):
         boundary: str = "taper",
         padding: int | None = None,
         num_tapers: int = 3,
+        learn_lambda: bool = False,
     ):
         super().__init__()
         check_choice("boundary", boundary, BOUNDARIES)
@@ -82,6 +115,7 @@ class TLSStage(nn.Module):
         self.denoiser = denoiser
         self.corrector = corrector
         self.lam = _check_lambda("lam", lam)
+        self.lam_weight = LearnableLambda(self.lam, learn_lambda)
         self.boundary = boundary
         self.padding = padding
         self.num_tapers = num_tapers
@@ -95,7 +129,8 @@ class TLSStage(nn.Module):
         z = self.denoiser(estimate)
         residual = blurred - fft_convolve(estimate, kernel, _residual_border(self.boundary))
         u = self.corrector(residual, estimate)
-        return fft_deconv(blurred, kernel, u, z, self.lam, None, self.boundary, self.padding, self.num_tapers)
+        lam = self.lam_weight()
+        return fft_deconv(blurred, kernel, u, z, lam, None, self.boundary, self.padding, self.num_tapers)
 
     def extra_repr(self) -> str:
         return f"lam={self.lam}, boundary={self.boundary!r}"
@@ -114,6 +149,10 @@ class TLSDeblur(nn.Module):
         residual_denoiser: DnCNN residual learning (``z = f − net(f)``).
         boundary, padding, num_tapers: boundary handling of every f-step (see
             :mod:`imuedge.deconv.fft`).
+        zero_init: zero-initialise the last layer of every DnCNN and DP-UNet, so that an untrained
+            stage is a plain f-step with ``z = f`` and ``u = 0`` (it cannot make the estimate
+            worse); ``False`` is the orthogonal initialisation of Nan & Ji everywhere.
+        learn_lambdas: learn every ``λ`` (``softplus``-parametrised, starting at ``lambdas``).
 
     Shape:
         ``blurred (B, 1, H, W)``, ``kernel (B, 1, k, k)`` or ``(1, 1, k, k)`` → a list of ``N + 1``
@@ -139,6 +178,8 @@ class TLSDeblur(nn.Module):
         boundary: str = "taper",
         padding: int | None = None,
         num_tapers: int = 3,
+        zero_init: bool = True,
+        learn_lambdas: bool = False,
     ):
         super().__init__()
         check_int("num_iters", num_iters, 0)
@@ -154,14 +195,24 @@ class TLSDeblur(nn.Module):
         self.boundary = boundary
         self.padding = padding
         self.num_tapers = num_tapers
+        self.zero_init = bool(zero_init)
+        self.learn_lambdas = bool(learn_lambdas)
+        self.initial_lambda = LearnableLambda(self.lambdas[0], learn_lambdas)
         self.stages = nn.ModuleList(
             TLSStage(
-                DnCNN(depth=denoiser_depth, width=denoiser_width, batch_norm=batch_norm, residual=residual_denoiser),
-                DualPathUNet(widths=unet_widths, batch_norm=batch_norm),
+                DnCNN(
+                    depth=denoiser_depth,
+                    width=denoiser_width,
+                    batch_norm=batch_norm,
+                    residual=residual_denoiser,
+                    zero_last=zero_init,
+                ),
+                DualPathUNet(widths=unet_widths, batch_norm=batch_norm, zero_last=zero_init),
                 lam=lam,
                 boundary=boundary,
                 padding=padding,
                 num_tapers=num_tapers,
+                learn_lambda=learn_lambdas,
             )
             for lam in self.lambdas[1:]
         )
@@ -177,7 +228,7 @@ class TLSDeblur(nn.Module):
         check_shape("blurred", blurred, ("B", 1, "H", "W"))
         check_kernel(kernel, blurred, "blurred")
         estimate = fft_deconv(
-            blurred, kernel, None, None, self.lambdas[0], None, self.boundary, self.padding, self.num_tapers
+            blurred, kernel, None, None, self.initial_lambda(), None, self.boundary, self.padding, self.num_tapers
         )
         estimates = [estimate]
         for stage in self.stages:
@@ -186,4 +237,12 @@ class TLSDeblur(nn.Module):
         return estimates
 
     def extra_repr(self) -> str:
-        return f"num_iters={self.num_iters}, lambdas={self.lambdas}, boundary={self.boundary!r}"
+        return (
+            f"num_iters={self.num_iters}, lambdas={self.lambdas}, boundary={self.boundary!r}, "
+            f"zero_init={self.zero_init}, learn_lambdas={self.learn_lambdas}"
+        )
+
+    def current_lambdas(self) -> list[float]:
+        """Every f-step's ``λ`` now (the learned values when ``learn_lambdas``)."""
+        modules = [self.initial_lambda, *(stage.lam_weight for stage in self.stages)]
+        return [float(m().detach()) if m.learn else m.value for m in modules]

@@ -17,6 +17,14 @@ def _orthogonal_init(module: nn.Module) -> None:
                 nn.init.zeros_(layer.bias)
 
 
+def _zero_init(layer: nn.Conv2d) -> None:
+    # A zero last layer makes the network's first output a no-op (z = f, u = 0): an unrolled stage
+    # then starts as a plain regularised f-step instead of injecting the noise of a random network.
+    nn.init.zeros_(layer.weight)
+    if layer.bias is not None:
+        nn.init.zeros_(layer.bias)
+
+
 class DnCNN(nn.Module):
     """Plain convolutional denoiser: Conv+ReLU, ``depth − 2`` × (Conv+BN+ReLU), Conv.
 
@@ -31,6 +39,8 @@ class DnCNN(nn.Module):
         width: channels of the hidden layers.
         batch_norm: batch normalisation in the middle layers (else they get a bias).
         residual: predict the noise and subtract it.
+        zero_last: zero-initialise the last convolution, so that an untrained residual DnCNN is
+            the identity (and a non-residual one returns 0).
 
     Shape:
         ``(B, in_channels, H, W)`` → ``(B, out_channels, H, W)``.
@@ -49,6 +59,7 @@ class DnCNN(nn.Module):
         width: int = 64,
         batch_norm: bool = True,
         residual: bool = True,
+        zero_last: bool = False,
     ):
         super().__init__()
         check_int("in_channels", in_channels, 1)
@@ -73,6 +84,8 @@ class DnCNN(nn.Module):
         layers.append(nn.Conv2d(width, out_channels, 3, padding=1))
         self.body = nn.Sequential(*layers)
         _orthogonal_init(self)
+        if zero_last:
+            _zero_init(self.body[-1])
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         check_tensor("x", x)

@@ -24,7 +24,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from imuedge._checks import check_int, check_same_device_dtype, check_shape, check_tensor
-from imuedge.nets.dncnn import _orthogonal_init
+from imuedge.nets.dncnn import _orthogonal_init, _zero_init
 
 
 def _double_conv(in_channels: int, out_channels: int, batch_norm: bool) -> nn.Sequential:
@@ -68,6 +68,8 @@ class DualPathUNet(nn.Module):
         in_channels: channels of each input (1 in the deblurring network).
         widths: encoder widths ``(c1, c2, c3, c4)``; the paper's are ``(64, 128, 256, 256)``.
         batch_norm: batch normalisation in every double conv.
+        zero_last: zero-initialise the 1 × 1 output convolution, so that an untrained network
+            returns ``u = 0`` (no kernel-error correction until it has learned one).
 
     Shape:
         ``forward(residual (B, C, H, W), image (B, C, H, W))`` → ``(B, 1, H, W)``, ``H, W ≥ 8``.
@@ -78,7 +80,13 @@ class DualPathUNet(nn.Module):
         torch.Size([1, 1, 20, 24])
     """
 
-    def __init__(self, in_channels: int = 1, widths: Sequence[int] = (64, 128, 256, 256), batch_norm: bool = True):
+    def __init__(
+        self,
+        in_channels: int = 1,
+        widths: Sequence[int] = (64, 128, 256, 256),
+        batch_norm: bool = True,
+        zero_last: bool = False,
+    ):
         super().__init__()
         check_int("in_channels", in_channels, 1)
         widths = tuple(widths)
@@ -96,6 +104,8 @@ class DualPathUNet(nn.Module):
         self.up3 = _Up(2 * c1, c1, batch_norm)
         self.out = nn.Conv2d(c1, 1, 1)
         _orthogonal_init(self)
+        if zero_last:
+            _zero_init(self.out)
 
     def forward(self, residual: torch.Tensor, image: torch.Tensor) -> torch.Tensor:
         check_tensor("residual", residual)

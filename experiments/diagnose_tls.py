@@ -1,0 +1,104 @@
+"""Oracle rows that tell the TLS network's failures apart (issue 11), scored like every other row.
+
+Each row deblurs the BSDS500 validation split (calibrated ``handshake`` blur, estimated kernel)
+and is scored by :func:`imuedge.evaluation.evaluate_method` (align, Canny, BSDS benchmark), then
+written with :func:`imuedge.evaluation.write_row` into ``--out`` beside the trained rows that
+``imuedge-eval method=checkpoint results_dir=<out> split=val`` adds. Rows:
+
+* ``blurred``, ``sharp``: the two references;
+* ``f0_lam<λ>``: the initial f-step alone at several ``λ⁽⁰⁾``, with the estimated kernel, and
+  ``f0_true_lam<λ>`` with the true kernel (what kernel error alone costs);
+* ``fstep_z_sharp``: the f-step with the *sharp* image as prior ``z`` and ``u = 0``: the best any
+  denoiser can do without the kernel-error term;
+* ``fstep_z_sharp_u_oracle``: the same with the oracle correction ``u* = g − k̂ ⊛ f``: what the
+  u-step could give if it were perfect;
+* ``untrained_orthogonal`` / ``untrained_zero_init``: an untrained small ``TLSDeblur`` with Nan &
+  Ji's orthogonal initialisation everywhere, and with zero-initialised last layers.
+
+    python experiments/diagnose_tls.py --gyro-scale 4 --out experiments/results/diagnostics/bsds500_val
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import torch
+
+from imuedge.deconv import TLSDeblur, fft_convolve, fft_deconv
+from imuedge.data.synthetic import SyntheticBlurDataset
+from imuedge.evaluation import evaluate_method, write_row
+from imuedge.imu.presets import load_preset
+
+
+def handshake(gyro_scale: float):
+    """The ``handshake`` preset with its gyro σ scaled (the calibration knob of issue 11)."""
+    preset = load_preset("handshake").as_dict()
+    preset["gyro_std"] = [value * gyro_scale for value in preset["gyro_std"]]
+    return preset
+
+
+def rows() -> dict:
+    """Name → ``method(blurred, kernel, sharp)`` of every row scored with the estimated kernel."""
+
+    def f0(lam):
+        return lambda blurred, kernel, sharp: fft_deconv(blurred, kernel, lam=lam)
+
+    def untrained(zero_init):
+        torch.manual_seed(0)
+        net = TLSDeblur.from_preset("small", zero_init=zero_init).eval()
+        return lambda blurred, kernel, sharp: net(blurred, kernel)[-1]
+
+    def z_sharp(oracle_u):
+        def method(blurred, kernel, sharp):
+            u = blurred - fft_convolve(sharp, kernel, "replicate") if oracle_u else None
+            return fft_deconv(blurred, kernel, u, sharp, 0.5)
+
+        return method
+
+    table = {"blurred": lambda blurred, kernel, sharp: blurred, "sharp": lambda blurred, kernel, sharp: sharp}
+    for lam in (0.005, 0.05, 0.5):
+        table[f"f0_lam{lam:g}"] = f0(lam)
+    table["fstep_z_sharp"] = z_sharp(False)
+    table["fstep_z_sharp_u_oracle"] = z_sharp(True)
+    table["untrained_orthogonal"] = untrained(False)
+    table["untrained_zero_init"] = untrained(True)
+    return table
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--gyro-scale", type=float, default=4.0, help="× the handshake preset's gyro σ")
+    parser.add_argument("--kernel-size", type=int, default=129)
+    parser.add_argument("--split", default="val")
+    parser.add_argument("--limit", type=int, default=None)
+    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--only", nargs="*", default=None, help="row names to run (default: all)")
+    parser.add_argument("--cache", default=None, help="dataset cache folder (shared by the rows)")
+    parser.add_argument("--out", type=Path, default=Path("experiments/results/diagnostics/bsds500_val"))
+    args = parser.parse_args()
+    common = {"source": "bsds500", "split": args.split, "imu": handshake(args.gyro_scale),
+              "kernel_size": args.kernel_size, "cache_dir": args.cache}  # fmt: skip
+    estimated = SyntheticBlurDataset(**common)
+    exact = SyntheticBlurDataset(**common, kernel_source="true")
+    table = rows()
+    true_rows = {f"f0_true_lam{lam:g}": lambda b, k, s, lam=lam: fft_deconv(b, k, lam=lam) for lam in (0.005, 0.05)}
+    jobs = [(name, estimated, method) for name, method in table.items()]
+    jobs += [(name, exact, method) for name, method in true_rows.items()]
+    for name, dataset, method in jobs:
+        if args.only and name not in args.only:
+            continue
+        start = time.perf_counter()
+        summary, extra = evaluate_method(dataset, method, args.limit, workers=args.workers, progress=False)
+        row = {"name": name, "method": "diagnostic", "source": "bsds500", "split": args.split,
+               "error_level": 1.0, "images": len(summary.names), "ODS": round(summary.ods_f, 4),
+               "OIS": round(summary.ois_f, 4), "AP": round(summary.ap, 4), "R50": round(summary.r50, 4),
+               "PSNR": round(extra["psnr"], 2), "seconds": round(time.perf_counter() - start, 1),
+               "gyro_scale": args.gyro_scale, "kernel": dataset.kernel_source}  # fmt: skip
+        write_row(args.out, row, summary)
+        print(" ".join(f"{k}={v}" for k, v in row.items()), flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -26,8 +26,8 @@ from pathlib import Path
 
 import torch
 
-from imuedge.deconv import TLSDeblur, fft_convolve, fft_deconv
 from imuedge.data.synthetic import SyntheticBlurDataset
+from imuedge.deconv import TLSDeblur, fft_convolve, fft_deconv
 from imuedge.evaluation import evaluate_method, write_row
 from imuedge.imu.presets import load_preset
 

@@ -168,6 +168,8 @@ class DeblurEdgeModule(DeblurModule):
         tolerance: pixels by which the edge loss widens the ground truth (0 in the paper).
         edge_head: ``CannyEdgeHead`` arguments (thresholds in Kornia 0.9 units).
         lr: Adam learning rate (paper 1e-4). weight_decay: Adam weight decay.
+        lambda_lr: learning rate of learned f-step weights (``model_overrides.learn_lambdas``,
+            log-parametrised); ``None`` = ``lr``. Each Adam step moves ``log λ`` by about this much.
         panel_every: write an example panel every this many validation epochs (0: never).
 
     Shape:
@@ -189,6 +191,7 @@ class DeblurEdgeModule(DeblurModule):
         lr: float = 1e-4,
         weight_decay: float = 0.0,
         panel_every: int = 1,
+        lambda_lr: float | None = None,
     ):
         super().__init__()
         if loss not in LOSS_MODES:
@@ -214,4 +217,12 @@ class DeblurEdgeModule(DeblurModule):
         return self.criterion(estimates, batch["sharp"], batch["edges"])
 
     def configure_optimizers(self) -> torch.optim.Optimizer:
-        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+        lambda_lr = self.hparams.get("lambda_lr")
+        if lambda_lr is None:
+            return torch.optim.Adam(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+        # The learned λ (scalars named log_value) get their own rate and no weight decay.
+        lambdas = [p for n, p in self.named_parameters() if n.endswith("log_value")]
+        others = [p for n, p in self.named_parameters() if not n.endswith("log_value")]
+        groups = [{"params": others, "weight_decay": self.hparams.weight_decay},
+                  {"params": lambdas, "lr": lambda_lr, "weight_decay": 0.0}]  # fmt: skip
+        return torch.optim.Adam(groups, lr=self.hparams.lr)

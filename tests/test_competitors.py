@@ -30,6 +30,7 @@ COMPETITORS = ["ircnn", "fdn", "deblurgan_v2"]
 TINY = [
     "data.image_size=64",
     "data.kernel_size=33",
+    "imu=handshake_mild",  # the calibrated shake needs kernel_size 129
     "data.lengths={train: 8, val: 4, test: 4}",
     "data.batch_size=4",
     "data.eval_batch_size=4",
@@ -114,7 +115,7 @@ def test_checkpoint_reloads_and_runs_through_imuedge_eval(tmp_path, family):
     results = tmp_path / "results"
     eval_cfg = _compose("eval", "method=checkpoint", f"checkpoint={checkpoint}", f"name={family}",
                         f"results_dir={results}", "data.image_size=64", "data.kernel_size=33",
-                        "data.lengths.test=2", "nthresh=5", "workers=1")  # fmt: skip
+                        "imu=handshake_mild", "data.lengths.test=2", "nthresh=5", "workers=1")  # fmt: skip
     row = evaluate(eval_cfg)
     assert row["name"] == family and row["images"] == 2 and 0 <= row["ODS"] <= 1 and row["PSNR"] > 5
     assert f"| {family} | checkpoint | deadleaves |" in (results / "results.md").read_text()
@@ -139,6 +140,6 @@ def test_eval_can_replace_a_stored_inference_setting(tmp_path):
     assert load_module(checkpoint, final_sigma=10.0).net.schedule()[0][-1].item() == pytest.approx(10.0)
     eval_cfg = _compose("eval", "method=checkpoint", f"checkpoint={checkpoint}", "name=ircnn_s10",
                         f"results_dir={tmp_path / 'results'}", "data.image_size=64", "data.kernel_size=33",
-                        "data.lengths.test=1", "nthresh=5", "workers=1",
+                        "imu=handshake_mild", "data.lengths.test=1", "nthresh=5", "workers=1",
                         "+checkpoint_overrides.final_sigma=10")  # fmt: skip
     assert evaluate(eval_cfg)["checkpoint_overrides"] == {"final_sigma": 10}

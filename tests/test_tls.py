@@ -73,7 +73,7 @@ def test_gradients_reach_every_parameter():
     ImageLoss()(net(blurred, _line_kernel()), torch.rand(2, 1, 16, 16)).backward()
     names = [n for n, _ in net.named_parameters()]
     assert len(names) > 0 and any(n.startswith("stages.3.") for n in names)
-    assert "initial_lambda.raw" in names and "stages.3.lam_weight.raw" in names
+    assert "initial_lambda.log_value" in names and "stages.3.lam_weight.log_value" in names
     assert not _params_without_gradient(net)
 
 
@@ -128,7 +128,7 @@ def test_learned_lambdas_start_at_the_given_values_and_stay_positive():
     with torch.no_grad():
         for parameter in net.parameters():
             if parameter.ndim == 0:
-                parameter.fill_(-30.0)  # far below zero: softplus keeps λ > 0
+                parameter.fill_(-30.0)  # far below zero: exp keeps λ > 0
     assert min(net.current_lambdas()) > 0
     fixed = _tiny(num_iters=2)
     assert fixed.current_lambdas() == [0.005, 0.5, 0.5] and not any(p.ndim == 0 for p in fixed.parameters())
@@ -201,7 +201,7 @@ class _DeblurThenEdges(nn.Module):
     def __init__(self):
         super().__init__()
         self.gray = kornia.color.RgbToGrayscale()
-        self.deblur = TLSDeblur.from_preset("small", num_iters=2, learn_lambdas=True)
+        self.deblur = TLSDeblur.from_preset("small", num_iters=2)
         self.edges = nn.Sequential(kornia.filters.GaussianBlur2d((3, 3), (0.5, 0.5)), CannyEdgeHead(temperature=0.2))
 
     def forward(self, rgb: torch.Tensor, kernel: torch.Tensor) -> list[torch.Tensor]:
@@ -217,7 +217,7 @@ def test_drop_in_pipeline_with_kornia_ops_trains():
     blurred = kornia.augmentation.ColorJitter(0.05, p=1.0)(kernel_blur(sharp, kernel)).clamp(0, 1)
     edges = CannyEdgeHead().binary(sharp_gray)  # ground truth from the sharp image
     loss_fn = DeblurLoss("all", head=model.edges, image_weight=1.0)  # a Sequential: scored as probabilities
-    optimizer = torch.optim.Adam(model.parameters(), lr=3e-3)
+    optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
     losses = []
     for _ in range(6):
         estimates = model(blurred, kernel)

@@ -29,6 +29,7 @@ from collect_multirun import collect  # noqa: E402
 TINY = [
     "data.image_size=48",
     "data.kernel_size=33",
+    "imu=handshake_mild",  # the calibrated shake needs kernel_size 129
     "data.lengths={train: 8, val: 4, test: 4}",
     "data.batch_size=4",
     "data.eval_batch_size=4",
@@ -39,12 +40,12 @@ TINY = [
 ]
 OPTIONS = {
     "data": ["deadleaves", "bsds500"],
-    "imu": ["paper", "handshake"],
+    "imu": ["paper", "handshake", "handshake_mild"],
     "model": ["small", "paper", "ircnn", "fdn", "deblurgan_v2"],
     "loss": ["none", "output", "all"],
     "trainer": ["cpu", "gpu", "ddp", "ddp_sim"],
     "logger": ["csv", "tensorboard"],
-    "experiment": ["demo", "paper", "ablation", "table2_cpu", "competitors"],
+    "experiment": ["demo", "paper", "ablation", "table2_cpu", "competitors", "bsds_cpu"],
 }
 
 
@@ -105,6 +106,16 @@ def test_ddp_sim_completes_a_tiny_fit(tmp_path):
                    "test=false", "+trainer.limit_val_batches=1")  # fmt: skip
     train(cfg)
     assert (tmp_path / "checkpoints" / "last.ckpt").is_file()
+
+
+def test_a_budget_stop_between_validations_still_saves_the_last_step(tmp_path):
+    # 2 steps per epoch, validation at each epoch end, stopped by max_steps=3 in the second epoch
+    # (max_time stops the same way): last.ckpt must hold step 3, not step 2, and no partial file.
+    cfg = _compose(tmp_path, *TINY, "trainer.max_epochs=5", "+trainer.max_steps=3", "test=false")
+    result = train(cfg)
+    saved = torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=True)
+    assert result["global_step"] == 3 and saved["global_step"] == 3
+    assert not list((tmp_path / "checkpoints").glob("*.partial"))
 
 
 def _fixed_input():

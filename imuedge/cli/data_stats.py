@@ -80,13 +80,22 @@ def measure(
         path = project_points(exact, centres) - centres[:, None]
         out["extent_px"].append(path.norm(dim=-1).amax(1))
         out["length_px"].append((path[:, 1:] - path[:, :-1]).norm(dim=-1).sum(1))
-        true = kernel_from_homographies(exact, centres, measure_kernel_size)
-        estimate = kernel_from_homographies(measured, centres, measure_kernel_size)
-        out["ncc"].append(_ncc(true, estimate))
-        out["centroid_error_px"].append((kernel_centroid(true[:, 0]) - kernel_centroid(estimate[:, 0])).norm(dim=1))
         measured_path = project_points(measured, centres) - centres[:, None]
         reach = torch.maximum(path.abs().amax(dim=(1, 2)), measured_path.abs().amax(dim=(1, 2)))
         out["fits"].append(reach <= kernel_size // 2 - 1)
+        # Kernel statistics of the draws the measuring support holds (NaN for the rest: a heavy
+        # tail of long exposures can reach past any fixed support).
+        measurable = reach <= measure_kernel_size // 2 - 1
+        ncc = torch.full((len(batch),), float("nan"), dtype=torch.float64)
+        centroid_error = ncc.clone()
+        if bool(measurable.any()):
+            true = kernel_from_homographies(exact[measurable], centres[measurable], measure_kernel_size)
+            estimate = kernel_from_homographies(measured[measurable], centres[measurable], measure_kernel_size)
+            ncc[measurable] = _ncc(true, estimate).double()
+            offset = kernel_centroid(true[:, 0]) - kernel_centroid(estimate[:, 0])
+            centroid_error[measurable] = offset.norm(dim=1).double()
+        out["ncc"].append(ncc)
+        out["centroid_error_px"].append(centroid_error)
     result = {name: torch.cat(values).numpy() for name, values in out.items()}
     result["delay_s"] = np.array([float(d["delay"]) for d in draws])
     result["exposure_s"] = np.array([d["exposure"][1] for d in draws])
@@ -94,9 +103,17 @@ def measure(
 
 
 def summarise(stats: dict[str, np.ndarray]) -> dict[str, dict[str, float]]:
+    """Mean, std and percentiles of every quantity; ``*_in_support`` over the draws that fit the
+    data set's ``kernel_size`` (the distribution its items have: it redraws the others)."""
     summary = {}
-    for name in ("extent_px", "length_px", "ncc", "centroid_error_px", "delay_s", "exposure_s"):
-        v = stats[name]
+    fits = stats["fits"]
+    columns = [(name, stats[name]) for name in ("extent_px", "length_px", "ncc", "centroid_error_px", "delay_s",
+                                                "exposure_s")]  # fmt: skip
+    columns += [(f"{name}_in_support", stats[name][fits]) for name in ("extent_px", "ncc", "centroid_error_px")]
+    for name, values in columns:
+        v = values[np.isfinite(values)]
+        if v.size == 0:
+            continue
         summary[name] = {
             "mean": float(v.mean()),
             "std": float(v.std()),
@@ -105,7 +122,7 @@ def summarise(stats: dict[str, np.ndarray]) -> dict[str, dict[str, float]]:
             "p90": float(np.percentile(v, 90)),
             "max": float(v.max()),
         }
-    summary["fits_kernel"] = {"fraction": float(stats["fits"].mean())}
+    summary["fits_kernel"] = {"fraction": float(fits.mean())}
     return summary
 
 
@@ -145,9 +162,10 @@ def run(cfg: DictConfig) -> Path:
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
     axes[0].hist(stats["extent_px"], bins=50, color="tab:blue")
     axes[0].set_xlabel("true kernel extent (px)")
-    axes[1].hist(stats["ncc"], bins=50, range=(min(0.0, float(stats["ncc"].min())), 1.0), color="tab:orange")
+    ncc = stats["ncc"][np.isfinite(stats["ncc"])]
+    axes[1].hist(ncc, bins=50, range=(min(0.0, float(ncc.min())), 1.0), color="tab:orange")
     axes[1].set_xlabel("NCC(true, estimated kernel)")
-    axes[2].hist(stats["centroid_error_px"], bins=50, color="tab:green")
+    axes[2].hist(stats["centroid_error_px"][np.isfinite(stats["centroid_error_px"])], bins=50, color="tab:green")
     axes[2].set_xlabel("centroid error (px)")
     for ax in axes:
         ax.set_ylabel("draws")

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import time
 from pathlib import Path
 
@@ -43,6 +44,7 @@ def build_module(cfg: DictConfig) -> DeblurModule:
             tolerance=cfg.loss.get("tolerance", 0),
             lr=cfg.model.lr,
             weight_decay=cfg.model.weight_decay,
+            lambda_lr=cfg.model.get("lambda_lr"),
         )
     log.info("model.family=%s trains with its own loss; the loss group only sets the edge head of the metrics", family)
     return module_class(family)(
@@ -71,6 +73,23 @@ def build_trainer(cfg: DictConfig) -> L.Trainer:
     return instantiate(trainer_cfg, callbacks=callbacks, logger=loggers or False)
 
 
+def save_final_checkpoint(trainer: L.Trainer, dirpath: str | Path) -> Path:
+    """Write ``last.ckpt`` as training ends, whatever stopped it.
+
+    The ``last`` callback writes after each validation only, so a run stopped by
+    ``trainer.max_time`` (the wall-clock budgets) or ``max_steps`` between two validations would
+    lose its last steps. Every rank calls Lightning's ``save_checkpoint`` (rank 0 writes) into a
+    ``.partial`` file that is moved onto ``last.ckpt`` only when complete.
+    """
+    final = Path(dirpath) / "last.ckpt"
+    partial = final.with_name(".last.ckpt.partial")
+    trainer.save_checkpoint(partial)
+    if trainer.is_global_zero:
+        os.replace(partial, final)
+    trainer.strategy.barrier("save_final_checkpoint")
+    return final
+
+
 def _scalars(metrics: dict) -> dict[str, float]:
     return {k: float(v) for k, v in metrics.items() if torch.is_tensor(v) and v.numel() == 1 or isinstance(v, float)}
 
@@ -88,6 +107,9 @@ def train(cfg: DictConfig) -> dict:
     if cfg.train:
         trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.ckpt_path)
         result["fit"] = _scalars(trainer.callback_metrics)
+        result["global_step"] = int(trainer.global_step)
+        if trainer.checkpoint_callback is not None and not trainer.fast_dev_run:
+            save_final_checkpoint(trainer, trainer.checkpoint_callback.dirpath)
     checkpoint = trainer.checkpoint_callback
     best = checkpoint.best_model_path if checkpoint is not None else ""
     if cfg.test:

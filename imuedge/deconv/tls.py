@@ -19,7 +19,6 @@ from collections.abc import Sequence
 from typing import Any
 
 import torch
-import torch.nn.functional as F
 from torch import nn
 
 from imuedge._checks import check_choice, check_int, check_kernel, check_shape, check_tensor
@@ -42,10 +41,13 @@ def _check_lambda(name: str, value: object) -> float:
 
 
 class LearnableLambda(nn.Module):
-    """A weight ``λ > 0`` of the f-step, fixed or learned as ``softplus(ρ)`` (initialised at ``value``).
+    """A weight ``λ > 0`` of the f-step, fixed or learned as ``exp(ρ)`` (initialised at ``value``).
 
-    Softplus keeps ``λ`` positive whatever the optimiser does, and its gradient does not vanish
-    for small ``λ`` as an exponential's step size would grow for large ones.
+    The log parametrisation keeps ``λ`` positive, and Adam, whose steps are about its learning
+    rate in ``ρ`` whatever the gradient's scale, then changes ``λ`` by the same *relative* amount
+    per step at 0.005 as at 0.5 (a softplus would crawl at small ``λ``: ``ρ`` must travel ≈ 5
+    to go from 0.005 to 0.5). :class:`imuedge.lit.DeblurEdgeModule` can give these parameters
+    their own learning rate (``lambda_lr``).
 
     Example:
         >>> lam = LearnableLambda(0.5, learn=True)
@@ -58,13 +60,12 @@ class LearnableLambda(nn.Module):
         value = _check_lambda("lam", value)
         self.learn = bool(learn)
         if self.learn:
-            # softplus⁻¹(λ) = λ + log(1 − e^{−λ}), written stably.
-            self.raw = nn.Parameter(torch.tensor(value + math.log(-math.expm1(-value))))
+            self.log_value = nn.Parameter(torch.tensor(math.log(value)))
         else:
             self.value = value
 
     def forward(self) -> torch.Tensor | float:
-        return F.softplus(self.raw) if self.learn else self.value
+        return self.log_value.exp() if self.learn else self.value
 
     def extra_repr(self) -> str:
         return f"learn={self.learn}" if self.learn else f"value={self.value}"
@@ -86,7 +87,7 @@ class TLSStage(nn.Module):
         corrector: u-step network, e.g. :class:`imuedge.DualPathUNet`.
         lam: ``λ⁽ᵗ⁾`` of the f-step (0.5 in the paper).
         boundary, padding, num_tapers: boundary handling of :func:`imuedge.deconv.fft_deconv`.
-        learn_lambda: learn ``λ⁽ᵗ⁾`` (``softplus``-parametrised, starting at ``lam``).
+        learn_lambda: learn ``λ⁽ᵗ⁾`` (as ``exp(ρ)``, starting at ``lam``; :class:`LearnableLambda`).
 
     Shape:
         ``forward(blurred (B, 1, H, W), kernel (B, 1, k, k), estimate (B, 1, H, W))`` → ``(B, 1, H, W)``.
@@ -152,7 +153,7 @@ class TLSDeblur(nn.Module):
         zero_init: zero-initialise the last layer of every DnCNN and DP-UNet, so that an untrained
             stage is a plain f-step with ``z = f`` and ``u = 0`` (it cannot make the estimate
             worse); ``False`` is the orthogonal initialisation of Nan & Ji everywhere.
-        learn_lambdas: learn every ``λ`` (``softplus``-parametrised, starting at ``lambdas``).
+        learn_lambdas: learn every ``λ`` (as ``exp(ρ)``, starting at ``lambdas``; :class:`LearnableLambda`).
 
     Shape:
         ``blurred (B, 1, H, W)``, ``kernel (B, 1, k, k)`` or ``(1, 1, k, k)`` → a list of ``N + 1``

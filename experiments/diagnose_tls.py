@@ -15,7 +15,10 @@ written with :func:`imuedge.evaluation.write_row` into ``--out`` beside the trai
 * ``untrained_orthogonal`` / ``untrained_zero_init``: an untrained small ``TLSDeblur`` with Nan &
   Ji's orthogonal initialisation everywhere, and with zero-initialised last layers.
 
-    python experiments/diagnose_tls.py --gyro-scale 4 --out experiments/results/diagnostics/bsds500_val
+    python experiments/diagnose_tls.py --out experiments/results/diagnostics/bsds500_val
+
+(The rows committed were made while ``handshake`` was still ``handshake_mild``, with
+``--gyro-scale 5``: the same shake as today's ``handshake`` with ``--gyro-scale 1``.)
 """
 
 from __future__ import annotations
@@ -32,9 +35,9 @@ from imuedge.evaluation import evaluate_method, write_row
 from imuedge.imu.presets import load_preset
 
 
-def handshake(gyro_scale: float):
-    """The ``handshake`` preset with its gyro σ scaled (the calibration knob of issue 11)."""
-    preset = load_preset("handshake").as_dict()
+def scaled_preset(name: str, gyro_scale: float):
+    """An IMU preset with its gyro σ scaled (the calibration knob of issue 11)."""
+    preset = load_preset(name).as_dict()
     preset["gyro_std"] = [value * gyro_scale for value in preset["gyro_std"]]
     return preset
 
@@ -58,7 +61,7 @@ def rows() -> dict:
         return method
 
     table = {"blurred": lambda blurred, kernel, sharp: blurred, "sharp": lambda blurred, kernel, sharp: sharp}
-    for lam in (0.005, 0.05, 0.5):
+    for lam in (0.005, 0.05, 0.5, 2, 8):
         table[f"f0_lam{lam:g}"] = f0(lam)
     table["fstep_z_sharp"] = z_sharp(False)
     table["fstep_z_sharp_u_oracle"] = z_sharp(True)
@@ -69,7 +72,8 @@ def rows() -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--gyro-scale", type=float, default=4.0, help="× the handshake preset's gyro σ")
+    parser.add_argument("--imu", default="handshake", help="IMU preset (conf/imu)")
+    parser.add_argument("--gyro-scale", type=float, default=1.0, help="× the preset's gyro σ")
     parser.add_argument("--kernel-size", type=int, default=129)
     parser.add_argument("--split", default="val")
     parser.add_argument("--limit", type=int, default=None)
@@ -78,7 +82,7 @@ def main() -> None:
     parser.add_argument("--cache", default=None, help="dataset cache folder (shared by the rows)")
     parser.add_argument("--out", type=Path, default=Path("experiments/results/diagnostics/bsds500_val"))
     args = parser.parse_args()
-    common = {"source": "bsds500", "split": args.split, "imu": handshake(args.gyro_scale),
+    common = {"source": "bsds500", "split": args.split, "imu": scaled_preset(args.imu, args.gyro_scale),
               "kernel_size": args.kernel_size, "cache_dir": args.cache}  # fmt: skip
     estimated = SyntheticBlurDataset(**common)
     exact = SyntheticBlurDataset(**common, kernel_source="true")
@@ -95,7 +99,7 @@ def main() -> None:
                "error_level": 1.0, "images": len(summary.names), "ODS": round(summary.ods_f, 4),
                "OIS": round(summary.ois_f, 4), "AP": round(summary.ap, 4), "R50": round(summary.r50, 4),
                "PSNR": round(extra["psnr"], 2), "seconds": round(time.perf_counter() - start, 1),
-               "gyro_scale": args.gyro_scale, "kernel": dataset.kernel_source}  # fmt: skip
+               "imu": args.imu, "gyro_scale": args.gyro_scale, "kernel": dataset.kernel_source}  # fmt: skip
         write_row(args.out, row, summary)
         print(" ".join(f"{k}={v}" for k, v in row.items()), flush=True)
 

@@ -152,12 +152,17 @@ def summary_from_dict(values: Mapping) -> BenchmarkSummary:
 ROW_COLUMNS = ("name", "method", "source", "split", "error_level", "images", "ODS", "OIS", "AP", "R50", "PSNR")
 
 
+def _row_files(results_dir: Path) -> list[Path]:
+    # Not the hidden temporary files of a row being written by another job into the same folder.
+    return [p for p in sorted(Path(results_dir).glob("*.json")) if not p.name.startswith(".")]
+
+
 def write_row(results_dir: Path, row: dict, summary: BenchmarkSummary) -> Path:
     """Store one method's row (and its curves) as ``<name>.json``; rebuild the folder's tables."""
     path = Path(results_dir) / f"{row['name']}.json"
     with atomic_path(path) as tmp:
         tmp.write_text(json.dumps({"row": row, "summary": summary_to_dict(summary)}, indent=1))
-    rows = [json.loads(p.read_text())["row"] for p in sorted(Path(results_dir).glob("*.json"))]
+    rows = [json.loads(p.read_text())["row"] for p in _row_files(results_dir)]
     lines = markdown_table(ROW_COLUMNS, ([r.get(c, "") for c in ROW_COLUMNS] for r in rows))
     with atomic_path(Path(results_dir) / "results.md") as tmp:
         tmp.write_text("\n".join(lines) + "\n")
@@ -168,5 +173,5 @@ def write_row(results_dir: Path, row: dict, summary: BenchmarkSummary) -> Path:
 
 
 def load_summaries(results_dir: Path) -> tuple[list[BenchmarkSummary], list[str]]:
-    stored = [json.loads(p.read_text()) for p in sorted(Path(results_dir).glob("*.json"))]
+    stored = [json.loads(p.read_text()) for p in _row_files(results_dir)]
     return [summary_from_dict(s["summary"]) for s in stored], [s["row"]["name"] for s in stored]

@@ -15,7 +15,8 @@ from imuedge.evaluation import edge_map, evaluate_method, make_method
 
 
 def _tiny(**kwargs) -> SyntheticBlurDataset:
-    return SyntheticBlurDataset(source="deadleaves", split="test", image_size=64, length=3, kernel_size=41, **kwargs)
+    return SyntheticBlurDataset(source="deadleaves", split="test", image_size=64, length=3, kernel_size=41,
+                                imu="handshake_mild", **kwargs)  # fmt: skip
 
 
 def test_edge_map_reads_the_contrast_of_a_step():
@@ -45,7 +46,7 @@ def test_bad_method_and_checkpoint_are_named(tmp_path):
 
 def test_cli_rows_accumulate_in_one_results_folder(tmp_path):
     common = [f"results_dir={tmp_path}", "data.image_size=64", "data.kernel_size=41", "data.lengths.test=2",
-              "nthresh=5", "workers=1"]  # fmt: skip
+              "nthresh=5", "workers=1", "imu=handshake_mild"]  # fmt: skip
     with initialize_config_module(config_module="imuedge.conf", version_base="1.3"):
         for method in ("sharp", "blurred"):
             run(compose("eval", overrides=[*common, f"method={method}"]))
@@ -55,3 +56,8 @@ def test_cli_rows_accumulate_in_one_results_folder(tmp_path):
     assert len(stored["summary"]["recall"]) == 5
     for name in ("pr_curves.png", "sharp_example.png", "blurred_example.png", "results.csv"):
         assert (tmp_path / name).stat().st_size > 0
+    # Another job writing into the same folder leaves a hidden, half-written temporary row: ignored.
+    (tmp_path / ".wiener.json.tmp123.json").write_text("")
+    with initialize_config_module(config_module="imuedge.conf", version_base="1.3"):
+        run(compose("eval", overrides=[*common, "method=wiener"]))
+    assert "| wiener |" in (tmp_path / "results.md").read_text()

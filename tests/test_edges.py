@@ -143,3 +143,31 @@ def test_bad_input_names_the_argument():
 def test_docstring_examples():
     result = doctest.testmod(edges_module, optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0
+
+
+def test_gradient_logits_equal_the_canny_magnitude_on_its_ridges_and_exist_everywhere():
+    # Two routes to the same magnitude: Kornia's canny keeps the unsuppressed magnitude on the
+    # ridges and zeroes it elsewhere; gradient_edge_logits must equal it there and be smooth off them.
+    from imuedge.edges import gradient_edge_logits
+
+    image = textured_image(48, seed=3)
+    nms = canny_edge_logits(image, threshold=0.0, temperature=1.0)
+    full = gradient_edge_logits(image, threshold=0.0, temperature=1.0)
+    ridge = nms > 1e-3
+    assert ridge.float().mean() > 0.05
+    torch.testing.assert_close(full[ridge], nms[ridge], atol=1e-5, rtol=1e-5)
+    assert (full[~ridge] > 1e-3).float().mean() > 0.5  # NMS zeroed these; the magnitude is there
+    rgb = image.expand(1, 3, 48, 48)
+    torch.testing.assert_close(gradient_edge_logits(rgb), gradient_edge_logits(image))
+    head = CannyEdgeHead(soft="gradient")
+    torch.testing.assert_close(head.logits(image), gradient_edge_logits(image, head.threshold, head.temperature))
+    assert "soft='gradient'" in repr(head)
+    with pytest.raises(ValueError, match="soft"):
+        CannyEdgeHead(soft="sobel")
+
+
+def test_gradient_logits_gradcheck_float64():
+    from imuedge.edges import gradient_edge_logits
+
+    image = torch.rand(1, 1, 10, 10, dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(lambda x: gradient_edge_logits(x), (image,))

@@ -27,6 +27,7 @@ _EXPORTS = {
     "imuedge.losses": ["DeblurLoss", "ImageLoss", "EdgeLoss"],
     "imuedge.lit": ["DeblurEdgeModule", "DeblurModule", "load_module"],
     "imuedge.competitors": ["IRCNNDeblur", "FDN", "DeblurGANv2Generator"],
+    "imuedge.zoo": ["pretrained"],
 }  # fmt: skip
 _WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
 __all__ = sorted(_WHERE)

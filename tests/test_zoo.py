@@ -1,0 +1,62 @@
+"""imuedge.zoo: weights-only export, reload by load_module, and the shipped models."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+from hydra import compose, initialize_config_module
+
+import imuedge
+from imuedge.cli.train import train
+from imuedge.lit import load_module
+from imuedge.zoo import available, export_weights, model_card
+
+TINY = ["data.image_size=48", "data.kernel_size=33", "imu=handshake_mild", "data.lengths={train: 8, val: 4, test: 4}",
+        "+model.overrides.num_iters=2", "trainer.max_epochs=1", "~callbacks.progress",
+        "+trainer.enable_progress_bar=false", "test=false"]  # fmt: skip
+
+
+def test_weights_only_export_reloads_with_identical_outputs_and_is_smaller(tmp_path):
+    with initialize_config_module(config_module="imuedge.conf", version_base="1.3"):
+        cfg = compose("train", overrides=[*TINY, f"paths.output_dir={tmp_path / 'run'}"])
+    train(cfg)
+    checkpoint = tmp_path / "run" / "checkpoints" / "last.ckpt"
+    exported = export_weights(checkpoint, tmp_path / "tiny.ckpt", {"name": "tiny", "command": "imuedge-train"})
+    assert exported.stat().st_size < 0.6 * checkpoint.stat().st_size  # no Adam moments
+    assert "optimizer_states" not in torch.load(exported, weights_only=True)
+    assert json.loads(exported.with_suffix(".json").read_text())["name"] == "tiny"
+    blurred, kernel = torch.rand(1, 1, 40, 40), torch.full((1, 1, 5, 5), 1 / 25)
+    with torch.no_grad():
+        for a, b in zip(load_module(exported)(blurred, kernel), load_module(checkpoint)(blurred, kernel), strict=True):
+            torch.testing.assert_close(a, b, rtol=0, atol=0)
+
+
+def test_export_refuses_a_file_that_is_not_a_training_checkpoint(tmp_path):
+    torch.save({"weights": torch.zeros(2)}, tmp_path / "other.ckpt")
+    with pytest.raises(ValueError, match="not an imuedge-train checkpoint"):
+        export_weights(tmp_path / "other.ckpt", tmp_path / "out.ckpt", {})
+    assert not (tmp_path / "out.ckpt").exists()
+
+
+def test_unknown_name_lists_the_shipped_models():
+    with pytest.raises(ValueError, match="name must be one of the shipped models"):
+        imuedge.pretrained("huge")
+
+
+@pytest.mark.skipif("small" not in available(), reason="no shipped 'small' model")
+def test_shipped_small_model_loads_runs_is_small_and_has_its_card():
+    import doctest
+
+    import imuedge.zoo as zoo
+
+    model = imuedge.pretrained("small")
+    assert not model.training and model.family == "tls"
+    assert zoo._path("small", ".ckpt").stat().st_size < 3e6
+    card = model_card("small")
+    assert card["command"] and card["scores"] and card["global_step"] > 0
+    with torch.no_grad():
+        out = model(torch.rand(1, 1, 64, 64), torch.full((1, 1, 5, 5), 1 / 25))[-1]
+    assert out.shape == (1, 1, 64, 64) and torch.isfinite(out).all()
+    assert doctest.testmod(zoo, extraglobs={"torch": torch}).failed == 0

@@ -85,7 +85,7 @@ def main() -> None:
     common = {"source": "bsds500", "split": args.split, "imu": scaled_preset(args.imu, args.gyro_scale),
               "kernel_size": args.kernel_size, "cache_dir": args.cache}  # fmt: skip
     estimated = SyntheticBlurDataset(**common)
-    exact = SyntheticBlurDataset(**common, kernel_source="true")
+    exact = SyntheticBlurDataset(**common, kernel_source="exact")
     table = rows()
     true_rows = {f"f0_true_lam{lam:g}": lambda b, k, s, lam=lam: fft_deconv(b, k, lam=lam) for lam in (0.005, 0.05)}
     jobs = [(name, estimated, method) for name, method in table.items()]

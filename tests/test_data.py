@@ -304,7 +304,7 @@ def test_recentred_kernel_has_the_true_centroid_and_the_oracle_is_the_true_kerne
     )
     # Validation and test items keep the honest estimate.
     _same({"k": _small(split="val")[1]["kernel"]}, {"k": _small(split="val", recenter_kernel=True)[1]["kernel"]})
-    oracle = _small(split="val", kernel_source="true")[1]
+    oracle = _small(split="val", kernel_source="exact")[1]
     torch.testing.assert_close(oracle["kernel"], oracle["kernel_true"], rtol=0, atol=0)
     with pytest.raises(ValueError, match="kernel_source"):
         _small(kernel_source="exact")

@@ -20,4 +20,4 @@ cache_dir: null
 prefill_cache: false
 crop_size: null          # training split: a random crop of this size after blurring (e.g. 128)
 recenter_kernel: false   # training split: move the estimated kernel's centroid onto the true one's
-kernel_source: estimated  # the network's kernel: estimated (erroneous IMU) | true (oracle)
+kernel_source: estimated  # the network's kernel: estimated (erroneous IMU) | exact (oracle)

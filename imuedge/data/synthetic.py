@@ -49,7 +49,7 @@ from imuedge.io import atomic_path
 from imuedge.kernels import kernel_from_homographies
 
 SOURCES = ("bsds500", "deadleaves")
-KERNEL_SOURCES = ("estimated", "true")
+KERNEL_SOURCES = ("estimated", "exact")  # not "true": Hydra would read it as a boolean
 _SPLIT_CODES = {"train": 0, "val": 1, "test": 2}
 DEADLEAVES_LENGTHS = {"train": 4096, "val": 32, "test": 64}
 CACHE_VERSION = 1  # bump when the generation of an item changes
@@ -112,7 +112,7 @@ class SyntheticBlurDataset(Dataset):
         recenter_kernel: training split only: move the estimated kernel's centroid onto the true
             kernel's (module docstring).
         kernel_source: which kernel ``kernel`` (the network's input) holds on every split:
-            ``"estimated"`` (from the erroneous IMU trace, the real task) or ``"true"`` (the exact
+            ``"estimated"`` (from the erroneous IMU trace, the real task) or ``"exact"`` (the true
             kernel: an oracle, the upper bound of a method without kernel error).
 
     Items (dicts of tensors unless said): ``sharp``, ``blurred`` ``(C, H, W)``; ``kernel``,
@@ -321,7 +321,7 @@ class SyntheticBlurDataset(Dataset):
             target = np.ascontiguousarray(target[window])
             row, col = info.get("crop", (0, 0))
             info["crop"] = (row + window[0].start, col + window[1].start)
-        if self.kernel_source == "true":
+        if self.kernel_source == "exact":
             kernel = kernel_true.clone()
         elif self.recenter_kernel:
             kernel = recenter_kernel(kernel, kernel_true)

@@ -284,3 +284,23 @@ def test_bad_input_names_the_argument():
 def test_docstring_examples():
     result = doctest.testmod(tls_module, optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0
+
+
+def test_f_step_with_the_oracle_correction_recovers_the_image():
+    # Issue 11, analytic: g = k ⊛ f with the true kernel k, the network gets a wrong kernel k̂.
+    # With u* = g − k̂ ⊛ f, eq. (9)'s data term ‖k̂ ⊛ f − (g − u*)‖² is zero at f itself, so the
+    # f-step returns f exactly when z = f (any λ), and nearly with z = 0 and a tiny λ (k̂ is a
+    # Gaussian: its transfer function has no zeros). Without u* it cannot.
+    from kornia.filters import get_gaussian_kernel2d
+
+    sharp = textured_image(48, seed=5, dtype=torch.float64)
+    true_kernel = _line_kernel(9).double()
+    wrong = get_gaussian_kernel2d((9, 9), (1.0, 1.0)).double()[None]
+    blurred = kernel_blur(sharp, true_kernel, border_type="circular")
+    oracle_u = blurred - kernel_blur(sharp, wrong, border_type="circular")
+    exact = fft_deconv(blurred, wrong, oracle_u, sharp, lam=0.5, boundary="circular")
+    torch.testing.assert_close(exact, sharp, atol=1e-10, rtol=0)
+    near = fft_deconv(blurred, wrong, oracle_u, None, lam=1e-10, boundary="circular")
+    assert (near - sharp).abs().max() < 1e-3
+    without = fft_deconv(blurred, wrong, None, sharp, lam=0.5, boundary="circular")
+    assert (without - sharp).abs().max() > 0.05

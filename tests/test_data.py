@@ -307,4 +307,4 @@ def test_recentred_kernel_has_the_true_centroid_and_the_oracle_is_the_true_kerne
     oracle = _small(split="val", kernel_source="exact")[1]
     torch.testing.assert_close(oracle["kernel"], oracle["kernel_true"], rtol=0, atol=0)
     with pytest.raises(ValueError, match="kernel_source"):
-        _small(kernel_source="exact")
+        _small(kernel_source="true")

@@ -15,8 +15,8 @@ training one: Kornia multiplies the suppressed magnitude by a hard 0/1 ridge mas
 ridges the gradient of any loss of ``p`` is exactly zero. A loss of the NMS probability can
 therefore only weaken edges that exist; it cannot create a missing one (a blurred edge whose
 ridge is displaced or too weak gets no signal). The unsuppressed magnitude is smooth everywhere,
-so an edge loss of it (with the ground truth widened by a tolerance, see
-:class:`imuedge.losses.EdgeLoss`) can pull contrast towards where an edge should be.
+so an edge loss of it (matched within a tolerance, see :func:`imuedge.losses.tolerant_edge_bce`)
+can pull contrast towards where an edge should be.
 
 Units. Kornia 0.9 thresholds compare against the **unnormalised** Sobel magnitude of the
 blurred image: an axis-aligned ramp of slope ``s`` reads ``8 |s|``, and a unit step in a [0, 1]
@@ -91,53 +91,44 @@ def canny_edge_logits(
     kernel_size: int | tuple[int, int] = (5, 5),
     sigma: float | tuple[float, float] | torch.Tensor = (1.0, 1.0),
     eps: float = 1e-6,
+    suppress: bool = True,
 ) -> torch.Tensor:
     """Logits ``(m − threshold) / temperature`` of the soft Canny edge probability.
 
     Args:
         image: ``(B, 1, H, W)`` or RGB ``(B, 3, H, W)`` in [0, 1].
-        threshold: NMS magnitude where the probability is ½, Kornia 0.9 units (module docstring).
+        threshold: magnitude where the probability is ½, Kornia 0.9 units (module docstring).
         temperature: width of the sigmoid, same units.
         kernel_size, sigma: the Gaussian blur before the Sobel gradient (``sigma`` as
             ``(sigma_y, sigma_x)``; a list is accepted and converted).
         eps: inside the magnitude's square root, as in :func:`kornia.filters.canny`.
+        suppress: ``m`` is Kornia's non-maximum-suppressed magnitude (``True``) or the same
+            magnitude before suppression (``False``: a gradient at every pixel, module docstring).
 
     Returns:
         ``(B, 1, H, W)``.
     """
     _check_grey_or_rgb(image)
     _check_soft(threshold, temperature)
-    # The magnitude does not depend on the thresholds; hysteresis=False skips the eager tracking loop.
-    magnitude, _ = canny(image, 1.0, 1.0, _as_kernel_size(kernel_size), _as_sigma(sigma), hysteresis=False, eps=eps)
+    kernel_size, sigma = _as_kernel_size(kernel_size), _as_sigma(sigma)
+    if suppress:
+        # The magnitude does not depend on the thresholds; hysteresis=False skips the eager tracking loop.
+        magnitude, _ = canny(image, 1.0, 1.0, kernel_size, sigma, hysteresis=False, eps=eps)
+    else:
+        # Kornia's canny up to its suppression: grey, Gaussian blur, unnormalised Sobel, magnitude.
+        grey = rgb_to_grayscale(image) if image.shape[1] == 3 else image
+        gradient = spatial_gradient(gaussian_blur2d(grey, kernel_size, sigma), normalized=False)
+        magnitude = torch.sqrt(gradient[:, :, 0].square() + gradient[:, :, 1].square() + eps)
     return (magnitude - threshold) / temperature
 
 
-def gradient_edge_logits(
-    image: torch.Tensor,
-    threshold: float = 0.35,
-    temperature: float = 0.1,
-    kernel_size: int | tuple[int, int] = (5, 5),
-    sigma: float | tuple[float, float] | torch.Tensor = (1.0, 1.0),
-    eps: float = 1e-6,
-) -> torch.Tensor:
-    """Logits ``(m − threshold) / temperature`` of Canny's magnitude *before* suppression.
+def gradient_edge_logits(image: torch.Tensor, *args, **kwargs) -> torch.Tensor:
+    """:func:`canny_edge_logits` with ``suppress=False``: Canny's magnitude *before* suppression.
 
     The same blur, Sobel gradient and units as :func:`kornia.filters.canny` (so a unit step peaks
-    at about 2.59 and the thresholds mean the same), without the non-maximum suppression: the
-    result has a gradient at every pixel (module docstring).
-
-    Args: as :func:`canny_edge_logits`.
-
-    Returns:
-        ``(B, 1, H, W)``.
+    at about 2.59 and the thresholds mean the same), and a gradient at every pixel.
     """
-    _check_grey_or_rgb(image)
-    _check_soft(threshold, temperature)
-    grey = rgb_to_grayscale(image) if image.shape[1] == 3 else image
-    blurred = gaussian_blur2d(grey, _as_kernel_size(kernel_size), _as_sigma(sigma))
-    gradient = spatial_gradient(blurred, normalized=False)
-    magnitude = torch.sqrt(gradient[:, :, 0].square() + gradient[:, :, 1].square() + eps)
-    return (magnitude - threshold) / temperature
+    return canny_edge_logits(image, *args, suppress=False, **kwargs)
 
 
 def canny_edge_probability(
@@ -222,8 +213,10 @@ class CannyEdgeHead(nn.Module):
         self.soft = soft
 
     def logits(self, image: torch.Tensor) -> torch.Tensor:
-        logits = canny_edge_logits if self.soft == "nms" else gradient_edge_logits
-        return logits(image, self.threshold, self.temperature, self.kernel_size, self.sigma, self.eps)
+        suppress = self.soft == "nms"
+        return canny_edge_logits(
+            image, self.threshold, self.temperature, self.kernel_size, self.sigma, self.eps, suppress
+        )
 
     def forward(self, image: torch.Tensor) -> torch.Tensor:
         return torch.sigmoid(self.logits(image))

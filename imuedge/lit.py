@@ -165,7 +165,8 @@ class DeblurEdgeModule(DeblurModule):
         loss: ``"none"`` (eq. 12), ``"output"`` or ``"all"`` (eq. 14).
         mu: weight of intermediate stages. balance: HED class balancing of the edge BCE.
         image_weight: weight of eq. (12) added to an edge loss (0 in the paper).
-        tolerance: pixels by which the edge loss widens the ground truth (0 in the paper).
+        tolerance: pixels within which the edge loss matches edges (:func:`imuedge.losses.tolerant_edge_bce`;
+            0, the paper's plain cross-entropy).
         edge_head: ``CannyEdgeHead`` arguments (thresholds in Kornia 0.9 units).
         lr: Adam learning rate (paper 1e-4). weight_decay: Adam weight decay.
         lambda_lr: learning rate of learned f-step weights (``model_overrides.learn_lambdas``,

@@ -107,6 +107,15 @@ def _render_warp_full(local: torch.Tensor, kernel_size: int) -> torch.Tensor:
     return nn.functional.pad(warped, (_MARGIN,) * 4)
 
 
+def kernel_centroid(kernel: torch.Tensor) -> torch.Tensor:
+    """Centroid ``(x, y)`` in pixels of kernels ``(..., k, k)`` (``(k − 1) / 2`` is the centre)."""
+    grid = torch.arange(kernel.shape[-1], dtype=kernel.dtype, device=kernel.device)
+    mass = kernel.sum((-2, -1)).clamp_min(1e-12)
+    x = (kernel.sum(-2) * grid).sum(-1) / mass
+    y = (kernel.sum(-1) * grid).sum(-1) / mass
+    return torch.stack((x, y), dim=-1)
+
+
 def kernel_from_homographies(
     homographies: torch.Tensor,
     center: torch.Tensor,

@@ -21,11 +21,10 @@ from rich.console import Console
 from rich.progress import track
 from rich.table import Table
 
-from imuedge.data.synthetic import kernel_centroid
 from imuedge.geometry import imu_to_homographies, pinhole_intrinsics, project_points
 from imuedge.imu.simulator import IMUConfig, simulate_trace
 from imuedge.io import atomic_path
-from imuedge.kernels import kernel_from_homographies
+from imuedge.kernels import kernel_centroid, kernel_from_homographies
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402

@@ -46,7 +46,7 @@ from imuedge.geometry import imu_to_homographies, pinhole_intrinsics
 from imuedge.imu.presets import load_preset
 from imuedge.imu.simulator import IMUConfig, simulate_trace
 from imuedge.io import atomic_path
-from imuedge.kernels import kernel_from_homographies
+from imuedge.kernels import kernel_centroid, kernel_from_homographies
 
 SOURCES = ("bsds500", "deadleaves")
 KERNEL_SOURCES = ("estimated", "exact")  # not "true": Hydra would read it as a boolean
@@ -63,15 +63,6 @@ def _as_imu_config(imu: IMUConfig | Mapping | str) -> IMUConfig:
     if isinstance(imu, Mapping):
         return IMUConfig.from_dict(dict(imu))
     raise TypeError(f"imu must be an IMUConfig, a mapping or a preset name, got {type(imu).__name__}")
-
-
-def kernel_centroid(kernel: torch.Tensor) -> torch.Tensor:
-    """Centroid ``(x, y)`` in pixels of kernels ``(..., k, k)`` (``(k − 1) / 2`` is the centre)."""
-    grid = torch.arange(kernel.shape[-1], dtype=kernel.dtype, device=kernel.device)
-    mass = kernel.sum((-2, -1)).clamp_min(1e-12)
-    x = (kernel.sum(-2) * grid).sum(-1) / mass
-    y = (kernel.sum(-1) * grid).sum(-1) / mass
-    return torch.stack((x, y), dim=-1)
 
 
 def recenter_kernel(kernel: torch.Tensor, reference: torch.Tensor) -> torch.Tensor:

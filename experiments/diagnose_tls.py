@@ -24,14 +24,13 @@ written with :func:`imuedge.evaluation.write_row` into ``--out`` beside the trai
 from __future__ import annotations
 
 import argparse
-import time
 from pathlib import Path
 
 import torch
 
 from imuedge.data.synthetic import SyntheticBlurDataset
 from imuedge.deconv import TLSDeblur, fft_convolve, fft_deconv
-from imuedge.evaluation import evaluate_method, write_row
+from imuedge.evaluation import evaluate_method, result_row, write_row
 from imuedge.imu.presets import load_preset
 
 
@@ -93,13 +92,9 @@ def main() -> None:
     for name, dataset, method in jobs:
         if args.only and name not in args.only:
             continue
-        start = time.perf_counter()
         summary, extra = evaluate_method(dataset, method, args.limit, workers=args.workers, progress=False)
-        row = {"name": name, "method": "diagnostic", "source": "bsds500", "split": args.split,
-               "error_level": 1.0, "images": len(summary.names), "ODS": round(summary.ods_f, 4),
-               "OIS": round(summary.ois_f, 4), "AP": round(summary.ap, 4), "R50": round(summary.r50, 4),
-               "PSNR": round(extra["psnr"], 2), "seconds": round(time.perf_counter() - start, 1),
-               "imu": args.imu, "gyro_scale": args.gyro_scale, "kernel": dataset.kernel_source}  # fmt: skip
+        row = result_row(name, "diagnostic", dataset, summary, extra, imu=args.imu, gyro_scale=args.gyro_scale,
+                         kernel=dataset.kernel_source)  # fmt: skip
         write_row(args.out, row, summary)
         print(" ".join(f"{k}={v}" for k, v in row.items()), flush=True)
 

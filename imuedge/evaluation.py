@@ -152,6 +152,17 @@ def summary_from_dict(values: Mapping) -> BenchmarkSummary:
 ROW_COLUMNS = ("name", "method", "source", "split", "error_level", "images", "ODS", "OIS", "AP", "R50", "PSNR")
 
 
+def result_row(name: str, method: str, dataset: SyntheticBlurDataset, summary: BenchmarkSummary, extra: dict,
+               **fields) -> dict:  # fmt: skip
+    """One results-table row (``ROW_COLUMNS`` and the run's seconds) of :func:`evaluate_method`'s output;
+    ``fields`` add columns (e.g. the checkpoint overrides)."""
+    row = {"name": name, "method": method, **fields, "source": dataset.source, "split": dataset.split,
+           "error_level": dataset.error_level, "images": len(summary.names),
+           "ODS": round(summary.ods_f, 4), "OIS": round(summary.ois_f, 4), "AP": round(summary.ap, 4),
+           "R50": round(summary.r50, 4), "PSNR": round(extra["psnr"], 2), "seconds": extra["seconds"]}  # fmt: skip
+    return row
+
+
 def _row_files(results_dir: Path) -> list[Path]:
     # Not the hidden temporary files of a row being written by another job into the same folder.
     return [p for p in sorted(Path(results_dir).glob("*.json")) if not p.name.startswith(".")]

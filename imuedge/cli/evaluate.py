@@ -16,7 +16,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from imuedge.data.synthetic import SyntheticBlurDataset
-from imuedge.evaluation import evaluate_method, load_summaries, make_method, write_row
+from imuedge.evaluation import evaluate_method, load_summaries, make_method, result_row, write_row
 from imuedge.io import atomic_path
 from imuedge.metrics import plot_pr_curves
 
@@ -56,11 +56,7 @@ def run(cfg: DictConfig) -> dict:
     method = make_method(cfg.method, options, cfg.checkpoint, overrides)
     summary, extra = evaluate_method(dataset, method, cfg.limit, cfg.nthresh, cfg.workers,
                                      OmegaConf.to_container(cfg.align), cfg.edge_scale)  # fmt: skip
-    row = {"name": cfg.name, "method": cfg.method, "checkpoint_overrides": overrides,
-           "source": dataset.source, "split": cfg.split,
-           "error_level": dataset.error_level, "images": len(summary.names),
-           "ODS": round(summary.ods_f, 4), "OIS": round(summary.ois_f, 4), "AP": round(summary.ap, 4),
-           "R50": round(summary.r50, 4), "PSNR": round(extra["psnr"], 2), "seconds": extra["seconds"]}  # fmt: skip
+    row = result_row(cfg.name, cfg.method, dataset, summary, extra, checkpoint_overrides=overrides)
     results = Path(cfg.results_dir)
     write_row(results, row, summary)
     summaries, names = load_summaries(results)

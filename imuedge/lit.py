@@ -221,9 +221,10 @@ class DeblurEdgeModule(DeblurModule):
         lambda_lr = self.hparams.get("lambda_lr")
         if lambda_lr is None:
             return torch.optim.Adam(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
-        # The learned λ (scalars named log_value) get their own rate and no weight decay.
-        lambdas = [p for n, p in self.named_parameters() if n.endswith("log_value")]
-        others = [p for n, p in self.named_parameters() if not n.endswith("log_value")]
+        # The learned λ (LearnableLambda.log_value) get their own rate and no weight decay.
+        others, lambdas = [], []
+        for name, parameter in self.named_parameters():
+            (lambdas if name.endswith("log_value") else others).append(parameter)
         groups = [{"params": others, "weight_decay": self.hparams.weight_decay},
                   {"params": lambdas, "lr": lambda_lr, "weight_decay": 0.0}]  # fmt: skip
         return torch.optim.Adam(groups, lr=self.hparams.lr)

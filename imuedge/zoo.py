@@ -67,7 +67,6 @@ def export_weights(checkpoint: str | Path, output: str | Path, card: dict[str, A
     if missing:
         raise ValueError(f"checkpoint {str(checkpoint)!r} is not an imuedge-train checkpoint: no {missing}")
     kept = {key: stored[key] for key in _KEPT if key in stored}
-    kept["state_dict"] = {key: value.clone() for key, value in stored["state_dict"].items()}
     output = Path(output)
     with atomic_path(output) as tmp:
         torch.save(kept, tmp)

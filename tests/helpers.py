@@ -8,6 +8,20 @@ import lightning as L
 import torch
 from kornia.filters import gaussian_blur2d
 
+#: imuedge-train overrides for a run of seconds: tiny dead-leaves scenes, 2 stages, one epoch.
+TINY_TRAIN = [
+    "data.image_size=48",
+    "data.kernel_size=33",
+    "imu=handshake_mild",  # the calibrated shake needs kernel_size 129
+    "data.lengths={train: 8, val: 4, test: 4}",
+    "data.batch_size=4",
+    "data.eval_batch_size=4",
+    "+model.overrides.num_iters=2",
+    "trainer.max_epochs=1",
+    "~callbacks.progress",
+    "+trainer.enable_progress_bar=false",
+]
+
 
 def tolerance(dtype: torch.dtype) -> float:
     """Absolute tolerance for values of order one."""

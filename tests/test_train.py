@@ -11,6 +11,7 @@ from pathlib import Path
 import lightning as L
 import pytest
 import torch
+from helpers import TINY_TRAIN
 from hydra import compose, initialize_config_module
 from hydra.core.global_hydra import GlobalHydra
 from hydra.core.hydra_config import HydraConfig
@@ -26,18 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "experiments"))
 from collect_multirun import collect  # noqa: E402
 
-TINY = [
-    "data.image_size=48",
-    "data.kernel_size=33",
-    "imu=handshake_mild",  # the calibrated shake needs kernel_size 129
-    "data.lengths={train: 8, val: 4, test: 4}",
-    "data.batch_size=4",
-    "data.eval_batch_size=4",
-    "+model.overrides.num_iters=2",
-    "trainer.max_epochs=1",
-    "~callbacks.progress",
-    "+trainer.enable_progress_bar=false",
-]
+TINY = TINY_TRAIN
 OPTIONS = {
     "data": ["deadleaves", "bsds500"],
     "imu": ["paper", "handshake", "handshake_mild"],

@@ -6,6 +6,7 @@ import json
 
 import pytest
 import torch
+from helpers import TINY_TRAIN
 from hydra import compose, initialize_config_module
 
 import imuedge
@@ -13,9 +14,7 @@ from imuedge.cli.train import train
 from imuedge.lit import load_module
 from imuedge.zoo import available, export_weights, model_card
 
-TINY = ["data.image_size=48", "data.kernel_size=33", "imu=handshake_mild", "data.lengths={train: 8, val: 4, test: 4}",
-        "+model.overrides.num_iters=2", "trainer.max_epochs=1", "~callbacks.progress",
-        "+trainer.enable_progress_bar=false", "test=false"]  # fmt: skip
+TINY = [*TINY_TRAIN, "test=false"]
 
 
 def test_weights_only_export_reloads_with_identical_outputs_and_is_smaller(tmp_path):

@@ -67,6 +67,10 @@ class LearnableLambda(nn.Module):
     def forward(self) -> torch.Tensor | float:
         return self.log_value.exp() if self.learn else self.value
 
+    def current(self) -> float:
+        """The value now, as a float (no graph)."""
+        return float(self.log_value.detach().exp()) if self.learn else self.value
+
     def extra_repr(self) -> str:
         return f"learn={self.learn}" if self.learn else f"value={self.value}"
 
@@ -245,5 +249,4 @@ class TLSDeblur(nn.Module):
 
     def current_lambdas(self) -> list[float]:
         """Every f-step's ``λ`` now (the learned values when ``learn_lambdas``)."""
-        modules = [self.initial_lambda, *(stage.lam_weight for stage in self.stages)]
-        return [float(m().detach()) if m.learn else m.value for m in modules]
+        return [weight.current() for weight in (self.initial_lambda, *(stage.lam_weight for stage in self.stages))]

@@ -173,15 +173,27 @@ def tolerant_edge_bce(
     check_shape("target", target, tuple(logits.shape))
     check_int("tolerance", tolerance, 1)
     check_choice("reduction", reduction, REDUCTIONS)
-    size = 2 * tolerance + 1
-    best_nearby = F.max_pool2d(logits, size, stride=1, padding=tolerance)
-    band = F.max_pool2d(target, size, stride=1, padding=tolerance)
+    positive_weight, negative_weight = _tolerant_weights(target, tolerance, balance)
+    return _tolerant_bce(logits, positive_weight, negative_weight, tolerance, reduction)
+
+
+def _tolerant_weights(target: torch.Tensor, tolerance: int, balance: bool) -> tuple[torch.Tensor, torch.Tensor]:
+    # Per-pixel weights of the positive and negative terms: they depend on the target only, so
+    # EdgeLoss computes them once for all the stages it scores.
+    band = F.max_pool2d(target, 2 * tolerance + 1, stride=1, padding=tolerance)
     positive_weight, negative_weight = target, 1.0 - band
     if balance:
         pos_total = positive_weight.sum(dim=(1, 2, 3), keepdim=True)
         neg_total = negative_weight.sum(dim=(1, 2, 3), keepdim=True)
         beta = neg_total / (pos_total + neg_total).clamp_min(1e-12)
         positive_weight, negative_weight = beta * positive_weight, (1.0 - beta) * negative_weight
+    return positive_weight, negative_weight
+
+
+def _tolerant_bce(
+    logits: torch.Tensor, positive_weight: torch.Tensor, negative_weight: torch.Tensor, tolerance: int, reduction: str
+) -> torch.Tensor:
+    best_nearby = F.max_pool2d(logits, 2 * tolerance + 1, stride=1, padding=tolerance)
     per_pixel = -positive_weight * F.logsigmoid(best_nearby) - negative_weight * F.logsigmoid(-logits)
     return _reduce(per_pixel, reduction)
 
@@ -268,14 +280,16 @@ class EdgeLoss(nn.Module):
         _check_estimates(estimates, "edges", edges)
         weights = stage_weights(len(estimates), self.mu, self.mode, self.include_initial)
         from_logits = callable(getattr(self.head, "logits", None))
-        if self.tolerance and not from_logits:
-            raise TypeError(f"tolerance={self.tolerance} needs an edge head with a logits(image) method")
+        if self.tolerance:
+            if not from_logits:
+                raise TypeError(f"tolerance={self.tolerance} needs an edge head with a logits(image) method")
+            positive_weight, negative_weight = _tolerant_weights(edges, self.tolerance, self.balance)
         total = edges.new_zeros(())
         for weight, estimate in zip(weights, estimates, strict=True):
             if weight:
                 prediction = self.head.logits(estimate) if from_logits else self.head(estimate)
                 if self.tolerance:
-                    bce = tolerant_edge_bce(prediction, edges, self.tolerance, self.balance, self.reduction)
+                    bce = _tolerant_bce(prediction, positive_weight, negative_weight, self.tolerance, self.reduction)
                 else:
                     bce = edge_bce(prediction, edges, from_logits, self.balance, self.reduction)
                 total = total + weight * bce

@@ -10,7 +10,6 @@ import pytest
 import torch
 
 from imuedge import imu_to_kernel, pinhole_intrinsics
-from imuedge.kernels import kernel_centroid
 from imuedge.imu.io import (
     FrameTimes,
     IMULog,
@@ -27,6 +26,7 @@ from imuedge.imu.io import (
     read_mars_frames,
     remap_axes,
 )
+from imuedge.kernels import kernel_centroid
 
 REAL = Path(__file__).resolve().parents[2] / "shared" / "real"
 

@@ -264,7 +264,8 @@ def read_imu_csv(
         unknown = [label for label, name in zip(header, names, strict=True) if name not in known]
         if unknown:
             raise ValueError(
-                f"{path}: unknown column(s) {unknown}; expected t (or time/timestamp), gx, gy, gz and optionally ax, ay, az"
+                f"{path}: unknown column(s) {unknown}; expected t (or time/timestamp), gx, gy, gz "
+                "and optionally ax, ay, az"
             )
         time_names = [name for name in names if name in _TIME_COLUMNS]
         missing = [name for name in _GYRO_COLUMNS if name not in names]
@@ -324,13 +325,13 @@ def read_gcsv(path: str | os.PathLike) -> tuple[IMULog, dict[str, str]]:
     if columns[:4] != ["t", "gx", "gy", "gz"] or columns[4:] not in ([], ["ax", "ay", "az"]):
         raise ValueError(f"{path}: data columns must be t,gx,gy,gz[,ax,ay,az], got {','.join(columns)}")
     data = []
-    for number, line in enumerate(body, start=number + 1):
+    for line_number, line in enumerate(body, start=number + 1):
         fields = [f.strip() for f in line.split(",")]
         if not any(fields):
             continue
         if len(fields) != len(columns):
-            raise ValueError(f"{path}: line {number}: expected {len(columns)} columns, got {len(fields)}")
-        data.append(_numbers(path, number, fields))
+            raise ValueError(f"{path}: line {line_number}: expected {len(columns)} columns, got {len(fields)}")
+        data.append(_numbers(path, line_number, fields))
     if not data:
         raise ValueError(f"{path}: no data rows after the header")
     table = np.array(data, dtype=np.float64)

@@ -1,0 +1,261 @@
+"""Rolling-shutter blur of real captures: per-row poses, tile kernels, the exact blur, tiled deblurring.
+
+A rolling shutter exposes row ``r`` of an ``H``-row frame from ``t_r = t_0 + r · readout / H`` for
+the exposure time ``e``, so every row sees its own stretch of the camera's motion and the blur
+varies down the frame (and, for rotation about the optical axis or off-centre pixels, across it).
+
+Reference pose. Every kernel here is drawn relative to **one** reference time ``t_ref`` per frame
+(by default the middle row's mid-exposure): the homographies are ``H = K R(t) R(t_ref)ᵀ K⁻¹``
+(rotation only, :mod:`imuedge.imu.io` on gravity), so a kernel's zero offset is where the pixel
+was at ``t_ref``. Deconvolving each tile with its own kernel then recovers the whole frame as seen
+at ``t_ref``: neighbouring tiles agree (no seam where the blend hands over), and the rolling-shutter
+skew is undone along with the blur. The kernels are off-centre by the motion between ``t_ref``
+and the row's exposure, so their support must cover the blur plus that shift.
+
+Tiles. :func:`tile_centres` lays ``rows × cols`` tile centres on the frame; each tile's kernel
+is the kernel of its centre pixel. :func:`blend_tiles` deconvolves each tile (with a margin of
+context) and blends the results with bilinear weights between neighbouring centres, a partition
+of unity, so the output is continuous where the kernels change.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from imuedge._checks import check_image, check_int, check_shape, check_tensor
+from imuedge.geometry import imu_to_poses
+from imuedge.imu.io import FrameTimes, IMULog, exposure_window, imu_trace
+from imuedge.kernels import kernel_from_homographies
+
+#: Spacing of the pose track: poses are looked up at the nearest track time (20 µs: at 3 rad/s
+#: and f = 1500 px, 0.09 px of error at most).
+TRACK_STEP_S = 2e-5
+
+
+class RotationTrack:
+    """Camera orientation over a time span, from a gyroscope log, on a fine regular grid.
+
+    Args:
+        log: gyroscope log with axes in the camera frame (:func:`imuedge.imu.io.remap_axes`).
+        span: ``(start, end)`` on the IMU clock, inside the log.
+        step: grid spacing in seconds.
+
+    ``rotation(t)`` is ``R_t`` with ``X_t = R_t X_start`` for a static point (the convention of
+    :func:`imuedge.imu_to_poses`), at the grid time nearest to ``t``.
+    """
+
+    def __init__(self, log: IMULog, span: tuple[float, float], step: float = TRACK_STEP_S):
+        start, end = span
+        if not end > start:
+            raise ValueError(f"span must have end > start, got {span}")
+        count = max(int(np.ceil((end - start) / step)) + 1, 2)
+        trace = imu_trace(log, (start, end))
+        rotation, _ = imu_to_poses(**trace, num_poses=count, substeps=1)
+        self.start, self.end = float(start), float(end)
+        self.step = (self.end - self.start) / (count - 1)
+        self.rotations = rotation[0]  # (N, 3, 3) float64
+
+    def rotation(self, times: torch.Tensor | np.ndarray | float) -> torch.Tensor:
+        """``R_t`` at ``times`` (IMU clock, any shape) → ``(*shape, 3, 3)``."""
+        times = torch.as_tensor(times, dtype=torch.float64)
+        if bool(((times < self.start - 1e-9) | (times > self.end + 1e-9)).any()):
+            raise ValueError(
+                f"times [{float(times.min()):.6f}, {float(times.max()):.6f}] s lie outside the pose track "
+                f"[{self.start:.6f}, {self.end:.6f}] s"
+            )
+        index = torch.round((times - self.start) / self.step).long().clamp(0, self.rotations.shape[0] - 1)
+        return self.rotations[index]
+
+
+def reference_time(frames: FrameTimes, index: int, height: int, time_offset: float = 0.0) -> float:
+    """Mid-exposure of the middle row of frame ``index``, on the IMU clock (the default ``t_ref``)."""
+    opened, closed = exposure_window(frames, index, ((height - 1) / 2, (height - 1) / 2), height, time_offset)
+    return 0.5 * (opened + closed)
+
+
+def frame_span(frames: FrameTimes, index: int, height: int, time_offset: float = 0.0) -> tuple[float, float]:
+    """The IMU-clock span that every row of frame ``index`` (and its reference time) lies in."""
+    return exposure_window(frames, index, None, height, time_offset)
+
+
+def row_homographies(
+    track: RotationTrack,
+    intrinsics: torch.Tensor,
+    row_open: torch.Tensor,
+    exposure: float,
+    t_ref: float,
+    num_poses: int = 32,
+) -> torch.Tensor:
+    """Homographies of rows that open at ``row_open`` (IMU clock), relative to the pose at ``t_ref``.
+
+    Args:
+        track: the camera's orientation (:class:`RotationTrack`) over every time used.
+        intrinsics: ``(3, 3)`` float64, at the working scale.
+        row_open: ``(R,)`` exposure start of each row.
+        exposure: exposure time, seconds.
+        t_ref: reference time (module docstring).
+        num_poses: poses spread evenly over each row's exposure.
+
+    Returns:
+        ``(R, P, 3, 3)`` float64; ``H`` maps a pixel of the frame at ``t_ref`` to where its scene
+        point is seen at each pose (the direction of :mod:`imuedge.geometry`).
+    """
+    check_int("num_poses", num_poses, 2)
+    row_open = torch.as_tensor(row_open, dtype=torch.float64).reshape(-1)
+    times = row_open[:, None] + exposure * torch.linspace(0.0, 1.0, num_poses, dtype=torch.float64)
+    relative = track.rotation(times) @ track.rotation(t_ref).transpose(-1, -2)  # R_t R_refᵀ
+    k = intrinsics.to(torch.float64)
+    return k @ relative @ torch.linalg.inv(k)
+
+
+def tile_centres(height: int, width: int, rows: int, cols: int) -> torch.Tensor:
+    """``(rows, cols, 2)`` pixel centres ``(x, y)`` of a regular ``rows × cols`` tiling."""
+    check_int("rows", rows, 1)
+    check_int("cols", cols, 1)
+    ys = (torch.arange(rows, dtype=torch.float64) + 0.5) * height / rows - 0.5
+    xs = (torch.arange(cols, dtype=torch.float64) + 0.5) * width / cols - 0.5
+    grid_y, grid_x = torch.meshgrid(ys, xs, indexing="ij")
+    return torch.stack((grid_x, grid_y), dim=-1)
+
+
+def tile_kernels(
+    log: IMULog,
+    frames: FrameTimes,
+    index: int,
+    intrinsics: torch.Tensor,
+    image_size: tuple[int, int],
+    grid: tuple[int, int],
+    kernel_size: int,
+    time_offset: float = 0.0,
+    num_poses: int = 32,
+    track: RotationTrack | None = None,
+) -> torch.Tensor:
+    """Kernels of the tile centres of frame ``index``, relative to its reference time.
+
+    Args:
+        log: gyroscope log in the camera frame.
+        frames: frame timing (camera clock); ``time_offset`` maps it onto the IMU clock.
+        index: the frame.
+        intrinsics: ``(3, 3)`` at the working scale (the image's size ``image_size = (H, W)``).
+        grid: ``(rows, cols)`` of tiles.
+        kernel_size: odd support; a trajectory that leaves it raises ``ValueError``.
+        time_offset: ``camera_time = imu_time + time_offset``.
+        num_poses: poses over each row's exposure.
+        track: a precomputed :class:`RotationTrack` covering the frame (else built here).
+
+    Returns:
+        ``(rows, cols, 1, k, k)`` float64 kernels, each summing to 1.
+    """
+    height, width = image_size
+    rows, cols = grid
+    centres = tile_centres(height, width, rows, cols)
+    t_ref = reference_time(frames, index, height, time_offset)
+    if track is None:
+        track = RotationTrack(log, frame_span(frames, index, height, time_offset))
+    line_time = frames.readout[index] / height
+    row_open = frames.start[index] - time_offset + centres[:, 0, 1] * line_time
+    homographies = row_homographies(track, intrinsics, row_open, float(frames.exposure[index]), t_ref, num_poses)
+    per_tile = homographies[:, None].expand(rows, cols, *homographies.shape[1:]).reshape(rows * cols, -1, 3, 3)
+    kernels = kernel_from_homographies(per_tile, centres.reshape(-1, 2), kernel_size=kernel_size)
+    return kernels.view(rows, cols, 1, kernel_size, kernel_size)
+
+
+def rolling_shutter_blur(
+    image: torch.Tensor, homographies: torch.Tensor, padding_mode: str = "reflection"
+) -> torch.Tensor:
+    """The exact rolling-shutter blur: row ``r`` is the mean over its own poses of the warped image.
+
+    ``g(x, r) = (1 / P) Σ_t f(H_{r,t}⁻¹ (x, r))``, the rolling-shutter form of eq. (1), sampled
+    bilinearly (Kornia's convention, ``align_corners=True``). For tests and synthetic captures.
+
+    Args:
+        image: ``(1, C, H, W)`` sharp frame (at the reference time of ``homographies``).
+        homographies: ``(H, P, 3, 3)``, one pose sequence per row (:func:`row_homographies`).
+        padding_mode: of :func:`torch.nn.functional.grid_sample`.
+
+    Returns:
+        ``(1, C, H, W)``.
+    """
+    check_image("image", image)
+    check_tensor("homographies", homographies)
+    _, channels, height, width = image.shape
+    if image.shape[0] != 1:
+        raise ValueError(f"image must hold one frame, got batch {image.shape[0]}")
+    check_shape("homographies", homographies, (height, "P", 3, 3))
+    poses = homographies.shape[1]
+    inverse = torch.linalg.inv(homographies.to(torch.float64))  # destination → source
+    xs = torch.arange(width, dtype=torch.float64)
+    ys = torch.arange(height, dtype=torch.float64)
+    points = torch.stack((xs.expand(height, width), ys[:, None].expand(height, width), torch.ones(height, width,
+                         dtype=torch.float64)), dim=-1)  # fmt: skip
+    mapped = torch.einsum("rpij,rwj->prwi", inverse, points)
+    source = mapped[..., :2] / mapped[..., 2:]
+    scale = torch.tensor([2.0 / max(width - 1, 1), 2.0 / max(height - 1, 1)], dtype=torch.float64)
+    grid = (source * scale - 1.0).to(image.dtype)  # (P, H, W, 2)
+    warped = F.grid_sample(
+        image.expand(poses, channels, height, width), grid, mode="bilinear", padding_mode=padding_mode,
+        align_corners=True,
+    )  # fmt: skip
+    return warped.mean(0, keepdim=True)
+
+
+def _hat_weights(count: int, size: int, centres: torch.Tensor) -> torch.Tensor:
+    # (count, size) piecewise-linear interpolation weights between tile centres (clamped beyond
+    # the outer ones): they sum to 1 at every pixel.
+    position = torch.arange(size, dtype=torch.float64)
+    if count == 1:
+        return torch.ones(1, size, dtype=torch.float64)
+    spacing = centres[1] - centres[0]
+    weights = (1.0 - (position[None, :] - centres[:, None]).abs() / spacing).clamp_min(0.0)
+    weights[0, position <= centres[0]] = 1.0
+    weights[-1, position >= centres[-1]] = 1.0
+    return weights
+
+
+def blend_tiles(
+    image: torch.Tensor,
+    kernels: torch.Tensor,
+    operation: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
+    margin: int | None = None,
+) -> torch.Tensor:
+    """Apply ``operation`` (a deblur, or a blur) tile by tile, each with its kernel; blend without seams.
+
+    Tile ``(i, j)`` owns the pixels between its neighbours' centres (:func:`tile_centres`); it
+    is deconvolved on that region plus ``margin`` pixels of context on each side, and the
+    results are blended with bilinear weights that sum to 1 (module docstring).
+
+    Args:
+        image: ``(1, C, H, W)`` blurred frame.
+        kernels: ``(rows, cols, 1, k, k)`` (:func:`tile_kernels`).
+        operation: ``operation(crop (1, C, h, w), kernel (1, 1, k, k)) → (1, C, h, w)``, e.g. a
+            deconvolution, or :func:`imuedge.kernel_blur` to synthesise the tiled blur.
+        margin: context pixels; ``None`` = the kernel size.
+
+    Returns:
+        ``(1, C, H, W)``.
+    """
+    check_image("image", image)
+    check_tensor("kernels", kernels)
+    check_shape("kernels", kernels, ("rows", "cols", 1, "k", "k"))
+    _, _, height, width = image.shape
+    rows, cols, _, size, _ = kernels.shape
+    margin = size if margin is None else check_int("margin", margin, 0)
+    centres = tile_centres(height, width, rows, cols)
+    weight_y = _hat_weights(rows, height, centres[:, 0, 1])
+    weight_x = _hat_weights(cols, width, centres[0, :, 0])
+    output = torch.zeros_like(image)
+    for i in range(rows):
+        y_support = torch.nonzero(weight_y[i]).flatten()
+        y0, y1 = max(int(y_support[0]) - margin, 0), min(int(y_support[-1]) + 1 + margin, height)
+        for j in range(cols):
+            x_support = torch.nonzero(weight_x[j]).flatten()
+            x0, x1 = max(int(x_support[0]) - margin, 0), min(int(x_support[-1]) + 1 + margin, width)
+            kernel = kernels[i, j].unsqueeze(0).to(image.dtype)
+            restored = operation(image[..., y0:y1, x0:x1], kernel)
+            weight = (weight_y[i, y0:y1, None] * weight_x[j, None, x0:x1]).to(image.dtype)
+            output[..., y0:y1, x0:x1] += weight * restored
+    return output

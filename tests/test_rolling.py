@@ -1,0 +1,129 @@
+"""Rolling-shutter kernels, the exact rolling-shutter blur and the tiled blend (imuedge.rolling)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from kornia.filters import gaussian_blur2d
+
+from imuedge import homography_blur, imu_to_homographies, kernel_blur, pinhole_intrinsics
+from imuedge.imu.io import FrameTimes, IMULog, imu_trace
+from imuedge.kernels import kernel_centroid
+from imuedge.rolling import (
+    RotationTrack,
+    blend_tiles,
+    frame_span,
+    reference_time,
+    rolling_shutter_blur,
+    row_homographies,
+    tile_centres,
+    tile_kernels,
+)
+
+SIZE, FOCAL = 96, 300.0
+
+
+def _shake_log(constant: bool = False) -> IMULog:
+    time = np.arange(0.0, 0.3, 0.005)
+    if constant:
+        rates = np.tile([0.0, 0.6, 0.0], (time.size, 1))
+    else:
+        rates = np.stack(
+            (0.3 * np.cos(2 * np.pi * 6 * time), 0.6 + 0.4 * np.sin(2 * np.pi * 8 * time), 0.4 + 0 * time), axis=1
+        )
+    return IMULog(time, rates)
+
+
+def _sharp(seed: int = 0) -> torch.Tensor:
+    noise = torch.rand(1, 1, SIZE, SIZE, generator=torch.Generator().manual_seed(seed), dtype=torch.float64)
+    return gaussian_blur2d(noise, (9, 9), (1.5, 1.5))
+
+
+def _intrinsics() -> torch.Tensor:
+    return pinhole_intrinsics(FOCAL, (SIZE, SIZE), dtype=torch.float64)[0]
+
+
+def _row_homographies(log, frames, track=None):
+    track = track or RotationTrack(log, frame_span(frames, 0, SIZE))
+    rows = frames.start[0] + torch.arange(SIZE, dtype=torch.float64) * frames.readout[0] / SIZE
+    return row_homographies(track, _intrinsics(), rows, float(frames.exposure[0]), reference_time(frames, 0, SIZE))
+
+
+def test_global_shutter_blur_matches_homography_blur():
+    # Two routes to the same blur: per-row poses with zero readout and t_ref = shutter open, and
+    # the library's homography_blur of the poses imu_to_homographies integrates over the exposure.
+    log = _shake_log()
+    opened, exposure = 0.1, 0.04
+    track = RotationTrack(log, (opened, opened + exposure))
+    rows = torch.full((SIZE,), opened, dtype=torch.float64)
+    per_row = row_homographies(track, _intrinsics(), rows, exposure, t_ref=opened, num_poses=24)
+    trace = imu_trace(log, (opened, opened + exposure))
+    reference = imu_to_homographies(**trace, intrinsics=_intrinsics()[None], num_poses=24)
+    torch.testing.assert_close(per_row[0], reference[0], atol=2e-3, rtol=0)
+    image = _sharp()
+    torch.testing.assert_close(
+        rolling_shutter_blur(image, per_row), homography_blur(image, reference), atol=2e-4, rtol=0
+    )
+
+
+def test_rolling_shutter_shifts_the_kernel_by_the_motion_between_rows():
+    # A constant pan of ω about +y: row r's kernel is the exposure streak shifted by
+    # −f ω (t_r − t_ref) (content moves left as the camera pans right), centred on t_ref's row.
+    log = _shake_log(constant=True)
+    frames = FrameTimes([0.1], 0.02, 0.03)
+    kernels = tile_kernels(log, frames, 0, _intrinsics(), (SIZE, SIZE), (4, 1), kernel_size=31, num_poses=48)
+    centroid = kernel_centroid(kernels[:, 0, 0]) - 15.0  # (rows, 2) relative to the kernel centre
+    rows = tile_centres(SIZE, SIZE, 4, 1)[:, 0, 1]
+    delay = (rows - (SIZE - 1) / 2) * 0.03 / SIZE
+    torch.testing.assert_close(centroid[:, 0], -FOCAL * 0.6 * delay, atol=0.15, rtol=0)
+    assert float(centroid[:, 1].abs().max()) < 0.05
+    assert float(centroid[:, 0].max() - centroid[:, 0].min()) > 3.0  # the effect is real at this size
+
+
+def test_tile_kernels_reproduce_the_exact_rolling_shutter_blur():
+    # Stated error: with 4 × 4 tiles the tiled kernel blur is within 5 % of the blur itself (mean
+    # absolute difference to the exact per-row blur, away from the borders, against the mean
+    # absolute change the blur makes), and 4× closer than one kernel for the frame. Measured:
+    # blur 0.030; error 0.0078 (1 × 1), 0.0025 (2 × 2), 0.00078 (4 × 4), 0.00044 (6 × 6).
+    log = _shake_log()
+    frames = FrameTimes([0.1], 0.04, 0.03)
+    image = _sharp()
+    exact = rolling_shutter_blur(image, _row_homographies(log, frames))
+
+    def tiled_error(grid):
+        kernels = tile_kernels(log, frames, 0, _intrinsics(), (SIZE, SIZE), grid, kernel_size=31, num_poses=48)
+        tiled = blend_tiles(image, kernels, kernel_blur)
+        return float((tiled - exact)[..., 16:-16, 16:-16].abs().mean())
+
+    blur = float((exact - image)[..., 16:-16, 16:-16].abs().mean())
+    many, one = tiled_error((4, 4)), tiled_error((1, 1))
+    assert many < 0.05 * blur
+    assert many < 0.25 * one
+
+
+def test_blend_weights_are_a_partition_of_unity():
+    image = _sharp()
+    kernels = torch.zeros(3, 2, 1, 5, 5, dtype=torch.float64)
+    kernels[..., 2, 2] = 1.0
+    torch.testing.assert_close(blend_tiles(image, kernels, lambda crop, k: crop), image)
+    # The same kernel everywhere: the blend of tile-wise blurs is the global blur (margin ≥ k).
+    box = torch.full((1, 1, 5, 5), 1 / 25, dtype=torch.float64)
+    same = box.expand(3, 2, 1, 5, 5)
+    blended = blend_tiles(image, same, kernel_blur, margin=8)
+    torch.testing.assert_close(blended[..., 4:-4, 4:-4], kernel_blur(image, box)[..., 4:-4, 4:-4])
+
+
+def test_track_refuses_times_outside_and_tiles_need_positive_counts():
+    track = RotationTrack(_shake_log(), (0.1, 0.2))
+    with pytest.raises(ValueError, match="outside the pose track"):
+        track.rotation(0.25)
+    with pytest.raises(ValueError, match="span must have end > start"):
+        RotationTrack(_shake_log(), (0.2, 0.1))
+    with pytest.raises(ValueError, match="rows"):
+        tile_centres(10, 10, 0, 1)
+    with pytest.raises(ValueError, match="outside the IMU log"):
+        tile_kernels(_shake_log(), FrameTimes([0.28], 0.04, 0.0), 0, _intrinsics(), (SIZE, SIZE), (1, 1), 31)
+    assert math.isclose(float(track.rotation(0.1).trace()), 3.0)

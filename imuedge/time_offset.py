@@ -1,0 +1,218 @@
+"""Camera–IMU time-offset self-calibration from the blurred frames themselves.
+
+Convention: ``camera_time = imu_time + time_offset`` (:mod:`imuedge.imu.io`). A wrong offset
+integrates the wrong stretch of the gyroscope log, so the kernels it predicts have the wrong
+shape: the offset is observable wherever the shake changes within a few exposures.
+
+Score. A blurred tile's power spectrum is the sharp tile's times the kernel's,
+``|G|² = |F|² |K|²``, and natural images have spectra that depend (on average) on the radius
+only. So after removing the mean over each frequency ring, ``log |G|²`` keeps the anisotropic
+part of ``log |K|²``: the stripes and zeros of a motion blur. :func:`blur_consistency` is the
+correlation of the two ring-whitened log spectra over a mid-frequency band (Hann-windowed tiles),
+near 0 for an unrelated kernel and larger the better the kernel explains the blur.
+:func:`estimate_time_offset` averages it over the tiles and frames of a capture, searches a
+coarse grid of offsets, refines around the best one on a grid five times finer and fits a
+parabola through the best three points. Its uncertainty is the spread of the per-frame optima
+(standard error over frames), floored at a quarter of the fine step.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+from torch.nn import functional as F
+
+from imuedge._checks import check_image, check_int
+from imuedge.deconv.fft import kernel_to_otf
+from imuedge.imu.io import FrameTimes, IMULog, check_coverage, exposure_window
+from imuedge.rolling import RotationTrack, tile_centres, tile_kernels
+
+
+def _ring_whiten(values: torch.Tensor, rings: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    # Subtract the mean of each frequency ring (over the masked band), per item: (N, R) → (N, M).
+    selected, ring = values[:, mask], rings[mask]
+    count = torch.bincount(ring).clamp_min(1).to(values.dtype)
+    sums = torch.zeros(values.shape[0], count.numel(), dtype=values.dtype).index_add_(1, ring, selected)
+    return selected - (sums / count)[:, ring]
+
+
+def blur_consistency(
+    tiles: torch.Tensor, kernels: torch.Tensor, band: tuple[float, float] = (0.04, 0.3), eps: float = 1e-3
+) -> torch.Tensor:
+    """How well each kernel explains the blur of its tile: correlation of ring-whitened log spectra.
+
+    Args:
+        tiles: ``(N, 1, S, S)`` grey blurred tiles.
+        kernels: ``(N, 1, k, k)``, ``k ≤ S``.
+        band: frequency band in cycles per pixel (radius), where blur stripes are visible and
+            noise does not yet dominate.
+        eps: floor of ``|K|²`` (its zeros would dominate the log).
+
+    Returns:
+        ``(N,)`` correlations in [−1, 1].
+    """
+    check_image("tiles", tiles)
+    size = tiles.shape[-1]
+    if tiles.shape[-2] != size or tiles.shape[1] != 1:
+        raise ValueError(f"tiles must be square grey (N, 1, S, S), got {tuple(tiles.shape)}")
+    if kernels.shape[-1] > size:
+        raise ValueError(f"kernels ({kernels.shape[-1]} px) must not be larger than the tiles ({size} px)")
+    dtype = torch.float64
+    window = torch.hann_window(size, periodic=False, dtype=dtype)
+    centred = tiles.to(dtype) - tiles.to(dtype).mean(dim=(-2, -1), keepdim=True)
+    spectrum = torch.fft.rfft2(centred * (window[:, None] * window[None, :]))
+    power = spectrum.abs().square()
+    log_g = (power + 1e-6 * power.mean(dim=(-2, -1), keepdim=True)).log().flatten(1)
+    log_k = (kernel_to_otf(kernels.to(dtype), (size, size)).abs().square() + eps).log().flatten(1)
+    fy = torch.fft.fftfreq(size, dtype=dtype)[:, None]
+    fx = torch.fft.rfftfreq(size, dtype=dtype)[None, :]
+    radius = (fy.square() + fx.square()).sqrt().flatten()
+    mask = (radius >= band[0]) & (radius <= band[1])
+    rings = torch.round(radius * size).long()
+    a = _ring_whiten(log_g, rings, mask)
+    b = _ring_whiten(log_k, rings, mask)
+    return F.cosine_similarity(a - a.mean(1, keepdim=True), b - b.mean(1, keepdim=True), dim=1)
+
+
+@dataclasses.dataclass(frozen=True)
+class OffsetEstimate:
+    """Result of :func:`estimate_time_offset` (seconds)."""
+
+    time_offset: float
+    uncertainty: float
+    frames: tuple[int, ...]
+    per_frame: tuple[float, ...]
+    offsets: tuple[float, ...]  # every offset scored, in search order
+    scores: tuple[float, ...]  # their mean consistency
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def _tiles_of(image: torch.Tensor, centres: torch.Tensor, size: int) -> torch.Tensor:
+    # Square crops of side `size` around each centre, shifted inside the frame.
+    height, width = image.shape[-2:]
+    crops = []
+    for x, y in centres.reshape(-1, 2).tolist():
+        top = int(min(max(round(y) - size // 2, 0), height - size))
+        left = int(min(max(round(x) - size // 2, 0), width - size))
+        crops.append(image[..., top : top + size, left : left + size])
+    return torch.cat(crops, dim=0)
+
+
+def _frame_scores(
+    images: Sequence[torch.Tensor],
+    log: IMULog,
+    frames: FrameTimes,
+    indices: Sequence[int],
+    intrinsics: torch.Tensor,
+    offsets: Sequence[float],
+    grid: tuple[int, int],
+    tile_size: int,
+    kernel_size: int,
+    tracks: dict[int, RotationTrack],
+) -> np.ndarray:
+    scores = np.zeros((len(indices), len(offsets)))
+    for row, (image, index) in enumerate(zip(images, indices, strict=True)):
+        height, width = image.shape[-2:]
+        tiles = _tiles_of(image, tile_centres(height, width, *grid), tile_size)
+        for column, offset in enumerate(offsets):
+            kernels = tile_kernels(
+                log, frames, index, intrinsics, (height, width), grid, kernel_size, float(offset), track=tracks[index]
+            )
+            scores[row, column] = float(
+                blur_consistency(tiles, kernels.reshape(-1, 1, kernel_size, kernel_size)).mean()
+            )
+    return scores
+
+
+def _parabola_peak(offsets: np.ndarray, scores: np.ndarray) -> float:
+    best = int(np.argmax(scores))
+    if best == 0 or best == len(scores) - 1:
+        return float(offsets[best])
+    x, y = offsets[best - 1 : best + 2], scores[best - 1 : best + 2]
+    denominator = y[0] - 2 * y[1] + y[2]
+    if denominator >= 0:
+        return float(x[1])
+    step = x[1] - x[0]
+    return float(x[1] + 0.5 * step * (y[0] - y[2]) / denominator)
+
+
+def estimate_time_offset(
+    images: Sequence[torch.Tensor],
+    log: IMULog,
+    frames: FrameTimes,
+    intrinsics: torch.Tensor,
+    indices: Sequence[int] | None = None,
+    search: tuple[float, float] = (-0.03, 0.03),
+    step: float = 0.002,
+    grid: tuple[int, int] = (3, 4),
+    tile_size: int = 128,
+    kernel_size: int = 65,
+) -> OffsetEstimate:
+    """The camera–IMU time offset that makes the predicted kernels explain the frames' blur best.
+
+    Args:
+        images: grey blurred frames ``(1, 1, H, W)`` at the working scale of ``intrinsics``.
+        log: gyroscope log in the camera frame.
+        frames: timing of every frame of the capture (camera clock).
+        intrinsics: ``(3, 3)`` at the working scale.
+        indices: which frame of ``frames`` each image is (default ``0, 1, …``).
+        search: ``(low, high)`` offsets to search, seconds.
+        step: coarse grid step, seconds (the refinement uses ``step / 5``).
+        grid: ``(rows, cols)`` of tiles per frame.
+        tile_size: side of each scored tile (≥ ``kernel_size``).
+        kernel_size: odd kernel support at the working scale.
+
+    Frames that leave the IMU log anywhere in the search range are left out; if none is left,
+    ``ValueError`` says which range the log allows.
+    """
+    indices = list(range(len(images))) if indices is None else list(indices)
+    if len(indices) != len(images) or not images:
+        raise ValueError(f"indices must name one frame per image: {len(images)} image(s), {len(indices)} index(es)")
+    low, high = search
+    if not high > low or not step > 0:
+        raise ValueError(f"search must be (low, high) with low < high and step > 0, got {search}, step {step}")
+    check_int("tile_size", tile_size, kernel_size)
+    usable, kept, tracks = [], [], {}
+    for image, index in zip(images, indices, strict=True):
+        check_image("images", image)
+        height = image.shape[-2]
+        span = (
+            exposure_window(frames, index, None, height, high)[0],
+            exposure_window(frames, index, None, height, low)[1],
+        )
+        try:
+            check_coverage(log, span, what=f"frame {index} over the offset search")
+        except ValueError:
+            continue
+        usable.append(image)
+        kept.append(index)
+        tracks[index] = RotationTrack(log, span)
+    if not usable:
+        raise ValueError(
+            f"no frame stays inside the IMU log {log.source} for every offset in {search} s; narrow the search"
+        )
+    coarse = np.arange(low, high + 1e-12, step)
+    coarse_scores = _frame_scores(usable, log, frames, kept, intrinsics, coarse, grid, tile_size, kernel_size, tracks)
+    best = coarse[int(np.argmax(coarse_scores.mean(0)))]
+    fine_step = step / 5
+    fine = np.clip(np.arange(best - step, best + step + 1e-12, fine_step), low, high)
+    fine = np.unique(fine)
+    fine_scores = _frame_scores(usable, log, frames, kept, intrinsics, fine, grid, tile_size, kernel_size, tracks)
+    estimate = _parabola_peak(fine, fine_scores.mean(0))
+    per_frame = [_parabola_peak(fine, fine_scores[i]) for i in range(len(kept))]
+    spread = float(np.std(per_frame, ddof=1) / np.sqrt(len(kept))) if len(kept) > 1 else fine_step
+    offsets = np.concatenate((coarse, fine))
+    scores = np.concatenate((coarse_scores.mean(0), fine_scores.mean(0)))
+    return OffsetEstimate(
+        time_offset=estimate,
+        uncertainty=max(spread, fine_step / 4),
+        frames=tuple(kept),
+        per_frame=tuple(per_frame),
+        offsets=tuple(float(v) for v in offsets),
+        scores=tuple(float(v) for v in scores),
+    )

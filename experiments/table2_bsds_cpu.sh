@@ -25,6 +25,8 @@ export OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}" MKL_NUM_THREADS="${MKL_NUM_THREAD
 imuedge-train experiment=bsds_cpu "trainer.max_time=00:00:$minutes:00" "hydra.run.dir=$run" "$@"
 results="experiments/results/eval/bsds500_calibrated"
 [ "$split" = "val" ] && results="experiments/results/diagnostics/bsds500_val"
+# RESULTS: another results folder (the learning-rate grid writes to experiments/results/lr_grid/bsds500_val).
+results="${RESULTS:-$results}"
 # EVAL_CACHE: an optional folder for imuedge-eval's generated items (shared by the rows of a split).
 imuedge-eval data=bsds500 "split=$split" method=checkpoint "checkpoint=$run/checkpoints/last.ckpt" "name=$name" \
   "results_dir=$results" workers=1 ${EVAL_CACHE:+"data.cache_dir=$EVAL_CACHE"}

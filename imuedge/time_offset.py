@@ -12,8 +12,13 @@ correlation of the two ring-whitened log spectra over a mid-frequency band (Hann
 near 0 for an unrelated kernel and larger the better the kernel explains the blur.
 :func:`estimate_time_offset` averages it over the tiles and frames of a capture, searches a
 coarse grid of offsets, refines around the best one on a grid five times finer and fits a
-parabola through the best three points. Its uncertainty is the spread of the per-frame optima
-(standard error over frames), floored at a quarter of the fine step.
+parabola through the best three points.
+
+Uncertainty. The offset is only observable when the shake *changes*: under a constant rotation
+rate every offset predicts the same kernels and the score is flat. The uncertainty is therefore
+read off the score curve itself, by a bootstrap over the scored tiles (all frames): the standard
+deviation of the best offset over 200 resamples. A flat curve gives an uncertainty as wide as the
+search; a sharp peak one near the fine step (floored at a quarter of it).
 """
 
 from __future__ import annotations
@@ -115,7 +120,8 @@ def _frame_scores(
     kernel_size: int,
     tracks: dict[int, RotationTrack],
 ) -> np.ndarray:
-    scores = np.zeros((len(indices), len(offsets)))
+    # (frames, tiles, offsets) consistency of every tile at every offset.
+    scores = np.zeros((len(indices), grid[0] * grid[1], len(offsets)))
     for row, (image, index) in enumerate(zip(images, indices, strict=True)):
         height, width = image.shape[-2:]
         tiles = _tiles_of(image, tile_centres(height, width, *grid), tile_size)
@@ -123,9 +129,8 @@ def _frame_scores(
             kernels = tile_kernels(
                 log, frames, index, intrinsics, (height, width), grid, kernel_size, float(offset), track=tracks[index]
             )
-            scores[row, column] = float(
-                blur_consistency(tiles, kernels.reshape(-1, 1, kernel_size, kernel_size)).mean()
-            )
+            flat = kernels.reshape(-1, 1, kernel_size, kernel_size)
+            scores[row, :, column] = blur_consistency(tiles, flat).numpy()
     return scores
 
 
@@ -152,6 +157,7 @@ def estimate_time_offset(
     grid: tuple[int, int] = (3, 4),
     tile_size: int = 128,
     kernel_size: int = 65,
+    bootstrap: int = 200,
 ) -> OffsetEstimate:
     """The camera–IMU time offset that makes the predicted kernels explain the frames' blur best.
 
@@ -166,6 +172,7 @@ def estimate_time_offset(
         grid: ``(rows, cols)`` of tiles per frame.
         tile_size: side of each scored tile (≥ ``kernel_size``).
         kernel_size: odd kernel support at the working scale.
+        bootstrap: resamples of the tiles for the uncertainty (module docstring).
 
     Frames that leave the IMU log anywhere in the search range are left out; if none is left,
     ``ValueError`` says which range the log allows.
@@ -198,21 +205,23 @@ def estimate_time_offset(
         )
     coarse = np.arange(low, high + 1e-12, step)
     coarse_scores = _frame_scores(usable, log, frames, kept, intrinsics, coarse, grid, tile_size, kernel_size, tracks)
-    best = coarse[int(np.argmax(coarse_scores.mean(0)))]
+    best = coarse[int(np.argmax(coarse_scores.mean((0, 1))))]
     fine_step = step / 5
-    fine = np.clip(np.arange(best - step, best + step + 1e-12, fine_step), low, high)
-    fine = np.unique(fine)
+    fine = np.unique(np.clip(np.arange(best - step, best + step + 1e-12, fine_step), low, high))
     fine_scores = _frame_scores(usable, log, frames, kept, intrinsics, fine, grid, tile_size, kernel_size, tracks)
-    estimate = _parabola_peak(fine, fine_scores.mean(0))
-    per_frame = [_parabola_peak(fine, fine_scores[i]) for i in range(len(kept))]
-    spread = float(np.std(per_frame, ddof=1) / np.sqrt(len(kept))) if len(kept) > 1 else fine_step
+    estimate = _parabola_peak(fine, fine_scores.mean((0, 1)))
+    per_frame = [_parabola_peak(fine, fine_scores[i].mean(0)) for i in range(len(kept))]
     offsets = np.concatenate((coarse, fine))
-    scores = np.concatenate((coarse_scores.mean(0), fine_scores.mean(0)))
+    every = np.concatenate((coarse_scores, fine_scores), axis=2).reshape(-1, offsets.size)  # (tiles, offsets)
+    order = np.argsort(offsets, kind="stable")
+    rng = np.random.default_rng(0)
+    resampled = every[rng.integers(0, every.shape[0], size=(bootstrap, every.shape[0]))].mean(1)[:, order]
+    spread = float(np.std(offsets[order][np.argmax(resampled, axis=1)]))
     return OffsetEstimate(
         time_offset=estimate,
         uncertainty=max(spread, fine_step / 4),
         frames=tuple(kept),
         per_frame=tuple(per_frame),
         offsets=tuple(float(v) for v in offsets),
-        scores=tuple(float(v) for v in scores),
+        scores=tuple(float(v) for v in every.mean(0)),
     )

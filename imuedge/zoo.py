@@ -36,6 +36,11 @@ def _path(name: str, suffix: str) -> Path:
     return Path(str(resources.files(_PACKAGE) / f"{name}{suffix}"))
 
 
+def checkpoint_path(name: str = "small") -> Path:
+    """Path of the shipped model ``name``'s weights-only checkpoint (for :func:`imuedge.lit.load_module`)."""
+    return _path(name, ".ckpt")
+
+
 def pretrained(name: str = "small", map_location: str | torch.device = "cpu"):
     """The shipped model ``name`` as its LightningModule, in eval mode (``module(blurred, kernel)[-1]``).
 

@@ -1,0 +1,29 @@
+# imuedge-deblur: deblur real photos with the camera's gyroscope log (rolling shutter, tiles, time offset)
+#   imuedge-deblur input=../shared/real/deepgyro-shield calibration=experiments/real/deepgyro_shield.yaml out=outputs/shield
+#   imuedge-deblur input=... calibration=... time_offset=0.0078 method=wiener out=...
+input: ???                 # capture folder: DeepGyro layout (images/, imu/) or MARS logger (video_frames/, gyro_accel.csv)
+calibration: ???           # device YAML (imuedge.real.Calibration): image_size, fx, fy, cx, cy, axes, readout_s, crop
+out: ???                   # output folder
+time_offset: auto          # auto: estimated from the frames | seconds, camera_time = imu_time + time_offset
+method: tls                # tls (the shipped small model) | wiener | hl | checkpoint | blurred
+checkpoint: null           # an imuedge-train .ckpt, for method=checkpoint
+options:                   # per-method settings
+  wiener: {nsr: 0.01}
+  hl: {}
+scale: 0.5                 # working scale of the frames (intrinsics follow): the blur must fit kernel_size
+kernel_size: 161           # odd kernel support at the working scale (blur + rolling-shutter shift)
+grid: [3, 4]               # tiles: rows, columns (each with its own kernel)
+frames: null               # frame indices to use (null: all; those outside the IMU log are skipped)
+offset_search: [-0.02, 0.07]   # seconds searched by time_offset=auto
+offset_step: 0.002         # coarse step (refined on a 5× finer grid)
+offset_tile_size: 256      # side of the tiles scored by the offset search (>= kernel_size)
+consistency: true          # burst consistency of consecutive frames in report.json
+
+hydra:
+  run:
+    dir: outputs/deblur/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: multirun/deblur/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false

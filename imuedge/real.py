@@ -1,0 +1,267 @@
+"""Real photos with real IMU logs: calibration, tiled rolling-shutter deblurring, burst consistency.
+
+The pipeline behind ``imuedge-deblur`` (:mod:`imuedge.cli.deblur`), usable on its own:
+
+1. :class:`Calibration` (a small YAML file per device) gives the intrinsics at the resolution they
+   were measured at, the crop the frames show of it, the IMU → camera axis mapping and the
+   rolling-shutter readout time; :meth:`Calibration.intrinsics` rescales them to a working size.
+2. The camera–IMU time offset is estimated from the frames (:mod:`imuedge.time_offset`) or given.
+3. :func:`deblur_frame` deblurs one frame in tiles, each with the kernel the gyroscope predicts for
+   it (:mod:`imuedge.rolling`), every colour channel alike, and blends the tiles without seams.
+4. :func:`burst_consistency` scores a deblur without ground truth: consecutive frames see the same
+   scene through different blur; after warping one onto the other with the gyro rotation between
+   their reference times, a correct deblur makes them agree better than the blurred frames do
+   (NCC of the overlap, and the boundary benchmark's F of one frame's Canny edges against the
+   other's).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+from kornia.geometry.transform import warp_perspective
+
+from imuedge.edges import CannyEdgeHead
+from imuedge.imu.io import IMULog, axis_matrix, check_coverage
+from imuedge.metrics.matching import correspond_pixels
+from imuedge.rolling import RotationTrack, blend_tiles, reference_time, tile_kernels
+
+#: Methods of :func:`make_restorer`.
+REAL_METHODS = ("blurred", "wiener", "hl", "tls", "checkpoint")
+
+
+@dataclasses.dataclass(frozen=True)
+class Calibration:
+    """Camera facts of one device.
+
+    Attributes:
+        image_size: ``(H, W)`` of the image the intrinsics were measured on.
+        fx, fy, cx, cy: pinhole intrinsics there (pixels; pixel centres on integers).
+        axes: IMU → camera mapping, an orientation string or a 3 × 3 matrix
+            (:func:`imuedge.imu.io.axis_matrix`).
+        readout_s: rolling-shutter readout, first to last row (``None``: take it from the capture).
+        crop: ``(top, left, height, width)`` of that image that the frames show (``None``: all of
+            it), e.g. the 16:9 window of a 4:3 sensor that a phone's video keeps.
+    """
+
+    image_size: tuple[int, int]
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    axes: str | tuple = "XYZ"
+    readout_s: float | None = None
+    crop: tuple[int, int, int, int] | None = None
+
+    @classmethod
+    def from_mapping(cls, values: Mapping, source: str = "calibration") -> Calibration:
+        fields = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - fields)
+        if unknown:
+            raise ValueError(f"{source}: unknown key(s) {unknown}; allowed: {sorted(fields)}")
+        missing = [name for name in ("image_size", "fx", "fy", "cx", "cy") if name not in values]
+        if missing:
+            raise ValueError(f"{source}: missing key(s) {missing}")
+        values = dict(values)
+        try:
+            size = tuple(int(v) for v in values["image_size"])
+            crop = None if values.get("crop") is None else tuple(int(v) for v in values["crop"])
+            numbers = {name: float(values[name]) for name in ("fx", "fy", "cx", "cy")}
+            readout = None if values.get("readout_s") is None else float(values["readout_s"])
+        except (TypeError, ValueError):
+            raise ValueError(f"{source}: image_size, crop and fx/fy/cx/cy/readout_s must be numbers") from None
+        if len(size) != 2 or min(size) < 1 or (crop is not None and len(crop) != 4):
+            raise ValueError(f"{source}: image_size must be [H, W] and crop [top, left, height, width]")
+        if not (numbers["fx"] > 0 and numbers["fy"] > 0):
+            raise ValueError(f"{source}: fx and fy must be > 0, got {numbers['fx']}, {numbers['fy']}")
+        axes = values.get("axes", "XYZ")
+        axes = axes if isinstance(axes, str) else tuple(tuple(float(v) for v in row) for row in axes)
+        axis_matrix(axes if isinstance(axes, str) else np.array(axes))  # validates
+        if readout is not None and readout < 0:
+            raise ValueError(f"{source}: readout_s must be >= 0, got {readout}")
+        return cls(size, axes=axes, readout_s=readout, crop=crop, **numbers)  # type: ignore[arg-type]
+
+    @classmethod
+    def from_yaml(cls, path: str | os.PathLike) -> Calibration:
+        from omegaconf import OmegaConf
+
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"calibration file {path} does not exist")
+        values = OmegaConf.to_container(OmegaConf.load(path), resolve=True)
+        if not isinstance(values, dict):
+            raise ValueError(f"calibration file {path} must hold a mapping of keys")
+        return cls.from_mapping(values, str(path))
+
+    def axis_matrix(self) -> np.ndarray:
+        return axis_matrix(self.axes if isinstance(self.axes, str) else np.array(self.axes))
+
+    def intrinsics(self, size: tuple[int, int]) -> torch.Tensor:
+        """``(3, 3)`` float64 intrinsics of a frame resized to ``size = (H, W)``.
+
+        The crop is removed first, then both axes are scaled (pixel centres: ``x' = (x + ½) s − ½``).
+        The frame must keep the crop's aspect ratio (1 % tolerance).
+        """
+        top, left, height, width = self.crop or (0, 0, *self.image_size)
+        scale_y, scale_x = size[0] / height, size[1] / width
+        if abs(scale_y / scale_x - 1) > 0.01:
+            raise ValueError(
+                f"frames of {size[1]}x{size[0]} px do not have the aspect ratio of the calibrated "
+                f"{width}x{height} px image (crop {self.crop}); set 'crop' in the calibration file"
+            )
+        k = torch.eye(3, dtype=torch.float64)
+        k[0, 0], k[1, 1] = self.fx * scale_x, self.fy * scale_y
+        k[0, 2] = (self.cx - left + 0.5) * scale_x - 0.5
+        k[1, 2] = (self.cy - top + 0.5) * scale_y - 0.5
+        return k
+
+
+def read_frame(path: str | os.PathLike, scale: float) -> torch.Tensor:
+    """RGB frame ``(1, 3, H·scale, W·scale)`` in [0, 1], area-resampled."""
+    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if image is None:
+        raise ValueError(f"image file {path} could not be decoded")
+    if scale != 1:
+        image = cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    rgb = cv2.cvtColor(image, cv2.COLOR_BGR2RGB).astype(np.float32) / 255.0
+    return torch.from_numpy(rgb).permute(2, 0, 1)[None].contiguous()
+
+
+def grey(image: torch.Tensor) -> torch.Tensor:
+    """ITU-R 601 luminance of ``(B, 3, H, W)`` → ``(B, 1, H, W)`` (as OpenCV and Kornia)."""
+    weights = image.new_tensor([0.299, 0.587, 0.114]).view(1, 3, 1, 1)
+    return (image * weights).sum(1, keepdim=True)
+
+
+def make_restorer(method: str, options: Mapping | None = None, checkpoint: str | None = None,
+                  max_kernel: int = 65) -> Callable[[torch.Tensor, torch.Tensor], torch.Tensor]:  # fmt: skip
+    """``restore(blurred (B, 1, h, w), kernel (B, 1, k, k)) → (B, 1, h, w)`` for a method of :data:`REAL_METHODS`.
+
+    ``tls`` is the package's pretrained small model (:func:`imuedge.pretrained`); ``checkpoint``
+    any ``imuedge-train`` checkpoint. Both get f-step padding of at least ``max_kernel // 2 + 1``
+    so that the largest kernel does not wrap around.
+    """
+    options = dict(options or {})
+    if method not in REAL_METHODS:
+        raise ValueError(f"method must be one of {list(REAL_METHODS)}, got {method!r}")
+    if method == "blurred":
+        return lambda blurred, kernel: blurred
+    if method == "wiener":
+        from imuedge.baselines import wiener_deconv
+
+        return lambda blurred, kernel: wiener_deconv(blurred, kernel, **options)
+    if method == "hl":
+        from imuedge.baselines import hyper_laplacian_deconv
+
+        return lambda blurred, kernel: hyper_laplacian_deconv(blurred, kernel, **options)
+    from imuedge.lit import load_module
+    from imuedge.zoo import checkpoint_path
+
+    path = checkpoint_path("small") if method == "tls" else checkpoint
+    if not path or not Path(path).is_file():
+        raise FileNotFoundError(f"checkpoint must name an existing imuedge-train .ckpt file, got {checkpoint!r}")
+    stored = torch.load(path, map_location="cpu", weights_only=True, mmap=True)["hyper_parameters"]
+    overrides = {}
+    if "model_overrides" in stored:
+        padding = stored["model_overrides"].get("padding")
+        if padding is not None and padding < max_kernel // 2 + 1:
+            overrides["model_overrides"] = {**stored["model_overrides"], "padding": max_kernel // 2 + 1}
+    module = load_module(path, map_location="cpu", **overrides)
+
+    def restore(blurred: torch.Tensor, kernel: torch.Tensor) -> torch.Tensor:
+        with torch.no_grad():
+            return module(blurred.float(), kernel.float())[-1].to(blurred.dtype)
+
+    return restore
+
+
+def deblur_frame(
+    image: torch.Tensor, kernels: torch.Tensor, restore: Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
+) -> torch.Tensor:
+    """Deblur an RGB frame ``(1, 3, H, W)`` tile by tile; every channel with the same kernel."""
+
+    def per_channel(crop: torch.Tensor, kernel: torch.Tensor) -> torch.Tensor:
+        channels = crop.shape[1]
+        stacked = crop.transpose(0, 1)  # (C, 1, h, w): the channels as a batch
+        return restore(stacked, kernel.expand(channels, *kernel.shape[1:])).transpose(0, 1)
+
+    return blend_tiles(image, kernels.to(image.dtype), per_channel).clamp(0, 1)
+
+
+def frame_kernels(
+    log: IMULog,
+    capture_frames,
+    index: int,
+    intrinsics: torch.Tensor,
+    size: tuple[int, int],
+    grid: tuple[int, int],
+    kernel_size: int,
+    time_offset: float,
+) -> torch.Tensor:
+    """:func:`imuedge.rolling.tile_kernels`, with a message that says what to change when they do not fit."""
+    try:
+        return tile_kernels(log, capture_frames, index, intrinsics, size, grid, kernel_size, time_offset)
+    except ValueError as error:
+        if "too small" in str(error):
+            raise ValueError(
+                f"frame {index}: the blur does not fit kernel_size={kernel_size} at this working scale "
+                f"({error}); use a smaller scale= or a larger odd kernel_size="
+            ) from None
+        raise
+
+
+def frame_homography(log: IMULog, t_from: float, t_to: float, intrinsics: torch.Tensor) -> torch.Tensor:
+    """``(3, 3)``: maps a pixel of the view at ``t_from`` to the same scene point's pixel at ``t_to``."""
+    span = (min(t_from, t_to), max(t_from, t_to))
+    check_coverage(log, span, what="the time between the two frames")
+    track = RotationTrack(log, span)
+    relative = track.rotation(t_to) @ track.rotation(t_from).T
+    return intrinsics @ relative @ torch.linalg.inv(intrinsics)
+
+
+def burst_consistency(
+    first: torch.Tensor, second: torch.Tensor, homography: torch.Tensor, border: int = 16
+) -> dict[str, float]:
+    """Agreement of two frames after warping ``first`` onto ``second`` with ``homography``.
+
+    Args:
+        first, second: ``(1, C, H, W)`` frames (deblurred or blurred), in [0, 1].
+        homography: ``(3, 3)`` from :func:`frame_homography` (``first``'s view → ``second``'s).
+        border: pixels of the overlap's edge left out.
+
+    Returns:
+        ``{"ncc": …, "edge_f": …, "overlap": …}``: normalised cross-correlation of the grey images
+        over the overlap, and the F-measure of ``first``'s binary Canny edges against
+        ``second``'s with the boundary benchmark's matching (tolerance 0.75 % of the diagonal),
+        both inside the overlap; ``overlap`` is its share of the frame.
+    """
+    height, width = second.shape[-2:]
+    h = homography.to(torch.float32)[None]
+    warped = warp_perspective(grey(first).float(), h, (height, width), align_corners=True)
+    valid = warp_perspective(torch.ones_like(warped), h, (height, width), align_corners=True) > 0.999
+    mask = valid[0, 0].numpy().astype(np.uint8)
+    mask = cv2.erode(mask, np.ones((2 * border + 1, 2 * border + 1), np.uint8)).astype(bool)
+    if mask.sum() < 100:
+        raise ValueError("the two frames barely overlap after warping; check the axes and the time offset")
+    a = warped[0, 0].numpy()[mask]
+    b = grey(second).float()[0, 0].numpy()[mask]
+    ncc = float(((a - a.mean()) * (b - b.mean())).mean() / (a.std() * b.std() + 1e-12))
+    head = CannyEdgeHead()
+    edges_a = head.binary(warped)[0, 0].numpy().astype(bool) & mask
+    edges_b = head.binary(grey(second).float())[0, 0].numpy().astype(bool) & mask
+    matched_a, matched_b = correspond_pixels(edges_a, edges_b)
+    precision = matched_a.sum() / max(edges_a.sum(), 1)
+    recall = matched_b.sum() / max(edges_b.sum(), 1)
+    f = 0.0 if precision + recall == 0 else float(2 * precision * recall / (precision + recall))
+    return {"ncc": ncc, "edge_f": f, "overlap": float(mask.mean())}
+
+
+def reference_times(capture_frames, indices, height: int, time_offset: float) -> dict[int, float]:
+    """Reference time (IMU clock) of each frame: the middle row's mid-exposure."""
+    return {index: reference_time(capture_frames, index, height, time_offset) for index in indices}

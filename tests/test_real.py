@@ -1,0 +1,174 @@
+"""Real-photo path: device calibration, burst consistency and imuedge-deblur on a synthetic capture."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import torch
+from hydra import compose, initialize_config_module
+
+from imuedge import kernel_blur
+from imuedge.baselines import wiener_deconv
+from imuedge.cli import deblur as deblur_cli
+from imuedge.data.deadleaves import dead_leaves
+from imuedge.imu.io import FrameTimes, IMULog
+from imuedge.real import Calibration, burst_consistency, make_restorer
+from imuedge.rolling import RotationTrack, frame_span, reference_time, rolling_shutter_blur, row_homographies
+
+REAL = Path(__file__).resolve().parents[2] / "shared" / "real"
+SHIELD_CALIBRATION = Path(__file__).resolve().parents[1] / "experiments" / "real" / "deepgyro_shield.yaml"
+
+
+def test_calibration_rescales_and_crops_intrinsics():
+    calibration = Calibration.from_mapping(
+        {"image_size": [400, 300], "fx": 500, "fy": 500, "cx": 149.5, "cy": 199.5, "crop": [50, 0, 300, 300]}
+    )
+    k = calibration.intrinsics((150, 150))  # the 300 × 300 crop at half size
+    torch.testing.assert_close(k[0, 0], torch.tensor(250.0, dtype=torch.float64))
+    # pixel centres: x' = (x + 0.5) s − 0.5; the crop moves the principal point up by 50 px first
+    torch.testing.assert_close(k[0, 2], torch.tensor(74.5, dtype=torch.float64))
+    torch.testing.assert_close(k[1, 2], torch.tensor(74.5, dtype=torch.float64))
+    with pytest.raises(ValueError, match="aspect ratio"):
+        calibration.intrinsics((150, 200))
+
+
+@pytest.mark.parametrize(
+    ("values", "message"),
+    [
+        ({"fx": 1}, r"missing key\(s\) \['image_size', 'fy', 'cx', 'cy'\]"),
+        ({"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "focal": 3}, r"unknown key\(s\) \['focal'\]"),
+        ({"image_size": [2, 2], "fx": -1, "fy": 1, "cx": 0, "cy": 0}, "fx and fy must be > 0"),
+        ({"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "axes": "XXZ"}, "orientation must be"),
+        ({"image_size": [2, 2], "fx": "a", "fy": 1, "cx": 0, "cy": 0}, "must be numbers"),
+    ],
+)
+def test_calibration_bad_values(values, message):
+    with pytest.raises(ValueError, match=message):
+        Calibration.from_mapping(values, "device.yaml")
+
+
+def test_shipped_shield_calibration_loads():
+    calibration = Calibration.from_yaml(SHIELD_CALIBRATION)
+    assert calibration.readout_s == pytest.approx(0.0244944)
+    assert np.linalg.det(calibration.axis_matrix()) == pytest.approx(1.0)
+    with pytest.raises(FileNotFoundError, match="calibration file .* does not exist"):
+        Calibration.from_yaml(SHIELD_CALIBRATION.with_name("missing.yaml"))
+
+
+def _scene(size: int = 128, seed: int = 0) -> torch.Tensor:
+    return torch.from_numpy(dead_leaves(size, np.random.default_rng(seed))[0]).double()[None, None]
+
+
+def test_burst_consistency_is_perfect_for_identical_frames_and_rewards_a_correct_deblur():
+    scene = _scene()
+    identity = torch.eye(3, dtype=torch.float64)
+    same = burst_consistency(scene.float(), scene.float(), identity)
+    assert same["ncc"] == pytest.approx(1.0, abs=1e-6) and same["edge_f"] == pytest.approx(1.0)
+    # The same scene through a horizontal and a vertical 9-px blur: the blurred pair disagrees; the
+    # pair deblurred with its true kernels agrees better on both measures.
+    horizontal = torch.zeros(1, 1, 9, 9, dtype=torch.float64)
+    horizontal[..., 4, :] = 1 / 9
+    vertical = horizontal.transpose(-1, -2)
+    a, b = kernel_blur(scene, horizontal), kernel_blur(scene, vertical)
+    blurred = burst_consistency(a.float(), b.float(), identity)
+    restored = burst_consistency(
+        wiener_deconv(a, horizontal, 1e-3).clamp(0, 1).float(), wiener_deconv(b, vertical, 1e-3).clamp(0, 1).float(),
+        identity,
+    )  # fmt: skip
+    assert restored["ncc"] > blurred["ncc"] + 0.02
+    assert restored["edge_f"] > blurred["edge_f"] + 0.1
+
+
+def test_restorer_names_and_missing_checkpoint():
+    with pytest.raises(ValueError, match="method must be one of"):
+        make_restorer("magic")
+    with pytest.raises(FileNotFoundError, match="checkpoint must name an existing"):
+        make_restorer("checkpoint", checkpoint="nope.ckpt")
+    blurred = torch.rand(2, 1, 40, 40)
+    kernel = torch.full((2, 1, 5, 5), 1 / 25)
+    assert make_restorer("tls", max_kernel=5)(blurred, kernel).shape == blurred.shape
+
+
+FOCAL, WIDTH, HEIGHT, EXPOSURE, READOUT, OFFSET = 150.0, 160, 120, 0.03, 0.02, 0.004
+
+
+def _synthetic_capture(root: Path) -> tuple[Path, Path]:
+    """A DeepGyro-layout folder: 3 rolling-shutter-blurred frames (PNG), their timing, a 200 Hz log."""
+    time = np.arange(0.0, 0.6, 0.005)
+    rates = np.stack((0.4 * np.sin(2 * np.pi * 5 * time), 1.2 + 0.8 * np.sin(2 * np.pi * 9 * time), 0.2 + 0 * time), 1)
+    log = IMULog(time, rates)
+    frames = FrameTimes(0.15 + OFFSET + np.arange(3) * 0.1, EXPOSURE, READOUT)
+    calibration = {"image_size": [HEIGHT, WIDTH], "fx": FOCAL, "fy": FOCAL, "cx": (WIDTH - 1) / 2,
+                   "cy": (HEIGHT - 1) / 2, "axes": "XYZ", "readout_s": READOUT}  # fmt: skip
+    k = Calibration.from_mapping(calibration).intrinsics((HEIGHT, WIDTH))
+    (root / "images").mkdir(parents=True)
+    rng = np.random.default_rng(1)
+    for index in range(3):
+        scene = torch.from_numpy(dead_leaves(WIDTH, rng)[0][:HEIGHT]).double()[None, None]
+        track = RotationTrack(log, frame_span(frames, index, HEIGHT, OFFSET))
+        rows = frames.start[index] - OFFSET + torch.arange(HEIGHT, dtype=torch.float64) * READOUT / HEIGHT
+        t_ref = reference_time(frames, index, HEIGHT, OFFSET)
+        blurred = rolling_shutter_blur(scene, row_homographies(track, k, rows, EXPOSURE, t_ref, 32))
+        rgb = (blurred[0, 0].numpy()[..., None] * np.array([0.9, 1.0, 0.8]) * 255).round().astype(np.uint8)
+        cv2.imwrite(str(root / "images" / f"{index + 1:04d}.png"), rgb)
+    lines = [f"{round(t * 1e9)} {round(EXPOSURE * 1e9)}" for t in frames.start]
+    (root / "images" / "images.txt").write_text("\n".join(lines) + "\n")
+    (root / "imu").mkdir()
+    events = [f"4 {round(t * 1e9)} {w[0]:.6f} {w[1]:.6f} {w[2]:.6f}" for t, w in zip(time, rates, strict=True)]
+    (root / "imu" / "imu.txt").write_text("\n".join(events) + "\n")
+    calibration_file = root / "device.yaml"
+    calibration_file.write_text("\n".join(f"{key}: {value}" for key, value in calibration.items()) + "\n")
+    return root, calibration_file
+
+
+def _deblur_cfg(capture: Path, calibration: Path, out: Path, *overrides: str):
+    with initialize_config_module(version_base="1.3", config_module="imuedge.conf"):
+        return compose("deblur", overrides=[f"input={capture}", f"calibration={calibration}", f"out={out}",
+                       "scale=1.0", "kernel_size=41", "grid=[2,2]", "offset_tile_size=64", *overrides])  # fmt: skip
+
+
+def test_deblur_command_on_a_synthetic_capture_writes_every_output_and_a_report(tmp_path):
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    out = tmp_path / "out"
+    report = deblur_cli.run(_deblur_cfg(capture, calibration, out, "method=wiener", "offset_search=[-0.01,0.02]"))
+    assert abs(report["time_offset_s"] - OFFSET) < 0.002  # the offset the capture was made with
+    assert report["time_offset_uncertainty_s"] > 0 and report["time_offset_source"] == "estimated"
+    assert [frame["frame"] for frame in report["frames"]] == [0, 1, 2]
+    for stem in ("0001", "0002", "0003"):
+        for suffix in ("_deblurred.png", "_edges.png", "_edge_probability.png", "_panel.jpg"):
+            assert (out / f"{stem}{suffix}").is_file()
+    deblurred = cv2.imread(str(out / "0001_deblurred.png"))
+    assert deblurred.shape == (HEIGHT, WIDTH, 3)
+    written = json.loads((out / "report.json").read_text())
+    assert written["method"] == "wiener" and len(written["burst_consistency"]) == 2
+    assert set(written["burst_consistency_mean"]) == {"blurred", "wiener"}
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no temporary file left
+
+
+def test_deblur_command_with_a_given_offset_outside_the_log_says_so(tmp_path):
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    with pytest.raises(ValueError, match="no frame of .* lies inside the IMU log at time_offset=5.0000 s"):
+        deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "out", "method=blurred", "time_offset=5.0"))
+    assert not (tmp_path / "out" / "report.json").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not REAL.is_dir(), reason="the shared real captures (../shared/real) are not on this machine")
+def test_deblur_command_on_the_shared_deepgyro_burst(tmp_path):
+    report = deblur_cli.run(
+        _deblur_cfg(
+            REAL / "deepgyro-shield",
+            SHIELD_CALIBRATION,
+            tmp_path,
+            "method=wiener",
+            "scale=0.5",
+            "kernel_size=161",
+            "grid=[3,4]",
+            "offset_tile_size=256",
+        )  # fmt: skip
+    )
+    assert "time_offset_s" in report and report["frames"]

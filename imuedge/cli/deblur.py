@@ -193,8 +193,10 @@ def run(cfg: DictConfig) -> dict:
         }
     with atomic_path(out / "report.json") as tmp:
         tmp.write_text(json.dumps(report, indent=1) + "\n")
-    print(f"time offset {offset * 1000:.2f} ms" + (f" ± {uncertainty * 1000:.2f} ms" if uncertainty else "")
-          + f"; deblurred {len(covered)} frame(s) with {cfg.method} in {report['timing_s']['total']:.0f} s")  # fmt: skip
+    spread = f" ± {uncertainty * 1000:.2f} ms" if uncertainty else ""
+    total = report["timing_s"]["total"]
+    print(f"time offset {offset * 1000:.2f} ms{spread}; deblurred {len(covered)} frame(s) with {cfg.method}", end="")
+    print(f" in {total:.0f} s")
     if consistency:
         for name, values in report["burst_consistency_mean"].items():
             print(f"burst consistency {name}: NCC {values['ncc']:.4f}, edge F {values['edge_f']:.4f}")

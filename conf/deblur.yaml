@@ -5,8 +5,10 @@ input: ???                 # capture folder: DeepGyro layout (images/, imu/) or 
 calibration: ???           # device YAML (imuedge.real.Calibration): image_size, fx, fy, cx, cy, axes, readout_s, crop
 out: ???                   # output folder
 time_offset: auto          # auto: estimated from the frames | seconds, camera_time = imu_time + time_offset
+gyro_scale: null           # null: the calibration file's (default 1) | auto: measured by registering consecutive frames | a number
 method: tls                # tls (the shipped small model) | wiener | hl | checkpoint | blurred
 checkpoint: null           # an imuedge-train .ckpt, for method=checkpoint
+chroma_nsr: 0.01           # the method deblurs the luminance; the colour differences get a Wiener filter
 options:                   # per-method settings
   wiener: {nsr: 0.01}
   hl: {}

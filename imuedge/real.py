@@ -25,6 +25,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import torch
+from kornia.color import rgb_to_ycbcr, ycbcr_to_rgb
 from kornia.geometry.transform import warp_perspective
 
 from imuedge.edges import CannyEdgeHead
@@ -48,6 +49,8 @@ class Calibration:
         readout_s: rolling-shutter readout, first to last row (``None``: take it from the capture).
         crop: ``(top, left, height, width)`` of that image that the frames show (``None``: all of
             it), e.g. the 16:9 window of a 4:3 sensor that a phone's video keeps.
+        gyro_scale: factor on the angular rates (a gain or focal-length error measured with
+            :func:`estimate_gyro_scale`; 1 for a correct calibration).
     """
 
     image_size: tuple[int, int]
@@ -58,6 +61,7 @@ class Calibration:
     axes: str | tuple = "XYZ"
     readout_s: float | None = None
     crop: tuple[int, int, int, int] | None = None
+    gyro_scale: float = 1.0
 
     @classmethod
     def from_mapping(cls, values: Mapping, source: str = "calibration") -> Calibration:
@@ -74,8 +78,11 @@ class Calibration:
             crop = None if values.get("crop") is None else tuple(int(v) for v in values["crop"])
             numbers = {name: float(values[name]) for name in ("fx", "fy", "cx", "cy")}
             readout = None if values.get("readout_s") is None else float(values["readout_s"])
+            gyro_scale = float(values.get("gyro_scale", 1.0))
         except (TypeError, ValueError):
-            raise ValueError(f"{source}: image_size, crop and fx/fy/cx/cy/readout_s must be numbers") from None
+            raise ValueError(
+                f"{source}: image_size, crop and fx/fy/cx/cy/readout_s/gyro_scale must be numbers"
+            ) from None
         if len(size) != 2 or min(size) < 1 or (crop is not None and len(crop) != 4):
             raise ValueError(f"{source}: image_size must be [H, W] and crop [top, left, height, width]")
         if not (numbers["fx"] > 0 and numbers["fy"] > 0):
@@ -85,7 +92,9 @@ class Calibration:
         axis_matrix(axes if isinstance(axes, str) else np.array(axes))  # validates
         if readout is not None and readout < 0:
             raise ValueError(f"{source}: readout_s must be >= 0, got {readout}")
-        return cls(size, axes=axes, readout_s=readout, crop=crop, **numbers)  # type: ignore[arg-type]
+        if not gyro_scale > 0:
+            raise ValueError(f"{source}: gyro_scale must be > 0, got {gyro_scale}")
+        return cls(size, axes=axes, readout_s=readout, crop=crop, gyro_scale=gyro_scale, **numbers)  # type: ignore[arg-type]
 
     @classmethod
     def from_yaml(cls, path: str | os.PathLike) -> Calibration:
@@ -182,16 +191,37 @@ def make_restorer(method: str, options: Mapping | None = None, checkpoint: str |
 
 
 def deblur_frame(
-    image: torch.Tensor, kernels: torch.Tensor, restore: Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
+    image: torch.Tensor,
+    kernels: torch.Tensor,
+    restore: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
+    chroma_restore: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] | None = None,
+    margin: int | None = None,
 ) -> torch.Tensor:
-    """Deblur an RGB frame ``(1, 3, H, W)`` tile by tile; every channel with the same kernel."""
+    """Deblur an RGB frame ``(1, 3, H, W)`` tile by tile, every tile with its own kernel.
 
-    def per_channel(crop: torch.Tensor, kernel: torch.Tensor) -> torch.Tensor:
-        channels = crop.shape[1]
-        stacked = crop.transpose(0, 1)  # (C, 1, h, w): the channels as a batch
-        return restore(stacked, kernel.expand(channels, *kernel.shape[1:])).transpose(0, 1)
+    ``restore`` deblurs the luminance (Y of YCbCr); the two colour-difference channels, which
+    carry little detail, go through ``chroma_restore`` (``None``: ``restore`` as well). A learned
+    method thus runs once per tile instead of three times, with a Wiener filter on the chroma.
 
-    return blend_tiles(image, kernels.to(image.dtype), per_channel).clamp(0, 1)
+    Args:
+        image: ``(1, 3, H, W)`` in [0, 1].
+        kernels: ``(rows, cols, 1, k, k)``.
+        restore, chroma_restore: ``(B, 1, h, w), (B, 1, k, k) → (B, 1, h, w)`` (:func:`make_restorer`).
+        margin: context pixels around each tile; ``None`` = ``k // 2 + 16``.
+    """
+    chroma_restore = restore if chroma_restore is None else chroma_restore
+    size = kernels.shape[-1]
+    margin = size // 2 + 16 if margin is None else margin
+    ycbcr = rgb_to_ycbcr(image)
+
+    def chroma(crop: torch.Tensor, kernel: torch.Tensor) -> torch.Tensor:
+        stacked = crop.transpose(0, 1)  # (2, 1, h, w): the two channels as a batch
+        return chroma_restore(stacked, kernel.expand(2, *kernel.shape[1:])).transpose(0, 1)
+
+    kernels = kernels.to(image.dtype)
+    y = blend_tiles(ycbcr[:, :1], kernels, restore, margin)
+    cbcr = blend_tiles(ycbcr[:, 1:], kernels, chroma, margin)
+    return ycbcr_to_rgb(torch.cat((y, cbcr), dim=1)).clamp(0, 1)
 
 
 def frame_kernels(
@@ -260,6 +290,98 @@ def burst_consistency(
     recall = matched_b.sum() / max(edges_b.sum(), 1)
     f = 0.0 if precision + recall == 0 else float(2 * precision * recall / (precision + recall))
     return {"ncc": ncc, "edge_f": f, "overlap": float(mask.mean())}
+
+
+def scale_rates(log: IMULog, scale: float) -> IMULog:
+    """The log with its angular rates multiplied by ``scale`` (a gyroscope gain, or a focal error)."""
+    return IMULog(log.time, log.gyro * scale, log.accel, log.source)
+
+
+@dataclasses.dataclass(frozen=True)
+class ScaleEstimate:
+    """Result of :func:`estimate_gyro_scale`."""
+
+    gyro_scale: float
+    uncertainty: float
+    pairs: tuple[tuple[int, int], ...]
+    per_pair: tuple[float, ...]
+    scales: tuple[float, ...]
+    ncc: tuple[float, ...]  # mean NCC over the pairs at each scale
+
+
+def _peak(values: np.ndarray, scores: np.ndarray) -> float:
+    best = int(np.argmax(scores))
+    if 0 < best < len(scores) - 1:
+        y0, y1, y2 = scores[best - 1 : best + 2]
+        curvature = y0 - 2 * y1 + y2
+        if curvature < 0:
+            return float(values[best] + 0.5 * (values[1] - values[0]) * (y0 - y2) / curvature)
+    return float(values[best])
+
+
+def estimate_gyro_scale(
+    images: Mapping[int, torch.Tensor],
+    log: IMULog,
+    capture_frames,
+    intrinsics: torch.Tensor,
+    time_offset: float,
+    scales: np.ndarray | None = None,
+    border: int = 16,
+) -> ScaleEstimate:
+    """The factor on the angular rates that makes the gyroscope register consecutive frames best.
+
+    Between two frames the camera turns by the integral of its rate; warping one blurred frame onto
+    the next with that rotation, scaled by ``s``, aligns them best at the true ``s`` (1 for a
+    correct gyroscope gain and focal length; about the angle-to-pixel error otherwise, since both
+    enter as their product for rotations about the x and y axes). Blurred frames are used as they
+    are: consecutive frames of a burst have similar blur.
+
+    Args:
+        images: ``{frame index: (1, C, H, W)}``; pairs ``(i, i + 1)`` present in it are scored.
+        log: gyroscope log in the camera frame.
+        capture_frames: the frame timing.
+        intrinsics: ``(3, 3)`` at the images' size.
+        time_offset: ``camera_time = imu_time + time_offset``.
+        scales: candidate factors (default: 0.5 … 2.0 in steps of 0.1, then steps of 0.02 within
+            0.1 of the best).
+        border: pixels of the overlap's edge left out.
+
+    Returns:
+        :class:`ScaleEstimate`: the parabola-refined best factor of the mean NCC, its uncertainty
+        (standard error of the per-pair best factors; 0.01 with one pair) and the whole curve.
+    """
+    indices = sorted(images)
+    pairs = [(a, a + 1) for a in indices if a + 1 in images]
+    if not pairs:
+        raise ValueError(f"estimate_gyro_scale needs two consecutive frames, got frames {indices}")
+    height, width = next(iter(images.values())).shape[-2:]
+    times = reference_times(capture_frames, indices, height, time_offset)
+    greys = {index: grey(images[index]).float() for index in indices}
+
+    def curve(candidates: np.ndarray) -> np.ndarray:
+        ncc = np.zeros((len(pairs), len(candidates)))
+        for row, (a, b) in enumerate(pairs):
+            target = greys[b][0, 0].numpy()
+            for column, scale in enumerate(candidates):
+                homography = frame_homography(scale_rates(log, float(scale)), times[a], times[b], intrinsics)
+                h = homography.float()[None]
+                warped = warp_perspective(greys[a], h, (height, width), align_corners=True)[0, 0].numpy()
+                valid = warp_perspective(torch.ones_like(greys[a]), h, (height, width), align_corners=True)
+                kept = (valid[0, 0].numpy() > 0.999).astype(np.uint8)
+                mask = cv2.erode(kept, np.ones((2 * border + 1,) * 2, np.uint8)).astype(bool)
+                ncc[row, column] = np.corrcoef(warped[mask], target[mask])[0, 1] if mask.sum() > 100 else -1.0
+        return ncc
+
+    if scales is None:
+        coarse = np.round(np.arange(0.5, 2.0 + 1e-9, 0.1), 4)
+        best = coarse[int(np.argmax(curve(coarse).mean(0)))]
+        scales = np.round(np.arange(best - 0.1, best + 0.1 + 1e-9, 0.02), 4)
+    scales = np.asarray(scales, dtype=float)
+    ncc = curve(scales)
+    per_pair = [_peak(scales, ncc[row]) for row in range(len(pairs))]
+    spread = float(np.std(per_pair, ddof=1) / np.sqrt(len(pairs))) if len(pairs) > 1 else 0.01
+    return ScaleEstimate(_peak(scales, ncc.mean(0)), max(spread, 0.005), tuple(pairs), tuple(per_pair),
+                         tuple(float(v) for v in scales), tuple(float(v) for v in ncc.mean(0)))  # fmt: skip
 
 
 def reference_times(capture_frames, indices, height: int, time_offset: float) -> dict[int, float]:

@@ -44,6 +44,7 @@ def test_calibration_rescales_and_crops_intrinsics():
         ({"image_size": [2, 2], "fx": -1, "fy": 1, "cx": 0, "cy": 0}, "fx and fy must be > 0"),
         ({"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "axes": "XXZ"}, "orientation must be"),
         ({"image_size": [2, 2], "fx": "a", "fy": 1, "cx": 0, "cy": 0}, "must be numbers"),
+        ({"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "gyro_scale": 0}, "gyro_scale must be > 0"),
     ],
 )
 def test_calibration_bad_values(values, message):
@@ -172,3 +173,29 @@ def test_deblur_command_on_the_shared_deepgyro_burst(tmp_path):
         )  # fmt: skip
     )
     assert "time_offset_s" in report and report["frames"]
+
+
+def test_gyro_scale_of_a_synthetic_burst_is_recovered():
+    # One scene seen by three frames that turn with the log; the log handed to the estimator reads
+    # 1/1.25 of the true rates (a gain error): the registration of consecutive frames finds 1.25.
+    from kornia.geometry.transform import warp_perspective
+
+    from imuedge.real import estimate_gyro_scale, frame_homography, reference_times, scale_rates
+
+    time = np.arange(0.0, 0.6, 0.005)
+    rates = np.stack((0.3 * np.sin(2 * np.pi * 3 * time), 0.9 + 0 * time, 0.1 + 0 * time), 1)
+    log = IMULog(time, rates)
+    frames = FrameTimes(0.1 + np.arange(3) * 0.08, 0.01, 0.0)
+    k = Calibration.from_mapping({"image_size": [HEIGHT, WIDTH], "fx": FOCAL, "fy": FOCAL, "cx": (WIDTH - 1) / 2,
+                                  "cy": (HEIGHT - 1) / 2}).intrinsics((HEIGHT, WIDTH))  # fmt: skip
+    scene = torch.from_numpy(dead_leaves(WIDTH, np.random.default_rng(3))[0][:HEIGHT]).float()[None, None]
+    times = reference_times(frames, [0, 1, 2], HEIGHT, 0.0)
+    images = {}
+    for index in range(3):
+        h = frame_homography(log, times[0], times[index], k).float()[None] if index else torch.eye(3)[None]
+        images[index] = warp_perspective(scene, h, (HEIGHT, WIDTH), align_corners=True).expand(1, 3, -1, -1)
+    estimate = estimate_gyro_scale(images, scale_rates(log, 1 / 1.25), frames, k, 0.0, border=8)
+    assert estimate.gyro_scale == pytest.approx(1.25, abs=0.03)
+    assert estimate.pairs == ((0, 1), (1, 2)) and len(estimate.scales) == len(estimate.ncc)
+    with pytest.raises(ValueError, match="two consecutive frames"):
+        estimate_gyro_scale({0: images[0], 2: images[2]}, log, frames, k, 0.0)

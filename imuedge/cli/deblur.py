@@ -5,13 +5,15 @@
 
 ``input`` is a capture folder (:func:`imuedge.imu.io.load_capture`: the DeepGyro or the MARS
 logger layout); ``calibration`` a device file (:class:`imuedge.real.Calibration`). The camera–IMU
-time offset is estimated from the frames (``time_offset=auto``) or given in seconds. Every frame
-the IMU log covers is deblurred in tiles at ``scale`` (rolling shutter: each tile has its own
-kernel) and gets, in ``out``: ``<frame>_deblurred.png`` (colour), ``<frame>_edges.png`` (binary
-Canny), ``<frame>_edge_probability.png`` and ``<frame>_panel.jpg`` (blurred | kernels drawn on the
-photo | deblurred | edges). ``report.json`` holds the offset and its uncertainty, the kernels'
-extents, the method, the timing and the burst consistency of consecutive frames (blurred and
-deblurred). Every file is written atomically.
+time offset is estimated from the frames (``time_offset=auto``) or given in seconds, and so may
+a gain error of the gyroscope (``gyro_scale=auto``: :func:`imuedge.real.estimate_gyro_scale`).
+Every frame the IMU log covers is deblurred in tiles at ``scale`` (rolling shutter: each tile has
+its own kernel; the method deblurs the luminance, a Wiener filter the colour differences) and
+gets, in ``out``: ``<frame>_deblurred.png`` (colour), ``<frame>_edges.png`` (binary Canny),
+``<frame>_edge_probability.png`` and ``<frame>_panel.jpg`` (blurred | kernels drawn on the photo |
+deblurred | edges). ``report.json`` holds the offset and the gyro scale with their uncertainties,
+the kernels' extents, the method, the timing and the burst consistency of consecutive frames
+(blurred and deblurred). Every file is written atomically.
 """
 
 from __future__ import annotations
@@ -34,12 +36,14 @@ from imuedge.real import (
     Calibration,
     burst_consistency,
     deblur_frame,
+    estimate_gyro_scale,
     frame_homography,
     frame_kernels,
     grey,
     make_restorer,
     read_frame,
     reference_times,
+    scale_rates,
 )
 from imuedge.time_offset import estimate_time_offset
 
@@ -97,18 +101,34 @@ def run(cfg: DictConfig) -> dict:
     started = time.perf_counter()
     calibration = Calibration.from_yaml(cfg.calibration)
     capture = load_capture(cfg.input, readout=calibration.readout_s)
-    log = remap_axes(capture.imu, calibration.axis_matrix())
+    sensor_log = remap_axes(capture.imu, calibration.axis_matrix())
     out = Path(cfg.out)
     grid = tuple(int(v) for v in cfg.grid)
     restore = make_restorer(
         cfg.method, OmegaConf.to_container(cfg.options, resolve=True).get(cfg.method, {}), cfg.checkpoint,
         max_kernel=int(cfg.kernel_size),
     )  # fmt: skip
+    # The colour-difference channels: a Wiener filter for every deblurring method (blurred: none).
+    chroma = restore if cfg.method == "blurred" else make_restorer("wiener", {"nsr": float(cfg.chroma_nsr)})
     frames_wanted = list(range(len(capture.frames))) if cfg.frames is None else [int(i) for i in cfg.frames]
     images = {index: read_frame(capture.images[index], float(cfg.scale)) for index in frames_wanted}
     size = tuple(next(iter(images.values())).shape[-2:])
     intrinsics = calibration.intrinsics(size)
     height = size[0]
+
+    # Gyro scale first: the registration of consecutive frames hardly depends on the offset (it is
+    # scored at the given offset, or the middle of the search range).
+    scale_started = time.perf_counter()
+    scale_estimate = None
+    if str(cfg.gyro_scale) == "auto":
+        probe = float(cfg.time_offset) if str(cfg.time_offset) != "auto" else float(np.mean(cfg.offset_search))
+        scale_estimate = estimate_gyro_scale(images, sensor_log, capture.frames, intrinsics, probe)
+        gyro_scale = scale_estimate.gyro_scale
+    else:
+        gyro_scale = calibration.gyro_scale if cfg.gyro_scale is None else float(cfg.gyro_scale)
+    log = scale_rates(sensor_log, gyro_scale)
+    scale_source = "estimated" if scale_estimate else ("given" if cfg.gyro_scale is not None else "calibration")
+    scale_seconds = time.perf_counter() - scale_started
 
     offset_started = time.perf_counter()
     if str(cfg.time_offset) == "auto":
@@ -137,7 +157,7 @@ def run(cfg: DictConfig) -> dict:
     for index in track(covered, description=f"deblurring ({cfg.method})"):
         kernels = frame_kernels(log, capture.frames, index, intrinsics, size, grid, int(cfg.kernel_size), offset)
         frame_started = time.perf_counter()
-        deblurred = deblur_frame(images[index].double(), kernels, restore).float()
+        deblurred = deblur_frame(images[index].double(), kernels, restore, chroma).float()
         frame_seconds = time.perf_counter() - frame_started
         luminance = grey(deblurred)
         probability, edges = head.detect(luminance)
@@ -177,6 +197,9 @@ def run(cfg: DictConfig) -> dict:
         "time_offset_uncertainty_s": uncertainty,
         "time_offset_source": "estimated" if str(cfg.time_offset) == "auto" else "given",
         "time_offset_frames": offset_frames,
+        "gyro_scale": gyro_scale,
+        "gyro_scale_uncertainty": None if scale_estimate is None else scale_estimate.uncertainty,
+        "gyro_scale_source": scale_source,
         "scale": float(cfg.scale),
         "working_size": list(size),
         "grid": list(grid),
@@ -184,7 +207,11 @@ def run(cfg: DictConfig) -> dict:
         "axes": calibration.axes if isinstance(calibration.axes, str) else [list(r) for r in calibration.axes],
         "frames": per_frame,
         "burst_consistency": consistency,
-        "timing_s": {"time_offset": round(offset_seconds, 2), "total": round(time.perf_counter() - started, 2)},
+        "timing_s": {
+            "gyro_scale": round(scale_seconds, 2),
+            "time_offset": round(offset_seconds, 2),
+            "total": round(time.perf_counter() - started, 2),
+        },
     }
     if consistency:
         report["burst_consistency_mean"] = {
@@ -195,8 +222,8 @@ def run(cfg: DictConfig) -> dict:
         tmp.write_text(json.dumps(report, indent=1) + "\n")
     spread = f" ± {uncertainty * 1000:.2f} ms" if uncertainty else ""
     total = report["timing_s"]["total"]
-    print(f"time offset {offset * 1000:.2f} ms{spread}; deblurred {len(covered)} frame(s) with {cfg.method}", end="")
-    print(f" in {total:.0f} s")
+    print(f"gyro scale {gyro_scale:.3f}; time offset {offset * 1000:.2f} ms{spread}")
+    print(f"deblurred {len(covered)} frame(s) with {cfg.method} in {total:.0f} s")
     if consistency:
         for name, values in report["burst_consistency_mean"].items():
             print(f"burst consistency {name}: NCC {values['ncc']:.4f}, edge F {values['edge_f']:.4f}")

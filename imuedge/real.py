@@ -337,7 +337,8 @@ def estimate_gyro_scale(
     are: consecutive frames of a burst have similar blur.
 
     Args:
-        images: ``{frame index: (1, C, H, W)}``; pairs ``(i, i + 1)`` present in it are scored.
+        images: ``{frame index: (1, C, H, W)}``; pairs ``(i, i + 1)`` present in it, with both
+            reference times inside the log, are scored.
         log: gyroscope log in the camera frame.
         capture_frames: the frame timing.
         intrinsics: ``(3, 3)`` at the images' size.
@@ -351,11 +352,15 @@ def estimate_gyro_scale(
         (standard error of the per-pair best factors; 0.01 with one pair) and the whole curve.
     """
     indices = sorted(images)
-    pairs = [(a, a + 1) for a in indices if a + 1 in images]
-    if not pairs:
-        raise ValueError(f"estimate_gyro_scale needs two consecutive frames, got frames {indices}")
     height, width = next(iter(images.values())).shape[-2:]
     times = reference_times(capture_frames, indices, height, time_offset)
+
+    def covered(a: int, b: int) -> bool:
+        return bool(log.time[0] <= times[a] and times[b] <= log.time[-1])
+
+    pairs = [(a, a + 1) for a in indices if a + 1 in images and covered(a, a + 1)]
+    if not pairs:
+        raise ValueError(f"estimate_gyro_scale needs two consecutive frames inside the IMU log, got frames {indices}")
     greys = {index: grey(images[index]).float() for index in indices}
 
     def curve(candidates: np.ndarray) -> np.ndarray:

@@ -11,3 +11,9 @@ cy: 518.4131
 # experiments/results/real/README.md); z is negated in both of the best two, as a rear camera's is.
 axes: yxz
 readout_s: 0.0244944       # rolling shutter, first to last row
+# Measured, not from the source: the gyroscope registers consecutive frames of the burst best when
+# its rates are scaled by 1.27-1.31 (imuedge-deblur gyro_scale=auto; NCC of the overlap 0.911 at
+# 1.0, 0.969 at 1.3), i.e. the camera turns 1.3x more between frames than gyro x focal length
+# predict; the blur is then 1.3x longer too. Whether the focal length or the gyro gain is off,
+# the product is what the kernels need.
+gyro_scale: 1.3

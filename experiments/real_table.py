@@ -19,20 +19,29 @@ ORDER = ("tls", "wiener", "hl", "checkpoint")
 
 def table(results: Path) -> str:
     lines = ["# Real captures: burst consistency (issue 12)", ""]
-    lines += ["Written by `python experiments/real_table.py` from the `imuedge-deblur` reports in this folder",
-              "(`experiments/real_deblur.sh`). NCC of the overlap and edge F of consecutive frames, one registered",
-              "onto the other with the gyro rotation between their reference times; higher is more consistent.", ""]  # fmt: skip
+    lines += [
+        "Written by `python experiments/real_table.py` from the `imuedge-deblur` reports in this folder",
+        "(`experiments/real_deblur.sh`). NCC of the overlap and edge F of consecutive frames, one registered",
+        "onto the other with the gyro rotation between their reference times; higher is more consistent.",
+        "",
+    ]
     for capture in sorted(p for p in results.iterdir() if p.is_dir()):
         reports = {p.stem: json.loads(p.read_text()) for p in capture.glob("*.json")}
         if not reports:
             continue
         first = reports.get("tls") or next(iter(reports.values()))
+        spread = first["time_offset_uncertainty_s"]
+        offset = f"time offset {first['time_offset_s'] * 1000:.2f} ms"
+        offset += f" ± {spread * 1000:.2f} ms" if spread else ""
+        scale = f"gyro scale {first['gyro_scale']:.3f} ({first['gyro_scale_source']})"
+        frames = [frame["frame"] for frame in first["frames"]]
         lines += [f"## {capture.name}", ""]
-        lines += [f"time offset {first['time_offset_s'] * 1000:.2f} ms"
-                  + (f" ± {first['time_offset_uncertainty_s'] * 1000:.2f} ms" if first["time_offset_uncertainty_s"] else "")
-                  + f" ({first['time_offset_source']}), gyro scale {first['gyro_scale']:.3f} ({first['gyro_scale_source']}),"
-                  f" axes {first['axes']}, working size {first['working_size']}, tiles {first['grid']},"
-                  f" kernel support {first['kernel_size']} px, frames {[f['frame'] for f in first['frames']]}.", ""]  # fmt: skip
+        lines += [
+            f"{offset} ({first['time_offset_source']}), {scale}, axes {first['axes']}, working size "
+            f"{first['working_size']}, tiles {first['grid']}, kernel support {first['kernel_size']} px, "
+            f"frames {frames}.",
+            "",
+        ]
         rows = [["blurred", round(first["burst_consistency_mean"]["blurred"]["ncc"], 4),
                  round(first["burst_consistency_mean"]["blurred"]["edge_f"], 4), "", ""]]  # fmt: skip
         for method in sorted(reports, key=lambda m: ORDER.index(m) if m in ORDER else len(ORDER)):

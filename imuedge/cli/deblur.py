@@ -138,8 +138,9 @@ def run(cfg: DictConfig) -> dict:
             tile_size=int(cfg.offset_tile_size), kernel_size=int(cfg.kernel_size),
         )  # fmt: skip
         offset, uncertainty, offset_frames = estimate.time_offset, estimate.uncertainty, list(estimate.frames)
+        offset_curve = {"offsets_s": list(estimate.offsets), "scores": list(estimate.scores)}
     else:
-        offset, uncertainty, offset_frames = float(cfg.time_offset), None, []
+        offset, uncertainty, offset_frames, offset_curve = float(cfg.time_offset), None, [], None
     offset_seconds = time.perf_counter() - offset_started
 
     covered = []
@@ -197,9 +198,13 @@ def run(cfg: DictConfig) -> dict:
         "time_offset_uncertainty_s": uncertainty,
         "time_offset_source": "estimated" if str(cfg.time_offset) == "auto" else "given",
         "time_offset_frames": offset_frames,
+        "time_offset_curve": offset_curve,
         "gyro_scale": gyro_scale,
         "gyro_scale_uncertainty": None if scale_estimate is None else scale_estimate.uncertainty,
         "gyro_scale_source": scale_source,
+        "gyro_scale_curve": None
+        if scale_estimate is None
+        else {"scales": list(scale_estimate.scales), "ncc": list(scale_estimate.ncc)},
         "scale": float(cfg.scale),
         "working_size": list(size),
         "grid": list(grid),

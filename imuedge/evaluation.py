@@ -168,13 +168,18 @@ def _row_files(results_dir: Path) -> list[Path]:
     return [p for p in sorted(Path(results_dir).glob("*.json")) if not p.name.startswith(".")]
 
 
+def _cell(column: str, value: object) -> object:
+    # The sharp row's PSNR is infinite (stored as 100 dB, the 1e-10 MSE floor): "–" in the table.
+    return "–" if column == "PSNR" and isinstance(value, int | float) and value >= 100 else value
+
+
 def write_row(results_dir: Path, row: dict, summary: BenchmarkSummary) -> Path:
     """Store one method's row (and its curves) as ``<name>.json``; rebuild the folder's tables."""
     path = Path(results_dir) / f"{row['name']}.json"
     with atomic_path(path) as tmp:
         tmp.write_text(json.dumps({"row": row, "summary": summary_to_dict(summary)}, indent=1))
     rows = [json.loads(p.read_text())["row"] for p in _row_files(results_dir)]
-    lines = markdown_table(ROW_COLUMNS, ([r.get(c, "") for c in ROW_COLUMNS] for r in rows))
+    lines = markdown_table(ROW_COLUMNS, ([_cell(c, r.get(c, "")) for c in ROW_COLUMNS] for r in rows))
     with atomic_path(Path(results_dir) / "results.md") as tmp:
         tmp.write_text("\n".join(lines) + "\n")
     with atomic_path(Path(results_dir) / "results.csv") as tmp:

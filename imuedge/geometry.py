@@ -174,8 +174,12 @@ def _check_trace(
     check_choice("integration", integration, INTEGRATION_METHODS)
     steps = timestamps[:, 1:] - timestamps[:, :-1]
     if not bool((steps > 0).all()):
-        item = int((steps <= 0).any(dim=1).nonzero()[0])
-        raise ValueError(f"timestamps must be strictly increasing; item {item} is not")
+        item, sample = (int(v) for v in (steps <= 0).nonzero()[0])
+        later, earlier = float(timestamps[item, sample + 1]), float(timestamps[item, sample])
+        raise ValueError(
+            f"timestamps must be strictly increasing; batch item {item}: sample {sample + 1} ({later} s) "
+            f"is not after sample {sample} ({earlier} s)"
+        )
     if not bool((exposure[:, 1] > exposure[:, 0]).all()):
         item = int((exposure[:, 1] <= exposure[:, 0]).nonzero()[0])
         raise ValueError(

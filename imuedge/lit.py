@@ -76,6 +76,27 @@ def module_class(family: str) -> type[DeblurModule]:
     return getattr(importlib.import_module(module_name), class_name)
 
 
+def read_checkpoint(checkpoint: str | Path) -> dict[str, Any]:
+    """The stored dictionary of a checkpoint file, or a one-line ``ValueError`` saying it is not one.
+
+    A truncated download or a text file named ``.ckpt`` makes ``torch.load`` fail with advice about
+    zip serialisation that does not apply; this names the file and what it holds instead.
+    """
+    path = Path(checkpoint)
+    if not path.is_file():
+        raise FileNotFoundError(f"checkpoint {str(path)!r} is not an existing .ckpt file")
+    try:
+        stored = torch.load(path, map_location="cpu", weights_only=True, mmap=True)
+    except Exception as error:  # torch raises RuntimeError, UnpicklingError, EOFError, … for a bad file
+        raise ValueError(
+            f"checkpoint {str(path)!r} is not a readable PyTorch checkpoint ({type(error).__name__}); "
+            "is it a complete .ckpt written by imuedge-train?"
+        ) from None
+    if not isinstance(stored, dict) or "state_dict" not in stored:
+        raise ValueError(f"checkpoint {str(path)!r} holds no state_dict: not an imuedge-train checkpoint")
+    return stored
+
+
 def load_module(checkpoint: str | Path, map_location: str | torch.device = "cpu", **hparams: Any) -> DeblurModule:
     """Reload any ``imuedge-train`` checkpoint as its own LightningModule class, in eval mode.
 
@@ -86,7 +107,7 @@ def load_module(checkpoint: str | Path, map_location: str | torch.device = "cpu"
     path = Path(checkpoint)
     if not path.is_file():
         raise FileNotFoundError(f"checkpoint {str(path)!r} is not an existing .ckpt file")
-    stored = torch.load(path, map_location="cpu", weights_only=True, mmap=True)
+    stored = read_checkpoint(path)
     family = stored.get(_FAMILY_KEY, "tls")
     return module_class(family).load_from_checkpoint(path, map_location=map_location, **hparams).eval()
 

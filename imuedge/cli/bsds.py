@@ -17,6 +17,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from imuedge.cli.errors import OneLineParser
+
 
 def _default_workers() -> int:
     try:
@@ -26,7 +28,7 @@ def _default_workers() -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="imuedge-bsds",
         description="BSDS500 boundary benchmark (ODS, OIS, AP, R50) of a folder of edge maps, "
         "faithful to the original MATLAB benchmark.",

@@ -21,6 +21,7 @@ from rich.console import Console
 from rich.progress import track
 from rich.table import Table
 
+from imuedge.cli.errors import exit_on_usage_error
 from imuedge.geometry import imu_to_homographies, pinhole_intrinsics, project_points
 from imuedge.imu.simulator import IMUConfig, simulate_trace
 from imuedge.io import atomic_path
@@ -181,6 +182,7 @@ def run(cfg: DictConfig) -> Path:
 
 
 @hydra.main(version_base="1.3", config_path="pkg://imuedge.conf", config_name="data_stats")
+@exit_on_usage_error("imuedge-data-stats")
 def main(cfg: DictConfig) -> None:
     run(cfg)
 

@@ -29,6 +29,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from rich.progress import track
 
+from imuedge.cli.errors import exit_on_usage_error
 from imuedge.edges import CannyEdgeHead
 from imuedge.imu.io import check_coverage, exposure_window, load_capture, remap_axes
 from imuedge.io import atomic_path
@@ -237,6 +238,7 @@ def run(cfg: DictConfig) -> dict:
 
 
 @hydra.main(version_base="1.3", config_path="pkg://imuedge.conf", config_name="deblur")
+@exit_on_usage_error("imuedge-deblur")
 def main(cfg: DictConfig) -> None:
     run(cfg)
 

@@ -22,6 +22,7 @@ from imuedge import (
     kernel_from_homographies,
     pinhole_intrinsics,
 )
+from imuedge.cli.errors import exit_on_usage_error
 from imuedge.data.deadleaves import dead_leaves
 from imuedge.geometry import project_points
 from imuedge.io import atomic_path
@@ -117,6 +118,7 @@ def run_demo(cfg: DictConfig) -> Path:
 
 
 @hydra.main(version_base="1.3", config_path="pkg://imuedge.conf", config_name="demo")
+@exit_on_usage_error("imuedge-demo")
 def main(cfg: DictConfig) -> None:
     output = run_demo(cfg)
     print(f"wrote {output}")

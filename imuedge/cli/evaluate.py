@@ -15,6 +15,7 @@ import numpy as np
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
+from imuedge.cli.errors import exit_on_usage_error
 from imuedge.data.synthetic import SyntheticBlurDataset
 from imuedge.evaluation import evaluate_method, load_summaries, make_method, result_row, write_row
 from imuedge.io import atomic_path
@@ -69,6 +70,7 @@ def run(cfg: DictConfig) -> dict:
 
 
 @hydra.main(version_base="1.3", config_path="pkg://imuedge.conf", config_name="eval")
+@exit_on_usage_error("imuedge-eval")
 def main(cfg: DictConfig) -> None:
     run(cfg)
 

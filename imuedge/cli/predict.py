@@ -11,7 +11,6 @@ output) and ``<name>_edge_probability.png`` into ``--out``, atomically. The kern
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import cv2
@@ -19,6 +18,7 @@ import numpy as np
 import torch
 from rich.progress import track
 
+from imuedge.cli.errors import OneLineParser
 from imuedge.io import atomic_path
 from imuedge.lit import load_module
 
@@ -41,6 +41,8 @@ def _read_kernel(path: Path) -> np.ndarray:
     kernel = np.load(path).astype(np.float32)
     if kernel.ndim != 2 or kernel.shape[0] != kernel.shape[1] or kernel.shape[0] % 2 == 0:
         raise ValueError(f"kernel file {path} must hold a square 2-D array of odd size, got {kernel.shape}")
+    if not np.isfinite(kernel).all():
+        raise ValueError(f"kernel file {path} holds {int((~np.isfinite(kernel)).sum())} NaN/Inf value(s)")
     if kernel.min() < 0 or kernel.sum() <= 0:
         raise ValueError(f"kernel file {path} must be non-negative with a positive sum")
     return kernel / kernel.sum()
@@ -64,6 +66,11 @@ def predict_folder(ckpt: Path, images: Path, kernels: Path, out: Path, device: s
     for path in track(files, description="deblurring"):
         blurred = torch.from_numpy(_read_gray(path))[None, None].to(device)
         kernel = torch.from_numpy(_read_kernel(kernels / f"{path.stem}.npy"))[None, None].to(device)
+        if kernel.shape[-1] > min(blurred.shape[-2:]):
+            raise ValueError(
+                f"kernel file {kernels / f'{path.stem}.npy'} is {kernel.shape[-1]} px wide, larger than its image "
+                f"{path} ({blurred.shape[-1]}x{blurred.shape[-2]} px)"
+            )
         with torch.no_grad():
             result = module.predict_step({"blurred": blurred, "kernel": kernel}, 0)
         _write(out / f"{path.stem}_deblurred.png", result["deblurred"])
@@ -74,7 +81,7 @@ def predict_folder(ckpt: Path, images: Path, kernels: Path, out: Path, device: s
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="imuedge-predict", description=__doc__.split("\n\n")[0])
+    parser = OneLineParser(prog="imuedge-predict", description=__doc__.split("\n\n")[0])
     parser.add_argument("--ckpt", type=Path, required=True, help="an imuedge-train checkpoint (.ckpt), any method")
     parser.add_argument("--images", type=Path, required=True, help="folder of blurred images")
     parser.add_argument("--kernels", type=Path, required=True, help="folder of <name>.npy kernels")

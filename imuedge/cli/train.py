@@ -21,6 +21,7 @@ from hydra.types import RunMode
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
+from imuedge.cli.errors import exit_on_usage_error
 from imuedge.io import atomic_path
 from imuedge.lit import DeblurEdgeModule, DeblurModule, module_class
 
@@ -126,6 +127,7 @@ def train(cfg: DictConfig) -> dict:
 
 
 @hydra.main(version_base="1.3", config_path="pkg://imuedge.conf", config_name="train")
+@exit_on_usage_error("imuedge-train")
 def main(cfg: DictConfig) -> float | None:
     result = train(cfg)
     return result.get("test", {}).get("test/loss")  # for Hydra sweepers that optimise a value

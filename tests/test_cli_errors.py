@@ -1,0 +1,96 @@
+"""Bad input to the console commands: one line naming the file or argument, exit 2, nothing written."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from imuedge.evaluation import _cell
+from imuedge.geometry import imu_to_poses
+from imuedge.imu import constant_motion_trace
+from imuedge.lit import read_checkpoint
+from imuedge.zoo import checkpoint_path
+
+BIN = Path(sys.executable).parent
+
+
+def _run(command: str, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([str(BIN / command), *args], capture_output=True, text=True, timeout=120)
+
+
+def _assert_usage_error(result: subprocess.CompletedProcess, *names: str) -> None:
+    assert result.returncode == 2, result.stderr
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert "Traceback" not in result.stderr
+    assert len(lines) == 1 and lines[0].startswith("imuedge-"), result.stderr
+    for name in names:
+        assert name in lines[0]
+
+
+@pytest.fixture
+def predict_inputs(tmp_path):
+    images, kernels, out = tmp_path / "images", tmp_path / "kernels", tmp_path / "out"
+    images.mkdir()
+    kernels.mkdir()
+    cv2.imwrite(str(images / "a.png"), np.full((32, 32), 128, np.uint8))
+    return images, kernels, out
+
+
+@pytest.mark.parametrize(
+    ("kernel", "message"),
+    [
+        (np.full((5, 5), np.nan), "NaN/Inf"),
+        (np.full((41, 41), 1.0), "larger than its image"),
+        (np.full((4, 4), 1.0), "odd size"),
+        (-np.ones((3, 3)), "non-negative"),
+    ],
+)
+def test_predict_refuses_bad_kernels_and_writes_nothing(predict_inputs, kernel, message):
+    images, kernels, out = predict_inputs
+    np.save(kernels / "a.npy", kernel)
+    result = _run("imuedge-predict", "--ckpt", str(checkpoint_path("small")), "--images", str(images),
+                  "--kernels", str(kernels), "--out", str(out))  # fmt: skip
+    _assert_usage_error(result, "a.npy", message)
+    assert not out.exists() or not list(out.iterdir())
+
+
+def test_corrupted_checkpoint_is_named_in_one_line(tmp_path, predict_inputs):
+    images, kernels, out = predict_inputs
+    np.save(kernels / "a.npy", np.ones((3, 3)))
+    bad = tmp_path / "bad.ckpt"
+    bad.write_text("not a checkpoint")
+    with pytest.raises(ValueError, match="bad.ckpt' is not a readable PyTorch checkpoint"):
+        read_checkpoint(bad)
+    result = _run("imuedge-predict", "--ckpt", str(bad), "--images", str(images), "--kernels", str(kernels),
+                  "--out", str(out))  # fmt: skip
+    _assert_usage_error(result, "bad.ckpt", "not a readable PyTorch checkpoint")
+    result = _run("imuedge-eval", "method=checkpoint", f"checkpoint={bad}", "limit=1", f"results_dir={tmp_path / 'r'}")
+    _assert_usage_error(result, "bad.ckpt")
+    assert not (tmp_path / "r").exists()
+
+
+def test_eval_and_deblur_missing_paths(tmp_path):
+    result = _run("imuedge-eval", "method=checkpoint", f"checkpoint={tmp_path / 'none.ckpt'}", "limit=1")
+    _assert_usage_error(result, "none.ckpt")
+    result = _run("imuedge-deblur", f"input={tmp_path / 'nothing'}", f"calibration={tmp_path / 'c.yaml'}",
+                  f"out={tmp_path / 'out'}")  # fmt: skip
+    _assert_usage_error(result, "c.yaml")
+    assert not (tmp_path / "out").exists()
+
+
+def test_timestamp_error_names_batch_item_and_sample():
+    trace = constant_motion_trace(0.05, batch_size=2)
+    trace["timestamps"][1, 4] = trace["timestamps"][1, 3]
+    with pytest.raises(ValueError, match=r"batch item 1: sample 4 \(.* s\) is not after sample 3"):
+        imu_to_poses(**trace)
+
+
+def test_sharp_row_psnr_shows_a_dash():
+    assert _cell("PSNR", 100.0) == "–" and _cell("PSNR", 20.5) == 20.5 and _cell("ODS", 100) == 100
+    assert torch.isfinite(torch.tensor(1.0))

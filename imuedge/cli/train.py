@@ -21,6 +21,7 @@ from hydra.types import RunMode
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
+from imuedge.cli.console import print_training_summary, quiet_third_party
 from imuedge.cli.errors import exit_on_usage_error
 from imuedge.io import atomic_path
 from imuedge.lit import DeblurEdgeModule, DeblurModule, module_class
@@ -122,13 +123,14 @@ def train(cfg: DictConfig) -> dict:
     if trainer.is_global_zero:
         with atomic_path(output / "metrics.json") as tmp:
             tmp.write_text(json.dumps(result, indent=2) + "\n")
-        print(f"run folder: {output}\nmetrics: {output / 'metrics.json'}\ncheckpoint: {best or 'none'}")
+        print_training_summary(result, output, best)
     return result
 
 
 @hydra.main(version_base="1.3", config_path="pkg://imuedge.conf", config_name="train")
 @exit_on_usage_error("imuedge-train")
 def main(cfg: DictConfig) -> float | None:
+    quiet_third_party()
     result = train(cfg)
     return result.get("test", {}).get("test/loss")  # for Hydra sweepers that optimise a value
 

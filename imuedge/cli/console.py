@@ -1,0 +1,52 @@
+"""What the commands print: a short summary table, and no third-party noise.
+
+Lightning prints an advertisement for its cloud logger on every ``Trainer``, and the PyTorch it
+runs on warns about a deprecated pytree class that Lightning still uses. Neither concerns an
+imuedge user; :func:`quiet_third_party` drops exactly those two (nothing else), in the commands
+only, so library users keep every warning.
+"""
+
+from __future__ import annotations
+
+import logging
+import warnings
+from collections.abc import Mapping
+
+from rich.console import Console
+from rich.table import Table
+
+_ADVERTISEMENT = "💡 Tip:"
+_DEPRECATED_PYTREE = r".*LeafSpec.* is deprecated"
+
+
+class _DropAdvertisement(logging.Filter):
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not str(record.getMessage()).startswith(_ADVERTISEMENT)
+
+
+def quiet_third_party() -> None:
+    """Silence Lightning's logger advertisement and the pytree deprecation warning (idempotent)."""
+    warnings.filterwarnings("ignore", message=_DEPRECATED_PYTREE)
+    for name in ("lightning.pytorch.utilities.rank_zero", "lightning.fabric.utilities.rank_zero"):
+        logger = logging.getLogger(name)
+        if not any(isinstance(f, _DropAdvertisement) for f in logger.filters):
+            logger.addFilter(_DropAdvertisement())
+
+
+def training_summary(result: Mapping) -> Table:
+    """The end-of-run table: PSNR and edge F of the model and of its blurred input, val and test."""
+    table = Table(title="imuedge-train", show_edge=False)
+    for column in ("split", "PSNR (dB)", "blurred PSNR", "edge F", "blurred edge F"):
+        table.add_column(column, justify="right" if column != "split" else "left")
+    for split, metrics in (("val", result.get("fit", {})), ("test", result.get("test", {}))):
+        if not metrics:
+            continue
+        cells = [metrics.get(f"{split}/{key}") for key in ("psnr", "psnr_blurred", "edge_f", "edge_f_blurred")]
+        table.add_row(split, *("–" if v is None else f"{v:.2f}" if i < 2 else f"{v:.3f}" for i, v in enumerate(cells)))
+    return table
+
+
+def print_training_summary(result: Mapping, output: object, checkpoint: str) -> None:
+    console = Console()
+    console.print(training_summary(result))
+    console.print(f"run folder: {output}\nmetrics: {output}/metrics.json\ncheckpoint: {checkpoint or 'none'}")

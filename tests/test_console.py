@@ -1,0 +1,35 @@
+"""Console output of the commands: the summary table, and the third-party lines that are dropped."""
+
+from __future__ import annotations
+
+import logging
+import warnings
+
+from rich.console import Console
+
+from imuedge.cli.console import quiet_third_party, training_summary
+
+
+def test_advertisement_and_pytree_deprecation_are_dropped_but_nothing_else(caplog):
+    quiet_third_party()
+    logger = logging.getLogger("lightning.pytorch.utilities.rank_zero")
+    with caplog.at_level(logging.INFO, logger=logger.name):
+        logger.info("💡 Tip: For seamless cloud logging, try installing litlogger")
+        logger.info("GPU available: False, used: False")
+    assert [r.getMessage() for r in caplog.records] == ["GPU available: False, used: False"]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("default")
+        quiet_third_party()  # after simplefilter: the filter is inserted in front again
+        warnings.warn("`isinstance(treespec, LeafSpec)` is deprecated, use ...", FutureWarning, stacklevel=1)
+        warnings.warn("something else", FutureWarning, stacklevel=1)
+    assert [str(w.message) for w in caught] == ["something else"]
+
+
+def test_training_summary_shows_model_and_blurred_rows():
+    result = {"fit": {"val/psnr": 21.234, "val/psnr_blurred": 20.0, "val/edge_f": 0.5, "val/edge_f_blurred": 0.4},
+              "test": {"test/psnr": 22.0, "test/psnr_blurred": 20.5}}  # fmt: skip
+    console = Console(record=True, width=100)
+    console.print(training_summary(result))
+    text = console.export_text()
+    assert "21.23" in text and "20.00" in text and "0.500" in text and "22.00" in text
+    assert "–" in text  # test edge F missing

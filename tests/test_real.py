@@ -199,3 +199,32 @@ def test_gyro_scale_of_a_synthetic_burst_is_recovered():
     assert estimate.pairs == ((0, 1), (1, 2)) and len(estimate.scales) == len(estimate.ncc)
     with pytest.raises(ValueError, match="two consecutive frames"):
         estimate_gyro_scale({0: images[0], 2: images[2]}, log, frames, k, 0.0)
+
+
+def test_deblur_command_on_one_photo_with_a_csv_log(tmp_path):
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    rows = ["t,gx,gy,gz"] + [
+        f"{int(line.split()[1]) * 1e-9:.9f},{line.split()[2]},{line.split()[3]},{line.split()[4]}"
+        for line in (capture / "imu" / "imu.txt").read_text().splitlines()
+    ]
+    log = tmp_path / "log.csv"
+    log.write_text("\n".join(rows) + "\n")
+    start = int((capture / "images" / "images.txt").read_text().split()[0]) * 1e-9
+    out = tmp_path / "out"
+    photo = capture / "images" / "0001.png"
+    report = deblur_cli.run(
+        _deblur_cfg(
+            photo,
+            calibration,
+            out,
+            "method=wiener",
+            f"imu_log={log}",
+            f"frame_start_s={start}",
+            f"exposure_s={EXPOSURE}",
+            f"time_offset={OFFSET}",
+        )  # fmt: skip
+    )
+    assert [frame["file"] for frame in report["frames"]] == ["0001.png"] and report["burst_consistency"] == []
+    assert (out / "0001_deblurred.png").is_file()
+    with pytest.raises(ValueError, match="is a photo: it needs frame_start_s=, exposure_s="):
+        deblur_cli.run(_deblur_cfg(photo, calibration, out, f"imu_log={log}"))

@@ -4,8 +4,11 @@
         time_offset=auto method=tls out=outputs/shield
 
 ``input`` is a capture folder (:func:`imuedge.imu.io.load_capture`: the DeepGyro or the MARS
-logger layout); ``calibration`` a device file (:class:`imuedge.real.Calibration`). The camera–IMU
-time offset is estimated from the frames (``time_offset=auto``) or given in seconds, and so may
+logger layout) or one photo with ``imu_log=<file>`` (``.gcsv``, Android ``.txt`` or CSV; not
+``imu=``, which is the simulator's config group), ``frame_start_s=`` (first row's exposure start,
+camera clock) and ``exposure_s=``;
+``calibration`` a device file (:class:`imuedge.real.Calibration`). The camera–IMU time offset is
+estimated from the frames (``time_offset=auto``) or given in seconds, and so may
 a gain error of the gyroscope (``gyro_scale=auto``: :func:`imuedge.real.estimate_gyro_scale`).
 Every frame the IMU log covers is deblurred in tiles at ``scale`` (rolling shutter: each tile has
 its own kernel; the method deblurs the luminance, a Wiener filter the colour differences) and
@@ -31,7 +34,7 @@ from rich.progress import track
 
 from imuedge.cli.errors import exit_on_usage_error
 from imuedge.edges import CannyEdgeHead
-from imuedge.imu.io import check_coverage, exposure_window, load_capture, remap_axes
+from imuedge.imu.io import check_coverage, exposure_window, load_capture, load_photo, read_log, remap_axes
 from imuedge.io import atomic_path
 from imuedge.real import (
     Calibration,
@@ -98,10 +101,23 @@ def _kernel_extent(kernels: torch.Tensor) -> float:
     return float(max(extents))
 
 
+def _load_input(cfg: DictConfig, calibration: Calibration):
+    # A capture folder, or one photo with imu_log=<file>, frame_start_s= and exposure_s=.
+    source = Path(str(cfg.input))
+    if source.is_file():
+        missing = [key for key in ("imu_log", "frame_start_s", "exposure_s") if cfg.get(key) is None]
+        if missing:
+            raise ValueError(f"input={source} is a photo: it needs {', '.join(f'{k}=' for k in missing)} as well")
+        units = cfg.imu_units
+        log = read_log(cfg.imu_log, units.time, units.gyro, units.accel)
+        return load_photo(source, log, float(cfg.frame_start_s), float(cfg.exposure_s), calibration.readout_s or 0.0)
+    return load_capture(source, readout=calibration.readout_s)
+
+
 def run(cfg: DictConfig) -> dict:
     started = time.perf_counter()
     calibration = Calibration.from_yaml(cfg.calibration)
-    capture = load_capture(cfg.input, readout=calibration.readout_s)
+    capture = _load_input(cfg, calibration)
     sensor_log = remap_axes(capture.imu, calibration.axis_matrix())
     out = Path(cfg.out)
     grid = tuple(int(v) for v in cfg.grid)

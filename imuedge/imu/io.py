@@ -29,7 +29,8 @@ Layouts read by :func:`load_capture`:
   exposure and readout in ns per frame) + ``gyro_accel.csv``.
 
 and single logs: :func:`read_gcsv` (Gyroflow's ``.gcsv``) and :func:`read_imu_csv` (a plain
-``t, gx, gy, gz[, ax, ay, az]`` CSV with unit options).
+``t, gx, gy, gz[, ax, ay, az]`` CSV with unit options), or either by suffix with :func:`read_log`;
+:func:`load_photo` makes a one-frame capture of a photo, its log and its exposure timing.
 """
 
 from __future__ import annotations
@@ -466,6 +467,42 @@ def load_capture(folder: str | os.PathLike, readout: float | None = None) -> Cap
         imu = read_imu_csv(folder / "gyro_accel.csv", time_unit="ns")
         images = _images(folder / "video_frames")
     return Capture(images, frames, imu, layout)
+
+
+def read_log(path: str | os.PathLike, time_unit: str = "s", gyro_unit: str = "rad/s",
+             accel_unit: str = "m/s^2") -> IMULog:  # fmt: skip
+    """Any single log file by its suffix: ``.gcsv`` (Gyroflow), ``.txt`` (Android events), else CSV.
+
+    The units apply to the plain CSV only (the other formats carry their own).
+    """
+    path = _path(path, "IMU log")
+    if path.suffix.lower() == ".gcsv":
+        return read_gcsv(path)[0]
+    if path.suffix.lower() == ".txt":
+        return read_android_events(path)
+    return read_imu_csv(path, time_unit, gyro_unit, accel_unit)
+
+
+def load_photo(
+    photo: str | os.PathLike,
+    log: IMULog,
+    frame_start: float,
+    exposure: float,
+    readout: float = 0.0,
+) -> Capture:
+    """A single photo and its log as a one-frame :class:`Capture` (layout ``"photo"``).
+
+    Args:
+        photo: the image file.
+        log: its IMU log (:func:`read_log`).
+        frame_start: exposure start of the first row, seconds on the camera clock.
+        exposure: exposure time, seconds.
+        readout: rolling-shutter readout, seconds (0: global shutter).
+    """
+    photo = _path(photo, "photo")
+    if photo.suffix.lower() not in (".jpg", ".jpeg", ".png"):
+        raise ValueError(f"photo {photo} must be a .jpg/.jpeg/.png image")
+    return Capture((photo,), FrameTimes([frame_start], exposure, readout), log, "photo")
 
 
 def exposure_window(

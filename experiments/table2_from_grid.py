@@ -1,0 +1,55 @@
+"""Pick each method's learning rate from the validation grid and print its Table 2 test-row command.
+
+    python experiments/table2_from_grid.py [experiments/results/lr_grid/bsds500_val]
+
+Reads the ``grid_<method>_lr<lr>.json`` rows written by ``experiments/lr_grid_bsds_cpu.sh`` and,
+for every method with all its grid rows, prints one line: the method, the chosen lr (best
+validation ODS; ties go to the larger OIS) and the ``experiments/table2_bsds_cpu.sh`` command of
+its 30-minute test row. ``--run`` writes nothing else; the shell runs the lines.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+from pathlib import Path
+
+#: The overrides of each method's row (ours: the loss=all configuration of the grid).
+ROWS = {
+    "ours_all": "loss=all loss.edge_head.soft=gradient loss.balance=true loss.tolerance=2 loss.image_weight=1000.0 "
+    "+model.overrides.learn_lambdas=true +model.overrides.padding=64 +model.overrides.lambdas=[2.0,0.5] "
+    "data.recenter_kernel=true",
+    "fdn": "model=fdn",
+    "deblurgan_v2": "model=deblurgan_v2",
+    "ircnn": "model=ircnn",
+}
+GRID = ("1e-4", "3e-4", "1e-3")
+
+
+def choose(results: Path) -> dict[str, tuple[str, float]]:
+    scores: dict[str, dict[str, tuple[float, float]]] = {}
+    for path in results.glob("grid_*.json"):
+        match = re.fullmatch(r"grid_(.+)_lr(.+)\.json", path.name)
+        if match:
+            row = json.loads(path.read_text())["row"]
+            scores.setdefault(match[1], {})[match[2]] = (row["ODS"], row["OIS"])
+    chosen = {}
+    for method, by_lr in scores.items():
+        if set(by_lr) >= set(GRID):
+            lr = max(GRID, key=lambda value: by_lr[value])
+            chosen[method] = (lr, by_lr[lr][0])
+    return chosen
+
+
+def main() -> None:
+    results = Path(sys.argv[1] if len(sys.argv) > 1 else "experiments/results/lr_grid/bsds500_val")
+    chosen = choose(results)
+    for method in sorted(chosen, key=lambda name: list(ROWS).index(name) if name in ROWS else len(ROWS)):
+        lr, ods = chosen[method]
+        print(f"# {method}: lr {lr} (val ODS {ods})")
+        print(f"experiments/table2_bsds_cpu.sh {method} test 30 '~callbacks.progress' model.lr={lr} {ROWS[method]}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,7 +1,7 @@
 """``imuedge-deblur``: deblur real photos with the camera's own gyroscope log.
 
     imuedge-deblur input=../shared/real/deepgyro-shield calibration=experiments/real/deepgyro_shield.yaml \\
-        time_offset=auto method=tls out=outputs/shield
+        time_offset=auto method=tls kernel_size=201 out=outputs/shield
 
 ``input`` is a capture folder (:func:`imuedge.imu.io.load_capture`: the DeepGyro or the MARS
 logger layout) or one photo with ``imu_log=<file>`` (``.gcsv``, Android ``.txt`` or CSV; not

@@ -80,7 +80,11 @@ def test_eval_and_deblur_missing_paths(tmp_path):
     _assert_usage_error(result, "none.ckpt")
     result = _run("imuedge-deblur", f"input={tmp_path / 'nothing'}", f"calibration={tmp_path / 'c.yaml'}",
                   f"out={tmp_path / 'out'}")  # fmt: skip
-    _assert_usage_error(result, "c.yaml")
+    _assert_usage_error(result, "input=", "nothing", "no such capture folder")
+    (tmp_path / "capture").mkdir()
+    result = _run("imuedge-deblur", f"input={tmp_path / 'capture'}", f"calibration={tmp_path / 'c.yaml'}",
+                  f"out={tmp_path / 'out'}")  # fmt: skip
+    _assert_usage_error(result, "calibration file", "c.yaml")
     assert not (tmp_path / "out").exists()
 
 
@@ -94,3 +98,31 @@ def test_timestamp_error_names_batch_item_and_sample():
 def test_sharp_row_psnr_shows_a_dash():
     assert _cell("PSNR", 100.0) == "–" and _cell("PSNR", 20.5) == 20.5 and _cell("ODS", 100) == 100
     assert torch.isfinite(torch.tensor(1.0))
+
+
+def _best_wall_time(argv: list[str], repeats: int = 2) -> float:
+    import time
+
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        subprocess.run(argv, capture_output=True, timeout=120)
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["imuedge-predict", "--ckpt", "/nonexistent.ckpt", "--images", "/x", "--kernels", "/y", "--out", "/z"],
+        ["imuedge-eval", "method=checkpoint", "checkpoint=/nonexistent.ckpt"],
+        ["imuedge-deblur", "input=/nonexistent", "calibration=/nonexistent.yaml", "out=/tmp/never"],
+        ["imuedge-bsds", "--pred", "/nonexistent", "--gt", "/nonexistent"],
+    ],
+)
+def test_usage_errors_come_back_fast(argv):
+    # Against `python -c pass` in the same run (the machines are noisy): within 1.5 s of it, so the
+    # command checks its arguments before it imports torch.
+    baseline = _best_wall_time([sys.executable, "-c", "pass"])
+    elapsed = _best_wall_time([str(BIN / argv[0]), *argv[1:]])
+    assert elapsed - baseline < 1.5, f"{argv[0]} took {elapsed:.2f} s (python -c pass: {baseline:.2f} s)"

@@ -1,0 +1,232 @@
+"""The work of ``imuedge-deblur`` (:mod:`imuedge.cli.deblur`), imported only once its inputs are checked."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+from rich.progress import track
+
+from imuedge.edges import CannyEdgeHead
+from imuedge.imu.io import check_coverage, exposure_window, load_capture, load_photo, read_log, remap_axes
+from imuedge.io import atomic_path
+from imuedge.real import (
+    Calibration,
+    burst_consistency,
+    deblur_frame,
+    estimate_gyro_scale,
+    frame_homography,
+    frame_kernels,
+    grey,
+    make_restorer,
+    read_frame,
+    reference_times,
+    scale_rates,
+)
+from imuedge.time_offset import estimate_time_offset
+
+
+def _write_image(path: Path, image: np.ndarray) -> None:
+    # image: (H, W) or (H, W, 3) RGB in [0, 1]
+    array = (np.clip(image, 0, 1) * 255).round().astype(np.uint8)
+    if array.ndim == 3:
+        array = cv2.cvtColor(array, cv2.COLOR_RGB2BGR)
+    with atomic_path(path) as tmp:
+        if not cv2.imwrite(str(tmp), array):
+            raise OSError(f"could not write {path}")
+
+
+def _rgb(image: torch.Tensor) -> np.ndarray:
+    return image[0].permute(1, 2, 0).float().numpy()
+
+
+def kernels_on_photo(photo: np.ndarray, kernels: torch.Tensor, centres: np.ndarray) -> np.ndarray:
+    """The photo darkened, with each tile's kernel drawn in green at its tile centre."""
+    canvas = 0.5 * photo.copy()
+    height, width = canvas.shape[:2]
+    size = kernels.shape[-1]
+    for kernel, (x, y) in zip(kernels.reshape(-1, size, size), centres.reshape(-1, 2), strict=True):
+        k = (kernel / kernel.max().clamp_min(1e-12)).sqrt().numpy()  # sqrt: faint tails stay visible
+        top, left = int(round(y)) - size // 2, int(round(x)) - size // 2
+        y0, x0 = max(top, 0), max(left, 0)
+        y1, x1 = min(top + size, height), min(left + size, width)
+        patch = k[y0 - top : y1 - top, x0 - left : x1 - left]
+        canvas[y0:y1, x0:x1, 1] = np.maximum(canvas[y0:y1, x0:x1, 1], patch)
+    return canvas
+
+
+def _panel(columns: list[tuple[str, np.ndarray]]) -> np.ndarray:
+    tiles = []
+    for title, image in columns:
+        image = np.repeat(image[..., None], 3, axis=2) if image.ndim == 2 else image
+        tile = (np.clip(image, 0, 1) * 255).astype(np.uint8).copy()
+        scale = max(tile.shape[0] / 540, 0.5)
+        cv2.putText(tile, title, (10, int(30 * scale)), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 0), 2)
+        tiles.append(tile)
+    return np.concatenate(tiles, axis=1).astype(np.float32) / 255.0
+
+
+def _kernel_extent(kernels: torch.Tensor) -> float:
+    # Largest side of the bounding box of the kernel mass above 1 % of its peak, pixels.
+    extents = []
+    for kernel in kernels.reshape(-1, kernels.shape[-2], kernels.shape[-1]):
+        ys, xs = torch.nonzero(kernel > 0.01 * kernel.max(), as_tuple=True)
+        extents.append(max(int(ys.max() - ys.min()), int(xs.max() - xs.min())) + 1)
+    return float(max(extents))
+
+
+def _load_input(cfg: DictConfig, calibration: Calibration):
+    # A capture folder, or one photo with imu_log=<file>, frame_start_s= and exposure_s=.
+    source = Path(str(cfg.input))
+    if source.is_file():
+        missing = [key for key in ("imu_log", "frame_start_s", "exposure_s") if cfg.get(key) is None]
+        if missing:
+            raise ValueError(f"input={source} is a photo: it needs {', '.join(f'{k}=' for k in missing)} as well")
+        units = cfg.imu_units
+        log = read_log(cfg.imu_log, units.time, units.gyro, units.accel)
+        return load_photo(source, log, float(cfg.frame_start_s), float(cfg.exposure_s), calibration.readout_s or 0.0)
+    return load_capture(source, readout=calibration.readout_s)
+
+
+def run(cfg: DictConfig) -> dict:
+    started = time.perf_counter()
+    calibration = Calibration.from_yaml(cfg.calibration)
+    capture = _load_input(cfg, calibration)
+    sensor_log = remap_axes(capture.imu, calibration.axis_matrix())
+    out = Path(cfg.out)
+    grid = tuple(int(v) for v in cfg.grid)
+    restore = make_restorer(
+        cfg.method, OmegaConf.to_container(cfg.options, resolve=True).get(cfg.method, {}), cfg.checkpoint,
+        max_kernel=int(cfg.kernel_size),
+    )  # fmt: skip
+    # The colour-difference channels: a Wiener filter for every deblurring method (blurred: none).
+    chroma = restore if cfg.method == "blurred" else make_restorer("wiener", {"nsr": float(cfg.chroma_nsr)})
+    frames_wanted = list(range(len(capture.frames))) if cfg.frames is None else [int(i) for i in cfg.frames]
+    images = {index: read_frame(capture.images[index], float(cfg.scale)) for index in frames_wanted}
+    size = tuple(next(iter(images.values())).shape[-2:])
+    intrinsics = calibration.intrinsics(size)
+    height = size[0]
+
+    # Gyro scale first: the registration of consecutive frames hardly depends on the offset (it is
+    # scored at the given offset, or the middle of the search range).
+    scale_started = time.perf_counter()
+    scale_estimate = None
+    if str(cfg.gyro_scale) == "auto":
+        probe = float(cfg.time_offset) if str(cfg.time_offset) != "auto" else float(np.mean(cfg.offset_search))
+        scale_estimate = estimate_gyro_scale(images, sensor_log, capture.frames, intrinsics, probe)
+        gyro_scale = scale_estimate.gyro_scale
+    else:
+        gyro_scale = calibration.gyro_scale if cfg.gyro_scale is None else float(cfg.gyro_scale)
+    log = scale_rates(sensor_log, gyro_scale)
+    scale_source = "estimated" if scale_estimate else ("given" if cfg.gyro_scale is not None else "calibration")
+    scale_seconds = time.perf_counter() - scale_started
+
+    offset_started = time.perf_counter()
+    if str(cfg.time_offset) == "auto":
+        estimate = estimate_time_offset(
+            [grey(images[i]).double() for i in frames_wanted], log, capture.frames, intrinsics, indices=frames_wanted,
+            search=tuple(cfg.offset_search), step=float(cfg.offset_step), grid=grid,
+            tile_size=int(cfg.offset_tile_size), kernel_size=int(cfg.kernel_size),
+        )  # fmt: skip
+        offset, uncertainty, offset_frames = estimate.time_offset, estimate.uncertainty, list(estimate.frames)
+        offset_curve = {"offsets_s": list(estimate.offsets), "scores": list(estimate.scores)}
+    else:
+        offset, uncertainty, offset_frames, offset_curve = float(cfg.time_offset), None, [], None
+    offset_seconds = time.perf_counter() - offset_started
+
+    covered = []
+    for index in frames_wanted:
+        try:
+            check_coverage(log, exposure_window(capture.frames, index, None, height, offset))
+            covered.append(index)
+        except ValueError:
+            pass
+    if not covered:
+        raise ValueError(f"no frame of {cfg.input} lies inside the IMU log at time_offset={offset:.4f} s")
+
+    head = CannyEdgeHead()
+    outputs, per_frame = {}, []
+    for index in track(covered, description=f"deblurring ({cfg.method})"):
+        kernels = frame_kernels(log, capture.frames, index, intrinsics, size, grid, int(cfg.kernel_size), offset)
+        frame_started = time.perf_counter()
+        deblurred = deblur_frame(images[index].double(), kernels, restore, chroma).float()
+        frame_seconds = time.perf_counter() - frame_started
+        luminance = grey(deblurred)
+        probability, edges = head.detect(luminance)
+        stem = capture.images[index].stem
+        _write_image(out / f"{stem}_deblurred.png", _rgb(deblurred))
+        _write_image(out / f"{stem}_edges.png", edges[0, 0].numpy())
+        _write_image(out / f"{stem}_edge_probability.png", probability[0, 0].numpy())
+        from imuedge.rolling import tile_centres
+
+        centres = tile_centres(*size, *grid).numpy()
+        panel = _panel([("blurred", _rgb(images[index])), ("kernels", kernels_on_photo(_rgb(images[index]),
+                        kernels[:, :, 0].float(), centres)), (f"deblurred ({cfg.method})", _rgb(deblurred)),
+                        ("edges", edges[0, 0].numpy())])  # fmt: skip
+        _write_image(out / f"{stem}_panel.jpg", panel)
+        outputs[index] = deblurred
+        per_frame.append({"frame": index, "file": capture.images[index].name, "kernel_extent_px":
+                          _kernel_extent(kernels), "deblur_s": round(frame_seconds, 2)})  # fmt: skip
+
+    consistency = []
+    if cfg.consistency:
+        times = reference_times(capture.frames, covered, height, offset)
+        for a, b in zip(covered[:-1], covered[1:], strict=True):
+            if b != a + 1:
+                continue
+            homography = frame_homography(log, times[a], times[b], intrinsics).float()
+            row = {"frames": [a, b]}
+            row["blurred"] = burst_consistency(images[a], images[b], homography)
+            row[cfg.method] = burst_consistency(outputs[a], outputs[b], homography)
+            consistency.append(row)
+
+    report = {
+        "input": str(cfg.input),
+        "calibration": str(cfg.calibration),
+        "method": cfg.method,
+        "checkpoint": cfg.checkpoint,
+        "time_offset_s": offset,
+        "time_offset_uncertainty_s": uncertainty,
+        "time_offset_source": "estimated" if str(cfg.time_offset) == "auto" else "given",
+        "time_offset_frames": offset_frames,
+        "time_offset_curve": offset_curve,
+        "gyro_scale": gyro_scale,
+        "gyro_scale_uncertainty": None if scale_estimate is None else scale_estimate.uncertainty,
+        "gyro_scale_source": scale_source,
+        "gyro_scale_curve": None
+        if scale_estimate is None
+        else {"scales": list(scale_estimate.scales), "ncc": list(scale_estimate.ncc)},
+        "scale": float(cfg.scale),
+        "working_size": list(size),
+        "grid": list(grid),
+        "kernel_size": int(cfg.kernel_size),
+        "axes": calibration.axes if isinstance(calibration.axes, str) else [list(r) for r in calibration.axes],
+        "frames": per_frame,
+        "burst_consistency": consistency,
+        "timing_s": {
+            "gyro_scale": round(scale_seconds, 2),
+            "time_offset": round(offset_seconds, 2),
+            "total": round(time.perf_counter() - started, 2),
+        },
+    }
+    if consistency:
+        report["burst_consistency_mean"] = {
+            name: {key: float(np.mean([row[name][key] for row in consistency])) for key in ("ncc", "edge_f")}
+            for name in ("blurred", cfg.method)
+        }
+    with atomic_path(out / "report.json") as tmp:
+        tmp.write_text(json.dumps(report, indent=1) + "\n")
+    spread = f" ± {uncertainty * 1000:.2f} ms" if uncertainty else ""
+    total = report["timing_s"]["total"]
+    print(f"gyro scale {gyro_scale:.3f}; time offset {offset * 1000:.2f} ms{spread}")
+    print(f"deblurred {len(covered)} frame(s) with {cfg.method} in {total:.0f} s")
+    if consistency:
+        for name, values in report["burst_consistency_mean"].items():
+            print(f"burst consistency {name}: NCC {values['ncc']:.4f}, edge F {values['edge_f']:.4f}")
+    print(f"wrote {out / 'report.json'}")
+    return report

@@ -7,7 +7,8 @@ cx: 939.6533
 cy: 518.4131
 # IMU -> camera: the source swaps x and y (a reflection as written, so a sign differs). Of the four
 # proper rotations that swap x and y, "yxz" (camera = -sensor_y, -sensor_x, -sensor_z) explains the
-# X
+# photos' blur best (offset-search consistency 0.365 vs 0.319 / 0.242 / 0.232 for YXz / YxZ / yXZ at
+# gyro_scale 1.3,
 # the README, "The two shared captures"); z is negated in both of the best two, as a rear camera's is.
 axes: yxz
 readout_s: 0.0244944       # rolling shutter, first to last row

@@ -1,6 +1,7 @@
 """Pick each method's learning rate from the validation grid and print its Table 2 test-row command.
 
     python experiments/table2_from_grid.py [experiments/results/lr_grid/bsds500_val]
+    python experiments/table2_from_grid.py --grid-jobs      # the grid's runs, for lr_grid_bsds_cpu.sh
 
 Reads the ``grid_<method>_lr<lr>.json`` rows written by ``experiments/lr_grid_bsds_cpu.sh`` and,
 for every method with all its grid rows, prints one line: the method, the chosen lr (best
@@ -15,7 +16,7 @@ import re
 import sys
 from pathlib import Path
 
-#: The overrides of each method's row (ours: the loss=all configuration of the grid).
+#: The overrides of each method's grid and test rows (ours: the loss=all configuration of row L5).
 ROWS = {
     "ours_all": "loss=all loss.edge_head.soft=gradient loss.balance=true loss.tolerance=2 loss.image_weight=1000.0 "
     "+model.overrides.learn_lambdas=true +model.overrides.padding=64 +model.overrides.lambdas=[2.0,0.5] "
@@ -42,7 +43,15 @@ def choose(results: Path) -> dict[str, tuple[str, float]]:
     return chosen
 
 
+def grid_jobs() -> list[str]:
+    """``<run name> <overrides>`` of every grid run, lr by lr, methods in :data:`ROWS` order."""
+    return [f"grid_{method}_lr{lr} model.lr={lr} {overrides}" for lr in GRID for method, overrides in ROWS.items()]
+
+
 def main() -> None:
+    if sys.argv[1:] == ["--grid-jobs"]:
+        print("\n".join(grid_jobs()))
+        return
     results = Path(sys.argv[1] if len(sys.argv) > 1 else "experiments/results/lr_grid/bsds500_val")
     chosen = choose(results)
     for method in sorted(chosen, key=lambda name: list(ROWS).index(name) if name in ROWS else len(ROWS)):

@@ -44,15 +44,24 @@ def _translation(dx: torch.Tensor, dy: torch.Tensor) -> torch.Tensor:
     return m
 
 
+class KernelSupportError(ValueError):
+    """The blur trajectory leaves the kernel support; ``needed`` is the smallest odd size that holds it."""
+
+    def __init__(self, message: str, needed: int):
+        super().__init__(message)
+        self.needed = needed
+
+
 def _check_support(offsets: torch.Tensor, kernel_size: int) -> None:
     radius = kernel_size // 2
     extent = offsets.detach().abs().amax(dim=(1, 2))  # per item, px
     if bool((extent > radius - 1).any()):
         item = int(extent.argmax())
         needed = 2 * math.ceil(float(extent[item])) + 3
-        raise ValueError(
+        raise KernelSupportError(
             f"kernel_size={kernel_size} is too small: the trajectory of item {item} reaches "
-            f"{float(extent[item]):.1f} px from the centre; use kernel_size >= {needed}"
+            f"{float(extent[item]):.1f} px from the centre; use kernel_size >= {needed}",
+            needed,
         )
 
 

@@ -105,9 +105,7 @@ def load_module(checkpoint: str | Path, map_location: str | torch.device = "cpu"
     hyperparameters that do not change the weights' shapes, e.g. IRCNN's ``final_sigma``.
     """
     path = Path(checkpoint)
-    if not path.is_file():
-        raise FileNotFoundError(f"checkpoint {str(path)!r} is not an existing .ckpt file")
-    stored = read_checkpoint(path)
+    stored = read_checkpoint(path)  # names a missing or unreadable file
     family = stored.get(_FAMILY_KEY, "tls")
     return module_class(family).load_from_checkpoint(path, map_location=map_location, **hparams).eval()
 

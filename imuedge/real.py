@@ -25,13 +25,15 @@ from pathlib import Path
 import cv2
 import numpy as np
 import torch
-from kornia.color import rgb_to_ycbcr, ycbcr_to_rgb
+from kornia.color import rgb_to_grayscale, rgb_to_ycbcr, ycbcr_to_rgb
 from kornia.geometry.transform import warp_perspective
 
 from imuedge.edges import CannyEdgeHead
 from imuedge.imu.io import IMULog, axis_matrix, check_coverage
+from imuedge.kernels import KernelSupportError
 from imuedge.metrics.matching import correspond_pixels
 from imuedge.rolling import RotationTrack, blend_tiles, reference_time, tile_kernels
+from imuedge.time_offset import parabola_peak
 
 #: Methods of :func:`make_restorer`.
 REAL_METHODS = ("blurred", "wiener", "hl", "tls", "checkpoint")
@@ -142,10 +144,9 @@ def read_frame(path: str | os.PathLike, scale: float) -> torch.Tensor:
     return torch.from_numpy(rgb).permute(2, 0, 1)[None].contiguous()
 
 
-def grey(image: torch.Tensor) -> torch.Tensor:
-    """ITU-R 601 luminance of ``(B, 3, H, W)`` → ``(B, 1, H, W)`` (as OpenCV and Kornia)."""
-    weights = image.new_tensor([0.299, 0.587, 0.114]).view(1, 3, 1, 1)
-    return (image * weights).sum(1, keepdim=True)
+def luminance(image: torch.Tensor) -> torch.Tensor:
+    """Kornia's ITU-R 601 grey of RGB ``(B, 3, H, W)``; a grey ``(B, 1, H, W)`` image as it is."""
+    return rgb_to_grayscale(image) if image.shape[1] == 3 else image
 
 
 def make_restorer(method: str, options: Mapping | None = None, checkpoint: str | None = None,
@@ -169,13 +170,13 @@ def make_restorer(method: str, options: Mapping | None = None, checkpoint: str |
         from imuedge.baselines import hyper_laplacian_deconv
 
         return lambda blurred, kernel: hyper_laplacian_deconv(blurred, kernel, **options)
-    from imuedge.lit import load_module
+    from imuedge.lit import load_module, read_checkpoint
     from imuedge.zoo import checkpoint_path
 
     path = checkpoint_path("small") if method == "tls" else checkpoint
     if not path or not Path(path).is_file():
         raise FileNotFoundError(f"checkpoint must name an existing imuedge-train .ckpt file, got {checkpoint!r}")
-    stored = torch.load(path, map_location="cpu", weights_only=True, mmap=True)["hyper_parameters"]
+    stored = read_checkpoint(path)["hyper_parameters"]
     overrides = {}
     if "model_overrides" in stored:
         padding = stored["model_overrides"].get("padding")
@@ -237,13 +238,11 @@ def frame_kernels(
     """:func:`imuedge.rolling.tile_kernels`, with a message that says what to change when they do not fit."""
     try:
         return tile_kernels(log, capture_frames, index, intrinsics, size, grid, kernel_size, time_offset)
-    except ValueError as error:
-        if "too small" in str(error):
-            raise ValueError(
-                f"frame {index}: the blur does not fit kernel_size={kernel_size} at this working scale "
-                f"({error}); use a smaller scale= or a larger odd kernel_size="
-            ) from None
-        raise
+    except KernelSupportError as error:
+        raise ValueError(
+            f"frame {index}: the blur does not fit kernel_size={kernel_size} at this working scale "
+            f"({error}); use a smaller scale= or a larger odd kernel_size="
+        ) from None
 
 
 def frame_homography(log: IMULog, t_from: float, t_to: float, intrinsics: torch.Tensor) -> torch.Tensor:
@@ -253,6 +252,21 @@ def frame_homography(log: IMULog, t_from: float, t_to: float, intrinsics: torch.
     track = RotationTrack(log, span)
     relative = track.rotation(t_to) @ track.rotation(t_from).T
     return intrinsics @ relative @ torch.linalg.inv(intrinsics)
+
+
+def _warp_onto(first: torch.Tensor, homography: torch.Tensor, border: int) -> tuple[torch.Tensor, np.ndarray]:
+    # ``first (1, 1, H, W)`` warped by ``homography``, and the (H, W) mask of the pixels it covers,
+    # ``border`` pixels in from the overlap's edge.
+    height, width = first.shape[-2:]
+    h = homography.to(torch.float32)[None]
+    warped = warp_perspective(first, h, (height, width), align_corners=True)
+    valid = warp_perspective(torch.ones_like(first), h, (height, width), align_corners=True)[0, 0] > 0.999
+    kernel = np.ones((2 * border + 1, 2 * border + 1), np.uint8)
+    return warped, cv2.erode(valid.numpy().astype(np.uint8), kernel).astype(bool)
+
+
+def _ncc(a: np.ndarray, b: np.ndarray) -> float:
+    return float(((a - a.mean()) * (b - b.mean())).mean() / (a.std() * b.std() + 1e-12))
 
 
 def burst_consistency(
@@ -271,20 +285,14 @@ def burst_consistency(
         ``second``'s with the boundary benchmark's matching (tolerance 0.75 % of the diagonal),
         both inside the overlap; ``overlap`` is its share of the frame.
     """
-    height, width = second.shape[-2:]
-    h = homography.to(torch.float32)[None]
-    warped = warp_perspective(grey(first).float(), h, (height, width), align_corners=True)
-    valid = warp_perspective(torch.ones_like(warped), h, (height, width), align_corners=True) > 0.999
-    mask = valid[0, 0].numpy().astype(np.uint8)
-    mask = cv2.erode(mask, np.ones((2 * border + 1, 2 * border + 1), np.uint8)).astype(bool)
+    target = luminance(second).float()
+    warped, mask = _warp_onto(luminance(first).float(), homography, border)
     if mask.sum() < 100:
         raise ValueError("the two frames barely overlap after warping; check the axes and the time offset")
-    a = warped[0, 0].numpy()[mask]
-    b = grey(second).float()[0, 0].numpy()[mask]
-    ncc = float(((a - a.mean()) * (b - b.mean())).mean() / (a.std() * b.std() + 1e-12))
+    ncc = _ncc(warped[0, 0].numpy()[mask], target[0, 0].numpy()[mask])
     head = CannyEdgeHead()
     edges_a = head.binary(warped)[0, 0].numpy().astype(bool) & mask
-    edges_b = head.binary(grey(second).float())[0, 0].numpy().astype(bool) & mask
+    edges_b = head.binary(target)[0, 0].numpy().astype(bool) & mask
     matched_a, matched_b = correspond_pixels(edges_a, edges_b)
     precision = matched_a.sum() / max(edges_a.sum(), 1)
     recall = matched_b.sum() / max(edges_b.sum(), 1)
@@ -307,16 +315,6 @@ class ScaleEstimate:
     per_pair: tuple[float, ...]
     scales: tuple[float, ...]
     ncc: tuple[float, ...]  # mean NCC over the pairs at each scale
-
-
-def _peak(values: np.ndarray, scores: np.ndarray) -> float:
-    best = int(np.argmax(scores))
-    if 0 < best < len(scores) - 1:
-        y0, y1, y2 = scores[best - 1 : best + 2]
-        curvature = y0 - 2 * y1 + y2
-        if curvature < 0:
-            return float(values[best] + 0.5 * (values[1] - values[0]) * (y0 - y2) / curvature)
-    return float(values[best])
 
 
 def estimate_gyro_scale(
@@ -352,7 +350,7 @@ def estimate_gyro_scale(
         (standard error of the per-pair best factors; 0.01 with one pair) and the whole curve.
     """
     indices = sorted(images)
-    height, width = next(iter(images.values())).shape[-2:]
+    height = next(iter(images.values())).shape[-2]
     times = reference_times(capture_frames, indices, height, time_offset)
 
     def covered(a: int, b: int) -> bool:
@@ -361,7 +359,7 @@ def estimate_gyro_scale(
     pairs = [(a, a + 1) for a in indices if a + 1 in images and covered(a, a + 1)]
     if not pairs:
         raise ValueError(f"estimate_gyro_scale needs two consecutive frames inside the IMU log, got frames {indices}")
-    greys = {index: grey(images[index]).float() for index in indices}
+    greys = {index: luminance(images[index]).float() for index in indices}
 
     def curve(candidates: np.ndarray) -> np.ndarray:
         ncc = np.zeros((len(pairs), len(candidates)))
@@ -369,12 +367,8 @@ def estimate_gyro_scale(
             target = greys[b][0, 0].numpy()
             for column, scale in enumerate(candidates):
                 homography = frame_homography(scale_rates(log, float(scale)), times[a], times[b], intrinsics)
-                h = homography.float()[None]
-                warped = warp_perspective(greys[a], h, (height, width), align_corners=True)[0, 0].numpy()
-                valid = warp_perspective(torch.ones_like(greys[a]), h, (height, width), align_corners=True)
-                kept = (valid[0, 0].numpy() > 0.999).astype(np.uint8)
-                mask = cv2.erode(kept, np.ones((2 * border + 1,) * 2, np.uint8)).astype(bool)
-                ncc[row, column] = np.corrcoef(warped[mask], target[mask])[0, 1] if mask.sum() > 100 else -1.0
+                warped, mask = _warp_onto(greys[a], homography, border)
+                ncc[row, column] = _ncc(warped[0, 0].numpy()[mask], target[mask]) if mask.sum() > 100 else -1.0
         return ncc
 
     if scales is None:
@@ -383,9 +377,9 @@ def estimate_gyro_scale(
         scales = np.round(np.arange(best - 0.1, best + 0.1 + 1e-9, 0.02), 4)
     scales = np.asarray(scales, dtype=float)
     ncc = curve(scales)
-    per_pair = [_peak(scales, ncc[row]) for row in range(len(pairs))]
+    per_pair = [parabola_peak(scales, ncc[row]) for row in range(len(pairs))]
     spread = float(np.std(per_pair, ddof=1) / np.sqrt(len(pairs))) if len(pairs) > 1 else 0.01
-    return ScaleEstimate(_peak(scales, ncc.mean(0)), max(spread, 0.005), tuple(pairs), tuple(per_pair),
+    return ScaleEstimate(parabola_peak(scales, ncc.mean(0)), max(spread, 0.005), tuple(pairs), tuple(per_pair),
                          tuple(float(v) for v in scales), tuple(float(v) for v in ncc.mean(0)))  # fmt: skip
 
 

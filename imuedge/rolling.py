@@ -216,6 +216,12 @@ def _hat_weights(count: int, size: int, centres: torch.Tensor) -> torch.Tensor:
     return weights
 
 
+def _support(weights: torch.Tensor, margin: int, size: int) -> tuple[int, int]:
+    # [start, stop) of a tile's non-zero blend weights, widened by the context margin, inside the frame.
+    nonzero = torch.nonzero(weights).flatten()
+    return max(int(nonzero[0]) - margin, 0), min(int(nonzero[-1]) + 1 + margin, size)
+
+
 def blend_tiles(
     image: torch.Tensor,
     kernels: torch.Tensor,
@@ -247,13 +253,11 @@ def blend_tiles(
     centres = tile_centres(height, width, rows, cols)
     weight_y = _hat_weights(rows, height, centres[:, 0, 1])
     weight_x = _hat_weights(cols, width, centres[0, :, 0])
+    y_spans = [_support(weights, margin, height) for weights in weight_y]
+    x_spans = [_support(weights, margin, width) for weights in weight_x]
     output = torch.zeros_like(image)
-    for i in range(rows):
-        y_support = torch.nonzero(weight_y[i]).flatten()
-        y0, y1 = max(int(y_support[0]) - margin, 0), min(int(y_support[-1]) + 1 + margin, height)
-        for j in range(cols):
-            x_support = torch.nonzero(weight_x[j]).flatten()
-            x0, x1 = max(int(x_support[0]) - margin, 0), min(int(x_support[-1]) + 1 + margin, width)
+    for i, (y0, y1) in enumerate(y_spans):
+        for j, (x0, x1) in enumerate(x_spans):
             kernel = kernels[i, j].unsqueeze(0).to(image.dtype)
             restored = operation(image[..., y0:y1, x0:x1], kernel)
             weight = (weight_y[i, y0:y1, None] * weight_x[j, None, x0:x1]).to(image.dtype)

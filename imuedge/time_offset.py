@@ -44,6 +44,48 @@ def _ring_whiten(values: torch.Tensor, rings: torch.Tensor, mask: torch.Tensor) 
     return selected - (sums / count)[:, ring]
 
 
+@dataclasses.dataclass(frozen=True)
+class TileSpectra:
+    """Ring-whitened log power spectra of blurred tiles, over a frequency band (see :func:`tile_spectra`).
+
+    They do not depend on the kernels, so a search over kernels computes them once.
+    """
+
+    whitened: torch.Tensor  # (N, M): the band's frequencies
+    size: int
+    rings: torch.Tensor
+    mask: torch.Tensor
+
+
+def tile_spectra(tiles: torch.Tensor, band: tuple[float, float] = (0.04, 0.3)) -> TileSpectra:
+    """The Hann-windowed, ring-whitened log power spectra of grey tiles ``(N, 1, S, S)`` in ``band``."""
+    check_image("tiles", tiles)
+    size = tiles.shape[-1]
+    if tiles.shape[-2] != size or tiles.shape[1] != 1:
+        raise ValueError(f"tiles must be square grey (N, 1, S, S), got {tuple(tiles.shape)}")
+    dtype = torch.float64
+    window = torch.hann_window(size, periodic=False, dtype=dtype)
+    centred = tiles.to(dtype) - tiles.to(dtype).mean(dim=(-2, -1), keepdim=True)
+    power = torch.fft.rfft2(centred * (window[:, None] * window[None, :])).abs().square()
+    log_g = (power + 1e-6 * power.mean(dim=(-2, -1), keepdim=True)).log().flatten(1)
+    fy = torch.fft.fftfreq(size, dtype=dtype)[:, None]
+    fx = torch.fft.rfftfreq(size, dtype=dtype)[None, :]
+    radius = (fy.square() + fx.square()).sqrt().flatten()
+    mask = (radius >= band[0]) & (radius <= band[1])
+    rings = torch.round(radius * size).long()
+    return TileSpectra(_ring_whiten(log_g, rings, mask), size, rings, mask)
+
+
+def spectra_consistency(spectra: TileSpectra, kernels: torch.Tensor, eps: float = 1e-3) -> torch.Tensor:
+    """:func:`blur_consistency` of tiles whose spectra are already computed."""
+    if kernels.shape[-1] > spectra.size:
+        raise ValueError(f"kernels ({kernels.shape[-1]} px) must not be larger than the tiles ({spectra.size} px)")
+    otf = kernel_to_otf(kernels.to(torch.float64), (spectra.size, spectra.size))
+    log_k = (otf.abs().square() + eps).log().flatten(1)
+    a, b = spectra.whitened, _ring_whiten(log_k, spectra.rings, spectra.mask)
+    return F.cosine_similarity(a - a.mean(1, keepdim=True), b - b.mean(1, keepdim=True), dim=1)
+
+
 def blur_consistency(
     tiles: torch.Tensor, kernels: torch.Tensor, band: tuple[float, float] = (0.04, 0.3), eps: float = 1e-3
 ) -> torch.Tensor:
@@ -59,27 +101,9 @@ def blur_consistency(
     Returns:
         ``(N,)`` correlations in [−1, 1].
     """
-    check_image("tiles", tiles)
-    size = tiles.shape[-1]
-    if tiles.shape[-2] != size or tiles.shape[1] != 1:
-        raise ValueError(f"tiles must be square grey (N, 1, S, S), got {tuple(tiles.shape)}")
-    if kernels.shape[-1] > size:
-        raise ValueError(f"kernels ({kernels.shape[-1]} px) must not be larger than the tiles ({size} px)")
-    dtype = torch.float64
-    window = torch.hann_window(size, periodic=False, dtype=dtype)
-    centred = tiles.to(dtype) - tiles.to(dtype).mean(dim=(-2, -1), keepdim=True)
-    spectrum = torch.fft.rfft2(centred * (window[:, None] * window[None, :]))
-    power = spectrum.abs().square()
-    log_g = (power + 1e-6 * power.mean(dim=(-2, -1), keepdim=True)).log().flatten(1)
-    log_k = (kernel_to_otf(kernels.to(dtype), (size, size)).abs().square() + eps).log().flatten(1)
-    fy = torch.fft.fftfreq(size, dtype=dtype)[:, None]
-    fx = torch.fft.rfftfreq(size, dtype=dtype)[None, :]
-    radius = (fy.square() + fx.square()).sqrt().flatten()
-    mask = (radius >= band[0]) & (radius <= band[1])
-    rings = torch.round(radius * size).long()
-    a = _ring_whiten(log_g, rings, mask)
-    b = _ring_whiten(log_k, rings, mask)
-    return F.cosine_similarity(a - a.mean(1, keepdim=True), b - b.mean(1, keepdim=True), dim=1)
+    if kernels.shape[-1] > tiles.shape[-1]:
+        raise ValueError(f"kernels ({kernels.shape[-1]} px) must not be larger than the tiles ({tiles.shape[-1]} px)")
+    return spectra_consistency(tile_spectra(tiles, band), kernels, eps)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -109,32 +133,35 @@ def _tiles_of(image: torch.Tensor, centres: torch.Tensor, size: int) -> torch.Te
 
 
 def _frame_scores(
-    images: Sequence[torch.Tensor],
+    spectra: Sequence[TileSpectra],
+    sizes: Sequence[tuple[int, int]],
     log: IMULog,
     frames: FrameTimes,
     indices: Sequence[int],
     intrinsics: torch.Tensor,
     offsets: Sequence[float],
     grid: tuple[int, int],
-    tile_size: int,
     kernel_size: int,
     tracks: dict[int, RotationTrack],
 ) -> np.ndarray:
     # (frames, tiles, offsets) consistency of every tile at every offset.
     scores = np.zeros((len(indices), grid[0] * grid[1], len(offsets)))
-    for row, (image, index) in enumerate(zip(images, indices, strict=True)):
-        height, width = image.shape[-2:]
-        tiles = _tiles_of(image, tile_centres(height, width, *grid), tile_size)
+    for row, (frame_spectra, size, index) in enumerate(zip(spectra, sizes, indices, strict=True)):
         for column, offset in enumerate(offsets):
             kernels = tile_kernels(
-                log, frames, index, intrinsics, (height, width), grid, kernel_size, float(offset), track=tracks[index]
+                log, frames, index, intrinsics, size, grid, kernel_size, float(offset), track=tracks[index]
             )
             flat = kernels.reshape(-1, 1, kernel_size, kernel_size)
-            scores[row, :, column] = blur_consistency(tiles, flat).numpy()
+            scores[row, :, column] = spectra_consistency(frame_spectra, flat).numpy()
     return scores
 
 
-def _parabola_peak(offsets: np.ndarray, scores: np.ndarray) -> float:
+def parabola_peak(offsets: np.ndarray, scores: np.ndarray) -> float:
+    """The vertex of the parabola through the best score and its two neighbours (evenly spaced ``offsets``).
+
+    The best grid point itself when it lies on the edge of the grid or the three points do not
+    bend down.
+    """
     best = int(np.argmax(scores))
     if best == 0 or best == len(scores) - 1:
         return float(offsets[best])
@@ -203,14 +230,19 @@ def estimate_time_offset(
         raise ValueError(
             f"no frame stays inside the IMU log {log.source} for every offset in {search} s; narrow the search"
         )
+    # The tiles' spectra do not depend on the offset: once per frame for the whole search.
+    sizes = [tuple(image.shape[-2:]) for image in usable]
+    spectra = [tile_spectra(_tiles_of(image, tile_centres(*size, *grid), tile_size)) for image, size in
+               zip(usable, sizes, strict=True)]  # fmt: skip
+    common = (spectra, sizes, log, frames, kept, intrinsics)
     coarse = np.arange(low, high + 1e-12, step)
-    coarse_scores = _frame_scores(usable, log, frames, kept, intrinsics, coarse, grid, tile_size, kernel_size, tracks)
+    coarse_scores = _frame_scores(*common, coarse, grid, kernel_size, tracks)
     best = coarse[int(np.argmax(coarse_scores.mean((0, 1))))]
     fine_step = step / 5
     fine = np.unique(np.clip(np.arange(best - step, best + step + 1e-12, fine_step), low, high))
-    fine_scores = _frame_scores(usable, log, frames, kept, intrinsics, fine, grid, tile_size, kernel_size, tracks)
-    estimate = _parabola_peak(fine, fine_scores.mean((0, 1)))
-    per_frame = [_parabola_peak(fine, fine_scores[i].mean(0)) for i in range(len(kept))]
+    fine_scores = _frame_scores(*common, fine, grid, kernel_size, tracks)
+    estimate = parabola_peak(fine, fine_scores.mean((0, 1)))
+    per_frame = [parabola_peak(fine, fine_scores[i].mean(0)) for i in range(len(kept))]
     offsets = np.concatenate((coarse, fine))
     every = np.concatenate((coarse_scores, fine_scores), axis=2).reshape(-1, offsets.size)  # (tiles, offsets)
     order = np.argsort(offsets, kind="stable")

@@ -53,7 +53,7 @@ def pretrained(name: str = "small", map_location: str | torch.device = "cpu"):
     """
     from imuedge.lit import load_module
 
-    return load_module(_path(name, ".ckpt"), map_location=map_location)
+    return load_module(checkpoint_path(name), map_location=map_location)
 
 
 def model_card(name: str = "small") -> dict[str, Any]:

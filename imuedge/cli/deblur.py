@@ -26,7 +26,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
-from imuedge.cli.errors import exit_on_usage_error
+from imuedge.cli.errors import check_checkpoint_argument, exit_on_usage_error
 
 
 def check_inputs(cfg: DictConfig) -> None:
@@ -35,8 +35,7 @@ def check_inputs(cfg: DictConfig) -> None:
         raise FileNotFoundError(f"input={cfg.input}: no such capture folder or photo")
     if not Path(str(cfg.calibration)).is_file():
         raise FileNotFoundError(f"calibration file {cfg.calibration} does not exist")
-    if cfg.method == "checkpoint" and not (cfg.checkpoint and Path(str(cfg.checkpoint)).is_file()):
-        raise FileNotFoundError(f"checkpoint must name an existing imuedge-train .ckpt file, got {cfg.checkpoint!r}")
+    check_checkpoint_argument(cfg.method, cfg.checkpoint)
     if cfg.get("imu_log") is not None and not Path(str(cfg.imu_log)).is_file():
         raise FileNotFoundError(f"imu_log={cfg.imu_log}: no such file")
 

@@ -22,12 +22,13 @@ from imuedge.real import (
     estimate_gyro_scale,
     frame_homography,
     frame_kernels,
-    grey,
+    luminance,
     make_restorer,
     read_frame,
     reference_times,
     scale_rates,
 )
+from imuedge.rolling import tile_centres
 from imuedge.time_offset import estimate_time_offset
 
 
@@ -128,8 +129,9 @@ def run(cfg: DictConfig) -> dict:
 
     offset_started = time.perf_counter()
     if str(cfg.time_offset) == "auto":
+        greys = [luminance(images[i]).double() for i in frames_wanted]
         estimate = estimate_time_offset(
-            [grey(images[i]).double() for i in frames_wanted], log, capture.frames, intrinsics, indices=frames_wanted,
+            greys, log, capture.frames, intrinsics, indices=frames_wanted,
             search=tuple(cfg.offset_search), step=float(cfg.offset_step), grid=grid,
             tile_size=int(cfg.offset_tile_size), kernel_size=int(cfg.kernel_size),
         )  # fmt: skip
@@ -150,21 +152,18 @@ def run(cfg: DictConfig) -> dict:
         raise ValueError(f"no frame of {cfg.input} lies inside the IMU log at time_offset={offset:.4f} s")
 
     head = CannyEdgeHead()
+    centres = tile_centres(*size, *grid).numpy()  # where the panel draws each tile's kernel
     outputs, per_frame = {}, []
     for index in track(covered, description=f"deblurring ({cfg.method})"):
         kernels = frame_kernels(log, capture.frames, index, intrinsics, size, grid, int(cfg.kernel_size), offset)
         frame_started = time.perf_counter()
         deblurred = deblur_frame(images[index].double(), kernels, restore, chroma).float()
         frame_seconds = time.perf_counter() - frame_started
-        luminance = grey(deblurred)
-        probability, edges = head.detect(luminance)
+        probability, edges = head.detect(luminance(deblurred))
         stem = capture.images[index].stem
         _write_image(out / f"{stem}_deblurred.png", _rgb(deblurred))
         _write_image(out / f"{stem}_edges.png", edges[0, 0].numpy())
         _write_image(out / f"{stem}_edge_probability.png", probability[0, 0].numpy())
-        from imuedge.rolling import tile_centres
-
-        centres = tile_centres(*size, *grid).numpy()
         panel = _panel([("blurred", _rgb(images[index])), ("kernels", kernels_on_photo(_rgb(images[index]),
                         kernels[:, :, 0].float(), centres)), (f"deblurred ({cfg.method})", _rgb(deblurred)),
                         ("edges", edges[0, 0].numpy())])  # fmt: skip

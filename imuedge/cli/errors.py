@@ -14,6 +14,7 @@ import functools
 import os
 import sys
 from collections.abc import Callable
+from pathlib import Path
 from typing import NoReturn, TypeVar
 
 USAGE_ERRORS = (FileNotFoundError, NotADirectoryError, IsADirectoryError, ValueError)
@@ -25,9 +26,10 @@ def debug_requested() -> bool:
     return os.environ.get("HYDRA_FULL_ERROR") == "1" or os.environ.get("IMUEDGE_DEBUG") == "1"
 
 
-def usage_error(prog: str, error: BaseException) -> None:
+def usage_error(prog: str, error: BaseException | str) -> NoReturn:
     """Print ``prog: error: <first line of the message>`` to stderr and exit with status 2."""
-    message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+    text = str(error).strip()
+    message = text.splitlines()[0] if text else type(error).__name__
     print(f"{prog}: error: {message}", file=sys.stderr)
     raise SystemExit(2)
 
@@ -44,16 +46,20 @@ def exit_on_usage_error(prog: str) -> Callable[[Callable[..., T]], Callable[...,
                 if debug_requested():
                     raise
                 usage_error(prog, error)
-                raise  # unreachable: usage_error exits
 
         return wrapper
 
     return decorate
 
 
+def check_checkpoint_argument(method: str, checkpoint: object) -> None:
+    """``method=checkpoint`` needs ``checkpoint=`` to name a file: checked before torch is imported."""
+    if method == "checkpoint" and not (checkpoint and Path(str(checkpoint)).is_file()):
+        raise FileNotFoundError(f"checkpoint must name an existing imuedge-train .ckpt file, got {checkpoint!r}")
+
+
 class OneLineParser(argparse.ArgumentParser):
     """``argparse.ArgumentParser`` whose errors are the single line of :func:`usage_error` (no usage dump)."""
 
     def error(self, message: str) -> NoReturn:  # type: ignore[override]
-        print(f"{self.prog}: error: {message} (see {self.prog} --help)", file=sys.stderr)
-        raise SystemExit(2)
+        usage_error(self.prog, f"{message} (see {self.prog} --help)")

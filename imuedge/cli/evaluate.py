@@ -7,18 +7,15 @@ and curves), ``results.{md,csv}`` (every row of the folder), ``pr_curves.png`` (
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import hydra
 from omegaconf import DictConfig
 
-from imuedge.cli.errors import exit_on_usage_error
+from imuedge.cli.errors import check_checkpoint_argument, exit_on_usage_error
 
 
 def check_inputs(cfg: DictConfig) -> None:
     """The files a run reads, checked before torch is imported (a usage error comes back at once)."""
-    if cfg.method == "checkpoint" and not (cfg.checkpoint and Path(str(cfg.checkpoint)).is_file()):
-        raise FileNotFoundError(f"checkpoint must name an existing imuedge-train .ckpt file, got {cfg.checkpoint!r}")
+    check_checkpoint_argument(cfg.method, cfg.checkpoint)
 
 
 def run(cfg: DictConfig) -> dict:

@@ -179,6 +179,20 @@ def _numbers(path: Path, line_number: int, fields: Sequence[str]) -> list[float]
         raise ValueError(f"{path}: line {line_number}: expected numbers, got {','.join(fields)!r}") from None
 
 
+def _spaced_rows(path: Path, layout: str) -> list[list[float]]:
+    # The numbers of a whitespace-separated file whose lines read `layout` (e.g. "t_ns exposure_ns");
+    # blank lines and # comments are skipped.
+    rows = []
+    for number, line in enumerate(path.read_text().splitlines(), start=1):
+        fields = line.split()
+        if not fields or fields[0].startswith("#"):
+            continue
+        if len(fields) != len(layout.split()):
+            raise ValueError(f"{path}: line {number}: expected '{layout}', got {line.strip()!r}")
+        rows.append(_numbers(path, number, fields))
+    return rows
+
+
 def _resample(times: np.ndarray, values: np.ndarray, onto: np.ndarray) -> np.ndarray:
     # Accelerometer events come on their own clock ticks: linear interpolation onto the gyro's.
     order = np.argsort(times, kind="stable")
@@ -192,13 +206,7 @@ def read_android_events(path: str | os.PathLike) -> IMULog:
     """
     path = _path(path, "IMU log")
     rows: dict[int, list[list[float]]] = {}
-    for number, line in enumerate(path.read_text().splitlines(), start=1):
-        fields = line.split()
-        if not fields or fields[0].startswith("#"):
-            continue
-        if len(fields) != 5:
-            raise ValueError(f"{path}: line {number}: expected 'type t_ns x y z', got {line.strip()!r}")
-        values = _numbers(path, number, fields)
+    for values in _spaced_rows(path, "type t_ns x y z"):
         rows.setdefault(int(values[0]), []).append(values[1:])
     if 4 not in rows:
         raise ValueError(f"{path}: no gyroscope events (sensor type 4) found")
@@ -386,14 +394,7 @@ def read_deepgyro_frames(path: str | os.PathLike, readout: float) -> FrameTimes:
         readout: rolling-shutter readout time in seconds (from the calibration; not in the file).
     """
     path = _path(path, "frame list")
-    rows = []
-    for number, line in enumerate(path.read_text().splitlines(), start=1):
-        fields = line.split()
-        if not fields:
-            continue
-        if len(fields) != 2:
-            raise ValueError(f"{path}: line {number}: expected 't_ns exposure_ns', got {line.strip()!r}")
-        rows.append(_numbers(path, number, fields))
+    rows = _spaced_rows(path, "t_ns exposure_ns")
     if not rows:
         raise ValueError(f"{path}: no frames listed")
     table = np.array(rows) * 1e-9

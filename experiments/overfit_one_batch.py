@@ -21,8 +21,8 @@ import torch
 from imuedge.data.synthetic import SyntheticBlurDataset
 from imuedge.deconv import TLSDeblur
 from imuedge.io import atomic_path
-from imuedge.lit import psnr
 from imuedge.losses import ImageLoss
+from imuedge.quality import psnr
 
 
 def main() -> None:

@@ -11,7 +11,7 @@
 #   MINUTES  trainer.max_time budget (the table: 30; the grid: 10)
 #
 # Rows run on 2026-12-16 (one torch thread each, two jobs sharing the 2 cores):
-#   ours (loss=all, tolerant edge loss + eq. 12, the fixes of the README):
+#   ours (loss=all, tolerant edge loss + eq. 12, the fixes of docs/results.md):
 #     experiments/table2_bsds_cpu.sh ours_all test 30 loss=all loss.edge_head.soft=gradient loss.balance=true \
 #       loss.tolerance=2 loss.image_weight=1.0 model.lr=1e-3 +model.overrides.learn_lambdas=true \
 #       +model.overrides.padding=64 +model.overrides.lambdas=[2.0,0.5] data.recenter_kernel=true

@@ -45,7 +45,7 @@ def homography_blur(
     Returns:
         ``(B, C, H, W)`` blurred image (no noise added).
 
-    Example:
+    Examples:
         >>> import torch
         >>> from imuedge import imu_to_homographies, pinhole_intrinsics
         >>> from imuedge.imu import constant_motion_trace

@@ -146,7 +146,7 @@ def canny_edge_probability(
     Returns:
         ``(B, 1, H, W)`` in (0, 1).
 
-    Example:
+    Examples:
         >>> image = torch.zeros(1, 1, 16, 16)
         >>> image[..., 8:] = 1.0  # a vertical unit step: NMS magnitude ≈ 2.59 on one column
         >>> p = canny_edge_probability(image)
@@ -177,7 +177,7 @@ class CannyEdgeHead(nn.Module):
         :meth:`logits` the same before the sigmoid; :meth:`binary` → Kornia's edges ``(B, 1, H, W)``
         in {0, 1}, without gradient; :meth:`detect` → ``(probability, edges)`` from one Canny pass.
 
-    Example:
+    Examples:
         >>> head = CannyEdgeHead()
         >>> image = torch.rand(2, 3, 32, 32, requires_grad=True)
         >>> head(image).sum().backward()

@@ -33,6 +33,7 @@ from rich.progress import track
 from imuedge.data.synthetic import SyntheticBlurDataset
 from imuedge.io import atomic_path, markdown_table
 from imuedge.metrics import BenchmarkSummary, align_images, apply_alignment, crop_border, evaluate_image, summarize
+from imuedge.quality import psnr
 
 METHODS = ("sharp", "blurred", "wiener", "hl", "checkpoint")
 UNIT_STEP_MAGNITUDE = 2.59
@@ -89,11 +90,6 @@ def _ground_truth(dataset: SyntheticBlurDataset, index: int, item: dict) -> list
     return [item["edges"][0].numpy() > 0.5]
 
 
-def _psnr(estimate: np.ndarray, sharp: np.ndarray) -> float:
-    mse = float(np.mean((np.clip(estimate, 0, 1) - sharp) ** 2))
-    return 10 * np.log10(1 / max(mse, 1e-10))
-
-
 def evaluate_method(
     dataset: SyntheticBlurDataset,
     method: Callable,
@@ -125,7 +121,7 @@ def evaluate_method(
             edges = apply_alignment(edge_map(estimate, edge_scale), alignment, order=1)
             # The ground truth is in the sharp image's frame: it is cropped, not shifted.
             truths = [crop_border(t, alignment.crop) for t in _ground_truth(dataset, index, item)]  # fmt: skip
-            psnrs.append(_psnr(aligned, reference))
+            psnrs.append(float(psnr(torch.from_numpy(aligned)[None], torch.from_numpy(reference)[None])))
             shifts.append(list(alignment.shift))
             futures.append(pool.submit(evaluate_image, edges, truths, nthresh, name=str(item["image_id"])))
             if index == 0:

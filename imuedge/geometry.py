@@ -343,7 +343,7 @@ def imu_to_homographies(
         ``(B, P, 3, 3)`` homographies, pose 0 the identity; each maps a sharp-image pixel to where
         its scene point is seen at that pose (source → destination, as ``warp_perspective``).
 
-    Example:
+    Examples:
         >>> from imuedge.imu import constant_motion_trace
         >>> trace = constant_motion_trace(duration=0.1, gyro=(0.0, 0.2, 0.0))
         >>> k = pinhole_intrinsics(500.0, (256, 256))

@@ -9,6 +9,12 @@ from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 
 
+def _current_umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; move it onto ``path`` only if the block succeeds.
@@ -16,7 +22,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     The temporary file keeps the suffix of ``path`` so writers that pick a format from the
     extension (matplotlib, OpenCV) still do.
 
-    Example:
+    Examples:
         >>> import tempfile, pathlib
         >>> target = pathlib.Path(tempfile.mkdtemp()) / "out.txt"
         >>> with atomic_path(target) as tmp:
@@ -31,6 +37,8 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     temporary = Path(name)
     try:
         yield temporary
+        # mkstemp creates the file private (0600); give it the mode a plain open() would have.
+        os.chmod(temporary, 0o666 & ~_current_umask())
         os.replace(temporary, target)
     finally:
         temporary.unlink(missing_ok=True)
@@ -39,7 +47,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
 def markdown_table(header: Sequence[object], rows: Iterable[Sequence[object]]) -> list[str]:
     """Lines of a Markdown table; ``None`` cells are left empty.
 
-    Example:
+    Examples:
         >>> markdown_table(["a", "b"], [[1, None]])
         ['| a | b |', '|---|---|', '| 1 |  |']
     """

@@ -193,7 +193,7 @@ def imu_to_kernel(
         The trajectory is drawn by ``num_poses`` points: use at least about one pose per pixel
         of blur length for a continuous kernel.
 
-    Example:
+    Examples:
         >>> from imuedge import pinhole_intrinsics
         >>> from imuedge.imu import constant_motion_trace
         >>> trace = constant_motion_trace(duration=0.05, gyro=(0.0, 0.2, 0.0))  # pan right

@@ -34,17 +34,7 @@ from imuedge.deconv import TLSDeblur
 from imuedge.edges import CannyEdgeHead
 from imuedge.io import atomic_path
 from imuedge.losses import LOSS_MODES, DeblurLoss
-
-
-def psnr(estimate: torch.Tensor, target: torch.Tensor, clamp: bool = True) -> torch.Tensor:
-    """Mean PSNR in dB of images in [0, 1], ``(B, C, H, W)`` → scalar.
-
-    The estimate is clamped to [0, 1] first unless ``clamp=False`` (a training loss, so every pixel
-    keeps its gradient).
-    """
-    estimate = estimate.clamp(0, 1) if clamp else estimate
-    mse = (estimate - target).pow(2).flatten(1).mean(1).clamp_min(1e-10)
-    return (10 * torch.log10(1 / mse)).mean()
+from imuedge.quality import psnr
 
 
 def tolerant_f_measure(edges: torch.Tensor, truth: torch.Tensor, tolerance: int = 2) -> torch.Tensor:

@@ -51,7 +51,7 @@ def stage_weights(num_estimates: int, mu: float = 0.8, mode: str = "all", includ
         mode: ``"all"`` (every stage) or ``"output"`` (the last only).
         include_initial: weight ``f⁰`` by ``mu`` too.
 
-    Example:
+    Examples:
         >>> stage_weights(5)
         [0.0, 0.8, 0.8, 0.8, 1.0]
         >>> stage_weights(5, mode="output")
@@ -112,7 +112,7 @@ def edge_bce(
     Returns:
         Scalar.
 
-    Example:
+    Examples:
         >>> p, e = torch.tensor([0.9, 0.2]).view(1, 1, 1, 2), torch.tensor([1.0, 0.0]).view(1, 1, 1, 2)
         >>> round(edge_bce(p, e).item(), 4)  # -(log 0.9 + log 0.8) / 2
         0.1643
@@ -209,7 +209,7 @@ class ImageLoss(nn.Module):
     Shape:
         ``forward(estimates [(B, 1, H, W)] × (N + 1), sharp (B, 1, H, W))`` → scalar.
 
-    Example:
+    Examples:
         >>> sharp = torch.zeros(1, 1, 2, 2)
         >>> round(ImageLoss()([sharp + 3, sharp + 1, sharp + 2], sharp).item(), 4)  # 0·9 + 0.8·1 + 1·4
         4.8
@@ -319,7 +319,7 @@ class DeblurLoss(nn.Module):
         ``forward(estimates, sharp (B, 1, H, W), edges (B, 1, H, W) or None)`` → scalar; ``edges`` is
         needed by the edge modes only.
 
-    Example:
+    Examples:
         >>> loss = DeblurLoss("all")
         >>> estimates = [torch.rand(2, 1, 16, 16) for _ in range(3)]
         >>> loss(estimates, torch.rand(2, 1, 16, 16), torch.zeros(2, 1, 16, 16)).shape

@@ -44,7 +44,7 @@ def checkpoint_path(name: str = "small") -> Path:
 def pretrained(name: str = "small", map_location: str | torch.device = "cpu"):
     """The shipped model ``name`` as its LightningModule, in eval mode (``module(blurred, kernel)[-1]``).
 
-    Example:
+    Examples:
         >>> import imuedge
         >>> model = imuedge.pretrained("small")
         >>> estimates = model(torch.rand(1, 1, 64, 64), torch.full((1, 1, 5, 5), 1 / 25))

@@ -104,7 +104,7 @@ def test_untrained_network_does_not_make_the_estimate_worse():
     # statistics) and in evaluation mode; Nan & Ji's orthogonal init everywhere loses ~10 dB in
     # training mode, where batch norm scales the random output up to unit variance.
     from imuedge.data import SyntheticBlurDataset
-    from imuedge.lit import psnr
+    from imuedge.quality import psnr
 
     items = [SyntheticBlurDataset("deadleaves", "val", length=4)[i] for i in range(4)]
     blurred, kernel, sharp = (torch.stack([item[key] for item in items]) for key in ("blurred", "kernel", "sharp"))

@@ -1,6 +1,6 @@
 # The first hand-shake preset (until issue 11): a fifth of today's `handshake` gyro σ. Its BSDS500
 # blur costs only 0.018 ODS (val, aligned) against the paper's 0.069; kept so that the results
-# measured with it (README tables dated before 2026-12-16) can be reproduced by name.
+# measured with it (tables in docs/ dated before 2026-12-16) can be reproduced by name.
 rate_hz: 200.0
 exposure: [0.02, 0.2]
 gyro_std: [0.15, 0.15, 0.03]     # rad/s: pitch and yaw 5× roll

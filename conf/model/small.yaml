@@ -1,4 +1,4 @@
-# A TLSDeblur that trains on 2 CPU cores (see the README for its size and speed).
+# A TLSDeblur that trains on 2 CPU cores (docs/performance.md has its size and speed).
 family: tls              # imuedge.lit.MODULE_FAMILIES: tls (ours) | ircnn | fdn | deblurgan_v2
 preset: small
 overrides: {}            # TLSDeblur arguments replacing the preset's, e.g. {num_iters: 2}

@@ -9,7 +9,7 @@ cy: 518.4131
 # proper rotations that swap x and y, "yxz" (camera = -sensor_y, -sensor_x, -sensor_z) explains the
 # photos' blur best (offset-search consistency 0.365 vs 0.319 / 0.242 / 0.232 for YXz / YxZ / yXZ at
 # gyro_scale 1.3,
-# the README, "The two shared captures"); z is negated in both of the best two, as a rear camera's is.
+# docs/real-photos.md, "The two shared captures"); z is negated in both of the best two, as a rear camera's is.
 axes: yxz
 readout_s: 0.0244944       # rolling shutter, first to last row
 # Measured, not from the source: the gyroscope registers consecutive frames of the burst best when

@@ -10,7 +10,7 @@ fy: 3070.11590
 cx: 1527.35538
 cy: 1976.95025
 crop: [0, 378, 4032, 2268]
-axes: Xyz                  # see the README, "The two shared captures" for how the mapping was chosen
+axes: Xyz                  # see docs/real-photos.md, "The two shared captures", for how the mapping was chosen
 readout_s: null            # per frame from movie_metadata.csv (5.6 ms). The stored frames are portrait,
                            # so the sensor's readout runs along the frame's columns, not its rows; at
                            # 5.6 ms readout against a 240 ms exposure the difference is ignored.

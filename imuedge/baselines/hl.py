@@ -36,7 +36,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from imuedge._checks import check_choice, check_image, check_int, check_kernel, check_tensor
-from imuedge.deconv.fft import BOUNDARIES, _as_batch_lambda, edgetaper, kernel_to_otf
+from imuedge.deconv.fft import BOUNDARIES, batch_weight, edgetaper, kernel_to_otf
 
 _TWO_THIRDS = 2.0 / 3.0
 _NEWTON_ITERS = 30
@@ -122,7 +122,7 @@ def hyper_laplacian_prox(v: torch.Tensor, beta: float, alpha: float = _TWO_THIRD
     Returns:
         ``w``, the shape of ``v``; ``sign(w) = sign(v)`` and ``|w| < |v|`` or ``w = 0``.
 
-    Example:
+    Examples:
         >>> hyper_laplacian_prox(torch.tensor([0.0, 0.05, 1.0]), beta=8.0)
         tensor([0.0000, 0.0000, 0.9141])
     """
@@ -190,7 +190,7 @@ def hyper_laplacian_deconv(
     Returns:
         ``(B, C, H, W)`` estimate of the sharp image (not clipped).
 
-    Example:
+    Examples:
         >>> from imuedge import kernel_blur
         >>> sharp, kernel = torch.rand(1, 1, 32, 32), torch.full((1, 1, 3, 3), 1 / 9)
         >>> hyper_laplacian_deconv(kernel_blur(sharp, kernel), kernel).shape
@@ -199,7 +199,7 @@ def hyper_laplacian_deconv(
     check_image("blurred", blurred)
     check_kernel(kernel, blurred, "blurred")
     check_choice("boundary", boundary, BOUNDARIES)
-    lam_b = _as_batch_lambda(lam, blurred)
+    lam_b = batch_weight(lam, blurred)
     alpha = _check_alpha(alpha)
     beta_init = _check_positive("beta_init", beta_init)
     beta_rate = _check_positive("beta_rate", beta_rate, above=1.0)
@@ -243,7 +243,7 @@ class HyperLaplacianDeconv(nn.Module):
     Shape:
         ``forward(blurred (B, C, H, W), kernel (B, 1, k, k))`` → ``(B, C, H, W)``.
 
-    Example:
+    Examples:
         >>> HyperLaplacianDeconv()(torch.rand(2, 1, 32, 32), torch.full((1, 1, 5, 5), 1 / 25)).shape
         torch.Size([2, 1, 32, 32])
     """

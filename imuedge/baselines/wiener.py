@@ -24,7 +24,7 @@ import torch
 from torch import nn
 
 from imuedge._checks import check_choice, check_image, check_kernel, check_number
-from imuedge.deconv.fft import BOUNDARIES, _as_batch_lambda, fft_deconv
+from imuedge.deconv.fft import BOUNDARIES, batch_weight, fft_deconv
 
 
 def wiener_deconv(
@@ -51,7 +51,7 @@ def wiener_deconv(
     Returns:
         ``(B, C, H, W)`` estimate of the sharp image (not clipped).
 
-    Example:
+    Examples:
         >>> from imuedge import kernel_blur
         >>> sharp, kernel = torch.rand(1, 1, 32, 32), torch.full((1, 1, 3, 3), 1 / 9)
         >>> wiener_deconv(kernel_blur(sharp, kernel), kernel).shape
@@ -60,7 +60,7 @@ def wiener_deconv(
     check_image("blurred", blurred)
     check_kernel(kernel, blurred, "blurred")
     check_choice("boundary", boundary, BOUNDARIES)
-    nsr_value = _as_batch_lambda(nsr, blurred, name="nsr")
+    nsr_value = batch_weight(nsr, blurred, name="nsr")
     # ‖k ⊛ f − g‖² + nsr ‖δ ⊛ f‖²: the f-step with the delta as its only filter (weight 1 / Σ|δ| = 1).
     delta = torch.ones(1, 1, 1, dtype=blurred.dtype, device=blurred.device)
     return fft_deconv(blurred, kernel, z=prior, lam=nsr_value, filters=delta, boundary=boundary)
@@ -76,7 +76,7 @@ class WienerDeconv(nn.Module):
     Shape:
         ``forward(blurred (B, C, H, W), kernel (B, 1, k, k))`` → ``(B, C, H, W)``.
 
-    Example:
+    Examples:
         >>> WienerDeconv(nsr=1e-3)(torch.rand(2, 1, 32, 32), torch.full((1, 1, 5, 5), 1 / 25)).shape
         torch.Size([2, 1, 32, 32])
     """

@@ -1,12 +1,12 @@
 """``imuedge-demo``: IMU trace → kernels → spatially varying blur, drawn as one PNG panel.
 
-The README's main job until training lands: it needs no data (the scene is a procedural dead-leaves
+The README's picture: it needs no data (the scene is a procedural dead-leaves
 scene, the embedded default data) and runs in seconds on a CPU.
 """
 
 from __future__ import annotations
 
-import math
+import dataclasses
 from pathlib import Path
 
 import hydra
@@ -25,6 +25,7 @@ from imuedge import (
 from imuedge.cli.errors import exit_on_usage_error
 from imuedge.data.deadleaves import dead_leaves
 from imuedge.geometry import project_points
+from imuedge.imu.simulator import IMUConfig, simulate_trace
 from imuedge.io import atomic_path
 
 matplotlib.use("Agg")
@@ -32,26 +33,19 @@ import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first
 
 
 def shake_trace(cfg: DictConfig, rng: np.random.Generator) -> dict[str, torch.Tensor]:
-    """A smooth hand-shake IMU trace: per axis, a sum of three sinusoids near ``shake.frequency``."""
-    margin = 0.02
-    count = math.ceil((cfg.exposure + 2 * margin) * cfg.imu_rate) + 1
-    times = -margin + np.arange(count) / cfg.imu_rate
+    """One exact IMU trace of the configured ``imu`` preset, drawn by the data set's own simulator.
 
-    def signal(std: list[float]) -> np.ndarray:
-        out = np.zeros((count, 3))
-        for axis, amplitude in enumerate(std):
-            for _ in range(3):
-                freq = cfg.shake.frequency * rng.uniform(0.5, 1.5)
-                out[:, axis] += np.sin(2 * np.pi * freq * times + rng.uniform(0, 2 * np.pi))
-            out[:, axis] *= amplitude / math.sqrt(1.5)  # three unit sinusoids have std √1.5
-        return out
-
+    The preset's exposure range is fixed to ``cfg.exposure``, so the panel shows one known exposure.
+    """
+    exposure = float(cfg.exposure)
+    config = dataclasses.replace(IMUConfig.from_dict(cfg.imu), exposure=(exposure, exposure))
+    draw = simulate_trace(config, rng)
     as_tensor = lambda a: torch.as_tensor(a, dtype=torch.float32)[None]  # noqa: E731
     return {
-        "timestamps": torch.as_tensor(times, dtype=torch.float64)[None],
-        "gyro": as_tensor(signal(list(cfg.shake.rate_std))),
-        "accel": as_tensor(signal(list(cfg.shake.accel_std))),
-        "exposure": torch.tensor([[0.0, float(cfg.exposure)]], dtype=torch.float64),
+        "timestamps": torch.as_tensor(draw["timestamps"], dtype=torch.float64)[None],
+        "gyro": as_tensor(draw["gyro"]),
+        "accel": as_tensor(draw["accel"]),
+        "exposure": torch.as_tensor(draw["exposure"], dtype=torch.float64)[None],
     }
 
 
@@ -61,8 +55,8 @@ def run_demo(cfg: DictConfig) -> Path:
     size = int(cfg.image_size)
     sharp = torch.from_numpy(dead_leaves(size, rng)[0])[None, None]
     trace = shake_trace(cfg, rng)
-    intrinsics = pinhole_intrinsics(cfg.focal, (size, size))
-    homographies = imu_to_homographies(**trace, intrinsics=intrinsics, depth=cfg.depth, num_poses=cfg.num_poses)
+    intrinsics = pinhole_intrinsics(cfg.imu.focal, (size, size))
+    homographies = imu_to_homographies(**trace, intrinsics=intrinsics, depth=cfg.imu.depth, num_poses=cfg.num_poses)
     blurred = homography_blur(sharp, homographies)
 
     ticks = np.linspace(size * 0.15, size * 0.85, 3)
@@ -84,11 +78,11 @@ def run_demo(cfg: DictConfig) -> Path:
     times = trace["timestamps"][0].numpy()
     for axis, name in enumerate(("ω_x (pitch)", "ω_y (yaw)", "ω_z (roll)")):
         axes[1, 0].plot(times, trace["gyro"][0, :, axis].numpy(), label=name)
-    axes[1, 0].axvspan(0, cfg.exposure, color="0.85", label="exposure")
+    axes[1, 0].axvspan(0, float(cfg.exposure), color="0.85", label="exposure")
     axes[1, 0].set_xlabel("time (s)")
     axes[1, 0].set_ylabel("rad/s")
     axes[1, 0].legend(fontsize=8)
-    axes[1, 0].set_title("gyroscope trace")
+    axes[1, 0].set_title("gyroscope trace (the data set's simulator)")
     # Show kernels cropped to the box that holds all of them, so their shapes are visible.
     mass = (kernels.sum(dim=(0, 1)) + centre_kernel[0, 0]) > 0
     rows, cols = mass.any(1).nonzero().flatten(), mass.any(0).nonzero().flatten()

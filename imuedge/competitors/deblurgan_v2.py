@@ -100,7 +100,7 @@ class InvertedResidual(nn.Module):
     Shape:
         ``(B, in_channels, H, W)`` → ``(B, out_channels, ⌈H / stride⌉, ⌈W / stride⌉)``.
 
-    Example:
+    Examples:
         >>> InvertedResidual(16, 24, stride=2, expand_ratio=6)(torch.rand(1, 16, 8, 8)).shape
         torch.Size([1, 24, 4, 4])
     """
@@ -143,7 +143,7 @@ class MobileNetV2Encoder(nn.Module):
     Shape:
         ``(B, in_channels, H, W)`` with ``H, W`` multiples of 32 → five ``(B, C_i, H / s_i, W / s_i)``.
 
-    Example:
+    Examples:
         >>> encoder = MobileNetV2Encoder(in_channels=1)
         >>> [tuple(t.shape[1:]) for t in encoder(torch.rand(1, 1, 64, 64))]
         [(16, 32, 32), (24, 16, 16), (32, 8, 8), (64, 4, 4), (160, 2, 2)]
@@ -238,7 +238,7 @@ class DeblurGANv2Generator(nn.Module):
         ``forward(blurred (B, channels, H, W), kernel=None)`` → ``[output (B, channels, H, W)]``, any
         ``H, W``; the kernel is ignored (the method is blind).
 
-    Example:
+    Examples:
         >>> net = DeblurGANv2Generator.from_preset("small")
         >>> [out] = net(torch.rand(2, 1, 45, 71))
         >>> out.shape, bool(out.min() >= 0 and out.max() <= 1)
@@ -330,7 +330,7 @@ class NLayerDiscriminator(nn.Module):
     Shape:
         ``(B, in_channels, H, W)`` → ``(B, 1, h, w)``.
 
-    Example:
+    Examples:
         >>> NLayerDiscriminator(1, ndf=8, n_layers=3)(torch.rand(2, 1, 64, 64)).shape
         torch.Size([2, 1, 11, 11])
     """
@@ -366,7 +366,7 @@ class DoubleScaleDiscriminator(nn.Module):
     Shape:
         ``(B, in_channels, H, W)`` → ``[patch scores (B, 1, h, w), full scores (B, 1, h', w')]``.
 
-    Example:
+    Examples:
         >>> net = DoubleScaleDiscriminator.from_preset("small")
         >>> [tuple(p.shape) for p in net(torch.rand(2, 1, 64, 64))]
         [(2, 1, 11, 11), (2, 1, 5, 5)]
@@ -416,7 +416,7 @@ class RelativisticLSLoss(nn.Module):
     Shape:
         ``pred_real``, ``pred_fake``: ``(B, ...)`` score maps → scalar.
 
-    Example:
+    Examples:
         >>> loss = RelativisticLSLoss(pool_size=0)
         >>> loss.discriminator_loss(torch.ones(2, 1, 3, 3), -torch.ones(2, 1, 3, 3)).item()
         1.0
@@ -483,7 +483,7 @@ class ContentLoss(nn.Module):
     Shape:
         ``(B, C, H, W)``, ``(B, C, H, W)`` → scalar.
 
-    Example:
+    Examples:
         >>> image = torch.rand(1, 1, 16, 16)
         >>> ContentLoss()(image, image).item()
         0.0
@@ -537,7 +537,7 @@ class DeblurGANv2Module(DeblurModule):
     Shape:
         ``forward(blurred (B, 1, H, W), kernel)`` → ``[output (B, 1, H, W)]``; the kernel is ignored.
 
-    Example:
+    Examples:
         >>> module = DeblurGANv2Module(overrides={"width_mult": 0.25}, discriminator_overrides={"ndf": 4})
         >>> module(torch.rand(1, 1, 40, 40), None)[-1].shape
         torch.Size([1, 1, 40, 40])

@@ -44,9 +44,10 @@ from imuedge._checks import (
     check_shape,
     check_tensor,
 )
-from imuedge.deconv.fft import _as_batch_lambda, edgetaper, fft_convolve, kernel_to_otf
+from imuedge.deconv.fft import batch_weight, edgetaper, fft_convolve, kernel_to_otf
 from imuedge.edges import CannyEdgeHead
-from imuedge.lit import DeblurModule, psnr
+from imuedge.lit import DeblurModule
+from imuedge.quality import psnr
 
 #: Noise std of the 8-bit images ω_t was defined on, per unit of our [0, 1] intensities.
 _EIGHT_BIT = 255.0
@@ -68,7 +69,7 @@ def dct_filter_basis(
     Returns:
         ``(size² − 1, size, size)``.
 
-    Example:
+    Examples:
         >>> basis = dct_filter_basis(5)
         >>> basis.shape, basis.sum(dim=(-2, -1)).abs().max().item() < 1e-6
         (torch.Size([24, 5, 5]), True)
@@ -106,7 +107,7 @@ def fdn_update(
     Returns:
         ``(B, 1, H, W)``.
 
-    Example:
+    Examples:
         >>> y, kernel = torch.rand(1, 1, 16, 16), torch.full((1, 1, 3, 3), 1 / 9)
         >>> x = fdn_update(y, kernel, torch.zeros_like(y), 10.0, dct_filter_basis(5))
         >>> x.shape
@@ -120,7 +121,7 @@ def fdn_update(
     check_tensor("filters", filters)
     check_shape("filters", filters, ("J", "h", "w"))
     check_same_device_dtype(("y_tilde", y_tilde), ("cnn_term", cnn_term), ("filters", filters))
-    lam_b = _as_batch_lambda(lam, y_tilde)
+    lam_b = batch_weight(lam, y_tilde)
     size = y_tilde.shape[-2:]
     otf = kernel_to_otf(kernel, size)
     filter_otf = kernel_to_otf(filters, size)
@@ -145,7 +146,7 @@ def adjusted_observation(blurred: torch.Tensor, estimate: torch.Tensor, kernel: 
     Returns:
         ``(B, 1, H + 2r, W + 2r)``.
 
-    Example:
+    Examples:
         >>> blurred, kernel = torch.rand(1, 1, 8, 8), torch.full((1, 1, 3, 3), 1 / 9)
         >>> y = adjusted_observation(blurred, torch.rand(1, 1, 10, 10), kernel)
         >>> y.shape, torch.equal(y[..., 1:-1, 1:-1], blurred)
@@ -185,7 +186,7 @@ class FDNStage(nn.Module):
         ``forward(previous (B, 1, H, W), y_tilde (B, 1, H, W), kernel (B, 1, k, k), noise_std (B, 1))``
         → ``(B, 1, H, W)``, all on the padded grid; ``noise_std`` in [0, 1] intensity units.
 
-    Example:
+    Examples:
         >>> stage = FDNStage(cnn_width=8, cnn_depth=2)
         >>> y, kernel = torch.rand(2, 1, 20, 20), torch.full((1, 1, 5, 5), 1 / 25)
         >>> stage(y, y, kernel, torch.full((2, 1), 0.01)).shape
@@ -267,7 +268,7 @@ class FDN(nn.Module):
         tensor of 1 or ``B`` values; ``frozen_stages`` (keyword) runs that many first stages
         without gradient (greedy training).
 
-    Example:
+    Examples:
         >>> net = FDN.from_preset("small", cnn_width=4, cnn_depth=1)
         >>> out = net(torch.rand(2, 1, 24, 24), torch.full((2, 1, 5, 5), 1 / 25))
         >>> len(out), out[-1].shape
@@ -296,7 +297,7 @@ class FDN(nn.Module):
         super().__init__()
         check_int("num_stages", num_stages, 1)
         check_int("num_tapers", num_tapers, 0)
-        _as_batch_lambda(noise_std, torch.zeros(1), "noise_std")
+        batch_weight(noise_std, torch.zeros(1), "noise_std")
         self.num_tapers = num_tapers
         self.noise_std = float(noise_std)
         self.stages = nn.ModuleList(
@@ -332,7 +333,7 @@ class FDN(nn.Module):
         check_int("frozen_stages", frozen_stages, 0)
         if frozen_stages > stages:
             raise ValueError(f"frozen_stages must be <= num_stages ({stages}), got {frozen_stages}")
-        noise = _as_batch_lambda(self.noise_std if noise_std is None else noise_std, blurred, "noise_std")
+        noise = batch_weight(self.noise_std if noise_std is None else noise_std, blurred, "noise_std")
         noise = torch.as_tensor(noise, dtype=blurred.dtype, device=blurred.device).reshape(-1, 1)
         noise = noise.expand(blurred.shape[0], 1)
         radius = kernel.shape[-1] // 2
@@ -353,7 +354,7 @@ class FDN(nn.Module):
 def negative_psnr(estimate: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """Minus the mean PSNR (dB, peak 1) of ``(B, C, H, W)`` images, unclamped, so every pixel has a gradient.
 
-    Example:
+    Examples:
         >>> negative_psnr(torch.full((1, 1, 2, 2), 0.1), torch.zeros(1, 1, 2, 2)).item()
         -20.0
     """
@@ -381,7 +382,7 @@ class FDNModule(DeblurModule):
     Shape:
         ``forward(blurred (B, 1, H, W), kernel (B, 1, k, k))`` → list of ``T`` estimates.
 
-    Example:
+    Examples:
         >>> module = FDNModule(overrides={"num_stages": 2, "cnn_width": 4, "cnn_depth": 1}, greedy_steps=10)
         >>> module.schedule(0), module.schedule(15), module.schedule(20)
         ((1, 0), (2, 1), (2, 0))
@@ -402,7 +403,7 @@ class FDNModule(DeblurModule):
     ):
         super().__init__()
         check_int("greedy_steps", greedy_steps, 0)
-        _as_batch_lambda(noise_std, torch.zeros(1), "noise_std")
+        batch_weight(noise_std, torch.zeros(1), "noise_std")
         self.save_hyperparameters()
         self.net = FDN.from_preset(preset, **(overrides or {}))
         self.edge_head = CannyEdgeHead(**(edge_head or {}))

@@ -40,10 +40,10 @@ from torch import nn
 
 from imuedge._checks import check_choice, check_image, check_int, check_kernel, check_number, check_shape, check_tensor
 from imuedge.baselines.wiener import wiener_deconv
-from imuedge.deconv.fft import BOUNDARIES, _as_batch_lambda
+from imuedge.deconv.fft import BOUNDARIES, batch_weight
 from imuedge.edges import CannyEdgeHead
 from imuedge.lit import DeblurModule
-from imuedge.nets.dncnn import _orthogonal_init
+from imuedge.nets.init import orthogonal_init
 
 #: Dilations of the seven 3 × 3 convolutions of the IRCNN denoiser.
 DILATIONS: tuple[int, ...] = (1, 2, 3, 4, 3, 2, 1)
@@ -54,7 +54,7 @@ FIRST_SIGMA = 49.0
 def receptive_field(dilations: Sequence[int]) -> int:
     """Side of the receptive field of a stack of 3 × 3 convolutions with these dilations.
 
-    Example:
+    Examples:
         >>> receptive_field(DILATIONS)
         33
     """
@@ -74,7 +74,7 @@ class IRCNNDenoiser(nn.Module):
     Shape:
         ``(B, in_channels, H, W)`` → ``(B, in_channels, H, W)``, the input minus the predicted noise.
 
-    Example:
+    Examples:
         >>> net = IRCNNDenoiser(width=8)
         >>> net(torch.rand(2, 1, 20, 20)).shape
         torch.Size([2, 1, 20, 20])
@@ -108,7 +108,7 @@ class IRCNNDenoiser(nn.Module):
             if i < last:
                 layers.append(nn.ReLU(inplace=True))
         self.body = nn.Sequential(*layers)
-        _orthogonal_init(self)
+        orthogonal_init(self)
 
     @property
     def receptive_field(self) -> int:
@@ -137,7 +137,7 @@ class IRCNNDenoiserBank(nn.Module):
     Shape:
         ``forward(x (B, C, H, W), sigma_255)`` → ``(B, C, H, W)``: the denoiser of that level applied.
 
-    Example:
+    Examples:
         >>> bank = IRCNNDenoiserBank(25, width=4)
         >>> bank.index(2.0), bank.index(2.01), bank.index(80.0), bank.band(1)
         (0, 1, 24, (2.0, 4.0))
@@ -190,7 +190,7 @@ class IRCNNDenoiserBank(nn.Module):
 def default_final_sigma(noise_std: float) -> float:
     """The last noise level of the schedule when none is given: ``clamp(255 σ_n, 1, 15)``.
 
-    Example:
+    Examples:
         >>> round(default_final_sigma(0.01), 6), default_final_sigma(0.1), default_final_sigma(0.001)
         (2.55, 15.0, 1.0)
     """
@@ -215,7 +215,7 @@ def hqs_schedule(
     Returns:
         ``(sigmas_255, rhos)``, two float64 tensors of shape ``(num_iters,)``.
 
-    Example:
+    Examples:
         >>> sigmas, rhos = hqs_schedule(0.01, 7.0, 3)
         >>> [round(s, 4) for s in sigmas.tolist()], round(rhos[-1].item(), 6)
         ([49.0, 18.5203, 7.0], 0.044235)
@@ -256,7 +256,7 @@ def hqs_data_step(
     Returns:
         ``(B, C, H, W)``.
 
-    Example:
+    Examples:
         >>> y, z = torch.rand(1, 1, 8, 8), torch.rand(1, 1, 8, 8)
         >>> delta = torch.ones(1, 1, 1, 1)
         >>> x = hqs_data_step(y, delta, z, 0.5, boundary="circular")
@@ -264,7 +264,7 @@ def hqs_data_step(
         True
     """
     check_image("blurred", blurred)
-    _as_batch_lambda(rho, blurred, "rho")  # so a bad value is reported under its own name
+    batch_weight(rho, blurred, "rho")  # so a bad value is reported under its own name
     return wiener_deconv(blurred, kernel, nsr=rho, boundary=boundary, prior=z)
 
 
@@ -284,7 +284,7 @@ class IRCNNDeblur(nn.Module):
         ``forward(blurred (B, C, H, W), kernel (B or 1, 1, k, k), noise_std=None)`` → list of two
         ``(B, C, H, W)``: the first x-step and the final output (the last ``z``).
 
-    Example:
+    Examples:
         >>> net = IRCNNDeblur.from_preset("small", width=4, num_iters=3)
         >>> kernel = torch.full((1, 1, 5, 5), 1 / 25)
         >>> [e.shape for e in net(torch.rand(1, 1, 24, 24), kernel)]
@@ -381,7 +381,7 @@ class IRCNNModule(DeblurModule):
     Shape:
         ``forward(blurred (B, 1, H, W), kernel (B, 1, k, k))`` → list of 2 estimates.
 
-    Example:
+    Examples:
         >>> module = IRCNNModule(overrides={"width": 4, "num_iters": 2})
         >>> blurred, kernel = torch.rand(1, 1, 16, 16), torch.full((1, 1, 3, 3), 1 / 9)
         >>> len(module(blurred, kernel))

@@ -45,10 +45,10 @@ class BlurEdgeDataModule(L.LightningDataModule):
     test images come in two orientations.
 
     Args:
-        source, root, imu, error_level, seed, kernel_size, num_poses, noise_std, channels,
-            edge_rule, image_size, cache_dir, crop_size, recenter_kernel, kernel_source: as in
-            :class:`SyntheticBlurDataset` (``crop_size`` and ``recenter_kernel`` change the training
-            split only).
+        source: and ``root``, ``imu``, ``error_level``, ``seed``, ``kernel_size``, ``num_poses``,
+            ``noise_std``, ``channels``, ``edge_rule``, ``image_size``, ``cache_dir``, ``crop_size``,
+            ``recenter_kernel``, ``kernel_source``: as in :class:`SyntheticBlurDataset`
+            (``crop_size`` and ``recenter_kernel`` change the training split only).
         lengths: dead-leaves items per split, e.g. ``{"train": 512, "val": 16, "test": 16}``.
         batch_size: training batch (paper: 4). eval_batch_size: validation/test batch.
         num_workers: DataLoader worker processes. prefill_cache: generate the whole cache in

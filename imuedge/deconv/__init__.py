@@ -1,6 +1,6 @@
 """Deconvolution: Fourier tools and the eq. (9) f-step, the framelet prior, the unrolled TLS network."""
 
-from imuedge.deconv.fft import FFTDeconv, edgetaper, fft_convolve, fft_deconv, kernel_to_otf
+from imuedge.deconv.fft import FFTDeconv, batch_weight, edgetaper, fft_convolve, fft_deconv, kernel_to_otf
 from imuedge.deconv.framelets import framelet_filters, framelet_weights
 from imuedge.deconv.tls import TLS_PRESETS, TLSDeblur, TLSStage
 
@@ -9,6 +9,7 @@ __all__ = [
     "FFTDeconv",
     "TLSDeblur",
     "TLSStage",
+    "batch_weight",
     "edgetaper",
     "fft_convolve",
     "fft_deconv",

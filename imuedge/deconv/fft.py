@@ -57,7 +57,7 @@ def kernel_to_otf(kernel: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
     Returns:
         ``(..., H, W // 2 + 1)`` complex.
 
-    Example:
+    Examples:
         >>> delta = torch.zeros(1, 1, 3, 3)
         >>> delta[..., 1, 1] = 1
         >>> kernel_to_otf(delta, (4, 4)).abs().sub(1).abs().max().item()
@@ -91,7 +91,7 @@ def fft_convolve(image: torch.Tensor, kernel: torch.Tensor, border_type: str = "
     Returns:
         ``(B, C, H, W)``.
 
-    Example:
+    Examples:
         >>> image, kernel = torch.rand(2, 1, 16, 16), torch.full((2, 1, 5, 5), 1 / 25)
         >>> from imuedge import kernel_blur
         >>> torch.allclose(fft_convolve(image, kernel), kernel_blur(image, kernel, "replicate"), atol=1e-6)
@@ -133,7 +133,7 @@ def edgetaper(image: torch.Tensor, kernel: torch.Tensor, num_tapers: int = 3) ->
     Returns:
         ``(B, C, H, W)``.
 
-    Example:
+    Examples:
         >>> out = edgetaper(torch.rand(1, 1, 32, 32), torch.full((1, 1, 5, 5), 1 / 25))
         >>> out.shape
         torch.Size([1, 1, 32, 32])
@@ -152,7 +152,7 @@ def edgetaper(image: torch.Tensor, kernel: torch.Tensor, num_tapers: int = 3) ->
     return image
 
 
-def _as_batch_lambda(lam: float | torch.Tensor, reference: torch.Tensor, name: str = "lam") -> float | torch.Tensor:
+def batch_weight(lam: float | torch.Tensor, reference: torch.Tensor, name: str = "lam") -> float | torch.Tensor:
     """A positive weight as a float or a ``(B or 1, 1, 1, 1)`` tensor; errors name the argument ``name``."""
     if isinstance(lam, torch.Tensor):
         check_tensor(name, lam)
@@ -200,7 +200,7 @@ def fft_deconv(
     Returns:
         ``(B, C, H, W)`` estimate ``f``.
 
-    Example:
+    Examples:
         >>> from imuedge import kernel_blur
         >>> sharp, kernel = torch.rand(1, 1, 32, 32), torch.full((1, 1, 3, 3), 1 / 9)
         >>> blurred = kernel_blur(sharp, kernel, border_type="circular")
@@ -217,7 +217,7 @@ def fft_deconv(
             check_same_device_dtype(("g", g), (name, value))
     check_choice("boundary", boundary, BOUNDARIES)
     check_int("num_tapers", num_tapers, 0)
-    lam_b = _as_batch_lambda(lam, g)
+    lam_b = batch_weight(lam, g)
     if filters is None:
         filters = framelet_filters(include_lowpass=False, dtype=g.dtype, device=g.device)
     else:

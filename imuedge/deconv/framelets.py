@@ -34,7 +34,7 @@ def framelet_filters(
         ``(9, 3, 3)`` or ``(8, 3, 3)``: filter ``3 i + j`` (``- 1`` without the low-pass) is
         ``h_i ⊗ h_j``.
 
-    Example:
+    Examples:
         >>> f = framelet_filters()
         >>> f.shape, f[0].sum().item(), f[1:].sum(dim=(-2, -1)).abs().max().item() < 1e-7
         (torch.Size([9, 3, 3]), 1.0, True)
@@ -55,7 +55,7 @@ def framelet_weights(filters: torch.Tensor) -> torch.Tensor:
     Returns:
         ``(J,)``.
 
-    Example:
+    Examples:
         >>> framelet_weights(framelet_filters(include_lowpass=False))[:2]
         tensor([1.4142, 1.0000])
     """

@@ -49,7 +49,7 @@ class LearnableLambda(nn.Module):
     to go from 0.005 to 0.5). :class:`imuedge.lit.DeblurEdgeModule` can give these parameters
     their own learning rate (``lambda_lr``).
 
-    Example:
+    Examples:
         >>> lam = LearnableLambda(0.5, learn=True)
         >>> round(lam().item(), 6), sum(p.numel() for p in lam.parameters())
         (0.5, 1)
@@ -96,7 +96,7 @@ class TLSStage(nn.Module):
     Shape:
         ``forward(blurred (B, 1, H, W), kernel (B, 1, k, k), estimate (B, 1, H, W))`` → ``(B, 1, H, W)``.
 
-    Example:
+    Examples:
         >>> from imuedge.nets import DnCNN, DualPathUNet
         >>> stage = TLSStage(DnCNN(depth=3, width=4), DualPathUNet(widths=(2, 2, 2, 2)))
         >>> g, k = torch.rand(1, 1, 32, 32), torch.full((1, 1, 5, 5), 1 / 25)
@@ -164,7 +164,7 @@ class TLSDeblur(nn.Module):
         tensors ``(B, 1, H, W)``; the last is the output. ``H, W ≥ 8``. Grayscale only: convert RGB
         first, e.g. with :func:`kornia.color.rgb_to_grayscale`.
 
-    Example:
+    Examples:
         >>> net = TLSDeblur.from_preset("small", num_iters=2)
         >>> estimates = net(torch.rand(1, 1, 32, 32), torch.full((1, 1, 5, 5), 1 / 25))
         >>> len(estimates), estimates[-1].shape

@@ -29,8 +29,16 @@ from pathlib import Path
 
 import numpy as np
 
-from imuedge.metrics.io import find_pairs, read_ground_truth, read_prediction
-from imuedge.metrics.matching import DEFAULT_MAX_DIST, PixelMatcher, dilate_disc
+from imuedge.metrics.counts import ImageCounts
+from imuedge.metrics.io import (
+    find_pairs,
+    read_ground_truth,
+    read_prediction,
+    write_counts,
+    write_eval_files,
+    write_summary_json,
+)
+from imuedge.metrics.matching import DEFAULT_MAX_DIST, PixelMatcher, dilate_disc, resolve_solver
 from imuedge.metrics.thinning import bwmorph_thin
 
 DEFAULT_NTHRESH = 99
@@ -56,19 +64,6 @@ def thresholds(nthresh: int = DEFAULT_NTHRESH) -> np.ndarray:
     out = d1 + (np.arange(nthresh, dtype=np.float64) * (d2 - d1)) / n1
     out[0], out[-1] = d1, d2
     return out
-
-
-@dataclass
-class ImageCounts:
-    """One image's counts per threshold (the original's ``<name>_ev1.txt``); arrays of shape ``(n,)``."""
-
-    name: str
-    thresholds: np.ndarray
-    cnt_r: np.ndarray
-    sum_r: np.ndarray
-    cnt_p: np.ndarray
-    sum_p: np.ndarray
-    seconds: float = 0.0
 
 
 def f_measure(recall, precision):
@@ -404,9 +399,7 @@ def run_benchmark(
     ``eval_bdry.json`` (summary, curve, per-image bests and the run's settings), ``pr_curve.png``
     and, with ``save_counts``, every image's ``<name>_ev1.txt``. Arguments as :func:`evaluate_folder`.
     """
-    from imuedge.metrics.io import write_counts, write_eval_files, write_summary_json
-    from imuedge.metrics.matching import resolve_solver
-    from imuedge.metrics.plots import plot_pr_curves
+    from imuedge.metrics.plots import plot_pr_curves  # matplotlib: imported only when a run writes its plot
 
     start = time.perf_counter()
     counts = evaluate_folder(

@@ -24,6 +24,7 @@ import numpy as np
 import scipy.io
 
 from imuedge.io import atomic_path
+from imuedge.metrics.counts import ImageCounts
 
 #: Edge-map suffixes the benchmark reads, in the order they are looked for.
 PREDICTION_SUFFIXES = (".png", ".npy", ".mat")
@@ -241,8 +242,6 @@ def write_counts(counts, out_dir: str | os.PathLike) -> Path:
 
 def read_counts(path: str | os.PathLike):
     """Read a ``<name>_ev1.txt`` written by the original benchmark or by :func:`write_counts`."""
-    from imuedge.metrics.bsds import ImageCounts
-
     path = Path(path)
     try:
         table = np.loadtxt(path, ndmin=2)

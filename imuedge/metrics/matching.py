@@ -654,7 +654,7 @@ def correspond_pixels(
         ``(match1, match2)``: ``(H, W)`` boolean maps of the pixels of ``bmap1`` / ``bmap2`` that
         have a partner. ``match1.sum() == match2.sum()``.
 
-    Example:
+    Examples:
         >>> import numpy as np
         >>> a = np.zeros((300, 400), bool); a[10, 5:45] = True  # tolerance 0.0075 · 500 = 3.75 px
         >>> b = np.zeros((300, 400), bool); b[12, 5:40] = True

@@ -129,7 +129,7 @@ def bwmorph_thin(image: np.ndarray, backend: str = "auto") -> np.ndarray:
     Returns:
         ``(H, W)`` bool array.
 
-    Example:
+    Examples:
         >>> import numpy as np
         >>> square = np.zeros((7, 7), bool); square[1:6, 1:6] = True
         >>> int(bwmorph_thin(square).sum())

@@ -6,23 +6,7 @@ import torch
 from torch import nn
 
 from imuedge._checks import check_int, check_shape, check_tensor
-
-
-def _orthogonal_init(module: nn.Module) -> None:
-    # Orthogonal convolution weights and zero biases, as in the DnCNN and Nan & Ji code.
-    for layer in module.modules():
-        if isinstance(layer, nn.Conv2d):
-            nn.init.orthogonal_(layer.weight)
-            if layer.bias is not None:
-                nn.init.zeros_(layer.bias)
-
-
-def _zero_init(layer: nn.Conv2d) -> None:
-    # A zero last layer makes the network's first output a no-op (z = f, u = 0): an unrolled stage
-    # then starts as a plain regularised f-step instead of injecting the noise of a random network.
-    nn.init.zeros_(layer.weight)
-    if layer.bias is not None:
-        nn.init.zeros_(layer.bias)
+from imuedge.nets.init import orthogonal_init, zero_init
 
 
 class DnCNN(nn.Module):
@@ -45,7 +29,7 @@ class DnCNN(nn.Module):
     Shape:
         ``(B, in_channels, H, W)`` → ``(B, out_channels, H, W)``.
 
-    Example:
+    Examples:
         >>> net = DnCNN(depth=5, width=8)
         >>> net(torch.rand(2, 1, 16, 16)).shape
         torch.Size([2, 1, 16, 16])
@@ -83,9 +67,9 @@ class DnCNN(nn.Module):
             layers.append(nn.ReLU(inplace=True))
         layers.append(nn.Conv2d(width, out_channels, 3, padding=1))
         self.body = nn.Sequential(*layers)
-        _orthogonal_init(self)
+        orthogonal_init(self)
         if zero_last:
-            _zero_init(self.body[-1])
+            zero_init(self.body[-1])
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         check_tensor("x", x)

@@ -24,7 +24,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from imuedge._checks import check_int, check_same_device_dtype, check_shape, check_tensor
-from imuedge.nets.dncnn import _orthogonal_init, _zero_init
+from imuedge.nets.init import orthogonal_init, zero_init
 
 
 def _double_conv(in_channels: int, out_channels: int, batch_norm: bool) -> nn.Sequential:
@@ -74,7 +74,7 @@ class DualPathUNet(nn.Module):
     Shape:
         ``forward(residual (B, C, H, W), image (B, C, H, W))`` → ``(B, 1, H, W)``, ``H, W ≥ 8``.
 
-    Example:
+    Examples:
         >>> net = DualPathUNet(widths=(4, 8, 8, 8))
         >>> net(torch.rand(1, 1, 20, 24), torch.rand(1, 1, 20, 24)).shape
         torch.Size([1, 1, 20, 24])
@@ -103,9 +103,9 @@ class DualPathUNet(nn.Module):
         self.up2 = _Up(2 * c2, c1, batch_norm)
         self.up3 = _Up(2 * c1, c1, batch_norm)
         self.out = nn.Conv2d(c1, 1, 1)
-        _orthogonal_init(self)
+        orthogonal_init(self)
         if zero_last:
-            _zero_init(self.out)
+            zero_init(self.out)
 
     def forward(self, residual: torch.Tensor, image: torch.Tensor) -> torch.Tensor:
         check_tensor("residual", residual)

@@ -32,7 +32,7 @@ from rich.console import Console
 from rich.table import Table
 from torch.utils.data import DataLoader, Dataset
 
-from imuedge.cli.train import build_module
+from imuedge.cli.train_job import build_module
 from imuedge.io import atomic_path, markdown_table
 
 RESULTS = Path(__file__).parent / "results"

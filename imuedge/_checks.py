@@ -8,12 +8,19 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
-import torch
+if TYPE_CHECKING:
+    import torch
+
+# torch is imported where a check needs it, so the scalar checks serve the console commands'
+# argument checks before torch is loaded (a usage error comes back at once).
 
 
 def check_tensor(name: str, value: object) -> torch.Tensor:
     """Raise ``TypeError`` unless ``value`` is a floating-point tensor."""
+    import torch
+
     if not isinstance(value, torch.Tensor):
         raise TypeError(f"{name} must be a torch.Tensor, got {type(value).__name__}")
     if not value.is_floating_point():
@@ -41,6 +48,8 @@ def check_shape(name: str, value: torch.Tensor, shape: Sequence[int | str]) -> N
 
 def check_finite(name: str, value: torch.Tensor) -> None:
     """Raise ``ValueError`` if ``value`` holds a NaN or an infinity."""
+    import torch
+
     if not bool(torch.isfinite(value).all()):
         bad = int((~torch.isfinite(value)).sum())
         raise ValueError(f"{name} must be finite, got {bad} NaN/Inf value(s)")

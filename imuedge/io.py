@@ -54,3 +54,21 @@ def markdown_table(header: Sequence[object], rows: Iterable[Sequence[object]]) -
     cell = lambda value: "" if value is None else str(value)  # noqa: E731
     lines = ["| " + " | ".join(cell(h) for h in header) + " |", "|" + "---|" * len(header)]
     return lines + ["| " + " | ".join(cell(v) for v in row) + " |" for row in rows]
+
+
+def read_yaml_mapping(path: str | os.PathLike, what: str) -> dict:
+    """The mapping of keys in a YAML file; a missing file, bad YAML or no mapping raise naming ``what`` and the file."""
+    from omegaconf import OmegaConf
+    from yaml import YAMLError
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{what} {path} does not exist")
+    try:
+        values = OmegaConf.to_container(OmegaConf.load(path), resolve=True)
+    except YAMLError as error:
+        problem = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise ValueError(f"{what} {path} is not valid YAML: {problem}") from error
+    if not isinstance(values, dict):
+        raise ValueError(f"{what} {path} must hold a mapping of keys, got {type(values).__name__}")
+    return values

@@ -100,6 +100,17 @@ def load_module(checkpoint: str | Path, map_location: str | torch.device = "cpu"
     return module_class(family).load_from_checkpoint(path, map_location=map_location, **hparams).eval()
 
 
+def column_labels(labels: list[str], tile_width: int, height: int = 16) -> np.ndarray:
+    """A white strip of ``height`` rows with ``labels`` written centred over tiles of ``tile_width``."""
+    strip = np.full((height, tile_width * len(labels)), 255, dtype=np.uint8)  # putText draws on 8-bit images
+    scale = min(0.4, tile_width / 260)
+    for index, label in enumerate(labels):
+        (width, _), _ = cv2.getTextSize(label, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
+        x = index * tile_width + max(0, (tile_width - width) // 2)
+        cv2.putText(strip, label, (x, height - 4), cv2.FONT_HERSHEY_SIMPLEX, scale, 0, 1, cv2.LINE_AA)
+    return strip.astype(np.float32) / 255
+
+
 class DeblurModule(L.LightningModule):
     """What every trained deblurring method shares: metrics, panels, prediction, checkpoint tag.
 
@@ -156,6 +167,10 @@ class DeblurModule(L.LightningModule):
             tiles += [self.edge_head(estimates[-1][i : i + 1].clamp(0, 1))[0], batch["edges"][i]]
             rows.append(torch.cat([t[:1] for t in tiles], dim=-1))
         panel = torch.cat(rows, dim=-2)[0].float().cpu().numpy()
+        count = len(estimates)
+        labels = ["blurred", *(f"stage {n + 1}" for n in range(count - 1)), "output", "sharp", "edges (output)",
+                  "edges (truth)"]  # fmt: skip
+        panel = np.concatenate([column_labels(labels, batch["blurred"].shape[-1]), panel], axis=0)
         # Not trainer.log_dir: under DDP it is a collective, and only rank 0 gets here.
         folder = Path(self.trainer.default_root_dir) / "panels"
         with atomic_path(folder / f"val_epoch{self.current_epoch:03d}.png") as tmp:

@@ -31,3 +31,14 @@ def bsds500_root() -> Path:
 def bsds_bench_dir() -> Path:
     """The benchmark example: ``$IMUEDGE_BSDS_BENCH`` or ``<shared>/bsds-bench``."""
     return Path(os.environ.get("IMUEDGE_BSDS_BENCH", shared_dir() / "bsds-bench"))
+
+
+def resolve_bsds500_root(root: str | os.PathLike | None = None) -> Path:
+    """The BSDS500 root to read: ``root`` if given, else :func:`bsds500_root`; raises if it is not there."""
+    path = Path(root) if root is not None else bsds500_root()
+    if not (path / "data" / "images").is_dir() or not (path / "data" / "groundTruth").is_dir():
+        raise FileNotFoundError(
+            f"BSDS500 not found at {path} (looked for {path / 'data' / 'images'} and "
+            f"{path / 'data' / 'groundTruth'}); set data.root=... or the environment variable IMUEDGE_BSDS500"
+        )
+    return path

@@ -30,6 +30,7 @@ from kornia.geometry.transform import warp_perspective
 
 from imuedge.edges import CannyEdgeHead
 from imuedge.imu.io import IMULog, axis_matrix, check_coverage
+from imuedge.io import read_yaml_mapping
 from imuedge.kernels import KernelSupportError
 from imuedge.metrics.matching import correspond_pixels
 from imuedge.rolling import RotationTrack, blend_tiles, reference_time, tile_kernels
@@ -100,15 +101,7 @@ class Calibration:
 
     @classmethod
     def from_yaml(cls, path: str | os.PathLike) -> Calibration:
-        from omegaconf import OmegaConf
-
-        path = Path(path)
-        if not path.is_file():
-            raise FileNotFoundError(f"calibration file {path} does not exist")
-        values = OmegaConf.to_container(OmegaConf.load(path), resolve=True)
-        if not isinstance(values, dict):
-            raise ValueError(f"calibration file {path} must hold a mapping of keys")
-        return cls.from_mapping(values, str(path))
+        return cls.from_mapping(read_yaml_mapping(path, "calibration file"), str(Path(path)))
 
     def axis_matrix(self) -> np.ndarray:
         return axis_matrix(self.axes if isinstance(self.axes, str) else np.array(self.axes))

@@ -1,4 +1,7 @@
-"""Bad input to the console commands: one line naming the file or argument, exit 2, nothing written."""
+"""Console errors: corrupted checkpoints, error messages, and usage errors that come back fast.
+
+The full bad-input matrix of every command is tests/test_bad_input.py.
+"""
 
 from __future__ import annotations
 
@@ -15,7 +18,6 @@ from imuedge.evaluation import _cell
 from imuedge.geometry import imu_to_poses
 from imuedge.imu import constant_motion_trace
 from imuedge.lit import read_checkpoint
-from imuedge.zoo import checkpoint_path
 
 BIN = Path(sys.executable).parent
 
@@ -40,24 +42,6 @@ def predict_inputs(tmp_path):
     kernels.mkdir()
     cv2.imwrite(str(images / "a.png"), np.full((32, 32), 128, np.uint8))
     return images, kernels, out
-
-
-@pytest.mark.parametrize(
-    ("kernel", "message"),
-    [
-        (np.full((5, 5), np.nan), "NaN/Inf"),
-        (np.full((41, 41), 1.0), "larger than its image"),
-        (np.full((4, 4), 1.0), "odd size"),
-        (-np.ones((3, 3)), "non-negative"),
-    ],
-)
-def test_predict_refuses_bad_kernels_and_writes_nothing(predict_inputs, kernel, message):
-    images, kernels, out = predict_inputs
-    np.save(kernels / "a.npy", kernel)
-    result = _run("imuedge-predict", "--ckpt", str(checkpoint_path("small")), "--images", str(images),
-                  "--kernels", str(kernels), "--out", str(out))  # fmt: skip
-    _assert_usage_error(result, "a.npy", message)
-    assert not out.exists() or not list(out.iterdir())
 
 
 def test_corrupted_checkpoint_is_named_in_one_line(tmp_path, predict_inputs):
@@ -118,6 +102,10 @@ def _best_wall_time(argv: list[str], repeats: int = 2) -> float:
         ["imuedge-eval", "method=checkpoint", "checkpoint=/nonexistent.ckpt"],
         ["imuedge-deblur", "input=/nonexistent", "calibration=/nonexistent.yaml", "out=/tmp/never"],
         ["imuedge-bsds", "--pred", "/nonexistent", "--gt", "/nonexistent"],
+        ["imuedge-train", "ckpt_path=/nonexistent.ckpt"],
+        ["imuedge-train", "trainer.max_epoch=3"],
+        ["imuedge-demo", "kernel_size=64"],
+        ["imuedge-data-stats", "imu=nonexistent"],
     ],
 )
 def test_usage_errors_come_back_fast(argv):

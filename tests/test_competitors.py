@@ -22,7 +22,7 @@ from omegaconf import open_dict
 
 from imuedge.cli.evaluate import run as evaluate
 from imuedge.cli.predict import predict_folder
-from imuedge.cli.train import build_module, train
+from imuedge.cli.train_job import build_module, train
 from imuedge.lit import MODULE_FAMILIES, DeblurModule, load_module, module_class
 
 COMPETITORS = ["ircnn", "fdn", "deblurgan_v2"]

@@ -8,7 +8,7 @@ import sys
 import cv2
 from hydra import compose, initialize_config_module
 
-from imuedge.cli.demo import run_demo
+from imuedge.cli.demo_job import run_demo
 
 
 def test_run_demo_writes_a_panel(tmp_path):

@@ -19,7 +19,7 @@ from hydra.errors import MissingConfigException
 from hydra.utils import get_class, instantiate
 from omegaconf import open_dict
 
-from imuedge.cli.train import build_module, build_trainer, train
+from imuedge.cli.train_job import build_module, build_trainer, train
 from imuedge.lit import DeblurEdgeModule
 from imuedge.paths import bsds500_root
 

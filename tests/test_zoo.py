@@ -10,7 +10,7 @@ from helpers import TINY_TRAIN
 from hydra import compose, initialize_config_module
 
 import imuedge
-from imuedge.cli.train import train
+from imuedge.cli.train_job import train
 from imuedge.lit import load_module
 from imuedge.zoo import available, export_weights, model_card
 

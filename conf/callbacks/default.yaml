@@ -16,5 +16,7 @@ last:
   monitor: null
   save_top_k: 1
   enable_version_counter: false
+# A live bar on a terminal, plain lines every 50 steps when the output goes to a file.
 progress:
-  _target_: lightning.pytorch.callbacks.RichProgressBar
+  _target_: imuedge.progress.progress_bar
+  every_n_steps: 50

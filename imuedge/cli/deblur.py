@@ -21,35 +21,21 @@ the kernels' extents, the method, the timing and the burst consistency of consec
 
 from __future__ import annotations
 
-from pathlib import Path
-
-import hydra
 from omegaconf import DictConfig
 
-from imuedge.cli.errors import check_checkpoint_argument, exit_on_usage_error
-
-
-def check_inputs(cfg: DictConfig) -> None:
-    """The paths a run reads, checked before torch is imported (a usage error comes back at once)."""
-    if not Path(str(cfg.input)).exists():
-        raise FileNotFoundError(f"input={cfg.input}: no such capture folder or photo")
-    if not Path(str(cfg.calibration)).is_file():
-        raise FileNotFoundError(f"calibration file {cfg.calibration} does not exist")
-    check_checkpoint_argument(cfg.method, cfg.checkpoint)
-    if cfg.get("imu_log") is not None and not Path(str(cfg.imu_log)).is_file():
-        raise FileNotFoundError(f"imu_log={cfg.imu_log}: no such file")
+from imuedge.cli.errors import hydra_command
+from imuedge.cli.settings import check_deblur
 
 
 def run(cfg: DictConfig) -> dict:
     """Deblur the capture of ``cfg`` (``conf/deblur.yaml``) and write its outputs; returns the report."""
-    check_inputs(cfg)
+    check_deblur(cfg)
     from imuedge.cli.deblur_job import run as run_job
 
     return run_job(cfg)
 
 
-@hydra.main(version_base="1.3", config_path="pkg://imuedge.conf", config_name="deblur")
-@exit_on_usage_error("imuedge-deblur")
+@hydra_command("imuedge-deblur", "deblur", check=check_deblur)
 def main(cfg: DictConfig) -> None:
     run(cfg)
 

@@ -10,14 +10,17 @@ or ``IMUEDGE_DEBUG=1`` lets the exception through with its traceback.
 from __future__ import annotations
 
 import argparse
+import difflib
 import functools
 import os
+import re
 import sys
-from collections.abc import Callable
-from pathlib import Path
-from typing import NoReturn, TypeVar
+from collections.abc import Callable, Sequence
+from typing import Any, NoReturn, TypeVar
 
-USAGE_ERRORS = (FileNotFoundError, NotADirectoryError, IsADirectoryError, ValueError)
+# TypeError too: the argument checks raise it for a value of the wrong kind (kernel_size=abc).
+USAGE_ERRORS = (FileNotFoundError, NotADirectoryError, IsADirectoryError, ValueError, TypeError)
+CONFIG_MODULE = "imuedge.conf"
 T = TypeVar("T")
 
 
@@ -52,14 +55,122 @@ def exit_on_usage_error(prog: str) -> Callable[[Callable[..., T]], Callable[...,
     return decorate
 
 
-def check_checkpoint_argument(method: str, checkpoint: object) -> None:
-    """``method=checkpoint`` needs ``checkpoint=`` to name a file: checked before torch is imported."""
-    if method == "checkpoint" and not (checkpoint and Path(str(checkpoint)).is_file()):
-        raise FileNotFoundError(f"checkpoint must name an existing imuedge-train .ckpt file, got {checkpoint!r}")
-
-
 class OneLineParser(argparse.ArgumentParser):
     """``argparse.ArgumentParser`` whose errors are the single line of :func:`usage_error` (no usage dump)."""
 
     def error(self, message: str) -> NoReturn:  # type: ignore[override]
         usage_error(self.prog, f"{message} (see {self.prog} --help)")
+
+    def parse_args(self, args=None, namespace=None):  # type: ignore[override]
+        # An unknown option first: a misspelt --imgs is the problem, not the --images it leaves out.
+        known = {option for action in self._actions for option in action.option_strings}
+        for token in sys.argv[1:] if args is None else args:
+            name = token.split("=", 1)[0]
+            if name.startswith("--") and name not in known and not any(k.startswith(name) for k in known):
+                close = difflib.get_close_matches(name, sorted(known), n=1, cutoff=0.75)
+                self.error(f"unrecognized argument {name}" + (f" (did you mean {close[0]}?)" if close else ""))
+        return super().parse_args(args, namespace)
+
+
+def _setting_names(config_name: str) -> list[str]:
+    """Every dotted key of the composed default config (for "did you mean")."""
+    from hydra import compose, initialize_config_module
+    from omegaconf import DictConfig, OmegaConf
+
+    with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+        cfg = compose(config_name)
+    names: list[str] = []
+
+    def walk(node: DictConfig, prefix: str) -> None:
+        for key in node.keys():
+            name = f"{prefix}{key}"
+            names.append(name)
+            child = node._get_node(key)
+            if isinstance(child, DictConfig):
+                walk(child, f"{name}.")
+
+    OmegaConf.set_struct(cfg, False)
+    walk(cfg, "")
+    return names
+
+
+def describe_override_error(error: BaseException, config_name: str) -> str:
+    """One line for Hydra's multi-line composition errors: what was wrong, and the nearest fix."""
+    text = str(error).strip()
+    lines = text.splitlines() or [type(error).__name__]
+    unknown = re.match(r"Could not override '([^']+)'", lines[0])
+    if unknown and "not in struct" in str(error.__cause__):
+        key = unknown.group(1)
+        close = difflib.get_close_matches(key, _setting_names(config_name), n=1, cutoff=0.6)
+        hint = f"did you mean {close[0]}? " if close else ""
+        return f"{key}: no such setting ({hint}a new key is added with +{key}=...)"
+    missing = re.search(r"Could not find '([^']+)'", lines[0])
+    options = getattr(error, "options", None)
+    if missing and options:
+        group, _, choice = missing.group(1).rpartition("/")
+        return f"{group}={choice}: no such option; choose one of {', '.join(options)}"
+    if lines[0].startswith("Ambiguous value"):
+        return f"{lines[0]}: add --multirun to sweep over it, or quote it as one value"
+    if lines[0].startswith("Error parsing override") and len(lines) > 1:
+        return f"{lines[0]}: {lines[1]}"
+    return lines[0]
+
+
+def check_overrides(
+    prog: str, config_name: str, argv: Sequence[str], check: Callable[[Any], None] | None = None
+) -> None:
+    """Compose ``config_name`` with the command line's overrides before anything heavy is imported.
+
+    A misspelt key, an unknown option of a config group or an override that does not parse is then
+    one usage-error line (Hydra itself prints several lines and exits with status 1); ``check``
+    then vets the composed settings, so a bad value is reported before Hydra creates the run
+    folder. Command lines with flags (``--help``, ``--cfg``, ``-m``) and ``hydra.*`` overrides are
+    left to Hydra (the task checks its settings again).
+    """
+    if any(arg.startswith("-") for arg in argv):
+        return
+    overrides = [arg for arg in argv if not arg.lstrip("+~").startswith("hydra")]
+    if not overrides:
+        return
+    from hydra import compose, initialize_config_module
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    if GlobalHydra.instance().is_initialized():
+        return  # called inside another Hydra application (tests): it composes and reports itself
+    try:
+        with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+            cfg = compose(config_name, overrides=overrides)
+    except (HydraException, OmegaConfBaseException) as error:
+        if debug_requested():
+            raise
+        usage_error(prog, describe_override_error(error, config_name))
+    if check is not None:
+        exit_on_usage_error(prog)(check)(cfg)
+
+
+def hydra_command(
+    prog: str, config_name: str, check: Callable[[Any], None] | None = None
+) -> Callable[[Callable[..., T]], Callable[[], T]]:
+    """``@hydra.main`` over ``conf/<config_name>.yaml`` with this module's error style.
+
+    The command line's overrides are composed and vetted by ``check`` first (:func:`check_overrides`),
+    and usage errors of the task function are one line with exit status 2 (:func:`exit_on_usage_error`).
+    """
+
+    def decorate(task: Callable[..., T]) -> Callable[[], T]:
+        import hydra
+
+        hydra_main = hydra.main(version_base="1.3", config_path=f"pkg://{CONFIG_MODULE}", config_name=config_name)(
+            exit_on_usage_error(prog)(task)
+        )
+
+        @functools.wraps(task)
+        def entry() -> T:
+            check_overrides(prog, config_name, sys.argv[1:], check)
+            return hydra_main()
+
+        return entry
+
+    return decorate

@@ -7,27 +7,21 @@ and curves), ``results.{md,csv}`` (every row of the folder), ``pr_curves.png`` (
 
 from __future__ import annotations
 
-import hydra
 from omegaconf import DictConfig
 
-from imuedge.cli.errors import check_checkpoint_argument, exit_on_usage_error
-
-
-def check_inputs(cfg: DictConfig) -> None:
-    """The files a run reads, checked before torch is imported (a usage error comes back at once)."""
-    check_checkpoint_argument(cfg.method, cfg.checkpoint)
+from imuedge.cli.errors import hydra_command
+from imuedge.cli.settings import check_eval
 
 
 def run(cfg: DictConfig) -> dict:
     """Score ``cfg.method`` and add its row to ``cfg.results_dir``; returns the row."""
-    check_inputs(cfg)
+    check_eval(cfg)
     from imuedge.cli.evaluate_job import run as run_job
 
     return run_job(cfg)
 
 
-@hydra.main(version_base="1.3", config_path="pkg://imuedge.conf", config_name="eval")
-@exit_on_usage_error("imuedge-eval")
+@hydra_command("imuedge-eval", "eval", check=check_eval)
 def main(cfg: DictConfig) -> None:
     run(cfg)
 

@@ -28,7 +28,7 @@ def build_dataset(cfg: DictConfig) -> SyntheticBlurDataset:
 
 def _example_panel(path: Path, examples: dict, name: str, threshold: float) -> None:
     fig, axes = plt.subplots(1, 4, figsize=(14, 3.8))
-    panels = [("blurred", examples["blurred"]), (name, examples["estimate"]),
+    panels = [("input (blurred)", examples["blurred"]), (f"output: {name}", examples["estimate"]),
               (f"{name}: edges ≥ ODS threshold {threshold:.2f}", examples["edges"] >= threshold),
               ("ground truth (annotator 1)", examples["truth"])]  # fmt: skip
     for ax, (title, image) in zip(axes, panels, strict=True):

@@ -12,8 +12,69 @@ output) and ``<name>_edge_probability.png`` into ``--out``, atomically. The kern
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from imuedge.cli.errors import OneLineParser
+
+if TYPE_CHECKING:
+    import numpy as np
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
+
+
+def read_gray(path: Path) -> np.ndarray:
+    """A grey image in [0, 1] (colour → luminance; 8- or 16-bit)."""
+    import cv2
+    import numpy as np
+
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if image is None:
+        raise ValueError(f"image file {path} could not be decoded")
+    scale = 65535.0 if image.dtype == np.uint16 else 255.0
+    if image.ndim == 3:
+        image = cv2.cvtColor(image[..., :3], cv2.COLOR_BGR2GRAY)
+    return image.astype(np.float32) / scale
+
+
+def read_kernel(path: Path) -> np.ndarray:
+    """A kernel file: a square, odd-sized, finite, non-negative 2-D array, normalised to sum 1."""
+    import numpy as np
+
+    if not path.is_file():
+        raise FileNotFoundError(f"kernel file {path} does not exist (one <name>.npy per image)")
+    try:
+        kernel = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as error:
+        raise ValueError(f"kernel file {path} is not a readable .npy array ({type(error).__name__})") from error
+    if not np.issubdtype(kernel.dtype, np.number):
+        raise ValueError(f"kernel file {path} must hold numbers, got dtype {kernel.dtype}")
+    kernel = kernel.astype(np.float32)
+    if kernel.ndim != 2 or kernel.shape[0] != kernel.shape[1] or kernel.shape[0] % 2 == 0:
+        raise ValueError(f"kernel file {path} must hold a square 2-D array of odd size, got {kernel.shape}")
+    if not np.isfinite(kernel).all():
+        raise ValueError(f"kernel file {path} holds {int((~np.isfinite(kernel)).sum())} NaN/Inf value(s)")
+    if kernel.min() < 0 or kernel.sum() <= 0:
+        raise ValueError(f"kernel file {path} must be non-negative with a positive sum")
+    return kernel / kernel.sum()
+
+
+def check_inputs(images: Path, kernels: Path) -> list[Path]:
+    """Read and check every image and its kernel (nothing is kept); returns the image files in order."""
+    for name, folder in (("--images", images), ("--kernels", kernels)):
+        if not folder.is_dir():
+            raise FileNotFoundError(f"{name} folder {folder} does not exist")
+    files = sorted(p for p in images.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+    if not files:
+        raise FileNotFoundError(f"--images folder {images} holds no {'/'.join(IMAGE_SUFFIXES)} file")
+    for path in files:
+        height, width = read_gray(path).shape[:2]
+        size = read_kernel(kernels / f"{path.stem}.npy").shape[-1]
+        if size > min(height, width):
+            raise ValueError(
+                f"kernel file {kernels / f'{path.stem}.npy'} is {size} px wide, larger than its image "
+                f"{path} ({width}x{height} px)"
+            )
+    return files
 
 
 def predict_folder(ckpt: Path, images: Path, kernels: Path, out: Path, device: str = "cpu") -> list[Path]:
@@ -31,13 +92,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", type=Path, required=True, help="output folder")
     parser.add_argument("--device", default="cpu", help="torch device (default cpu)")
     args = parser.parse_args(argv)
-    # Checked before torch is imported, so a usage error comes back at once.
+    # Checked before torch is imported, so a usage error comes back at once (and nothing is written).
     if not args.ckpt.is_file():
         parser.error(f"argument --ckpt: {args.ckpt} does not exist")
     for name, folder in (("--images", args.images), ("--kernels", args.kernels)):
         if not folder.is_dir():
             parser.error(f"argument {name}: folder {folder} does not exist")
     try:
+        check_inputs(args.images, args.kernels)
         written = predict_folder(args.ckpt, args.images, args.kernels, args.out, args.device)
     except (FileNotFoundError, ValueError) as error:
         parser.error(str(error))

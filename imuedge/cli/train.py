@@ -2,134 +2,24 @@
 
 Writes into the run folder (printed at the end): ``checkpoints/`` (best and ``last.ckpt``),
 ``csv/`` or ``tensorboard/`` logs with example panels, and ``metrics.json`` (validation and test
-metrics, checkpoint paths, wall time).
+metrics, checkpoint paths, wall time). The work is in :mod:`imuedge.cli.train_job`, imported once
+the command line is checked, so a usage error comes back before torch and Lightning load.
 """
 
 from __future__ import annotations
 
-import json
-import logging
-import os
-import time
-from pathlib import Path
+from omegaconf import DictConfig
 
-import hydra
-import lightning as L
-import torch
-from hydra.core.hydra_config import HydraConfig
-from hydra.types import RunMode
-from hydra.utils import instantiate
-from omegaconf import DictConfig, OmegaConf
-
-from imuedge.cli.console import print_training_summary, quiet_third_party
-from imuedge.cli.errors import exit_on_usage_error
-from imuedge.io import atomic_path
-from imuedge.lit import DeblurEdgeModule, DeblurModule, module_class
-
-log = logging.getLogger(__name__)
+from imuedge.cli.errors import hydra_command
+from imuedge.cli.settings import check_train
 
 
-def build_module(cfg: DictConfig) -> DeblurModule:
-    """The LightningModule of ``cfg.model.family`` (``tls``: ours, with the ``loss`` group; or a
-    competitor of :mod:`imuedge.competitors`, which trains with its own loss), from primitive arguments."""
-    plain = lambda node: OmegaConf.to_container(node, resolve=True)  # noqa: E731
-    family = cfg.model.get("family", "tls")
-    if family == "tls":
-        return DeblurEdgeModule(
-            model=cfg.model.preset,
-            model_overrides=plain(cfg.model.overrides),
-            loss=cfg.loss.mode,
-            mu=cfg.loss.mu,
-            balance=cfg.loss.balance,
-            image_weight=cfg.loss.image_weight,
-            edge_head=plain(cfg.loss.edge_head),
-            tolerance=cfg.loss.get("tolerance", 0),
-            lr=cfg.model.lr,
-            weight_decay=cfg.model.weight_decay,
-            lambda_lr=cfg.model.get("lambda_lr"),
-        )
-    log.info("model.family=%s trains with its own loss; the loss group only sets the edge head of the metrics", family)
-    return module_class(family)(
-        preset=cfg.model.preset,
-        overrides=plain(cfg.model.overrides),
-        lr=cfg.model.lr,
-        weight_decay=cfg.model.weight_decay,
-        edge_head=plain(cfg.loss.edge_head),
-        **(plain(cfg.model.options) if cfg.model.get("options") else {}),
-    )
-
-
-def _in_multirun() -> bool:
-    return HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN
-
-
-def build_trainer(cfg: DictConfig) -> L.Trainer:
-    trainer_cfg = OmegaConf.to_container(cfg.trainer, resolve=True)
-    if trainer_cfg.get("strategy") == "ddp" and _in_multirun():
-        # Plain DDP re-launches sys.argv with hydra.run.dir=..., which breaks inside a sweep
-        # (hydra#2070, Lightning#11300); ddp_spawn keeps every rank in this job's process tree.
-        log.warning("trainer.strategy=ddp inside a Hydra multirun: using ddp_spawn instead")
-        trainer_cfg["strategy"] = "ddp_spawn"
-    callbacks = [instantiate(c) for c in (cfg.get("callbacks") or {}).values()]
-    loggers = [instantiate(c) for c in (cfg.get("logger") or {}).values()]
-    return instantiate(trainer_cfg, callbacks=callbacks, logger=loggers or False)
-
-
-def save_final_checkpoint(trainer: L.Trainer, dirpath: str | Path) -> Path:
-    """Write ``last.ckpt`` as training ends, whatever stopped it.
-
-    The ``last`` callback writes after each validation only, so a run stopped by
-    ``trainer.max_time`` (the wall-clock budgets) or ``max_steps`` between two validations would
-    lose its last steps. Every rank calls Lightning's ``save_checkpoint`` (rank 0 writes) into a
-    ``.partial`` file that is moved onto ``last.ckpt`` only when complete.
-    """
-    final = Path(dirpath) / "last.ckpt"
-    partial = final.with_name(".last.ckpt.partial")
-    trainer.save_checkpoint(partial)
-    if trainer.is_global_zero:
-        os.replace(partial, final)
-    trainer.strategy.barrier("save_final_checkpoint")
-    return final
-
-
-def _scalars(metrics: dict) -> dict[str, float]:
-    return {k: float(v) for k, v in metrics.items() if torch.is_tensor(v) and v.numel() == 1 or isinstance(v, float)}
-
-
-def train(cfg: DictConfig) -> dict:
-    """Run one configured job; returns the metrics it wrote to ``metrics.json``."""
-    start = time.perf_counter()
-    L.seed_everything(cfg.seed, workers=True)
-    datamodule = instantiate(cfg.data, _convert_="all")
-    module = build_module(cfg)
-    trainer = build_trainer(cfg)
-    output = Path(cfg.paths.output_dir)
-    job_keys = [key for key in cfg if key != "hydra"]  # composed in tests with return_hydra_config
-    result: dict = {"config": OmegaConf.to_container(OmegaConf.masked_copy(cfg, job_keys), resolve=True)}
-    if cfg.train:
-        trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.ckpt_path)
-        result["fit"] = _scalars(trainer.callback_metrics)
-        result["global_step"] = int(trainer.global_step)
-        if trainer.checkpoint_callback is not None and not trainer.fast_dev_run:
-            save_final_checkpoint(trainer, trainer.checkpoint_callback.dirpath)
-    checkpoint = trainer.checkpoint_callback
-    best = checkpoint.best_model_path if checkpoint is not None else ""
-    if cfg.test:
-        tested = trainer.test(module, datamodule=datamodule, ckpt_path=best or None, verbose=False)
-        result["test"] = _scalars(tested[0]) if tested else {}
-    result["best_checkpoint"] = best
-    result["last_checkpoint"] = str(Path(checkpoint.dirpath) / "last.ckpt") if checkpoint is not None else ""
-    result["wall_time_s"] = round(time.perf_counter() - start, 2)
-    if trainer.is_global_zero:
-        with atomic_path(output / "metrics.json") as tmp:
-            tmp.write_text(json.dumps(result, indent=2) + "\n")
-        print_training_summary(result, output, best)
-    return result
-
-
-@hydra.main(version_base="1.3", config_path="pkg://imuedge.conf", config_name="train")
-@exit_on_usage_error("imuedge-train")
+@hydra_command("imuedge-train", "train", check=check_train)
 def main(cfg: DictConfig) -> float | None:
+    check_train(cfg)
+    from imuedge.cli.console import quiet_third_party
+    from imuedge.cli.train_job import train
+
     quiet_third_party()
     result = train(cfg)
     return result.get("test", {}).get("test/loss")  # for Hydra sweepers that optimise a value

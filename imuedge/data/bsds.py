@@ -19,7 +19,7 @@ import numpy as np
 from scipy.io import loadmat
 
 from imuedge._checks import check_choice
-from imuedge.paths import bsds500_root
+from imuedge.paths import resolve_bsds500_root
 
 SPLITS = ("train", "val", "test")
 EDGE_RULES = ("mean", "any", "majority")
@@ -27,13 +27,7 @@ EDGE_RULES = ("mean", "any", "majority")
 
 def resolve_root(root: str | Path | None) -> Path:
     """The BSDS500 root to read: ``root`` if given, else the default; raises if it is not there."""
-    path = Path(root) if root is not None else bsds500_root()
-    if not (path / "data" / "images").is_dir() or not (path / "data" / "groundTruth").is_dir():
-        raise FileNotFoundError(
-            f"BSDS500 not found at {path} (looked for {path / 'data' / 'images'} and "
-            f"{path / 'data' / 'groundTruth'}); set data.root=... or the environment variable IMUEDGE_BSDS500"
-        )
-    return path
+    return resolve_bsds500_root(root)
 
 
 def list_ids(root: str | Path | None, split: str) -> list[str]:

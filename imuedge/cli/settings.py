@@ -1,0 +1,98 @@
+"""The console commands' settings, checked before torch is imported.
+
+Each check raises ``ValueError``/``TypeError``/``FileNotFoundError`` with the setting's command-line
+name (``model.lr``, ``data.kernel_size``), so a bad value is one usage-error line within a second of
+the command starting, instead of an error from deep inside a library several seconds later. The
+method names are repeated here from :data:`imuedge.evaluation.METHODS` and
+:data:`imuedge.real.REAL_METHODS` (which import torch); a test pins them equal.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from omegaconf import DictConfig, OmegaConf
+
+from imuedge._checks import check_choice, check_int, check_number, check_odd_size
+
+EVAL_METHODS = ("sharp", "blurred", "wiener", "hl", "checkpoint")
+DEBLUR_METHODS = ("blurred", "wiener", "hl", "tls", "checkpoint")
+
+
+def check_imu_settings(settings: object) -> None:
+    """The ``imu`` group's settings as :class:`imuedge.imu.simulator.IMUConfig` checks them (numpy only)."""
+    from imuedge.imu.simulator import IMUConfig
+
+    try:
+        IMUConfig.from_dict(OmegaConf.to_container(settings, resolve=True))
+    except (TypeError, ValueError) as error:
+        raise type(error)(f"imu.{error}") from error
+
+
+def check_data(data: DictConfig, prefix: str = "data") -> None:
+    """The ``data`` group: sizes, lengths, and the BSDS500 root when the source is BSDS500."""
+    from imuedge.paths import resolve_bsds500_root
+
+    if isinstance(data.get("imu"), DictConfig):
+        check_imu_settings(data.imu)
+    check_odd_size(f"{prefix}.kernel_size", data.kernel_size)
+    check_int(f"{prefix}.num_poses", data.num_poses, 2)
+    check_int(f"{prefix}.batch_size", data.batch_size, 1)
+    check_number(f"{prefix}.error_level", data.error_level)
+    check_number(f"{prefix}.noise_std", data.noise_std, inclusive=True)
+    for split, length in (data.get("lengths") or {}).items():
+        check_int(f"{prefix}.lengths.{split}", length, 1)
+    if data.get("crop_size") is not None:
+        check_int(f"{prefix}.crop_size", data.crop_size, 8)
+    if data.source == "bsds500":
+        resolve_bsds500_root(data.get("root"))
+
+
+def check_train(cfg: DictConfig) -> None:
+    """``imuedge-train``: the optimiser, the data and a checkpoint to resume from."""
+    check_number("model.lr", cfg.model.lr)
+    check_number("model.weight_decay", cfg.model.weight_decay, inclusive=True)
+    check_data(cfg.data)
+    if cfg.get("ckpt_path") and not Path(str(cfg.ckpt_path)).is_file():
+        raise FileNotFoundError(f"ckpt_path={cfg.ckpt_path}: no such checkpoint to resume from")
+
+
+def check_checkpoint_argument(method: str, checkpoint: object) -> None:
+    """``method=checkpoint`` needs ``checkpoint=`` to name a file."""
+    if method == "checkpoint" and not (checkpoint and Path(str(checkpoint)).is_file()):
+        raise FileNotFoundError(f"checkpoint must name an existing imuedge-train .ckpt file, got {checkpoint!r}")
+
+
+def check_eval(cfg: DictConfig) -> None:
+    """``imuedge-eval``: the method, its checkpoint, the number of images and the data."""
+    check_choice("method", cfg.method, EVAL_METHODS)
+    check_checkpoint_argument(cfg.method, cfg.checkpoint)
+    if cfg.get("limit") is not None:
+        check_int("limit", cfg.limit, 1)
+    check_int("nthresh", cfg.nthresh, 2)
+    check_int("workers", cfg.workers, 1)
+    check_data(cfg.data)
+
+
+def check_deblur(cfg: DictConfig) -> None:
+    """``imuedge-deblur``: the paths it reads and the numbers that shape the run."""
+    from imuedge.io import read_yaml_mapping
+
+    if not Path(str(cfg.input)).exists():
+        raise FileNotFoundError(f"input={cfg.input}: no such capture folder or photo")
+    read_yaml_mapping(str(cfg.calibration), "calibration file")
+    check_choice("method", cfg.method, DEBLUR_METHODS)
+    check_checkpoint_argument(cfg.method, cfg.checkpoint)
+    if cfg.get("imu_log") is not None and not Path(str(cfg.imu_log)).is_file():
+        raise FileNotFoundError(f"imu_log={cfg.imu_log}: no such file")
+    check_odd_size("kernel_size", cfg.kernel_size)
+    check_number("scale", cfg.scale)
+    check_number("chroma_nsr", cfg.chroma_nsr)
+    if cfg.time_offset != "auto":
+        check_number("time_offset", cfg.time_offset, minimum=-float("inf"))
+    if cfg.gyro_scale not in (None, "auto"):
+        check_number("gyro_scale", cfg.gyro_scale)
+    if len(cfg.grid) != 2:
+        raise ValueError(f"grid must be [rows, columns], got {list(cfg.grid)}")
+    for count in cfg.grid:
+        check_int("grid", count, 1)

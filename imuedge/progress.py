@@ -1,0 +1,83 @@
+"""Training progress that suits where the output goes: a live bar on a terminal, lines in a file.
+
+A bar redraws one line in place, which a log file (``imuedge-train > run.log``, a SLURM job) shows
+as nothing for minutes and then a wall of carriage returns. :func:`progress_bar` gives Lightning's
+``RichProgressBar`` on a terminal and :class:`ProgressLines` otherwise: one plain line every
+``every_n_steps`` training steps and after every validation.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from lightning.pytorch.callbacks import ProgressBar, RichProgressBar
+
+
+def _format_seconds(seconds: float) -> str:
+    minutes, seconds = divmod(int(seconds), 60)
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours}:{minutes:02d}:{seconds:02d}" if hours else f"{minutes}:{seconds:02d}"
+
+
+def _shown(metrics, split: str) -> str:
+    names = [f"{split}/{key}" for key in ("loss", "psnr", "edge_f")]
+    return ", ".join(f"{name} {float(metrics[name]):.4g}" for name in names if name in metrics)
+
+
+class ProgressLines(ProgressBar):
+    """Plain progress lines (a Lightning progress bar, so Lightning adds no bar of its own).
+
+    Args:
+        every_n_steps: print a line every this many training steps (and at each epoch's end).
+        stream: where to print (default ``sys.stdout``, looked up at print time).
+    """
+
+    def __init__(self, every_n_steps: int = 50, stream=None):
+        super().__init__()
+        if every_n_steps < 1:
+            raise ValueError(f"every_n_steps must be >= 1, got {every_n_steps}")
+        self.every_n_steps = every_n_steps
+        self.stream = stream
+        self._enabled = True
+        self._start = time.perf_counter()
+
+    def disable(self) -> None:
+        self._enabled = False
+
+    def enable(self) -> None:
+        self._enabled = True
+
+    def _line(self, text: str) -> None:
+        if self._enabled and self.trainer.is_global_zero:
+            print(f"[{_format_seconds(time.perf_counter() - self._start)}] {text}", file=self.stream or sys.stdout,
+                  flush=True)  # fmt: skip
+
+    def on_train_start(self, trainer, pl_module) -> None:
+        self._start = time.perf_counter()
+        self._line(f"training: {self.total_train_batches} steps per epoch, max_epochs={trainer.max_epochs}")
+
+    def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx) -> None:
+        last = batch_idx + 1 == self.total_train_batches
+        if (batch_idx + 1) % self.every_n_steps == 0 or last:
+            metrics = self.get_metrics(trainer, pl_module)
+            loss = metrics.get("train/loss", metrics.get("train/loss_step"))
+            shown = f" train/loss {float(loss):.4g}" if loss is not None else ""
+            self._line(f"epoch {trainer.current_epoch} step {batch_idx + 1}/{self.total_train_batches} "
+                       f"(global {trainer.global_step}){shown}")  # fmt: skip
+
+    def on_validation_end(self, trainer, pl_module) -> None:
+        if trainer.sanity_checking:
+            return
+        self._line(f"validation after epoch {trainer.current_epoch}: " + _shown(trainer.callback_metrics, "val"))
+
+    def on_test_end(self, trainer, pl_module) -> None:
+        self._line("test: " + _shown(trainer.callback_metrics, "test"))
+
+
+def progress_bar(every_n_steps: int = 50, stream=None) -> ProgressBar:
+    """``RichProgressBar`` when ``stream`` (default stdout) is a terminal, else :class:`ProgressLines`."""
+    target = stream or sys.stdout
+    if hasattr(target, "isatty") and target.isatty():
+        return RichProgressBar()
+    return ProgressLines(every_n_steps=every_n_steps, stream=stream)

@@ -1,0 +1,180 @@
+"""The bad-input matrix: every console command, run as a user runs it, on each kind of bad input.
+
+Each case asserts a non-zero exit (2, a usage error), a single line ``imuedge-<command>: error: …``
+on stderr naming the argument or file, no traceback, and that the command wrote nothing: the output
+folder keeps only the file that was there before, unchanged. Inputs are made in ``tmp_path``.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from imuedge.zoo import checkpoint_path
+
+BIN = Path(sys.executable).parent
+ROOT = Path(__file__).resolve().parents[1]
+SENTINEL = "an earlier result"
+
+
+@pytest.fixture
+def inputs(tmp_path: Path) -> Path:
+    """Bad and good input files; ``out/`` holds one earlier result that must survive."""
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "images").mkdir()
+    cv2.imwrite(str(tmp_path / "images" / "a.png"), np.full((32, 32), 128, np.uint8))
+    (tmp_path / "notimage").mkdir()
+    (tmp_path / "notimage" / "a.png").write_text("not an image")
+    kernels = {
+        "good": np.ones((3, 3)), "nan": np.full((5, 5), np.nan), "inf": np.full((5, 5), np.inf),
+        "negative": -np.ones((3, 3)), "even": np.ones((4, 4)), "oversize": np.ones((41, 41)),
+        "shape": np.ones((3, 3, 3)),
+    }  # fmt: skip
+    for name, kernel in kernels.items():
+        (tmp_path / f"k_{name}").mkdir()
+        np.save(tmp_path / f"k_{name}" / "a.npy", kernel)
+    (tmp_path / "k_corrupted").mkdir()
+    (tmp_path / "k_corrupted" / "a.npy").write_text("not an array")
+    (tmp_path / "bad.ckpt").write_text("not a checkpoint")
+    (tmp_path / "bad.yaml").write_text("fx: [1,\n")
+    (tmp_path / "list.yaml").write_text("- 1\n- 2\n")
+    shutil.copy(ROOT / "experiments" / "real" / "mars_logger.yaml", tmp_path / "calibration.yaml")
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "earlier.txt").write_text(SENTINEL)
+    return tmp_path
+
+
+SMALL = str(checkpoint_path("small"))
+RUN = "hydra.run.dir={t}/out/run"  # Hydra's run folder: inside out/, so a created one is seen
+PREDICT = ["--ckpt", SMALL, "--images", "{t}/images", "--out", "{t}/out"]
+BSDS = ["--out", "{t}/out"]
+DEBLUR = ["input={t}/images/a.png", "calibration={t}/calibration.yaml", "out={t}/out", RUN]
+
+# (command, case, arguments, words the message must contain)
+CASES = [
+    # imuedge-train
+    ("imuedge-train", "missing path", ["ckpt_path={t}/missing.ckpt", RUN], ["ckpt_path", "missing.ckpt"]),
+    ("imuedge-train", "empty folder", ["data=bsds500", "data.root={t}/empty", RUN], ["BSDS500 not found", "empty"]),
+    ("imuedge-train", "corrupted file", ["ckpt_path={t}/bad.ckpt", RUN], ["bad.ckpt", "not a readable"]),
+    ("imuedge-train", "wrong type", ["model.lr=abc", RUN], ["model.lr", "number"]),
+    ("imuedge-train", "NaN", ["model.lr=nan", RUN], ["model.lr", "finite"]),
+    ("imuedge-train", "negative", ["data.lengths.train=-3", RUN], ["data.lengths.train", ">= 1"]),
+    ("imuedge-train", "wrong shape", ["imu.gyro_std=[1,2]", RUN], ["imu.gyro_std", "3"]),
+    ("imuedge-train", "even size", ["data.kernel_size=64", RUN], ["data.kernel_size", "odd"]),
+    ("imuedge-train", "unknown option", ["model=smal", RUN], ["model=smal", "small"]),
+    ("imuedge-train", "misspelt key", ["trainer.max_epoch=3", RUN], ["trainer.max_epoch", "max_epochs"]),
+    # imuedge-eval
+    ("imuedge-eval", "missing path", ["method=checkpoint", "checkpoint={t}/missing.ckpt", "results_dir={t}/out/r", RUN],
+     ["checkpoint", "missing.ckpt"]),
+    ("imuedge-eval", "empty folder", ["data=bsds500", "data.root={t}/empty", "results_dir={t}/out/r", RUN],
+     ["BSDS500 not found", "empty"]),
+    ("imuedge-eval", "wrong file type", ["method=checkpoint", "checkpoint={t}/images/a.png", "results_dir={t}/out/r",
+                                         RUN], ["a.png", "not a readable"]),
+    ("imuedge-eval", "corrupted file", ["method=checkpoint", "checkpoint={t}/bad.ckpt", "results_dir={t}/out/r", RUN],
+     ["bad.ckpt", "not a readable"]),
+    ("imuedge-eval", "wrong type", ["limit=abc", "results_dir={t}/out/r", RUN], ["limit", "int"]),
+    ("imuedge-eval", "NaN", ["data.noise_std=nan", "results_dir={t}/out/r", RUN], ["data.noise_std", "finite"]),
+    ("imuedge-eval", "negative", ["limit=-1", "results_dir={t}/out/r", RUN], ["limit", ">= 1"]),
+    ("imuedge-eval", "even size", ["data.kernel_size=64", "results_dir={t}/out/r", RUN], ["data.kernel_size", "odd"]),
+    ("imuedge-eval", "unknown option", ["method=foo", "results_dir={t}/out/r", RUN], ["method", "wiener"]),
+    ("imuedge-eval", "misspelt key", ["methd=wiener", "results_dir={t}/out/r", RUN], ["methd", "method"]),
+    # imuedge-predict
+    ("imuedge-predict", "missing path", [*PREDICT, "--kernels", "{t}/missing"], ["--kernels", "missing"]),
+    ("imuedge-predict", "empty folder", ["--ckpt", SMALL, "--images", "{t}/empty", "--kernels", "{t}/k_good", "--out",
+                                         "{t}/out"], ["--images", "empty", "holds no"]),
+    ("imuedge-predict", "wrong file type", ["--ckpt", SMALL, "--images", "{t}/notimage", "--kernels", "{t}/k_good",
+                                            "--out", "{t}/out"], ["a.png", "could not be decoded"]),
+    ("imuedge-predict", "corrupted file", [*PREDICT, "--kernels", "{t}/k_corrupted"], ["a.npy", "not a readable"]),
+    ("imuedge-predict", "corrupted checkpoint", ["--ckpt", "{t}/bad.ckpt", "--images", "{t}/images", "--kernels",
+                                                 "{t}/k_good", "--out", "{t}/out"], ["bad.ckpt", "not a readable"]),
+    ("imuedge-predict", "NaN", [*PREDICT, "--kernels", "{t}/k_nan"], ["a.npy", "NaN/Inf"]),
+    ("imuedge-predict", "Inf", [*PREDICT, "--kernels", "{t}/k_inf"], ["a.npy", "NaN/Inf"]),
+    ("imuedge-predict", "negative", [*PREDICT, "--kernels", "{t}/k_negative"], ["a.npy", "non-negative"]),
+    ("imuedge-predict", "wrong shape", [*PREDICT, "--kernels", "{t}/k_shape"], ["a.npy", "2-D"]),
+    ("imuedge-predict", "even size", [*PREDICT, "--kernels", "{t}/k_even"], ["a.npy", "odd size"]),
+    ("imuedge-predict", "oversize kernel", [*PREDICT, "--kernels", "{t}/k_oversize"], ["a.npy", "larger than"]),
+    ("imuedge-predict", "unknown option", [*PREDICT, "--kernels", "{t}/k_good", "--sharpen"], ["--sharpen"]),
+    ("imuedge-predict", "misspelt key", ["--ckpt", SMALL, "--imgs", "{t}/images", "--kernels", "{t}/k_good", "--out",
+                                         "{t}/out"], ["--imgs"]),
+    # imuedge-bsds
+    ("imuedge-bsds", "missing path", ["--pred", "{t}/missing", "--gt", "{t}/empty", *BSDS], ["--pred", "missing"]),
+    ("imuedge-bsds", "empty folder", ["--pred", "{t}/images", "--gt", "{t}/empty", *BSDS], ["--gt", "empty"]),
+    ("imuedge-bsds", "wrong type", ["--pred", "{t}/images", "--gt", "{t}/empty", "--nthresh", "abc", *BSDS],
+     ["--nthresh", "abc"]),
+    ("imuedge-bsds", "negative", ["--pred", "{t}/images", "--gt", "{t}/empty", "--nthresh", "-5", *BSDS],
+     ["--nthresh"]),
+    ("imuedge-bsds", "unknown option", ["--pred", "{t}/images", "--gt", "{t}/empty", "--fast", *BSDS], ["--fast"]),
+    # imuedge-demo
+    ("imuedge-demo", "wrong type", ["kernel_size=abc", RUN], ["kernel_size", "int"]),
+    ("imuedge-demo", "NaN", ["exposure=nan", RUN], ["exposure", "finite"]),
+    ("imuedge-demo", "negative", ["exposure=-0.1", RUN], ["exposure", "> 0"]),
+    ("imuedge-demo", "wrong shape", ["imu.gyro_std=[1,2]", RUN], ["imu.gyro_std", "3"]),
+    ("imuedge-demo", "even size", ["kernel_size=64", RUN], ["kernel_size", "odd"]),
+    ("imuedge-demo", "unknown option", ["imu=shaky", RUN], ["imu=shaky", "handshake"]),
+    ("imuedge-demo", "misspelt key", ["exposur=0.1", RUN], ["exposur", "exposure"]),
+    # imuedge-data-stats
+    ("imuedge-data-stats", "wrong type", ["num_traces=abc", RUN], ["num_traces", "int"]),
+    ("imuedge-data-stats", "NaN", ["error_level=nan", RUN], ["error_level", "finite"]),
+    ("imuedge-data-stats", "negative", ["error_level=-1", RUN], ["error_level", "> 0"]),
+    ("imuedge-data-stats", "wrong shape", ["image_size=[256]", RUN], ["image_size"]),
+    ("imuedge-data-stats", "even size", ["kernel_size=128", RUN], ["kernel_size", "odd"]),
+    ("imuedge-data-stats", "unknown option", ["imu=shaky", RUN], ["imu=shaky", "paper"]),
+    ("imuedge-data-stats", "misspelt key", ["num_trace=10", RUN], ["num_trace", "num_traces"]),
+    # imuedge-deblur
+    ("imuedge-deblur", "missing path", ["input={t}/missing", "calibration={t}/calibration.yaml", "out={t}/out", RUN],
+     ["input=", "missing"]),
+    ("imuedge-deblur", "empty folder", ["input={t}/empty", "calibration={t}/calibration.yaml", "out={t}/out", RUN],
+     ["empty", "unknown layout"]),
+    ("imuedge-deblur", "corrupted file", ["input={t}/images/a.png", "calibration={t}/bad.yaml", "out={t}/out", RUN],
+     ["bad.yaml", "not valid YAML"]),
+    ("imuedge-deblur", "wrong file type", ["input={t}/images/a.png", "calibration={t}/list.yaml", "out={t}/out", RUN],
+     ["list.yaml", "mapping"]),
+    ("imuedge-deblur", "wrong type", [*DEBLUR, "time_offset=soon"], ["time_offset", "number"]),
+    ("imuedge-deblur", "NaN", [*DEBLUR, "scale=nan"], ["scale", "finite"]),
+    ("imuedge-deblur", "negative", [*DEBLUR, "scale=-0.5"], ["scale", "> 0"]),
+    ("imuedge-deblur", "wrong shape", [*DEBLUR, "grid=[3]"], ["grid"]),
+    ("imuedge-deblur", "even size", [*DEBLUR, "kernel_size=64"], ["kernel_size", "odd"]),
+    ("imuedge-deblur", "unknown option", [*DEBLUR, "method=sharpen"], ["method", "tls"]),
+    ("imuedge-deblur", "misspelt key", [*DEBLUR, "exposure=0.01"], ["exposure", "exposure_s"]),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("command", "case", "arguments", "words"), CASES, ids=[f"{c[0]}-{c[1]}" for c in CASES])
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(inputs, command, case, arguments, words):
+    argv = [str(BIN / command), *(argument.format(t=inputs) for argument in arguments)]
+    result = subprocess.run(argv, capture_output=True, text=True, timeout=300, cwd=inputs)
+    assert result.returncode == 2, f"{case}: exit {result.returncode}\n{result.stderr}"
+    assert "Traceback" not in result.stderr
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith(f"{command}: error: "), result.stderr
+    for word in words:
+        assert word in lines[0], f"{word!r} not in {lines[0]!r}"
+    written = sorted(p.relative_to(inputs / "out").as_posix() for p in (inputs / "out").rglob("*") if p.is_file())
+    # A check inside the job (a file only torch can read) comes after Hydra made its run folder:
+    # only Hydra's own records may be there, no result.
+    results = [p for p in written if p != "earlier.txt" and not p.startswith("run/.hydra/") and not p.endswith(".log")]
+    assert results == [], results
+    assert (inputs / "out" / "earlier.txt").read_text() == SENTINEL
+
+
+def test_every_command_and_kind_of_bad_input_is_covered():
+    commands = {"imuedge-train", "imuedge-eval", "imuedge-predict", "imuedge-bsds", "imuedge-demo",
+                "imuedge-data-stats", "imuedge-deblur"}  # fmt: skip
+    assert {case[0] for case in CASES} == commands
+    kinds = {"missing path", "empty folder", "wrong file type", "corrupted file", "NaN", "negative", "wrong shape",
+             "even size", "oversize kernel", "unknown option", "misspelt key", "wrong type"}  # fmt: skip
+    assert kinds <= {case[1] for case in CASES}
+
+
+def test_the_fast_checks_know_the_same_method_names_as_the_library():
+    from imuedge.cli.settings import DEBLUR_METHODS, EVAL_METHODS
+    from imuedge.evaluation import METHODS
+    from imuedge.real import REAL_METHODS
+
+    assert set(EVAL_METHODS) == set(METHODS) and set(DEBLUR_METHODS) == set(REAL_METHODS)

@@ -53,6 +53,8 @@ plugins:
       handlers:
         python:
           options:
+            extensions:
+              - docs/hooks/sphinx_roles.py
             docstring_style: google
             # 'a, b: meaning' documents two parameters at once; the signatures carry the types.
             docstring_options:

@@ -45,6 +45,10 @@ def inputs(tmp_path: Path) -> Path:
     (tmp_path / "bad.yaml").write_text("fx: [1,\n")
     (tmp_path / "list.yaml").write_text("- 1\n- 2\n")
     shutil.copy(ROOT / "experiments" / "real" / "mars_logger.yaml", tmp_path / "calibration.yaml")
+    (tmp_path / "garbage.csv").write_text("hello world\nfoo\n")
+    times = np.arange(100) * 0.005
+    (tmp_path / "nan.csv").write_text("t,gx,gy,gz\n" + "".join(f"{t},nan,0,0\n" for t in times))
+    (tmp_path / "backwards.csv").write_text("t,gx,gy,gz\n" + "".join(f"{t},0.1,0,0\n" for t in times[::-1]))
     (tmp_path / "out").mkdir()
     (tmp_path / "out" / "earlier.txt").write_text(SENTINEL)
     return tmp_path
@@ -135,6 +139,12 @@ CASES = [
      ["bad.yaml", "not valid YAML"]),
     ("imuedge-deblur", "wrong file type", ["input={t}/images/a.png", "calibration={t}/list.yaml", "out={t}/out", RUN],
      ["list.yaml", "mapping"]),
+    ("imuedge-deblur", "corrupted IMU log", [*DEBLUR, "imu_log={t}/garbage.csv", "frame_start_s=0.1",
+                                             "exposure_s=0.05"], ["garbage.csv", "unknown column"]),
+    ("imuedge-deblur", "NaN IMU log", [*DEBLUR, "imu_log={t}/nan.csv", "frame_start_s=0.1", "exposure_s=0.05"],
+     ["nan.csv", "NaN or Inf"]),
+    ("imuedge-deblur", "IMU log out of order", [*DEBLUR, "imu_log={t}/backwards.csv", "frame_start_s=0.1",
+                                                "exposure_s=0.05"], ["backwards.csv", "strictly increasing"]),
     ("imuedge-deblur", "wrong type", [*DEBLUR, "time_offset=soon"], ["time_offset", "number"]),
     ("imuedge-deblur", "NaN", [*DEBLUR, "scale=nan"], ["scale", "finite"]),
     ("imuedge-deblur", "negative", [*DEBLUR, "scale=-0.5"], ["scale", "> 0"]),

@@ -88,7 +88,7 @@ class IMULog:
             first = int(np.flatnonzero(steps <= 0)[0])
             raise ValueError(
                 f"{self.source}: gyroscope times must be strictly increasing; sample {first + 1} "
-                f"({time[first + 1]!r} s) is not after sample {first} ({time[first]!r} s)"
+                f"({float(time[first + 1]):.6f} s) is not after sample {first} ({float(time[first]):.6f} s)"
             )
         object.__setattr__(self, "time", time)
         object.__setattr__(self, "gyro", gyro)

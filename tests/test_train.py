@@ -35,7 +35,8 @@ OPTIONS = {
     "loss": ["none", "output", "all"],
     "trainer": ["cpu", "gpu", "ddp", "ddp_sim"],
     "logger": ["csv", "tensorboard"],
-    "experiment": ["demo", "paper", "ablation", "table2_cpu", "competitors", "bsds_cpu"],
+    "experiment": ["demo", "paper", "ablation", "table2_cpu", "competitors", "bsds_cpu", "paper_table1",
+                   "paper_stages"],
 }
 
 
@@ -63,6 +64,25 @@ def test_every_group_option_composes_and_instantiates(tmp_path, group, option):
         assert set(trainer_args) <= set(accepted)
     for node in (cfg.get("logger") or {}).values():
         instantiate(node)
+
+
+@pytest.mark.parametrize(("experiment", "jobs"), [("paper_table1", 9), ("paper_stages", 6)])
+def test_paper_suite_sweeps_expand_to_one_composable_job_per_point(tmp_path, experiment, jobs):
+    import itertools
+
+    cfg = _compose(tmp_path, f"experiment={experiment}")
+    assert cfg.hydra.mode.name == "MULTIRUN" and cfg.hydra.launcher.gpus_per_node == cfg.trainer.devices == 1
+    params = {key: str(values).split(",") for key, values in cfg.hydra.sweeper.params.items()}
+    points = [dict(zip(params, values, strict=True)) for values in itertools.product(*params.values())]
+    assert len(points) == jobs
+    for point in points:
+        job = _compose(tmp_path, f"experiment={experiment}", *(f"{key}={value}" for key, value in point.items()))
+        assert job.model.preset == "paper" and job.data.source == "bsds500"
+        if "seed" in point:
+            assert (job.loss.mode, job.seed) == (point["loss"], int(point["seed"]))
+        else:
+            assert job.model.overrides.num_iters == int(point["++model.overrides.num_iters"])
+    assert len(build_module(job).net.stages) == (6 if experiment == "paper_stages" else 4)
 
 
 @pytest.mark.parametrize("launcher", ["basic", "joblib", "submitit_slurm", "slurm"])

@@ -1,0 +1,24 @@
+# @package _global_
+# The paper's Table 1 at paper scale, with seeds (issue 13): the three losses × 3 seeds on the
+# paper's data and network, 100 epochs each, as one SLURM array of 9 one-GPU jobs:
+#   imuedge-train experiment=paper_table1
+# Each job is an ordinary run (its own folder under multirun/…/<job>/ with metrics.json and
+# checkpoints); score every job on the test split with imuedge-eval method=checkpoint, then
+# aggregate mean ± std per loss. On a workstation: hydra/launcher=joblib (or basic) instead.
+# Not run on this project's CPU machines (a GPU-scale schedule).
+defaults:
+  - override /data: bsds500
+  - override /model: paper
+  - override /trainer: gpu
+  - override /hydra/launcher: slurm
+data:
+  batch_size: 4
+  num_workers: 8
+trainer:
+  max_epochs: 100
+hydra:
+  mode: MULTIRUN
+  sweeper:
+    params:
+      loss: none,output,all
+      seed: 0,1,2

@@ -3,6 +3,7 @@
 defaults:
   - imu: handshake
   - _self_
+  - override hydra/job_logging: imuedge
 
 error_level: 1.0
 num_traces: 2000

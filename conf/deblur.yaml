@@ -1,6 +1,10 @@
 # imuedge-deblur: deblur real photos with the camera's gyroscope log (rolling shutter, tiles, time offset)
 #   imuedge-deblur input=../shared/real/deepgyro-shield calibration=experiments/real/deepgyro_shield.yaml out=outputs/shield
 #   imuedge-deblur input=... calibration=... time_offset=0.0078 method=wiener out=...
+defaults:
+  - _self_
+  - override hydra/job_logging: imuedge
+
 input: ???                 # capture folder (DeepGyro: images/ imu/; MARS logger: video_frames/ gyro_accel.csv) or one photo
 imu_log: null              # input=<photo>: its IMU log (.gcsv, Android sensor-event .txt, or CSV t,gx,gy,gz[,ax,ay,az])
 imu_units: {time: s, gyro: rad/s, accel: m/s^2}   # of a CSV log (time: s|ms|us|ns, gyro: rad/s|deg/s, accel: m/s^2|g)

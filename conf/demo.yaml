@@ -6,6 +6,7 @@
 defaults:
   - imu: handshake
   - _self_
+  - override hydra/job_logging: imuedge
 
 seed: 0
 image_size: 256          # px, square scene

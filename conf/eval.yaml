@@ -9,6 +9,7 @@ defaults:
   - data: deadleaves
   - imu: handshake
   - _self_
+  - override hydra/job_logging: imuedge
 
 method: blurred               # sharp | blurred | wiener | hl | checkpoint (ours, ircnn, fdn, deblurgan_v2)
 checkpoint: null              # any imuedge-train .ckpt (ours or a competitor), for method=checkpoint

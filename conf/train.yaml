@@ -12,6 +12,7 @@ defaults:
   - callbacks: default
   - paths: default
   - experiment: demo
+  - override hydra/job_logging: imuedge
 
 task_name: train
 seed: 0

@@ -27,6 +27,15 @@ class _DropAdvertisement(logging.Filter):
 def quiet_third_party() -> None:
     """Silence Lightning's logger advertisement and the pytree deprecation warning (idempotent)."""
     warnings.filterwarnings("ignore", message=_DEPRECATED_PYTREE)
+    # Lightning gives its loggers console handlers of their own when it is imported; under Hydra,
+    # whose root logger already prints (and writes the run's log file), every line came twice.
+    if logging.getLogger().handlers:
+        for name in ("lightning", "lightning.pytorch", "lightning.fabric"):
+            logger = logging.getLogger(name)
+            for handler in list(logger.handlers):
+                if type(handler) is logging.StreamHandler:
+                    logger.removeHandler(handler)
+            logger.propagate = True
     for name in ("lightning.pytorch.utilities.rank_zero", "lightning.fabric.utilities.rank_zero"):
         logger = logging.getLogger(name)
         if not any(isinstance(f, _DropAdvertisement) for f in logger.filters):

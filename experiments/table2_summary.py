@@ -37,7 +37,7 @@ PAIR = ("ours_all", "ours_none_lr3e-4")
 
 
 def load(folder: Path) -> dict[str, dict]:
-    return {path.stem: json.loads(path.read_text()) for path in folder.glob("*.json") if path.stem != "table2"}
+    return {path.stem: json.loads(path.read_text()) for path in sorted(folder.glob("*.json"))}
 
 
 def image_f(record: dict) -> dict[str, float]:
@@ -75,13 +75,18 @@ def paired(records: dict[str, dict]) -> list[str]:
     ]
 
 
-def main() -> None:
-    folder = Path(sys.argv[1] if len(sys.argv) > 1 else "experiments/results/eval/bsds500_calibrated")
+def render(folder: Path) -> str:
+    """The text of ``table2.md`` for the rows in ``folder``."""
     records = load(folder)
     lines = ["# Table 2 at CPU scale (BSDS500 test split, calibrated blur)", "",
-             f"Built by `python experiments/table2_summary.py` from the rows in `{folder}`.", "",
+             "Built by `python experiments/table2_summary.py` from the rows beside this file.", "",
              *table(records), "", *paired(records)]  # fmt: skip
-    text = "\n".join(lines) + "\n"
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    folder = Path(sys.argv[1] if len(sys.argv) > 1 else "experiments/results/eval/bsds500_calibrated")
+    text = render(folder)
     print(text)
     with atomic_path(folder / "table2.md") as tmp:
         tmp.write_text(text)

@@ -11,7 +11,7 @@ Names are imported lazily, so ``import imuedge.metrics`` (the benchmark) does no
 
 from __future__ import annotations
 
-import importlib
+from imuedge._lazy import lazy_exports
 
 __version__ = "0.1.0"
 
@@ -29,17 +29,4 @@ _EXPORTS = {
     "imuedge.competitors": ["IRCNNDeblur", "FDN", "DeblurGANv2Generator"],
     "imuedge.zoo": ["pretrained"],
 }  # fmt: skip
-_WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
-__all__ = sorted(_WHERE)
-
-
-def __getattr__(name: str):
-    if name in _WHERE:
-        value = getattr(importlib.import_module(_WHERE[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'imuedge' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(list(globals()) + __all__)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

@@ -32,10 +32,11 @@ from rich.progress import track
 
 from imuedge.data.synthetic import SyntheticBlurDataset
 from imuedge.io import atomic_path, markdown_table
+from imuedge.methods import EVAL_METHODS
 from imuedge.metrics import BenchmarkSummary, align_images, apply_alignment, crop_border, evaluate_image, summarize
 from imuedge.quality import psnr
 
-METHODS = ("sharp", "blurred", "wiener", "hl", "checkpoint")
+METHODS = EVAL_METHODS
 UNIT_STEP_MAGNITUDE = 2.59
 
 

@@ -32,12 +32,10 @@ from imuedge.edges import CannyEdgeHead
 from imuedge.imu.io import IMULog, axis_matrix, check_coverage
 from imuedge.io import read_yaml_mapping
 from imuedge.kernels import KernelSupportError
+from imuedge.methods import REAL_METHODS
 from imuedge.metrics.matching import correspond_pixels
 from imuedge.rolling import RotationTrack, blend_tiles, reference_time, tile_kernels
 from imuedge.time_offset import parabola_peak
-
-#: Methods of :func:`make_restorer`.
-REAL_METHODS = ("blurred", "wiener", "hl", "tls", "checkpoint")
 
 
 @dataclasses.dataclass(frozen=True)

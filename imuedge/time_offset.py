@@ -101,8 +101,6 @@ def blur_consistency(
     Returns:
         ``(N,)`` correlations in [−1, 1].
     """
-    if kernels.shape[-1] > tiles.shape[-1]:
-        raise ValueError(f"kernels ({kernels.shape[-1]} px) must not be larger than the tiles ({tiles.shape[-1]} px)")
     return spectra_consistency(tile_spectra(tiles, band), kernels, eps)
 
 

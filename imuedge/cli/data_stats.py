@@ -42,7 +42,9 @@ def run(cfg: DictConfig) -> Path:
 
 @hydra_command("imuedge-data-stats", "data_stats", check=check_config)
 def main(cfg: DictConfig) -> None:
-    run(cfg)
+    from imuedge.cli.data_stats_job import run as run_job  # the settings are checked: hydra_command
+
+    run_job(cfg)
 
 
 if __name__ == "__main__":

@@ -37,7 +37,9 @@ def run(cfg: DictConfig) -> dict:
 
 @hydra_command("imuedge-deblur", "deblur", check=check_deblur)
 def main(cfg: DictConfig) -> None:
-    run(cfg)
+    from imuedge.cli.deblur_job import run as run_job  # the settings are checked: hydra_command
+
+    run_job(cfg)
 
 
 if __name__ == "__main__":

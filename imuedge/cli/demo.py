@@ -24,7 +24,6 @@ def check_config(cfg: DictConfig) -> None:
 
 @hydra_command("imuedge-demo", "demo", check=check_config)
 def main(cfg: DictConfig) -> None:
-    check_config(cfg)
     from imuedge.cli.demo_job import run_demo
 
     print(f"wrote {run_demo(cfg)}")

@@ -118,27 +118,25 @@ def describe_override_error(error: BaseException, config_name: str) -> str:
 
 def check_overrides(
     prog: str, config_name: str, argv: Sequence[str], check: Callable[[Any], None] | None = None
-) -> None:
+) -> bool:
     """Compose ``config_name`` with the command line's overrides before anything heavy is imported.
 
     A misspelt key, an unknown option of a config group or an override that does not parse is then
     one usage-error line (Hydra itself prints several lines and exits with status 1); ``check``
     then vets the composed settings, so a bad value is reported before Hydra creates the run
-    folder. Command lines with flags (``--help``, ``--cfg``, ``-m``) and ``hydra.*`` overrides are
-    left to Hydra (the task checks its settings again).
+    folder. Command lines with flags (``--help``, ``--cfg``, ``-m``) are left to Hydra, and
+    ``hydra.*`` overrides are not composed. Returns whether the settings were checked here.
     """
     if any(arg.startswith("-") for arg in argv):
-        return
-    overrides = [arg for arg in argv if not arg.lstrip("+~").startswith("hydra")]
-    if not overrides:
-        return
+        return False
     from hydra import compose, initialize_config_module
     from hydra.core.global_hydra import GlobalHydra
     from hydra.errors import HydraException
     from omegaconf.errors import OmegaConfBaseException
 
-    if GlobalHydra.instance().is_initialized():
-        return  # called inside another Hydra application (tests): it composes and reports itself
+    overrides = [arg for arg in argv if not arg.lstrip("+~").startswith("hydra")]
+    if not overrides or GlobalHydra.instance().is_initialized():
+        return False  # nothing to compose, or inside another Hydra application (tests)
     try:
         with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
             cfg = compose(config_name, overrides=overrides)
@@ -148,6 +146,7 @@ def check_overrides(
         usage_error(prog, describe_override_error(error, config_name))
     if check is not None:
         exit_on_usage_error(prog)(check)(cfg)
+    return True
 
 
 def hydra_command(
@@ -155,20 +154,31 @@ def hydra_command(
 ) -> Callable[[Callable[..., T]], Callable[[], T]]:
     """``@hydra.main`` over ``conf/<config_name>.yaml`` with this module's error style.
 
-    The command line's overrides are composed and vetted by ``check`` first (:func:`check_overrides`),
-    and usage errors of the task function are one line with exit status 2 (:func:`exit_on_usage_error`).
+    The command line's overrides are composed and vetted by ``check`` first (:func:`check_overrides`);
+    where that cannot run (flags such as ``-m``: one check per job of the sweep), the task checks its
+    configuration before it starts. Usage errors of the task are one line with exit status 2
+    (:func:`exit_on_usage_error`).
     """
 
     def decorate(task: Callable[..., T]) -> Callable[[], T]:
         import hydra
 
+        checked_before = False
+
+        @functools.wraps(task)  # Hydra names the job (and its log file) after the task's module
+        def checked_task(cfg: Any) -> T:
+            if check is not None and not checked_before:
+                check(cfg)
+            return task(cfg)
+
         hydra_main = hydra.main(version_base="1.3", config_path=f"pkg://{CONFIG_MODULE}", config_name=config_name)(
-            exit_on_usage_error(prog)(task)
+            exit_on_usage_error(prog)(checked_task)
         )
 
         @functools.wraps(task)
         def entry() -> T:
-            check_overrides(prog, config_name, sys.argv[1:], check)
+            nonlocal checked_before
+            checked_before = check_overrides(prog, config_name, sys.argv[1:], check)
             return hydra_main()
 
         return entry

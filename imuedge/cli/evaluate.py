@@ -23,7 +23,9 @@ def run(cfg: DictConfig) -> dict:
 
 @hydra_command("imuedge-eval", "eval", check=check_eval)
 def main(cfg: DictConfig) -> None:
-    run(cfg)
+    from imuedge.cli.evaluate_job import run as run_job  # the settings are checked: hydra_command
+
+    run_job(cfg)
 
 
 if __name__ == "__main__":

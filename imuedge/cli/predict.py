@@ -78,10 +78,15 @@ def check_inputs(images: Path, kernels: Path) -> list[Path]:
 
 
 def predict_folder(ckpt: Path, images: Path, kernels: Path, out: Path, device: str = "cpu") -> list[Path]:
-    """Deblur every image of ``images`` (:func:`imuedge.cli.predict_job.predict_folder`)."""
-    from imuedge.cli.predict_job import predict_folder as predict
+    """Deblur every image of ``images`` with its kernel; returns the written deblurred paths.
 
-    return predict(ckpt, images, kernels, out, device)
+    Every image and kernel is read and checked (:func:`check_inputs`) before torch and the model
+    load and before anything is written, so a bad file stops the run with nothing written.
+    """
+    files = check_inputs(images, kernels)
+    from imuedge.cli.predict_job import predict_files
+
+    return predict_files(ckpt, files, kernels, out, device)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -95,11 +100,7 @@ def main(argv: list[str] | None = None) -> None:
     # Checked before torch is imported, so a usage error comes back at once (and nothing is written).
     if not args.ckpt.is_file():
         parser.error(f"argument --ckpt: {args.ckpt} does not exist")
-    for name, folder in (("--images", args.images), ("--kernels", args.kernels)):
-        if not folder.is_dir():
-            parser.error(f"argument {name}: folder {folder} does not exist")
     try:
-        check_inputs(args.images, args.kernels)
         written = predict_folder(args.ckpt, args.images, args.kernels, args.out, args.device)
     except (FileNotFoundError, ValueError) as error:
         parser.error(str(error))

@@ -9,7 +9,7 @@ import numpy as np
 import torch
 from rich.progress import track
 
-from imuedge.cli.predict import check_inputs, read_gray, read_kernel
+from imuedge.cli.predict import read_gray, read_kernel
 from imuedge.io import atomic_path
 from imuedge.lit import load_module
 
@@ -19,13 +19,8 @@ def _write(path: Path, image: torch.Tensor) -> None:
         cv2.imwrite(str(tmp), (image.clamp(0, 1)[0, 0].cpu().numpy() * 255).round().astype(np.uint8))
 
 
-def predict_folder(ckpt: Path, images: Path, kernels: Path, out: Path, device: str = "cpu") -> list[Path]:
-    """Deblur every image of ``images``; returns the written deblurred paths.
-
-    Every image and kernel is read and checked before the model loads and anything is written, so a
-    bad file stops the run with nothing written.
-    """
-    files = check_inputs(images, kernels)
+def predict_files(ckpt: Path, files: list[Path], kernels: Path, out: Path, device: str = "cpu") -> list[Path]:
+    """Deblur the checked image ``files`` (:func:`imuedge.cli.predict.check_inputs`); returns the deblurred paths."""
     module = load_module(ckpt, map_location=device)
     written = []
     for path in track(files, description="deblurring"):

@@ -2,9 +2,7 @@
 
 Each check raises ``ValueError``/``TypeError``/``FileNotFoundError`` with the setting's command-line
 name (``model.lr``, ``data.kernel_size``), so a bad value is one usage-error line within a second of
-the command starting, instead of an error from deep inside a library several seconds later. The
-method names are repeated here from :data:`imuedge.evaluation.METHODS` and
-:data:`imuedge.real.REAL_METHODS` (which import torch); a test pins them equal.
+the command starting, instead of an error from deep inside a library several seconds later.
 """
 
 from __future__ import annotations
@@ -14,9 +12,8 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 
 from imuedge._checks import check_choice, check_int, check_number, check_odd_size
-
-EVAL_METHODS = ("sharp", "blurred", "wiener", "hl", "checkpoint")
-DEBLUR_METHODS = ("blurred", "wiener", "hl", "tls", "checkpoint")
+from imuedge.methods import EVAL_METHODS
+from imuedge.methods import REAL_METHODS as DEBLUR_METHODS  # the methods of imuedge-deblur
 
 
 def check_imu_settings(settings: object) -> None:
@@ -29,21 +26,21 @@ def check_imu_settings(settings: object) -> None:
         raise type(error)(f"imu.{error}") from error
 
 
-def check_data(data: DictConfig, prefix: str = "data") -> None:
+def check_data(data: DictConfig) -> None:
     """The ``data`` group: sizes, lengths, and the BSDS500 root when the source is BSDS500."""
     from imuedge.paths import resolve_bsds500_root
 
     if isinstance(data.get("imu"), DictConfig):
         check_imu_settings(data.imu)
-    check_odd_size(f"{prefix}.kernel_size", data.kernel_size)
-    check_int(f"{prefix}.num_poses", data.num_poses, 2)
-    check_int(f"{prefix}.batch_size", data.batch_size, 1)
-    check_number(f"{prefix}.error_level", data.error_level)
-    check_number(f"{prefix}.noise_std", data.noise_std, inclusive=True)
+    check_odd_size("data.kernel_size", data.kernel_size)
+    check_int("data.num_poses", data.num_poses, 2)
+    check_int("data.batch_size", data.batch_size, 1)
+    check_number("data.error_level", data.error_level)
+    check_number("data.noise_std", data.noise_std, inclusive=True)
     for split, length in (data.get("lengths") or {}).items():
-        check_int(f"{prefix}.lengths.{split}", length, 1)
+        check_int(f"data.lengths.{split}", length, 1)
     if data.get("crop_size") is not None:
-        check_int(f"{prefix}.crop_size", data.crop_size, 8)
+        check_int("data.crop_size", data.crop_size, 8)
     if data.source == "bsds500":
         resolve_bsds500_root(data.get("root"))
 

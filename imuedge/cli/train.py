@@ -16,7 +16,6 @@ from imuedge.cli.settings import check_train
 
 @hydra_command("imuedge-train", "train", check=check_train)
 def main(cfg: DictConfig) -> float | None:
-    check_train(cfg)
     from imuedge.cli.console import quiet_third_party
     from imuedge.cli.train_job import train
 

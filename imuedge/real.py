@@ -29,7 +29,7 @@ from kornia.color import rgb_to_grayscale, rgb_to_ycbcr, ycbcr_to_rgb
 from kornia.geometry.transform import warp_perspective
 
 from imuedge.edges import CannyEdgeHead
-from imuedge.imu.io import IMULog, axis_matrix, check_coverage
+from imuedge.imu.io import READOUT_DIRECTIONS, IMULog, axis_matrix, check_coverage
 from imuedge.io import read_yaml_mapping
 from imuedge.kernels import KernelSupportError
 from imuedge.methods import REAL_METHODS
@@ -46,12 +46,20 @@ class Calibration:
         image_size: ``(H, W)`` of the image the intrinsics were measured on.
         fx, fy, cx, cy: pinhole intrinsics there (pixels; pixel centres on integers).
         axes: IMU → camera mapping, an orientation string or a 3 × 3 matrix
-            (:func:`imuedge.imu.io.axis_matrix`).
+            (:func:`imuedge.imu.io.axis_matrix`); ``None``: the log's own (a ``.gcsv`` header's
+            ``orientation``), else the identity.
         readout_s: rolling-shutter readout, first to last row (``None``: take it from the capture).
         crop: ``(top, left, height, width)`` of that image that the frames show (``None``: all of
             it), e.g. the 16:9 window of a 4:3 sensor that a phone's video keeps.
         gyro_scale: factor on the angular rates (a gain or focal-length error measured with
             :func:`estimate_gyro_scale`; 1 for a correct calibration).
+        readout_direction: how the rolling-shutter readout runs in the stored frames, one of
+            :data:`imuedge.imu.io.READOUT_DIRECTIONS` (``left_to_right``/``right_to_left`` for a
+            phone's portrait video, whose lines are the sensor's rows turned by 90°).
+        distortion: OpenCV lens-distortion coefficients ``[k1, k2, p1, p2, k3]`` of the calibrated
+            image (``None``: a pinhole lens). Frames are undistorted (:meth:`undistort`) before
+            their blur is modelled, since a rotation moves pixels by a homography only in the
+            undistorted image.
     """
 
     image_size: tuple[int, int]
@@ -59,10 +67,12 @@ class Calibration:
     fy: float
     cx: float
     cy: float
-    axes: str | tuple = "XYZ"
+    axes: str | tuple | None = None
     readout_s: float | None = None
     crop: tuple[int, int, int, int] | None = None
     gyro_scale: float = 1.0
+    readout_direction: str = "top_to_bottom"
+    distortion: tuple[float, ...] | None = None
 
     @classmethod
     def from_mapping(cls, values: Mapping, source: str = "calibration") -> Calibration:
@@ -88,21 +98,40 @@ class Calibration:
             raise ValueError(f"{source}: image_size must be [H, W] and crop [top, left, height, width]")
         if not (numbers["fx"] > 0 and numbers["fy"] > 0):
             raise ValueError(f"{source}: fx and fy must be > 0, got {numbers['fx']}, {numbers['fy']}")
-        axes = values.get("axes", "XYZ")
-        axes = axes if isinstance(axes, str) else tuple(tuple(float(v) for v in row) for row in axes)
-        axis_matrix(axes if isinstance(axes, str) else np.array(axes))  # validates
+        axes = values.get("axes")
+        if axes is not None:
+            axes = axes if isinstance(axes, str) else tuple(tuple(float(v) for v in row) for row in axes)
+            axis_matrix(axes if isinstance(axes, str) else np.array(axes))  # validates
         if readout is not None and readout < 0:
             raise ValueError(f"{source}: readout_s must be >= 0, got {readout}")
         if not gyro_scale > 0:
             raise ValueError(f"{source}: gyro_scale must be > 0, got {gyro_scale}")
-        return cls(size, axes=axes, readout_s=readout, crop=crop, gyro_scale=gyro_scale, **numbers)  # type: ignore[arg-type]
+        direction = values.get("readout_direction", "top_to_bottom")
+        if direction not in READOUT_DIRECTIONS:
+            choices = ", ".join(READOUT_DIRECTIONS)
+            raise ValueError(f"{source}: readout_direction must be one of {choices}, got {direction!r}")
+        distortion = values.get("distortion")
+        if distortion is not None:
+            try:
+                distortion = tuple(float(v) for v in distortion)
+            except (TypeError, ValueError):
+                raise ValueError(f"{source}: distortion must be a list of numbers [k1, k2, p1, p2, k3]") from None
+            if len(distortion) not in (4, 5, 8) or not np.isfinite(distortion).all():
+                raise ValueError(
+                    f"{source}: distortion must hold 4, 5 or 8 finite OpenCV coefficients [k1, k2, p1, p2, k3, ...], "
+                    f"got {len(distortion)}"
+                )
+        return cls(size, axes=axes, readout_s=readout, crop=crop, gyro_scale=gyro_scale,
+                   readout_direction=direction, distortion=distortion, **numbers)  # type: ignore[arg-type]  # fmt: skip
 
     @classmethod
     def from_yaml(cls, path: str | os.PathLike) -> Calibration:
         return cls.from_mapping(read_yaml_mapping(path, "calibration file"), str(Path(path)))
 
-    def axis_matrix(self) -> np.ndarray:
-        return axis_matrix(self.axes if isinstance(self.axes, str) else np.array(self.axes))
+    def axis_matrix(self, log_axes: str | None = None) -> np.ndarray:
+        """IMU → camera: :attr:`axes`, else ``log_axes`` (what the log says), else the identity."""
+        axes = self.axes if self.axes is not None else (log_axes or "XYZ")
+        return axis_matrix(axes if isinstance(axes, str) else np.array(axes))
 
     def intrinsics(self, size: tuple[int, int]) -> torch.Tensor:
         """``(3, 3)`` float64 intrinsics of a frame resized to ``size = (H, W)``.
@@ -122,6 +151,23 @@ class Calibration:
         k[0, 2] = (self.cx - left + 0.5) * scale_x - 0.5
         k[1, 2] = (self.cy - top + 0.5) * scale_y - 0.5
         return k
+
+
+    def undistort(self, image: torch.Tensor) -> torch.Tensor:
+        """``image`` ``(1, C, H, W)`` (a frame at any working size) as a pinhole lens would see it.
+
+        Same size and intrinsics (:meth:`intrinsics`); pixels that map outside the frame are 0.
+        The identity without ``distortion``. The coefficients act on normalised coordinates, so
+        they hold at every scale.
+        """
+        if self.distortion is None:
+            return image
+        size = tuple(image.shape[-2:])
+        k = self.intrinsics(size).numpy()
+        pixels = np.ascontiguousarray(image[0].permute(1, 2, 0).float().numpy())
+        flat = cv2.undistort(pixels, k, np.asarray(self.distortion, dtype=np.float64), None, k)
+        flat = flat.reshape(*size, -1)
+        return torch.from_numpy(flat).permute(2, 0, 1)[None].to(image.dtype)
 
 
 def read_frame(path: str | os.PathLike, scale: float) -> torch.Tensor:
@@ -341,8 +387,8 @@ def estimate_gyro_scale(
         (standard error of the per-pair best factors; 0.01 with one pair) and the whole curve.
     """
     indices = sorted(images)
-    height = next(iter(images.values())).shape[-2]
-    times = reference_times(capture_frames, indices, height, time_offset)
+    size = tuple(next(iter(images.values())).shape[-2:])
+    times = reference_times(capture_frames, indices, size, time_offset)
 
     def covered(a: int, b: int) -> bool:
         return bool(log.time[0] <= times[a] and times[b] <= log.time[-1])
@@ -374,6 +420,7 @@ def estimate_gyro_scale(
                          tuple(float(v) for v in scales), tuple(float(v) for v in ncc.mean(0)))  # fmt: skip
 
 
-def reference_times(capture_frames, indices, height: int, time_offset: float) -> dict[int, float]:
-    """Reference time (IMU clock) of each frame: the middle row's mid-exposure."""
-    return {index: reference_time(capture_frames, index, height, time_offset) for index in indices}
+def reference_times(capture_frames, indices, image_size: tuple[int, int], time_offset: float) -> dict[int, float]:
+    """Reference time (IMU clock) of each frame of ``image_size = (H, W)``: the middle line's mid-exposure."""
+    lines = capture_frames.lines(image_size)
+    return {index: reference_time(capture_frames, index, lines, time_offset) for index in indices}

@@ -3,6 +3,9 @@
 A rolling shutter exposes row ``r`` of an ``H``-row frame from ``t_r = t_0 + r · readout / H`` for
 the exposure time ``e``, so every row sees its own stretch of the camera's motion and the blur
 varies down the frame (and, for rotation about the optical axis or off-centre pixels, across it).
+A frame stored turned by 90° (a phone's portrait video) is read column by column instead: the
+capture's :attr:`imuedge.imu.io.FrameTimes.direction` says which, and :func:`tile_kernels` times
+each tile by its readout line, whichever way the lines run.
 
 Reference pose. Every kernel here is drawn relative to **one** reference time ``t_ref`` per frame
 (by default the middle row's mid-exposure): the homographies are ``H = K R(t) R(t_ref)ᵀ K⁻¹``
@@ -72,13 +75,16 @@ class RotationTrack:
 
 
 def reference_time(frames: FrameTimes, index: int, height: int, time_offset: float = 0.0) -> float:
-    """Mid-exposure of the middle row of frame ``index``, on the IMU clock (the default ``t_ref``)."""
+    """Mid-exposure of the middle line of frame ``index``, on the IMU clock (the default ``t_ref``).
+
+    ``height`` is the number of readout lines, :meth:`imuedge.imu.io.FrameTimes.lines`.
+    """
     opened, closed = exposure_window(frames, index, ((height - 1) / 2, (height - 1) / 2), height, time_offset)
     return 0.5 * (opened + closed)
 
 
 def frame_span(frames: FrameTimes, index: int, height: int, time_offset: float = 0.0) -> tuple[float, float]:
-    """The IMU-clock span that every row of frame ``index`` (and its reference time) lies in."""
+    """The IMU-clock span that every line of frame ``index`` (and its reference time) lies in (``height``: lines)."""
     return exposure_window(frames, index, None, height, time_offset)
 
 
@@ -153,14 +159,14 @@ def tile_kernels(
     height, width = image_size
     rows, cols = grid
     centres = tile_centres(height, width, rows, cols)
-    t_ref = reference_time(frames, index, height, time_offset)
+    lines = frames.lines(image_size)
+    t_ref = reference_time(frames, index, lines, time_offset)
     if track is None:
-        track = RotationTrack(log, frame_span(frames, index, height, time_offset))
-    line_time = frames.readout[index] / height
-    row_open = frames.start[index] - time_offset + centres[:, 0, 1] * line_time
-    homographies = row_homographies(track, intrinsics, row_open, float(frames.exposure[index]), t_ref, num_poses)
-    per_tile = homographies[:, None].expand(rows, cols, *homographies.shape[1:]).reshape(rows * cols, -1, 3, 3)
-    kernels = kernel_from_homographies(per_tile, centres.reshape(-1, 2), kernel_size=kernel_size)
+        track = RotationTrack(log, frame_span(frames, index, lines, time_offset))
+    line_time = frames.readout[index] / lines
+    tile_open = frames.start[index] - time_offset + frames.line_of(centres, image_size).reshape(-1) * line_time
+    homographies = row_homographies(track, intrinsics, tile_open, float(frames.exposure[index]), t_ref, num_poses)
+    kernels = kernel_from_homographies(homographies, centres.reshape(-1, 2), kernel_size=kernel_size)
     return kernels.view(rows, cols, 1, kernel_size, kernel_size)
 
 

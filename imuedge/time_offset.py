@@ -212,10 +212,10 @@ def estimate_time_offset(
     usable, kept, tracks = [], [], {}
     for image, index in zip(images, indices, strict=True):
         check_image("images", image)
-        height = image.shape[-2]
+        lines = frames.lines(tuple(image.shape[-2:]))
         span = (
-            exposure_window(frames, index, None, height, high)[0],
-            exposure_window(frames, index, None, height, low)[1],
+            exposure_window(frames, index, None, lines, high)[0],
+            exposure_window(frames, index, None, lines, low)[1],
         )
         try:
             check_coverage(log, span, what=f"frame {index} over the offset search")

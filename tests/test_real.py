@@ -45,11 +45,55 @@ def test_calibration_rescales_and_crops_intrinsics():
         ({"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "axes": "XXZ"}, "orientation must be"),
         ({"image_size": [2, 2], "fx": "a", "fy": 1, "cx": 0, "cy": 0}, "must be numbers"),
         ({"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "gyro_scale": 0}, "gyro_scale must be > 0"),
+        ({"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "readout_direction": "up"},
+         "readout_direction must be one of top_to_bottom"),
+        ({"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "distortion": [0.1, 0.2]},
+         "distortion must hold 4, 5 or 8"),
+        ({"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "distortion": "barrel"},
+         "distortion must be a list of numbers"),
     ],
 )
 def test_calibration_bad_values(values, message):
     with pytest.raises(ValueError, match=message):
         Calibration.from_mapping(values, "device.yaml")
+
+
+def _brown_conrady(x: np.ndarray, y: np.ndarray, k1, k2, p1, p2, k3):
+    # The lens model OpenCV calibrates, written out: undistorted normalised (x, y) -> distorted.
+    r2 = x * x + y * y
+    radial = 1 + k1 * r2 + k2 * r2**2 + k3 * r2**3
+    return x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x), y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+
+
+def test_undistort_puts_each_point_where_the_pinhole_projects_it():
+    # Calibrated at 240 × 320, frames at half size: dots drawn where the lens model puts nine scene
+    # points must come out of undistort() at their pinhole projections (the intrinsics() of the
+    # frame), within 0.25 px, although the lens moved them by up to several pixels.
+    coefficients = (0.25, -0.1, 0.002, -0.003, 0.05)
+    calibration = Calibration.from_mapping({"image_size": [240, 320], "fx": 200.0, "fy": 205.0, "cx": 165.0,
+                                            "cy": 117.0, "distortion": list(coefficients)})  # fmt: skip
+    size = (120, 160)
+    k = calibration.intrinsics(size).numpy()
+    xs, ys = np.meshgrid(np.linspace(-0.6, 0.6, 3), np.linspace(-0.45, 0.45, 3))
+    xs, ys = xs.ravel(), ys.ravel()
+    xd, yd = _brown_conrady(xs, ys, *coefficients)
+    grid_y, grid_x = np.mgrid[0 : size[0], 0 : size[1]]
+    frame = np.zeros(size)
+    for x, y in zip(k[0, 0] * xd + k[0, 2], k[1, 1] * yd + k[1, 2], strict=True):
+        frame += np.exp(-((grid_x - x) ** 2 + (grid_y - y) ** 2) / (2 * 1.2**2))
+    image = torch.from_numpy(frame)[None, None].expand(1, 3, -1, -1)
+    flat = calibration.undistort(image)[0, 0].double().numpy()
+    assert flat.shape == size
+    expected = np.stack((k[0, 0] * xs + k[0, 2], k[1, 1] * ys + k[1, 2]), 1)
+    moved = np.hypot(k[0, 0] * (xd - xs), k[1, 1] * (yd - ys))
+    assert moved.max() > 4.0  # the lens matters at this strength
+    for (x, y) in expected:
+        window = (np.abs(grid_x - x) <= 4) & (np.abs(grid_y - y) <= 4)
+        weights = flat[window]
+        centroid = np.array([(grid_x[window] * weights).sum(), (grid_y[window] * weights).sum()]) / weights.sum()
+        assert np.hypot(*(centroid - (x, y))) < 0.25
+    no_lens = Calibration.from_mapping({"image_size": [240, 320], "fx": 200.0, "fy": 205.0, "cx": 165.0, "cy": 117.0})
+    assert no_lens.undistort(image) is image
 
 
 def test_shipped_shield_calibration_loads():
@@ -189,7 +233,7 @@ def test_gyro_scale_of_a_synthetic_burst_is_recovered():
     k = Calibration.from_mapping({"image_size": [HEIGHT, WIDTH], "fx": FOCAL, "fy": FOCAL, "cx": (WIDTH - 1) / 2,
                                   "cy": (HEIGHT - 1) / 2}).intrinsics((HEIGHT, WIDTH))  # fmt: skip
     scene = torch.from_numpy(dead_leaves(WIDTH, np.random.default_rng(3))[0][:HEIGHT]).float()[None, None]
-    times = reference_times(frames, [0, 1, 2], HEIGHT, 0.0)
+    times = reference_times(frames, [0, 1, 2], (HEIGHT, WIDTH), 0.0)
     images = {}
     for index in range(3):
         h = frame_homography(log, times[0], times[index], k).float()[None] if index else torch.eye(3)[None]
@@ -228,3 +272,39 @@ def test_deblur_command_on_one_photo_with_a_csv_log(tmp_path):
     assert (out / "0001_deblurred.png").is_file()
     with pytest.raises(ValueError, match="is a photo: it needs frame_start_s=, exposure_s="):
         deblur_cli.run(_deblur_cfg(photo, calibration, out, f"imu_log={log}"))
+
+
+def test_deblur_command_takes_axes_and_readout_from_a_gcsv_header(tmp_path):
+    # The capture's log written as a Gyroflow .gcsv whose sensor axes are the camera's turned by the
+    # header's orientation, and a calibration without axes or readout: the header supplies both,
+    # so the photo deblurs exactly as with the camera-frame CSV log and the full calibration.
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    events = [line.split() for line in (capture / "imu" / "imu.txt").read_text().splitlines()]
+    # orientation "YXz": camera = (sensor_y, sensor_x, -sensor_z), so sensor = (cam_y, cam_x, -cam_z)
+    gcsv = ["GYROFLOW IMU LOG", "version,1.3", "id,test", "orientation,YXz",
+            f"frame_readout_time,{READOUT * 1e3}", "tscale,1e-9", "gscale,1", "t,gx,gy,gz"]  # fmt: skip
+    gcsv += [f"{e[1]},{e[3]},{e[2]},{-float(e[4]):.6f}" for e in events]
+    log = tmp_path / "log.gcsv"
+    log.write_text("\n".join(gcsv) + "\n")
+    csv_log = tmp_path / "log.csv"
+    csv_log.write_text("\n".join(["t,gx,gy,gz"] + [f"{int(e[1]) * 1e-9:.9f},{e[2]},{e[3]},{e[4]}" for e in events]))
+    bare = tmp_path / "bare.yaml"
+    bare.write_text("".join(line + "\n" for line in calibration.read_text().splitlines()
+                            if not line.startswith(("axes", "readout_s"))))  # fmt: skip
+    start = int((capture / "images" / "images.txt").read_text().split()[0]) * 1e-9
+    photo = capture / "images" / "0001.png"
+    common = ("method=wiener", f"frame_start_s={start}", f"exposure_s={EXPOSURE}", f"time_offset={OFFSET}")
+    report = deblur_cli.run(_deblur_cfg(photo, bare, tmp_path / "gcsv", f"imu_log={log}", *common))
+    reference = deblur_cli.run(_deblur_cfg(photo, calibration, tmp_path / "csv", f"imu_log={csv_log}", *common))
+    assert (report["axes"], report["axes_source"]) == ("YXz", "log")
+    assert (reference["axes"], reference["axes_source"]) == ("XYZ", "calibration")
+    assert report["frames"][0]["kernel_extent_px"] == reference["frames"][0]["kernel_extent_px"]
+    ours = cv2.imread(str(tmp_path / "gcsv" / "0001_deblurred.png")).astype(int)
+    theirs = cv2.imread(str(tmp_path / "csv" / "0001_deblurred.png")).astype(int)
+    assert np.abs(ours - theirs).max() <= 1
+    # Without the header's orientation the same log gives other kernels.
+    plain = tmp_path / "plain.gcsv"
+    plain.write_text("\n".join(line for line in gcsv if not line.startswith("orientation")) + "\n")
+    unturned = deblur_cli.run(_deblur_cfg(photo, bare, tmp_path / "plain", f"imu_log={plain}", *common))
+    assert unturned["axes_source"] == "default"
+    assert np.abs(cv2.imread(str(tmp_path / "plain" / "0001_deblurred.png")).astype(int) - theirs).max() > 10

@@ -127,3 +127,61 @@ def test_track_refuses_times_outside_and_tiles_need_positive_counts():
     with pytest.raises(ValueError, match="outside the IMU log"):
         tile_kernels(_shake_log(), FrameTimes([0.28], 0.04, 0.0), 0, _intrinsics(), (SIZE, SIZE), (1, 1), 31)
     assert math.isclose(float(track.rotation(0.1).trace()), 3.0)
+
+
+def _mirror_case(direction: str, height: int, width: int):
+    # The pixel map F (homogeneous, 3 × 3) that turns a frame read in `direction` into one read top
+    # to bottom, and its linear part S acting on camera rays (x right, y down, z forward).
+    cases = {
+        "bottom_to_top": [[1, 0, 0], [0, -1, height - 1], [0, 0, 1]],
+        "left_to_right": [[0, 1, 0], [1, 0, 0], [0, 0, 1]],
+        "right_to_left": [[0, 1, 0], [-1, 0, width - 1], [0, 0, 1]],
+    }
+    pixel_map = torch.tensor(cases[direction], dtype=torch.float64)
+    ray_map = pixel_map.clone()
+    ray_map[:2, 2] = 0.0
+    return pixel_map, ray_map
+
+
+@pytest.mark.parametrize("direction", ["bottom_to_top", "left_to_right", "right_to_left"])
+def test_tile_kernels_follow_the_readout_direction(direction):
+    # Two routes to the kernels of a frame read in another direction: directly, and by mirroring /
+    # turning the whole problem (frame, intrinsics, gyro rates) into one read top to bottom, then
+    # mapping its kernels back. A rotation's rates are a pseudovector: ω' = det(S) S ω.
+    height, width, grid = 60, 90, (3, 4)
+    log = _shake_log()
+    k = torch.tensor([[250.0, 0.0, 41.0], [0.0, 260.0, 33.0], [0.0, 0.0, 1.0]], dtype=torch.float64)
+    frames = FrameTimes([0.1], 0.03, 0.04, direction)
+    kernels = tile_kernels(log, frames, 0, k, (height, width), grid, kernel_size=41, num_poses=32)
+
+    pixel_map, ray_map = _mirror_case(direction, height, width)
+    turned = direction != "bottom_to_top"
+    size2, grid2 = ((width, height), grid[::-1]) if turned else ((height, width), grid)
+    k2 = pixel_map @ k @ torch.linalg.inv(ray_map)
+    assert abs(float(k2[0, 1])) < 1e-12 and float(k2[0, 0]) > 0 and float(k2[1, 1]) > 0  # a pinhole again
+    log2 = IMULog(log.time, log.gyro @ (float(torch.det(ray_map)) * ray_map.numpy()).T)
+    kernels2 = tile_kernels(log2, FrameTimes([0.1], 0.03, 0.04), 0, k2, size2, grid2, kernel_size=41, num_poses=32)
+
+    centres, centres2 = tile_centres(height, width, *grid), tile_centres(*size2, *grid2)
+    offsets = torch.stack(torch.meshgrid(torch.arange(-20, 21), torch.arange(-20, 21), indexing="ij"), -1)  # (dy, dx)
+    mapped = offsets.flip(-1).double() @ ray_map[:2, :2].T  # (dx', dy') of each (dy, dx)
+    for i in range(grid[0]):
+        for j in range(grid[1]):
+            x2, y2 = (pixel_map @ torch.tensor([*centres[i, j].tolist(), 1.0], dtype=torch.float64))[:2]
+            match = ((centres2[..., 0] - x2).abs() + (centres2[..., 1] - y2).abs()).argmin()
+            i2, j2 = divmod(int(match), grid2[1])
+            assert float((centres2[i2, j2] - torch.stack((x2, y2))).abs().max()) < 1e-9
+            back = kernels2[i2, j2, 0][20 + mapped[..., 1].round().long(), 20 + mapped[..., 0].round().long()]
+            torch.testing.assert_close(kernels[i, j, 0], back, atol=1e-9, rtol=0)
+    # The direction matters: read top to bottom, the same frame has other kernels.
+    default = tile_kernels(log, FrameTimes([0.1], 0.03, 0.04), 0, k, (height, width), grid, kernel_size=41)
+    assert float((default - kernels).abs().max()) > 0.01
+
+
+def test_readout_direction_counts_lines_and_is_checked():
+    frames = FrameTimes([0.0], 0.01, 0.02, "right_to_left")
+    assert frames.lines((60, 90)) == 90 and frames.with_readout(direction="bottom_to_top").lines((60, 90)) == 60
+    points = torch.tensor([[0.0, 0.0], [89.0, 59.0]])
+    assert frames.line_of(points, (60, 90)).tolist() == [89.0, 0.0]
+    with pytest.raises(ValueError, match="readout direction must be one of top_to_bottom"):
+        FrameTimes([0.0], 0.01, 0.02, "sideways")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -13,7 +14,16 @@ from omegaconf import DictConfig, OmegaConf
 from rich.progress import track
 
 from imuedge.edges import CannyEdgeHead
-from imuedge.imu.io import check_coverage, exposure_window, load_capture, load_photo, read_log, remap_axes
+from imuedge.imu.io import (
+    Capture,
+    check_coverage,
+    exposure_window,
+    load_capture,
+    load_photo,
+    read_gcsv,
+    read_log,
+    remap_axes,
+)
 from imuedge.io import atomic_path
 from imuedge.real import (
     Calibration,
@@ -81,24 +91,49 @@ def _kernel_extent(kernels: torch.Tensor) -> float:
     return float(max(extents))
 
 
-def _load_input(cfg: DictConfig, calibration: Calibration):
-    # A capture folder, or one photo with imu_log=<file>, frame_start_s= and exposure_s=.
+def _load_input(cfg: DictConfig, calibration: Calibration) -> tuple[Capture, str | None]:
+    # A capture folder, or one photo with imu_log=<file>, frame_start_s= and exposure_s=. Also
+    # returns the log's own axis mapping (a .gcsv header's orientation), used when the
+    # calibration gives none; a .gcsv's frame_readout_time (ms) likewise stands in for readout_s.
     source = Path(str(cfg.input))
+    log_axes = None
     if source.is_file():
         missing = [key for key in ("imu_log", "frame_start_s", "exposure_s") if cfg.get(key) is None]
         if missing:
             raise ValueError(f"input={source} is a photo: it needs {', '.join(f'{k}=' for k in missing)} as well")
-        units = cfg.imu_units
-        log = read_log(cfg.imu_log, units.time, units.gyro, units.accel)
-        return load_photo(source, log, float(cfg.frame_start_s), float(cfg.exposure_s), calibration.readout_s or 0.0)
-    return load_capture(source, readout=calibration.readout_s)
+        readout = calibration.readout_s
+        if Path(str(cfg.imu_log)).suffix.lower() == ".gcsv":
+            log, header = read_gcsv(cfg.imu_log)
+            log_axes = header.get("orientation") or None
+            if readout is None and header.get("frame_readout_time"):
+                readout = _gcsv_readout(cfg.imu_log, header["frame_readout_time"])
+        else:
+            units = cfg.imu_units
+            log = read_log(cfg.imu_log, units.time, units.gyro, units.accel)
+        capture = load_photo(source, log, float(cfg.frame_start_s), float(cfg.exposure_s), readout or 0.0)
+    else:
+        capture = load_capture(source, readout=calibration.readout_s)
+    frames = capture.frames.with_readout(direction=calibration.readout_direction)
+    return dataclasses.replace(capture, frames=frames), log_axes
+
+
+def _gcsv_readout(path, value: str) -> float:
+    try:
+        readout = float(value) * 1e-3
+    except ValueError:
+        raise ValueError(f"{path}: header frame_readout_time must be a number of milliseconds, got {value!r}") from None
+    if not readout >= 0:
+        raise ValueError(f"{path}: header frame_readout_time must be >= 0 ms, got {value!r}")
+    return readout
 
 
 def run(cfg: DictConfig) -> dict:
     started = time.perf_counter()
     calibration = Calibration.from_yaml(cfg.calibration)
-    capture = _load_input(cfg, calibration)
-    sensor_log = remap_axes(capture.imu, calibration.axis_matrix())
+    capture, log_axes = _load_input(cfg, calibration)
+    axes = calibration.axes if calibration.axes is not None else (log_axes or "XYZ")
+    axes_source = "calibration" if calibration.axes is not None else ("log" if log_axes else "default")
+    sensor_log = remap_axes(capture.imu, calibration.axis_matrix(log_axes))
     out = Path(cfg.out)
     grid = tuple(int(v) for v in cfg.grid)
     restore = make_restorer(
@@ -108,10 +143,10 @@ def run(cfg: DictConfig) -> dict:
     # The colour-difference channels: a Wiener filter for every deblurring method (blurred: none).
     chroma = restore if cfg.method == "blurred" else make_restorer("wiener", {"nsr": float(cfg.chroma_nsr)})
     frames_wanted = list(range(len(capture.frames))) if cfg.frames is None else [int(i) for i in cfg.frames]
-    images = {index: read_frame(capture.images[index], float(cfg.scale)) for index in frames_wanted}
+    scale = float(cfg.scale)
+    images = {index: calibration.undistort(read_frame(capture.images[index], scale)) for index in frames_wanted}
     size = tuple(next(iter(images.values())).shape[-2:])
     intrinsics = calibration.intrinsics(size)
-    height = size[0]
 
     # Gyro scale first: the registration of consecutive frames hardly depends on the offset (it is
     # scored at the given offset, or the middle of the search range).
@@ -144,7 +179,7 @@ def run(cfg: DictConfig) -> dict:
     covered = []
     for index in frames_wanted:
         try:
-            check_coverage(log, exposure_window(capture.frames, index, None, height, offset))
+            check_coverage(log, exposure_window(capture.frames, index, None, capture.frames.lines(size), offset))
             covered.append(index)
         except ValueError:
             pass
@@ -174,7 +209,7 @@ def run(cfg: DictConfig) -> dict:
 
     consistency = []
     if cfg.consistency:
-        times = reference_times(capture.frames, covered, height, offset)
+        times = reference_times(capture.frames, covered, size, offset)
         for a, b in zip(covered[:-1], covered[1:], strict=True):
             if b != a + 1:
                 continue
@@ -204,7 +239,10 @@ def run(cfg: DictConfig) -> dict:
         "working_size": list(size),
         "grid": list(grid),
         "kernel_size": int(cfg.kernel_size),
-        "axes": calibration.axes if isinstance(calibration.axes, str) else [list(r) for r in calibration.axes],
+        "axes": axes if isinstance(axes, str) else [list(r) for r in axes],
+        "axes_source": axes_source,
+        "readout_direction": capture.frames.direction,
+        "undistorted": calibration.distortion is not None,
         "frames": per_frame,
         "burst_consistency": consistency,
         "timing_s": {

@@ -6,12 +6,16 @@ Every reader returns the same two objects, so the rest of the library never sees
   accelerometer samples resampled onto the gyroscope's times (m/s², **as recorded**: phones
   include gravity). Axes are the sensor's until :func:`remap_axes` turns them into the camera
   frame of :mod:`imuedge.geometry` (x right, y down, z forward).
-* :class:`FrameTimes`: per frame the exposure start of the **first row**, the exposure time and
-  the rolling-shutter readout time (first to last row), in seconds on the camera clock.
+* :class:`FrameTimes`: per frame the exposure start of the **first line**, the exposure time and
+  the rolling-shutter readout time (first to last line), in seconds on the camera clock, and the
+  direction the readout runs in the stored frame (:data:`READOUT_DIRECTIONS`): a sensor reads its
+  own rows top to bottom, but a phone that stores a portrait frame has turned the sensor by 90°,
+  so there the lines are the frame's columns.
 
-Clock convention (issue 12): ``camera_time = imu_time + time_offset``. Row ``r`` of an ``H``-row
-frame ``i`` is exposed on the IMU clock from ``start[i] + r · readout[i] / H − time_offset`` for
-``exposure[i]`` seconds (:func:`exposure_window`).
+Clock convention (issue 12): ``camera_time = imu_time + time_offset``. Line ``r`` of the ``L``
+lines of frame ``i`` (``L = H`` rows for a vertical readout, ``W`` columns for a horizontal one,
+:meth:`FrameTimes.lines`) is exposed on the IMU clock from ``start[i] + r · readout[i] / L −
+time_offset`` for ``exposure[i]`` seconds (:func:`exposure_window`).
 
 Gravity. An accelerometer that includes gravity must not be integrated as motion: 9.8 m/s² over
 a 20 ms exposure is a 2 mm camera translation, an image shift of ~3 px at 1 m and f = 1500 px,
@@ -53,6 +57,9 @@ GYRO_UNITS = {"rad/s": 1.0, "deg/s": np.pi / 180.0}
 ACCEL_UNITS = {"m/s^2": 1.0, "g": 9.80665}
 #: Folder layouts :func:`load_capture` recognises.
 LAYOUTS = ("deepgyro", "mars")
+#: Directions a rolling-shutter readout can run in the stored frame: the first line read is the
+#: top row, the bottom row, the left column or the right column.
+READOUT_DIRECTIONS = ("top_to_bottom", "bottom_to_top", "left_to_right", "right_to_left")
 #: Fewest gyroscope samples that must fall inside (or bracket) an exposure window.
 MIN_SAMPLES_PER_EXPOSURE = 2
 
@@ -111,14 +118,17 @@ class FrameTimes:
     """Exposure timing of a sequence of frames, camera clock, seconds.
 
     Attributes:
-        start: ``(F,)`` exposure start of the first row.
-        exposure: ``(F,)`` exposure time of each row.
-        readout: ``(F,)`` rolling-shutter readout, first row to last row (0 = global shutter).
+        start: ``(F,)`` exposure start of the first line.
+        exposure: ``(F,)`` exposure time of each line.
+        readout: ``(F,)`` rolling-shutter readout, first line to last line (0 = global shutter).
+        direction: how the readout runs in the stored frame, one of :data:`READOUT_DIRECTIONS`
+            (module docstring).
     """
 
     start: np.ndarray
     exposure: np.ndarray
     readout: np.ndarray
+    direction: str = "top_to_bottom"
 
     def __post_init__(self) -> None:
         start = np.asarray(self.start, dtype=np.float64).reshape(-1)
@@ -138,9 +148,32 @@ class FrameTimes:
         if not (self.readout >= 0).all():
             frame = int(np.flatnonzero(self.readout < 0)[0])
             raise ValueError(f"readout of frame {frame} must be >= 0 s, got {self.readout[frame]}")
+        if self.direction not in READOUT_DIRECTIONS:
+            choices = ", ".join(READOUT_DIRECTIONS)
+            raise ValueError(f"readout direction must be one of {choices}, got {self.direction!r}")
 
     def __len__(self) -> int:
         return int(self.start.size)
+
+    def with_readout(self, readout: float | None = None, direction: str | None = None) -> FrameTimes:
+        """The same frames with another readout time and/or direction (``None`` keeps the current one)."""
+        return FrameTimes(
+            self.start,
+            self.exposure,
+            self.readout if readout is None else readout,
+            self.direction if direction is None else direction,
+        )
+
+    def lines(self, image_size: tuple[int, int]) -> int:
+        """How many lines the readout runs over in a frame of ``image_size = (H, W)``: H or W."""
+        return int(image_size[0] if self.direction in ("top_to_bottom", "bottom_to_top") else image_size[1])
+
+    def line_of(self, points: torch.Tensor, image_size: tuple[int, int]) -> torch.Tensor:
+        """The (fractional) readout line of pixels ``points = (..., 2)`` ``(x, y)``: 0 is read first."""
+        height, width = image_size
+        x, y = points[..., 0], points[..., 1]
+        return {"top_to_bottom": y, "bottom_to_top": height - 1 - y,
+                "left_to_right": x, "right_to_left": width - 1 - x}[self.direction]  # fmt: skip
 
 
 @dataclasses.dataclass(frozen=True)
@@ -464,7 +497,7 @@ def load_capture(folder: str | os.PathLike, readout: float | None = None) -> Cap
     else:
         frames = read_mars_frames(folder / "movie_metadata.csv")
         if readout is not None:
-            frames = FrameTimes(frames.start, frames.exposure, readout)
+            frames = frames.with_readout(readout)
         imu = read_imu_csv(folder / "gyro_accel.csv", time_unit="ns")
         images = _images(folder / "video_frames")
     return Capture(images, frames, imu, layout)
@@ -509,11 +542,13 @@ def load_photo(
 def exposure_window(
     frames: FrameTimes, index: int, rows: tuple[float, float] | None = None, height: int = 1, time_offset: float = 0.0
 ) -> tuple[float, float]:
-    """``(open, close)`` on the IMU clock of frame ``index``'s rows ``rows`` (the whole frame by default).
+    """``(open, close)`` on the IMU clock of frame ``index``'s lines ``rows`` (the whole frame by default).
 
-    Row ``r`` of ``height`` rows opens at ``start + r · readout / height − time_offset`` and stays
-    open ``exposure`` seconds; a band of rows ``(r0, r1)`` spans from ``r0``'s open to ``r1``'s
-    close. ``rows=None`` is ``(0, height − 1)``, the window that every row's exposure lies in.
+    Line ``r`` of ``height`` lines opens at ``start + r · readout / height − time_offset`` and stays
+    open ``exposure`` seconds; a band of lines ``(r0, r1)`` spans from ``r0``'s open to ``r1``'s
+    close. ``rows=None`` is ``(0, height − 1)``, the window that every line's exposure lies in.
+    ``height`` is the number of readout lines, :meth:`FrameTimes.lines` (the frame's height for a
+    vertical readout, its width for a horizontal one).
     """
     if not 0 <= index < len(frames):
         raise IndexError(f"frame index {index} out of range for {len(frames)} frame(s)")

@@ -21,6 +21,7 @@ nav:
   - Evaluation and benchmark: evaluation.md
   - Competing methods: competitors.md
   - Results: results.md
+  - The paper's experiments: paper-suite.md
   - Real photos: real-photos.md
   - Performance: performance.md
   - Deviations from the paper: deviations.md

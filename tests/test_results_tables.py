@@ -36,3 +36,41 @@ def test_table2_gap_and_paired_test_on_made_up_rows(tmp_path):
     assert "| +50 % |" in text and "| +75 % |" in text  # (0.5 − 0.4) / 0.2 and (0.55 − 0.4) / 0.2
     # Differences 0.10 … 0.15: mean 0.125; all six positive, so the exact two-sided p is 2 / 2⁶.
     assert "mean +0.1250" in text and "6 images better, 0 worse" in text and "p = 0.0312" in text
+
+
+def _write_row(folder, name, ods, f, psnr=20.0):
+    import json
+
+    summary = {"names": ["a", "b", "c", "d", "e", "f"], "image_best": [[0.5, 0.5, 0.5, v] for v in f]}
+    record = {"row": {"name": name, "ODS": ods, "OIS": ods, "AP": ods, "PSNR": psnr}, "summary": summary}
+    (folder / f"{name}.json").write_text(json.dumps(record))
+
+
+def test_table1_is_rebuilt_from_its_rows():
+    folder = ROOT / "experiments" / "results" / "eval" / "bsds500_table1"
+    table2 = ROOT / "experiments" / "results" / "eval" / "bsds500_calibrated"
+    assert _script("table1_summary").render(folder, table2) == (folder / "table1.md").read_text()
+
+
+def test_table1_seed_statistics_and_paired_test_on_made_up_rows(tmp_path):
+    table1, table2 = tmp_path / "t1", tmp_path / "t2"
+    table1.mkdir()
+    table2.mkdir()
+    # none: seed 0 from Table 2's folder, seeds 1 and 2 here; all: three seeds here, each image
+    # 0.05 … 0.10 above none's seed mean.
+    base = [0.50, 0.51, 0.52, 0.53, 0.54, 0.55]
+    _write_row(table2, "ours_none_lr3e-4", 0.50, base)
+    _write_row(table1, "t1_none_s1", 0.52, base)
+    _write_row(table1, "t1_none_s2", 0.54, base)
+    for seed, ods in enumerate((0.55, 0.56, 0.60)):
+        _write_row(table1, f"t1_all_s{seed}", ods, [v + 0.05 + 0.01 * i for i, v in enumerate(base)])
+    text = _script("table1_summary").render(table1, table2)
+    assert "| no edge information (`loss=none`) | 0, 1, 2 | 0.5200 ± 0.0200 |" in text
+    assert "| edge loss on every stage (`loss=all`) | 0, 1, 2 | 0.5700 ± 0.0265 |" in text
+    # Six positive differences (mean 0.075): the exact two-sided Wilcoxon p is 2 / 2⁶.
+    assert "- all − none: mean +0.0750" in text and "6 images better, 0 worse; Wilcoxon p = 0.0312" in text
+    assert "- output − none: needs runs of both" in text
+
+
+def test_paper_suite_page_is_rebuilt_from_the_result_files():
+    assert _script("paper_suite").render() == (ROOT / "docs" / "paper-suite.md").read_text()

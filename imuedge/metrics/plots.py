@@ -16,6 +16,7 @@ def plot_pr_curves(
     path: str | os.PathLike,
     labels: Sequence[str] | None = None,
     title: str = "BSDS boundary benchmark",
+    legend_loc: str = "lower left",
 ) -> Path:
     """Draw the dataset PR curves of one or more summaries, with iso-F lines and the ODS points.
 
@@ -24,6 +25,8 @@ def plot_pr_curves(
         path: output image (PNG by its suffix), written atomically.
         labels: a legend name per summary (default ``"run 1"``, ...); ODS/OIS/AP are appended.
         title: figure title.
+        legend_loc: where the legend goes (a matplotlib ``loc``); the upper right is empty on
+            most benchmarks' curves.
 
     Returns:
         The written path.
@@ -58,7 +61,7 @@ def plot_pr_curves(
         ax.set(xlim=(0, 1), ylim=(0, 1), xlabel="Recall", ylabel="Precision", title=title)
         ax.set_aspect("equal")
         ax.grid(alpha=0.3)
-        ax.legend(loc="lower left", fontsize=7)
+        ax.legend(loc=legend_loc, fontsize=7)
         fig.tight_layout()
         with atomic_path(path) as tmp:
             fig.savefig(tmp)

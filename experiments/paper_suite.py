@@ -1,0 +1,330 @@
+"""The paper's experiments at CPU scale on one page: Tables 1–2, Figs. 4, 6, 7, learning curves.
+
+    python experiments/paper_suite.py
+
+Rebuilds ``docs/paper-suite.md`` and its figures (``experiments/results/paper_suite/*.png``) from
+the committed result files only (no training, no evaluation); ``tests/test_results_tables.py``
+checks that the page is rebuilt byte for byte. A part whose result files do not exist yet says so
+and gives the command that makes them. Where each number comes from:
+
+* Table 2 and Fig. 6: ``experiments/results/eval/bsds500_calibrated/*.json``
+  (``experiments/table2_bsds_cpu.sh``; every row's command: ``experiments/table2_from_grid.py``).
+* Table 1 and the learning curves: ``experiments/results/eval/bsds500_table1/`` (``t1_*.json`` by
+  ``experiments/table1_bsds_cpu.sh``, ``training.json`` by ``experiments/table1_summary.py
+  --collect-logs``).
+* Fig. 4: ``experiments/results/eval/bsds500_stages/stages_n<N>.json`` (``experiments/fig4_stages.sh``).
+* Fig. 7: ``experiments/results/eval/bsds500_calibrated_level<2|3>/`` (``experiments/fig7_robustness.sh``).
+* Commits and notes per part: ``experiments/results/paper_suite/provenance.yaml``.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import table1_summary  # noqa: E402  (the experiments folder is not a package)
+import table2_summary  # noqa: E402
+
+from imuedge.evaluation import summary_from_dict  # noqa: E402
+from imuedge.io import atomic_path  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+EVAL = ROOT / "experiments" / "results" / "eval"
+SUITE = ROOT / "experiments" / "results" / "paper_suite"
+PAGE = ROOT / "docs" / "paper-suite.md"
+#: Table 2's methods in Fig. 7 (row file → label); sharp is the same at every level.
+FIG7_ROWS = {"blurred": "blurred", "wiener": "Wiener", "hl": "HL", "deblurgan_v2": "DeblurGAN-v2", "fdn": "FDN",
+             "ircnn": "IRCNN", "ours_none_lr3e-4": "ours, loss=none", "ours_all": "ours, loss=all"}  # fmt: skip
+FIG4_VALUES = (1, 2, 3, 4, 6)
+FIG6_LABELS = {"sharp": "sharp", **FIG7_ROWS, "ours_none": "ours, shipped small"}
+LABELS = {**FIG7_ROWS, "ours_none_lr3e-4": "ours (loss=none)", "ours_all": "ours (loss=all)"}
+
+
+def _rows(folder: Path) -> dict[str, dict]:
+    if not folder.is_dir():
+        return {}
+    return {p.stem: json.loads(p.read_text()) for p in sorted(folder.glob("*.json")) if not p.name.startswith(".")}
+
+
+def _provenance() -> dict:
+    path = SUITE / "provenance.yaml"
+    return yaml.safe_load(path.read_text()) if path.is_file() else {}
+
+
+def _figure(name: str) -> str:
+    # Docs pages link committed figures by their repository path (docs/hooks/result_figures.py serves them).
+    return f"experiments/results/paper_suite/{name}"
+
+
+def _provenance_line(provenance: dict, part: str) -> list[str]:
+    entry = provenance.get(part)
+    if not entry:
+        return []
+    return [f"Commit{'s' if ',' in str(entry['commit']) else ''} {entry['commit']}; {entry['note']}", ""]
+
+
+# --- figures -------------------------------------------------------------------------------------
+
+
+def fig6(table2: dict[str, dict], path: Path) -> None:
+    from imuedge.metrics.plots import plot_pr_curves
+
+    names = [name for name, _, _ in table2_summary.ROWS if name in table2]
+    labels = [FIG6_LABELS.get(name, name) for name in names]
+    summaries = [summary_from_dict(table2[name]["summary"]) for name in names]
+    plot_pr_curves(summaries, path, labels, title="Fig. 6 at CPU scale: BSDS500 test, calibrated blur",
+                   legend_loc="upper right")  # fmt: skip
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def learning_curves(training: dict[str, dict], path: Path) -> None:
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6), dpi=110)
+    try:
+        for name, run in sorted(training.items()):
+            curve = np.array(run["val_curve_step_psnr_edge_f"])
+            if curve.size == 0:
+                continue
+            style = "-" if "all" in name else "--" if "none" in name else ":"
+            axes[0].plot(curve[:, 0], curve[:, 1], style, marker="o", markersize=3, label=name)
+            axes[1].plot(curve[:, 0], curve[:, 2], style, marker="o", markersize=3, label=name)
+        axes[0].set(xlabel="training step", ylabel="PSNR (dB), 8 val images", title="validation PSNR")
+        axes[1].set(xlabel="training step", ylabel="edge F (Canny, 8 val images)", title="validation edge F")
+        for ax in axes:
+            ax.grid(alpha=0.3)
+        axes[1].legend(fontsize=6, loc="best")
+        fig.tight_layout()
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp)
+    finally:
+        plt.close(fig)
+
+
+def fig4(stages: dict[int, dict], path: Path) -> None:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(4.5, 3.4), dpi=110)
+    try:
+        values = sorted(stages)
+        ax.plot(values, [stages[n]["row"]["ODS"] for n in values], "o-", label="ODS")
+        ax.plot(values, [stages[n]["row"]["OIS"] for n in values], "s--", label="OIS")
+        ax.set(xlabel="stages N", ylabel="F", title="Fig. 4 at CPU scale: ours against N")
+        ax.grid(alpha=0.3)
+        ax.legend()
+        fig.tight_layout()
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp)
+    finally:
+        plt.close(fig)
+
+
+def fig7(levels: dict[int, dict[str, dict]], path: Path) -> None:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5.5, 4), dpi=110)
+    try:
+        for name, label in FIG7_ROWS.items():
+            points = [(level, rows[name]["row"]["ODS"]) for level, rows in sorted(levels.items()) if name in rows]
+            if points:
+                ax.plot(*zip(*points, strict=True), "o-", label=label)
+        ax.set(xlabel="error level (× delay, noise, exposure)", ylabel="ODS", xticks=sorted(levels),
+               title="Fig. 7 at CPU scale: robustness")  # fmt: skip
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp)
+    finally:
+        plt.close(fig)
+
+
+# --- the page ------------------------------------------------------------------------------------
+
+
+def _table2_part(table2: dict[str, dict], provenance: dict) -> list[str]:
+    if "sharp" not in table2 or "blurred" not in table2:
+        return ["Not measured yet: `experiments/table2_bsds_cpu.sh` (commands: `experiments/table2_from_grid.py`).", ""]
+    body = table2_summary.render(EVAL / "bsds500_calibrated").splitlines()[4:]  # without its title
+    seconds = [f"{name} {table2[name]['row']['seconds'] / 60:.0f}" for name, _, _ in table2_summary.ROWS
+               if name in table2]  # fmt: skip
+    return [
+        "Every learned row: 30 minutes of training (`trainer.max_time`, one torch thread, two runs",
+        "sharing the 2 cores), the learning rate chosen on the validation split from {1e-4, 3e-4, 1e-3}",
+        "with 10-minute runs (`experiments/results/lr_grid/bsds500_val/`), then `imuedge-eval` on the 200",
+        "BSDS500 test images. Commands: `python experiments/table2_from_grid.py` prints each row's;",
+        "rebuild the table with `python experiments/table2_summary.py`. Scoring minutes per row: "
+        + ", ".join(seconds) + ".",
+        "",
+        *_provenance_line(provenance, "table2"),
+        *body,
+        "",
+    ]
+
+
+def _table1_part(training: dict, provenance: dict) -> list[str]:
+    table1 = EVAL / "bsds500_table1"
+    text = table1_summary.render(table1, EVAL / "bsds500_calibrated").splitlines()[2:]
+    lines = [*_provenance_line(provenance, "table1"), *text, ""]
+    if training:
+        lines += ["Learning curves of these runs (the in-training check: 8 validation images every 200 steps,",
+                  "a fixed-threshold Canny F, not the benchmark):", "",
+                  f"![learning curves]({_figure('learning_curves.png')})", ""]  # fmt: skip
+    return lines
+
+
+def _fig4_part(stages: dict[int, dict], provenance: dict) -> list[str]:
+    if len(stages) < 2:
+        return ["Not measured yet: `experiments/fig4_stages.sh N` for N in "
+                + ", ".join(str(n) for n in FIG4_VALUES) + " (ours, `loss=none`, the Table 2 recipe with",
+                "N stages, 10-minute budget each, scored on the test split), then this script.", ""]  # fmt: skip
+    rows = [[str(n), f"{stages[n]['row']['ODS']:.4f}", f"{stages[n]['row']['OIS']:.4f}", str(stages[n]["row"]["PSNR"])]
+            for n in sorted(stages)]  # fmt: skip
+    from imuedge.io import markdown_table
+
+    return [*_provenance_line(provenance, "fig4"), *markdown_table(["N", "ODS", "OIS", "PSNR (dB)"], rows), "",
+            f"![Fig. 4]({_figure('fig4_stages.png')})", ""]  # fmt: skip
+
+
+def _fig7_part(levels: dict[int, dict[str, dict]], provenance: dict) -> list[str]:
+    if len(levels) < 2:
+        return ["Not measured yet: `experiments/fig7_robustness.sh LEVEL` for LEVEL 2 and 3 (every Table 2",
+                "method, the same checkpoints, test images made with the delay, the noise and the exposure ×",
+                "LEVEL and a 257-pixel kernel support), then this script.", ""]  # fmt: skip
+    from imuedge.io import markdown_table
+
+    rows = []
+    for name, label in FIG7_ROWS.items():
+        values = {level: rows_[name]["row"]["ODS"] for level, rows_ in levels.items() if name in rows_}
+        if 1 not in values:
+            continue
+        cells = [label] + [f"{values[level]:.4f}" if level in values else "" for level in sorted(levels)]
+        drops = [level for level in sorted(levels) if level > 1]
+        cells += [f"{values[level] - values[1]:+.4f}" if level in values else "" for level in drops]
+        rows.append(cells)
+    header = ["method"] + [f"ODS ×{level}" for level in sorted(levels)]
+    header += [f"drop ×{level}" for level in sorted(levels) if level > 1]
+    return [*_provenance_line(provenance, "fig7"), *markdown_table(header, rows), "",
+            f"![Fig. 7]({_figure('fig7_robustness.png')})", ""]  # fmt: skip
+
+
+def _inputs() -> tuple[dict, dict, dict, dict]:
+    table2 = _rows(EVAL / "bsds500_calibrated")
+    training_file = EVAL / "bsds500_table1" / "training.json"
+    training = json.loads(training_file.read_text()) if training_file.is_file() else {}
+    stages = {int(name[len("stages_n") :]): row for name, row in _rows(EVAL / "bsds500_stages").items()
+              if name.startswith("stages_n")}  # fmt: skip
+    levels = {1: table2} if table2 else {}
+    for level in (2, 3):
+        rows = _rows(EVAL / f"bsds500_calibrated_level{level}")
+        if rows:
+            levels[level] = rows
+    return table2, training, stages, levels
+
+
+def render() -> str:
+    """The text of ``docs/paper-suite.md``."""
+    table2, training, stages, levels = _inputs()
+    provenance = _provenance()
+    lines = [
+        "# The paper's experiments at CPU scale",
+        "",
+        "<!-- Generated by `python experiments/paper_suite.py` from the committed result files; do not edit. -->",
+        "",
+        "Every table and figure of the paper's experiments section, made by this project's own commands",
+        "on this project's 2-core CPU machine, beside the paper's numbers. The paper trains for ~1.2 M",
+        "steps on a GPU; here every learned method gets 30 minutes (~750–4,700 steps), so the rows say",
+        "what a CPU budget buys, not what the paper's schedule would. Rebuild this page and its figures",
+        "(no training) with `python experiments/paper_suite.py`; the paper-scale versions of the same",
+        "runs are `imuedge-train experiment=paper_table1` (3 losses × 3 seeds) and",
+        "`experiment=paper_stages` (N = 1…6), SLURM arrays of one-GPU jobs, not run here.",
+        "",
+        "## What is reproduced and what is not",
+        "",
+        *_verdict(table2),
+        "",
+        "## Table 2: every method (BSDS500 test split)",
+        "",
+        *_table2_part(table2, provenance),
+        "## Fig. 6: precision–recall curves of Table 2",
+        "",
+        *([f"![Fig. 6]({_figure('fig6_pr_curves.png')})", ""] if table2 else ["Needs Table 2's rows.", ""]),
+        "## Table 1: the loss ablation, with seeds",
+        "",
+        *_table1_part(training, provenance),
+        "## Fig. 4: the number of stages",
+        "",
+        *_fig4_part(stages, provenance),
+        "## Fig. 7: robustness to sensor error",
+        "",
+        *_fig7_part(levels, provenance),
+        "## Fig. 5: visual comparison",
+        "",
+        "Panels of blurred / each method / sharp with their edges are written by `imuedge-eval` for",
+        "every row (`<name>_example.png` beside the row); those of BSDS500 images stay local (research",
+        "licence; git-ignored). The dead-leaves panels of the README's main job are on the",
+        "[evaluation page](evaluation.md).",
+        "",
+    ]
+    return "\n".join(lines).rstrip("\n") + "\n"
+
+
+def _verdict(table2: dict[str, dict]) -> list[str]:
+    if not {"sharp", "blurred", "ours_all", "ours_none_lr3e-4"} <= set(table2):
+        return ["Table 2 is not complete yet."]
+    sharp, blurred = table2["sharp"]["row"]["ODS"], table2["blurred"]["row"]["ODS"]
+    learned = {name: table2[name]["row"]["ODS"] for name in ("deblurgan_v2", "fdn", "ircnn", "ours_none_lr3e-4",
+               "ours_all") if name in table2}  # fmt: skip
+    best = max(learned, key=learned.get)
+    gap = lambda name: 100 * (table2[name]["row"]["ODS"] - blurred) / (sharp - blurred)  # noqa: E731
+    below = [name for name in learned if learned[name] < blurred]
+    ours_best = best.startswith("ours")
+    return [
+        f"* **{'Held' if ours_best else 'Not held'}:** the best learned row is {LABELS.get(best, best)} "
+        f"(ODS {learned[best]:.4f}, "
+        f"{gap(best):.0f} % of the sharp − blurred gap of {sharp - blurred:.3f}; the paper's ours closes 94 %)"
+        + (", ahead of FDN, IRCNN and DeblurGAN-v2 as in the paper." if ours_best else "; in the paper it is ours."),
+        f"* **Not held at this scale:** the paper's edge loss does not beat the image loss "
+        f"(`loss=all` {table2['ours_all']['row']['ODS']:.4f} vs `loss=none` "
+        f"{table2['ours_none_lr3e-4']['row']['ODS']:.4f}; Table 1 below gives the seed spread and the paired "
+        "test); no row closes half the gap; "
+        + (", ".join(LABELS.get(n, n) for n in below) + " score below the blurred input" if below
+           else "every learned row beats the blurred input")
+        + " (the paper has every method above it).",
+        "* **Why, as far as measured** ([Results](results.md) §2, validation split): the kernel error and the "
+        "short training both limit it. A plain deconvolution with the *true* kernel closes 74 % of the gap, "
+        "yet our network trained 300 steps *with* the true kernel closes only 41 %, and with the estimated "
+        "kernel 38 %; 30 CPU minutes are ~0.1 % of the paper's ~1.2 M steps.",
+    ]
+
+
+def main() -> None:
+    table2, training, stages, levels = _inputs()
+    SUITE.mkdir(parents=True, exist_ok=True)
+    if table2:
+        fig6(table2, SUITE / "fig6_pr_curves.png")
+    if training:
+        learning_curves(training, SUITE / "learning_curves.png")
+    if len(stages) >= 2:
+        fig4(stages, SUITE / "fig4_stages.png")
+    if len(levels) >= 2:
+        fig7(levels, SUITE / "fig7_robustness.png")
+    text = render()
+    with atomic_path(PAGE) as tmp:
+        tmp.write_text(text)
+    print(f"wrote {PAGE.relative_to(ROOT)} and the figures in {SUITE.relative_to(ROOT)}")
+
+
+if __name__ == "__main__":
+    main()

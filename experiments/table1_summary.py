@@ -1,0 +1,177 @@
+"""Table 1 (the loss ablation) at CPU scale with seeds, beside the paper's numbers.
+
+    python experiments/table1_summary.py [--collect-logs logs/table2_bsds_cpu]
+
+Reads the ``imuedge-eval`` rows of every run of ``experiments/table1_bsds_cpu.sh``
+(``experiments/results/eval/bsds500_table1/t1_<loss>_s<seed>.json``; seed 0 of ``none`` and ``all``
+are Table 2's rows ``ours_none_lr3e-4`` and ``ours_all`` in ``bsds500_calibrated``, the same
+command), and writes ``table1.md`` beside them: per loss the mean ± standard deviation over seeds
+of ODS, OIS, AP and PSNR, the training steps each run reached in its 30 minutes, and paired
+comparisons of the losses over the 200 test images (each image's best F averaged over the seeds,
+Wilcoxon signed-rank test). No training or evaluation is run.
+
+``--collect-logs DIR`` first copies each run's step count, wall time and validation curve (every
+200 steps on 8 validation images) from its run folder ``DIR/<name>`` (not committed) into
+``training.json`` beside the rows, which the table then reads.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+from scipy.stats import wilcoxon
+
+from imuedge.io import atomic_path, markdown_table
+
+TABLE1 = Path("experiments/results/eval/bsds500_table1")
+TABLE2 = Path("experiments/results/eval/bsds500_calibrated")
+#: loss → (what the table calls it, the paper's Table 1 ODS / OIS)
+LOSSES = {
+    "none": ("no edge information (`loss=none`)", (0.558, 0.585)),
+    "output": ("edge loss on the output (`loss=output`)", (0.566, 0.593)),
+    "all": ("edge loss on every stage (`loss=all`)", (0.569, 0.596)),
+}
+#: Seed-0 runs that Table 2 already holds (same command as the Table 1 rows).
+TABLE2_RUNS = {("none", 0): "ours_none_lr3e-4", ("all", 0): "ours_all"}
+METRICS = ("ODS", "OIS", "AP", "PSNR")
+
+
+def run_files(table1: Path, table2: Path) -> dict[tuple[str, int], Path]:
+    """``(loss, seed)`` → the eval row of that run."""
+    files = {}
+    for path in sorted(table1.glob("t1_*_s*.json")):
+        loss, seed = path.stem[len("t1_") :].rsplit("_s", 1)
+        files[(loss, int(seed))] = path
+    for key, name in TABLE2_RUNS.items():
+        if key not in files and (table2 / f"{name}.json").is_file():
+            files[key] = table2 / f"{name}.json"
+    return files
+
+
+def image_f(record: dict) -> dict[str, float]:
+    summary = record["summary"]
+    return {name: best[3] for name, best in zip(summary["names"], summary["image_best"], strict=True)}
+
+
+def _mean_std(values: list[float], digits: int) -> str:
+    if len(values) == 1:
+        return f"{values[0]:.{digits}f}"
+    return f"{np.mean(values):.{digits}f} ± {np.std(values, ddof=1):.{digits}f}"
+
+
+def table(records: dict[tuple[str, int], dict], training: dict[str, dict]) -> list[str]:
+    rows = []
+    for loss, (label, paper) in LOSSES.items():
+        seeds = sorted(seed for (name, seed) in records if name == loss)
+        if not seeds:
+            continue
+        cells = [label, ", ".join(str(s) for s in seeds)]
+        for metric in METRICS:
+            cells.append(_mean_std([records[(loss, s)]["row"][metric] for s in seeds], 2 if metric == "PSNR" else 4))
+        steps = [training[records[(loss, s)]["row"]["name"]]["steps"] for s in seeds
+                 if records[(loss, s)]["row"]["name"] in training]  # fmt: skip
+        cells.append("" if not steps else str(steps[0]) if len(steps) == 1 else f"{min(steps)}–{max(steps)}")
+        cells.append(f"{paper[0]:.3f} / {paper[1]:.3f}")
+        rows.append(cells)
+    header = ["loss", "seeds", "ODS", "OIS", "AP", "PSNR (dB)", "steps in 30 min", "paper ODS / OIS"]
+    return markdown_table(header, rows)
+
+
+def per_seed(records: dict[tuple[str, int], dict]) -> list[str]:
+    keys = [(loss, seed) for loss in LOSSES for seed in sorted(s for (n, s) in records if n == loss)]
+    rows = [[loss, str(seed), records[(loss, seed)]["row"]["name"], *(str(records[(loss, seed)]["row"][m])
+             for m in METRICS)] for loss, seed in keys]  # fmt: skip
+    return markdown_table(["loss", "seed", "row", *METRICS], rows)
+
+
+def paired(records: dict[tuple[str, int], dict]) -> list[str]:
+    means = {}
+    for loss in LOSSES:
+        per_run = [image_f(records[key]) for key in sorted(records) if key[0] == loss]
+        if per_run:
+            names = sorted(set.intersection(*(set(run) for run in per_run)))
+            means[loss] = {name: float(np.mean([run[name] for run in per_run])) for name in names}
+    lines = []
+    for first, second in (("all", "none"), ("output", "none"), ("all", "output")):
+        if first not in means or second not in means:
+            lines.append(f"- {first} − {second}: needs runs of both")
+            continue
+        names = sorted(set(means[first]) & set(means[second]))
+        difference = np.array([means[first][n] - means[second][n] for n in names])
+        p = wilcoxon(difference).pvalue
+        lines.append(
+            f"- {first} − {second}: mean {difference.mean():+.4f}, median {np.median(difference):+.4f}, "
+            f"{int((difference > 0).sum())} images better, {int((difference < 0).sum())} worse; "
+            f"Wilcoxon p = {p:.3g}"
+        )
+    return lines
+
+
+def render(table1: Path = TABLE1, table2: Path = TABLE2) -> str:
+    """The text of ``table1.md`` from the rows in ``table1`` (and Table 2's seed-0 rows)."""
+    records = {key: json.loads(path.read_text()) for key, path in run_files(table1, table2).items()}
+    training_file = table1 / "training.json"
+    training = json.loads(training_file.read_text()) if training_file.is_file() else {}
+    lines = [
+        "# Table 1 at CPU scale with seeds (BSDS500 test split, calibrated blur)",
+        "",
+        "Built by `python experiments/table1_summary.py` from the rows in `experiments/results/eval/bsds500_table1/`",
+        "(seed 0 of `none` and `all`: Table 2's rows `ours_none_lr3e-4` and `ours_all`). Mean ± standard deviation",
+        "over the seeds; every run: `experiments/table1_bsds_cpu.sh LOSS SEED` (30 minutes, one torch",
+        "thread, two runs sharing the 2 cores).",
+        "",
+        *table(records, training),
+        "",
+        "Per run:",
+        "",
+        *per_seed(records),
+        "",
+        "Paired over the test images (each image's best F, averaged over a loss's seeds):",
+        "",
+        *paired(records),
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def collect_logs(logs: Path, table1: Path = TABLE1, table2: Path = TABLE2) -> dict[str, dict]:
+    """Steps, wall time and validation curve of every run with a row, from its run folder."""
+    training_file = table1 / "training.json"
+    training = json.loads(training_file.read_text()) if training_file.is_file() else {}
+    for path in run_files(table1, table2).values():
+        name = json.loads(path.read_text())["row"]["name"]
+        run = logs / name
+        if not (run / "metrics.json").is_file():
+            continue
+        metrics = json.loads((run / "metrics.json").read_text())
+        curve = []
+        for csv_file in sorted(run.glob("csv/version_*/metrics.csv")):
+            with csv_file.open() as handle:
+                for row in csv.DictReader(handle):
+                    if row.get("val/psnr"):
+                        curve.append([int(row["step"]), round(float(row["val/psnr"]), 3),
+                                      round(float(row["val/edge_f"]), 4)])  # fmt: skip
+        training[name] = {"steps": int(metrics["global_step"]), "wall_time_s": round(metrics["wall_time_s"], 1),
+                          "val_curve_step_psnr_edge_f": curve}  # fmt: skip
+    with atomic_path(training_file) as tmp:
+        tmp.write_text(json.dumps(dict(sorted(training.items())), indent=1) + "\n")
+    return training
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--collect-logs", type=Path, help="run folders to copy steps and curves from first")
+    args = parser.parse_args()
+    if args.collect_logs is not None:
+        collect_logs(args.collect_logs)
+    text = render()
+    print(text)
+    with atomic_path(TABLE1 / "table1.md") as tmp:
+        tmp.write_text(text)
+
+
+if __name__ == "__main__":
+    main()

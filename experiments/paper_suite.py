@@ -187,7 +187,7 @@ def _table1_part(training: dict, provenance: dict) -> list[str]:
 def _fig4_part(stages: dict[int, dict], provenance: dict) -> list[str]:
     if len(stages) < 2:
         return ["Not measured yet: `experiments/fig4_stages.sh N` for N in "
-                + ", ".join(str(n) for n in FIG4_VALUES) + " (ours, `loss=none`, the Table 2 recipe with",
+                + ", ".join(str(n) for n in FIG4_VALUES) + " (ours, `loss=all`, the Table 2 recipe with",
                 "N stages, 10-minute budget each, scored on the test split), then this script.", ""]  # fmt: skip
     rows = [[str(n), f"{stages[n]['row']['ODS']:.4f}", f"{stages[n]['row']['OIS']:.4f}", str(stages[n]["row"]["PSNR"])]
             for n in sorted(stages)]  # fmt: skip

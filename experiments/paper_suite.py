@@ -219,6 +219,19 @@ def _fig7_part(levels: dict[int, dict[str, dict]], provenance: dict) -> list[str
             f"![Fig. 7]({_figure('fig7_robustness.png')})", ""]  # fmt: skip
 
 
+def _fig5_part() -> list[str]:
+    lines = ["`python experiments/fig5_panels.py`: the first three dead-leaves test images (128², the",
+             "calibrated `handshake` blur, estimated kernels) through every Table 2 method, each estimate",
+             "above its edge map (Canny NMS magnitude, the benchmark's input; dark = strong); the models",
+             "are Table 2's, trained on BSDS500 patches. `--source bsds500` makes the same figure of",
+             "BSDS500 test images in `outputs/` (research licence: never committed).", ""]  # fmt: skip
+    if (SUITE / "fig5_deadleaves.png").is_file():
+        lines += [f"![Fig. 5]({_figure('fig5_deadleaves.png')})", ""]
+    else:
+        lines += ["Not made yet.", ""]
+    return lines
+
+
 def _inputs() -> tuple[dict, dict, dict, dict]:
     table2 = _rows(EVAL / "bsds500_calibrated")
     training_file = EVAL / "bsds500_table1" / "training.json"
@@ -271,11 +284,7 @@ def render() -> str:
         *_fig7_part(levels, provenance),
         "## Fig. 5: visual comparison",
         "",
-        "Panels of blurred / each method / sharp with their edges are written by `imuedge-eval` for",
-        "every row (`<name>_example.png` beside the row); those of BSDS500 images stay local (research",
-        "licence; git-ignored). The dead-leaves panels of the README's main job are on the",
-        "[evaluation page](evaluation.md).",
-        "",
+        *_fig5_part(),
     ]
     return "\n".join(lines).rstrip("\n") + "\n"
 

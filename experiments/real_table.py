@@ -44,13 +44,20 @@ def table(results: Path) -> str:
         ]
         rows = [["blurred", round(first["burst_consistency_mean"]["blurred"]["ncc"], 4),
                  round(first["burst_consistency_mean"]["blurred"]["edge_f"], 4), "", ""]]  # fmt: skip
+        pairs = len(first["burst_consistency"])
+        rows[0] += ["", ""]
         for method in sorted(reports, key=lambda m: ORDER.index(m) if m in ORDER else len(ORDER)):
             report = reports[method]
             mean = report["burst_consistency_mean"][report["method"]]
             seconds = sum(frame["deblur_s"] for frame in report["frames"]) / len(report["frames"])
+            better = [sum(pair[report["method"]][measure] > pair["blurred"][measure]
+                          for pair in report["burst_consistency"]) for measure in ("ncc", "edge_f")]  # fmt: skip
+            counts = [f"{count} / {pairs}" for count in better]
             rows.append([method, round(mean["ncc"], 4), round(mean["edge_f"], 4), round(seconds, 1),
-                         round(report["timing_s"]["total"], 1)])  # fmt: skip
-        lines += markdown_table(["method", "NCC", "edge F", "deblur s / frame", "run s"], rows) + [""]
+                         round(report["timing_s"]["total"], 1), *counts])  # fmt: skip
+        header = ["method", "NCC", "edge F", "deblur s / frame", "run s", "pairs above blurred (NCC)",
+                  "pairs above blurred (edge F)"]  # fmt: skip
+        lines += markdown_table(header, rows) + [""]
     return "\n".join(lines)
 
 

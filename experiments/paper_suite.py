@@ -10,8 +10,8 @@ and gives the command that makes them. Where each number comes from:
 * Table 2 and Fig. 6: ``experiments/results/eval/bsds500_calibrated/*.json``
   (``experiments/table2_bsds_cpu.sh``; every row's command: ``experiments/table2_from_grid.py``).
 * Table 1 and the learning curves: ``experiments/results/eval/bsds500_table1/`` (``t1_*.json`` by
-  ``experiments/table1_bsds_cpu.sh``, ``training.json`` by ``experiments/table1_summary.py
-  --collect-logs``).
+  ``experiments/table1_bsds_cpu.sh``; steps and curves in ``paper_suite/table1_training.json`` by
+  ``experiments/table1_summary.py --collect-logs``).
 * Fig. 4: ``experiments/results/eval/bsds500_stages/stages_n<N>.json`` (``experiments/fig4_stages.sh``).
 * Fig. 7: ``experiments/results/eval/bsds500_calibrated_level<2|3>/`` (``experiments/fig7_robustness.sh``).
 * Commits and notes per part: ``experiments/results/paper_suite/provenance.yaml``.
@@ -234,7 +234,7 @@ def _fig5_part() -> list[str]:
 
 def _inputs() -> tuple[dict, dict, dict, dict]:
     table2 = _rows(EVAL / "bsds500_calibrated")
-    training_file = EVAL / "bsds500_table1" / "training.json"
+    training_file = table1_summary.TRAINING
     training = json.loads(training_file.read_text()) if training_file.is_file() else {}
     stages = {int(name[len("stages_n") :]): row for name, row in _rows(EVAL / "bsds500_stages").items()
               if name.startswith("stages_n")}  # fmt: skip

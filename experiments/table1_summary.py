@@ -12,7 +12,8 @@ Wilcoxon signed-rank test). No training or evaluation is run.
 
 ``--collect-logs DIR`` first copies each run's step count, wall time and validation curve (every
 200 steps on 8 validation images) from its run folder ``DIR/<name>`` (not committed) into
-``training.json`` beside the rows, which the table then reads.
+``experiments/results/paper_suite/table1_training.json``, which the table then reads (not beside
+the rows: ``imuedge-eval`` reads every JSON file of its results folder as a row).
 """
 
 from __future__ import annotations
@@ -27,8 +28,10 @@ from scipy.stats import wilcoxon
 
 from imuedge.io import atomic_path, markdown_table
 
-TABLE1 = Path("experiments/results/eval/bsds500_table1")
-TABLE2 = Path("experiments/results/eval/bsds500_calibrated")
+ROOT = Path(__file__).resolve().parents[1]
+TABLE1 = ROOT / "experiments" / "results" / "eval" / "bsds500_table1"
+TABLE2 = ROOT / "experiments" / "results" / "eval" / "bsds500_calibrated"
+TRAINING = ROOT / "experiments" / "results" / "paper_suite" / "table1_training.json"
 #: loss → (what the table calls it, the paper's Table 1 ODS / OIS)
 LOSSES = {
     "none": ("no edge information (`loss=none`)", (0.558, 0.585)),
@@ -111,10 +114,9 @@ def paired(records: dict[tuple[str, int], dict]) -> list[str]:
     return lines
 
 
-def render(table1: Path = TABLE1, table2: Path = TABLE2) -> str:
+def render(table1: Path = TABLE1, table2: Path = TABLE2, training_file: Path = TRAINING) -> str:
     """The text of ``table1.md`` from the rows in ``table1`` (and Table 2's seed-0 rows)."""
     records = {key: json.loads(path.read_text()) for key, path in run_files(table1, table2).items()}
-    training_file = table1 / "training.json"
     training = json.loads(training_file.read_text()) if training_file.is_file() else {}
     lines = [
         "# Table 1 at CPU scale with seeds (BSDS500 test split, calibrated blur)",
@@ -137,9 +139,8 @@ def render(table1: Path = TABLE1, table2: Path = TABLE2) -> str:
     return "\n".join(lines) + "\n"
 
 
-def collect_logs(logs: Path, table1: Path = TABLE1, table2: Path = TABLE2) -> dict[str, dict]:
+def collect_logs(logs: Path, table1: Path = TABLE1, table2: Path = TABLE2, training_file: Path = TRAINING) -> dict:
     """Steps, wall time and validation curve of every run with a row, from its run folder."""
-    training_file = table1 / "training.json"
     training = json.loads(training_file.read_text()) if training_file.is_file() else {}
     for path in run_files(table1, table2).values():
         name = json.loads(path.read_text())["row"]["name"]

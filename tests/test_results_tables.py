@@ -64,7 +64,7 @@ def test_table1_seed_statistics_and_paired_test_on_made_up_rows(tmp_path):
     _write_row(table1, "t1_none_s2", 0.54, base)
     for seed, ods in enumerate((0.55, 0.56, 0.60)):
         _write_row(table1, f"t1_all_s{seed}", ods, [v + 0.05 + 0.01 * i for i, v in enumerate(base)])
-    text = _script("table1_summary").render(table1, table2)
+    text = _script("table1_summary").render(table1, table2, tmp_path / "no_training.json")
     assert "| no edge information (`loss=none`) | 0, 1, 2 | 0.5200 ± 0.0200 |" in text
     assert "| edge loss on every stage (`loss=all`) | 0, 1, 2 | 0.5700 ± 0.0265 |" in text
     # Six positive differences (mean 0.075): the exact two-sided Wilcoxon p is 2 / 2⁶.

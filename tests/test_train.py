@@ -31,7 +31,7 @@ TINY = TINY_TRAIN
 OPTIONS = {
     "data": ["deadleaves", "bsds500"],
     "imu": ["paper", "handshake", "handshake_mild"],
-    "model": ["small", "paper", "ircnn", "fdn", "deblurgan_v2"],
+    "model": ["small", "ours_cpu", "paper", "ircnn", "fdn", "deblurgan_v2"],
     "loss": ["none", "output", "all"],
     "trainer": ["cpu", "gpu", "ddp", "ddp_sim"],
     "logger": ["csv", "tensorboard"],
@@ -148,7 +148,9 @@ def test_checkpoint_reloads_with_defaults_and_same_outputs(tmp_path):
     with torch.no_grad():
         for a, b in zip(reloaded(blurred, kernel), module(blurred, kernel), strict=True):
             torch.testing.assert_close(a, b, rtol=0, atol=0)
-    assert reloaded.hparams.loss == "all" and reloaded.hparams.model_overrides == {"num_iters": 2}
+    # The main job's model=ours_cpu, with TINY's stage count added.
+    assert reloaded.hparams.loss == "all" and reloaded.hparams.model_overrides == {
+        "learn_lambdas": True, "padding": 64, "lambdas": [2.0, 0.5], "num_iters": 2}  # fmt: skip
 
 
 def test_resumed_run_ends_with_the_weights_of_an_uninterrupted_one(tmp_path):

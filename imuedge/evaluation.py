@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
+import warnings
 from collections.abc import Callable, Mapping
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
@@ -160,9 +161,26 @@ def result_row(name: str, method: str, dataset: SyntheticBlurDataset, summary: B
     return row
 
 
-def _row_files(results_dir: Path) -> list[Path]:
-    # Not the hidden temporary files of a row being written by another job into the same folder.
-    return [p for p in sorted(Path(results_dir).glob("*.json")) if not p.name.startswith(".")]
+def _stored_rows(results_dir: Path) -> list[dict]:
+    """The ``{"row", "summary"}`` records of a results folder, in name order.
+
+    Not the hidden temporary files of a row being written by another job into the same folder,
+    and not other JSON files kept there (they are left alone, with a warning).
+    """
+    records = []
+    for path in sorted(Path(results_dir).glob("*.json")):
+        if path.name.startswith("."):
+            continue
+        try:
+            record = json.loads(path.read_text())
+        except (OSError, ValueError):
+            record = None
+        if isinstance(record, dict) and {"row", "summary"} <= set(record):
+            records.append(record)
+        else:
+            warnings.warn(f"{path}: not an imuedge-eval row (no 'row' and 'summary'); left out of the table",
+                          stacklevel=2)  # fmt: skip
+    return records
 
 
 def _cell(column: str, value: object) -> object:
@@ -175,7 +193,7 @@ def write_row(results_dir: Path, row: dict, summary: BenchmarkSummary) -> Path:
     path = Path(results_dir) / f"{row['name']}.json"
     with atomic_path(path) as tmp:
         tmp.write_text(json.dumps({"row": row, "summary": summary_to_dict(summary)}, indent=1))
-    rows = [json.loads(p.read_text())["row"] for p in _row_files(results_dir)]
+    rows = [record["row"] for record in _stored_rows(results_dir)]
     lines = markdown_table(ROW_COLUMNS, ([_cell(c, r.get(c, "")) for c in ROW_COLUMNS] for r in rows))
     with atomic_path(Path(results_dir) / "results.md") as tmp:
         tmp.write_text("\n".join(lines) + "\n")
@@ -186,5 +204,5 @@ def write_row(results_dir: Path, row: dict, summary: BenchmarkSummary) -> Path:
 
 
 def load_summaries(results_dir: Path) -> tuple[list[BenchmarkSummary], list[str]]:
-    stored = [json.loads(p.read_text()) for p in _row_files(results_dir)]
+    stored = _stored_rows(results_dir)
     return [summary_from_dict(s["summary"]) for s in stored], [s["row"]["name"] for s in stored]

@@ -61,3 +61,10 @@ def test_cli_rows_accumulate_in_one_results_folder(tmp_path):
     with initialize_config_module(config_module="imuedge.conf", version_base="1.3"):
         run(compose("eval", overrides=[*common, "method=wiener"]))
     assert "| wiener |" in (tmp_path / "results.md").read_text()
+    # Another JSON file kept in the folder (not a row) is left out of the table, with a warning.
+    (tmp_path / "notes.json").write_text(json.dumps({"steps": 800}))
+    with pytest.warns(UserWarning, match="notes.json: not an imuedge-eval row"):
+        with initialize_config_module(config_module="imuedge.conf", version_base="1.3"):
+            run(compose("eval", overrides=[*common, "method=hl", "name=hl"]))
+    table = (tmp_path / "results.md").read_text()
+    assert "| hl |" in table and "notes" not in table

@@ -156,16 +156,19 @@ class Calibration:
     def undistort(self, image: torch.Tensor) -> torch.Tensor:
         """``image`` ``(1, C, H, W)`` (a frame at any working size) as a pinhole lens would see it.
 
-        Same size and intrinsics (:meth:`intrinsics`); pixels that map outside the frame are 0.
-        The identity without ``distortion``. The coefficients act on normalised coordinates, so
-        they hold at every scale.
+        Same size and intrinsics (:meth:`intrinsics`); pixels that map outside the frame repeat
+        its edge (black there would be a strong false edge that the deblurring rings on and the
+        burst consistency reads as disagreement). The identity without ``distortion``. The
+        coefficients act on normalised coordinates, so they hold at every scale.
         """
         if self.distortion is None:
             return image
         size = tuple(image.shape[-2:])
         k = self.intrinsics(size).numpy()
+        coefficients = np.asarray(self.distortion, dtype=np.float64)
+        map_x, map_y = cv2.initUndistortRectifyMap(k, coefficients, None, k, (size[1], size[0]), cv2.CV_32FC1)
         pixels = np.ascontiguousarray(image[0].permute(1, 2, 0).float().numpy())
-        flat = cv2.undistort(pixels, k, np.asarray(self.distortion, dtype=np.float64), None, k)
+        flat = cv2.remap(pixels, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         flat = flat.reshape(*size, -1)
         return torch.from_numpy(flat).permute(2, 0, 1)[None].to(image.dtype)
 

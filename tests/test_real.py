@@ -92,6 +92,9 @@ def test_undistort_puts_each_point_where_the_pinhole_projects_it():
         weights = flat[window]
         centroid = np.array([(grid_x[window] * weights).sum(), (grid_y[window] * weights).sum()]) / weights.sum()
         assert np.hypot(*(centroid - (x, y))) < 0.25
+    # Pixels from outside the frame repeat its edge instead of turning black.
+    bright = calibration.undistort(torch.ones(1, 3, *size, dtype=torch.float64))
+    assert float(bright.min()) > 0.999
     no_lens = Calibration.from_mapping({"image_size": [240, 320], "fx": 200.0, "fy": 205.0, "cx": 165.0, "cy": 117.0})
     assert no_lens.undistort(image) is image
 

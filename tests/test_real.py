@@ -207,19 +207,23 @@ def test_deblur_command_with_a_given_offset_outside_the_log_says_so(tmp_path):
 @pytest.mark.slow
 @pytest.mark.skipif(not REAL.is_dir(), reason="the shared real captures (../shared/real) are not on this machine")
 def test_deblur_command_on_the_shared_deepgyro_burst(tmp_path):
+    # The acceptance run of issue 12 at the documented working scale (docs/real-photos.md): the
+    # shipped model makes the burst more consistent than its blurred frames on both measures.
     report = deblur_cli.run(
         _deblur_cfg(
             REAL / "deepgyro-shield",
             SHIELD_CALIBRATION,
             tmp_path,
-            "method=wiener",
-            "scale=0.5",
-            "kernel_size=161",
+            "method=tls",
+            "scale=0.25",
+            "kernel_size=101",
             "grid=[3,4]",
-            "offset_tile_size=256",
+            "offset_tile_size=128",
         )  # fmt: skip
     )
     assert "time_offset_s" in report and report["frames"]
+    mean = report["burst_consistency_mean"]
+    assert mean["tls"]["ncc"] > mean["blurred"]["ncc"] and mean["tls"]["edge_f"] > mean["blurred"]["edge_f"]
 
 
 def test_gyro_scale_of_a_synthetic_burst_is_recovered():

@@ -79,7 +79,7 @@ def test_paper_suite_sweeps_expand_to_one_composable_job_per_point(tmp_path, exp
         job = _compose(tmp_path, f"experiment={experiment}", *(f"{key}={value}" for key, value in point.items()))
         assert job.model.preset == "paper" and job.data.source == "bsds500"
         if "seed" in point:
-            assert (job.loss.mode, job.seed) == (point["loss"], int(point["seed"]))
+            assert (job.loss.mode, job.seed, job.data.seed) == (point["loss"], int(point["seed"]), int(point["seed"]))
         else:
             assert job.model.overrides.num_iters == int(point["++model.overrides.num_iters"])
     assert len(build_module(job).net.stages) == (6 if experiment == "paper_stages" else 4)

@@ -14,6 +14,7 @@ defaults:
 data:
   batch_size: 4
   num_workers: 8
+  seed: ${seed}          # each seed draws its own training patches too (the test set is imuedge-eval's own)
 trainer:
   max_epochs: 100
 hydra:

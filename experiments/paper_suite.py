@@ -30,6 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import table1_summary  # noqa: E402  (the experiments folder is not a package)
 import table2_summary  # noqa: E402
+from result_files import committed  # noqa: E402
 
 from imuedge.evaluation import summary_from_dict  # noqa: E402
 from imuedge.io import atomic_path  # noqa: E402
@@ -49,7 +50,8 @@ LABELS = {**FIG7_ROWS, "ours_none_lr3e-4": "ours (loss=none)", "ours_all": "ours
 def _rows(folder: Path) -> dict[str, dict]:
     if not folder.is_dir():
         return {}
-    return {p.stem: json.loads(p.read_text()) for p in sorted(folder.glob("*.json")) if not p.name.startswith(".")}
+    files = [p for p in sorted(folder.glob("*.json")) if not p.name.startswith(".")]
+    return {p.stem: json.loads(p.read_text()) for p in committed(files)}
 
 
 def _provenance() -> dict:

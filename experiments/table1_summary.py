@@ -21,12 +21,17 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
 from scipy.stats import wilcoxon
 
-from imuedge.io import atomic_path, markdown_table
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from result_files import committed  # noqa: E402  (the experiments folder is not a package)
+
+from imuedge.io import atomic_path, markdown_table  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 TABLE1 = ROOT / "experiments" / "results" / "eval" / "bsds500_table1"
@@ -46,11 +51,11 @@ METRICS = ("ODS", "OIS", "AP", "PSNR")
 def run_files(table1: Path, table2: Path) -> dict[tuple[str, int], Path]:
     """``(loss, seed)`` → the eval row of that run."""
     files = {}
-    for path in sorted(table1.glob("t1_*_s*.json")):
+    for path in committed(sorted(table1.glob("t1_*_s*.json"))):
         loss, seed = path.stem[len("t1_") :].rsplit("_s", 1)
         files[(loss, int(seed))] = path
     for key, name in TABLE2_RUNS.items():
-        if key not in files and (table2 / f"{name}.json").is_file():
+        if key not in files and committed([table2 / f"{name}.json"]) and (table2 / f"{name}.json").is_file():
             files[key] = table2 / f"{name}.json"
     return files
 

@@ -18,7 +18,11 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import wilcoxon
 
-from imuedge.io import atomic_path, markdown_table
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from result_files import committed  # noqa: E402  (the experiments folder is not a package)
+
+from imuedge.io import atomic_path, markdown_table  # noqa: E402
 
 #: (row file, what the table calls it, the paper's Table 2 ODS / OIS or None)
 ROWS = [
@@ -37,7 +41,7 @@ PAIR = ("ours_all", "ours_none_lr3e-4")
 
 
 def load(folder: Path) -> dict[str, dict]:
-    return {path.stem: json.loads(path.read_text()) for path in sorted(folder.glob("*.json"))}
+    return {path.stem: json.loads(path.read_text()) for path in committed(sorted(folder.glob("*.json")))}
 
 
 def image_f(record: dict) -> dict[str, float]:

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Fig. 4 at CPU scale (issue 13): ours with N stages, trained on the protocol of Table 2
 # (experiments/table2_bsds_cpu.sh: BSDS500 training patches, one torch thread, the Table 2 recipe
-# of loss=all: tolerant edge loss + 1000 x eq. 12, lr 3e-4, learned lambda from [2, 0.5]) for the
+# of loss=all: model=ours_cpu, tolerant edge loss + 1000 x eq. 12) for the
 # same wall-clock budget per N, and scored on the 200 BSDS500 test images.
 #
 #   experiments/fig4_stages.sh N [MINUTES]      # MINUTES: 10 (default) for every N
@@ -13,6 +13,5 @@ stages=$1 minutes=${2:-10}
 here=$(dirname "$0")
 RESULTS=experiments/results/eval/bsds500_stages EVAL_CACHE="${EVAL_CACHE:-}" \
   "$here/table2_bsds_cpu.sh" "stages_n$stages" test "$minutes" '~callbacks.progress' \
-  "+model.overrides.num_iters=$stages" model.lr=3e-4 loss=all loss.edge_head.soft=gradient loss.balance=true \
-  loss.tolerance=2 loss.image_weight=1000.0 +model.overrides.learn_lambdas=true +model.overrides.padding=64 \
-  '+model.overrides.lambdas=[2.0,0.5]' data.recenter_kernel=true
+  "+model.overrides.num_iters=$stages" model=ours_cpu loss=all loss.edge_head.soft=gradient loss.balance=true \
+  loss.tolerance=2 loss.image_weight=1000.0 data.recenter_kernel=true

@@ -33,7 +33,7 @@ import table2_summary  # noqa: E402
 from result_files import committed  # noqa: E402
 
 from imuedge.evaluation import summary_from_dict  # noqa: E402
-from imuedge.io import atomic_path  # noqa: E402
+from imuedge.io import atomic_path, markdown_table  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 EVAL = ROOT / "experiments" / "results" / "eval"
@@ -158,7 +158,7 @@ def fig7(levels: dict[int, dict[str, dict]], path: Path) -> None:
 def _table2_part(table2: dict[str, dict], provenance: dict) -> list[str]:
     if "sharp" not in table2 or "blurred" not in table2:
         return ["Not measured yet: `experiments/table2_bsds_cpu.sh` (commands: `experiments/table2_from_grid.py`).", ""]
-    body = table2_summary.render(EVAL / "bsds500_calibrated").splitlines()[4:]  # without its title
+    body = table2_summary.text(table2).splitlines()[4:]  # without its title
     seconds = [f"{name} {table2[name]['row']['seconds'] / 60:.0f}" for name, _, _ in table2_summary.ROWS
                if name in table2]  # fmt: skip
     return [
@@ -193,8 +193,6 @@ def _fig4_part(stages: dict[int, dict], provenance: dict) -> list[str]:
                 "N stages, 10-minute budget each, scored on the test split), then this script.", ""]  # fmt: skip
     rows = [[str(n), f"{stages[n]['row']['ODS']:.4f}", f"{stages[n]['row']['OIS']:.4f}", str(stages[n]["row"]["PSNR"])]
             for n in sorted(stages)]  # fmt: skip
-    from imuedge.io import markdown_table
-
     return [*_provenance_line(provenance, "fig4"), *markdown_table(["N", "ODS", "OIS", "PSNR (dB)"], rows), "",
             f"![Fig. 4]({_figure('fig4_stages.png')})", ""]  # fmt: skip
 
@@ -204,8 +202,6 @@ def _fig7_part(levels: dict[int, dict[str, dict]], provenance: dict) -> list[str
         return ["Not measured yet: `experiments/fig7_robustness.sh LEVEL` for LEVEL 2 and 3 (every Table 2",
                 "method, the same checkpoints, test images made with the delay, the noise and the exposure ×",
                 "LEVEL and a 257-pixel kernel support), then this script.", ""]  # fmt: skip
-    from imuedge.io import markdown_table
-
     rows = []
     for name, label in FIG7_ROWS.items():
         values = {level: rows_[name]["row"]["ODS"] for level, rows_ in levels.items() if name in rows_}
@@ -236,8 +232,7 @@ def _fig5_part() -> list[str]:
 
 def _inputs() -> tuple[dict, dict, dict, dict]:
     table2 = _rows(EVAL / "bsds500_calibrated")
-    training_file = table1_summary.TRAINING
-    training = json.loads(training_file.read_text()) if training_file.is_file() else {}
+    training = table1_summary.load_training()
     stages = {int(name[len("stages_n") :]): row for name, row in _rows(EVAL / "bsds500_stages").items()
               if name.startswith("stages_n")}  # fmt: skip
     levels = {1: table2} if table2 else {}

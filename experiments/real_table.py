@@ -43,9 +43,8 @@ def table(results: Path) -> str:
             "",
         ]
         rows = [["blurred", round(first["burst_consistency_mean"]["blurred"]["ncc"], 4),
-                 round(first["burst_consistency_mean"]["blurred"]["edge_f"], 4), "", ""]]  # fmt: skip
+                 round(first["burst_consistency_mean"]["blurred"]["edge_f"], 4), "", "", "", ""]]  # fmt: skip
         pairs = len(first["burst_consistency"])
-        rows[0] += ["", ""]
         for method in sorted(reports, key=lambda m: ORDER.index(m) if m in ORDER else len(ORDER)):
             report = reports[method]
             mean = report["burst_consistency_mean"][report["method"]]

@@ -30,6 +30,7 @@ from scipy.stats import wilcoxon
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from result_files import committed  # noqa: E402  (the experiments folder is not a package)
+from table2_summary import image_f  # noqa: E402
 
 from imuedge.io import atomic_path, markdown_table  # noqa: E402
 
@@ -55,14 +56,15 @@ def run_files(table1: Path, table2: Path) -> dict[tuple[str, int], Path]:
         loss, seed = path.stem[len("t1_") :].rsplit("_s", 1)
         files[(loss, int(seed))] = path
     for key, name in TABLE2_RUNS.items():
-        if key not in files and committed([table2 / f"{name}.json"]) and (table2 / f"{name}.json").is_file():
-            files[key] = table2 / f"{name}.json"
+        row = table2 / f"{name}.json"
+        if key not in files and row.is_file() and committed([row]):
+            files[key] = row
     return files
 
 
-def image_f(record: dict) -> dict[str, float]:
-    summary = record["summary"]
-    return {name: best[3] for name, best in zip(summary["names"], summary["image_best"], strict=True)}
+def load_training(training_file: Path = TRAINING) -> dict[str, dict]:
+    """The steps and validation curves :func:`collect_logs` recorded (empty before the first)."""
+    return json.loads(training_file.read_text()) if training_file.is_file() else {}
 
 
 def _mean_std(values: list[float], digits: int) -> str:
@@ -122,7 +124,7 @@ def paired(records: dict[tuple[str, int], dict]) -> list[str]:
 def render(table1: Path = TABLE1, table2: Path = TABLE2, training_file: Path = TRAINING) -> str:
     """The text of ``table1.md`` from the rows in ``table1`` (and Table 2's seed-0 rows)."""
     records = {key: json.loads(path.read_text()) for key, path in run_files(table1, table2).items()}
-    training = json.loads(training_file.read_text()) if training_file.is_file() else {}
+    training = load_training(training_file)
     lines = [
         "# Table 1 at CPU scale with seeds (BSDS500 test split, calibrated blur)",
         "",
@@ -146,7 +148,7 @@ def render(table1: Path = TABLE1, table2: Path = TABLE2, training_file: Path = T
 
 def collect_logs(logs: Path, table1: Path = TABLE1, table2: Path = TABLE2, training_file: Path = TRAINING) -> dict:
     """Steps, wall time and validation curve of every run with a row, from its run folder."""
-    training = json.loads(training_file.read_text()) if training_file.is_file() else {}
+    training = load_training(training_file)
     for path in run_files(table1, table2).values():
         name = json.loads(path.read_text())["row"]["name"]
         run = logs / name

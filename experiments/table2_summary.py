@@ -81,7 +81,11 @@ def paired(records: dict[str, dict]) -> list[str]:
 
 def render(folder: Path) -> str:
     """The text of ``table2.md`` for the rows in ``folder``."""
-    records = load(folder)
+    return text(load(folder))
+
+
+def text(records: dict[str, dict]) -> str:
+    """The text of ``table2.md`` for rows already loaded (:func:`load`)."""
     lines = ["# Table 2 at CPU scale (BSDS500 test split, calibrated blur)", "",
              "Built by `python experiments/table2_summary.py` from the rows beside this file.", "",
              *table(records), "", *paired(records)]  # fmt: skip

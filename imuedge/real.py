@@ -128,10 +128,9 @@ class Calibration:
     def from_yaml(cls, path: str | os.PathLike) -> Calibration:
         return cls.from_mapping(read_yaml_mapping(path, "calibration file"), str(Path(path)))
 
-    def axis_matrix(self, log_axes: str | None = None) -> np.ndarray:
-        """IMU → camera: :attr:`axes`, else ``log_axes`` (what the log says), else the identity."""
-        axes = self.axes if self.axes is not None else (log_axes or "XYZ")
-        return axis_matrix(axes if isinstance(axes, str) else np.array(axes))
+    def axis_matrix(self) -> np.ndarray:
+        """IMU → camera: :attr:`axes`, the identity when the calibration gives none."""
+        return axis_matrix("XYZ" if self.axes is None else self.axes)
 
     def intrinsics(self, size: tuple[int, int]) -> torch.Tensor:
         """``(3, 3)`` float64 intrinsics of a frame resized to ``size = (H, W)``.
@@ -151,7 +150,6 @@ class Calibration:
         k[0, 2] = (self.cx - left + 0.5) * scale_x - 0.5
         k[1, 2] = (self.cy - top + 0.5) * scale_y - 0.5
         return k
-
 
     def undistort(self, image: torch.Tensor) -> torch.Tensor:
         """``image`` ``(1, C, H, W)`` (a frame at any working size) as a pinhole lens would see it.

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import json
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -15,35 +16,26 @@ def _script(name: str):
     return module
 
 
+def _write_row(folder, name, ods, f, psnr=20.0):
+    summary = {"names": ["a", "b", "c", "d", "e", "f"], "image_best": [[0.5, 0.5, 0.5, v] for v in f]}
+    record = {"row": {"name": name, "ODS": ods, "OIS": ods, "AP": ods, "PSNR": psnr}, "summary": summary}
+    (folder / f"{name}.json").write_text(json.dumps(record))
+
+
 def test_table2_is_rebuilt_from_its_rows():
     folder = ROOT / "experiments" / "results" / "eval" / "bsds500_calibrated"
     assert _script("table2_summary").render(folder) == (folder / "table2.md").read_text()
 
 
 def test_table2_gap_and_paired_test_on_made_up_rows(tmp_path):
-    import json
-
-    def row(name, ods, f):
-        summary = {"names": ["a", "b", "c", "d", "e", "f"], "image_best": [[0.5, 0.5, 0.5, v] for v in f]}
-        record = {"row": {"ODS": ods, "OIS": ods, "AP": ods, "PSNR": 20.0}, "summary": summary}
-        (tmp_path / f"{name}.json").write_text(json.dumps(record))
-
-    row("sharp", 0.6, [0.6] * 6)
-    row("blurred", 0.4, [0.4] * 6)
-    row("ours_none_lr3e-4", 0.5, [0.50, 0.51, 0.52, 0.53, 0.54, 0.55])
-    row("ours_all", 0.55, [0.60, 0.62, 0.64, 0.66, 0.68, 0.70])
+    _write_row(tmp_path, "sharp", 0.6, [0.6] * 6)
+    _write_row(tmp_path, "blurred", 0.4, [0.4] * 6)
+    _write_row(tmp_path, "ours_none_lr3e-4", 0.5, [0.50, 0.51, 0.52, 0.53, 0.54, 0.55])
+    _write_row(tmp_path, "ours_all", 0.55, [0.60, 0.62, 0.64, 0.66, 0.68, 0.70])
     text = _script("table2_summary").render(tmp_path)
     assert "| +50 % |" in text and "| +75 % |" in text  # (0.5 − 0.4) / 0.2 and (0.55 − 0.4) / 0.2
     # Differences 0.10 … 0.15: mean 0.125; all six positive, so the exact two-sided p is 2 / 2⁶.
     assert "mean +0.1250" in text and "6 images better, 0 worse" in text and "p = 0.0312" in text
-
-
-def _write_row(folder, name, ods, f, psnr=20.0):
-    import json
-
-    summary = {"names": ["a", "b", "c", "d", "e", "f"], "image_best": [[0.5, 0.5, 0.5, v] for v in f]}
-    record = {"row": {"name": name, "ODS": ods, "OIS": ods, "AP": ods, "PSNR": psnr}, "summary": summary}
-    (folder / f"{name}.json").write_text(json.dumps(record))
 
 
 def test_table1_is_rebuilt_from_its_rows():

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import time
 from pathlib import Path
@@ -94,37 +93,25 @@ def _kernel_extent(kernels: torch.Tensor) -> float:
 def _load_input(cfg: DictConfig, calibration: Calibration) -> tuple[Capture, str | None]:
     # A capture folder, or one photo with imu_log=<file>, frame_start_s= and exposure_s=. Also
     # returns the log's own axis mapping (a .gcsv header's orientation), used when the
-    # calibration gives none; a .gcsv's frame_readout_time (ms) likewise stands in for readout_s.
+    # calibration gives none; a .gcsv's frame_readout_time likewise stands in for readout_s.
     source = Path(str(cfg.input))
-    log_axes = None
-    if source.is_file():
-        missing = [key for key in ("imu_log", "frame_start_s", "exposure_s") if cfg.get(key) is None]
-        if missing:
-            raise ValueError(f"input={source} is a photo: it needs {', '.join(f'{k}=' for k in missing)} as well")
-        readout = calibration.readout_s
-        if Path(str(cfg.imu_log)).suffix.lower() == ".gcsv":
-            log, header = read_gcsv(cfg.imu_log)
-            log_axes = header.get("orientation") or None
-            if readout is None and header.get("frame_readout_time"):
-                readout = _gcsv_readout(cfg.imu_log, header["frame_readout_time"])
-        else:
-            units = cfg.imu_units
-            log = read_log(cfg.imu_log, units.time, units.gyro, units.accel)
-        capture = load_photo(source, log, float(cfg.frame_start_s), float(cfg.exposure_s), readout or 0.0)
+    direction = calibration.readout_direction
+    if not source.is_file():
+        return load_capture(source, readout=calibration.readout_s, direction=direction), None
+    missing = [key for key in ("imu_log", "frame_start_s", "exposure_s") if cfg.get(key) is None]
+    if missing:
+        raise ValueError(f"input={source} is a photo: it needs {', '.join(f'{k}=' for k in missing)} as well")
+    readout, log_axes = calibration.readout_s, None
+    if Path(str(cfg.imu_log)).suffix.lower() == ".gcsv":
+        log, header = read_gcsv(cfg.imu_log)
+        log_axes = header.get("orientation") or None
+        if readout is None and header.get("frame_readout_time"):
+            readout = float(header["frame_readout_time"]) * 1e-3  # ms; read_gcsv checked it
     else:
-        capture = load_capture(source, readout=calibration.readout_s)
-    frames = capture.frames.with_readout(direction=calibration.readout_direction)
-    return dataclasses.replace(capture, frames=frames), log_axes
-
-
-def _gcsv_readout(path, value: str) -> float:
-    try:
-        readout = float(value) * 1e-3
-    except ValueError:
-        raise ValueError(f"{path}: header frame_readout_time must be a number of milliseconds, got {value!r}") from None
-    if not readout >= 0:
-        raise ValueError(f"{path}: header frame_readout_time must be >= 0 ms, got {value!r}")
-    return readout
+        units = cfg.imu_units
+        log = read_log(cfg.imu_log, units.time, units.gyro, units.accel)
+    photo = load_photo(source, log, float(cfg.frame_start_s), float(cfg.exposure_s), readout or 0.0, direction)
+    return photo, log_axes
 
 
 def run(cfg: DictConfig) -> dict:
@@ -133,7 +120,7 @@ def run(cfg: DictConfig) -> dict:
     capture, log_axes = _load_input(cfg, calibration)
     axes = calibration.axes if calibration.axes is not None else (log_axes or "XYZ")
     axes_source = "calibration" if calibration.axes is not None else ("log" if log_axes else "default")
-    sensor_log = remap_axes(capture.imu, calibration.axis_matrix(log_axes))
+    sensor_log = remap_axes(capture.imu, axes)
     out = Path(cfg.out)
     grid = tuple(int(v) for v in cfg.grid)
     restore = make_restorer(

@@ -364,6 +364,14 @@ def read_gcsv(path: str | os.PathLike) -> tuple[IMULog, dict[str, str]]:
             scales[key] = float(header.get(key, "1" if key != "tscale" else ""))
         except ValueError:
             raise ValueError(f"{path}: header {key} must be a number, got {header.get(key)!r}") from None
+    if header.get("frame_readout_time"):
+        value = header["frame_readout_time"]
+        try:
+            readout_ms = float(value)
+        except ValueError:
+            readout_ms = float("nan")
+        if not readout_ms >= 0:
+            raise ValueError(f"{path}: header frame_readout_time must be a number of milliseconds >= 0, got {value!r}")
     if columns[:4] != ["t", "gx", "gy", "gz"] or columns[4:] not in ([], ["ax", "ay", "az"]):
         raise ValueError(f"{path}: data columns must be t,gx,gy,gz[,ax,ay,az], got {','.join(columns)}")
     data = []
@@ -478,13 +486,16 @@ def detect_layout(folder: str | os.PathLike) -> str:
     )
 
 
-def load_capture(folder: str | os.PathLike, readout: float | None = None) -> Capture:
+def load_capture(
+    folder: str | os.PathLike, readout: float | None = None, direction: str = "top_to_bottom"
+) -> Capture:
     """Frames, timing and IMU log of a capture folder in one of :data:`LAYOUTS`.
 
     Args:
         folder: the capture folder.
         readout: rolling-shutter readout in seconds; required by the ``deepgyro`` layout (its
             files do not hold it), and overrides the ``mars`` metadata when given.
+        direction: how the readout runs in the stored frames (:data:`READOUT_DIRECTIONS`).
     """
     folder = Path(folder)
     layout = detect_layout(folder)
@@ -496,11 +507,9 @@ def load_capture(folder: str | os.PathLike, readout: float | None = None) -> Cap
         images = _images(folder / "images")
     else:
         frames = read_mars_frames(folder / "movie_metadata.csv")
-        if readout is not None:
-            frames = frames.with_readout(readout)
         imu = read_imu_csv(folder / "gyro_accel.csv", time_unit="ns")
         images = _images(folder / "video_frames")
-    return Capture(images, frames, imu, layout)
+    return Capture(images, frames.with_readout(readout, direction), imu, layout)
 
 
 def read_log(path: str | os.PathLike, time_unit: str = "s", gyro_unit: str = "rad/s",
@@ -523,6 +532,7 @@ def load_photo(
     frame_start: float,
     exposure: float,
     readout: float = 0.0,
+    direction: str = "top_to_bottom",
 ) -> Capture:
     """A single photo and its log as a one-frame :class:`Capture` (layout ``"photo"``).
 
@@ -532,11 +542,12 @@ def load_photo(
         frame_start: exposure start of the first row, seconds on the camera clock.
         exposure: exposure time, seconds.
         readout: rolling-shutter readout, seconds (0: global shutter).
+        direction: how the readout runs in the photo (:data:`READOUT_DIRECTIONS`).
     """
     photo = _path(photo, "photo")
     if photo.suffix.lower() not in (".jpg", ".jpeg", ".png"):
         raise ValueError(f"photo {photo} must be a .jpg/.jpeg/.png image")
-    return Capture((photo,), FrameTimes([frame_start], exposure, readout), log, "photo")
+    return Capture((photo,), FrameTimes([frame_start], exposure, readout, direction), log, "photo")
 
 
 def exposure_window(

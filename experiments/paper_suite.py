@@ -10,15 +10,19 @@ and gives the command that makes them. Where each number comes from:
 * Table 2 and Fig. 6: ``experiments/results/eval/bsds500_calibrated/*.json``
   (``experiments/table2_bsds_cpu.sh``; every row's command: ``experiments/table2_from_grid.py``).
 * Table 1 and the learning curves: ``experiments/results/eval/bsds500_table1/`` (``t1_*.json`` by
-  ``experiments/table1_bsds_cpu.sh``; steps and curves in ``paper_suite/table1_training.json`` by
-  ``experiments/table1_summary.py --collect-logs``).
+  ``experiments/table1_bsds_cpu.sh``; steps and curves in ``paper_suite/training_runs.json`` by
+  ``--collect-logs`` below).
 * Fig. 4: ``experiments/results/eval/bsds500_stages/stages_n<N>.json`` (``experiments/fig4_stages.sh``).
 * Fig. 7: ``experiments/results/eval/bsds500_calibrated_level<2|3>/`` (``experiments/fig7_robustness.sh``).
 * Commits and notes per part: ``experiments/results/paper_suite/provenance.yaml``.
+
+``--collect-logs DIR`` first records the steps, wall time and validation curve of every Table 1
+and Fig. 4 run from its run folder ``DIR/<name>`` (not committed) in ``training_runs.json``.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
@@ -98,6 +102,8 @@ def learning_curves(training: dict[str, dict], path: Path) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.6), dpi=110)
     try:
         for name, run in sorted(training.items()):
+            if name.startswith("stages_n"):
+                continue  # Fig. 4's runs: a different budget
             curve = np.array(run["val_curve_step_psnr_edge_f"])
             if curve.size == 0:
                 continue
@@ -186,34 +192,94 @@ def _table1_part(training: dict, provenance: dict) -> list[str]:
     return lines
 
 
-def _fig4_part(stages: dict[int, dict], provenance: dict) -> list[str]:
+def _table1_spread() -> float | None:
+    """The largest seed standard deviation of ODS in Table 1: the yardstick for a difference between runs."""
+    records = {key: json.loads(path.read_text()) for key, path in
+               table1_summary.run_files(table1_summary.TABLE1, table1_summary.TABLE2).items()}  # fmt: skip
+    spreads = []
+    for loss in table1_summary.LOSSES:
+        values = [record["row"]["ODS"] for (name, _), record in records.items() if name == loss]
+        if len(values) >= 2:
+            spreads.append(float(np.std(values, ddof=1)))
+    return max(spreads) if spreads else None
+
+
+def _fig4_part(stages: dict[int, dict], training: dict, provenance: dict, spread: float | None) -> list[str]:
+    paper = ["The paper (its Fig. 4) plots the final stage's cross-entropy on its test set for N = 2…6: the",
+             "gain becomes marginal past N = 4, so it uses N = 4 (our `TLSDeblur` default)."]  # fmt: skip
     if len(stages) < 2:
-        return ["Not measured yet: `experiments/fig4_stages.sh N` for N in "
+        return [*paper, "", "Not measured yet: `experiments/fig4_stages.sh N` for N in "
                 + ", ".join(str(n) for n in FIG4_VALUES) + " (ours, `loss=all`, the Table 2 recipe with",
                 "N stages, 10-minute budget each, scored on the test split), then this script.", ""]  # fmt: skip
-    rows = [[str(n), f"{stages[n]['row']['ODS']:.4f}", f"{stages[n]['row']['OIS']:.4f}", str(stages[n]["row"]["PSNR"])]
-            for n in sorted(stages)]  # fmt: skip
-    return [*_provenance_line(provenance, "fig4"), *markdown_table(["N", "ODS", "OIS", "PSNR (dB)"], rows), "",
+    values = sorted(stages)
+    ods = {n: stages[n]["row"]["ODS"] for n in values}
+    rows = []
+    for n in values:
+        run = training.get(stages[n]["row"]["name"], {})
+        rows.append([str(n), f"{ods[n]:.4f}", f"{stages[n]['row']['OIS']:.4f}", f"{stages[n]['row']['AP']:.4f}",
+                     str(stages[n]["row"]["PSNR"]), str(run.get("steps", "")),
+                     f"{stages[n]['row']['seconds'] / 60:.0f}"])  # fmt: skip
+    best = max(values, key=ods.get)
+    findings = [f"Best N here: {best} (ODS {ods[best]:.4f})."]
+    if 4 in ods and max(values) > 4:
+        findings.append(f"From N = 4 to N = {max(values)}: {ods[max(values)] - ods[4]:+.4f} ODS"
+                        + (f"; from N = {min(values)} to N = 4: {ods[4] - ods[min(values)]:+.4f}." if min(values) < 4
+                           else "."))  # fmt: skip
+    if spread is not None:
+        spread_text = (f"Yardstick: the seed standard deviation of ODS in Table 1 is up to {spread:.4f} "
+                       "(30-minute runs), so differences below about twice that are not resolved.")
+        findings.append(spread_text)
+    return [*paper, "",
+            "Here: ODS on the 200 BSDS500 test images, every N trained with `experiments/fig4_stages.sh N` "
+            "for the same 10 minutes (one torch thread, two runs sharing the 2 cores), so a larger N takes "
+            "fewer steps; one seed per N.", "",
+            *_provenance_line(provenance, "fig4"),
+            *markdown_table(["N", "ODS", "OIS", "AP", "PSNR (dB)", "steps in 10 min", "scoring min"], rows), "",
+            " ".join(findings), "",
             f"![Fig. 4]({_figure('fig4_stages.png')})", ""]  # fmt: skip
 
 
 def _fig7_part(levels: dict[int, dict[str, dict]], provenance: dict) -> list[str]:
+    paper = ["The paper (its Fig. 7) re-makes its test images with the sensor errors and the exposure × 2 and",
+             "× 3 and finds that its method's accuracy \"decreases less as the error level increases\"."]  # fmt: skip
     if len(levels) < 2:
-        return ["Not measured yet: `experiments/fig7_robustness.sh LEVEL` for LEVEL 2 and 3 (every Table 2",
+        return [*paper, "", "Not measured yet: `experiments/fig7_robustness.sh LEVEL` for LEVEL 2 and 3 (every Table 2",
                 "method, the same checkpoints, test images made with the delay, the noise and the exposure ×",
                 "LEVEL and a 257-pixel kernel support), then this script.", ""]  # fmt: skip
-    rows = []
+    rows, ods = [], {}
+    drops = [level for level in sorted(levels) if level > 1]
     for name, label in FIG7_ROWS.items():
         values = {level: rows_[name]["row"]["ODS"] for level, rows_ in levels.items() if name in rows_}
         if 1 not in values:
             continue
+        ods[name] = values
         cells = [label] + [f"{values[level]:.4f}" if level in values else "" for level in sorted(levels)]
-        drops = [level for level in sorted(levels) if level > 1]
         cells += [f"{values[level] - values[1]:+.4f}" if level in values else "" for level in drops]
         rows.append(cells)
-    header = ["method"] + [f"ODS ×{level}" for level in sorted(levels)]
-    header += [f"drop ×{level}" for level in sorted(levels) if level > 1]
-    return [*_provenance_line(provenance, "fig7"), *markdown_table(header, rows), "",
+    header = ["method"] + [f"ODS ×{level}" for level in sorted(levels)] + [f"drop ×{level}" for level in drops]
+    findings = []
+    for level in drops:
+        scored = {name: values for name, values in ods.items() if level in values}
+        if len(scored) < len(ods):
+            findings.append(f"×{level}: {len(ods) - len(scored)} of {len(ods)} methods not scored yet.")
+            continue
+        top = max(scored, key=lambda name: scored[name][level])
+        deblurred = [name for name in scored if name != "blurred"]
+        least = max(deblurred, key=lambda name: scored[name][level] - scored[name][1])
+        findings.append(f"×{level}: highest ODS {FIG7_ROWS[top]} ({scored[top][level]:.4f}, blurred "
+                        f"{scored['blurred'][level]:.4f}); smallest drop among the deblurring methods "
+                        f"{FIG7_ROWS[least]} ({scored[least][level] - scored[least][1]:+.4f}).")  # fmt: skip
+    minutes = [f"×{level}: " + ", ".join(f"{name} {levels[level][name]['row']['seconds'] / 60:.0f}"
+                                         for name in FIG7_ROWS if name in levels[level])
+               for level in drops]  # fmt: skip
+    return [*paper, "",
+            "Here: every Table 2 method with the same checkpoints, on the 200 BSDS500 test images made at "
+            "each level, kernels on a 257-pixel support (`experiments/fig7_robustness.sh LEVEL`; level 1 is "
+            "Table 2). Scoring minutes per row (the first row of a level also made its test images), "
+            + "; ".join(minutes) + ".", "",
+            *_provenance_line(provenance, "fig7"),
+            *markdown_table(header, rows), "",
+            *[f"- {line}" for line in findings], "",
             f"![Fig. 7]({_figure('fig7_robustness.png')})", ""]  # fmt: skip
 
 
@@ -275,7 +341,7 @@ def render() -> str:
         *_table1_part(training, provenance),
         "## Fig. 4: the number of stages",
         "",
-        *_fig4_part(stages, provenance),
+        *_fig4_part(stages, training, provenance, _table1_spread()),
         "## Fig. 7: robustness to sensor error",
         "",
         *_fig7_part(levels, provenance),
@@ -316,6 +382,13 @@ def _verdict(table2: dict[str, dict]) -> list[str]:
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--collect-logs", type=Path, help="run folders to copy Table 1's and Fig. 4's steps from first")
+    args = parser.parse_args()
+    if args.collect_logs is not None:
+        rows = list(table1_summary.run_files(table1_summary.TABLE1, table1_summary.TABLE2).values())
+        rows += committed(sorted((EVAL / "bsds500_stages").glob("stages_n*.json")))
+        table1_summary.collect_logs(args.collect_logs, rows)
     table2, training, stages, levels = _inputs()
     SUITE.mkdir(parents=True, exist_ok=True)
     if table2:

@@ -12,8 +12,9 @@ Wilcoxon signed-rank test). No training or evaluation is run.
 
 ``--collect-logs DIR`` first copies each run's step count, wall time and validation curve (every
 200 steps on 8 validation images) from its run folder ``DIR/<name>`` (not committed) into
-``experiments/results/paper_suite/table1_training.json``, which the table then reads (not beside
-the rows: ``imuedge-eval`` reads every JSON file of its results folder as a row).
+``experiments/results/paper_suite/training_runs.json``, which the table then reads (not beside
+the rows: ``imuedge-eval`` reads every JSON file of its results folder as a row). The same file
+holds the Fig. 4 runs (``python experiments/paper_suite.py --collect-logs DIR`` records both).
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ from imuedge.io import atomic_path, markdown_table  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 TABLE1 = ROOT / "experiments" / "results" / "eval" / "bsds500_table1"
 TABLE2 = ROOT / "experiments" / "results" / "eval" / "bsds500_calibrated"
-TRAINING = ROOT / "experiments" / "results" / "paper_suite" / "table1_training.json"
+TRAINING = ROOT / "experiments" / "results" / "paper_suite" / "training_runs.json"
 #: loss → (what the table calls it, the paper's Table 1 ODS / OIS)
 LOSSES = {
     "none": ("no edge information (`loss=none`)", (0.558, 0.585)),
@@ -146,10 +147,10 @@ def render(table1: Path = TABLE1, table2: Path = TABLE2, training_file: Path = T
     return "\n".join(lines) + "\n"
 
 
-def collect_logs(logs: Path, table1: Path = TABLE1, table2: Path = TABLE2, training_file: Path = TRAINING) -> dict:
-    """Steps, wall time and validation curve of every run with a row, from its run folder."""
+def collect_logs(logs: Path, row_files: list[Path] | None = None, training_file: Path = TRAINING) -> dict:
+    """Steps, wall time and validation curve of the run behind each row (default: Table 1's), from its run folder."""
     training = load_training(training_file)
-    for path in run_files(table1, table2).values():
+    for path in run_files(TABLE1, TABLE2).values() if row_files is None else row_files:
         name = json.loads(path.read_text())["row"]["name"]
         run = logs / name
         if not (run / "metrics.json").is_file():

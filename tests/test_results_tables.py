@@ -66,3 +66,33 @@ def test_table1_seed_statistics_and_paired_test_on_made_up_rows(tmp_path):
 
 def test_paper_suite_page_is_rebuilt_from_the_result_files():
     assert _script("paper_suite").render() == (ROOT / "docs" / "paper-suite.md").read_text()
+
+
+def _row(name, ods, seconds=60.0):
+    return {"row": {"name": name, "ODS": ods, "OIS": ods + 0.01, "AP": ods - 0.1, "PSNR": 20.0, "seconds": seconds}}
+
+
+def test_fig4_findings_on_made_up_rows():
+    suite = _script("paper_suite")
+    stages = {n: _row(f"stages_n{n}", ods) for n, ods in ((1, 0.40), (2, 0.45), (4, 0.50), (6, 0.51))}
+    training = {"stages_n4": {"steps": 321}}
+    text = "\n".join(suite._fig4_part(stages, training, {}, spread=0.002))
+    assert "| 4 | 0.5000 | 0.5100 | 0.4000 | 20.0 | 321 | 1 |" in text
+    assert "| 6 | 0.5100 | 0.5100 |" not in text  # OIS is ODS + 0.01
+    assert "Best N here: 6 (ODS 0.5100)." in text
+    assert "From N = 4 to N = 6: +0.0100 ODS; from N = 1 to N = 4: +0.1000." in text
+    assert "up to 0.0020" in text
+    assert "Not measured yet" in "\n".join(suite._fig4_part({4: stages[4]}, training, {}, spread=None))
+
+
+def test_fig7_findings_on_made_up_rows():
+    suite = _script("paper_suite")
+    level1 = {"blurred": _row("blurred", 0.48), "fdn": _row("fdn", 0.52), "ours_all": _row("ours_all", 0.53)}
+    level2 = {"blurred": _row("blurred", 0.46), "fdn": _row("fdn", 0.45), "ours_all": _row("ours_all", 0.50)}
+    level3 = {"blurred": _row("blurred", 0.44), "fdn": _row("fdn", 0.40)}
+    text = "\n".join(suite._fig7_part({1: level1, 2: level2, 3: level3}, {}))
+    assert "| FDN | 0.5200 | 0.4500 | 0.4000 | -0.0700 | -0.1200 |" in text
+    assert "| ours, loss=all | 0.5300 | 0.5000 |  | -0.0300 |  |" in text
+    assert "×2: highest ODS ours, loss=all (0.5000, blurred 0.4600); smallest drop among the deblurring " \
+        "methods ours, loss=all (-0.0300)." in text
+    assert "×3: 1 of 3 methods not scored yet." in text

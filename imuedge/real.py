@@ -18,6 +18,7 @@ The pipeline behind ``imuedge-deblur`` (:mod:`imuedge.cli.deblur`), usable on it
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -162,13 +163,20 @@ class Calibration:
         if self.distortion is None:
             return image
         size = tuple(image.shape[-2:])
-        k = self.intrinsics(size).numpy()
-        coefficients = np.asarray(self.distortion, dtype=np.float64)
-        map_x, map_y = cv2.initUndistortRectifyMap(k, coefficients, None, k, (size[1], size[0]), cv2.CV_32FC1)
+        k = tuple(self.intrinsics(size).flatten().tolist())
+        map_x, map_y = _undistortion_maps(k, self.distortion, size)
         pixels = np.ascontiguousarray(image[0].permute(1, 2, 0).float().numpy())
         flat = cv2.remap(pixels, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         flat = flat.reshape(*size, -1)
         return torch.from_numpy(flat).permute(2, 0, 1)[None].to(image.dtype)
+
+
+@functools.lru_cache(maxsize=4)
+def _undistortion_maps(k: tuple[float, ...], distortion: tuple[float, ...], size: tuple[int, int]):
+    # Every frame of a capture has the same size: build the remap tables once, not per frame.
+    k_matrix = np.array(k, dtype=np.float64).reshape(3, 3)
+    coefficients = np.asarray(distortion, dtype=np.float64)
+    return cv2.initUndistortRectifyMap(k_matrix, coefficients, None, k_matrix, (size[1], size[0]), cv2.CV_32FC1)
 
 
 def read_frame(path: str | os.PathLike, scale: float) -> torch.Tensor:

@@ -46,7 +46,7 @@ PAGE = ROOT / "docs" / "paper-suite.md"
 #: Table 2's methods in Fig. 7 (row file → label); sharp is the same at every level.
 FIG7_ROWS = {"blurred": "blurred", "wiener": "Wiener", "hl": "HL", "deblurgan_v2": "DeblurGAN-v2", "fdn": "FDN",
              "ircnn": "IRCNN", "ours_none_lr3e-4": "ours, loss=none", "ours_all": "ours, loss=all"}  # fmt: skip
-FIG4_VALUES = (1, 2, 3, 4, 6)
+FIG4_VALUES = (2, 3, 4, 6)  # the paper: 2…6
 FIG6_LABELS = {"sharp": "sharp", **FIG7_ROWS, "ours_none": "ours, shipped small"}
 LABELS = {**FIG7_ROWS, "ours_none_lr3e-4": "ours (loss=none)", "ours_all": "ours (loss=all)"}
 

@@ -99,27 +99,58 @@ def per_seed(records: dict[tuple[str, int], dict]) -> list[str]:
     return markdown_table(["loss", "seed", "row", *METRICS], rows)
 
 
-def paired(records: dict[tuple[str, int], dict]) -> list[str]:
+PAIRS = (("all", "none"), ("output", "none"), ("all", "output"))
+
+
+def paired_differences(records: dict[tuple[str, int], dict]) -> dict[tuple[str, str], np.ndarray]:
+    """Per test image, the difference of two losses' best F (each averaged over that loss's seeds)."""
     means = {}
     for loss in LOSSES:
         per_run = [image_f(records[key]) for key in sorted(records) if key[0] == loss]
         if per_run:
             names = sorted(set.intersection(*(set(run) for run in per_run)))
             means[loss] = {name: float(np.mean([run[name] for run in per_run])) for name in names}
+    differences = {}
+    for first, second in PAIRS:
+        if first in means and second in means:
+            names = sorted(set(means[first]) & set(means[second]))
+            differences[(first, second)] = np.array([means[first][n] - means[second][n] for n in names])
+    return differences
+
+
+def paired(records: dict[tuple[str, int], dict]) -> list[str]:
+    differences = paired_differences(records)
     lines = []
-    for first, second in (("all", "none"), ("output", "none"), ("all", "output")):
-        if first not in means or second not in means:
+    for first, second in PAIRS:
+        if (first, second) not in differences:
             lines.append(f"- {first} − {second}: needs runs of both")
             continue
-        names = sorted(set(means[first]) & set(means[second]))
-        difference = np.array([means[first][n] - means[second][n] for n in names])
-        p = wilcoxon(difference).pvalue
+        difference = differences[(first, second)]
         lines.append(
             f"- {first} − {second}: mean {difference.mean():+.4f}, median {np.median(difference):+.4f}, "
             f"{int((difference > 0).sum())} images better, {int((difference < 0).sum())} worse; "
-            f"Wilcoxon p = {p:.3g}"
+            f"Wilcoxon p = {wilcoxon(difference).pvalue:.3g}"
         )
     return lines
+
+
+def order_verdict(records: dict[tuple[str, int], dict]) -> list[str]:
+    """Whether the paper's order none < output < all holds beyond the seed spread and the paired tests."""
+    ods = {loss: [records[key]["row"]["ODS"] for key in sorted(records) if key[0] == loss] for loss in LOSSES}
+    if any(len(values) < 2 for values in ods.values()):
+        return ["The paper's order none < output < all: needs at least 2 seeds of every loss."]
+    mean = {loss: float(np.mean(values)) for loss, values in ods.items()}
+    spread = max(float(np.std(values, ddof=1)) for values in ods.values())
+    order = " < ".join(sorted(mean, key=mean.get))
+    tests = {pair: wilcoxon(d).pvalue for pair, d in paired_differences(records).items()}
+    ordered = mean["none"] < mean["output"] < mean["all"]
+    resolved = ordered and all(mean[a] - mean[b] > 2 * spread and tests[(a, b)] < 0.05 for a, b in PAIRS)
+    largest = max(mean.values()) - min(mean.values())
+    verdict = ("holds beyond the seed spread" if resolved else
+               "holds in the means but not beyond the seed spread" if ordered else "does not hold")  # fmt: skip
+    return [f"The paper's order none < output < all {verdict}: the ODS means order as {order}, "
+            f"{largest:.4f} apart at most against a seed standard deviation of up to {spread:.4f}; "
+            f"the smallest paired p is {min(tests.values()):.3g}."]  # fmt: skip
 
 
 def render(table1: Path = TABLE1, table2: Path = TABLE2, training_file: Path = TRAINING) -> str:
@@ -143,6 +174,8 @@ def render(table1: Path = TABLE1, table2: Path = TABLE2, training_file: Path = T
         "Paired over the test images (each image's best F, averaged over a loss's seeds):",
         "",
         *paired(records),
+        "",
+        *order_verdict(records),
     ]
     return "\n".join(lines) + "\n"
 

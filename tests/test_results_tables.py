@@ -62,6 +62,24 @@ def test_table1_seed_statistics_and_paired_test_on_made_up_rows(tmp_path):
     # Six positive differences (mean 0.075): the exact two-sided Wilcoxon p is 2 / 2⁶.
     assert "- all − none: mean +0.0750" in text and "6 images better, 0 worse; Wilcoxon p = 0.0312" in text
     assert "- output − none: needs runs of both" in text
+    assert "The paper's order none < output < all: needs at least 2 seeds of every loss." in text
+
+
+def test_table1_order_verdict_on_made_up_rows(tmp_path):
+    table1 = tmp_path / "t1"
+    table1.mkdir()
+    base = [0.50, 0.51, 0.52, 0.53, 0.54, 0.55]
+    for offset, loss in enumerate(("none", "output", "all")):
+        for seed, jitter in enumerate((0.0, 0.001, 0.002)):
+            _write_row(table1, f"t1_{loss}_s{seed}", 0.50 + 0.05 * offset + jitter,
+                       [v + 0.05 * offset + 0.001 * i for i, v in enumerate(base)])  # fmt: skip
+    text = _script("table1_summary").render(table1, tmp_path / "no_table2", tmp_path / "no_training.json")
+    assert "order none < output < all holds beyond the seed spread: the ODS means order as none < output < all, " \
+        "0.1000 apart at most against a seed standard deviation of up to 0.0010; the smallest paired p is 0.0312." \
+        in text
+    _write_row(table1, "t1_output_s2", 0.40, base)  # one bad seed: output's mean falls below none's
+    text = _script("table1_summary").render(table1, tmp_path / "no_table2", tmp_path / "no_training.json")
+    assert "order none < output < all does not hold: the ODS means order as output < none < all" in text
 
 
 def test_paper_suite_page_is_rebuilt_from_the_result_files():

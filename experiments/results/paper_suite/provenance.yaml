@@ -3,5 +3,5 @@ table2:
   commit: "8d30b58, 87ebc2f, 0c74033"
   note: "measured 2026-12-16 on the 2-core CPU machine (rows trained and scored two at a time)."
 table1:
-  commit: "87ebc2f (seed 0), 250947f (seeds 1-2)"
+  commit: "87ebc2f (seed 0 of none and all), 250947f (the other runs; output seed 2 at 819422c)"
   note: "measured 2026-12-16/17 on the 2-core CPU machine, two runs at a time, one torch thread each."

@@ -280,6 +280,10 @@ def _fig7_part(levels: dict[int, dict[str, dict]], provenance: dict) -> list[str
             *_provenance_line(provenance, "fig7"),
             *markdown_table(header, rows), "",
             *[f"- {line}" for line in findings], "",
+            "What the levels do to the kernel ([Results](results.md) §1, `imuedge-data-stats`): the estimated",
+            "kernel's median NCC with the true one falls from 0.12 (×1) to 0.08 (×2) and 0.07 (×3) and its",
+            "centroid error grows from 6 to 13 and 18 px, while every learned row was trained at ×1 only (as in",
+            "the paper).", "",
             f"![Fig. 7]({_figure('fig7_robustness.png')})", ""]  # fmt: skip
 
 
@@ -329,6 +333,7 @@ def render() -> str:
         "## What is reproduced and what is not",
         "",
         *_verdict(table2),
+        *_suite_verdict(stages, levels),
         "",
         "## Table 2: every method (BSDS500 test split)",
         "",
@@ -379,6 +384,33 @@ def _verdict(table2: dict[str, dict]) -> list[str]:
         "yet our network trained 300 steps *with* the true kernel closes only 41 %, and with the estimated "
         "kernel 38 %; 30 CPU minutes are ~0.1 % of the paper's ~1.2 M steps.",
     ]
+
+
+def _suite_verdict(stages: dict[int, dict], levels: dict[int, dict[str, dict]]) -> list[str]:
+    """One line each on Fig. 4 and Fig. 7 against the paper's claims (nothing before their rows exist)."""
+    lines = []
+    if len(stages) >= 2:
+        ods = {n: stages[n]["row"]["ODS"] for n in stages}
+        best = max(ods, key=ods.get)
+        lines.append(f"* **Fig. 4:** under one 10-minute budget the best N is {best} (ODS {ods[best]:.4f}; "
+                     + ", ".join(f"N = {n}: {ods[n]:.4f}" for n in sorted(ods) if n != best)
+                     + "); the paper finds gains marginal past N = 4 after full training.")  # fmt: skip
+    top = max(levels, default=1)
+    rows = levels.get(top, {})
+    if top > 1 and "blurred" in rows:
+        above = [FIG7_ROWS[name] for name in FIG7_ROWS if name in rows and name != "blurred"
+                 and rows[name]["row"]["ODS"] > rows["blurred"]["row"]["ODS"]]  # fmt: skip
+        drops = {name: rows[name]["row"]["ODS"] - levels[1][name]["row"]["ODS"] for name in FIG7_ROWS
+                 if name in rows and name in levels.get(1, {})}  # fmt: skip
+        ours = [name for name in ("ours_none_lr3e-4", "ours_all") if name in drops]
+        others = [drops[name] for name in drops if name not in ours and name != "blurred"]
+        held = bool(ours) and bool(others) and min(drops[name] for name in ours) > max(others)
+        lines.append(f"* **Fig. 7, {'held' if held else 'not held'}:** at ×{top} "
+                     + (", ".join(above) + " still beat" if above else "no method beats")
+                     + f" the blurred input ({rows['blurred']['row']['ODS']:.4f}); ours drops "
+                     + " and ".join(f"{drops[name]:+.4f}" for name in ours)
+                     + f" from ×1 against the blurred input's {drops['blurred']:+.4f} (the paper: ours drops least).")
+    return lines
 
 
 def main() -> None:

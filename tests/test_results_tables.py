@@ -114,3 +114,18 @@ def test_fig7_findings_on_made_up_rows():
     assert "×2: highest ODS ours, loss=all (0.5000, blurred 0.4600); smallest drop among the deblurring " \
         "methods ours, loss=all (-0.0300)." in text
     assert "×3: 1 of 3 methods not scored yet." in text
+
+
+def test_suite_verdict_on_made_up_rows():
+    suite = _script("paper_suite")
+    stages = {n: _row(f"stages_n{n}", ods) for n, ods in ((2, 0.50), (4, 0.52))}
+    level1 = {"blurred": _row("blurred", 0.48), "fdn": _row("fdn", 0.52), "ours_all": _row("ours_all", 0.53)}
+    level3 = {"blurred": _row("blurred", 0.46), "fdn": _row("fdn", 0.40), "ours_all": _row("ours_all", 0.50)}
+    fig4, fig7 = suite._suite_verdict(stages, {1: level1, 3: level3})
+    assert fig4.startswith("* **Fig. 4:** under one 10-minute budget the best N is 4 (ODS 0.5200; N = 2: 0.5000)")
+    assert fig7 == ("* **Fig. 7, held:** at ×3 ours, loss=all still beat the blurred input (0.4600); ours drops "
+                    "-0.0300 from ×1 against the blurred input's -0.0200 (the paper: ours drops least).")
+    level3["ours_all"] = _row("ours_all", 0.45)  # ours now drops -0.08, still less than FDN's -0.12
+    assert suite._suite_verdict({}, {1: level1, 3: level3})[0].startswith("* **Fig. 7, held:** at ×3 no method")
+    level3["fdn"] = _row("fdn", 0.50)  # FDN drops -0.02, less than ours' -0.08
+    assert suite._suite_verdict({}, {1: level1, 3: level3})[0].startswith("* **Fig. 7, not held:** at ×3 FDN still")

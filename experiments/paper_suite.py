@@ -122,12 +122,16 @@ def learning_curves(training: dict[str, dict], path: Path) -> None:
         plt.close(fig)
 
 
-def fig4(stages: dict[int, dict], path: Path) -> None:
+def fig4(stages: dict[int, dict], path: Path, spread: float | None = None) -> None:
     plt = _plt()
     fig, ax = plt.subplots(figsize=(4.5, 3.4), dpi=110)
     try:
         values = sorted(stages)
-        ax.plot(values, [stages[n]["row"]["ODS"] for n in values], "o-", label="ODS")
+        ods = [stages[n]["row"]["ODS"] for n in values]
+        if spread is None:
+            ax.plot(values, ods, "o-", label="ODS")
+        else:  # one seed per N: Table 1's seed spread shows what a difference must exceed
+            ax.errorbar(values, ods, yerr=spread, fmt="o-", capsize=3, label="ODS (± Table 1 seed std)")
         ax.plot(values, [stages[n]["row"]["OIS"] for n in values], "s--", label="OIS")
         ax.set(xlabel="stages N", ylabel="F", title="Fig. 4 at CPU scale: ours against N")
         ax.grid(alpha=0.3)
@@ -266,8 +270,9 @@ def _fig7_part(levels: dict[int, dict[str, dict]], provenance: dict) -> list[str
         top = max(scored, key=lambda name: scored[name][level])
         deblurred = [name for name in scored if name != "blurred"]
         least = max(deblurred, key=lambda name: scored[name][level] - scored[name][1])
-        findings.append(f"×{level}: highest ODS {FIG7_ROWS[top]} ({scored[top][level]:.4f}, blurred "
-                        f"{scored['blurred'][level]:.4f}); smallest drop among the deblurring methods "
+        leader = (f"the blurred input itself ({scored[top][level]:.4f})" if top == "blurred" else
+                  f"{FIG7_ROWS[top]} ({scored[top][level]:.4f}, blurred {scored['blurred'][level]:.4f})")  # fmt: skip
+        findings.append(f"×{level}: highest ODS {leader}; smallest drop among the deblurring methods "
                         f"{FIG7_ROWS[least]} ({scored[least][level] - scored[least][1]:+.4f}).")  # fmt: skip
     minutes = [f"×{level}: " + ", ".join(f"{name} {levels[level][name]['row']['seconds'] / 60:.0f}"
                                          for name in FIG7_ROWS if name in levels[level])
@@ -428,7 +433,7 @@ def main() -> None:
     if training:
         learning_curves(training, SUITE / "learning_curves.png")
     if len(stages) >= 2:
-        fig4(stages, SUITE / "fig4_stages.png")
+        fig4(stages, SUITE / "fig4_stages.png", _table1_spread())
     if len(levels) >= 2:
         fig7(levels, SUITE / "fig7_robustness.png")
     text = render()

@@ -50,10 +50,11 @@ TABLE2_RUNS = {("none", 0): "ours_none_lr3e-4", ("all", 0): "ours_all"}
 METRICS = ("ODS", "OIS", "AP", "PSNR")
 
 
-def run_files(table1: Path, table2: Path) -> dict[tuple[str, int], Path]:
-    """``(loss, seed)`` → the eval row of that run."""
+def run_files(table1: Path, table2: Path, committed_only: bool = True) -> dict[tuple[str, int], Path]:
+    """``(loss, seed)`` → the eval row of that run (the committed rows only, unless ``committed_only`` is off)."""
     files = {}
-    for path in committed(sorted(table1.glob("t1_*_s*.json"))):
+    rows = sorted(table1.glob("t1_*_s*.json"))
+    for path in committed(rows) if committed_only else rows:
         loss, seed = path.stem[len("t1_") :].rsplit("_s", 1)
         files[(loss, int(seed))] = path
     for key, name in TABLE2_RUNS.items():
@@ -88,7 +89,7 @@ def table(records: dict[tuple[str, int], dict], training: dict[str, dict]) -> li
         cells.append("" if not steps else str(steps[0]) if len(steps) == 1 else f"{min(steps)}–{max(steps)}")
         cells.append(f"{paper[0]:.3f} / {paper[1]:.3f}")
         rows.append(cells)
-    header = ["loss", "seeds", "ODS", "OIS", "AP", "PSNR (dB)", "steps in 30 min", "paper ODS / OIS"]
+    header = ["loss", "seeds", "ODS", "OIS", "AP", "PSNR (dB)", "training steps", "paper ODS / OIS"]
     return markdown_table(header, rows)
 
 
@@ -153,17 +154,26 @@ def order_verdict(records: dict[tuple[str, int], dict]) -> list[str]:
             f"the smallest paired p is {min(tests.values()):.3g}."]  # fmt: skip
 
 
-def render(table1: Path = TABLE1, table2: Path = TABLE2, training_file: Path = TRAINING) -> str:
-    """The text of ``table1.md`` from the rows in ``table1`` (and Table 2's seed-0 rows)."""
-    records = {key: json.loads(path.read_text()) for key, path in run_files(table1, table2).items()}
+CPU_INTRO = [
+    "# Table 1 at CPU scale with seeds (BSDS500 test split, calibrated blur)",
+    "",
+    "Built by `python experiments/table1_summary.py` from the rows in `experiments/results/eval/bsds500_table1/`",
+    "(seed 0 of `none` and `all`: Table 2's rows `ours_none_lr3e-4` and `ours_all`). Mean ± standard deviation",
+    "over the seeds; every run: `experiments/table1_bsds_cpu.sh LOSS SEED` (30 minutes, one torch",
+    "thread, two runs sharing the 2 cores).",
+]
+
+
+def render(table1: Path = TABLE1, table2: Path = TABLE2, training_file: Path = TRAINING,
+           intro: list[str] | None = None, committed_only: bool = True) -> str:  # fmt: skip
+    """The text of ``table1.md`` from the rows in ``table1`` (and Table 2's seed-0 rows).
+
+    ``intro``: the title and paragraph above the table (default: the CPU-scale protocol's).
+    """
+    records = {key: json.loads(path.read_text()) for key, path in run_files(table1, table2, committed_only).items()}
     training = load_training(training_file)
     lines = [
-        "# Table 1 at CPU scale with seeds (BSDS500 test split, calibrated blur)",
-        "",
-        "Built by `python experiments/table1_summary.py` from the rows in `experiments/results/eval/bsds500_table1/`",
-        "(seed 0 of `none` and `all`: Table 2's rows `ours_none_lr3e-4` and `ours_all`). Mean ± standard deviation",
-        "over the seeds; every run: `experiments/table1_bsds_cpu.sh LOSS SEED` (30 minutes, one torch",
-        "thread, two runs sharing the 2 cores).",
+        *(CPU_INTRO if intro is None else intro),
         "",
         *table(records, training),
         "",

@@ -6,6 +6,8 @@ import importlib.util
 import json
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -129,3 +131,39 @@ def test_suite_verdict_on_made_up_rows():
     assert suite._suite_verdict({}, {1: level1, 3: level3})[0].startswith("* **Fig. 7, held:** at ×3 no method")
     level3["fdn"] = _row("fdn", 0.50)  # FDN drops -0.02, less than ours' -0.08
     assert suite._suite_verdict({}, {1: level1, 3: level3})[0].startswith("* **Fig. 7, not held:** at ×3 FDN still")
+
+
+def test_table1_multirun_scoring_finds_jobs_resumes_and_builds_the_table(tmp_path, capsys):
+    score = _script("score_table1_multirun")
+    multirun = tmp_path / "multirun"
+    for job, (loss, seed, finished) in enumerate([("none", 0, True), ("all", 0, True), ("none", 1, True),
+                                                  ("all", 1, True), ("output", 0, False)]):  # fmt: skip
+        (multirun / str(job) / ".hydra").mkdir(parents=True)
+        (multirun / str(job) / ".hydra" / "overrides.yaml").write_text(f"- loss={loss}\n- seed={seed}\n")
+        if finished:
+            (multirun / str(job) / "checkpoints").mkdir()
+            (multirun / str(job) / "checkpoints" / "last.ckpt").write_bytes(b"")
+    found = score.jobs(multirun)
+    assert sorted(found) == ["t1_all_s0", "t1_all_s1", "t1_none_s0", "t1_none_s1"]  # output's job has no checkpoint
+    assert found["t1_all_s1"] == multirun / "3" / "checkpoints" / "last.ckpt"
+    results = tmp_path / "rows"
+    score.main([str(multirun), "--results", str(results), "--dry-run", "workers=4"])
+    printed = capsys.readouterr().out
+    assert f"name=t1_none_s1 results_dir={results} workers=4" in printed and printed.count("imuedge-eval") == 4
+    # Every row scored already (an interrupted run resumed): nothing is evaluated, the table is built.
+    results.mkdir()
+    base = [0.50, 0.51, 0.52, 0.53, 0.54, 0.55]
+    for name, ods in (("t1_none_s0", 0.50), ("t1_none_s1", 0.52), ("t1_all_s0", 0.55), ("t1_all_s1", 0.57)):
+        _write_row(results, name, ods, [v + (0.05 if "all" in name else 0.0) for v in base])
+    score.main([str(multirun), "--results", str(results)])
+    text = (results / "table1.md").read_text()
+    assert "| edge loss on every stage (`loss=all`) | 0, 1 | 0.5600 ± 0.0141 |" in text
+    assert "imuedge-eval" not in capsys.readouterr().out.split("# Table 1")[0]
+
+
+def test_table1_multirun_scoring_rejects_a_folder_without_jobs(tmp_path):
+    score = _script("score_table1_multirun")
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        score.jobs(tmp_path / "missing")
+    with pytest.raises(FileNotFoundError, match="sets loss= and seed="):
+        score.jobs(tmp_path)

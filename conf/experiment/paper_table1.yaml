@@ -3,8 +3,9 @@
 # paper's data and network, 100 epochs each, as one SLURM array of 9 one-GPU jobs:
 #   imuedge-train experiment=paper_table1
 # Each job is an ordinary run (its own folder under multirun/…/<job>/ with metrics.json and
-# checkpoints); score every job on the test split with imuedge-eval method=checkpoint, then
-# aggregate mean ± std per loss. On a workstation: hydra/launcher=joblib (or basic) instead.
+# checkpoints); then one command scores every job on the test split and builds the table (mean ±
+# std per loss, paired tests): python experiments/score_table1_multirun.py logs/train/multiruns/<date>
+# On a workstation: hydra/launcher=joblib (or basic) instead.
 # Not run on this project's CPU machines (a GPU-scale schedule).
 defaults:
   - override /data: bsds500

@@ -277,10 +277,12 @@ def _fig7_part(levels: dict[int, dict[str, dict]], provenance: dict) -> list[str
     minutes = [f"×{level}: " + ", ".join(f"{name} {levels[level][name]['row']['seconds'] / 60:.0f}"
                                          for name in FIG7_ROWS if name in levels[level])
                for level in drops]  # fmt: skip
+    sharp = (f"; the sharp images, {levels[1]['sharp']['row']['ODS']:.4f} ODS, do not depend on the level"
+             if "sharp" in levels.get(1, {}) else "")  # fmt: skip
     return [*paper, "",
             "Here: every Table 2 method with the same checkpoints, on the 200 BSDS500 test images made at "
             "each level, kernels on a 257-pixel support (`experiments/fig7_robustness.sh LEVEL`; level 1 is "
-            "Table 2). Scoring minutes per row (the first row of a level also made its test images), "
+            "Table 2" + sharp + "). Scoring minutes per row (the first row of a level also made its test images), "
             + "; ".join(minutes) + ".", "",
             *_provenance_line(provenance, "fig7"),
             *markdown_table(header, rows), "",

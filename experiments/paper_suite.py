@@ -102,8 +102,6 @@ def learning_curves(training: dict[str, dict], path: Path) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.6), dpi=110)
     try:
         for name, run in sorted(training.items()):
-            if name.startswith("stages_n"):
-                continue  # Fig. 4's runs: a different budget
             curve = np.array(run["val_curve_step_psnr_edge_f"])
             if curve.size == 0:
                 continue
@@ -185,27 +183,20 @@ def _table2_part(table2: dict[str, dict], provenance: dict) -> list[str]:
     ]
 
 
-def _table1_part(training: dict, provenance: dict) -> list[str]:
-    table1 = EVAL / "bsds500_table1"
-    text = table1_summary.render(table1, EVAL / "bsds500_calibrated").splitlines()[2:]
+def _table1_training(table1: dict, training: dict[str, dict]) -> dict[str, dict]:
+    """The training records of Table 1's runs (the record file also holds Fig. 4's, on another budget)."""
+    names = {record["row"]["name"] for record in table1.values()}
+    return {name: run for name, run in training.items() if name in names}
+
+
+def _table1_part(table1: dict, training: dict, provenance: dict) -> list[str]:
+    text = table1_summary.text(table1, training).splitlines()[2:]
     lines = [*_provenance_line(provenance, "table1"), *text, ""]
-    if training:
+    if _table1_training(table1, training):
         lines += ["Learning curves of these runs (the in-training check: 8 validation images every 200 steps,",
                   "a fixed-threshold Canny F, not the benchmark):", "",
                   f"![learning curves]({_figure('learning_curves.png')})", ""]  # fmt: skip
     return lines
-
-
-def _table1_spread() -> float | None:
-    """The largest seed standard deviation of ODS in Table 1: the yardstick for a difference between runs."""
-    records = {key: json.loads(path.read_text()) for key, path in
-               table1_summary.run_files(table1_summary.TABLE1, table1_summary.TABLE2).items()}  # fmt: skip
-    spreads = []
-    for loss in table1_summary.LOSSES:
-        values = [record["row"]["ODS"] for (name, _), record in records.items() if name == loss]
-        if len(values) >= 2:
-            spreads.append(float(np.std(values, ddof=1)))
-    return max(spreads) if spreads else None
 
 
 def _fig4_part(stages: dict[int, dict], training: dict, provenance: dict, spread: float | None) -> list[str]:
@@ -243,6 +234,16 @@ def _fig4_part(stages: dict[int, dict], training: dict, provenance: dict, spread
             f"![Fig. 4]({_figure('fig4_stages.png')})", ""]  # fmt: skip
 
 
+def _fig7_ods(levels: dict[int, dict[str, dict]]) -> dict[str, dict[int, float]]:
+    """Method → level → ODS, for the Fig. 7 methods scored at level 1 (the reference of every drop)."""
+    ods = {}
+    for name in FIG7_ROWS:
+        values = {level: rows[name]["row"]["ODS"] for level, rows in levels.items() if name in rows}
+        if 1 in values:
+            ods[name] = values
+    return ods
+
+
 def _fig7_part(levels: dict[int, dict[str, dict]], provenance: dict) -> list[str]:
     paper = ["The paper (its Fig. 7) re-makes its test images with the sensor errors and the exposure × 2 and",
              "× 3 and finds that its method's accuracy \"decreases less as the error level increases\"."]  # fmt: skip
@@ -250,14 +251,10 @@ def _fig7_part(levels: dict[int, dict[str, dict]], provenance: dict) -> list[str
         return [*paper, "", "Not measured yet: `experiments/fig7_robustness.sh LEVEL` for LEVEL 2 and 3 (every Table 2",
                 "method, the same checkpoints, test images made with the delay, the noise and the exposure ×",
                 "LEVEL and a 257-pixel kernel support), then this script.", ""]  # fmt: skip
-    rows, ods = [], {}
+    rows, ods = [], _fig7_ods(levels)
     drops = [level for level in sorted(levels) if level > 1]
-    for name, label in FIG7_ROWS.items():
-        values = {level: rows_[name]["row"]["ODS"] for level, rows_ in levels.items() if name in rows_}
-        if 1 not in values:
-            continue
-        ods[name] = values
-        cells = [label] + [f"{values[level]:.4f}" if level in values else "" for level in sorted(levels)]
+    for name, values in ods.items():
+        cells = [FIG7_ROWS[name]] + [f"{values[level]:.4f}" if level in values else "" for level in sorted(levels)]
         cells += [f"{values[level] - values[1]:+.4f}" if level in values else "" for level in drops]
         rows.append(cells)
     header = ["method"] + [f"ODS ×{level}" for level in sorted(levels)] + [f"drop ×{level}" for level in drops]
@@ -307,8 +304,10 @@ def _fig5_part() -> list[str]:
     return lines
 
 
-def _inputs() -> tuple[dict, dict, dict, dict]:
+def _inputs() -> tuple[dict, dict, dict, dict, dict]:
+    """Every committed row the page reads: Table 2, Table 1, the training records, Fig. 4, Fig. 7."""
     table2 = _rows(EVAL / "bsds500_calibrated")
+    table1 = table1_summary.load_records()
     training = table1_summary.load_training()
     stages = {int(name[len("stages_n") :]): row for name, row in _rows(EVAL / "bsds500_stages").items()
               if name.startswith("stages_n")}  # fmt: skip
@@ -317,12 +316,12 @@ def _inputs() -> tuple[dict, dict, dict, dict]:
         rows = _rows(EVAL / f"bsds500_calibrated_level{level}")
         if rows:
             levels[level] = rows
-    return table2, training, stages, levels
+    return table2, table1, training, stages, levels
 
 
-def render() -> str:
-    """The text of ``docs/paper-suite.md``."""
-    table2, training, stages, levels = _inputs()
+def render(inputs: tuple | None = None) -> str:
+    """The text of ``docs/paper-suite.md`` (``inputs``: what :func:`_inputs` read, read here if not given)."""
+    table2, table1, training, stages, levels = inputs or _inputs()
     provenance = _provenance()
     lines = [
         "# The paper's experiments at CPU scale",
@@ -351,10 +350,10 @@ def render() -> str:
         *([f"![Fig. 6]({_figure('fig6_pr_curves.png')})", ""] if table2 else ["Needs Table 2's rows.", ""]),
         "## Table 1: the loss ablation, with seeds",
         "",
-        *_table1_part(training, provenance),
+        *_table1_part(table1, training, provenance),
         "## Fig. 4: the number of stages",
         "",
-        *_fig4_part(stages, training, provenance, _table1_spread()),
+        *_fig4_part(stages, training, provenance, table1_summary.seed_spread(table1)),
         "## Fig. 7: robustness to sensor error",
         "",
         *_fig7_part(levels, provenance),
@@ -408,8 +407,7 @@ def _suite_verdict(stages: dict[int, dict], levels: dict[int, dict[str, dict]]) 
     if top > 1 and "blurred" in rows:
         above = [FIG7_ROWS[name] for name in FIG7_ROWS if name in rows and name != "blurred"
                  and rows[name]["row"]["ODS"] > rows["blurred"]["row"]["ODS"]]  # fmt: skip
-        drops = {name: rows[name]["row"]["ODS"] - levels[1][name]["row"]["ODS"] for name in FIG7_ROWS
-                 if name in rows and name in levels.get(1, {})}  # fmt: skip
+        drops = {name: values[top] - values[1] for name, values in _fig7_ods(levels).items() if top in values}
         ours = [name for name in ("ours_none_lr3e-4", "ours_all") if name in drops]
         others = [drops[name] for name in drops if name not in ours and name != "blurred"]
         held = bool(ours) and bool(others) and min(drops[name] for name in ours) > max(others)
@@ -429,17 +427,18 @@ def main() -> None:
         rows = list(table1_summary.run_files(table1_summary.TABLE1, table1_summary.TABLE2).values())
         rows += committed(sorted((EVAL / "bsds500_stages").glob("stages_n*.json")))
         table1_summary.collect_logs(args.collect_logs, rows)
-    table2, training, stages, levels = _inputs()
+    inputs = _inputs()
+    table2, table1, training, stages, levels = inputs
     SUITE.mkdir(parents=True, exist_ok=True)
     if table2:
         fig6(table2, SUITE / "fig6_pr_curves.png")
-    if training:
-        learning_curves(training, SUITE / "learning_curves.png")
+    if _table1_training(table1, training):
+        learning_curves(_table1_training(table1, training), SUITE / "learning_curves.png")
     if len(stages) >= 2:
-        fig4(stages, SUITE / "fig4_stages.png", _table1_spread())
+        fig4(stages, SUITE / "fig4_stages.png", table1_summary.seed_spread(table1))
     if len(levels) >= 2:
         fig7(levels, SUITE / "fig7_robustness.png")
-    text = render()
+    text = render(inputs)
     with atomic_path(PAGE) as tmp:
         tmp.write_text(text)
     print(f"wrote {PAGE.relative_to(ROOT)} and the figures in {SUITE.relative_to(ROOT)}")

@@ -72,9 +72,8 @@ def main(argv: list[str] | None = None) -> None:
     intro = ["# Table 1 with seeds (BSDS500 test split)", "",
              f"Built by `python experiments/score_table1_multirun.py {args.multirun}`: every job of that",
              "multirun scored by `imuedge-eval` on the BSDS500 test split. Mean ± std over the seeds."]  # fmt: skip
-    # No Table 2 folder: every seed of every loss is a row of this multirun; its rows are not committed.
-    text = table1_summary.render(results, results / "no_table2", results / "no_training.json", intro,
-                                 committed_only=False)  # fmt: skip
+    # Every seed of every loss is a row of this multirun (no Table 2 rows), and its rows are not committed.
+    text = table1_summary.text(table1_summary.load_records(results, None, committed_only=False), {}, intro)
     with atomic_path(results / "table1.md") as tmp:
         tmp.write_text(text)
     print(text)

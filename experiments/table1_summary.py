@@ -50,18 +50,36 @@ TABLE2_RUNS = {("none", 0): "ours_none_lr3e-4", ("all", 0): "ours_all"}
 METRICS = ("ODS", "OIS", "AP", "PSNR")
 
 
-def run_files(table1: Path, table2: Path, committed_only: bool = True) -> dict[tuple[str, int], Path]:
-    """``(loss, seed)`` → the eval row of that run (the committed rows only, unless ``committed_only`` is off)."""
+def run_files(table1: Path, table2: Path | None, committed_only: bool = True) -> dict[tuple[str, int], Path]:
+    """``(loss, seed)`` → the eval row of that run (the committed rows only, unless ``committed_only`` is off).
+
+    ``table2``: the folder of Table 2's seed-0 rows, or ``None`` when every run is in ``table1``.
+    """
     files = {}
     rows = sorted(table1.glob("t1_*_s*.json"))
     for path in committed(rows) if committed_only else rows:
         loss, seed = path.stem[len("t1_") :].rsplit("_s", 1)
         files[(loss, int(seed))] = path
-    for key, name in TABLE2_RUNS.items():
+    for key, name in TABLE2_RUNS.items() if table2 is not None else ():
         row = table2 / f"{name}.json"
         if key not in files and row.is_file() and committed([row]):
             files[key] = row
     return files
+
+
+def load_records(table1: Path = TABLE1, table2: Path | None = TABLE2, committed_only: bool = True) -> dict:
+    """``(loss, seed)`` → that run's eval row, read (:func:`run_files`)."""
+    return {key: json.loads(path.read_text()) for key, path in run_files(table1, table2, committed_only).items()}
+
+
+def seed_spread(records: dict[tuple[str, int], dict]) -> float | None:
+    """The largest standard deviation of ODS over one loss's seeds (losses with ≥ 2 seeds), or ``None``."""
+    spreads = []
+    for loss in LOSSES:
+        values = [records[key]["row"]["ODS"] for key in sorted(records) if key[0] == loss]
+        if len(values) >= 2:
+            spreads.append(float(np.std(values, ddof=1)))
+    return max(spreads) if spreads else None
 
 
 def load_training(training_file: Path = TRAINING) -> dict[str, dict]:
@@ -119,8 +137,8 @@ def paired_differences(records: dict[tuple[str, int], dict]) -> dict[tuple[str, 
     return differences
 
 
-def paired(records: dict[tuple[str, int], dict]) -> list[str]:
-    differences = paired_differences(records)
+def paired(differences: dict[tuple[str, str], np.ndarray]) -> list[str]:
+    """One line per pair of losses from :func:`paired_differences`."""
     lines = []
     for first, second in PAIRS:
         if (first, second) not in differences:
@@ -135,15 +153,15 @@ def paired(records: dict[tuple[str, int], dict]) -> list[str]:
     return lines
 
 
-def order_verdict(records: dict[tuple[str, int], dict]) -> list[str]:
+def order_verdict(records: dict[tuple[str, int], dict], differences: dict[tuple[str, str], np.ndarray]) -> list[str]:
     """Whether the paper's order none < output < all holds beyond the seed spread and the paired tests."""
     ods = {loss: [records[key]["row"]["ODS"] for key in sorted(records) if key[0] == loss] for loss in LOSSES}
     if any(len(values) < 2 for values in ods.values()):
         return ["The paper's order none < output < all: needs at least 2 seeds of every loss."]
     mean = {loss: float(np.mean(values)) for loss, values in ods.items()}
-    spread = max(float(np.std(values, ddof=1)) for values in ods.values())
+    spread = seed_spread(records)
     order = " < ".join(sorted(mean, key=mean.get))
-    tests = {pair: wilcoxon(d).pvalue for pair, d in paired_differences(records).items()}
+    tests = {pair: wilcoxon(d).pvalue for pair, d in differences.items()}
     ordered = mean["none"] < mean["output"] < mean["all"]
     resolved = ordered and all(mean[a] - mean[b] > 2 * spread and tests[(a, b)] < 0.05 for a, b in PAIRS)
     largest = max(mean.values()) - min(mean.values())
@@ -164,14 +182,17 @@ CPU_INTRO = [
 ]
 
 
-def render(table1: Path = TABLE1, table2: Path = TABLE2, training_file: Path = TRAINING,
-           intro: list[str] | None = None, committed_only: bool = True) -> str:  # fmt: skip
-    """The text of ``table1.md`` from the rows in ``table1`` (and Table 2's seed-0 rows).
+def render(table1: Path = TABLE1, table2: Path | None = TABLE2, training_file: Path = TRAINING) -> str:
+    """The text of ``table1.md`` from the rows in ``table1`` (and Table 2's seed-0 rows)."""
+    return text(load_records(table1, table2), load_training(training_file))
+
+
+def text(records: dict[tuple[str, int], dict], training: dict[str, dict], intro: list[str] | None = None) -> str:
+    """The text of ``table1.md`` for rows already loaded (:func:`load_records`).
 
     ``intro``: the title and paragraph above the table (default: the CPU-scale protocol's).
     """
-    records = {key: json.loads(path.read_text()) for key, path in run_files(table1, table2, committed_only).items()}
-    training = load_training(training_file)
+    differences = paired_differences(records)
     lines = [
         *(CPU_INTRO if intro is None else intro),
         "",
@@ -183,9 +204,9 @@ def render(table1: Path = TABLE1, table2: Path = TABLE2, training_file: Path = T
         "",
         "Paired over the test images (each image's best F, averaged over a loss's seeds):",
         "",
-        *paired(records),
+        *paired(differences),
         "",
-        *order_verdict(records),
+        *order_verdict(records, differences),
     ]
     return "\n".join(lines) + "\n"
 

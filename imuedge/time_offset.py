@@ -31,7 +31,6 @@ import torch
 from torch.nn import functional as F
 
 from imuedge._checks import check_image, check_int
-from imuedge.deconv.fft import kernel_to_otf
 from imuedge.imu.io import FrameTimes, IMULog, check_coverage, exposure_window
 from imuedge.rolling import RotationTrack, tile_centres, tile_kernels
 
@@ -80,8 +79,9 @@ def spectra_consistency(spectra: TileSpectra, kernels: torch.Tensor, eps: float 
     """:func:`blur_consistency` of tiles whose spectra are already computed."""
     if kernels.shape[-1] > spectra.size:
         raise ValueError(f"kernels ({kernels.shape[-1]} px) must not be larger than the tiles ({spectra.size} px)")
-    otf = kernel_to_otf(kernels.to(torch.float64), (spectra.size, spectra.size))
-    log_k = (otf.abs().square() + eps).log().flatten(1)
+    # |K|² does not depend on where the kernel sits on the grid: no centring roll needed.
+    power = torch.fft.rfft2(kernels.to(torch.float64), s=(spectra.size, spectra.size)).abs().square()
+    log_k = (power + eps).log().flatten(1)
     a, b = spectra.whitened, _ring_whiten(log_k, spectra.rings, spectra.mask)
     return F.cosine_similarity(a - a.mean(1, keepdim=True), b - b.mean(1, keepdim=True), dim=1)
 
@@ -119,15 +119,20 @@ class OffsetEstimate:
         return dataclasses.asdict(self)
 
 
-def _tiles_of(image: torch.Tensor, centres: torch.Tensor, size: int) -> torch.Tensor:
-    # Square crops of side `size` around each centre, shifted inside the frame.
+def square_tiles(image: torch.Tensor, centres: torch.Tensor, size: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Square crops of side ``size`` around each centre ``(..., 2)`` (x, y), shifted inside the frame.
+
+    Returns the tiles ``(N, C, size, size)`` of ``image (1, C, H, W)`` and the pixel centres
+    ``(N, 2)`` they actually have (a tile moved inside the frame has its own centre).
+    """
     height, width = image.shape[-2:]
-    crops = []
+    crops, actual = [], []
     for x, y in centres.reshape(-1, 2).tolist():
         top = int(min(max(round(y) - size // 2, 0), height - size))
         left = int(min(max(round(x) - size // 2, 0), width - size))
         crops.append(image[..., top : top + size, left : left + size])
-    return torch.cat(crops, dim=0)
+        actual.append((left + (size - 1) / 2, top + (size - 1) / 2))
+    return torch.cat(crops, dim=0), torch.tensor(actual, dtype=torch.float64)
 
 
 def _frame_scores(
@@ -230,7 +235,7 @@ def estimate_time_offset(
         )
     # The tiles' spectra do not depend on the offset: once per frame for the whole search.
     sizes = [tuple(image.shape[-2:]) for image in usable]
-    spectra = [tile_spectra(_tiles_of(image, tile_centres(*size, *grid), tile_size)) for image, size in
+    spectra = [tile_spectra(square_tiles(image, tile_centres(*size, *grid), tile_size)[0]) for image, size in
                zip(usable, sizes, strict=True)]  # fmt: skip
     common = (spectra, sizes, log, frames, kept, intrinsics)
     coarse = np.arange(low, high + 1e-12, step)

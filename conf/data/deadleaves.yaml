@@ -20,4 +20,5 @@ cache_dir: null
 prefill_cache: false
 crop_size: null          # training split: a random crop of this size after blurring (e.g. 128)
 recenter_kernel: false   # training split: move the estimated kernel's centroid onto the true one's
-kernel_source: estimated  # the network's kernel: estimated (erroneous IMU) | exact (oracle)
+kernel_source: estimated  # the network's kernel: estimated (erroneous IMU) | recovered (delay found in the image) | oracles: mean_delay, oracle_delay, exact
+delay_estimator: {}       # kernel_source=recovered: options of imuedge.delay.estimate_delay, e.g. {criterion: likelihood}

@@ -7,7 +7,11 @@ the same on every run, in every DataLoader worker and in any order. Steps per it
 2. an IMU draw (:func:`imuedge.imu.simulate_trace`): exact and measured traces;
 3. ``blurred = homography_blur(sharp, H_exact) + N(0, noise_std²)``, clipped to [0, 1];
 4. ``kernel_true`` from the exact trace and ``kernel`` (the estimate the network gets) from the
-   measured one, both for the image centre.
+   measured one, both for the image centre;
+5. the measured log continued around the exposure (:func:`imuedge.imu.extend_measured_log`,
+   from a fifth stream), so that a delay search can read it: with ``kernel_source="recovered"``
+   the kernel comes from the delay that :func:`imuedge.delay.estimate_delay` finds in the
+   blurred image (the whole image, before any crop) instead of the measured exposure window.
 
 A draw whose kernel leaves the ``kernel_size`` support is redrawn from the same stream (the
 count is in ``redraws``), so the distribution is that of the simulator conditioned on fitting.
@@ -30,6 +34,7 @@ import hashlib
 import json
 from collections.abc import Mapping
 from pathlib import Path
+from types import SimpleNamespace
 
 import cv2
 import numpy as np
@@ -44,15 +49,16 @@ from imuedge.data.deadleaves import dead_leaves
 from imuedge.data.patches import LONG_SIDE, PATCH, PATCHES_PER_IMAGE, SHORT_SIDE, patch_location
 from imuedge.geometry import imu_to_homographies, pinhole_intrinsics
 from imuedge.imu.presets import load_preset
-from imuedge.imu.simulator import IMUConfig, simulate_trace
+from imuedge.imu.simulator import IMUConfig, delay_search_radius, extend_measured_log, simulate_trace
 from imuedge.io import atomic_path
 from imuedge.kernels import kernel_centroid, kernel_from_homographies
 
 SOURCES = ("bsds500", "deadleaves")
-KERNEL_SOURCES = ("estimated", "exact")  # not "true": Hydra would read it as a boolean
+# Not "true": Hydra would read it as a boolean. mean_delay and oracle_delay are labelled oracles.
+KERNEL_SOURCES = ("estimated", "recovered", "mean_delay", "oracle_delay", "exact")
 _SPLIT_CODES = {"train": 0, "val": 1, "test": 2}
 DEADLEAVES_LENGTHS = {"train": 4096, "val": 32, "test": 64}
-CACHE_VERSION = 1  # bump when the generation of an item changes
+CACHE_VERSION = 2  # bump when the generation of an item changes (2: the measured log)
 
 
 def _as_imu_config(imu: IMUConfig | Mapping | str) -> IMUConfig:
@@ -104,12 +110,22 @@ class SyntheticBlurDataset(Dataset):
             kernel's (module docstring).
         kernel_source: which kernel ``kernel`` (the network's input) holds on every split:
             ``"estimated"`` (from the erroneous IMU trace, the real task) or ``"exact"`` (the true
-            kernel: an oracle, the upper bound of a method without kernel error).
+            kernel: an oracle, the upper bound of a method without kernel error) or
+            ``"recovered"`` (the measured log at the delay recovered from the blurred image); two
+            oracles of the delay alone: ``"mean_delay"`` (the measured log at the delay
+            distribution's mean, a calibrated mean offset) and ``"oracle_delay"`` (at the true
+            delay: only the sensor noise is left). The blurred images are the same for all five.
+        delay_estimator: options of :func:`imuedge.delay.estimate_delay` for
+            ``kernel_source="recovered"`` (default ``search`` ``±delay_search_radius``, the
+            widest delay the simulator draws, symmetric about zero).
 
     Items (dicts of tensors unless said): ``sharp``, ``blurred`` ``(C, H, W)``; ``kernel``,
     ``kernel_true`` ``(1, k, k)``; ``edges`` ``(1, H, W)`` in [0, 1]; the exact and measured
     traces ``timestamps (T,)`` float64, ``gyro``, ``accel``, ``gyro_measured``, ``accel_measured``
-    ``(T, 3)``, ``exposure``, ``exposure_measured`` ``(2,)`` float64, ``delay``, ``intrinsics
+    ``(T, 3)``, ``exposure``, ``exposure_measured`` ``(2,)`` float64, ``delay``; the measured log
+    around them ``log_timestamps (L,)`` float64, ``log_gyro``, ``log_accel (L, 3)``; with
+    ``kernel_source="recovered"`` also ``delay_recovered``, ``delay_interval (2,)`` float64 and
+    ``delay_observable`` (bool tensor); ``intrinsics
     (3, 3)``, ``depth``, ``noise_std``; and ``index``, ``redraws``, ``crop`` (row, col of a
     training patch, else 0, 0), ``transposed`` (portrait image turned), ``image_id`` (str).
     BSDS500 validation and test items are whole images in their own orientation (481 × 321 or
@@ -136,6 +152,7 @@ class SyntheticBlurDataset(Dataset):
         crop_size: int | None = None,
         recenter_kernel: bool = False,
         kernel_source: str = "estimated",
+        delay_estimator: Mapping | None = None,
     ):
         check_choice("source", source, SOURCES)
         check_choice("kernel_source", kernel_source, KERNEL_SOURCES)
@@ -164,6 +181,20 @@ class SyntheticBlurDataset(Dataset):
         self.crop_size = None if crop_size is None or split != "train" else int(crop_size)
         self.recenter_kernel = bool(recenter_kernel) and split == "train"
         self.kernel_source = kernel_source
+        radius = delay_search_radius(self.imu, self.error_level)
+        self.delay_estimator = {"search": (-radius, radius), **dict(delay_estimator or {})}
+        if "search" in self.delay_estimator:
+            self.delay_estimator["search"] = tuple(float(v) for v in self.delay_estimator["search"])
+        if kernel_source == "recovered":
+            from imuedge.delay import estimate_delay_options
+
+            estimate_delay_options(self.delay_estimator)  # unknown or bad options fail here, not per item
+            low, high = self.delay_estimator["search"]
+            if low < -radius - 1e-12 or high > radius + 1e-12:
+                raise ValueError(
+                    f"delay_estimator.search {self.delay_estimator['search']} must lie within ±{radius:.4f} s, "
+                    "the delays the simulated IMU log covers at this imu preset and error_level"
+                )
         if source == "bsds500":
             self.root = bsds.resolve_root(root)
             self.ids = bsds.list_ids(self.root, split)
@@ -197,6 +228,7 @@ class SyntheticBlurDataset(Dataset):
             "crop_size": self.crop_size,
             "recenter_kernel": self.recenter_kernel,
             "kernel_source": self.kernel_source,
+            "delay_estimator": self.delay_estimator if self.kernel_source == "recovered" else None,
         }
 
     def config_hash(self) -> str:
@@ -272,9 +304,10 @@ class SyntheticBlurDataset(Dataset):
 
     def generate(self, index: int) -> dict:
         """Make item ``index`` from scratch (no cache)."""
-        streams = np.random.SeedSequence([self.seed, _SPLIT_CODES[self.split], index]).spawn(4)
-        # Independent streams: scene, motion, image noise, crop (the first three as before crops existed).
-        scene_seed, motion_seed, noise_seed, crop_seed = streams
+        streams = np.random.SeedSequence([self.seed, _SPLIT_CODES[self.split], index]).spawn(5)
+        # Independent streams: scene, motion, image noise, crop, log (each added later than the one before
+        # it; spawned children do not depend on how many are spawned, so earlier items stay as they were).
+        scene_seed, motion_seed, noise_seed, crop_seed, log_seed = streams
         rgb, target, info = self._scene(index, np.random.default_rng(scene_seed))
         height, width = target.shape
         image = rgb if self.channels == 3 else cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)[..., None]
@@ -307,6 +340,13 @@ class SyntheticBlurDataset(Dataset):
         blurred = homography_blur(sharp[None], homographies)[0]
         noise = np.random.default_rng(noise_seed).standard_normal(blurred.shape).astype(np.float32) * self.noise_std
         blurred = (blurred + torch.from_numpy(noise)).clamp(0, 1)
+        log = extend_measured_log(trace, self.imu, np.random.default_rng(log_seed), self.error_level)
+        recovered = None
+        if self.kernel_source == "recovered":
+            recovered = self._recover(blurred, log, trace, intrinsics, centre)
+        elif self.kernel_source in ("mean_delay", "oracle_delay"):
+            known = self.error_level * self.imu.delay_mean if self.kernel_source == "mean_delay" else trace["delay"]
+            kernel = self._kernel_at_delay(log, trace, intrinsics, centre, float(known))
         if window is not None:
             sharp, blurred = sharp[:, window[0], window[1]], blurred[:, window[0], window[1]]
             target = np.ascontiguousarray(target[window])
@@ -314,7 +354,9 @@ class SyntheticBlurDataset(Dataset):
             info["crop"] = (row + window[0].start, col + window[1].start)
         if self.kernel_source == "exact":
             kernel = kernel_true.clone()
-        elif self.recenter_kernel:
+        elif recovered is not None:
+            kernel = recovered.kernel[0].float()
+        if self.kernel_source != "exact" and self.recenter_kernel:
             kernel = recenter_kernel(kernel, kernel_true)
         item = {
             "sharp": sharp,
@@ -335,7 +377,58 @@ class SyntheticBlurDataset(Dataset):
             item[name] = torch.from_numpy(np.asarray(trace[name], dtype=np.float64))
         for name in ("gyro", "accel", "gyro_measured", "accel_measured", "principal_shift"):
             item[name] = torch.from_numpy(trace[name]).float()
+        item["log_timestamps"] = torch.from_numpy(log["log_timestamps"])
+        item["log_gyro"] = torch.from_numpy(log["log_gyro"]).float()
+        item["log_accel"] = torch.from_numpy(log["log_accel"]).float()
+        if recovered is not None:
+            item["delay_recovered"] = torch.tensor(recovered.delay, dtype=torch.float64)
+            item["delay_interval"] = torch.tensor(recovered.interval, dtype=torch.float64)
+            item["delay_observable"] = torch.tensor(recovered.observable)
         return item
+
+    def _kernel_at_delay(self, log: dict, trace: dict, intrinsics: torch.Tensor, centre: torch.Tensor, delay: float):
+        """The measured log's kernel of ``centre`` over ``exposure_measured - delay``, ``(1, k, k)``."""
+        from imuedge.delay import delay_kernels
+
+        kernels, fits = delay_kernels(
+            torch.from_numpy(log["log_timestamps"]),
+            torch.from_numpy(log["log_gyro"]).float(),
+            torch.from_numpy(log["log_accel"]).float(),
+            intrinsics[0],
+            torch.from_numpy(trace["exposure_measured"]),
+            torch.tensor([delay], dtype=torch.float64),
+            centre.double(),
+            self.kernel_size,
+            depth=self.imu.depth,
+            num_poses=self.num_poses,
+        )
+        if not bool(fits.all()):
+            raise ValueError(f"the kernel at delay {delay:.4f} s leaves kernel_size={self.kernel_size}; raise it")
+        return kernels[0].float()
+
+    def _recover(self, blurred: torch.Tensor, log: dict, trace: dict, intrinsics: torch.Tensor, centre: torch.Tensor):
+        """:func:`imuedge.delay.estimate_delay` on the whole blurred image, its kernel at ``centre``."""
+        from imuedge.delay import estimate_delay
+
+        grey = blurred if blurred.shape[0] == 1 else blurred.mean(0, keepdim=True)
+        try:
+            return estimate_delay(
+                grey[None],
+                torch.from_numpy(log["log_timestamps"]),
+                torch.from_numpy(log["log_gyro"]).float(),
+                torch.from_numpy(log["log_accel"]).float(),
+                intrinsics[0],
+                torch.from_numpy(trace["exposure_measured"]),
+                depth=self.imu.depth,
+                kernel_size=self.kernel_size,
+                num_poses=self.num_poses,
+                center=centre[0].double(),
+                **self.delay_estimator,
+            )
+        except ValueError:  # no candidate's kernel fits the support: keep the measured window, unobservable
+            kernel = self._kernel_at_delay(log, trace, intrinsics, centre, 0.0)
+            search = self.delay_estimator["search"]
+            return SimpleNamespace(kernel=kernel[None], delay=0.0, interval=search, observable=False)
 
     # ----------------------------------------------------------------------------- cache
     def _prepare_cache(self, cache_dir: str | Path) -> Path:

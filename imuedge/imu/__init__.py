@@ -10,7 +10,13 @@ from imuedge._lazy import lazy_exports
 
 _EXPORTS = {
     "imuedge.imu.presets": ["load_preset", "preset_names"],
-    "imuedge.imu.simulator": ["IMUConfig", "simulate_trace", "trace_length"],
+    "imuedge.imu.simulator": [
+        "IMUConfig",
+        "delay_search_radius",
+        "extend_measured_log",
+        "simulate_trace",
+        "trace_length",
+    ],
     "imuedge.imu.traces": ["constant_motion_trace"],
 }
 __getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

@@ -5,6 +5,11 @@ estimated kernel): the same samples plus white noise, and an exposure window shi
 clock delay between camera and IMU. ``error_level`` k multiplies the delay (mean and std) and
 the noise by k and scales the exposure range by k, as in the paper's ×2/×3 robustness test.
 
+A real gyro log runs on before and after the exposure. :func:`extend_measured_log` continues a
+draw's measured trace by :func:`delay_search_radius` on both sides (from a random stream of its
+own, so the draw itself, the blur and the estimated kernel do not change): the log that a delay
+search (:mod:`imuedge.delay`) reads for any candidate delay.
+
 Motion processes per axis, each with the configured standard deviation:
 
 * ``"white"``: every 200 Hz sample drawn independently (the paper and the generator it follows);
@@ -97,6 +102,67 @@ def trace_length(config: IMUConfig, error_level: float) -> int:
     """Number of samples in every trace of this scenario (fixed, so traces batch)."""
     span = error_level * config.exposure[1] + 2 * trace_margin(config, error_level)
     return math.ceil(span * config.rate_hz) + 1
+
+
+def delay_search_radius(config: IMUConfig, error_level: float) -> float:
+    """Half-width ``S`` of the delay search ``[-S, S]`` that covers every delay the simulator draws.
+
+    ``S = k (|delay_mean| + 4 delay_std)``, the bound the drawn delay is clipped to (less a sample):
+    symmetric about zero, so a search over it does not start from the mean delay.
+    """
+    return error_level * (abs(config.delay_mean) + 4 * config.delay_std) + 1 / config.rate_hz
+
+
+def _continue_motion(
+    process: str, edge: np.ndarray, std: np.ndarray, count: int, dt: float, tau: float, rng: np.random.Generator
+) -> np.ndarray:
+    # `count` further samples of a stationary process, going on from the sample `edge` (white noise
+    # and a held rate need no history; the Ornstein–Uhlenbeck process is time-reversible, so the
+    # same recursion continues it backwards in time as well as forwards).
+    if process == "white":
+        return rng.standard_normal((count, 3)) * std
+    if process == "hold":
+        return np.repeat(edge[None], count, axis=0)
+    decay = math.exp(-dt / tau)
+    values = np.empty((count, 3))
+    previous = np.divide(edge, std, out=np.zeros(3), where=std > 0)
+    for n in range(count):
+        previous = decay * previous + rng.standard_normal(3) * math.sqrt(1 - decay**2)
+        values[n] = previous
+    return values * std
+
+
+def extend_measured_log(
+    trace: dict[str, np.ndarray], config: IMUConfig, rng: np.random.Generator, error_level: float = 1.0
+) -> dict[str, np.ndarray]:
+    """The measured IMU log of a draw, continued so that any delay in the search range is covered.
+
+    The draw's measured samples are kept as they are; before and after them the motion process
+    goes on (new draws from ``rng``, with the same sensor noise), for
+    :func:`delay_search_radius` + two samples on each side. So ``exposure_measured - d`` lies
+    inside the log for every ``|d| <= delay_search_radius`` (it is ``exposure + delay - d``).
+
+    Returns:
+        ``log_timestamps (L,)``, ``log_gyro``, ``log_accel (L, 3)`` (float64): the measured trace
+        with ``extra`` samples before and after it, ``extra = ceil(S · rate) + 2``.
+    """
+    dt = 1 / config.rate_hz
+    extra = math.ceil(delay_search_radius(config, error_level) * config.rate_hz) + 2
+    noise = config.noise_ratio * error_level
+    times = trace["timestamps"]
+    log_times = np.concatenate(
+        (times[0] - dt * np.arange(extra, 0, -1), times, times[-1] + dt * np.arange(1, extra + 1))
+    )
+    out = {"log_timestamps": log_times}
+    for name in ("gyro", "accel"):
+        std = np.asarray(getattr(config, f"{name}_std"), dtype=np.float64)
+        exact = trace[name]
+        before = _continue_motion(config.process, exact[0], std, extra, dt, config.correlation_time, rng)[::-1]
+        after = _continue_motion(config.process, exact[-1], std, extra, dt, config.correlation_time, rng)
+        before = before + rng.standard_normal((extra, 3)) * std * noise
+        after = after + rng.standard_normal((extra, 3)) * std * noise
+        out[f"log_{name}"] = np.concatenate((before, trace[f"{name}_measured"], after))
+    return out
 
 
 def _motion(process: str, std: np.ndarray, count: int, dt: float, tau: float, rng: np.random.Generator):

@@ -162,15 +162,15 @@ def _frame_scores(
 def parabola_peak(offsets: np.ndarray, scores: np.ndarray) -> float:
     """The vertex of the parabola through the best score and its two neighbours (evenly spaced ``offsets``).
 
-    The best grid point itself when it lies on the edge of the grid or the three points do not
-    bend down.
+    The best grid point itself when it lies on the edge of the grid, a neighbour's score is not
+    finite, or the three points do not bend down.
     """
     best = int(np.argmax(scores))
     if best == 0 or best == len(scores) - 1:
         return float(offsets[best])
     x, y = offsets[best - 1 : best + 2], scores[best - 1 : best + 2]
     denominator = y[0] - 2 * y[1] + y[2]
-    if denominator >= 0:
+    if not np.isfinite(y).all() or denominator >= 0:  # a neighbour that was not scored (-inf) bends nothing
         return float(x[1])
     step = x[1] - x[0]
     return float(x[1] + 0.5 * step * (y[0] - y[2]) / denominator)

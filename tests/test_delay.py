@@ -288,3 +288,12 @@ def test_every_method_trains_with_recovered_kernels(tmp_path, model):
     assert cfg.data.kernel_source == "recovered"
     result = train(cfg)
     assert torch.isfinite(torch.tensor(result["test"]["test/loss"]))
+
+
+def test_the_parabola_vertex_ignores_a_neighbour_that_was_not_scored():
+    from imuedge.time_offset import parabola_peak
+
+    offsets = np.array([0.0, 1.0, 2.0, 3.0])
+    assert parabola_peak(offsets, np.array([0.0, -np.inf, 2.0, 1.0])) == 2.0
+    assert parabola_peak(offsets, np.array([0.0, 1.0, 2.0, 1.0])) == 2.0
+    assert parabola_peak(offsets, np.array([0.0, 1.5, 2.0, 1.0])) == pytest.approx(2.0 + 0.5 * 0.5 / -1.5)

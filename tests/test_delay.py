@@ -297,3 +297,23 @@ def test_the_parabola_vertex_ignores_a_neighbour_that_was_not_scored():
     assert parabola_peak(offsets, np.array([0.0, -np.inf, 2.0, 1.0])) == 2.0
     assert parabola_peak(offsets, np.array([0.0, 1.0, 2.0, 1.0])) == 2.0
     assert parabola_peak(offsets, np.array([0.0, 1.5, 2.0, 1.0])) == pytest.approx(2.0 + 0.5 * 0.5 / -1.5)
+
+
+# Made by the data set before the measured log existed (commit ae6be83): per item, the sum and the
+# sum of squares of the blurred image, and the sums of squares of the estimated and the true kernel.
+_BEFORE_THE_LOG = {
+    "train": [(7611.3541, 3628.8942, 0.0357639, 0.03776651), (6057.2268, 2930.6936, 0.06601169, 0.04713106),
+              (11325.3126, 8108.6972, 0.02044416, 0.02036848)],
+    "test": [(4065.3554, 1076.6014, 0.0181111, 0.01682776), (9420.1037, 5502.8177, 0.01549056, 0.01504398),
+             (12727.4835, 10150.666, 0.04681585, 0.03590502)],
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("split", ["train", "test"])
+def test_the_measured_log_changes_no_blurred_image_and_no_estimated_kernel(split):
+    dataset = SyntheticBlurDataset(source="deadleaves", split=split, imu="handshake", kernel_size=129)
+    for index, expected in enumerate(_BEFORE_THE_LOG[split]):
+        item = dataset[index]
+        blurred, kernel, true = (item[k].double() for k in ("blurred", "kernel", "kernel_true"))
+        got = (blurred.sum(), blurred.square().sum(), kernel.square().sum(), true.square().sum())
+        assert [float(v) for v in got] == pytest.approx(expected, rel=1e-6)

@@ -21,6 +21,7 @@ nav:
   - Evaluation and benchmark: evaluation.md
   - Competing methods: competitors.md
   - Results: results.md
+  - The camera–IMU delay: delay.md
   - The paper's experiments: paper-suite.md
   - Real photos: real-photos.md
   - Performance: performance.md

@@ -49,7 +49,7 @@ def _kernel_at(item: dict, delay: float, kernel_size: int, depth: float) -> torc
     return kernels[0] if bool(fits.all()) else torch.zeros_like(item["kernel_true"])
 
 
-def measure_item(dataset: SyntheticBlurDataset, index: int, variants: list[str]) -> dict:
+def measure_item(dataset: SyntheticBlurDataset, index: int, variants: list[str], tile_size: int = 192) -> dict:
     item = dataset[index]
     truth = float(item["delay"])
     depth = float(item["depth"])
@@ -64,7 +64,7 @@ def measure_item(dataset: SyntheticBlurDataset, index: int, variants: list[str])
         estimate = estimate_delay(
             item["blurred"][None], item["log_timestamps"], item["log_gyro"], item["log_accel"], item["intrinsics"],
             item["exposure_measured"], search=dataset.delay_estimator["search"], depth=depth,
-            criterion=criterion, refine=refine, kernel_size=dataset.kernel_size,
+            criterion=criterion, refine=refine, kernel_size=dataset.kernel_size, tile_size=tile_size,
         )  # fmt: skip
         seconds = time.perf_counter() - start
         record["rows"][variant] = {
@@ -110,6 +110,7 @@ def main() -> None:
     parser.add_argument("--level", type=float, default=1.0)
     parser.add_argument("--kernel-size", type=int, default=129)
     parser.add_argument("--variants", default=",".join(VARIANTS))
+    parser.add_argument("--tile-size", type=int, default=192, help="scored tile side (kernels up to one less)")
     parser.add_argument("--out", default="experiments/results/delay")
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -122,7 +123,7 @@ def main() -> None:
     )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    stem = f"{args.split}_level{args.level:g}"
+    stem = f"{args.split}_level{args.level:g}" + ("" if args.limit >= len(dataset) else f"_{args.limit}")
     lines = out / f"{stem}.jsonl"
     records = [json.loads(line) for line in lines.read_text().splitlines()] if lines.is_file() else []
     records = [r for r in records if set(variants) <= set(r["rows"])]
@@ -132,7 +133,7 @@ def main() -> None:
     for index in range(count):
         if index in done:
             continue
-        record = measure_item(dataset, index, variants)
+        record = measure_item(dataset, index, variants, args.tile_size)
         records.append(record)
         with lines.open("a") as handle:  # one complete line per image: a stopped run resumes here
             handle.write(json.dumps(record) + "\n")
@@ -144,7 +145,8 @@ def main() -> None:
         "command": "python experiments/delay_estimators.py " + " ".join(
             f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items()),
         "data": {"source": "bsds500", "split": args.split, "imu": "handshake", "error_level": args.level,
-                 "kernel_size": args.kernel_size, "search": [round(v, 4) for v in dataset.delay_estimator["search"]]},
+                 "kernel_size": args.kernel_size, "tile_size": args.tile_size,
+                 "search": [round(v, 4) for v in dataset.delay_estimator["search"]]},
         "seconds_this_run": round(time.perf_counter() - start, 1),
         "torch_threads": 1,
     }  # fmt: skip

@@ -204,17 +204,51 @@ def _scores(tiles: _Tiles, kernels: torch.Tensor, criterion: str) -> torch.Tenso
     return _whittle(tiles, kernels)
 
 
-def _interval(delays: np.ndarray, tile_scores: np.ndarray, valid: np.ndarray, z: float) -> tuple[int, int, int]:
-    # Best candidate and the first/last candidate index as good as it (module docstring).
-    mean = np.where(valid, tile_scores.mean(0), -np.inf)
+@dataclasses.dataclass(frozen=True)
+class CurveReading:
+    """What a score curve over a grid of candidates says (see :func:`read_score_curve`).
+
+    ``best``, ``first`` and ``last`` are candidate indices: the best one and the outermost ones
+    as good as it; ``reason`` is "" when the optimum is observable.
+    """
+
+    best: int
+    first: int
+    last: int
+    reason: str
+
+    @property
+    def observable(self) -> bool:
+        return not self.reason
+
+
+def read_score_curve(
+    tile_scores: np.ndarray, valid: np.ndarray, z: float = 2.0, max_interval: float = 0.5
+) -> CurveReading:
+    """The best candidate of per-tile scores ``(tiles, D)`` and whether it is observable (module docstring).
+
+    A candidate is as good as the best when the mean over tiles of ``score(best) − score(d)`` is
+    within ``z`` standard errors of that paired difference. The optimum is not observable when
+    those candidates reach the first or last ``valid`` one (a flat curve or an edge peak) or span
+    more than ``max_interval`` of the grid. Shared by every search over a grid of candidates (the
+    delay here; the real-photo time offset can read its curve the same way).
+    """
+    scores = np.where(valid, tile_scores, 0.0)
+    mean = np.where(valid, scores.mean(0), -np.inf)
     best = int(np.argmax(mean))
-    difference = tile_scores[:, best : best + 1] - tile_scores  # (C, D)
-    tiles = tile_scores.shape[0]
-    standard_error = difference.std(0, ddof=1) / math.sqrt(tiles) if tiles > 1 else np.zeros(len(delays))
-    scale = max(float(np.abs(tile_scores[:, valid]).max()), 1e-12)
-    alike = valid & (difference.mean(0) <= z * standard_error + 1e-9 * scale)
-    members = np.flatnonzero(alike)
-    return best, int(members.min()), int(members.max())
+    difference = scores[:, best : best + 1] - scores  # (C, D)
+    tiles = scores.shape[0]
+    standard_error = difference.std(0, ddof=1) / math.sqrt(tiles) if tiles > 1 else np.zeros(scores.shape[1])
+    scale = max(float(np.abs(scores[:, valid]).max()), 1e-12)
+    members = np.flatnonzero(valid & (difference.mean(0) <= z * standard_error + 1e-9 * scale))
+    first, last = int(members.min()), int(members.max())
+    valid_index = np.flatnonzero(valid)
+    reason = ""
+    if first <= valid_index[0] or last >= valid_index[-1]:
+        reason = "the candidates as good as the best reach an end of the search (flat curve or edge peak)"
+    elif last - first > max_interval * (len(valid) - 1):
+        reason = f"the candidates as good as the best span more than {max_interval:.0%} of the search"
+    return CurveReading(best, first, last, reason)
 
 
 def _check_search(search: tuple[float, float], step: float) -> None:
@@ -295,15 +329,9 @@ def estimate_delay(
     if not bool(fits.any()):
         raise ValueError(f"no candidate delay in {tuple(search)} s gives a kernel inside kernel_size={score_size}")
     valid = fits.numpy()
-    scores_np = np.where(valid, tile_scores.numpy(), 0.0)
-    best, first, last = _interval(delays.numpy(), scores_np, valid, z)
+    reading = read_score_curve(tile_scores.numpy(), valid, z, max_interval)
+    best, first, last = reading.best, reading.first, reading.last
     grid_delay = float(delays[best])
-    valid_index = np.flatnonzero(valid)
-    reason = ""
-    if first <= valid_index[0] or last >= valid_index[-1]:
-        reason = "the candidates as good as the best reach an end of the search (flat curve or edge peak)"
-    elif float(delays[last] - delays[first]) > max_interval * (high - low):
-        reason = f"the candidates as good as the best span more than {max_interval:.0%} of the search"
     delay = grid_delay
     if refine == "grid" and 0 < best < len(delays) - 1:
         fine = torch.linspace(grid_delay - step, grid_delay + step, 11, dtype=torch.float64)
@@ -325,12 +353,12 @@ def estimate_delay(
     return DelayEstimate(
         delay=float(delay),
         delays=delays,
-        curve=torch.from_numpy(np.where(valid, scores_np.mean(0), -np.inf)),
+        curve=torch.where(fits, tile_scores.mean(0), _INVALID),
         tile_scores=tile_scores,
         # The grid resolves no finer than its step: half a step beyond the outermost candidates.
         interval=(min(float(delays[first]) - step / 2, delay), max(float(delays[last]) + step / 2, delay)),
-        observable=not reason,
-        reason=reason,
+        observable=reading.observable,
+        reason=reading.reason,
         kernel=kernel.to(gyro.dtype),
         grid_delay=grid_delay,
     )

@@ -32,6 +32,7 @@ import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+import delay_summary  # noqa: E402
 import table1_summary  # noqa: E402  (the experiments folder is not a package)
 import table2_summary  # noqa: E402
 from result_files import committed  # noqa: E402
@@ -179,6 +180,25 @@ def _table2_part(table2: dict[str, dict], provenance: dict) -> list[str]:
         "",
         *_provenance_line(provenance, "table2"),
         *body,
+        "",
+    ]
+
+
+def _recovered_part() -> list[str]:
+    # Issue 22: the same test images, with the kernel each row's information allows.
+    records = delay_summary.load()
+    if ("bsds500_calibrated", "sharp") not in records:
+        return ["Needs Table 2's rows.", ""]
+    return [
+        "The paper's error model delays the measured IMU window by t_d ~ N(30, 10²) ms; the table above",
+        "hands every non-blind method that window's kernel. `imuedge.delay.estimate_delay` recovers the",
+        "delay from each blurred image ([the camera–IMU delay](delay.md)); the rows below use it, beside",
+        "labelled oracles. Built by `python experiments/delay_summary.py`; the estimated-kernel rows are the",
+        "table above.",
+        "",
+        *delay_summary.table(records),
+        "",
+        *delay_summary.verdicts(records),
         "",
     ]
 
@@ -345,6 +365,9 @@ def render(inputs: tuple | None = None) -> str:
         "## Table 2: every method (BSDS500 test split)",
         "",
         *_table2_part(table2, provenance),
+        "## Table 2 with the delay recovered from the image",
+        "",
+        *_recovered_part(),
         "## Fig. 6: precision–recall curves of Table 2",
         "",
         *([f"![Fig. 6]({_figure('fig6_pr_curves.png')})", ""] if table2 else ["Needs Table 2's rows.", ""]),

@@ -66,7 +66,7 @@ class DelayEstimate:
         interval: ``(low, high)`` span of the candidates as good as the best (module docstring).
         observable: False when the interval reaches an end of the search or is too wide.
         reason: why it is not observable ("" when it is).
-        kernel: ``(1, 1, k, k)`` kernel of ``center`` at ``delay``.
+        kernel: ``(1, 1, k, k)`` kernel of ``center`` at ``delay`` (:func:`delay_kernel`).
         grid_delay: the best coarse candidate (before refinement).
     """
 
@@ -135,6 +135,42 @@ def delay_kernels(
     if bool(rows.any()):
         kernels = kernels.index_put((rows,), kernel_from_homographies(repeated[rows], where[rows], kernel_size))
     return kernels.view(count, tiles, kernel_size, kernel_size), fits
+
+
+def delay_kernel(
+    timestamps: torch.Tensor,
+    gyro: torch.Tensor,
+    accel: torch.Tensor,
+    intrinsics: torch.Tensor,
+    exposure: torch.Tensor,
+    delay: float,
+    center: torch.Tensor,
+    kernel_size: int,
+    depth: float = 1.0,
+    num_poses: int = 30,
+    margin: int = 32,
+) -> torch.Tensor:
+    """The kernel ``(1, 1, k, k)`` of pixel ``center (2,)`` at one delay, for a fixed support.
+
+    Rendered on a support ``2 · margin`` px wider and cropped to ``kernel_size`` (renormalised):
+    a kernel whose trajectory just leaves the support loses its outermost mass instead of failing
+    (sensor noise can carry the measured trajectory a few pixels past the true one's). One that
+    leaves even the wider support raises ``ValueError``.
+    """
+    wide = kernel_size + 2 * margin
+    kernels, fits = delay_kernels(
+        timestamps, gyro, accel, intrinsics, exposure, torch.tensor([float(delay)], dtype=torch.float64),
+        center.reshape(1, 2).double(), wide, depth=depth, num_poses=num_poses,
+    )  # fmt: skip
+    if not bool(fits.all()):
+        raise ValueError(
+            f"the kernel at delay {float(delay):.4f} s leaves kernel_size={kernel_size} by over {margin} px"
+        )
+    cropped = kernels[:, :, margin : margin + kernel_size, margin : margin + kernel_size]
+    total = cropped.sum(dim=(-2, -1), keepdim=True)
+    if not bool((total > 0).all()):
+        raise ValueError(f"the kernel at delay {float(delay):.4f} s has no mass inside kernel_size={kernel_size}")
+    return (cropped / total).to(gyro.dtype)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -344,12 +380,8 @@ def estimate_delay(
         delay = _refine_by_gradient(tiles, log, common, criterion, grid_delay, step)
     centre = torch.tensor([[(width - 1) / 2, (height - 1) / 2]], dtype=torch.float64) if center is None else center
     with torch.no_grad():
-        kernel, fit = delay_kernels(
-            **log, delays=torch.tensor([delay], dtype=torch.float64), centers=centre.reshape(1, 2),
-            kernel_size=kernel_size, depth=depth, num_poses=num_poses,
-        )  # fmt: skip
-    if not bool(fit.all()):
-        raise ValueError(f"the kernel at the estimated delay {delay:.4f} s leaves kernel_size={kernel_size}; raise it")
+        kernel = delay_kernel(**log, delay=delay, center=centre, kernel_size=kernel_size, depth=depth,
+                              num_poses=num_poses)  # fmt: skip
     return DelayEstimate(
         delay=float(delay),
         delays=delays,
@@ -359,7 +391,7 @@ def estimate_delay(
         interval=(min(float(delays[first]) - step / 2, delay), max(float(delays[last]) + step / 2, delay)),
         observable=reading.observable,
         reason=reading.reason,
-        kernel=kernel.to(gyro.dtype),
+        kernel=kernel,
         grid_delay=grid_delay,
     )
 

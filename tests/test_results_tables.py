@@ -40,6 +40,26 @@ def test_table2_gap_and_paired_test_on_made_up_rows(tmp_path):
     assert "mean +0.1250" in text and "6 images better, 0 worse" in text and "p = 0.0312" in text
 
 
+def test_the_recovered_kernel_table_is_rebuilt_from_its_rows():
+    summary = _script("delay_summary")
+    assert summary.text(summary.load()) == summary.OUT.read_text()
+
+
+def test_the_recovered_kernel_table_reads_the_hl_distance_and_the_gap_on_made_up_rows(tmp_path):
+    estimated, recovered = tmp_path / "bsds500_calibrated", tmp_path / "bsds500_delay_test"
+    estimated.mkdir()
+    recovered.mkdir()
+    for name, ods in (("sharp", 0.6), ("blurred", 0.4), ("hl", 0.38)):
+        _write_row(estimated, name, ods, [ods] * 6)
+    for name, ods in (("hl_recovered", 0.47), ("hl_oracle_delay", 0.50), ("ours_none_recovered", 0.58)):
+        _write_row(recovered, name, ods, [ods] * 6)
+    summary = _script("delay_summary")
+    text = summary.text(summary.load(tmp_path))
+    assert "covers 75 % of the distance" in text  # (0.47 − 0.38) / (0.50 − 0.38)
+    assert "`ours_none_recovered` closes 90 % of the sharp − blurred gap" in text  # (0.58 − 0.4) / 0.2
+    assert "| HL | **recovered** (delay from the image) | 0.4700 |" in text and "Not scored yet: `wiener`" in text
+
+
 def test_table1_is_rebuilt_from_its_rows():
     folder = ROOT / "experiments" / "results" / "eval" / "bsds500_table1"
     table2 = ROOT / "experiments" / "results" / "eval" / "bsds500_calibrated"

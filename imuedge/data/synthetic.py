@@ -388,23 +388,21 @@ class SyntheticBlurDataset(Dataset):
 
     def _kernel_at_delay(self, log: dict, trace: dict, intrinsics: torch.Tensor, centre: torch.Tensor, delay: float):
         """The measured log's kernel of ``centre`` over ``exposure_measured - delay``, ``(1, k, k)``."""
-        from imuedge.delay import delay_kernels
+        from imuedge.delay import delay_kernel
 
-        kernels, fits = delay_kernels(
+        kernel = delay_kernel(
             torch.from_numpy(log["log_timestamps"]),
             torch.from_numpy(log["log_gyro"]).float(),
             torch.from_numpy(log["log_accel"]).float(),
             intrinsics[0],
             torch.from_numpy(trace["exposure_measured"]),
-            torch.tensor([delay], dtype=torch.float64),
-            centre.double(),
+            delay,
+            centre[0],
             self.kernel_size,
             depth=self.imu.depth,
             num_poses=self.num_poses,
         )
-        if not bool(fits.all()):
-            raise ValueError(f"the kernel at delay {delay:.4f} s leaves kernel_size={self.kernel_size}; raise it")
-        return kernels[0].float()
+        return kernel[0].float()
 
     def _recover(self, blurred: torch.Tensor, log: dict, trace: dict, intrinsics: torch.Tensor, centre: torch.Tensor):
         """:func:`imuedge.delay.estimate_delay` on the whole blurred image, its kernel at ``centre``."""

@@ -1,7 +1,8 @@
 """imuedge: gyro/accelerometer-aided deblurring for edge detection, as differentiable Kornia modules.
 
 The pipeline, in import order: IMU trace → :func:`imu_to_homographies` → :class:`IMUToKernel`
-(estimated kernel) and :func:`homography_blur` (spatially varying blur of eq. 1) →
+(estimated kernel; :func:`estimate_delay` recovers the camera–IMU delay from the blurred image
+first) and :func:`homography_blur` (spatially varying blur of eq. 1) →
 :class:`TLSDeblur` (unrolled TLS deblurring) → :class:`CannyEdgeHead` → the losses; the BSDS
 benchmark in :mod:`imuedge.metrics` stands on its own. The competing methods of the paper's
 Table 2 (IRCNN, FDN, DeblurGAN-v2) are in :mod:`imuedge.competitors`.
@@ -19,6 +20,7 @@ _EXPORTS = {
     "imuedge.geometry": ["imu_to_homographies", "imu_to_poses", "pinhole_intrinsics", "poses_to_homographies",
                          "project_points"],
     "imuedge.kernels": ["IMUToKernel", "imu_to_kernel", "kernel_from_homographies"],
+    "imuedge.delay": ["DelayEstimator", "estimate_delay", "delay_kernels"],
     "imuedge.blur": ["HomographyBlur", "homography_blur", "kernel_blur"],
     "imuedge.deconv": ["TLSDeblur", "TLSStage", "TLS_PRESETS", "FFTDeconv", "fft_deconv", "fft_convolve", "edgetaper",
                        "kernel_to_otf", "framelet_filters", "framelet_weights"],

@@ -5,6 +5,7 @@
 #   imuedge-eval data=bsds500 data.error_level=2 data.kernel_size=129 method=wiener
 #   imuedge-eval method=checkpoint checkpoint=logs/train/runs/<date>/checkpoints/last.ckpt name=ours
 #   imuedge-eval -m method=sharp,blurred,wiener,hl    # several rows in one go
+#   imuedge-eval data=bsds500 method=checkpoint checkpoint=small data.kernel_source=recovered   # the shipped model
 defaults:
   - data: deadleaves
   - imu: handshake
@@ -12,7 +13,7 @@ defaults:
   - override hydra/job_logging: imuedge
 
 method: blurred               # sharp | blurred | wiener | hl | checkpoint (ours, ircnn, fdn, deblurgan_v2)
-checkpoint: null              # any imuedge-train .ckpt (ours or a competitor), for method=checkpoint
+checkpoint: null              # any imuedge-train .ckpt (ours or a competitor), or small (the shipped model), for method=checkpoint
 checkpoint_overrides: {}      # stored hyperparameters to replace, e.g. {final_sigma: 10} (IRCNN)
 name: ${method}               # the row's name in the results table
 split: test

@@ -42,3 +42,17 @@ def resolve_bsds500_root(root: str | os.PathLike | None = None) -> Path:
             f"{path / 'data' / 'groundTruth'}); set data.root=... or the environment variable IMUEDGE_BSDS500"
         )
     return path
+
+
+def resolve_checkpoint(value: str | os.PathLike | None) -> Path | None:
+    """A checkpoint argument as a file: the name of a shipped model (``"small"``, see
+    :func:`imuedge.pretrained`) gives its weights-only file; anything else is taken as a path.
+
+    Returns ``None`` when ``value`` is empty; the caller checks that the path exists.
+    """
+    if not value:
+        return None
+    shipped = PROJECT_ROOT / "imuedge" / "weights" / f"{value}.ckpt"
+    if "/" not in str(value) and not str(value).endswith(".ckpt") and shipped.is_file():
+        return shipped
+    return Path(value)

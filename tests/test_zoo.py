@@ -59,3 +59,32 @@ def test_shipped_small_model_loads_runs_is_small_and_has_its_card():
         out = model(torch.rand(1, 1, 64, 64), torch.full((1, 1, 5, 5), 1 / 25))[-1]
     assert out.shape == (1, 1, 64, 64) and torch.isfinite(out).all()
     assert doctest.testmod(zoo, extraglobs={"torch": torch}).failed == 0
+
+
+@pytest.mark.skipif("small" not in available(), reason="no shipped 'small' model")
+def test_the_shipped_model_is_the_default_of_predict_and_a_checkpoint_name_for_eval(tmp_path):
+    import cv2
+    import numpy as np
+
+    from imuedge.cli.predict import main as predict_main
+    from imuedge.cli.settings import check_checkpoint_argument
+    from imuedge.evaluation import make_method
+    from imuedge.paths import resolve_checkpoint
+    from imuedge.zoo import checkpoint_path
+
+    assert resolve_checkpoint("small") == checkpoint_path("small")
+    assert resolve_checkpoint(tmp_path / "run.ckpt") == tmp_path / "run.ckpt" and resolve_checkpoint(None) is None
+    check_checkpoint_argument("checkpoint", "small")  # no error
+    with pytest.raises(FileNotFoundError, match="checkpoint must name an existing"):
+        check_checkpoint_argument("checkpoint", "large")
+    blurred, kernel = torch.rand(1, 1, 48, 48), torch.full((1, 1, 5, 5), 1 / 25)
+    with torch.no_grad():
+        expected = imuedge.pretrained("small")(blurred, kernel)[-1]
+        torch.testing.assert_close(make_method("checkpoint", checkpoint="small")(blurred, kernel, None), expected)
+    images, kernels, out = tmp_path / "images", tmp_path / "kernels", tmp_path / "out"
+    images.mkdir()
+    kernels.mkdir()
+    cv2.imwrite(str(images / "shot.png"), (blurred[0, 0].numpy() * 255).astype(np.uint8))
+    np.save(kernels / "shot.npy", kernel[0, 0].numpy())
+    predict_main(["--images", str(images), "--kernels", str(kernels), "--out", str(out)])  # no --ckpt: small
+    assert (out / "shot_deblurred.png").is_file()

@@ -1,6 +1,7 @@
 """``imuedge-predict``: deblur a folder of images with their kernels and detect edges.
 
     imuedge-predict --ckpt run/checkpoints/last.ckpt --images DIR --kernels DIR --out DIR
+    imuedge-predict --images DIR --kernels DIR --out DIR        # the shipped pretrained("small")
 
 Each image ``<name>.png|jpg`` in ``--images`` needs a kernel ``<name>.npy`` (a 2-D float array,
 odd size; it is normalised to sum 1) in ``--kernels``. Colour images are converted to luminance.
@@ -91,13 +92,20 @@ def predict_folder(ckpt: Path, images: Path, kernels: Path, out: Path, device: s
 
 def main(argv: list[str] | None = None) -> None:
     parser = OneLineParser(prog="imuedge-predict", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--ckpt", type=Path, required=True, help="an imuedge-train checkpoint (.ckpt), any method")
+    parser.add_argument(
+        "--ckpt",
+        default="small",
+        help="an imuedge-train checkpoint (.ckpt), any method, or a shipped model (default: small)",
+    )
     parser.add_argument("--images", type=Path, required=True, help="folder of blurred images")
     parser.add_argument("--kernels", type=Path, required=True, help="folder of <name>.npy kernels")
     parser.add_argument("--out", type=Path, required=True, help="output folder")
     parser.add_argument("--device", default="cpu", help="torch device (default cpu)")
     args = parser.parse_args(argv)
     # Checked before torch is imported, so a usage error comes back at once (and nothing is written).
+    from imuedge.paths import resolve_checkpoint
+
+    args.ckpt = resolve_checkpoint(args.ckpt)
     if not args.ckpt.is_file():
         parser.error(f"argument --ckpt: {args.ckpt} does not exist")
     try:

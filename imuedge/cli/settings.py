@@ -55,8 +55,11 @@ def check_train(cfg: DictConfig) -> None:
 
 
 def check_checkpoint_argument(method: str, checkpoint: object) -> None:
-    """``method=checkpoint`` needs ``checkpoint=`` to name a file."""
-    if method == "checkpoint" and not (checkpoint and Path(str(checkpoint)).is_file()):
+    """``method=checkpoint`` needs ``checkpoint=`` to name a file or a shipped model (``small``)."""
+    from imuedge.paths import resolve_checkpoint
+
+    path = resolve_checkpoint(str(checkpoint) if checkpoint else None)
+    if method == "checkpoint" and not (path and path.is_file()):
         raise FileNotFoundError(f"checkpoint must name an existing imuedge-train .ckpt file, got {checkpoint!r}")
 
 

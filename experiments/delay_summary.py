@@ -35,6 +35,8 @@ ROWS = [
     ("bsds500_delay_test", "hl_mean_delay", "HL", "oracle: calibrated mean offset"),
     ("bsds500_delay_test", "hl_recovered", "HL", "**recovered** (delay from the image)"),
     ("bsds500_delay_test", "hl_oracle_delay", "HL", "oracle: true delay"),
+    ("bsds500_delay_test", "f0_lam0.5", "regularised FFT deconvolution (the TLS f⁰ step alone, λ⁽⁰⁾ = 0.5), no training",
+     "**recovered**"),
     ("bsds500_calibrated", "deblurgan_v2", "DeblurGAN-v2 (blind), lr 1e-3", "none"),
     ("bsds500_calibrated", "fdn", "FDN, lr 1e-3, trained on estimated", "estimated"),
     ("bsds500_calibrated", "ircnn", "IRCNN, lr 3e-4, trained on estimated", "estimated"),
@@ -44,8 +46,10 @@ ROWS = [
     ("bsds500_delay_test", "fdn_recovered", "FDN, lr 1e-3, **trained on recovered**", "**recovered**"),
     ("bsds500_delay_test", "shipped_small_recovered", "ours, shipped `pretrained(\"small\")`, the same weights",
      "**recovered**"),
-    ("bsds500_delay_test", "ours_none_recovered", "ours `loss=none`, lr 3e-4, **trained on recovered**",
+    ("bsds500_delay_test", "ours_none_recovered", "ours `loss=none`, lr 3e-4, λ⁽⁰⁾ = 2, **trained on recovered**",
      "**recovered**"),
+    ("bsds500_delay_test", "ours_none_recovered_lam0.5",
+     "ours `loss=none`, lr 3e-4, λ⁽⁰⁾ = 0.5 (chosen on validation), **trained on recovered**", "**recovered**"),
 ]  # fmt: skip
 
 
@@ -81,7 +85,7 @@ def verdicts(records: dict[tuple[str, str], dict]) -> list[str]:
             f"(issue 22 asks ≥ 75 %): {ods['hl_recovered']:.4f}."
         )
     gap = ods["sharp"] - ods["blurred"]
-    for name in ("shipped_small_recovered", "ours_none_recovered"):
+    for name in ("shipped_small_recovered", "ours_none_recovered", "ours_none_recovered_lam0.5", "f0_lam0.5"):
         if name in ods:
             share = (ods[name] - ods["blurred"]) / gap
             lines.append(f"* `{name}` closes {100 * share:.0f} % of the sharp − blurred gap (issue 22 asks ≥ 80 %; "

@@ -17,6 +17,9 @@ written with :func:`imuedge.evaluation.write_row` into ``--out`` beside the trai
 
     python experiments/diagnose_tls.py --out experiments/results/diagnostics/bsds500_val
 
+``--kernel-source recovered`` scores the same rows with the kernels of the delay recovered from
+each image (issue 22: which λ⁽⁰⁾ suits a kernel that is no longer wrong).
+
 (The rows committed were made while ``handshake`` was still ``handshake_mild``, with
 ``--gyro-scale 5``: the same shake as today's ``handshake`` with ``--gyro-scale 1``.)
 """
@@ -79,11 +82,16 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--only", nargs="*", default=None, help="row names to run (default: all)")
     parser.add_argument("--cache", default=None, help="dataset cache folder (shared by the rows)")
+    parser.add_argument(
+        "--kernel-source",
+        default="estimated",
+        help="the kernel of the rows that are not true-kernel oracles (estimated, recovered, …)",
+    )
     parser.add_argument("--out", type=Path, default=Path("experiments/results/diagnostics/bsds500_val"))
     args = parser.parse_args()
     common = {"source": "bsds500", "split": args.split, "imu": scaled_preset(args.imu, args.gyro_scale),
               "kernel_size": args.kernel_size, "cache_dir": args.cache}  # fmt: skip
-    estimated = SyntheticBlurDataset(**common)
+    estimated = SyntheticBlurDataset(**common, kernel_source=args.kernel_source)
     exact = SyntheticBlurDataset(**common, kernel_source="exact")
     table = rows()
     true_rows = {f"f0_true_lam{lam:g}": lambda b, k, s, lam=lam: fft_deconv(b, k, lam=lam) for lam in (0.005, 0.05)}

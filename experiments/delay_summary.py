@@ -35,7 +35,7 @@ ROWS = [
     ("bsds500_delay_test", "hl_mean_delay", "HL", "oracle: calibrated mean offset"),
     ("bsds500_delay_test", "hl_recovered", "HL", "**recovered** (delay from the image)"),
     ("bsds500_delay_test", "hl_oracle_delay", "HL", "oracle: true delay"),
-    ("bsds500_delay_test", "f0_lam0.5", "regularised FFT deconvolution (the TLS f⁰ step alone, λ⁽⁰⁾ = 0.5), no training",
+    ("bsds500_delay_test", "f0_lam0.5", "regularised FFT deconvolution (TLS f⁰ step alone, λ⁽⁰⁾ = 0.5), no training",
      "**recovered**"),
     ("bsds500_calibrated", "deblurgan_v2", "DeblurGAN-v2 (blind), lr 1e-3", "none"),
     ("bsds500_calibrated", "fdn", "FDN, lr 1e-3, trained on estimated", "estimated"),

@@ -40,7 +40,9 @@ def test_yaw_pans_right_and_moves_content_left(device, dtype):
     times = torch.linspace(0, duration, 11, dtype=torch.float64)
     expected_x = k[0, 0, 2].item() - FOCAL * torch.tan(rate * times)
     torch.testing.assert_close(path[:, 0].double().cpu(), expected_x, atol=2e-3, rtol=0)
-    torch.testing.assert_close(path[:, 1].double().cpu(), torch.full((11,), k[0, 1, 2].item(), dtype=torch.float64))
+    # The row stays put up to rounding (float32: ~2e-5 px on some CPUs, above assert_close's float64 default).
+    centre_row = torch.full((11,), k[0, 1, 2].item(), dtype=torch.float64)
+    torch.testing.assert_close(path[:, 1].double().cpu(), centre_row, atol=tolerance(dtype), rtol=0)
 
 
 def test_pitch_moves_content_down():

@@ -142,7 +142,8 @@ def test_static_camera_gives_a_delta():
     kernel = imu_to_kernel(**trace, intrinsics=_intrinsics(), kernel_size=5)[0, 0]
     expected = torch.zeros(5, 5)
     expected[2, 2] = 1
-    torch.testing.assert_close(kernel, expected)
+    # float32: K⁻¹ and the warp round to ~3e-5 on some CPUs (the default 1e-5 failed on an AMD EPYC).
+    torch.testing.assert_close(kernel, expected, atol=1e-4, rtol=0)
 
 
 def test_batched_exposures_match_items_alone():

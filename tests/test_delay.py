@@ -119,23 +119,23 @@ def test_a_constant_rotation_rate_makes_the_delay_not_observable():
 
 
 def test_the_kernel_is_differentiable_in_the_delay():
-    log = _log(_shake)
+    log = {key: value[30:60] for key, value in _log(_shake).items()}  # -0.05 … 0.095 s: enough around [0, 0.03]
     intrinsics = pinhole_intrinsics(FOCAL, (64, 64), dtype=torch.float64)[0]
     centre = torch.tensor([[31.5, 31.5]], dtype=torch.float64)
     delays = torch.tensor([0.0123, -0.0071], dtype=torch.float64, requires_grad=True)
 
     def kernels(d):
-        return delay_kernels(
-            **log,
-            intrinsics=intrinsics,
-            exposure=torch.tensor([0.0, 0.03], dtype=torch.float64),
-            delays=d,
-            centers=centre,
-            kernel_size=31,
-            num_poses=8,
-        )[0]
+        exposure = torch.tensor([0.0, 0.03], dtype=torch.float64)
+        kernel, fits = delay_kernels(**log, intrinsics=intrinsics, exposure=exposure, delays=d, centers=centre,
+                                     kernel_size=41, num_poses=6)  # fmt: skip
+        assert bool(fits.all())
+        return kernel
 
-    assert torch.autograd.gradcheck(kernels, (delays,), eps=1e-7, atol=1e-5)
+    assert torch.autograd.gradcheck(kernels, (delays,), eps=1e-7, atol=1e-5, fast_mode=True)
+    # Not a constant: moving the window moves the kernel's mass.
+    weights = torch.arange(41.0, dtype=torch.float64)
+    (gradient,) = torch.autograd.grad((kernels(delays) * weights).sum(), delays)
+    assert bool((gradient.abs() > 1.0).all())
 
 
 def test_delay_kernels_match_the_kernel_of_the_shifted_window():

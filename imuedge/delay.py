@@ -44,11 +44,10 @@ import torch
 from torch import nn
 
 from imuedge._checks import check_choice, check_image, check_int, check_odd_size, check_tensor
-from imuedge.deconv.fft import kernel_to_otf
 from imuedge.geometry import imu_to_homographies, project_points
 from imuedge.kernels import kernel_from_homographies
 from imuedge.rolling import tile_centres
-from imuedge.time_offset import parabola_peak, spectra_consistency, square_tiles, tile_spectra
+from imuedge.time_offset import kernel_power, parabola_peak, spectra_consistency, square_tiles, tile_spectra
 
 CRITERIA = ("consistency", "likelihood")
 REFINEMENTS = ("grid", "gradient", "none")
@@ -61,8 +60,8 @@ class DelayEstimate:
 
     Attributes:
         delay: the estimate: the log window that blurred the image is ``exposure - delay``.
-        delays: the coarse candidates ``(D,)``; ``curve`` their mean score (``-inf`` where a
-            kernel leaves the support); ``tile_scores`` ``(tiles, D)``.
+        delays: the coarse candidates ``(D,)``; ``tile_scores`` ``(tiles, D)`` their scores
+            (``-inf`` where a kernel leaves the support); ``curve`` the mean over tiles.
         interval: ``(low, high)`` span of the candidates as good as the best (module docstring).
         observable: False when the interval reaches an end of the search or is too wide.
         reason: why it is not observable ("" when it is).
@@ -72,13 +71,17 @@ class DelayEstimate:
 
     delay: float
     delays: torch.Tensor
-    curve: torch.Tensor
     tile_scores: torch.Tensor
     interval: tuple[float, float]
     observable: bool
     reason: str
     kernel: torch.Tensor
     grid_delay: float
+
+    @property
+    def curve(self) -> torch.Tensor:
+        """``(D,)`` mean score of every coarse candidate over the tiles (``-inf`` where not scored)."""
+        return self.tile_scores.mean(0)
 
 
 def _as_batch(value: torch.Tensor, dims: int) -> torch.Tensor:
@@ -175,12 +178,15 @@ def delay_kernel(
 
 @dataclasses.dataclass(frozen=True)
 class _Tiles:
-    tiles: torch.Tensor  # (C, 1, S, S)
+    """The scored tiles, with what each criterion needs of them (computed once per image)."""
+
     centers: torch.Tensor  # (C, 2)
-    spectra: object  # TileSpectra for "consistency"
-    power: torch.Tensor | None  # (C, S, S // 2 + 1) periodograms for "likelihood"
-    noise: torch.Tensor | None  # (C,) noise power per frequency
     size: int
+    spectra: object = None  # "consistency": their TileSpectra
+    band: torch.Tensor | None = None  # "likelihood": the frequencies used, (S, S // 2 + 1) bool
+    power: torch.Tensor | None = None  # their periodograms in the band, (C, M)
+    noise: torch.Tensor | None = None  # noise power per frequency, (C, 1)
+    prior: torch.Tensor | None = None  # 1 / |D|² in the band, (M,): white gradients
 
 
 def _prepare_tiles(blurred: torch.Tensor, grid: tuple[int, int], tile_size: int, criterion: str) -> _Tiles:
@@ -189,37 +195,27 @@ def _prepare_tiles(blurred: torch.Tensor, grid: tuple[int, int], tile_size: int,
     size -= size % 2
     tiles, centers = square_tiles(blurred, tile_centres(height, width, *grid), size)
     if criterion == "consistency":
-        return _Tiles(tiles, centers, tile_spectra(tiles), None, None, size)
+        return _Tiles(centers, size, spectra=tile_spectra(tiles))
     window = torch.hann_window(size, periodic=False, dtype=torch.float64)
     centred = tiles.double() - tiles.double().mean(dim=(-2, -1), keepdim=True)
     power = torch.fft.rfft2(centred[:, 0] * (window[:, None] * window[None, :])).abs().square()
     power = power / window.square().sum() ** 2
-    radius = _radius(size)
-    noise = power[:, radius > 0.4].median(dim=1).values
-    return _Tiles(tiles, centers, None, power, noise, size)
-
-
-def _radius(size: int) -> torch.Tensor:
     fy = torch.fft.fftfreq(size, dtype=torch.float64)[:, None]
     fx = torch.fft.rfftfreq(size, dtype=torch.float64)[None, :]
-    return (fy.square() + fx.square()).sqrt()
+    radius = (fy.square() + fx.square()).sqrt()
+    band = (radius >= 0.02) & (radius <= 0.45)
+    gradient = 4 * torch.sin(math.pi * fx).square() + 4 * torch.sin(math.pi * fy).square()
+    noise = power[:, radius > 0.4].median(dim=1).values[:, None]
+    return _Tiles(centers, size, band=band, power=power[:, band], noise=noise, prior=1 / gradient[band])
 
 
 def _whittle(tiles: _Tiles, kernels: torch.Tensor) -> torch.Tensor:
     # Mean Whittle log-likelihood per frequency, (D, C); the signal scale s profiled on a log grid.
-    size = tiles.size
-    fy = torch.fft.fftfreq(size, dtype=torch.float64)[:, None]
-    fx = torch.fft.rfftfreq(size, dtype=torch.float64)[None, :]
-    gradient = 4 * torch.sin(math.pi * fx).square() + 4 * torch.sin(math.pi * fy).square()
-    radius = _radius(size)
-    band = (radius >= 0.02) & (radius <= 0.45)
-    shape = kernel_to_otf(kernels.double(), (size, size)).abs().square()[..., band] / gradient[band]  # (D, C, M)
-    power = tiles.power[:, band]  # (C, M)
-    noise = tiles.noise[:, None]
+    shape = kernel_power(kernels, tiles.size)[..., tiles.band] * tiles.prior  # (D, C, M)
     values = []
     for log_scale in torch.linspace(-14, 2, 33, dtype=torch.float64).tolist():
-        model = math.exp(log_scale) * shape + noise
-        values.append(-(power / model + model.log()).mean(-1))
+        model = math.exp(log_scale) * shape + tiles.noise
+        values.append(-(tiles.power / model + model.log()).mean(-1))
     values = torch.stack(values, -1)  # (D, C, scales)
     # The vertex of the parabola through the best scale and its neighbours: a grid in s alone would
     # leave steps in the curve as the best scale jumps.
@@ -385,7 +381,6 @@ def estimate_delay(
     return DelayEstimate(
         delay=float(delay),
         delays=delays,
-        curve=torch.where(fits, tile_scores.mean(0), _INVALID),
         tile_scores=tile_scores,
         # The grid resolves no finer than its step: half a step beyond the outermost candidates.
         interval=(min(float(delays[first]) - step / 2, delay), max(float(delays[last]) + step / 2, delay)),

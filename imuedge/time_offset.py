@@ -75,13 +75,19 @@ def tile_spectra(tiles: torch.Tensor, band: tuple[float, float] = (0.04, 0.3)) -
     return TileSpectra(_ring_whiten(log_g, rings, mask), size, rings, mask)
 
 
+def kernel_power(kernels: torch.Tensor, size: int) -> torch.Tensor:
+    """``|K|²`` of kernels ``(..., k, k)`` on an ``size × size`` grid (half spectrum, float64).
+
+    The power does not depend on where the kernel sits on the grid, so no centring roll is needed.
+    """
+    return torch.fft.rfft2(kernels.to(torch.float64), s=(size, size)).abs().square()
+
+
 def spectra_consistency(spectra: TileSpectra, kernels: torch.Tensor, eps: float = 1e-3) -> torch.Tensor:
     """:func:`blur_consistency` of tiles whose spectra are already computed."""
     if kernels.shape[-1] > spectra.size:
         raise ValueError(f"kernels ({kernels.shape[-1]} px) must not be larger than the tiles ({spectra.size} px)")
-    # |K|² does not depend on where the kernel sits on the grid: no centring roll needed.
-    power = torch.fft.rfft2(kernels.to(torch.float64), s=(spectra.size, spectra.size)).abs().square()
-    log_k = (power + eps).log().flatten(1)
+    log_k = (kernel_power(kernels, spectra.size) + eps).log().flatten(1)
     a, b = spectra.whitened, _ring_whiten(log_k, spectra.rings, spectra.mask)
     return F.cosine_similarity(a - a.mean(1, keepdim=True), b - b.mean(1, keepdim=True), dim=1)
 

@@ -233,9 +233,9 @@ def test_every_kernel_source_has_the_same_blurred_image_and_the_oracles_are_what
         torch.testing.assert_close(items[source]["blurred"], items["estimated"]["blurred"], rtol=0, atol=0)
         torch.testing.assert_close(items[source]["kernel_true"], items["estimated"]["kernel_true"], rtol=0, atol=0)
     # Two routes to today's estimate: the measured trace over exposure_measured, and the log at delay 0.
+    log = {name: items["estimated"][f"log_{name}"] for name in ("timestamps", "gyro", "accel")}
     at_zero = SyntheticBlurDataset(imu="handshake_mild", **common)._kernel_at_delay(
-        {k: items["estimated"][k].double().numpy() for k in ("log_timestamps", "log_gyro", "log_accel")},
-        {"exposure_measured": items["estimated"]["exposure_measured"].numpy()},
+        {**log, "exposure": items["estimated"]["exposure_measured"]},
         items["estimated"]["intrinsics"][None],
         torch.tensor([[47.5, 47.5]]),
         0.0,

@@ -183,8 +183,7 @@ class SyntheticBlurDataset(Dataset):
         self.kernel_source = kernel_source
         radius = delay_search_radius(self.imu, self.error_level)
         self.delay_estimator = {"search": (-radius, radius), **dict(delay_estimator or {})}
-        if "search" in self.delay_estimator:
-            self.delay_estimator["search"] = tuple(float(v) for v in self.delay_estimator["search"])
+        self.delay_estimator["search"] = tuple(float(v) for v in self.delay_estimator["search"])
         if kernel_source == "recovered":
             from imuedge.delay import estimate_delay_options
 
@@ -340,13 +339,21 @@ class SyntheticBlurDataset(Dataset):
         blurred = homography_blur(sharp[None], homographies)[0]
         noise = np.random.default_rng(noise_seed).standard_normal(blurred.shape).astype(np.float32) * self.noise_std
         blurred = (blurred + torch.from_numpy(noise)).clamp(0, 1)
-        log = extend_measured_log(trace, self.imu, np.random.default_rng(log_seed), self.error_level)
+        extended = extend_measured_log(trace, self.imu, np.random.default_rng(log_seed), self.error_level)
+        # The log as a delay search reads it (keyword arguments of imuedge.delay), converted once.
+        log = {
+            "timestamps": torch.from_numpy(extended["log_timestamps"]),
+            "gyro": torch.from_numpy(extended["log_gyro"]).float(),
+            "accel": torch.from_numpy(extended["log_accel"]).float(),
+            "exposure": torch.from_numpy(trace["exposure_measured"]),
+        }
         recovered = None
         if self.kernel_source == "recovered":
-            recovered = self._recover(blurred, log, trace, intrinsics, centre)
+            recovered = self._recover(blurred, log, intrinsics, centre)
+            kernel = recovered.kernel[0].float()
         elif self.kernel_source in ("mean_delay", "oracle_delay"):
             known = self.error_level * self.imu.delay_mean if self.kernel_source == "mean_delay" else trace["delay"]
-            kernel = self._kernel_at_delay(log, trace, intrinsics, centre, float(known))
+            kernel = self._kernel_at_delay(log, intrinsics, centre, float(known))
         if window is not None:
             sharp, blurred = sharp[:, window[0], window[1]], blurred[:, window[0], window[1]]
             target = np.ascontiguousarray(target[window])
@@ -354,9 +361,7 @@ class SyntheticBlurDataset(Dataset):
             info["crop"] = (row + window[0].start, col + window[1].start)
         if self.kernel_source == "exact":
             kernel = kernel_true.clone()
-        elif recovered is not None:
-            kernel = recovered.kernel[0].float()
-        if self.kernel_source != "exact" and self.recenter_kernel:
+        elif self.recenter_kernel:
             kernel = recenter_kernel(kernel, kernel_true)
         item = {
             "sharp": sharp,
@@ -377,54 +382,33 @@ class SyntheticBlurDataset(Dataset):
             item[name] = torch.from_numpy(np.asarray(trace[name], dtype=np.float64))
         for name in ("gyro", "accel", "gyro_measured", "accel_measured", "principal_shift"):
             item[name] = torch.from_numpy(trace[name]).float()
-        item["log_timestamps"] = torch.from_numpy(log["log_timestamps"])
-        item["log_gyro"] = torch.from_numpy(log["log_gyro"]).float()
-        item["log_accel"] = torch.from_numpy(log["log_accel"]).float()
+        for name in ("timestamps", "gyro", "accel"):
+            item[f"log_{name}"] = log[name]
         if recovered is not None:
             item["delay_recovered"] = torch.tensor(recovered.delay, dtype=torch.float64)
             item["delay_interval"] = torch.tensor(recovered.interval, dtype=torch.float64)
             item["delay_observable"] = torch.tensor(recovered.observable)
         return item
 
-    def _kernel_at_delay(self, log: dict, trace: dict, intrinsics: torch.Tensor, centre: torch.Tensor, delay: float):
+    def _kernel_at_delay(self, log: dict, intrinsics: torch.Tensor, centre: torch.Tensor, delay: float):
         """The measured log's kernel of ``centre`` over ``exposure_measured - delay``, ``(1, k, k)``."""
         from imuedge.delay import delay_kernel
 
-        kernel = delay_kernel(
-            torch.from_numpy(log["log_timestamps"]),
-            torch.from_numpy(log["log_gyro"]).float(),
-            torch.from_numpy(log["log_accel"]).float(),
-            intrinsics[0],
-            torch.from_numpy(trace["exposure_measured"]),
-            delay,
-            centre[0],
-            self.kernel_size,
-            depth=self.imu.depth,
-            num_poses=self.num_poses,
-        )
+        kernel = delay_kernel(**log, intrinsics=intrinsics[0], delay=delay, center=centre[0],
+                              kernel_size=self.kernel_size, depth=self.imu.depth, num_poses=self.num_poses)  # fmt: skip
         return kernel[0].float()
 
-    def _recover(self, blurred: torch.Tensor, log: dict, trace: dict, intrinsics: torch.Tensor, centre: torch.Tensor):
+    def _recover(self, blurred: torch.Tensor, log: dict, intrinsics: torch.Tensor, centre: torch.Tensor):
         """:func:`imuedge.delay.estimate_delay` on the whole blurred image, its kernel at ``centre``."""
         from imuedge.delay import estimate_delay
 
         grey = blurred if blurred.shape[0] == 1 else blurred.mean(0, keepdim=True)
         try:
-            return estimate_delay(
-                grey[None],
-                torch.from_numpy(log["log_timestamps"]),
-                torch.from_numpy(log["log_gyro"]).float(),
-                torch.from_numpy(log["log_accel"]).float(),
-                intrinsics[0],
-                torch.from_numpy(trace["exposure_measured"]),
-                depth=self.imu.depth,
-                kernel_size=self.kernel_size,
-                num_poses=self.num_poses,
-                center=centre[0].double(),
-                **self.delay_estimator,
-            )
+            return estimate_delay(grey[None], **log, intrinsics=intrinsics[0], depth=self.imu.depth,
+                                  kernel_size=self.kernel_size, num_poses=self.num_poses, center=centre[0].double(),
+                                  **self.delay_estimator)  # fmt: skip
         except ValueError:  # no candidate's kernel fits the support: keep the measured window, unobservable
-            kernel = self._kernel_at_delay(log, trace, intrinsics, centre, 0.0)
+            kernel = self._kernel_at_delay(log, intrinsics, centre, 0.0)
             search = self.delay_estimator["search"]
             return SimpleNamespace(kernel=kernel[None], delay=0.0, interval=search, observable=False)
 

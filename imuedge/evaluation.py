@@ -67,12 +67,10 @@ def make_method(
         from imuedge.baselines import hyper_laplacian_deconv
 
         return lambda blurred, kernel, sharp: hyper_laplacian_deconv(blurred, kernel, **options)
-    from imuedge.paths import resolve_checkpoint
-
-    path = resolve_checkpoint(checkpoint)
-    if path is None or not path.is_file():
-        raise FileNotFoundError(f"checkpoint must name an existing imuedge-train .ckpt file, got {checkpoint!r}")
     from imuedge.lit import load_module
+    from imuedge.paths import existing_checkpoint
+
+    path = existing_checkpoint(checkpoint)
 
     # Any trained family: ours or a competitor; "small" is the shipped model.
     module = load_module(path, map_location="cpu", **dict(checkpoint_overrides or {}))

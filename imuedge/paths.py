@@ -13,6 +13,7 @@ Each path can be overridden by an environment variable, so an installed copy wor
 from __future__ import annotations
 
 import os
+from importlib import resources
 from pathlib import Path
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
@@ -44,15 +45,28 @@ def resolve_bsds500_root(root: str | os.PathLike | None = None) -> Path:
     return path
 
 
+def shipped_models() -> list[str]:
+    """Names of the models shipped inside the package (``imuedge/weights/<name>.ckpt``)."""
+    folder = resources.files("imuedge.weights")
+    return sorted(p.name[: -len(".ckpt")] for p in folder.iterdir() if p.name.endswith(".ckpt"))
+
+
 def resolve_checkpoint(value: str | os.PathLike | None) -> Path | None:
     """A checkpoint argument as a file: the name of a shipped model (``"small"``, see
     :func:`imuedge.pretrained`) gives its weights-only file; anything else is taken as a path.
 
-    Returns ``None`` when ``value`` is empty; the caller checks that the path exists.
+    Returns ``None`` when ``value`` is empty; :func:`existing_checkpoint` also checks the file.
     """
     if not value:
         return None
-    shipped = PROJECT_ROOT / "imuedge" / "weights" / f"{value}.ckpt"
-    if "/" not in str(value) and not str(value).endswith(".ckpt") and shipped.is_file():
-        return shipped
+    if str(value) in shipped_models():
+        return Path(str(resources.files("imuedge.weights") / f"{value}.ckpt"))
     return Path(value)
+
+
+def existing_checkpoint(value: str | os.PathLike | None) -> Path:
+    """:func:`resolve_checkpoint`, raising the one-line ``FileNotFoundError`` when no such file exists."""
+    path = resolve_checkpoint(value)
+    if path is None or not path.is_file():
+        raise FileNotFoundError(f"checkpoint must name an existing imuedge-train .ckpt file, got {value!r}")
+    return path

@@ -217,11 +217,10 @@ def make_restorer(method: str, options: Mapping | None = None, checkpoint: str |
 
         return lambda blurred, kernel: hyper_laplacian_deconv(blurred, kernel, **options)
     from imuedge.lit import load_module, read_checkpoint
+    from imuedge.paths import existing_checkpoint
     from imuedge.zoo import checkpoint_path
 
-    path = checkpoint_path("small") if method == "tls" else checkpoint
-    if not path or not Path(path).is_file():
-        raise FileNotFoundError(f"checkpoint must name an existing imuedge-train .ckpt file, got {checkpoint!r}")
+    path = checkpoint_path("small") if method == "tls" else existing_checkpoint(checkpoint)
     stored = read_checkpoint(path)["hyper_parameters"]
     overrides = {}
     if "model_overrides" in stored:

@@ -17,6 +17,7 @@ from typing import Any
 import torch
 
 from imuedge.io import atomic_path
+from imuedge.paths import shipped_models
 
 _PACKAGE = "imuedge.weights"
 #: Checkpoint keys a weights-only file keeps (what ``load_from_checkpoint`` reads).
@@ -25,8 +26,7 @@ _KEPT = ("state_dict", "hyper_parameters", "hparams_name", "imuedge_family", "py
 
 def available() -> list[str]:
     """Names of the shipped models."""
-    folder = resources.files(_PACKAGE)
-    return sorted(p.name[: -len(".ckpt")] for p in folder.iterdir() if p.name.endswith(".ckpt"))
+    return shipped_models()
 
 
 def _path(name: str, suffix: str) -> Path:

@@ -56,11 +56,10 @@ def check_train(cfg: DictConfig) -> None:
 
 def check_checkpoint_argument(method: str, checkpoint: object) -> None:
     """``method=checkpoint`` needs ``checkpoint=`` to name a file or a shipped model (``small``)."""
-    from imuedge.paths import resolve_checkpoint
+    from imuedge.paths import existing_checkpoint
 
-    path = resolve_checkpoint(str(checkpoint) if checkpoint else None)
-    if method == "checkpoint" and not (path and path.is_file()):
-        raise FileNotFoundError(f"checkpoint must name an existing imuedge-train .ckpt file, got {checkpoint!r}")
+    if method == "checkpoint":
+        existing_checkpoint(checkpoint)
 
 
 def check_eval(cfg: DictConfig) -> None:

@@ -36,18 +36,18 @@ def _shake(times: torch.Tensor) -> torch.Tensor:
     return torch.from_numpy(rates)
 
 
+def _centre_kernel(log: dict, intrinsics: torch.Tensor, exposure: torch.Tensor) -> torch.Tensor:
+    """The log's 65 × 65 kernel of the image centre over ``exposure``, ``(1, 1, 65, 65)``."""
+    centre = torch.tensor([[(SIZE - 1) / 2, (SIZE - 1) / 2]], dtype=torch.float64)
+    zero = torch.zeros(1, dtype=torch.float64)
+    kernel, _ = delay_kernels(**log, intrinsics=intrinsics, exposure=exposure, delays=zero, centers=centre, kernel_size=65)
+    return kernel
+
+
 def _blurred(log: dict, delay: float, noise: float = 0.005, seed: int = 0):
     """A dead-leaves image blurred by the log over [0, EXPOSURE]; the reported window is delayed by ``delay``."""
     intrinsics = pinhole_intrinsics(FOCAL, (SIZE, SIZE), dtype=torch.float64)[0]
-    centre = torch.tensor([[(SIZE - 1) / 2, (SIZE - 1) / 2]], dtype=torch.float64)
-    true_kernel, _ = delay_kernels(
-        **log,
-        intrinsics=intrinsics,
-        exposure=torch.tensor([0.0, EXPOSURE]),
-        delays=torch.zeros(1, dtype=torch.float64),
-        centers=centre,
-        kernel_size=65,
-    )
+    true_kernel = _centre_kernel(log, intrinsics, torch.tensor([0.0, EXPOSURE]))
     sharp = torch.from_numpy(dead_leaves(SIZE, np.random.default_rng(seed))[0]).double()[None, None]
     generator = torch.Generator().manual_seed(seed)
     blurred = kernel_blur(sharp, true_kernel) + noise * torch.randn(
@@ -55,6 +55,12 @@ def _blurred(log: dict, delay: float, noise: float = 0.005, seed: int = 0):
     )
     reported = torch.tensor([delay, delay + EXPOSURE], dtype=torch.float64)
     return blurred, intrinsics, reported, true_kernel[0]
+
+
+def _estimate(blurred, log, intrinsics, reported, **options):
+    # The search of these synthetic 192² images: ±75 ms, 2 × 2 tiles of 128², 65-px kernels.
+    return estimate_delay(blurred, **log, intrinsics=intrinsics, exposure=reported, search=(-0.075, 0.075),
+                          grid=(2, 2), tile_size=128, kernel_size=65, **options)  # fmt: skip
 
 
 def _ncc(a: torch.Tensor, b: torch.Tensor) -> float:
@@ -69,32 +75,14 @@ def _ncc(a: torch.Tensor, b: torch.Tensor) -> float:
 def test_a_known_delay_is_recovered_from_the_blurred_image(criterion, refine, delay):
     log = _log(_shake)
     blurred, intrinsics, reported, true_kernel = _blurred(log, delay)
-    estimate = estimate_delay(
-        blurred,
-        **log,
-        intrinsics=intrinsics,
-        exposure=reported,
-        search=(-0.075, 0.075),
-        grid=(2, 2),
-        tile_size=128,
-        kernel_size=65,
-        criterion=criterion,
-        refine=refine,
-    )
+    estimate = _estimate(blurred, log, intrinsics, reported, criterion=criterion, refine=refine)
     assert abs(estimate.delay - delay) < 0.002
     assert estimate.observable and estimate.reason == ""
     assert estimate.interval[0] <= delay <= estimate.interval[1]
     assert estimate.interval[1] - estimate.interval[0] < 0.03
     assert _ncc(estimate.kernel[0, 0], true_kernel[0]) > 0.8
     # The measured window alone (no correction) gives a kernel that is far from the truth.
-    reported_kernel, _ = delay_kernels(
-        **log,
-        intrinsics=intrinsics,
-        exposure=reported,
-        delays=torch.zeros(1, dtype=torch.float64),
-        centers=torch.tensor([[(SIZE - 1) / 2] * 2]),
-        kernel_size=65,
-    )
+    reported_kernel = _centre_kernel(log, intrinsics, reported)
     assert _ncc(reported_kernel[0, 0], true_kernel[0]) < _ncc(estimate.kernel[0, 0], true_kernel[0]) - 0.3
 
 
@@ -102,16 +90,7 @@ def test_a_constant_rotation_rate_makes_the_delay_not_observable():
     # Every window of a constant rate gives the same kernel shape, only moved: the curve is flat.
     log = _log(lambda t: torch.tensor([0.0, 0.5, 0.1], dtype=torch.float64).expand(len(t), 3).clone())
     blurred, intrinsics, reported, _ = _blurred(log, 0.03)
-    estimate = estimate_delay(
-        blurred,
-        **log,
-        intrinsics=intrinsics,
-        exposure=reported,
-        search=(-0.075, 0.075),
-        grid=(2, 2),
-        tile_size=128,
-        kernel_size=65,
-    )
+    estimate = _estimate(blurred, log, intrinsics, reported)
     assert not estimate.observable and "end of the search" in estimate.reason
     assert estimate.interval == pytest.approx((-0.0775, 0.0775))
     finite = estimate.curve[torch.isfinite(estimate.curve)]

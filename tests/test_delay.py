@@ -40,7 +40,8 @@ def _centre_kernel(log: dict, intrinsics: torch.Tensor, exposure: torch.Tensor) 
     """The log's 65 × 65 kernel of the image centre over ``exposure``, ``(1, 1, 65, 65)``."""
     centre = torch.tensor([[(SIZE - 1) / 2, (SIZE - 1) / 2]], dtype=torch.float64)
     zero = torch.zeros(1, dtype=torch.float64)
-    kernel, _ = delay_kernels(**log, intrinsics=intrinsics, exposure=exposure, delays=zero, centers=centre, kernel_size=65)
+    kernel, _ = delay_kernels(**log, intrinsics=intrinsics, exposure=exposure, delays=zero, centers=centre,
+                              kernel_size=65)  # fmt: skip
     return kernel
 
 

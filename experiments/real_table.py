@@ -12,6 +12,7 @@ import json
 import sys
 from pathlib import Path
 
+from imuedge.cli.deblur_job import describe_offset
 from imuedge.io import atomic_path, markdown_table
 
 ORDER = ("tls", "wiener", "hl", "checkpoint")
@@ -30,14 +31,12 @@ def table(results: Path) -> str:
         if not reports:
             continue
         first = reports.get("tls") or next(iter(reports.values()))
-        spread = first["time_offset_uncertainty_s"]
-        offset = f"time offset {first['time_offset_s'] * 1000:.2f} ms"
-        offset += f" ± {spread * 1000:.2f} ms" if spread else ""
+        offset = f"time offset {describe_offset(first)}"
         scale = f"gyro scale {first['gyro_scale']:.3f} ({first['gyro_scale_source']})"
         frames = [frame["frame"] for frame in first["frames"]]
         lines += [f"## {capture.name}", ""]
         lines += [
-            f"{offset} ({first['time_offset_source']}), {scale}, axes {first['axes']}, working size "
+            f"{offset}, {scale}, axes {first['axes']}, working size "
             f"{first['working_size']}, tiles {first['grid']}, kernel support {first['kernel_size']} px, "
             f"frames {frames}.",
             "",

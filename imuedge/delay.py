@@ -39,7 +39,6 @@ import inspect
 import math
 from collections.abc import Mapping
 
-import numpy as np
 import torch
 from torch import nn
 
@@ -47,7 +46,8 @@ from imuedge._checks import check_choice, check_image, check_int, check_odd_size
 from imuedge.geometry import imu_to_homographies, project_points
 from imuedge.kernels import kernel_from_homographies
 from imuedge.rolling import tile_centres
-from imuedge.time_offset import kernel_power, parabola_peak, spectra_consistency, square_tiles, tile_spectra
+from imuedge.score_curve import parabola_peak, read_score_curve
+from imuedge.time_offset import kernel_power, spectra_consistency, square_tiles, tile_spectra
 
 CRITERIA = ("consistency", "likelihood")
 REFINEMENTS = ("grid", "gradient", "none")
@@ -234,53 +234,6 @@ def _scores(tiles: _Tiles, kernels: torch.Tensor, criterion: str) -> torch.Tenso
         repeated = dataclasses.replace(spectra, whitened=spectra.whitened.repeat(count, 1))
         return spectra_consistency(repeated, flat).view(count, tile_count)
     return _whittle(tiles, kernels)
-
-
-@dataclasses.dataclass(frozen=True)
-class CurveReading:
-    """What a score curve over a grid of candidates says (see :func:`read_score_curve`).
-
-    ``best``, ``first`` and ``last`` are candidate indices: the best one and the outermost ones
-    as good as it; ``reason`` is "" when the optimum is observable.
-    """
-
-    best: int
-    first: int
-    last: int
-    reason: str
-
-    @property
-    def observable(self) -> bool:
-        return not self.reason
-
-
-def read_score_curve(
-    tile_scores: np.ndarray, valid: np.ndarray, z: float = 2.0, max_interval: float = 0.5
-) -> CurveReading:
-    """The best candidate of per-tile scores ``(tiles, D)`` and whether it is observable (module docstring).
-
-    A candidate is as good as the best when the mean over tiles of ``score(best) − score(d)`` is
-    within ``z`` standard errors of that paired difference. The optimum is not observable when
-    those candidates reach the first or last ``valid`` one (a flat curve or an edge peak) or span
-    more than ``max_interval`` of the grid. Shared by every search over a grid of candidates (the
-    delay here; the real-photo time offset can read its curve the same way).
-    """
-    scores = np.where(valid, tile_scores, 0.0)
-    mean = np.where(valid, scores.mean(0), -np.inf)
-    best = int(np.argmax(mean))
-    difference = scores[:, best : best + 1] - scores  # (C, D)
-    tiles = scores.shape[0]
-    standard_error = difference.std(0, ddof=1) / math.sqrt(tiles) if tiles > 1 else np.zeros(scores.shape[1])
-    scale = max(float(np.abs(scores[:, valid]).max()), 1e-12)
-    members = np.flatnonzero(valid & (difference.mean(0) <= z * standard_error + 1e-9 * scale))
-    first, last = int(members.min()), int(members.max())
-    valid_index = np.flatnonzero(valid)
-    reason = ""
-    if first <= valid_index[0] or last >= valid_index[-1]:
-        reason = "the candidates as good as the best reach an end of the search (flat curve or edge peak)"
-    elif last - first > max_interval * (len(valid) - 1):
-        reason = f"the candidates as good as the best span more than {max_interval:.0%} of the search"
-    return CurveReading(best, first, last, reason)
 
 
 def _check_search(search: tuple[float, float], step: float) -> None:

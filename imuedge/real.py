@@ -36,7 +36,7 @@ from imuedge.kernels import KernelSupportError
 from imuedge.methods import REAL_METHODS
 from imuedge.metrics.matching import correspond_pixels
 from imuedge.rolling import RotationTrack, blend_tiles, reference_time, tile_kernels
-from imuedge.time_offset import parabola_peak
+from imuedge.score_curve import parabola_peak
 
 
 @dataclasses.dataclass(frozen=True)

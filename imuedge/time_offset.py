@@ -10,15 +10,21 @@ only. So after removing the mean over each frequency ring, ``log |G|²`` keeps t
 part of ``log |K|²``: the stripes and zeros of a motion blur. :func:`blur_consistency` is the
 correlation of the two ring-whitened log spectra over a mid-frequency band (Hann-windowed tiles),
 near 0 for an unrelated kernel and larger the better the kernel explains the blur.
-:func:`estimate_time_offset` averages it over the tiles and frames of a capture, searches a
-coarse grid of offsets, refines around the best one on a grid five times finer and fits a
-parabola through the best three points.
+:func:`estimate_time_offset` scores every tile of every frame of a capture at each offset of a
+coarse grid, reads the curve, refines around the best offset on a grid five times finer and fits
+a parabola through the best three points.
+
+Which frames. A frame is scored at every offset at which its exposure lies inside the IMU log, so
+frames near the ends of the log count where they can; each tile's scores are centred on its own
+mean before the tiles are averaged, and candidates are compared tile by tile over the tiles scored
+at both (:func:`imuedge.score_curve.read_score_curve`).
 
 Uncertainty. The offset is only observable when the shake *changes*: under a constant rotation
-rate every offset predicts the same kernels and the score is flat. The uncertainty is therefore
-read off the score curve itself, by a bootstrap over the scored tiles (all frames): the standard
-deviation of the best offset over 200 resamples. A flat curve gives an uncertainty as wide as the
-search; a sharp peak one near the fine step (floored at a quarter of it).
+rate every offset predicts the same kernels and the score is flat. The curve is read like the
+delay of :mod:`imuedge.delay`: the interval holds every offset within two paired standard errors
+(over tiles) of the best. When it reaches an end of the search, the search widens on that side
+(by its first width, ``widen`` times at most, as far as the log allows); an optimum still at an
+end, or an interval over half the search, is reported as **not observable**, with its reason.
 """
 
 from __future__ import annotations
@@ -31,8 +37,9 @@ import torch
 from torch.nn import functional as F
 
 from imuedge._checks import check_image, check_int
-from imuedge.imu.io import FrameTimes, IMULog, check_coverage, exposure_window
+from imuedge.imu.io import FrameTimes, IMULog, exposure_window
 from imuedge.rolling import RotationTrack, tile_centres, tile_kernels
+from imuedge.score_curve import parabola_peak, read_score_curve
 
 
 def _ring_whiten(values: torch.Tensor, rings: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -112,14 +119,27 @@ def blur_consistency(
 
 @dataclasses.dataclass(frozen=True)
 class OffsetEstimate:
-    """Result of :func:`estimate_time_offset` (seconds)."""
+    """Result of :func:`estimate_time_offset` (seconds).
+
+    ``time_offset`` is the best offset; ``interval`` the offsets as good as it (module docstring);
+    ``observable`` is false, with ``reason``, when the curve does not pin the offset down: then
+    ``time_offset`` is only the best of the search. ``search`` is the range finally scored (after
+    widening); ``frames`` the frames scored at one offset at least; ``per_frame`` each frame's own
+    reading (``frame``, ``time_offset``, ``interval``, ``observable``, ``reason``), for offsets
+    that may drift over a burst; ``offsets`` and ``scores`` the curve (sorted), with
+    ``frame_counts`` frames scored at each offset.
+    """
 
     time_offset: float
-    uncertainty: float
+    interval: tuple[float, float]
+    observable: bool
+    reason: str
+    search: tuple[float, float]
     frames: tuple[int, ...]
-    per_frame: tuple[float, ...]
-    offsets: tuple[float, ...]  # every offset scored, in search order
-    scores: tuple[float, ...]  # their mean consistency
+    per_frame: tuple[dict, ...]
+    offsets: tuple[float, ...]
+    scores: tuple[float, ...]
+    frame_counts: tuple[int, ...]
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -141,45 +161,66 @@ def square_tiles(image: torch.Tensor, centres: torch.Tensor, size: int) -> tuple
     return torch.cat(crops, dim=0), torch.tensor(actual, dtype=torch.float64)
 
 
-def _frame_scores(
-    spectra: Sequence[TileSpectra],
-    sizes: Sequence[tuple[int, int]],
-    log: IMULog,
-    frames: FrameTimes,
-    indices: Sequence[int],
-    intrinsics: torch.Tensor,
-    offsets: Sequence[float],
-    grid: tuple[int, int],
-    kernel_size: int,
-    tracks: dict[int, RotationTrack],
-) -> np.ndarray:
-    # (frames, tiles, offsets) consistency of every tile at every offset.
-    scores = np.zeros((len(indices), grid[0] * grid[1], len(offsets)))
-    for row, (frame_spectra, size, index) in enumerate(zip(spectra, sizes, indices, strict=True)):
-        for column, offset in enumerate(offsets):
-            kernels = tile_kernels(
-                log, frames, index, intrinsics, size, grid, kernel_size, float(offset), track=tracks[index]
+def _offset_range(log: IMULog, frames: FrameTimes, index: int, lines: int) -> tuple[float, float]:
+    # Offsets at which frame `index`'s exposure lies inside the log: its window moves by −offset.
+    opened, closed = exposure_window(frames, index, None, lines, 0.0)
+    return float(closed - log.time[-1]), float(opened - log.time[0])
+
+
+class _Scorer:
+    """Per-tile consistency of the frames at any offset, each (frame, offset) computed once."""
+
+    def __init__(self, images, log, frames, indices, intrinsics, grid, tile_size, kernel_size, limits, reach):
+        self.log, self.frames, self.indices, self.intrinsics = log, frames, list(indices), intrinsics
+        self.grid, self.kernel_size, self.limits = grid, kernel_size, limits
+        self.sizes = [tuple(image.shape[-2:]) for image in images]
+        # The tiles' spectra do not depend on the offset: once per frame.
+        self.spectra = [tile_spectra(square_tiles(image, tile_centres(*size, *grid), tile_size)[0])
+                        for image, size in zip(images, self.sizes, strict=True)]  # fmt: skip
+        self.tracks = []
+        for index, size, (low, high) in zip(self.indices, self.sizes, limits, strict=True):
+            lines = frames.lines(size)
+            low, high = max(low, reach[0]), min(high, reach[1])
+            span = (
+                exposure_window(frames, index, None, lines, high)[0],
+                exposure_window(frames, index, None, lines, low)[1],
             )
-            flat = kernels.reshape(-1, 1, kernel_size, kernel_size)
-            scores[row, :, column] = spectra_consistency(frame_spectra, flat).numpy()
-    return scores
+            self.tracks.append(RotationTrack(log, span) if high >= low else None)
+        self.cache: dict[tuple[int, float], np.ndarray] = {}
+
+    def covers(self, offsets: np.ndarray) -> np.ndarray:
+        """``(frames, D)``: which frame lies inside the log at which offset."""
+        return np.array([(offsets >= low) & (offsets <= high) for low, high in self.limits])
+
+    def scores(self, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(frames · tiles, D)`` scores (0 where not scored) and the matching validity mask."""
+        covered = self.covers(offsets)
+        tiles = self.grid[0] * self.grid[1]
+        values = np.zeros((len(self.indices), tiles, offsets.size))
+        for row, (index, size) in enumerate(zip(self.indices, self.sizes, strict=True)):
+            for column, offset in enumerate(offsets):
+                if not covered[row, column]:
+                    continue
+                key = (row, round(float(offset), 9))
+                if key not in self.cache:
+                    kernels = tile_kernels(self.log, self.frames, index, self.intrinsics, size, self.grid,
+                                           self.kernel_size, float(offset), track=self.tracks[row])  # fmt: skip
+                    flat = kernels.reshape(-1, 1, self.kernel_size, self.kernel_size)
+                    self.cache[key] = spectra_consistency(self.spectra[row], flat).numpy()
+                values[row, :, column] = self.cache[key]
+        valid = np.repeat(covered, tiles, axis=0)
+        return values.reshape(-1, offsets.size), valid
 
 
-def parabola_peak(offsets: np.ndarray, scores: np.ndarray) -> float:
-    """The vertex of the parabola through the best score and its two neighbours (evenly spaced ``offsets``).
+def _centred(scores: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    # Each tile's scores minus its own mean over the offsets it was scored at.
+    counts = np.maximum(valid.sum(1, keepdims=True), 1)
+    return np.where(valid, scores - np.where(valid, scores, 0.0).sum(1, keepdims=True) / counts, 0.0)
 
-    The best grid point itself when it lies on the edge of the grid, a neighbour's score is not
-    finite, or the three points do not bend down.
-    """
-    best = int(np.argmax(scores))
-    if best == 0 or best == len(scores) - 1:
-        return float(offsets[best])
-    x, y = offsets[best - 1 : best + 2], scores[best - 1 : best + 2]
-    denominator = y[0] - 2 * y[1] + y[2]
-    if not np.isfinite(y).all() or denominator >= 0:  # a neighbour that was not scored (-inf) bends nothing
-        return float(x[1])
-    step = x[1] - x[0]
-    return float(x[1] + 0.5 * step * (y[0] - y[2]) / denominator)
+
+def _curve(scores: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    counts = valid.sum(0)
+    return np.where(counts > 0, np.where(valid, scores, 0.0).sum(0) / np.maximum(counts, 1), -np.inf)
 
 
 def estimate_time_offset(
@@ -193,7 +234,10 @@ def estimate_time_offset(
     grid: tuple[int, int] = (3, 4),
     tile_size: int = 128,
     kernel_size: int = 65,
-    bootstrap: int = 200,
+    widen: int = 3,
+    z: float = 2.0,
+    max_interval: float = 0.5,
+    resolution: float = 1e-3,
 ) -> OffsetEstimate:
     """The camera–IMU time offset that makes the predicted kernels explain the frames' blur best.
 
@@ -203,66 +247,95 @@ def estimate_time_offset(
         frames: timing of every frame of the capture (camera clock).
         intrinsics: ``(3, 3)`` at the working scale.
         indices: which frame of ``frames`` each image is (default ``0, 1, …``).
-        search: ``(low, high)`` offsets to search, seconds.
+        search: ``(low, high)`` offsets to search first, seconds.
         step: coarse grid step, seconds (the refinement uses ``step / 5``).
         grid: ``(rows, cols)`` of tiles per frame.
         tile_size: side of each scored tile (≥ ``kernel_size``).
         kernel_size: odd kernel support at the working scale.
-        bootstrap: resamples of the tiles for the uncertainty (module docstring).
+        widen: how many times the search may grow by its first width on a side where the optimum
+            sits at the end (0: never).
+        z, max_interval, resolution: the curve's reading (:func:`imuedge.score_curve.read_score_curve`;
+            consistency differences below ``resolution`` are ties).
 
-    Frames that leave the IMU log anywhere in the search range are left out; if none is left,
-    ``ValueError`` says which range the log allows.
+    ``ValueError`` when no frame lies inside the IMU log at any offset of ``search`` (it says
+    which offsets the log allows).
     """
     indices = list(range(len(images))) if indices is None else list(indices)
     if len(indices) != len(images) or not images:
         raise ValueError(f"indices must name one frame per image: {len(images)} image(s), {len(indices)} index(es)")
-    low, high = search
+    low, high = float(search[0]), float(search[1])
     if not high > low or not step > 0:
         raise ValueError(f"search must be (low, high) with low < high and step > 0, got {search}, step {step}")
     check_int("tile_size", tile_size, kernel_size)
-    usable, kept, tracks = [], [], {}
-    for image, index in zip(images, indices, strict=True):
+    check_int("widen", widen, 0)
+    for image in images:
         check_image("images", image)
-        lines = frames.lines(tuple(image.shape[-2:]))
-        span = (
-            exposure_window(frames, index, None, lines, high)[0],
-            exposure_window(frames, index, None, lines, low)[1],
-        )
-        try:
-            check_coverage(log, span, what=f"frame {index} over the offset search")
-        except ValueError:
-            continue
-        usable.append(image)
-        kept.append(index)
-        tracks[index] = RotationTrack(log, span)
-    if not usable:
+    limits = [_offset_range(log, frames, index, frames.lines(tuple(image.shape[-2:])))
+              for image, index in zip(images, indices, strict=True)]  # fmt: skip
+    allowed = (min(lo for lo, _ in limits), max(hi for _, hi in limits))
+    if not any(lo <= high and hi >= low for lo, hi in limits):
         raise ValueError(
-            f"no frame stays inside the IMU log {log.source} for every offset in {search} s; narrow the search"
+            f"no frame lies inside the IMU log {log.source} at any offset in {tuple(search)} s; "
+            f"the log allows offsets in [{allowed[0]:.4f}, {allowed[1]:.4f}] s"
         )
-    # The tiles' spectra do not depend on the offset: once per frame for the whole search.
-    sizes = [tuple(image.shape[-2:]) for image in usable]
-    spectra = [tile_spectra(square_tiles(image, tile_centres(*size, *grid), tile_size)[0]) for image, size in
-               zip(usable, sizes, strict=True)]  # fmt: skip
-    common = (spectra, sizes, log, frames, kept, intrinsics)
-    coarse = np.arange(low, high + 1e-12, step)
-    coarse_scores = _frame_scores(*common, coarse, grid, kernel_size, tracks)
-    best = coarse[int(np.argmax(coarse_scores.mean((0, 1))))]
+    width = high - low
+    reach = (max(low - widen * width, allowed[0]), min(high + widen * width, allowed[1]))
+    scorer = _Scorer(images, log, frames, indices, intrinsics, grid, tile_size, kernel_size, limits, reach)
+    while True:
+        coarse = np.arange(low, high + 1e-12, step)
+        raw, valid = scorer.scores(coarse)
+        scores = _centred(raw, valid)
+        reading = read_score_curve(scores, valid, z, max_interval, resolution)
+        scored = np.flatnonzero(valid.any(0))
+        at_low, at_high = reading.first <= scored[0], reading.last >= scored[-1]
+        # Widen a side only where the optimum touches it and the log (and `widen`) leave room.
+        grow_low = bool(reading.reason) and at_low and low > reach[0] + 1e-12
+        grow_high = bool(reading.reason) and at_high and high < reach[1] - 1e-12
+        if not (grow_low or grow_high):
+            break
+        low = max(low - width, reach[0]) if grow_low else low
+        high = min(high + width, reach[1]) if grow_high else high
+    best = float(coarse[reading.best])
+    interval = (float(coarse[reading.first]) - step / 2, float(coarse[reading.last]) + step / 2)
+    reason = reading.reason
+    if reason and (at_low or at_high):
+        reason += f"; searched [{low * 1000:.1f}, {high * 1000:.1f}] ms, as wide as the IMU log and widen={widen} allow"
+    # Refinement: a grid five times finer over ±1 step around the best, the parabola's vertex.
     fine_step = step / 5
     fine = np.unique(np.clip(np.arange(best - step, best + step + 1e-12, fine_step), low, high))
-    fine_scores = _frame_scores(*common, fine, grid, kernel_size, tracks)
-    estimate = parabola_peak(fine, fine_scores.mean((0, 1)))
-    per_frame = [parabola_peak(fine, fine_scores[i].mean(0)) for i in range(len(kept))]
+    fine_raw, fine_valid = scorer.scores(fine)
+    # Centre the fine scores with the coarse means, so that the two grids share one curve.
+    tile_means = np.where(valid, raw, 0.0).sum(1) / np.maximum(valid.sum(1), 1)
+    fine_scores = np.where(fine_valid, fine_raw - tile_means[:, None], 0.0)
+    estimate = parabola_peak(fine, _curve(fine_scores, fine_valid))
+    estimate = float(np.clip(estimate, *interval))
+    tiles = grid[0] * grid[1]
+    per_frame = []
+    for row, index in enumerate(indices):
+        rows = slice(row * tiles, (row + 1) * tiles)
+        if not valid[rows].any():
+            continue
+        own = read_score_curve(scores[rows], valid[rows], z, max_interval, resolution)
+        own_interval = (float(coarse[own.first]) - step / 2, float(coarse[own.last]) + step / 2)
+        # The frame's own coarse curve, refined by its parabola (the fine grid follows the burst's best).
+        own_best = float(np.clip(parabola_peak(coarse, _curve(scores[rows], valid[rows])), *own_interval))
+        own_reason = own.reason
+        per_frame.append({"frame": index, "time_offset": own_best, "interval": own_interval,
+                          "observable": not own_reason, "reason": own_reason})  # fmt: skip
     offsets = np.concatenate((coarse, fine))
-    every = np.concatenate((coarse_scores, fine_scores), axis=2).reshape(-1, offsets.size)  # (tiles, offsets)
+    every = np.concatenate((scores, fine_scores), axis=1)
+    every_valid = np.concatenate((valid, fine_valid), axis=1)
     order = np.argsort(offsets, kind="stable")
-    rng = np.random.default_rng(0)
-    resampled = every[rng.integers(0, every.shape[0], size=(bootstrap, every.shape[0]))].mean(1)[:, order]
-    spread = float(np.std(offsets[order][np.argmax(resampled, axis=1)]))
+    counts = np.concatenate((valid, fine_valid), axis=1)[::tiles].sum(0)
     return OffsetEstimate(
         time_offset=estimate,
-        uncertainty=max(spread, fine_step / 4),
-        frames=tuple(kept),
+        interval=interval,
+        observable=not reason,
+        reason=reason,
+        search=(float(low), float(high)),
+        frames=tuple(entry["frame"] for entry in per_frame),
         per_frame=tuple(per_frame),
-        offsets=tuple(float(v) for v in offsets),
-        scores=tuple(float(v) for v in every.mean(0)),
+        offsets=tuple(float(v) for v in offsets[order]),
+        scores=tuple(float(v) for v in _curve(every, every_valid)[order]),
+        frame_counts=tuple(int(v) for v in counts[order]),
     )

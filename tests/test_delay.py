@@ -271,7 +271,7 @@ def test_every_method_trains_with_recovered_kernels(tmp_path, model):
 
 
 def test_the_parabola_vertex_ignores_a_neighbour_that_was_not_scored():
-    from imuedge.time_offset import parabola_peak
+    from imuedge.score_curve import parabola_peak
 
     offsets = np.array([0.0, 1.0, 2.0, 3.0])
     assert parabola_peak(offsets, np.array([0.0, -np.inf, 2.0, 1.0])) == 2.0

@@ -184,7 +184,9 @@ def test_deblur_command_on_a_synthetic_capture_writes_every_output_and_a_report(
     out = tmp_path / "out"
     report = deblur_cli.run(_deblur_cfg(capture, calibration, out, "method=wiener", "offset_search=[-0.01,0.02]"))
     assert abs(report["time_offset_s"] - OFFSET) < 0.002  # the offset the capture was made with
-    assert report["time_offset_uncertainty_s"] > 0 and report["time_offset_source"] == "estimated"
+    assert report["time_offset_source"] == "estimated" and report["time_offset_observable"]
+    low, high = report["time_offset_interval_s"]
+    assert low <= OFFSET <= high and report["time_offset_reason"] == ""
     assert [frame["frame"] for frame in report["frames"]] == [0, 1, 2]
     for stem in ("0001", "0002", "0003"):
         for suffix in ("_deblurred.png", "_edges.png", "_edge_probability.png", "_panel.jpg"):

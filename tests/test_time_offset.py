@@ -22,9 +22,12 @@ from imuedge.time_offset import blur_consistency, estimate_time_offset
 SIZE, FOCAL, EXPOSURE, READOUT = 256, 400.0, 0.03, 0.02
 
 
-def _shake() -> IMULog:
-    # A hand-shake-like log at 200 Hz: rates that change within an exposure make the offset observable.
+def _shake(constant: bool = False) -> IMULog:
+    # A hand-shake-like log at 200 Hz: rates that change within an exposure make the offset
+    # observable; a constant rotation rate makes every offset predict the same kernels.
     time = np.arange(0.0, 0.5, 0.005)
+    if constant:
+        return IMULog(time, np.tile([0.4, 0.9, 0.1], (time.size, 1)))
     rates = np.stack(
         (
             0.8 * np.sin(2 * np.pi * 9 * time + 1),
@@ -40,10 +43,10 @@ def _intrinsics() -> torch.Tensor:
     return pinhole_intrinsics(FOCAL, (SIZE, SIZE), dtype=torch.float64)[0]
 
 
-def _capture(true_offset: float, frames_count: int = 3, noise: float = 0.005):
+def _capture(true_offset: float, frames_count: int = 3, noise: float = 0.005, constant: bool = False, first=0.1):
     # Dead-leaves frames blurred exactly (per row) with the poses of `true_offset`, plus noise.
-    log = _shake()
-    frames = FrameTimes(0.1 + true_offset + np.arange(frames_count) * 0.1, EXPOSURE, READOUT)
+    log = _shake(constant)
+    frames = FrameTimes(first + true_offset + np.arange(frames_count) * 0.1, EXPOSURE, READOUT)
     rng = np.random.default_rng(0)
     images = []
     for index in range(frames_count):
@@ -66,9 +69,47 @@ def test_offset_of_a_synthetic_capture_is_recovered_within_2_ms(true_offset):
         images, log, frames, _intrinsics(), search=(-0.03, 0.03), grid=(2, 2), tile_size=128, kernel_size=41
     )
     assert abs(estimate.time_offset - true_offset) < 0.002
-    assert 0 < estimate.uncertainty < 0.002
-    assert estimate.frames == (0, 1, 2) and len(estimate.per_frame) == 3
-    assert len(estimate.offsets) == len(estimate.scores)
+    assert estimate.observable and estimate.reason == ""
+    assert estimate.interval[0] <= true_offset <= estimate.interval[1]
+    assert estimate.interval[1] - estimate.interval[0] < 0.015
+    assert estimate.search == (-0.03, 0.03)  # interior optimum: no widening
+    assert estimate.frames == (0, 1, 2) and [entry["frame"] for entry in estimate.per_frame] == [0, 1, 2]
+    for entry in estimate.per_frame:  # each frame alone finds it too (offsets that drift)
+        assert entry["interval"][0] <= true_offset <= entry["interval"][1]
+    assert len(estimate.offsets) == len(estimate.scores) == len(estimate.frame_counts)
+    assert list(estimate.offsets) == sorted(estimate.offsets)
+
+
+def test_an_offset_beyond_the_first_search_is_found_by_widening_it():
+    # The true offset lies above the search: the optimum touches its upper end, so it widens.
+    images, log, frames = _capture(0.027)
+    estimate = estimate_time_offset(
+        images, log, frames, _intrinsics(), search=(-0.01, 0.01), grid=(2, 2), tile_size=128, kernel_size=41
+    )
+    assert estimate.search[1] > 0.027 and estimate.observable, estimate.reason
+    assert abs(estimate.time_offset - 0.027) < 0.002
+    assert estimate.search[0] == -0.01  # the lower side did not need it
+
+
+def test_frames_near_the_end_of_the_log_count_where_they_can():
+    # The first frame leaves the log for offsets above ~0.06 s; it is scored below that, not dropped.
+    images, log, frames = _capture(0.0, first=0.065)
+    estimate = estimate_time_offset(
+        images, log, frames, _intrinsics(), search=(-0.03, 0.09), step=0.004, grid=(2, 2), tile_size=128,
+        kernel_size=41, widen=0,
+    )  # fmt: skip
+    assert 0 in estimate.frames and min(estimate.frame_counts) < max(estimate.frame_counts) == 3
+    assert abs(estimate.time_offset) < 0.003 and estimate.observable
+
+
+def test_constant_rotation_rate_is_not_observable():
+    images, log, frames = _capture(0.004, constant=True)
+    estimate = estimate_time_offset(
+        images, log, frames, _intrinsics(), search=(-0.03, 0.03), grid=(2, 2), tile_size=128, kernel_size=41, widen=1
+    )
+    assert not estimate.observable
+    assert "end of the search" in estimate.reason or "span more than" in estimate.reason
+    assert estimate.interval[1] - estimate.interval[0] > 0.03
 
 
 def test_consistency_prefers_the_true_kernel_to_a_rotated_one():
@@ -86,7 +127,9 @@ def test_bad_searches_and_uncovered_frames():
         estimate_time_offset(images, log, frames, _intrinsics(), search=(0.01, -0.01))
     with pytest.raises(ValueError, match="one frame per image"):
         estimate_time_offset(images, log, frames, _intrinsics(), indices=[0, 1])
-    with pytest.raises(ValueError, match="no frame stays inside the IMU log"):
-        estimate_time_offset(images, log, frames, _intrinsics(), search=(-0.5, 0.5))
+    with pytest.raises(ValueError, match="no frame lies inside the IMU log .* the log allows offsets"):
+        estimate_time_offset(images, log, frames, _intrinsics(), search=(0.45, 0.6))
+    with pytest.raises(ValueError, match="widen"):
+        estimate_time_offset(images, log, frames, _intrinsics(), widen=-1)
     with pytest.raises(ValueError, match="must not be larger than the tiles"):
         blur_consistency(torch.zeros(1, 1, 16, 16), torch.zeros(1, 1, 17, 17))

@@ -114,6 +114,18 @@ def _load_input(cfg: DictConfig, calibration: Calibration) -> tuple[Capture, str
     return photo, log_axes
 
 
+def describe_offset(report: dict) -> str:
+    """The time offset of a report in words: its interval, or why it is not observable."""
+    text = f"{report['time_offset_s'] * 1000:.1f} ms"
+    if report.get("time_offset_interval_s") is None:
+        return text + f" ({report['time_offset_source']})"
+    low, high = (1000 * value for value in report["time_offset_interval_s"])
+    text += f" (interval [{low:.1f}, {high:.1f}] ms)"
+    if not report["time_offset_observable"]:
+        text = f"not observable, {report['time_offset_reason']}: best {text}"
+    return text
+
+
 def run(cfg: DictConfig) -> dict:
     started = time.perf_counter()
     calibration = Calibration.from_yaml(cfg.calibration)
@@ -157,10 +169,19 @@ def run(cfg: DictConfig) -> dict:
             search=tuple(cfg.offset_search), step=float(cfg.offset_step), grid=grid,
             tile_size=int(cfg.offset_tile_size), kernel_size=int(cfg.kernel_size),
         )  # fmt: skip
-        offset, uncertainty, offset_frames = estimate.time_offset, estimate.uncertainty, list(estimate.frames)
-        offset_curve = {"offsets_s": list(estimate.offsets), "scores": list(estimate.scores)}
+        offset = estimate.time_offset
+        offset_report = {
+            "time_offset_interval_s": list(estimate.interval),
+            "time_offset_observable": estimate.observable,
+            "time_offset_reason": estimate.reason,
+            "time_offset_search_s": list(estimate.search),
+            "time_offset_frames": list(estimate.frames),
+            "time_offset_per_frame": [{**entry, "interval": list(entry["interval"])} for entry in estimate.per_frame],
+            "time_offset_curve": {"offsets_s": list(estimate.offsets), "scores": list(estimate.scores),
+                                  "frames": list(estimate.frame_counts)},
+        }  # fmt: skip
     else:
-        offset, uncertainty, offset_frames, offset_curve = float(cfg.time_offset), None, [], None
+        offset, offset_report = float(cfg.time_offset), {}
     offset_seconds = time.perf_counter() - offset_started
 
     covered = []
@@ -212,10 +233,8 @@ def run(cfg: DictConfig) -> dict:
         "method": cfg.method,
         "checkpoint": cfg.checkpoint,
         "time_offset_s": offset,
-        "time_offset_uncertainty_s": uncertainty,
         "time_offset_source": "estimated" if str(cfg.time_offset) == "auto" else "given",
-        "time_offset_frames": offset_frames,
-        "time_offset_curve": offset_curve,
+        **offset_report,
         "gyro_scale": gyro_scale,
         "gyro_scale_uncertainty": None if scale_estimate is None else scale_estimate.uncertainty,
         "gyro_scale_source": scale_source,
@@ -245,9 +264,8 @@ def run(cfg: DictConfig) -> dict:
         }
     with atomic_path(out / "report.json") as tmp:
         tmp.write_text(json.dumps(report, indent=1) + "\n")
-    spread = f" ± {uncertainty * 1000:.2f} ms" if uncertainty else ""
     total = report["timing_s"]["total"]
-    print(f"gyro scale {gyro_scale:.3f}; time offset {offset * 1000:.2f} ms{spread}")
+    print(f"gyro scale {gyro_scale:.3f}; time offset {describe_offset(report)}")
     print(f"deblurred {len(covered)} frame(s) with {cfg.method} in {total:.0f} s")
     if consistency:
         for name, values in report["burst_consistency_mean"].items():

@@ -152,6 +152,11 @@ CASES = [
     ("imuedge-deblur", "even size", [*DEBLUR, "kernel_size=64"], ["kernel_size", "odd"]),
     ("imuedge-deblur", "unknown option", [*DEBLUR, "method=sharpen"], ["method", "tls"]),
     ("imuedge-deblur", "misspelt key", [*DEBLUR, "exposure=0.01"], ["exposure", "exposure_s"]),
+    ("imuedge-deblur", "missing value", [RUN], ["input is required", "input=<value>"]),
+    ("imuedge-deblur", "missing value", ["input={t}/images/a.png", "out={t}/out", RUN],
+     ["calibration is required"]),
+    ("imuedge-deblur", "missing value", ["input={t}/images/a.png", "calibration={t}/calibration.yaml", RUN],
+     ["out is required"]),
 ]  # fmt: skip
 
 
@@ -178,7 +183,8 @@ def test_every_command_and_kind_of_bad_input_is_covered():
                 "imuedge-data-stats", "imuedge-deblur"}  # fmt: skip
     assert {case[0] for case in CASES} == commands
     kinds = {"missing path", "empty folder", "wrong file type", "corrupted file", "NaN", "negative", "wrong shape",
-             "even size", "oversize kernel", "unknown option", "misspelt key", "wrong type"}  # fmt: skip
+             "even size", "oversize kernel", "unknown option", "misspelt key", "wrong type",
+             "missing value"}  # fmt: skip
     assert kinds <= {case[1] for case in CASES}
 
 

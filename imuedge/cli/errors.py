@@ -29,8 +29,16 @@ def debug_requested() -> bool:
     return os.environ.get("HYDRA_FULL_ERROR") == "1" or os.environ.get("IMUEDGE_DEBUG") == "1"
 
 
+def _is_missing_value(error: BaseException | str) -> bool:
+    # omegaconf's MissingMandatoryValue (a `???` setting left out), without importing omegaconf here.
+    return type(error).__name__ == "MissingMandatoryValue" and hasattr(error, "full_key")
+
+
 def usage_error(prog: str, error: BaseException | str) -> NoReturn:
     """Print ``prog: error: <first line of the message>`` to stderr and exit with status 2."""
+    if _is_missing_value(error):
+        key = error.full_key  # type: ignore[union-attr]
+        error = f"{key} is required: add {key}=<value> to the command line (see {prog} --help)"
     text = str(error).strip()
     message = text.splitlines()[0] if text else type(error).__name__
     print(f"{prog}: error: {message}", file=sys.stderr)
@@ -45,8 +53,8 @@ def exit_on_usage_error(prog: str) -> Callable[[Callable[..., T]], Callable[...,
         def wrapper(*args, **kwargs) -> T:
             try:
                 return function(*args, **kwargs)
-            except USAGE_ERRORS as error:
-                if debug_requested():
+            except Exception as error:
+                if not (isinstance(error, USAGE_ERRORS) or _is_missing_value(error)) or debug_requested():
                     raise
                 usage_error(prog, error)
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -43,23 +45,27 @@ def _intrinsics() -> torch.Tensor:
     return pinhole_intrinsics(FOCAL, (SIZE, SIZE), dtype=torch.float64)[0]
 
 
+def _blurred_frames(log, frames, intrinsics, true_offset, size=SIZE, noise=0.005):
+    # Dead-leaves frames blurred exactly (per readout line) with the poses of `true_offset`, plus noise.
+    rng, images = np.random.default_rng(0), []
+    lines = frames.lines((size, size))
+    for index in range(len(frames)):
+        sharp = torch.from_numpy(dead_leaves(size, rng)[0]).double()[None, None]
+        track = RotationTrack(log, frame_span(frames, index, lines, true_offset))
+        line_time = frames.readout[index] / lines
+        opens = frames.start[index] - true_offset + torch.arange(lines, dtype=torch.float64) * line_time
+        t_ref = reference_time(frames, index, lines, true_offset)
+        homographies = row_homographies(track, intrinsics, opens, float(frames.exposure[index]), t_ref, num_poses=48)
+        generator = torch.Generator().manual_seed(index)
+        blurred = rolling_shutter_blur(sharp, homographies)
+        images.append(blurred + noise * torch.randn(blurred.shape, generator=generator, dtype=torch.float64))
+    return images
+
+
 def _capture(true_offset: float, frames_count: int = 3, noise: float = 0.005, constant: bool = False, first=0.1):
-    # Dead-leaves frames blurred exactly (per row) with the poses of `true_offset`, plus noise.
     log = _shake(constant)
     frames = FrameTimes(first + true_offset + np.arange(frames_count) * 0.1, EXPOSURE, READOUT)
-    rng = np.random.default_rng(0)
-    images = []
-    for index in range(frames_count):
-        sharp = torch.from_numpy(dead_leaves(SIZE, rng)[0]).double()[None, None]
-        track = RotationTrack(log, frame_span(frames, index, SIZE, true_offset))
-        rows = frames.start[index] - true_offset + torch.arange(SIZE, dtype=torch.float64) * READOUT / SIZE
-        homographies = row_homographies(
-            track, _intrinsics(), rows, EXPOSURE, reference_time(frames, index, SIZE, true_offset), num_poses=48
-        )
-        generator = torch.Generator().manual_seed(index)
-        noisy = rolling_shutter_blur(sharp, homographies)
-        images.append(noisy + noise * torch.randn(noisy.shape, generator=generator, dtype=torch.float64))
-    return images, log, frames
+    return _blurred_frames(log, frames, _intrinsics(), true_offset, noise=noise), log, frames
 
 
 @pytest.mark.parametrize("true_offset", [-0.007, 0.011])
@@ -133,3 +139,57 @@ def test_bad_searches_and_uncovered_frames():
         estimate_time_offset(images, log, frames, _intrinsics(), widen=-1)
     with pytest.raises(ValueError, match="must not be larger than the tiles"):
         blur_consistency(torch.zeros(1, 1, 16, 16), torch.zeros(1, 1, 17, 17))
+
+
+REAL = Path(__file__).resolve().parents[2] / "shared" / "real"
+CALIBRATIONS = Path(__file__).resolve().parents[1] / "experiments" / "real"
+
+
+def _real_motion_capture(folder: str, calibration: str, true_offset: float, size: int = 256, scale: float = 0.25):
+    # Dead-leaves frames blurred with a shared capture's own gyro log, exposure, readout and focal
+    # length (at `scale` of its frames), at a known offset: the frames the log covers at that offset.
+    import cv2
+
+    from imuedge.imu.io import check_coverage, exposure_window, load_capture, remap_axes
+    from imuedge.real import Calibration, scale_rates
+
+    settings = Calibration.from_yaml(CALIBRATIONS / calibration)
+    capture = load_capture(REAL / folder, readout=settings.readout_s, direction=settings.readout_direction)
+    log = scale_rates(remap_axes(capture.imu, settings.axes), settings.gyro_scale)
+    height, width = cv2.imread(str(capture.images[0])).shape[:2]
+    focal = float(settings.intrinsics((round(height * scale), round(width * scale)))[0, 0])
+    source, lines = capture.frames, capture.frames.lines((size, size))
+    kept = []
+    for index in range(len(source)):
+        try:
+            check_coverage(log, exposure_window(source, index, None, lines, true_offset))
+            kept.append(index)
+        except ValueError:
+            continue
+    frames = FrameTimes(np.asarray(source.start)[kept], np.asarray(source.exposure)[kept],
+                        np.asarray(source.readout)[kept], direction=source.direction)  # fmt: skip
+    intrinsics = pinhole_intrinsics(focal, (size, size), dtype=torch.float64)[0]
+    return _blurred_frames(log, frames, intrinsics, true_offset, size), log, frames, intrinsics
+
+
+@pytest.mark.skipif(not REAL.is_dir(), reason="the shared real captures (../shared/real) are not on this machine")
+@pytest.mark.parametrize(
+    ("folder", "calibration", "true_offset", "search", "kernel_size"),
+    [
+        ("mars-logger", "mars_logger.yaml", 0.0, (-0.03, 0.03), 65),
+        ("mars-logger", "mars_logger.yaml", 0.012, (-0.03, 0.03), 65),
+        ("deepgyro-shield", "deepgyro_shield.yaml", 0.0, (-0.02, 0.07), 101),
+        ("deepgyro-shield", "deepgyro_shield.yaml", 0.03, (-0.02, 0.07), 101),
+    ],
+)
+def test_offsets_made_with_real_motion_are_recovered_or_reported_unsure(
+    folder, calibration, true_offset, search, kernel_size
+):
+    # Issue 23: the real captures' own motion, a known offset. Where the curve pins the offset down
+    # the estimate is within a few ms; either way the interval holds the truth.
+    images, log, frames, intrinsics = _real_motion_capture(folder, calibration, true_offset)
+    estimate = estimate_time_offset(images, log, frames, intrinsics, search=search, step=0.003, grid=(2, 2),
+                                    tile_size=128, kernel_size=kernel_size)  # fmt: skip
+    assert estimate.interval[0] <= true_offset <= estimate.interval[1], estimate
+    if estimate.observable:
+        assert abs(estimate.time_offset - true_offset) < 0.008, estimate

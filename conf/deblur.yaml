@@ -28,6 +28,7 @@ offset_search: [-0.02, 0.07]   # seconds searched by time_offset=auto
 offset_step: 0.002         # coarse step (refined on a 5× finer grid)
 offset_tile_size: 256      # side of the tiles scored by the offset search (>= kernel_size)
 consistency: true          # burst consistency of consecutive frames in report.json
+registration: images       # how consecutive frames are overlaid for it: images (ECC on the blurred frames, the same for every method) | gyro
 
 hydra:
   run:

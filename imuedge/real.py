@@ -9,10 +9,13 @@ The pipeline behind ``imuedge-deblur`` (:mod:`imuedge.cli.deblur`), usable on it
 3. :func:`deblur_frame` deblurs one frame in tiles, each with the kernel the gyroscope predicts for
    it (:mod:`imuedge.rolling`), every colour channel alike, and blends the tiles without seams.
 4. :func:`burst_consistency` scores a deblur without ground truth: consecutive frames see the same
-   scene through different blur; after warping one onto the other with the gyro rotation between
-   their reference times, a correct deblur makes them agree better than the blurred frames do
-   (NCC of the overlap, and the boundary benchmark's F of one frame's Canny edges against the
-   other's).
+   scene through different blur; after warping one onto the other, a correct deblur makes them
+   agree better than the blurred frames do (NCC of the overlap, and the boundary benchmark's F of
+   one frame's Canny edges against the other's). The warp is :func:`register_frames`, estimated
+   once from the *blurred* frames (OpenCV: phase correlation, then ECC), so every method of a
+   capture is scored under one registration that none of its settings changes (the gyro rotation
+   between the frames, :func:`frame_homography`, changes with the gyro scale and the offset);
+   :func:`compare_with_blurred` gives each method's gain over the pairs with a bootstrap interval.
 """
 
 from __future__ import annotations
@@ -299,6 +302,55 @@ def frame_homography(log: IMULog, t_from: float, t_to: float, intrinsics: torch.
     return intrinsics @ relative @ torch.linalg.inv(intrinsics)
 
 
+def register_frames(
+    first: torch.Tensor, second: torch.Tensor, iterations: int = 300, min_correlation: float = 0.8
+) -> torch.Tensor:
+    """``(3, 3)`` float64 homography mapping ``first``'s pixels onto ``second``'s, from the images alone.
+
+    A translation from phase correlation starts OpenCV's ECC maximisation (``MOTION_HOMOGRAPHY``)
+    on the luminance. ``ValueError`` when ECC does not converge or the registered frames correlate
+    less than ``min_correlation`` (frames that do not show the same scene).
+    """
+    a = luminance(first)[0, 0].float().numpy()
+    b = luminance(second)[0, 0].float().numpy()
+    window = cv2.createHanningWindow(a.shape[::-1], cv2.CV_64F)
+    (dx, dy), _ = cv2.phaseCorrelate(a.astype(np.float64), b.astype(np.float64), window)
+    # ECC's warp maps the template's (second's) pixels into the input (first): start at −shift.
+    warp = np.array([[1, 0, -dx], [0, 1, -dy], [0, 0, 1]], np.float32)
+    criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, iterations, 1e-6)
+    try:
+        correlation, warp = cv2.findTransformECC(b, a, warp, cv2.MOTION_HOMOGRAPHY, criteria, None, 5)
+    except cv2.error as error:
+        raise ValueError(f"register_frames: ECC did not converge ({str(error).strip().splitlines()[-1]})") from None
+    if correlation < min_correlation:
+        raise ValueError(f"register_frames: the registered frames correlate {correlation:.2f} < {min_correlation}")
+    return torch.from_numpy(np.linalg.inv(warp.astype(np.float64)))
+
+
+def compare_with_blurred(rows: list[dict], name: str, resamples: int = 2000, level: float = 0.95) -> dict:
+    """Mean gain of ``name`` over ``"blurred"`` across pairs of frames, with a bootstrap interval.
+
+    ``rows`` are per-pair ``{"blurred": {...}, name: {...}}`` of :func:`burst_consistency`. For each
+    measure (``ncc``, ``edge_f``): ``mean`` of ``name − blurred``, ``interval`` (percentile bootstrap
+    over the pairs at ``level``), and ``verdict``: ``"above blurred"`` or ``"below blurred"`` only
+    when the interval excludes 0, else ``"within the spread"`` (also for fewer than 2 pairs).
+    """
+    rng = np.random.default_rng(0)
+    result = {}
+    for measure in ("ncc", "edge_f"):
+        gains = np.array([row[name][measure] - row["blurred"][measure] for row in rows])
+        if gains.size < 2:
+            result[measure] = {"mean": float(gains.mean()) if gains.size else float("nan"), "interval": None,
+                               "verdict": "within the spread", "pairs": int(gains.size)}  # fmt: skip
+            continue
+        means = gains[rng.integers(0, gains.size, (resamples, gains.size))].mean(1)
+        low, high = np.quantile(means, [(1 - level) / 2, (1 + level) / 2])
+        verdict = "above blurred" if low > 0 else "below blurred" if high < 0 else "within the spread"
+        result[measure] = {"mean": float(gains.mean()), "interval": [float(low), float(high)], "verdict": verdict,
+                           "pairs": int(gains.size)}  # fmt: skip
+    return result
+
+
 def _warp_onto(first: torch.Tensor, homography: torch.Tensor, border: int) -> tuple[torch.Tensor, np.ndarray]:
     # ``first (1, 1, H, W)`` warped by ``homography``, and the (H, W) mask of the pixels it covers,
     # ``border`` pixels in from the overlap's edge.
@@ -321,7 +373,8 @@ def burst_consistency(
 
     Args:
         first, second: ``(1, C, H, W)`` frames (deblurred or blurred), in [0, 1].
-        homography: ``(3, 3)`` from :func:`frame_homography` (``first``'s view → ``second``'s).
+        homography: ``(3, 3)`` mapping ``first``'s pixels to ``second``'s (:func:`register_frames`
+            or :func:`frame_homography`).
         border: pixels of the overlap's edge left out.
 
     Returns:

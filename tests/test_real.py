@@ -16,7 +16,7 @@ from imuedge.baselines import wiener_deconv
 from imuedge.cli import deblur as deblur_cli
 from imuedge.data.deadleaves import dead_leaves
 from imuedge.imu.io import FrameTimes, IMULog
-from imuedge.real import Calibration, burst_consistency, make_restorer
+from imuedge.real import Calibration, burst_consistency, compare_with_blurred, make_restorer, register_frames
 from imuedge.rolling import RotationTrack, frame_span, reference_time, rolling_shutter_blur, row_homographies
 
 REAL = Path(__file__).resolve().parents[2] / "shared" / "real"
@@ -45,12 +45,18 @@ def test_calibration_rescales_and_crops_intrinsics():
         ({"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "axes": "XXZ"}, "orientation must be"),
         ({"image_size": [2, 2], "fx": "a", "fy": 1, "cx": 0, "cy": 0}, "must be numbers"),
         ({"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "gyro_scale": 0}, "gyro_scale must be > 0"),
-        ({"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "readout_direction": "up"},
-         "readout_direction must be one of top_to_bottom"),
-        ({"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "distortion": [0.1, 0.2]},
-         "distortion must hold 4, 5 or 8"),
-        ({"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "distortion": "barrel"},
-         "distortion must be a list of numbers"),
+        (
+            {"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "readout_direction": "up"},
+            "readout_direction must be one of top_to_bottom",
+        ),
+        (
+            {"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "distortion": [0.1, 0.2]},
+            "distortion must hold 4, 5 or 8",
+        ),
+        (
+            {"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "distortion": "barrel"},
+            "distortion must be a list of numbers",
+        ),
     ],
 )
 def test_calibration_bad_values(values, message):
@@ -87,7 +93,7 @@ def test_undistort_puts_each_point_where_the_pinhole_projects_it():
     expected = np.stack((k[0, 0] * xs + k[0, 2], k[1, 1] * ys + k[1, 2]), 1)
     moved = np.hypot(k[0, 0] * (xd - xs), k[1, 1] * (yd - ys))
     assert moved.max() > 4.0  # the lens matters at this strength
-    for (x, y) in expected:
+    for x, y in expected:
         window = (np.abs(grid_x - x) <= 4) & (np.abs(grid_y - y) <= 4)
         weights = flat[window]
         centroid = np.array([(grid_x[window] * weights).sum(), (grid_y[window] * weights).sum()]) / weights.sum()
@@ -129,6 +135,39 @@ def test_burst_consistency_is_perfect_for_identical_frames_and_rewards_a_correct
     )  # fmt: skip
     assert restored["ncc"] > blurred["ncc"] + 0.02
     assert restored["edge_f"] > blurred["edge_f"] + 0.1
+
+
+def test_registration_from_the_images_recovers_a_known_homography():
+    # A blurred scene moved by a rotation, a shift and a little perspective: ECC (started from
+    # phase correlation) finds the homography; a pair that shares no structure is refused.
+    from kornia.geometry.transform import warp_perspective
+
+    scene = kernel_blur(_scene(192, seed=3), torch.full((1, 1, 5, 5), 1 / 25, dtype=torch.float64))
+    angle = 0.03
+    truth = torch.tensor([[np.cos(angle), -np.sin(angle), 6.5], [np.sin(angle), np.cos(angle), -4.0],
+                          [2e-5, -1e-5, 1.0]], dtype=torch.float64)  # fmt: skip
+    moved = warp_perspective(scene, truth[None], (192, 192), align_corners=True)
+    found = register_frames(scene.float(), moved.float())
+    points = torch.tensor([[40.0, 40.0, 1.0], [150.0, 60.0, 1.0], [96.0, 150.0, 1.0]], dtype=torch.float64).T
+    expected, got = truth @ points, found @ points
+    assert torch.allclose(got[:2] / got[2], expected[:2] / expected[2], atol=0.3)
+    with pytest.raises(ValueError, match="ECC did not converge"):
+        register_frames(scene.float(), torch.zeros_like(scene).float())
+    with pytest.raises(ValueError, match="correlate"):  # another scene
+        register_frames(scene.float(), _scene(192, seed=4).float())
+
+
+def test_gain_over_blurred_is_stated_only_beyond_the_spread():
+    def rows(gains):
+        return [{"blurred": {"ncc": 0.5, "edge_f": 0.5}, "tls": {"ncc": 0.5 + g, "edge_f": 0.5 - g}} for g in gains]
+
+    clear = compare_with_blurred(rows([0.02, 0.03, 0.025, 0.028, 0.022]), "tls")
+    assert clear["ncc"]["verdict"] == "above blurred" and clear["edge_f"]["verdict"] == "below blurred"
+    assert clear["ncc"]["mean"] == pytest.approx(0.025) and clear["ncc"]["interval"][0] > 0
+    mixed = compare_with_blurred(rows([0.05, -0.04, 0.01, -0.02]), "tls")
+    assert mixed["ncc"]["verdict"] == "within the spread"
+    assert mixed["ncc"]["interval"][0] < 0 < mixed["ncc"]["interval"][1]
+    assert compare_with_blurred(rows([0.1]), "tls")["ncc"]["verdict"] == "within the spread"
 
 
 def test_restorer_names_and_missing_checkpoint():
@@ -195,6 +234,9 @@ def test_deblur_command_on_a_synthetic_capture_writes_every_output_and_a_report(
     assert deblurred.shape == (HEIGHT, WIDTH, 3)
     written = json.loads((out / "report.json").read_text())
     assert written["method"] == "wiener" and len(written["burst_consistency"]) == 2
+    # Three different scenes: ECC cannot register them, so each pair falls back to the gyro, and says so.
+    assert [row["registration"] for row in written["burst_consistency"]] == ["gyro", "gyro"]
+    assert set(written["burst_consistency_gain"]) == {"ncc", "edge_f"}
     assert set(written["burst_consistency_mean"]) == {"blurred", "wiener"}
     assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no temporary file left
 

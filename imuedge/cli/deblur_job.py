@@ -27,6 +27,7 @@ from imuedge.io import atomic_path
 from imuedge.real import (
     Calibration,
     burst_consistency,
+    compare_with_blurred,
     deblur_frame,
     estimate_gyro_scale,
     frame_homography,
@@ -35,6 +36,7 @@ from imuedge.real import (
     make_restorer,
     read_frame,
     reference_times,
+    register_frames,
     scale_rates,
 )
 from imuedge.rolling import tile_centres
@@ -216,13 +218,24 @@ def run(cfg: DictConfig) -> dict:
                           _kernel_extent(kernels), "deblur_s": round(frame_seconds, 2)})  # fmt: skip
 
     consistency = []
+    registration = str(cfg.registration)
     if cfg.consistency:
         times = reference_times(capture.frames, covered, size, offset)
         for a, b in zip(covered[:-1], covered[1:], strict=True):
             if b != a + 1:
                 continue
-            homography = frame_homography(log, times[a], times[b], intrinsics).float()
-            row = {"frames": [a, b]}
+            # From the blurred frames alone (the same for every method), or the gyro rotation; a
+            # pair ECC cannot register falls back to the gyro, and its row says so.
+            used, homography = registration, None
+            if registration == "images":
+                try:
+                    homography = register_frames(images[a], images[b]).float()
+                except ValueError as error:
+                    used = "gyro"
+                    print(f"frames {a}-{b}: {error}; registered with the gyro instead")
+            if homography is None:
+                homography = frame_homography(log, times[a], times[b], intrinsics).float()
+            row = {"frames": [a, b], "registration": used}
             row["blurred"] = burst_consistency(images[a], images[b], homography)
             row[cfg.method] = burst_consistency(outputs[a], outputs[b], homography)
             consistency.append(row)
@@ -251,6 +264,7 @@ def run(cfg: DictConfig) -> dict:
         "undistorted": calibration.distortion is not None,
         "frames": per_frame,
         "burst_consistency": consistency,
+        "registration": registration,
         "timing_s": {
             "gyro_scale": round(scale_seconds, 2),
             "time_offset": round(offset_seconds, 2),
@@ -262,6 +276,8 @@ def run(cfg: DictConfig) -> dict:
             name: {key: float(np.mean([row[name][key] for row in consistency])) for key in ("ncc", "edge_f")}
             for name in ("blurred", cfg.method)
         }
+        if cfg.method != "blurred":
+            report["burst_consistency_gain"] = compare_with_blurred(consistency, cfg.method)
     with atomic_path(out / "report.json") as tmp:
         tmp.write_text(json.dumps(report, indent=1) + "\n")
     total = report["timing_s"]["total"]
@@ -270,5 +286,9 @@ def run(cfg: DictConfig) -> dict:
     if consistency:
         for name, values in report["burst_consistency_mean"].items():
             print(f"burst consistency {name}: NCC {values['ncc']:.4f}, edge F {values['edge_f']:.4f}")
+        for measure, gain in report.get("burst_consistency_gain", {}).items():
+            spread = "" if gain["interval"] is None else " [{:+.4f}, {:+.4f}]".format(*gain["interval"])
+            pairs = f"{gain['pairs']} pairs"
+            print(f"  {measure} gain over blurred {gain['mean']:+.4f}{spread} ({pairs}): {gain['verdict']}")
     print(f"wrote {out / 'report.json'}")
     return report

@@ -96,6 +96,7 @@ def check_deblur(cfg: DictConfig) -> None:
         check_number("time_offset", cfg.time_offset, minimum=-float("inf"))
     if cfg.gyro_scale not in (None, "auto"):
         check_number("gyro_scale", cfg.gyro_scale)
+    check_choice("registration", cfg.registration, ("images", "gyro"))
     if len(cfg.grid) != 2:
         raise ValueError(f"grid must be [rows, columns], got {list(cfg.grid)}")
     for count in cfg.grid:

@@ -339,3 +339,86 @@ def estimate_time_offset(
         scores=tuple(float(v) for v in _curve(every, every_valid)[order]),
         frame_counts=tuple(int(v) for v in counts[order]),
     )
+
+
+@dataclasses.dataclass(frozen=True)
+class KernelScaleEstimate:
+    """Result of :func:`estimate_kernel_scale`: the factor on the rates whose kernels explain the blur best.
+
+    ``interval`` holds the factors as good as the best (paired over tiles); ``observable`` is false,
+    with ``reason``, when the curve does not pin it down. ``scales`` and ``scores`` are the curve.
+    """
+
+    gyro_scale: float
+    interval: tuple[float, float]
+    observable: bool
+    reason: str
+    scales: tuple[float, ...]
+    scores: tuple[float, ...]
+
+
+def estimate_kernel_scale(
+    images: Sequence[torch.Tensor],
+    log: IMULog,
+    frames: FrameTimes,
+    intrinsics: torch.Tensor,
+    time_offset: float,
+    indices: Sequence[int] | None = None,
+    scales: Sequence[float] | None = None,
+    grid: tuple[int, int] = (3, 4),
+    tile_size: int = 128,
+    kernel_size: int = 65,
+    z: float = 2.0,
+    resolution: float = 1e-3,
+) -> KernelScaleEstimate:
+    """The gyro scale (a gain or focal-length error) whose kernels best explain the frames' blur.
+
+    The same score as the time offset (:func:`spectra_consistency` of every tile of every frame),
+    over a grid of factors on the angular rates at a fixed ``time_offset``. A blur's length is seen
+    in its spectrum's stripes even when the rotation rate hardly changes, so this factor is
+    observable where the offset is not; it can differ from the factor that registers consecutive
+    frames best (:func:`imuedge.real.estimate_gyro_scale`), e.g. when the exposure time is off.
+
+    Args:
+        images, log, frames, intrinsics, indices, grid, tile_size, kernel_size: as
+            :func:`estimate_time_offset`; frames outside the log at ``time_offset`` are left out.
+        time_offset: ``camera_time = imu_time + time_offset``.
+        scales: candidate factors (default 0.6 … 1.6 in steps of 0.05).
+        z, resolution: the curve's reading (:func:`imuedge.score_curve.read_score_curve`).
+    """
+    indices = list(range(len(images))) if indices is None else list(indices)
+    if len(indices) != len(images) or not images:
+        raise ValueError(f"indices must name one frame per image: {len(images)} image(s), {len(indices)} index(es)")
+    candidates = np.round(np.arange(0.6, 1.6 + 1e-9, 0.05), 4) if scales is None else np.asarray(scales, float)
+    if candidates.size < 3 or not (np.diff(candidates) > 0).all() or not (candidates > 0).all():
+        raise ValueError(f"scales must be ≥ 3 increasing positive factors, got {list(candidates)}")
+    offset = np.array([float(time_offset)])
+    kept = []
+    for image, index in zip(images, indices, strict=True):
+        low, high = _offset_range(log, frames, index, frames.lines(tuple(image.shape[-2:])))
+        if low <= offset[0] <= high:
+            kept.append((image, index))
+    if not kept:
+        raise ValueError(f"no frame lies inside the IMU log {log.source} at time_offset={time_offset:.4f} s")
+    columns = []
+    for scale in candidates:
+        scaled = IMULog(log.time, log.gyro * float(scale), log.accel, log.source)
+        limits = [(offset[0], offset[0])] * len(kept)
+        scorer = _Scorer([image for image, _ in kept], scaled, frames, [index for _, index in kept], intrinsics,
+                         grid, tile_size, kernel_size, limits, (offset[0], offset[0]))  # fmt: skip
+        columns.append(scorer.scores(offset)[0][:, 0])
+    scores = np.stack(columns, axis=1)  # (tiles, scales)
+    reading = read_score_curve(scores, np.ones(candidates.size, bool), z, 0.5, resolution)
+    steps = np.diff(candidates)
+    low = candidates[reading.first] - (steps[reading.first - 1] if reading.first else steps[0]) / 2
+    high = candidates[reading.last] + (steps[reading.last] if reading.last < steps.size else steps[-1]) / 2
+    curve = scores.mean(0)
+    best = parabola_peak(candidates, curve) if np.allclose(steps, steps[0]) else float(candidates[reading.best])
+    return KernelScaleEstimate(
+        gyro_scale=float(np.clip(best, low, high)),
+        interval=(float(low), float(high)),
+        observable=reading.observable,
+        reason=reading.reason,
+        scales=tuple(float(v) for v in candidates),
+        scores=tuple(float(v) for v in curve),
+    )

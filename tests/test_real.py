@@ -241,6 +241,17 @@ def test_deblur_command_on_a_synthetic_capture_writes_every_output_and_a_report(
     assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no temporary file left
 
 
+def test_deblur_command_measures_the_kernel_gyro_scale_apart_from_the_registration_one(tmp_path):
+    # The synthetic capture is blurred with the rates as logged: the kernel scale is 1.
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    cfg = _deblur_cfg(capture, calibration, tmp_path / "out", "method=blurred", f"time_offset={OFFSET}",
+                      "gyro_scale=auto", "consistency=false")  # fmt: skip
+    report = deblur_cli.run(cfg)
+    low, high = report["gyro_scale_interval"]
+    assert report["gyro_scale_source"] == "estimated" and low <= 1.0 <= high and abs(report["gyro_scale"] - 1) < 0.1
+    assert report["gyro_scale_registration"] is not None and report["gyro_scale_curve"]["scales"]
+
+
 def test_deblur_command_with_a_given_offset_outside_the_log_says_so(tmp_path):
     capture, calibration = _synthetic_capture(tmp_path / "capture")
     with pytest.raises(ValueError, match="no frame of .* lies inside the IMU log at time_offset=5.0000 s"):

@@ -193,3 +193,22 @@ def test_offsets_made_with_real_motion_are_recovered_or_reported_unsure(
     assert estimate.interval[0] <= true_offset <= estimate.interval[1], estimate
     if estimate.observable:
         assert abs(estimate.time_offset - true_offset) < 0.008, estimate
+
+
+def test_kernel_scale_of_a_synthetic_capture_is_recovered_even_at_a_constant_rate():
+    # Frames blurred with the rates × 1.25: the kernels' length says so, whether or not the rate changes.
+    from imuedge.time_offset import estimate_kernel_scale
+
+    for constant in (False, True):
+        log = _shake(constant)
+        frames = FrameTimes(0.1 + np.arange(3) * 0.1, EXPOSURE, READOUT)
+        faster = IMULog(log.time, log.gyro * 1.25)
+        images = _blurred_frames(faster, frames, _intrinsics(), 0.0)
+        estimate = estimate_kernel_scale(images, log, frames, _intrinsics(), 0.0, grid=(2, 2), tile_size=128,
+                                         kernel_size=41)  # fmt: skip
+        assert estimate.observable, estimate.reason
+        assert abs(estimate.gyro_scale - 1.25) < 0.05 and estimate.interval[0] <= 1.25 <= estimate.interval[1]
+    with pytest.raises(ValueError, match="increasing positive"):
+        estimate_kernel_scale(images, log, frames, _intrinsics(), 0.0, scales=[1.0, 0.9, 1.1])
+    with pytest.raises(ValueError, match="no frame lies inside the IMU log"):
+        estimate_kernel_scale(images, log, frames, _intrinsics(), 5.0)

@@ -40,7 +40,7 @@ from imuedge.real import (
     scale_rates,
 )
 from imuedge.rolling import tile_centres
-from imuedge.time_offset import estimate_time_offset
+from imuedge.time_offset import estimate_kernel_scale, estimate_time_offset
 
 
 def _write_image(path: Path, image: np.ndarray) -> None:
@@ -149,27 +149,35 @@ def run(cfg: DictConfig) -> dict:
     size = tuple(next(iter(images.values())).shape[-2:])
     intrinsics = calibration.intrinsics(size)
 
-    # Gyro scale first: the registration of consecutive frames hardly depends on the offset (it is
-    # scored at the given offset, or the middle of the search range).
+    # gyro_scale=auto: two factors on the rates, kept apart. The one that registers consecutive
+    # frames best (their motion) is reported and registers pairs that ECC cannot; the one whose
+    # kernels explain the blur best drives the kernels and the offset. The two are searched in
+    # turn: the kernel scale at the given offset (or the middle of the search), the offset at that
+    # scale, then the kernel scale again at the offset found.
     scale_started = time.perf_counter()
-    scale_estimate = None
+    registration_estimate = kernel_estimate = None
+    greys = {index: luminance(images[index]).double() for index in frames_wanted}
+    probe = float(cfg.time_offset) if str(cfg.time_offset) != "auto" else float(np.mean(cfg.offset_search))
+    offset_settings = {"grid": grid, "tile_size": int(cfg.offset_tile_size), "kernel_size": int(cfg.kernel_size)}
+
+    def kernel_scale(at_offset: float):
+        return estimate_kernel_scale([greys[i] for i in frames_wanted], sensor_log, capture.frames, intrinsics,
+                                     at_offset, indices=frames_wanted, **offset_settings)  # fmt: skip
+
     if str(cfg.gyro_scale) == "auto":
-        probe = float(cfg.time_offset) if str(cfg.time_offset) != "auto" else float(np.mean(cfg.offset_search))
-        scale_estimate = estimate_gyro_scale(images, sensor_log, capture.frames, intrinsics, probe)
-        gyro_scale = scale_estimate.gyro_scale
+        registration_estimate = estimate_gyro_scale(images, sensor_log, capture.frames, intrinsics, probe)
+        kernel_estimate = kernel_scale(probe)
+        gyro_scale = kernel_estimate.gyro_scale
     else:
         gyro_scale = calibration.gyro_scale if cfg.gyro_scale is None else float(cfg.gyro_scale)
-    log = scale_rates(sensor_log, gyro_scale)
-    scale_source = "estimated" if scale_estimate else ("given" if cfg.gyro_scale is not None else "calibration")
+    scale_source = "estimated" if kernel_estimate else ("given" if cfg.gyro_scale is not None else "calibration")
     scale_seconds = time.perf_counter() - scale_started
 
     offset_started = time.perf_counter()
     if str(cfg.time_offset) == "auto":
-        greys = [luminance(images[i]).double() for i in frames_wanted]
         estimate = estimate_time_offset(
-            greys, log, capture.frames, intrinsics, indices=frames_wanted,
-            search=tuple(cfg.offset_search), step=float(cfg.offset_step), grid=grid,
-            tile_size=int(cfg.offset_tile_size), kernel_size=int(cfg.kernel_size),
+            [greys[i] for i in frames_wanted], scale_rates(sensor_log, gyro_scale), capture.frames, intrinsics,
+            indices=frames_wanted, search=tuple(cfg.offset_search), step=float(cfg.offset_step), **offset_settings,
         )  # fmt: skip
         offset = estimate.time_offset
         offset_report = {
@@ -185,6 +193,13 @@ def run(cfg: DictConfig) -> dict:
     else:
         offset, offset_report = float(cfg.time_offset), {}
     offset_seconds = time.perf_counter() - offset_started
+    if kernel_estimate is not None and str(cfg.time_offset) == "auto":
+        started_again = time.perf_counter()
+        kernel_estimate = kernel_scale(offset)
+        gyro_scale = kernel_estimate.gyro_scale
+        scale_seconds += time.perf_counter() - started_again
+    log = scale_rates(sensor_log, gyro_scale)
+    registration_log = scale_rates(sensor_log, registration_estimate.gyro_scale) if registration_estimate else log
 
     covered = []
     for index in frames_wanted:
@@ -234,7 +249,7 @@ def run(cfg: DictConfig) -> dict:
                     used = "gyro"
                     print(f"frames {a}-{b}: {error}; registered with the gyro instead")
             if homography is None:
-                homography = frame_homography(log, times[a], times[b], intrinsics).float()
+                homography = frame_homography(registration_log, times[a], times[b], intrinsics).float()
             row = {"frames": [a, b], "registration": used}
             row["blurred"] = burst_consistency(images[a], images[b], homography)
             row[cfg.method] = burst_consistency(outputs[a], outputs[b], homography)
@@ -249,11 +264,19 @@ def run(cfg: DictConfig) -> dict:
         "time_offset_source": "estimated" if str(cfg.time_offset) == "auto" else "given",
         **offset_report,
         "gyro_scale": gyro_scale,
-        "gyro_scale_uncertainty": None if scale_estimate is None else scale_estimate.uncertainty,
         "gyro_scale_source": scale_source,
+        "gyro_scale_interval": None if kernel_estimate is None else list(kernel_estimate.interval),
+        "gyro_scale_observable": None if kernel_estimate is None else kernel_estimate.observable,
         "gyro_scale_curve": None
-        if scale_estimate is None
-        else {"scales": list(scale_estimate.scales), "ncc": list(scale_estimate.ncc)},
+        if kernel_estimate is None
+        else {"scales": list(kernel_estimate.scales), "scores": list(kernel_estimate.scores)},
+        "gyro_scale_registration": None if registration_estimate is None else registration_estimate.gyro_scale,
+        "gyro_scale_registration_uncertainty": None
+        if registration_estimate is None
+        else registration_estimate.uncertainty,
+        "gyro_scale_registration_curve": None
+        if registration_estimate is None
+        else {"scales": list(registration_estimate.scales), "ncc": list(registration_estimate.ncc)},
         "scale": float(cfg.scale),
         "working_size": list(size),
         "grid": list(grid),

@@ -20,13 +20,15 @@ chroma_nsr: 0.01           # the method deblurs the luminance; the colour differ
 options:                   # per-method settings
   wiener: {nsr: 0.01}
   hl: {}
-scale: 0.5                 # working scale of the frames (intrinsics follow): the blur must fit kernel_size
-kernel_size: 161           # odd kernel support at the working scale (blur + rolling-shutter shift)
-grid: [3, 4]               # tiles: rows, columns (each with its own kernel)
+# Null: the calibration file's `deblur:` section, else imuedge.real.DEBLUR_SETTINGS (in brackets).
+scale: null                # working scale of the frames, intrinsics follow [0.5]
+kernel_size: null          # odd kernel support at the working scale, or auto: the largest blur the log predicts [auto]
+grid: null                 # tiles: rows, columns, each with its own kernel [[3, 4]]
 frames: null               # frame indices to use (null: all; those outside the IMU log are skipped)
-offset_search: [-0.02, 0.07]   # seconds searched by time_offset=auto
-offset_step: 0.002         # coarse step (refined on a 5× finer grid)
-offset_tile_size: 256      # side of the tiles scored by the offset search (>= kernel_size)
+offset_search: null        # seconds searched first by time_offset=auto; it widens where the optimum sits at an end [[-0.02, 0.07]]
+offset_step: null          # coarse step, refined on a 5x finer grid [0.002]
+offset_tile_size: null     # side of the tiles scored by the offset and scale searches (>= kernel_size), or auto [auto]
+output_size: native        # native: the deblurred photo at the input's size (the working scale's correction added) | working
 consistency: true          # burst consistency of consecutive frames in report.json
 registration: images       # how consecutive frames are overlaid for it: images (ECC on the blurred frames, the same for every method) | gyro
 

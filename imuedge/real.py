@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 import os
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -40,6 +41,19 @@ from imuedge.methods import REAL_METHODS
 from imuedge.metrics.matching import correspond_pixels
 from imuedge.rolling import RotationTrack, blend_tiles, reference_time, tile_kernels
 from imuedge.score_curve import parabola_peak
+
+#: ``imuedge-deblur`` settings that a calibration file may set for its captures (its ``deblur:``
+#: section), with the defaults used when neither it nor the command line sets them. ``auto``
+#: kernel support: the largest blur the log predicts (:func:`fitting_kernel_size`); ``auto``
+#: offset tiles: the kernel support rounded up to a multiple of 32, at least 128.
+DEBLUR_SETTINGS: dict[str, object] = {
+    "scale": 0.5,
+    "kernel_size": "auto",
+    "grid": [3, 4],
+    "offset_search": [-0.02, 0.07],
+    "offset_step": 0.002,
+    "offset_tile_size": "auto",
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,6 +78,8 @@ class Calibration:
             image (``None``: a pinhole lens). Frames are undistorted (:meth:`undistort`) before
             their blur is modelled, since a rotation moves pixels by a homography only in the
             undistorted image.
+        deblur: ``imuedge-deblur`` settings for this device's captures (keys of
+            :data:`DEBLUR_SETTINGS`), used where the command line leaves them out.
     """
 
     image_size: tuple[int, int]
@@ -77,6 +93,7 @@ class Calibration:
     gyro_scale: float = 1.0
     readout_direction: str = "top_to_bottom"
     distortion: tuple[float, ...] | None = None
+    deblur: Mapping = dataclasses.field(default_factory=dict)
 
     @classmethod
     def from_mapping(cls, values: Mapping, source: str = "calibration") -> Calibration:
@@ -125,8 +142,13 @@ class Calibration:
                     f"{source}: distortion must hold 4, 5 or 8 finite OpenCV coefficients [k1, k2, p1, p2, k3, ...], "
                     f"got {len(distortion)}"
                 )
+        deblur = dict(values.get("deblur") or {})
+        unknown = sorted(set(deblur) - set(DEBLUR_SETTINGS))
+        if unknown:
+            raise ValueError(f"{source}: unknown deblur setting(s) {unknown}; allowed: {sorted(DEBLUR_SETTINGS)}")
         return cls(size, axes=axes, readout_s=readout, crop=crop, gyro_scale=gyro_scale,
-                   readout_direction=direction, distortion=distortion, **numbers)  # type: ignore[arg-type]  # fmt: skip
+                   readout_direction=direction, distortion=distortion, deblur=deblur,
+                   **numbers)  # type: ignore[arg-type]  # fmt: skip
 
     @classmethod
     def from_yaml(cls, path: str | os.PathLike) -> Calibration:
@@ -291,6 +313,34 @@ def frame_kernels(
             f"frame {index}: the blur does not fit kernel_size={kernel_size} at this working scale "
             f"({error}); use a smaller scale= or a larger odd kernel_size="
         ) from None
+
+
+def fitting_kernel_size(
+    log: IMULog,
+    capture_frames,
+    indices,
+    intrinsics: torch.Tensor,
+    size: tuple[int, int],
+    grid: tuple[int, int],
+    offsets,
+    margin: float = 1.2,
+) -> int:
+    """The smallest odd kernel support, × ``margin``, that holds every tile's blur of ``indices``.
+
+    Over every candidate in ``offsets`` at which a frame lies inside the log (pass the largest
+    gyro scale that will be used in ``log``); at least 15 px.
+    """
+    needed = 3
+    for index in indices:
+        for offset in offsets:
+            try:
+                tile_kernels(log, capture_frames, index, intrinsics, size, grid, 3, float(offset))
+            except KernelSupportError as error:
+                needed = max(needed, error.needed)
+            except ValueError:
+                continue  # outside the log at this offset
+    size_px = max(15, math.ceil(needed * margin))
+    return size_px + 1 - size_px % 2
 
 
 def frame_homography(log: IMULog, t_from: float, t_to: float, intrinsics: torch.Tensor) -> torch.Tensor:

@@ -252,6 +252,25 @@ def test_deblur_command_measures_the_kernel_gyro_scale_apart_from_the_registrati
     assert report["gyro_scale_registration"] is not None and report["gyro_scale_curve"]["scales"]
 
 
+def test_deblur_command_takes_its_settings_from_the_calibration_file_and_writes_native_size(tmp_path):
+    # No scale, kernel_size or grid on the command line: the calibration's deblur section and the
+    # defaults (kernel_size=auto) fill them in; the deblurred photo comes out at the input's size.
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    calibration.write_text(calibration.read_text() + "deblur: {scale: 0.5, grid: [2, 2]}\n")
+    with initialize_config_module(version_base="1.3", config_module="imuedge.conf"):
+        cfg = compose("deblur", overrides=[f"input={capture}", f"calibration={calibration}", f"out={tmp_path / 'out'}",
+                                           "method=wiener", f"time_offset={OFFSET}"])  # fmt: skip
+    report = deblur_cli.run(cfg)
+    assert report["scale"] == 0.5 and report["grid"] == [2, 2] and report["working_size"] == [HEIGHT // 2, WIDTH // 2]
+    extent = max(frame["kernel_extent_px"] for frame in report["frames"])
+    assert report["kernel_size"] % 2 == 1 and report["kernel_size"] >= extent
+    assert report["output_size"] == [HEIGHT, WIDTH]
+    assert cv2.imread(str(tmp_path / "out" / "0001_deblurred.png")).shape[:2] == (HEIGHT, WIDTH)
+    calibration.write_text(calibration.read_text().replace("scale: 0.5", "scales: 0.5"))
+    with pytest.raises(ValueError, match="unknown deblur setting"):
+        Calibration.from_yaml(calibration)
+
+
 def test_deblur_command_with_a_given_offset_outside_the_log_says_so(tmp_path):
     capture, calibration = _synthetic_capture(tmp_path / "capture")
     with pytest.raises(ValueError, match="no frame of .* lies inside the IMU log at time_offset=5.0000 s"):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import time
 from pathlib import Path
 
@@ -11,7 +12,10 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 from rich.progress import track
+from torch.nn import functional as F
 
+from imuedge._checks import check_int
+from imuedge.cli.settings import check_deblur_settings
 from imuedge.edges import CannyEdgeHead
 from imuedge.imu.io import (
     Capture,
@@ -25,11 +29,13 @@ from imuedge.imu.io import (
 )
 from imuedge.io import atomic_path
 from imuedge.real import (
+    DEBLUR_SETTINGS,
     Calibration,
     burst_consistency,
     compare_with_blurred,
     deblur_frame,
     estimate_gyro_scale,
+    fitting_kernel_size,
     frame_homography,
     frame_kernels,
     luminance,
@@ -116,6 +122,29 @@ def _load_input(cfg: DictConfig, calibration: Calibration) -> tuple[Capture, str
     return photo, log_axes
 
 
+def resolve_settings(cfg: DictConfig, calibration: Calibration) -> dict:
+    """The run's :data:`DEBLUR_SETTINGS`: the command line's, else the calibration file's, else the default."""
+    settings = {}
+    for key, default in DEBLUR_SETTINGS.items():
+        given = cfg.get(key)
+        value = given if given is not None else calibration.deblur.get(key, default)
+        settings[key] = OmegaConf.to_container(value) if OmegaConf.is_config(value) else value
+    check_deblur_settings(settings, f"{cfg.calibration} / command line")
+    settings["grid"] = [int(v) for v in settings["grid"]]
+    return settings
+
+
+def at_native_size(deblurred: torch.Tensor, blurred: torch.Tensor, native: torch.Tensor) -> torch.Tensor:
+    """The correction a method made at the working scale, added to the blurred photo at its own size.
+
+    ``native + resize(deblurred − blurred)``: the photo keeps the detail the working scale lost,
+    and gets the sharpening at the working scale's resolution (bicubic).
+    """
+    correction = F.interpolate(deblurred.double() - blurred.double(), size=native.shape[-2:], mode="bicubic",
+                               align_corners=False)  # fmt: skip
+    return (native.double() + correction).clamp(0, 1).float()
+
+
 def describe_offset(report: dict) -> str:
     """The time offset of a report in words: its interval, or why it is not observable."""
     text = f"{report['time_offset_s'] * 1000:.1f} ms"
@@ -136,18 +165,34 @@ def run(cfg: DictConfig) -> dict:
     axes_source = "calibration" if calibration.axes is not None else ("log" if log_axes else "default")
     sensor_log = remap_axes(capture.imu, axes)
     out = Path(cfg.out)
-    grid = tuple(int(v) for v in cfg.grid)
-    restore = make_restorer(
-        cfg.method, OmegaConf.to_container(cfg.options, resolve=True).get(cfg.method, {}), cfg.checkpoint,
-        max_kernel=int(cfg.kernel_size),
-    )  # fmt: skip
-    # The colour-difference channels: a Wiener filter for every deblurring method (blurred: none).
-    chroma = restore if cfg.method == "blurred" else make_restorer("wiener", {"nsr": float(cfg.chroma_nsr)})
+    settings = resolve_settings(cfg, calibration)
+    grid = tuple(settings["grid"])
     frames_wanted = list(range(len(capture.frames))) if cfg.frames is None else [int(i) for i in cfg.frames]
-    scale = float(cfg.scale)
+    scale = float(settings["scale"])
     images = {index: calibration.undistort(read_frame(capture.images[index], scale)) for index in frames_wanted}
     size = tuple(next(iter(images.values())).shape[-2:])
     intrinsics = calibration.intrinsics(size)
+    if settings["kernel_size"] == "auto":
+        # Every blur the run may model: the largest gyro scale it may try, every offset it may search.
+        largest = 1.6 if str(cfg.gyro_scale) == "auto" else (calibration.gyro_scale if cfg.gyro_scale is None
+                                                              else float(cfg.gyro_scale))  # fmt: skip
+        if str(cfg.time_offset) == "auto":
+            low, high = settings["offset_search"]
+            offsets = np.linspace(low - 3 * (high - low), high + 3 * (high - low), 15)
+        else:
+            offsets = [float(cfg.time_offset)]
+        settings["kernel_size"] = fitting_kernel_size(scale_rates(sensor_log, largest), capture.frames, frames_wanted,
+                                                      intrinsics, size, grid, offsets)  # fmt: skip
+    kernel_size = int(settings["kernel_size"])
+    if settings["offset_tile_size"] == "auto":
+        settings["offset_tile_size"] = max(128, 32 * math.ceil(kernel_size / 32))
+    check_int("offset_tile_size", settings["offset_tile_size"], kernel_size)
+    restore = make_restorer(
+        cfg.method, OmegaConf.to_container(cfg.options, resolve=True).get(cfg.method, {}), cfg.checkpoint,
+        max_kernel=kernel_size,
+    )  # fmt: skip
+    # The colour-difference channels: a Wiener filter for every deblurring method (blurred: none).
+    chroma = restore if cfg.method == "blurred" else make_restorer("wiener", {"nsr": float(cfg.chroma_nsr)})
 
     # gyro_scale=auto: two factors on the rates, kept apart. The one that registers consecutive
     # frames best (their motion) is reported and registers pairs that ECC cannot; the one whose
@@ -157,8 +202,8 @@ def run(cfg: DictConfig) -> dict:
     scale_started = time.perf_counter()
     registration_estimate = kernel_estimate = None
     greys = {index: luminance(images[index]).double() for index in frames_wanted}
-    probe = float(cfg.time_offset) if str(cfg.time_offset) != "auto" else float(np.mean(cfg.offset_search))
-    offset_settings = {"grid": grid, "tile_size": int(cfg.offset_tile_size), "kernel_size": int(cfg.kernel_size)}
+    probe = float(cfg.time_offset) if str(cfg.time_offset) != "auto" else float(np.mean(settings["offset_search"]))
+    offset_settings = {"grid": grid, "tile_size": int(settings["offset_tile_size"]), "kernel_size": kernel_size}
 
     def kernel_scale(at_offset: float):
         return estimate_kernel_scale([greys[i] for i in frames_wanted], sensor_log, capture.frames, intrinsics,
@@ -177,7 +222,8 @@ def run(cfg: DictConfig) -> dict:
     if str(cfg.time_offset) == "auto":
         estimate = estimate_time_offset(
             [greys[i] for i in frames_wanted], scale_rates(sensor_log, gyro_scale), capture.frames, intrinsics,
-            indices=frames_wanted, search=tuple(cfg.offset_search), step=float(cfg.offset_step), **offset_settings,
+            indices=frames_wanted, search=tuple(settings["offset_search"]), step=float(settings["offset_step"]),
+            **offset_settings,
         )  # fmt: skip
         offset = estimate.time_offset
         offset_report = {
@@ -215,18 +261,23 @@ def run(cfg: DictConfig) -> dict:
     centres = tile_centres(*size, *grid).numpy()  # where the panel draws each tile's kernel
     outputs, per_frame = {}, []
     for index in track(covered, description=f"deblurring ({cfg.method})"):
-        kernels = frame_kernels(log, capture.frames, index, intrinsics, size, grid, int(cfg.kernel_size), offset)
+        kernels = frame_kernels(log, capture.frames, index, intrinsics, size, grid, kernel_size, offset)
         frame_started = time.perf_counter()
         deblurred = deblur_frame(images[index].double(), kernels, restore, chroma).float()
         frame_seconds = time.perf_counter() - frame_started
-        probability, edges = head.detect(luminance(deblurred))
         stem = capture.images[index].stem
-        _write_image(out / f"{stem}_deblurred.png", _rgb(deblurred))
+        written = deblurred
+        if str(cfg.output_size) == "native" and scale != 1:
+            native = calibration.undistort(read_frame(capture.images[index], 1))
+            written = at_native_size(deblurred, images[index], native)
+        probability, edges = head.detect(luminance(written))
+        _write_image(out / f"{stem}_deblurred.png", _rgb(written))
         _write_image(out / f"{stem}_edges.png", edges[0, 0].numpy())
         _write_image(out / f"{stem}_edge_probability.png", probability[0, 0].numpy())
+        working_edges = head.detect(luminance(deblurred))[1] if written is not deblurred else edges
         panel = _panel([("blurred", _rgb(images[index])), ("kernels", kernels_on_photo(_rgb(images[index]),
                         kernels[:, :, 0].float(), centres)), (f"deblurred ({cfg.method})", _rgb(deblurred)),
-                        ("edges", edges[0, 0].numpy())])  # fmt: skip
+                        ("edges", working_edges[0, 0].numpy())])  # fmt: skip
         _write_image(out / f"{stem}_panel.jpg", panel)
         outputs[index] = deblurred
         per_frame.append({"frame": index, "file": capture.images[index].name, "kernel_extent_px":
@@ -277,10 +328,12 @@ def run(cfg: DictConfig) -> dict:
         "gyro_scale_registration_curve": None
         if registration_estimate is None
         else {"scales": list(registration_estimate.scales), "ncc": list(registration_estimate.ncc)},
-        "scale": float(cfg.scale),
+        "scale": scale,
+        "output_size": list(written.shape[-2:]),
+        "settings": {key: list(v) if isinstance(v, (list, tuple)) else v for key, v in settings.items()},
         "working_size": list(size),
         "grid": list(grid),
-        "kernel_size": int(cfg.kernel_size),
+        "kernel_size": kernel_size,
         "axes": axes if isinstance(axes, str) else [list(r) for r in axes],
         "axes_source": axes_source,
         "readout_direction": capture.frames.direction,

@@ -73,6 +73,27 @@ def check_eval(cfg: DictConfig) -> None:
     check_data(cfg.data)
 
 
+def check_deblur_settings(settings, source: str = "imuedge-deblur") -> None:
+    """The settings a calibration file may also give (:data:`imuedge.real.DEBLUR_SETTINGS`); ``None`` = unset."""
+    if settings.get("kernel_size") not in (None, "auto"):
+        check_odd_size("kernel_size", settings["kernel_size"])
+    if settings.get("offset_tile_size") not in (None, "auto"):
+        check_int("offset_tile_size", settings["offset_tile_size"], 16)
+    if settings.get("scale") is not None:
+        check_number("scale", settings["scale"])
+    if settings.get("offset_step") is not None:
+        check_number("offset_step", settings["offset_step"])
+    grid = settings.get("grid")
+    if grid is not None:
+        if len(grid) != 2:
+            raise ValueError(f"grid must be [rows, columns], got {list(grid)} ({source})")
+        for count in grid:
+            check_int("grid", count, 1)
+    search = settings.get("offset_search")
+    if search is not None and (len(search) != 2 or not float(search[1]) > float(search[0])):
+        raise ValueError(f"offset_search must be [low, high] seconds with low < high, got {list(search)} ({source})")
+
+
 def check_deblur(cfg: DictConfig) -> None:
     """``imuedge-deblur``: the paths it reads and the numbers that shape the run."""
     from omegaconf import OmegaConf
@@ -89,15 +110,11 @@ def check_deblur(cfg: DictConfig) -> None:
     check_checkpoint_argument(cfg.method, cfg.checkpoint)
     if cfg.get("imu_log") is not None and not Path(str(cfg.imu_log)).is_file():
         raise FileNotFoundError(f"imu_log={cfg.imu_log}: no such file")
-    check_odd_size("kernel_size", cfg.kernel_size)
-    check_number("scale", cfg.scale)
+    check_deblur_settings(cfg)
     check_number("chroma_nsr", cfg.chroma_nsr)
     if cfg.time_offset != "auto":
         check_number("time_offset", cfg.time_offset, minimum=-float("inf"))
     if cfg.gyro_scale not in (None, "auto"):
         check_number("gyro_scale", cfg.gyro_scale)
     check_choice("registration", cfg.registration, ("images", "gyro"))
-    if len(cfg.grid) != 2:
-        raise ValueError(f"grid must be [rows, columns], got {list(cfg.grid)}")
-    for count in cfg.grid:
-        check_int("grid", count, 1)
+    check_choice("output_size", cfg.output_size, ("native", "working"))

@@ -1,9 +1,11 @@
-"""The real-capture table (issue 12) from imuedge-deblur reports: burst consistency of every method.
+"""The real-capture table (issues 12, 23) from imuedge-deblur reports: burst consistency of every method.
 
     python experiments/real_table.py experiments/results/real
 
 Reads ``<capture>/<method>.json`` and writes ``results.md`` beside them: per capture, the blurred
-frames' row (from the tls report) and one row per method, with the offset and gyro scale used.
+frames' row (from the tls report) and one row per method, with the offset and gyro scale used, and
+each method's gain over the blurred frames with its bootstrap interval over the pairs (a method
+is said to beat the blurred frames only where that interval lies above 0).
 """
 
 from __future__ import annotations
@@ -19,11 +21,14 @@ ORDER = ("tls", "wiener", "hl", "checkpoint")
 
 
 def table(results: Path) -> str:
-    lines = ["# Real captures: burst consistency (issue 12)", ""]
+    lines = ["# Real captures: burst consistency (issues 12, 23)", ""]
     lines += [
         "Written by `python experiments/real_table.py` from the `imuedge-deblur` reports in this folder",
         "(`experiments/real_deblur.sh`). NCC of the overlap and edge F of consecutive frames, one registered",
-        "onto the other with the gyro rotation between their reference times; higher is more consistent.",
+        "onto the other (the registration of each report; `images`: ECC on the blurred frames, the same for",
+        "every method); higher is more consistent. Gain: mean over the pairs of method − blurred, with a",
+        '95 % bootstrap interval over the pairs; the verdict is "above" or "below" blurred only where',
+        "the interval excludes 0.",
         "",
     ]
     for capture in sorted(p for p in results.iterdir() if p.is_dir()):
@@ -36,25 +41,29 @@ def table(results: Path) -> str:
         frames = [frame["frame"] for frame in first["frames"]]
         lines += [f"## {capture.name}", ""]
         lines += [
-            f"{offset}, {scale}, axes {first['axes']}, working size "
-            f"{first['working_size']}, tiles {first['grid']}, kernel support {first['kernel_size']} px, "
-            f"frames {frames}.",
+            f"{offset}; {scale}; registration {first.get('registration', 'gyro')}; axes {first['axes']}; working "
+            f"size {first['working_size']}, output size {first.get('output_size', first['working_size'])}; tiles "
+            f"{first['grid']}, kernel support {first['kernel_size']} px; frames {frames}.",
             "",
         ]
-        rows = [["blurred", round(first["burst_consistency_mean"]["blurred"]["ncc"], 4),
-                 round(first["burst_consistency_mean"]["blurred"]["edge_f"], 4), "", "", "", ""]]  # fmt: skip
-        pairs = len(first["burst_consistency"])
+        blurred = first["burst_consistency_mean"]["blurred"]
+        rows = [["blurred", round(blurred["ncc"], 4), round(blurred["edge_f"], 4), "", "", "", ""]]
         for method in sorted(reports, key=lambda m: ORDER.index(m) if m in ORDER else len(ORDER)):
             report = reports[method]
             mean = report["burst_consistency_mean"][report["method"]]
             seconds = sum(frame["deblur_s"] for frame in report["frames"]) / len(report["frames"])
-            better = [sum(pair[report["method"]][measure] > pair["blurred"][measure]
-                          for pair in report["burst_consistency"]) for measure in ("ncc", "edge_f")]  # fmt: skip
-            counts = [f"{count} / {pairs}" for count in better]
-            rows.append([method, round(mean["ncc"], 4), round(mean["edge_f"], 4), round(seconds, 1),
-                         round(report["timing_s"]["total"], 1), *counts])  # fmt: skip
-        header = ["method", "NCC", "edge F", "deblur s / frame", "run s", "pairs above blurred (NCC)",
-                  "pairs above blurred (edge F)"]  # fmt: skip
+            gains = []
+            for measure in ("ncc", "edge_f"):
+                gain = report.get("burst_consistency_gain", {}).get(measure)
+                if gain is None:
+                    gains.append("")
+                    continue
+                spread = "" if gain["interval"] is None else " [{:+.4f}, {:+.4f}]".format(*gain["interval"])
+                gains.append(f"{gain['mean']:+.4f}{spread} {gain['verdict']}")
+            rows.append([method, round(mean["ncc"], 4), round(mean["edge_f"], 4), *gains, round(seconds, 1),
+                         round(report["timing_s"]["total"], 1)])  # fmt: skip
+        header = ["method", "NCC", "edge F", "NCC gain over blurred", "edge F gain over blurred",
+                  "deblur s / frame", "run s"]  # fmt: skip
         lines += markdown_table(header, rows) + [""]
     return "\n".join(lines)
 

@@ -38,6 +38,7 @@ from torch.nn import functional as F
 
 from imuedge._checks import check_image, check_int
 from imuedge.imu.io import FrameTimes, IMULog, exposure_window
+from imuedge.kernels import KernelSupportError
 from imuedge.rolling import RotationTrack, tile_centres, tile_kernels
 from imuedge.score_curve import parabola_peak, read_score_curve
 
@@ -203,11 +204,18 @@ class _Scorer:
                     continue
                 key = (row, round(float(offset), 9))
                 if key not in self.cache:
-                    kernels = tile_kernels(self.log, self.frames, index, self.intrinsics, size, self.grid,
-                                           self.kernel_size, float(offset), track=self.tracks[row])  # fmt: skip
-                    flat = kernels.reshape(-1, 1, self.kernel_size, self.kernel_size)
-                    self.cache[key] = spectra_consistency(self.spectra[row], flat).numpy()
-                values[row, :, column] = self.cache[key]
+                    try:
+                        kernels = tile_kernels(self.log, self.frames, index, self.intrinsics, size, self.grid,
+                                               self.kernel_size, float(offset), track=self.tracks[row])  # fmt: skip
+                    except KernelSupportError:
+                        self.cache[key] = None  # this frame's blur leaves the support here: not scored
+                    else:
+                        flat = kernels.reshape(-1, 1, self.kernel_size, self.kernel_size)
+                        self.cache[key] = spectra_consistency(self.spectra[row], flat).numpy()
+                if self.cache[key] is None:
+                    covered[row, column] = False
+                else:
+                    values[row, :, column] = self.cache[key]
         valid = np.repeat(covered, tiles, axis=0)
         return values.reshape(-1, offsets.size), valid
 
@@ -258,7 +266,8 @@ def estimate_time_offset(
             consistency differences below ``resolution`` are ties).
 
     ``ValueError`` when no frame lies inside the IMU log at any offset of ``search`` (it says
-    which offsets the log allows).
+    which offsets the log allows). A frame whose blur leaves ``kernel_size`` at some offset is not
+    scored there.
     """
     indices = list(range(len(images))) if indices is None else list(indices)
     if len(indices) != len(images) or not images:
@@ -406,13 +415,17 @@ def estimate_kernel_scale(
         limits = [(offset[0], offset[0])] * len(kept)
         scorer = _Scorer([image for image, _ in kept], scaled, frames, [index for _, index in kept], intrinsics,
                          grid, tile_size, kernel_size, limits, (offset[0], offset[0]))  # fmt: skip
-        columns.append(scorer.scores(offset)[0][:, 0])
-    scores = np.stack(columns, axis=1)  # (tiles, scales)
-    reading = read_score_curve(scores, np.ones(candidates.size, bool), z, 0.5, resolution)
+        column, scored = scorer.scores(offset)
+        columns.append((column[:, 0], scored[:, 0]))
+    scores = np.stack([column for column, _ in columns], axis=1)  # (tiles, scales)
+    valid = np.stack([scored for _, scored in columns], axis=1)  # a blur that leaves the support: not scored
+    if not valid.any():
+        raise ValueError(f"no tile's blur fits kernel_size={kernel_size} at any of the scales; raise kernel_size")
+    reading = read_score_curve(scores, valid, z, 0.5, resolution)
     steps = np.diff(candidates)
     low = candidates[reading.first] - (steps[reading.first - 1] if reading.first else steps[0]) / 2
     high = candidates[reading.last] + (steps[reading.last] if reading.last < steps.size else steps[-1]) / 2
-    curve = scores.mean(0)
+    curve = np.where(valid.any(0), np.where(valid, scores, 0).sum(0) / np.maximum(valid.sum(0), 1), -np.inf)
     best = parabola_peak(candidates, curve) if np.allclose(steps, steps[0]) else float(candidates[reading.best])
     return KernelScaleEstimate(
         gyro_scale=float(np.clip(best, low, high)),

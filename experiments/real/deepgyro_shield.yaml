@@ -18,3 +18,10 @@ readout_s: 0.0244944       # rolling shutter, first to last row
 # predict; the blur is then 1.3x longer too. Whether the focal length or the gyro gain is off,
 # the product is what the kernels need.
 gyro_scale: 1.3
+# imuedge-deblur settings for this capture (the command line overrides them). Scale 0.25: the
+# ~100 px blur of the full-size frames is ~25-45 px there, within the blurs the shipped model was
+# trained on (BSDS500 patches, median 29 px, p90 56 px); kernel_size: auto (the largest blur the
+# log predicts). Outputs are written at the photos' own 1920 x 1080.
+deblur:
+  scale: 0.25
+  grid: [3, 4]

@@ -173,12 +173,11 @@ def run(cfg: DictConfig) -> dict:
     size = tuple(next(iter(images.values())).shape[-2:])
     intrinsics = calibration.intrinsics(size)
     if settings["kernel_size"] == "auto":
-        # Every blur the run may model: the largest gyro scale it may try, every offset it may search.
+        # The blurs the run models: at the largest gyro scale it may try, over the offsets it searches.
         largest = 1.6 if str(cfg.gyro_scale) == "auto" else (calibration.gyro_scale if cfg.gyro_scale is None
                                                               else float(cfg.gyro_scale))  # fmt: skip
-        if str(cfg.time_offset) == "auto":
-            low, high = settings["offset_search"]
-            offsets = np.linspace(low - 3 * (high - low), high + 3 * (high - low), 15)
+        if str(cfg.time_offset) == "auto":  # the first search (a widened one skips blurs that do not fit)
+            offsets = np.linspace(*settings["offset_search"], 15)
         else:
             offsets = [float(cfg.time_offset)]
         settings["kernel_size"] = fitting_kernel_size(scale_rates(sensor_log, largest), capture.frames, frames_wanted,

@@ -50,6 +50,12 @@ ROWS = [
      "**recovered**"),
     ("bsds500_delay_test", "ours_none_recovered_lam0.5",
      "ours `loss=none`, lr 3e-4, λ⁽⁰⁾ = 0.5 (chosen on validation), **trained on recovered**", "**recovered**"),
+    ("bsds500_delay_test", "ours_none_rec_l8",
+     "ours `loss=none`, lr 3e-4, λ = (0.5, 8) (untrained stages keep f⁰), **trained on recovered**",
+     "**recovered**"),
+    ("bsds500_delay_test", "ours_all_rec_l8",
+     "ours `loss=all` (tolerant edge loss + 1000 × eq. 12), lr 3e-4, λ = (0.5, 8), **trained on recovered**",
+     "**recovered**"),
 ]  # fmt: skip
 
 
@@ -85,7 +91,9 @@ def verdicts(records: dict[tuple[str, str], dict]) -> list[str]:
             f"(issue 22 asks ≥ 75 %): {ods['hl_recovered']:.4f}."
         )
     gap = ods["sharp"] - ods["blurred"]
-    for name in ("shipped_small_recovered", "ours_none_recovered", "ours_none_recovered_lam0.5", "f0_lam0.5"):
+    learned = ("shipped_small_recovered", "ours_none_recovered", "ours_none_recovered_lam0.5", "ours_none_rec_l8",
+               "ours_all_rec_l8")  # fmt: skip
+    for name in (*learned, "f0_lam0.5"):
         if name in ods:
             share = (ods[name] - ods["blurred"]) / gap
             lines.append(f"* `{name}` closes {100 * share:.0f} % of the sharp − blurred gap (issue 22 asks ≥ 80 %; "

@@ -12,12 +12,13 @@ cy: 518.4131
 # docs/real-photos.md, "The two shared captures"); z is negated in both of the best two, as a rear camera's is.
 axes: yxz
 readout_s: 0.0244944       # rolling shutter, first to last row
-# Measured, not from the source: the gyroscope registers consecutive frames of the burst best when
-# its rates are scaled by 1.27-1.31 (imuedge-deblur gyro_scale=auto; NCC of the overlap 0.911 at
-# 1.0, 0.969 at 1.3), i.e. the camera turns 1.3x more between frames than gyro x focal length
-# predict; the blur is then 1.3x longer too. Whether the focal length or the gyro gain is off,
-# the product is what the kernels need.
-gyro_scale: 1.3
+# Measured, not from the source (imuedge-deblur gyro_scale=auto, scale 0.25, 2026-12-17; issue 23):
+# the kernels explain the blur best with the rates x 1.16 (interval 1.125-1.225, observable), while
+# consecutive frames register best with them x 1.27 +- 0.03. A gain or focal-length error would move
+# both alike; they differ, so part of the frame-to-frame motion is not a rotation the gyro saw
+# (parallax, or frame times that are off). The kernels use the blur's factor; the burst consistency
+# registers frames from the images themselves (registration=images), so it needs neither.
+gyro_scale: 1.16
 # imuedge-deblur settings for this capture (the command line overrides them). Scale 0.25: the
 # ~100 px blur of the full-size frames is ~25-45 px there, within the blurs the shipped model was
 # trained on (BSDS500 patches, median 29 px, p90 56 px); kernel_size: auto (the largest blur the

@@ -281,23 +281,20 @@ def test_deblur_command_with_a_given_offset_outside_the_log_says_so(tmp_path):
 @pytest.mark.slow
 @pytest.mark.skipif(not REAL.is_dir(), reason="the shared real captures (../shared/real) are not on this machine")
 def test_deblur_command_on_the_shared_deepgyro_burst(tmp_path):
-    # The acceptance run of issue 12 at the documented working scale (docs/real-photos.md): the
-    # shipped model makes the burst more consistent than its blurred frames on both measures.
-    report = deblur_cli.run(
-        _deblur_cfg(
-            REAL / "deepgyro-shield",
-            SHIELD_CALIBRATION,
-            tmp_path,
-            "method=tls",
-            "scale=0.25",
-            "kernel_size=101",
-            "grid=[3,4]",
-            "offset_tile_size=128",
-        )  # fmt: skip
-    )
-    assert "time_offset_s" in report and report["frames"]
-    mean = report["burst_consistency_mean"]
-    assert mean["tls"]["ncc"] > mean["blurred"]["ncc"] and mean["tls"]["edge_f"] > mean["blurred"]["edge_f"]
+    # Issue 23's acceptance run, the README's generic command (the settings come from the
+    # calibration file): the offset of this constant-rotation burst is reported as not observable
+    # with a wide interval, every pair is registered from the images, outputs are full size.
+    with initialize_config_module(version_base="1.3", config_module="imuedge.conf"):
+        cfg = compose("deblur", overrides=[f"input={REAL / 'deepgyro-shield'}", f"calibration={SHIELD_CALIBRATION}",
+                                           f"out={tmp_path}"])  # fmt: skip
+    report = deblur_cli.run(cfg)
+    low, high = report["time_offset_interval_s"]
+    assert not report["time_offset_observable"] and high - low > 0.1 and report["time_offset_reason"]
+    search = report["time_offset_search_s"]
+    assert search[0] < report["time_offset_s"] < search[1]  # the best offset is not a bound
+    assert {row["registration"] for row in report["burst_consistency"]} == {"images"}
+    assert report["output_size"] == [1080, 1920] and report["settings"]["scale"] == 0.25
+    assert set(report["burst_consistency_gain"]) == {"ncc", "edge_f"}
 
 
 def test_gyro_scale_of_a_synthetic_burst_is_recovered():

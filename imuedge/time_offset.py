@@ -307,6 +307,9 @@ def estimate_time_offset(
     best = float(coarse[reading.best])
     interval = (float(coarse[reading.first]) - step / 2, float(coarse[reading.last]) + step / 2)
     reason = reading.reason
+    scored_at_best = int(valid[:, reading.best].sum())
+    if not reason and scored_at_best < 3:  # too few tiles for a paired spread
+        reason = f"only {scored_at_best} tile(s) scored at the best offset (too few frames inside the log there)"
     if reason and (at_low or at_high):
         reason += f"; searched [{low * 1000:.1f}, {high * 1000:.1f}] ms, as wide as the IMU log and widen={widen} allow"
     # Refinement: a grid five times finer over ±1 step around the best, the parabola's vertex.

@@ -212,3 +212,9 @@ def test_kernel_scale_of_a_synthetic_capture_is_recovered_even_at_a_constant_rat
         estimate_kernel_scale(images, log, frames, _intrinsics(), 0.0, scales=[1.0, 0.9, 1.1])
     with pytest.raises(ValueError, match="no frame lies inside the IMU log"):
         estimate_kernel_scale(images, log, frames, _intrinsics(), 5.0)
+
+
+def test_too_few_tiles_at_the_best_offset_is_not_observable():
+    images, log, frames = _capture(0.0, frames_count=1)
+    estimate = estimate_time_offset(images, log, frames, _intrinsics(), grid=(1, 2), tile_size=128, kernel_size=41)
+    assert not estimate.observable and "too few" in estimate.reason

@@ -186,13 +186,13 @@ def test_offsets_made_with_real_motion_are_recovered_or_reported_unsure(
     folder, calibration, true_offset, search, kernel_size
 ):
     # Issue 23: the real captures' own motion, a known offset. Where the curve pins the offset down
-    # the estimate is within a few ms; either way the interval holds the truth.
+    # the estimate is within 10 ms; either way the interval holds the truth.
     images, log, frames, intrinsics = _real_motion_capture(folder, calibration, true_offset)
     estimate = estimate_time_offset(images, log, frames, intrinsics, search=search, step=0.003, grid=(2, 2),
                                     tile_size=128, kernel_size=kernel_size)  # fmt: skip
     assert estimate.interval[0] <= true_offset <= estimate.interval[1], estimate
-    if estimate.observable:
-        assert abs(estimate.time_offset - true_offset) < 0.008, estimate
+    if estimate.observable:  # weakly: these intervals are 40-60 ms wide, errors 4-8 ms (thread count moves them)
+        assert abs(estimate.time_offset - true_offset) < 0.010, estimate
 
 
 def test_kernel_scale_of_a_synthetic_capture_is_recovered_even_at_a_constant_rate():

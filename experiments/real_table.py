@@ -14,8 +14,8 @@ import json
 import sys
 from pathlib import Path
 
-from imuedge.cli.deblur_job import describe_offset
 from imuedge.io import atomic_path, markdown_table
+from imuedge.real.capture import describe_offset
 
 ORDER = ("tls", "wiener", "hl", "checkpoint")
 

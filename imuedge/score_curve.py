@@ -2,7 +2,7 @@
 
 Shared by every search over a grid of candidate values scored tile by tile: the clock delay of
 one image (:mod:`imuedge.delay`) and the camera–IMU time offset of a burst of real frames
-(:mod:`imuedge.time_offset`).
+(:mod:`imuedge.real.time_offset`).
 
 Paired reading. Each tile scores every candidate it can (``valid``); a candidate ``d`` is as good as
 the best ``b`` when the mean over the tiles scored at both of ``score(b) − score(d)`` is within

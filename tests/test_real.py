@@ -17,7 +17,7 @@ from imuedge.cli import deblur as deblur_cli
 from imuedge.data.deadleaves import dead_leaves
 from imuedge.imu.io import FrameTimes, IMULog
 from imuedge.real import Calibration, burst_consistency, compare_with_blurred, make_restorer, register_frames
-from imuedge.rolling import RotationTrack, frame_span, reference_time, rolling_shutter_blur, row_homographies
+from imuedge.real.rolling import RotationTrack, frame_span, reference_time, rolling_shutter_blur, row_homographies
 
 REAL = Path(__file__).resolve().parents[2] / "shared" / "real"
 SHIELD_CALIBRATION = Path(__file__).resolve().parents[1] / "experiments" / "real" / "deepgyro_shield.yaml"

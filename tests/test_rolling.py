@@ -1,4 +1,4 @@
-"""Rolling-shutter kernels, the exact rolling-shutter blur and the tiled blend (imuedge.rolling)."""
+"""Rolling-shutter kernels, the exact rolling-shutter blur and the tiled blend (imuedge.real.rolling)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from kornia.filters import gaussian_blur2d
 from imuedge import homography_blur, imu_to_homographies, kernel_blur, pinhole_intrinsics
 from imuedge.imu.io import FrameTimes, IMULog, imu_trace
 from imuedge.kernels import kernel_centroid
-from imuedge.rolling import (
+from imuedge.real.rolling import (
     RotationTrack,
     blend_tiles,
     frame_span,

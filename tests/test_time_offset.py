@@ -1,4 +1,4 @@
-"""Camera–IMU time-offset self-calibration on synthetic rolling-shutter captures (imuedge.time_offset)."""
+"""Camera–IMU time-offset self-calibration on synthetic rolling-shutter captures (imuedge.real.time_offset)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import torch
 from imuedge import pinhole_intrinsics
 from imuedge.data.deadleaves import dead_leaves
 from imuedge.imu.io import FrameTimes, IMULog
-from imuedge.rolling import (
+from imuedge.real.rolling import (
     RotationTrack,
     frame_span,
     reference_time,
@@ -19,7 +19,7 @@ from imuedge.rolling import (
     row_homographies,
     tile_kernels,
 )
-from imuedge.time_offset import blur_consistency, estimate_time_offset
+from imuedge.real.time_offset import blur_consistency, estimate_time_offset
 
 SIZE, FOCAL, EXPOSURE, READOUT = 256, 400.0, 0.03, 0.02
 
@@ -197,7 +197,7 @@ def test_offsets_made_with_real_motion_are_recovered_or_reported_unsure(
 
 def test_kernel_scale_of_a_synthetic_capture_is_recovered_even_at_a_constant_rate():
     # Frames blurred with the rates × 1.25: the kernels' length says so, whether or not the rate changes.
-    from imuedge.time_offset import estimate_kernel_scale
+    from imuedge.real.time_offset import estimate_kernel_scale
 
     for constant in (False, True):
         log = _shake(constant)

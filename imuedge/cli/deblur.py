@@ -10,7 +10,7 @@ camera clock) and ``exposure_s=``;
 ``calibration`` a device file (:class:`imuedge.real.Calibration`). The camera–IMU time offset is
 estimated from the frames (``time_offset=auto``) or given in seconds, and so may
 a gain error of the gyroscope (``gyro_scale=auto``: the factor whose kernels explain the blur,
-:func:`imuedge.time_offset.estimate_kernel_scale`, reported beside the one that registers
+:func:`imuedge.real.time_offset.estimate_kernel_scale`, reported beside the one that registers
 consecutive frames, :func:`imuedge.real.estimate_gyro_scale`).
 Every frame the IMU log covers is deblurred in tiles at ``scale`` (rolling shutter: each tile has
 its own kernel; the method deblurs the luminance, a Wiener filter the colour differences) and

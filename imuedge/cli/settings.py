@@ -14,6 +14,7 @@ from omegaconf import DictConfig, OmegaConf
 from imuedge._checks import check_choice, check_int, check_number, check_odd_size
 from imuedge.methods import EVAL_METHODS
 from imuedge.methods import REAL_METHODS as DEBLUR_METHODS  # the methods of imuedge-deblur
+from imuedge.real.settings import check_deblur_settings
 
 
 def check_imu_settings(settings: object) -> None:
@@ -71,27 +72,6 @@ def check_eval(cfg: DictConfig) -> None:
     check_int("nthresh", cfg.nthresh, 2)
     check_int("workers", cfg.workers, 1)
     check_data(cfg.data)
-
-
-def check_deblur_settings(settings, source: str = "imuedge-deblur") -> None:
-    """The settings a calibration file may also give (:data:`imuedge.real.DEBLUR_SETTINGS`); ``None`` = unset."""
-    if settings.get("kernel_size") not in (None, "auto"):
-        check_odd_size("kernel_size", settings["kernel_size"])
-    if settings.get("offset_tile_size") not in (None, "auto"):
-        check_int("offset_tile_size", settings["offset_tile_size"], 16)
-    if settings.get("scale") is not None:
-        check_number("scale", settings["scale"])
-    if settings.get("offset_step") is not None:
-        check_number("offset_step", settings["offset_step"])
-    grid = settings.get("grid")
-    if grid is not None:
-        if len(grid) != 2:
-            raise ValueError(f"grid must be [rows, columns], got {list(grid)} ({source})")
-        for count in grid:
-            check_int("grid", count, 1)
-    search = settings.get("offset_search")
-    if search is not None and (len(search) != 2 or not float(search[1]) > float(search[0])):
-        raise ValueError(f"offset_search must be [low, high] seconds with low < high, got {list(search)} ({source})")
 
 
 def check_deblur(cfg: DictConfig) -> None:

@@ -39,7 +39,7 @@ from torch.nn import functional as F
 from imuedge._checks import check_image, check_int
 from imuedge.imu.io import FrameTimes, IMULog, exposure_window
 from imuedge.kernels import KernelSupportError
-from imuedge.rolling import RotationTrack, tile_centres, tile_kernels
+from imuedge.real.rolling import RotationTrack, tile_centres, tile_kernels
 from imuedge.score_curve import parabola_peak, read_score_curve
 
 

@@ -1,0 +1,182 @@
+"""A device's calibration (intrinsics, crop, axes, readout, lens), and frames read as it sees them."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import os
+from collections.abc import Mapping
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+from kornia.color import rgb_to_grayscale
+
+from imuedge.imu.io import READOUT_DIRECTIONS, axis_matrix
+from imuedge.io import read_yaml_mapping
+from imuedge.real.settings import DEBLUR_SETTINGS
+
+
+@dataclasses.dataclass(frozen=True)
+class Calibration:
+    """Camera facts of one device.
+
+    Attributes:
+        image_size: ``(H, W)`` of the image the intrinsics were measured on.
+        fx, fy, cx, cy: pinhole intrinsics there (pixels; pixel centres on integers).
+        axes: IMU → camera mapping, an orientation string or a 3 × 3 matrix
+            (:func:`imuedge.imu.io.axis_matrix`); ``None``: the log's own (a ``.gcsv`` header's
+            ``orientation``), else the identity.
+        readout_s: rolling-shutter readout, first to last row (``None``: take it from the capture).
+        crop: ``(top, left, height, width)`` of that image that the frames show (``None``: all of
+            it), e.g. the 16:9 window of a 4:3 sensor that a phone's video keeps.
+        gyro_scale: factor on the angular rates (a gain or focal-length error measured with
+            :func:`estimate_gyro_scale`; 1 for a correct calibration).
+        readout_direction: how the rolling-shutter readout runs in the stored frames, one of
+            :data:`imuedge.imu.io.READOUT_DIRECTIONS` (``left_to_right``/``right_to_left`` for a
+            phone's portrait video, whose lines are the sensor's rows turned by 90°).
+        distortion: OpenCV lens-distortion coefficients ``[k1, k2, p1, p2, k3]`` of the calibrated
+            image (``None``: a pinhole lens). Frames are undistorted (:meth:`undistort`) before
+            their blur is modelled, since a rotation moves pixels by a homography only in the
+            undistorted image.
+        deblur: ``imuedge-deblur`` settings for this device's captures (keys of
+            :data:`DEBLUR_SETTINGS`), used where the command line leaves them out.
+    """
+
+    image_size: tuple[int, int]
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    axes: str | tuple | None = None
+    readout_s: float | None = None
+    crop: tuple[int, int, int, int] | None = None
+    gyro_scale: float = 1.0
+    readout_direction: str = "top_to_bottom"
+    distortion: tuple[float, ...] | None = None
+    deblur: Mapping = dataclasses.field(default_factory=dict)
+
+    @classmethod
+    def from_mapping(cls, values: Mapping, source: str = "calibration") -> Calibration:
+        fields = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - fields)
+        if unknown:
+            raise ValueError(f"{source}: unknown key(s) {unknown}; allowed: {sorted(fields)}")
+        missing = [name for name in ("image_size", "fx", "fy", "cx", "cy") if name not in values]
+        if missing:
+            raise ValueError(f"{source}: missing key(s) {missing}")
+        values = dict(values)
+        try:
+            size = tuple(int(v) for v in values["image_size"])
+            crop = None if values.get("crop") is None else tuple(int(v) for v in values["crop"])
+            numbers = {name: float(values[name]) for name in ("fx", "fy", "cx", "cy")}
+            readout = None if values.get("readout_s") is None else float(values["readout_s"])
+            gyro_scale = float(values.get("gyro_scale", 1.0))
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"{source}: image_size, crop and fx/fy/cx/cy/readout_s/gyro_scale must be numbers"
+            ) from None
+        if len(size) != 2 or min(size) < 1 or (crop is not None and len(crop) != 4):
+            raise ValueError(f"{source}: image_size must be [H, W] and crop [top, left, height, width]")
+        if not (numbers["fx"] > 0 and numbers["fy"] > 0):
+            raise ValueError(f"{source}: fx and fy must be > 0, got {numbers['fx']}, {numbers['fy']}")
+        axes = values.get("axes")
+        if axes is not None:
+            axes = axes if isinstance(axes, str) else tuple(tuple(float(v) for v in row) for row in axes)
+            axis_matrix(axes if isinstance(axes, str) else np.array(axes))  # validates
+        if readout is not None and readout < 0:
+            raise ValueError(f"{source}: readout_s must be >= 0, got {readout}")
+        if not gyro_scale > 0:
+            raise ValueError(f"{source}: gyro_scale must be > 0, got {gyro_scale}")
+        direction = values.get("readout_direction", "top_to_bottom")
+        if direction not in READOUT_DIRECTIONS:
+            choices = ", ".join(READOUT_DIRECTIONS)
+            raise ValueError(f"{source}: readout_direction must be one of {choices}, got {direction!r}")
+        distortion = values.get("distortion")
+        if distortion is not None:
+            try:
+                distortion = tuple(float(v) for v in distortion)
+            except (TypeError, ValueError):
+                raise ValueError(f"{source}: distortion must be a list of numbers [k1, k2, p1, p2, k3]") from None
+            if len(distortion) not in (4, 5, 8) or not np.isfinite(distortion).all():
+                raise ValueError(
+                    f"{source}: distortion must hold 4, 5 or 8 finite OpenCV coefficients [k1, k2, p1, p2, k3, ...], "
+                    f"got {len(distortion)}"
+                )
+        deblur = dict(values.get("deblur") or {})
+        unknown = sorted(set(deblur) - set(DEBLUR_SETTINGS))
+        if unknown:
+            raise ValueError(f"{source}: unknown deblur setting(s) {unknown}; allowed: {sorted(DEBLUR_SETTINGS)}")
+        return cls(size, axes=axes, readout_s=readout, crop=crop, gyro_scale=gyro_scale,
+                   readout_direction=direction, distortion=distortion, deblur=deblur,
+                   **numbers)  # type: ignore[arg-type]  # fmt: skip
+
+    @classmethod
+    def from_yaml(cls, path: str | os.PathLike) -> Calibration:
+        return cls.from_mapping(read_yaml_mapping(path, "calibration file"), str(Path(path)))
+
+    def axis_matrix(self) -> np.ndarray:
+        """IMU → camera: :attr:`axes`, the identity when the calibration gives none."""
+        return axis_matrix("XYZ" if self.axes is None else self.axes)
+
+    def intrinsics(self, size: tuple[int, int]) -> torch.Tensor:
+        """``(3, 3)`` float64 intrinsics of a frame resized to ``size = (H, W)``.
+
+        The crop is removed first, then both axes are scaled (pixel centres: ``x' = (x + ½) s − ½``).
+        The frame must keep the crop's aspect ratio (1 % tolerance).
+        """
+        top, left, height, width = self.crop or (0, 0, *self.image_size)
+        scale_y, scale_x = size[0] / height, size[1] / width
+        if abs(scale_y / scale_x - 1) > 0.01:
+            raise ValueError(
+                f"frames of {size[1]}x{size[0]} px do not have the aspect ratio of the calibrated "
+                f"{width}x{height} px image (crop {self.crop}); set 'crop' in the calibration file"
+            )
+        k = torch.eye(3, dtype=torch.float64)
+        k[0, 0], k[1, 1] = self.fx * scale_x, self.fy * scale_y
+        k[0, 2] = (self.cx - left + 0.5) * scale_x - 0.5
+        k[1, 2] = (self.cy - top + 0.5) * scale_y - 0.5
+        return k
+
+    def undistort(self, image: torch.Tensor) -> torch.Tensor:
+        """``image`` ``(1, C, H, W)`` (a frame at any working size) as a pinhole lens would see it.
+
+        Same size and intrinsics (:meth:`intrinsics`); pixels that map outside the frame repeat
+        its edge (black there would be a strong false edge that the deblurring rings on and the
+        burst consistency reads as disagreement). The identity without ``distortion``. The
+        coefficients act on normalised coordinates, so they hold at every scale.
+        """
+        if self.distortion is None:
+            return image
+        size = tuple(image.shape[-2:])
+        k = tuple(self.intrinsics(size).flatten().tolist())
+        map_x, map_y = _undistortion_maps(k, self.distortion, size)
+        pixels = np.ascontiguousarray(image[0].permute(1, 2, 0).float().numpy())
+        flat = cv2.remap(pixels, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        flat = flat.reshape(*size, -1)
+        return torch.from_numpy(flat).permute(2, 0, 1)[None].to(image.dtype)
+
+
+@functools.lru_cache(maxsize=4)
+def _undistortion_maps(k: tuple[float, ...], distortion: tuple[float, ...], size: tuple[int, int]):
+    # Every frame of a capture has the same size: build the remap tables once, not per frame.
+    k_matrix = np.array(k, dtype=np.float64).reshape(3, 3)
+    coefficients = np.asarray(distortion, dtype=np.float64)
+    return cv2.initUndistortRectifyMap(k_matrix, coefficients, None, k_matrix, (size[1], size[0]), cv2.CV_32FC1)
+
+
+def read_frame(path: str | os.PathLike, scale: float) -> torch.Tensor:
+    """RGB frame ``(1, 3, H·scale, W·scale)`` in [0, 1], area-resampled."""
+    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if image is None:
+        raise ValueError(f"image file {path} could not be decoded")
+    if scale != 1:
+        image = cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    rgb = cv2.cvtColor(image, cv2.COLOR_BGR2RGB).astype(np.float32) / 255.0
+    return torch.from_numpy(rgb).permute(2, 0, 1)[None].contiguous()
+
+
+def luminance(image: torch.Tensor) -> torch.Tensor:
+    """Kornia's ITU-R 601 grey of RGB ``(B, 3, H, W)``; a grey ``(B, 1, H, W)`` image as it is."""
+    return rgb_to_grayscale(image) if image.shape[1] == 3 else image

@@ -1,0 +1,215 @@
+"""Scoring a deblur without ground truth: consecutive frames of a burst, registered, compared.
+
+Also the gyro scale that registers consecutive frames best (:func:`estimate_gyro_scale`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+
+import cv2
+import numpy as np
+import torch
+from kornia.geometry.transform import warp_perspective
+
+from imuedge.edges import CannyEdgeHead
+from imuedge.imu.io import IMULog, check_coverage
+from imuedge.metrics.matching import correspond_pixels
+from imuedge.real.calibration import luminance
+from imuedge.real.rolling import RotationTrack, reference_time
+from imuedge.score_curve import parabola_peak
+
+
+def frame_homography(log: IMULog, t_from: float, t_to: float, intrinsics: torch.Tensor) -> torch.Tensor:
+    """``(3, 3)``: maps a pixel of the view at ``t_from`` to the same scene point's pixel at ``t_to``."""
+    span = (min(t_from, t_to), max(t_from, t_to))
+    check_coverage(log, span, what="the time between the two frames")
+    track = RotationTrack(log, span)
+    relative = track.rotation(t_to) @ track.rotation(t_from).T
+    return intrinsics @ relative @ torch.linalg.inv(intrinsics)
+
+
+def register_frames(
+    first: torch.Tensor, second: torch.Tensor, iterations: int = 300, min_correlation: float = 0.8
+) -> torch.Tensor:
+    """``(3, 3)`` float64 homography mapping ``first``'s pixels onto ``second``'s, from the images alone.
+
+    A translation from phase correlation starts OpenCV's ECC maximisation (``MOTION_HOMOGRAPHY``)
+    on the luminance. ``ValueError`` when ECC does not converge or the registered frames correlate
+    less than ``min_correlation`` (frames that do not show the same scene).
+    """
+    a = luminance(first)[0, 0].float().numpy()
+    b = luminance(second)[0, 0].float().numpy()
+    window = cv2.createHanningWindow(a.shape[::-1], cv2.CV_64F)
+    (dx, dy), _ = cv2.phaseCorrelate(a.astype(np.float64), b.astype(np.float64), window)
+    # ECC's warp maps the template's (second's) pixels into the input (first): start at −shift.
+    warp = np.array([[1, 0, -dx], [0, 1, -dy], [0, 0, 1]], np.float32)
+    criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, iterations, 1e-6)
+    try:
+        correlation, warp = cv2.findTransformECC(b, a, warp, cv2.MOTION_HOMOGRAPHY, criteria, None, 5)
+    except cv2.error as error:
+        raise ValueError(f"register_frames: ECC did not converge ({str(error).strip().splitlines()[-1]})") from None
+    if correlation < min_correlation:
+        raise ValueError(f"register_frames: the registered frames correlate {correlation:.2f} < {min_correlation}")
+    return torch.from_numpy(np.linalg.inv(warp.astype(np.float64)))
+
+
+def compare_with_blurred(rows: list[dict], name: str, resamples: int = 2000, level: float = 0.95) -> dict:
+    """Mean gain of ``name`` over ``"blurred"`` across pairs of frames, with a bootstrap interval.
+
+    ``rows`` are per-pair ``{"blurred": {...}, name: {...}}`` of :func:`burst_consistency`. For each
+    measure (``ncc``, ``edge_f``): ``mean`` of ``name − blurred``, ``interval`` (percentile bootstrap
+    over the pairs at ``level``), and ``verdict``: ``"above blurred"`` or ``"below blurred"`` only
+    when the interval excludes 0, else ``"within the spread"`` (also for fewer than 2 pairs).
+    """
+    rng = np.random.default_rng(0)
+    result = {}
+    for measure in ("ncc", "edge_f"):
+        gains = np.array([row[name][measure] - row["blurred"][measure] for row in rows])
+        if gains.size < 2:
+            result[measure] = {"mean": float(gains.mean()) if gains.size else float("nan"), "interval": None,
+                               "verdict": "within the spread", "pairs": int(gains.size)}  # fmt: skip
+            continue
+        means = gains[rng.integers(0, gains.size, (resamples, gains.size))].mean(1)
+        low, high = np.quantile(means, [(1 - level) / 2, (1 + level) / 2])
+        verdict = "above blurred" if low > 0 else "below blurred" if high < 0 else "within the spread"
+        result[measure] = {"mean": float(gains.mean()), "interval": [float(low), float(high)], "verdict": verdict,
+                           "pairs": int(gains.size)}  # fmt: skip
+    return result
+
+
+def _warp_onto(first: torch.Tensor, homography: torch.Tensor, border: int) -> tuple[torch.Tensor, np.ndarray]:
+    # ``first (1, 1, H, W)`` warped by ``homography``, and the (H, W) mask of the pixels it covers,
+    # ``border`` pixels in from the overlap's edge.
+    height, width = first.shape[-2:]
+    h = homography.to(torch.float32)[None]
+    warped = warp_perspective(first, h, (height, width), align_corners=True)
+    valid = warp_perspective(torch.ones_like(first), h, (height, width), align_corners=True)[0, 0] > 0.999
+    kernel = np.ones((2 * border + 1, 2 * border + 1), np.uint8)
+    return warped, cv2.erode(valid.numpy().astype(np.uint8), kernel).astype(bool)
+
+
+def _ncc(a: np.ndarray, b: np.ndarray) -> float:
+    return float(((a - a.mean()) * (b - b.mean())).mean() / (a.std() * b.std() + 1e-12))
+
+
+def burst_consistency(
+    first: torch.Tensor, second: torch.Tensor, homography: torch.Tensor, border: int = 16
+) -> dict[str, float]:
+    """Agreement of two frames after warping ``first`` onto ``second`` with ``homography``.
+
+    Args:
+        first, second: ``(1, C, H, W)`` frames (deblurred or blurred), in [0, 1].
+        homography: ``(3, 3)`` mapping ``first``'s pixels to ``second``'s (:func:`register_frames`
+            or :func:`frame_homography`).
+        border: pixels of the overlap's edge left out.
+
+    Returns:
+        ``{"ncc": …, "edge_f": …, "overlap": …}``: normalised cross-correlation of the grey images
+        over the overlap, and the F-measure of ``first``'s binary Canny edges against
+        ``second``'s with the boundary benchmark's matching (tolerance 0.75 % of the diagonal),
+        both inside the overlap; ``overlap`` is its share of the frame.
+    """
+    target = luminance(second).float()
+    warped, mask = _warp_onto(luminance(first).float(), homography, border)
+    if mask.sum() < 100:
+        raise ValueError("the two frames barely overlap after warping; check the axes and the time offset")
+    ncc = _ncc(warped[0, 0].numpy()[mask], target[0, 0].numpy()[mask])
+    head = CannyEdgeHead()
+    edges_a = head.binary(warped)[0, 0].numpy().astype(bool) & mask
+    edges_b = head.binary(target)[0, 0].numpy().astype(bool) & mask
+    matched_a, matched_b = correspond_pixels(edges_a, edges_b)
+    precision = matched_a.sum() / max(edges_a.sum(), 1)
+    recall = matched_b.sum() / max(edges_b.sum(), 1)
+    f = 0.0 if precision + recall == 0 else float(2 * precision * recall / (precision + recall))
+    return {"ncc": ncc, "edge_f": f, "overlap": float(mask.mean())}
+
+
+def scale_rates(log: IMULog, scale: float) -> IMULog:
+    """The log with its angular rates multiplied by ``scale`` (a gyroscope gain, or a focal error)."""
+    return IMULog(log.time, log.gyro * scale, log.accel, log.source)
+
+
+@dataclasses.dataclass(frozen=True)
+class ScaleEstimate:
+    """Result of :func:`estimate_gyro_scale`."""
+
+    gyro_scale: float
+    uncertainty: float
+    pairs: tuple[tuple[int, int], ...]
+    per_pair: tuple[float, ...]
+    scales: tuple[float, ...]
+    ncc: tuple[float, ...]  # mean NCC over the pairs at each scale
+
+
+def estimate_gyro_scale(
+    images: Mapping[int, torch.Tensor],
+    log: IMULog,
+    capture_frames,
+    intrinsics: torch.Tensor,
+    time_offset: float,
+    scales: np.ndarray | None = None,
+    border: int = 16,
+) -> ScaleEstimate:
+    """The factor on the angular rates that makes the gyroscope register consecutive frames best.
+
+    Between two frames the camera turns by the integral of its rate; warping one blurred frame onto
+    the next with that rotation, scaled by ``s``, aligns them best at the true ``s`` (1 for a
+    correct gyroscope gain and focal length; about the angle-to-pixel error otherwise, since both
+    enter as their product for rotations about the x and y axes). Blurred frames are used as they
+    are: consecutive frames of a burst have similar blur.
+
+    Args:
+        images: ``{frame index: (1, C, H, W)}``; pairs ``(i, i + 1)`` present in it, with both
+            reference times inside the log, are scored.
+        log: gyroscope log in the camera frame.
+        capture_frames: the frame timing.
+        intrinsics: ``(3, 3)`` at the images' size.
+        time_offset: ``camera_time = imu_time + time_offset``.
+        scales: candidate factors (default: 0.5 … 2.0 in steps of 0.1, then steps of 0.02 within
+            0.1 of the best).
+        border: pixels of the overlap's edge left out.
+
+    Returns:
+        :class:`ScaleEstimate`: the parabola-refined best factor of the mean NCC, its uncertainty
+        (standard error of the per-pair best factors; 0.01 with one pair) and the whole curve.
+    """
+    indices = sorted(images)
+    size = tuple(next(iter(images.values())).shape[-2:])
+    times = reference_times(capture_frames, indices, size, time_offset)
+
+    def covered(a: int, b: int) -> bool:
+        return bool(log.time[0] <= times[a] and times[b] <= log.time[-1])
+
+    pairs = [(a, a + 1) for a in indices if a + 1 in images and covered(a, a + 1)]
+    if not pairs:
+        raise ValueError(f"estimate_gyro_scale needs two consecutive frames inside the IMU log, got frames {indices}")
+    greys = {index: luminance(images[index]).float() for index in indices}
+
+    def curve(candidates: np.ndarray) -> np.ndarray:
+        ncc = np.zeros((len(pairs), len(candidates)))
+        for row, (a, b) in enumerate(pairs):
+            target = greys[b][0, 0].numpy()
+            for column, scale in enumerate(candidates):
+                homography = frame_homography(scale_rates(log, float(scale)), times[a], times[b], intrinsics)
+                warped, mask = _warp_onto(greys[a], homography, border)
+                ncc[row, column] = _ncc(warped[0, 0].numpy()[mask], target[mask]) if mask.sum() > 100 else -1.0
+        return ncc
+
+    if scales is None:
+        coarse = np.round(np.arange(0.5, 2.0 + 1e-9, 0.1), 4)
+        best = coarse[int(np.argmax(curve(coarse).mean(0)))]
+        scales = np.round(np.arange(best - 0.1, best + 0.1 + 1e-9, 0.02), 4)
+    scales = np.asarray(scales, dtype=float)
+    ncc = curve(scales)
+    per_pair = [parabola_peak(scales, ncc[row]) for row in range(len(pairs))]
+    spread = float(np.std(per_pair, ddof=1) / np.sqrt(len(pairs))) if len(pairs) > 1 else 0.01
+    return ScaleEstimate(parabola_peak(scales, ncc.mean(0)), max(spread, 0.005), tuple(pairs), tuple(per_pair),
+                         tuple(float(v) for v in scales), tuple(float(v) for v in ncc.mean(0)))  # fmt: skip
+
+
+def reference_times(capture_frames, indices, image_size: tuple[int, int], time_offset: float) -> dict[int, float]:
+    """Reference time (IMU clock) of each frame of ``image_size = (H, W)``: the middle line's mid-exposure."""
+    lines = capture_frames.lines(image_size)
+    return {index: reference_time(capture_frames, index, lines, time_offset) for index in indices}

@@ -1,0 +1,137 @@
+"""Deblurring one real frame: a restorer per method, the gyro's tile kernels, tiles blended without seams."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+
+import torch
+from kornia.color import rgb_to_ycbcr, ycbcr_to_rgb
+
+from imuedge.imu.io import IMULog
+from imuedge.kernels import KernelSupportError
+from imuedge.methods import REAL_METHODS
+from imuedge.real.rolling import blend_tiles, tile_kernels
+
+
+def make_restorer(method: str, options: Mapping | None = None, checkpoint: str | None = None,
+                  max_kernel: int = 65) -> Callable[[torch.Tensor, torch.Tensor], torch.Tensor]:  # fmt: skip
+    """``restore(blurred (B, 1, h, w), kernel (B, 1, k, k)) → (B, 1, h, w)`` for a method of :data:`REAL_METHODS`.
+
+    ``tls`` is the package's pretrained small model (:func:`imuedge.pretrained`); ``checkpoint``
+    any ``imuedge-train`` checkpoint. Both get f-step padding of at least ``max_kernel // 2 + 1``
+    so that the largest kernel does not wrap around.
+    """
+    options = dict(options or {})
+    if method not in REAL_METHODS:
+        raise ValueError(f"method must be one of {list(REAL_METHODS)}, got {method!r}")
+    if method == "blurred":
+        return lambda blurred, kernel: blurred
+    if method == "wiener":
+        from imuedge.baselines import wiener_deconv
+
+        return lambda blurred, kernel: wiener_deconv(blurred, kernel, **options)
+    if method == "hl":
+        from imuedge.baselines import hyper_laplacian_deconv
+
+        return lambda blurred, kernel: hyper_laplacian_deconv(blurred, kernel, **options)
+    from imuedge.lit import load_module, read_checkpoint
+    from imuedge.paths import existing_checkpoint
+    from imuedge.zoo import checkpoint_path
+
+    path = checkpoint_path("small") if method == "tls" else existing_checkpoint(checkpoint)
+    stored = read_checkpoint(path)["hyper_parameters"]
+    overrides = {}
+    if "model_overrides" in stored:
+        padding = stored["model_overrides"].get("padding")
+        if padding is not None and padding < max_kernel // 2 + 1:
+            overrides["model_overrides"] = {**stored["model_overrides"], "padding": max_kernel // 2 + 1}
+    module = load_module(path, map_location="cpu", **overrides)
+
+    def restore(blurred: torch.Tensor, kernel: torch.Tensor) -> torch.Tensor:
+        with torch.no_grad():
+            return module(blurred.float(), kernel.float())[-1].to(blurred.dtype)
+
+    return restore
+
+
+def deblur_frame(
+    image: torch.Tensor,
+    kernels: torch.Tensor,
+    restore: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
+    chroma_restore: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] | None = None,
+    margin: int | None = None,
+) -> torch.Tensor:
+    """Deblur an RGB frame ``(1, 3, H, W)`` tile by tile, every tile with its own kernel.
+
+    ``restore`` deblurs the luminance (Y of YCbCr); the two colour-difference channels, which
+    carry little detail, go through ``chroma_restore`` (``None``: ``restore`` as well). A learned
+    method thus runs once per tile instead of three times, with a Wiener filter on the chroma.
+
+    Args:
+        image: ``(1, 3, H, W)`` in [0, 1].
+        kernels: ``(rows, cols, 1, k, k)``.
+        restore, chroma_restore: ``(B, 1, h, w), (B, 1, k, k) → (B, 1, h, w)`` (:func:`make_restorer`).
+        margin: context pixels around each tile; ``None`` = ``k // 2 + 16``.
+    """
+    chroma_restore = restore if chroma_restore is None else chroma_restore
+    size = kernels.shape[-1]
+    margin = size // 2 + 16 if margin is None else margin
+    ycbcr = rgb_to_ycbcr(image)
+
+    def chroma(crop: torch.Tensor, kernel: torch.Tensor) -> torch.Tensor:
+        stacked = crop.transpose(0, 1)  # (2, 1, h, w): the two channels as a batch
+        return chroma_restore(stacked, kernel.expand(2, *kernel.shape[1:])).transpose(0, 1)
+
+    kernels = kernels.to(image.dtype)
+    y = blend_tiles(ycbcr[:, :1], kernels, restore, margin)
+    cbcr = blend_tiles(ycbcr[:, 1:], kernels, chroma, margin)
+    return ycbcr_to_rgb(torch.cat((y, cbcr), dim=1)).clamp(0, 1)
+
+
+def frame_kernels(
+    log: IMULog,
+    capture_frames,
+    index: int,
+    intrinsics: torch.Tensor,
+    size: tuple[int, int],
+    grid: tuple[int, int],
+    kernel_size: int,
+    time_offset: float,
+) -> torch.Tensor:
+    """:func:`imuedge.real.rolling.tile_kernels`, with a message that says what to change when they do not fit."""
+    try:
+        return tile_kernels(log, capture_frames, index, intrinsics, size, grid, kernel_size, time_offset)
+    except KernelSupportError as error:
+        raise ValueError(
+            f"frame {index}: the blur does not fit kernel_size={kernel_size} at this working scale "
+            f"({error}); use a smaller scale= or a larger odd kernel_size="
+        ) from None
+
+
+def fitting_kernel_size(
+    log: IMULog,
+    capture_frames,
+    indices,
+    intrinsics: torch.Tensor,
+    size: tuple[int, int],
+    grid: tuple[int, int],
+    offsets,
+    margin: float = 1.2,
+) -> int:
+    """The smallest odd kernel support, × ``margin``, that holds every tile's blur of ``indices``.
+
+    Over every candidate in ``offsets`` at which a frame lies inside the log (pass the largest
+    gyro scale that will be used in ``log``); at least 15 px.
+    """
+    needed = 3
+    for index in indices:
+        for offset in offsets:
+            try:
+                tile_kernels(log, capture_frames, index, intrinsics, size, grid, 3, float(offset))
+            except KernelSupportError as error:
+                needed = max(needed, error.needed)
+            except ValueError:
+                continue  # outside the log at this offset
+    size_px = max(15, math.ceil(needed * margin))
+    return size_px + 1 - size_px % 2

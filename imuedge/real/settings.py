@@ -1,0 +1,41 @@
+"""The ``imuedge-deblur`` settings a calibration file may carry, checked without torch (cheap to import)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from imuedge._checks import check_int, check_number, check_odd_size
+
+#: ``imuedge-deblur`` settings that a calibration file may set for its captures (its ``deblur:``
+#: section), with the defaults used when neither it nor the command line sets them. ``auto``
+#: kernel support: the largest blur the log predicts (:func:`fitting_kernel_size`); ``auto``
+#: offset tiles: the kernel support rounded up to a multiple of 32, at least 128.
+DEBLUR_SETTINGS: dict[str, object] = {
+    "scale": 0.5,
+    "kernel_size": "auto",
+    "grid": [3, 4],
+    "offset_search": [-0.02, 0.07],
+    "offset_step": 0.002,
+    "offset_tile_size": "auto",
+}
+
+
+def check_deblur_settings(settings: Mapping, source: str = "imuedge-deblur") -> None:
+    """The settings of :data:`DEBLUR_SETTINGS` in ``settings``; ``None`` = unset, ``auto`` where allowed."""
+    if settings.get("kernel_size") not in (None, "auto"):
+        check_odd_size("kernel_size", settings["kernel_size"])
+    if settings.get("offset_tile_size") not in (None, "auto"):
+        check_int("offset_tile_size", settings["offset_tile_size"], 16)
+    if settings.get("scale") is not None:
+        check_number("scale", settings["scale"])
+    if settings.get("offset_step") is not None:
+        check_number("offset_step", settings["offset_step"])
+    grid = settings.get("grid")
+    if grid is not None:
+        if len(grid) != 2:
+            raise ValueError(f"grid must be [rows, columns], got {list(grid)} ({source})")
+        for count in grid:
+            check_int("grid", count, 1)
+    search = settings.get("offset_search")
+    if search is not None and (len(search) != 2 or not float(search[1]) > float(search[0])):
+        raise ValueError(f"offset_search must be [low, high] seconds with low < high, got {list(search)} ({source})")

@@ -44,6 +44,7 @@ ROWS = [
     ("bsds500_calibrated", "ours_none", "ours, shipped `pretrained(\"small\")` (lr 1e-3, trained on estimated)",
      "estimated"),
     ("bsds500_delay_test", "fdn_recovered", "FDN, lr 1e-3, **trained on recovered**", "**recovered**"),
+    ("bsds500_delay_test", "ircnn_recovered", "IRCNN, lr 3e-4, **trained on recovered**", "**recovered**"),
     ("bsds500_delay_test", "shipped_small_recovered", "ours, shipped `pretrained(\"small\")`, the same weights",
      "**recovered**"),
     ("bsds500_delay_test", "ours_none_recovered", "ours `loss=none`, lr 3e-4, λ⁽⁰⁾ = 2, **trained on recovered**",
@@ -91,13 +92,13 @@ def verdicts(records: dict[tuple[str, str], dict]) -> list[str]:
             f"(issue 22 asks ≥ 75 %): {ods['hl_recovered']:.4f}."
         )
     gap = ods["sharp"] - ods["blurred"]
-    learned = ("shipped_small_recovered", "ours_none_recovered", "ours_none_recovered_lam0.5", "ours_none_rec_l8",
-               "ours_all_rec_l8")  # fmt: skip
+    learned = ("fdn_recovered", "ircnn_recovered", "shipped_small_recovered", "ours_none_recovered",
+               "ours_none_recovered_lam0.5", "ours_none_rec_l8", "ours_all_rec_l8")  # fmt: skip
     for name in (*learned, "f0_lam0.5"):
         if name in ods:
             share = (ods[name] - ods["blurred"]) / gap
-            lines.append(f"* `{name}` closes {100 * share:.0f} % of the sharp − blurred gap (issue 22 asks ≥ 80 %; "
-                         "the paper's ours 94 %).")  # fmt: skip
+            lines.append(f"* `{name}` closes {100 * share:.0f} % of the sharp − blurred gap (issue 22 asks "
+                         "≥ 80 % of ours; the paper's ours 94 %).")  # fmt: skip
     missing = [name for _, name, _, _ in ROWS if name not in ods]
     if missing:
         lines.append("* Not scored yet: " + ", ".join(f"`{name}`" for name in missing) + ".")

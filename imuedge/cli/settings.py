@@ -76,13 +76,12 @@ def check_eval(cfg: DictConfig) -> None:
 
 def check_deblur(cfg: DictConfig) -> None:
     """``imuedge-deblur``: the paths it reads and the numbers that shape the run."""
-    from omegaconf import OmegaConf
-
     from imuedge.io import read_yaml_mapping
 
-    for key in ("input", "calibration", "out"):  # all three first: `out` matters even when input is bad
-        if OmegaConf.is_missing(cfg, key):
-            raise ValueError(f"{key} is required: add {key}=<value> to the command line (see imuedge-deblur --help)")
+    # All three before anything else (`out` matters even when the input is bad): reading a `???`
+    # raises omegaconf's MissingMandatoryValue, which cli.errors reports as "<key> is required".
+    for key in ("input", "calibration", "out"):
+        cfg[key]
     if not Path(str(cfg.input)).exists():
         raise FileNotFoundError(f"input={cfg.input}: no such capture folder or photo")
     read_yaml_mapping(str(cfg.calibration), "calibration file")

@@ -427,6 +427,11 @@ def remap_axes(log: IMULog, matrix: str | Sequence[Sequence[float]] | np.ndarray
     return IMULog(log.time, log.gyro @ m.T, accel, log.source)
 
 
+def scale_rates(log: IMULog, scale: float) -> IMULog:
+    """The log with its angular rates multiplied by ``scale`` (a gyroscope gain, or a focal error)."""
+    return IMULog(log.time, log.gyro * scale, log.accel, log.source)
+
+
 def read_deepgyro_frames(path: str | os.PathLike, readout: float) -> FrameTimes:
     """``images.txt`` of the DeepGyro layout: one ``t_ns exposure_ns`` line per image, in file order.
 
@@ -486,9 +491,7 @@ def detect_layout(folder: str | os.PathLike) -> str:
     )
 
 
-def load_capture(
-    folder: str | os.PathLike, readout: float | None = None, direction: str = "top_to_bottom"
-) -> Capture:
+def load_capture(folder: str | os.PathLike, readout: float | None = None, direction: str = "top_to_bottom") -> Capture:
     """Frames, timing and IMU log of a capture folder in one of :data:`LAYOUTS`.
 
     Args:

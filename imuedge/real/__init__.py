@@ -36,9 +36,10 @@ _EXPORTS = {
     "imuedge.real.calibration": ["Calibration", "read_frame", "luminance"],
     "imuedge.real.deblur": ["REAL_METHODS", "make_restorer", "deblur_frame", "frame_kernels", "fitting_kernel_size"],
     "imuedge.real.consistency": ["frame_homography", "register_frames", "compare_with_blurred", "burst_consistency",
-                                 "scale_rates", "ScaleEstimate", "estimate_gyro_scale", "reference_times"],
+                                 "ScaleEstimate", "estimate_gyro_scale", "reference_times"],
     "imuedge.real.time_offset": ["estimate_time_offset", "estimate_kernel_scale", "OffsetEstimate",
                                  "KernelScaleEstimate", "blur_consistency"],
     "imuedge.real.capture": ["deblur_capture", "describe_offset"],
+    "imuedge.imu.io": ["scale_rates"],  # a log transform, used by every step here
 }  # fmt: skip
 __getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

@@ -32,6 +32,7 @@ from imuedge.imu.io import (
     read_gcsv,
     read_log,
     remap_axes,
+    scale_rates,
 )
 from imuedge.io import atomic_path
 from imuedge.real.calibration import Calibration, luminance, read_frame
@@ -42,12 +43,11 @@ from imuedge.real.consistency import (
     frame_homography,
     reference_times,
     register_frames,
-    scale_rates,
 )
 from imuedge.real.deblur import deblur_frame, fitting_kernel_size, frame_kernels, make_restorer
 from imuedge.real.rolling import tile_centres
 from imuedge.real.settings import DEBLUR_SETTINGS, check_deblur_settings
-from imuedge.real.time_offset import estimate_kernel_scale, estimate_time_offset
+from imuedge.real.time_offset import KERNEL_SCALES, estimate_kernel_scale, estimate_time_offset
 
 
 def _write_image(path: Path, image: np.ndarray) -> None:
@@ -181,10 +181,11 @@ def deblur_capture(cfg: DictConfig | Mapping) -> dict:
     images = {index: calibration.undistort(read_frame(capture.images[index], scale)) for index in frames_wanted}
     size = tuple(next(iter(images.values())).shape[-2:])
     intrinsics = calibration.intrinsics(size)
+    scale_auto = str(cfg.gyro_scale) == "auto"
+    given_scale = calibration.gyro_scale if cfg.gyro_scale is None else None if scale_auto else float(cfg.gyro_scale)
     if settings["kernel_size"] == "auto":
         # The blurs the run models: at the largest gyro scale it may try, over the offsets it searches.
-        largest = 1.6 if str(cfg.gyro_scale) == "auto" else (calibration.gyro_scale if cfg.gyro_scale is None
-                                                              else float(cfg.gyro_scale))  # fmt: skip
+        largest = max(KERNEL_SCALES) if scale_auto else given_scale
         if str(cfg.time_offset) == "auto":  # the first search (a widened one skips blurs that do not fit)
             offsets = np.linspace(*settings["offset_search"], 15)
         else:
@@ -209,27 +210,26 @@ def deblur_capture(cfg: DictConfig | Mapping) -> dict:
     # scale, then the kernel scale again at the offset found.
     scale_started = time.perf_counter()
     registration_estimate = kernel_estimate = None
-    greys = {index: luminance(images[index]).double() for index in frames_wanted}
+    greys = [luminance(images[index]).double() for index in frames_wanted]
     probe = float(cfg.time_offset) if str(cfg.time_offset) != "auto" else float(np.mean(settings["offset_search"]))
     offset_settings = {"grid": grid, "tile_size": int(settings["offset_tile_size"]), "kernel_size": kernel_size}
 
     def kernel_scale(at_offset: float):
-        return estimate_kernel_scale([greys[i] for i in frames_wanted], sensor_log, capture.frames, intrinsics,
+        return estimate_kernel_scale(greys, sensor_log, capture.frames, intrinsics,
                                      at_offset, indices=frames_wanted, **offset_settings)  # fmt: skip
 
-    if str(cfg.gyro_scale) == "auto":
+    gyro_scale = given_scale
+    if scale_auto:
         registration_estimate = estimate_gyro_scale(images, sensor_log, capture.frames, intrinsics, probe)
         kernel_estimate = kernel_scale(probe)
         gyro_scale = kernel_estimate.gyro_scale
-    else:
-        gyro_scale = calibration.gyro_scale if cfg.gyro_scale is None else float(cfg.gyro_scale)
     scale_source = "estimated" if kernel_estimate else ("given" if cfg.gyro_scale is not None else "calibration")
     scale_seconds = time.perf_counter() - scale_started
 
     offset_started = time.perf_counter()
     if str(cfg.time_offset) == "auto":
         estimate = estimate_time_offset(
-            [greys[i] for i in frames_wanted], scale_rates(sensor_log, gyro_scale), capture.frames, intrinsics,
+            greys, scale_rates(sensor_log, gyro_scale), capture.frames, intrinsics,
             indices=frames_wanted, search=tuple(settings["offset_search"]), step=float(settings["offset_step"]),
             **offset_settings,
         )  # fmt: skip

@@ -14,7 +14,7 @@ import torch
 from kornia.geometry.transform import warp_perspective
 
 from imuedge.edges import CannyEdgeHead
-from imuedge.imu.io import IMULog, check_coverage
+from imuedge.imu.io import IMULog, check_coverage, scale_rates
 from imuedge.metrics.matching import correspond_pixels
 from imuedge.real.calibration import luminance
 from imuedge.real.rolling import RotationTrack, reference_time
@@ -124,11 +124,6 @@ def burst_consistency(
     recall = matched_b.sum() / max(edges_b.sum(), 1)
     f = 0.0 if precision + recall == 0 else float(2 * precision * recall / (precision + recall))
     return {"ncc": ncc, "edge_f": f, "overlap": float(mask.mean())}
-
-
-def scale_rates(log: IMULog, scale: float) -> IMULog:
-    """The log with its angular rates multiplied by ``scale`` (a gyroscope gain, or a focal error)."""
-    return IMULog(log.time, log.gyro * scale, log.accel, log.source)
 
 
 @dataclasses.dataclass(frozen=True)

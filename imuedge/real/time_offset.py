@@ -37,7 +37,7 @@ import torch
 from torch.nn import functional as F
 
 from imuedge._checks import check_image, check_int
-from imuedge.imu.io import FrameTimes, IMULog, exposure_window
+from imuedge.imu.io import FrameTimes, IMULog, exposure_window, scale_rates
 from imuedge.kernels import KernelSupportError
 from imuedge.real.rolling import RotationTrack, tile_centres, tile_kernels
 from imuedge.score_curve import parabola_peak, read_score_curve
@@ -168,16 +168,18 @@ def _offset_range(log: IMULog, frames: FrameTimes, index: int, lines: int) -> tu
     return float(closed - log.time[-1]), float(opened - log.time[0])
 
 
+def _frame_spectra(images, grid: tuple[int, int], tile_size: int) -> list[TileSpectra]:
+    # The tiles' spectra of every frame: they depend on neither the offset nor the gyro scale.
+    return [tile_spectra(square_tiles(image, tile_centres(*image.shape[-2:], *grid), tile_size)[0]) for image in images]
+
+
 class _Scorer:
     """Per-tile consistency of the frames at any offset, each (frame, offset) computed once."""
 
-    def __init__(self, images, log, frames, indices, intrinsics, grid, tile_size, kernel_size, limits, reach):
+    def __init__(self, spectra, sizes, log, frames, indices, intrinsics, grid, kernel_size, limits, reach):
         self.log, self.frames, self.indices, self.intrinsics = log, frames, list(indices), intrinsics
         self.grid, self.kernel_size, self.limits = grid, kernel_size, limits
-        self.sizes = [tuple(image.shape[-2:]) for image in images]
-        # The tiles' spectra do not depend on the offset: once per frame.
-        self.spectra = [tile_spectra(square_tiles(image, tile_centres(*size, *grid), tile_size)[0])
-                        for image, size in zip(images, self.sizes, strict=True)]  # fmt: skip
+        self.spectra, self.sizes = spectra, sizes
         self.tracks = []
         for index, size, (low, high) in zip(self.indices, self.sizes, limits, strict=True):
             lines = frames.lines(size)
@@ -187,7 +189,7 @@ class _Scorer:
                 exposure_window(frames, index, None, lines, low)[1],
             )
             self.tracks.append(RotationTrack(log, span) if high >= low else None)
-        self.cache: dict[tuple[int, float], np.ndarray] = {}
+        self.cache: dict[tuple[int, float], np.ndarray | None] = {}
 
     def covers(self, offsets: np.ndarray) -> np.ndarray:
         """``(frames, D)``: which frame lies inside the log at which offset."""
@@ -218,6 +220,18 @@ class _Scorer:
                     values[row, :, column] = self.cache[key]
         valid = np.repeat(covered, tiles, axis=0)
         return values.reshape(-1, offsets.size), valid
+
+
+def _frame_indices(images: Sequence[torch.Tensor], indices: Sequence[int] | None) -> list[int]:
+    indices = list(range(len(images))) if indices is None else list(indices)
+    if len(indices) != len(images) or not images:
+        raise ValueError(f"indices must name one frame per image: {len(images)} image(s), {len(indices)} index(es)")
+    return indices
+
+
+def _span(grid: np.ndarray, reading, step: float) -> tuple[float, float]:
+    # The candidates as good as the best, widened by half a grid step on each side.
+    return float(grid[reading.first]) - step / 2, float(grid[reading.last]) + step / 2
 
 
 def _centred(scores: np.ndarray, valid: np.ndarray) -> np.ndarray:
@@ -269,9 +283,7 @@ def estimate_time_offset(
     which offsets the log allows). A frame whose blur leaves ``kernel_size`` at some offset is not
     scored there.
     """
-    indices = list(range(len(images))) if indices is None else list(indices)
-    if len(indices) != len(images) or not images:
-        raise ValueError(f"indices must name one frame per image: {len(images)} image(s), {len(indices)} index(es)")
+    indices = _frame_indices(images, indices)
     low, high = float(search[0]), float(search[1])
     if not high > low or not step > 0:
         raise ValueError(f"search must be (low, high) with low < high and step > 0, got {search}, step {step}")
@@ -289,7 +301,9 @@ def estimate_time_offset(
         )
     width = high - low
     reach = (max(low - widen * width, allowed[0]), min(high + widen * width, allowed[1]))
-    scorer = _Scorer(images, log, frames, indices, intrinsics, grid, tile_size, kernel_size, limits, reach)
+    sizes = [tuple(image.shape[-2:]) for image in images]
+    spectra = _frame_spectra(images, grid, tile_size)
+    scorer = _Scorer(spectra, sizes, log, frames, indices, intrinsics, grid, kernel_size, limits, reach)
     while True:
         coarse = np.arange(low, high + 1e-12, step)
         raw, valid = scorer.scores(coarse)
@@ -305,7 +319,7 @@ def estimate_time_offset(
         low = max(low - width, reach[0]) if grow_low else low
         high = min(high + width, reach[1]) if grow_high else high
     best = float(coarse[reading.best])
-    interval = (float(coarse[reading.first]) - step / 2, float(coarse[reading.last]) + step / 2)
+    interval = _span(coarse, reading, step)
     reason = reading.reason
     scored_at_best = int(valid[:, reading.best].sum())
     if not reason and scored_at_best < 3:  # too few tiles for a paired spread
@@ -328,7 +342,7 @@ def estimate_time_offset(
         if not valid[rows].any():
             continue
         own = read_score_curve(scores[rows], valid[rows], z, max_interval, resolution)
-        own_interval = (float(coarse[own.first]) - step / 2, float(coarse[own.last]) + step / 2)
+        own_interval = _span(coarse, own, step)
         # The frame's own coarse curve, refined by its parabola (the fine grid follows the burst's best).
         own_best = float(np.clip(parabola_peak(coarse, _curve(scores[rows], valid[rows])), *own_interval))
         own_reason = own.reason
@@ -338,7 +352,7 @@ def estimate_time_offset(
     every = np.concatenate((scores, fine_scores), axis=1)
     every_valid = np.concatenate((valid, fine_valid), axis=1)
     order = np.argsort(offsets, kind="stable")
-    counts = np.concatenate((valid, fine_valid), axis=1)[::tiles].sum(0)
+    counts = every_valid[::tiles].sum(0)  # one row per frame
     return OffsetEstimate(
         time_offset=estimate,
         interval=interval,
@@ -351,6 +365,10 @@ def estimate_time_offset(
         scores=tuple(float(v) for v in _curve(every, every_valid)[order]),
         frame_counts=tuple(int(v) for v in counts[order]),
     )
+
+
+#: The factors on the rates :func:`estimate_kernel_scale` tries by default (0.6 … 1.6, steps of 0.05).
+KERNEL_SCALES = tuple(round(0.6 + 0.05 * i, 2) for i in range(21))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -395,13 +413,11 @@ def estimate_kernel_scale(
         images, log, frames, intrinsics, indices, grid, tile_size, kernel_size: as
             :func:`estimate_time_offset`; frames outside the log at ``time_offset`` are left out.
         time_offset: ``camera_time = imu_time + time_offset``.
-        scales: candidate factors (default 0.6 … 1.6 in steps of 0.05).
+        scales: candidate factors (default :data:`KERNEL_SCALES`).
         z, resolution: the curve's reading (:func:`imuedge.score_curve.read_score_curve`).
     """
-    indices = list(range(len(images))) if indices is None else list(indices)
-    if len(indices) != len(images) or not images:
-        raise ValueError(f"indices must name one frame per image: {len(images)} image(s), {len(indices)} index(es)")
-    candidates = np.round(np.arange(0.6, 1.6 + 1e-9, 0.05), 4) if scales is None else np.asarray(scales, float)
+    indices = _frame_indices(images, indices)
+    candidates = np.asarray(KERNEL_SCALES if scales is None else scales, dtype=float)
     if candidates.size < 3 or not (np.diff(candidates) > 0).all() or not (candidates > 0).all():
         raise ValueError(f"scales must be ≥ 3 increasing positive factors, got {list(candidates)}")
     offset = np.array([float(time_offset)])
@@ -412,23 +428,27 @@ def estimate_kernel_scale(
             kept.append((image, index))
     if not kept:
         raise ValueError(f"no frame lies inside the IMU log {log.source} at time_offset={time_offset:.4f} s")
-    columns = []
-    for scale in candidates:
-        scaled = IMULog(log.time, log.gyro * float(scale), log.accel, log.source)
-        limits = [(offset[0], offset[0])] * len(kept)
-        scorer = _Scorer([image for image, _ in kept], scaled, frames, [index for _, index in kept], intrinsics,
-                         grid, tile_size, kernel_size, limits, (offset[0], offset[0]))  # fmt: skip
-        column, scored = scorer.scores(offset)
-        columns.append((column[:, 0], scored[:, 0]))
-    scores = np.stack([column for column, _ in columns], axis=1)  # (tiles, scales)
-    valid = np.stack([scored for _, scored in columns], axis=1)  # a blur that leaves the support: not scored
+    images, indices = [image for image, _ in kept], [index for _, index in kept]
+    sizes, spectra = [tuple(image.shape[-2:]) for image in images], _frame_spectra(images, grid, tile_size)
+    at_offset = [(offset[0], offset[0])] * len(kept)
+    columns, scored = [], []
+    for scale in candidates:  # the rotation tracks change with the scale, the tiles' spectra do not
+        scorer = _Scorer(spectra, sizes, scale_rates(log, float(scale)), frames, indices, intrinsics, grid,
+                         kernel_size, at_offset, at_offset[0])  # fmt: skip
+        column, valid_column = scorer.scores(offset)
+        columns.append(column[:, 0])
+        scored.append(valid_column[:, 0])
+    scores, valid = (
+        np.stack(columns, axis=1),
+        np.stack(scored, axis=1),
+    )  # (tiles, scales); a blur off the support: not scored
     if not valid.any():
         raise ValueError(f"no tile's blur fits kernel_size={kernel_size} at any of the scales; raise kernel_size")
     reading = read_score_curve(scores, valid, z, 0.5, resolution)
     steps = np.diff(candidates)
     low = candidates[reading.first] - (steps[reading.first - 1] if reading.first else steps[0]) / 2
     high = candidates[reading.last] + (steps[reading.last] if reading.last < steps.size else steps[-1]) / 2
-    curve = np.where(valid.any(0), np.where(valid, scores, 0).sum(0) / np.maximum(valid.sum(0), 1), -np.inf)
+    curve = _curve(scores, valid)
     best = parabola_peak(candidates, curve) if np.allclose(steps, steps[0]) else float(candidates[reading.best])
     return KernelScaleEstimate(
         gyro_scale=float(np.clip(best, low, high)),

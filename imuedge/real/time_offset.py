@@ -234,10 +234,9 @@ def _span(grid: np.ndarray, reading, step: float) -> tuple[float, float]:
     return float(grid[reading.first]) - step / 2, float(grid[reading.last]) + step / 2
 
 
-def _centred(scores: np.ndarray, valid: np.ndarray) -> np.ndarray:
-    # Each tile's scores minus its own mean over the offsets it was scored at.
-    counts = np.maximum(valid.sum(1, keepdims=True), 1)
-    return np.where(valid, scores - np.where(valid, scores, 0.0).sum(1, keepdims=True) / counts, 0.0)
+def _tile_means(scores: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    # Each tile's mean score over the offsets it was scored at, (tiles, 1): what centring removes.
+    return np.where(valid, scores, 0.0).sum(1, keepdims=True) / np.maximum(valid.sum(1, keepdims=True), 1)
 
 
 def _curve(scores: np.ndarray, valid: np.ndarray) -> np.ndarray:
@@ -307,7 +306,8 @@ def estimate_time_offset(
     while True:
         coarse = np.arange(low, high + 1e-12, step)
         raw, valid = scorer.scores(coarse)
-        scores = _centred(raw, valid)
+        means = _tile_means(raw, valid)
+        scores = np.where(valid, raw - means, 0.0)
         reading = read_score_curve(scores, valid, z, max_interval, resolution)
         scored = np.flatnonzero(valid.any(0))
         at_low, at_high = reading.first <= scored[0], reading.last >= scored[-1]
@@ -331,8 +331,7 @@ def estimate_time_offset(
     fine = np.unique(np.clip(np.arange(best - step, best + step + 1e-12, fine_step), low, high))
     fine_raw, fine_valid = scorer.scores(fine)
     # Centre the fine scores with the coarse means, so that the two grids share one curve.
-    tile_means = np.where(valid, raw, 0.0).sum(1) / np.maximum(valid.sum(1), 1)
-    fine_scores = np.where(fine_valid, fine_raw - tile_means[:, None], 0.0)
+    fine_scores = np.where(fine_valid, fine_raw - means, 0.0)
     estimate = parabola_peak(fine, _curve(fine_scores, fine_valid))
     estimate = float(np.clip(estimate, *interval))
     tiles = grid[0] * grid[1]

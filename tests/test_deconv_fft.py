@@ -12,7 +12,7 @@ from helpers import textured_image, tolerance
 
 import imuedge.deconv.fft as fft_module
 from imuedge import imu_to_kernel, kernel_blur, pinhole_intrinsics
-from imuedge.deconv import FFTDeconv, edgetaper, fft_convolve, fft_deconv, framelet_filters, kernel_to_otf
+from imuedge.deconv import FFTDeconv, edgetaper, fft_convolve, fft_deconv, framelet_filters, fstep_plan, kernel_to_otf
 from imuedge.imu import constant_motion_trace
 
 pytestmark = pytest.mark.usefixtures("one_thread")
@@ -254,6 +254,29 @@ def test_bad_input_of_the_helpers():
         fft_convolve(torch.rand(1, 1, 8, 8), torch.full((1, 1, 3, 3), 1 / 9), "zeros")
     with pytest.raises(ValueError, match="^lam must be a float > 0"):
         FFTDeconv(lam=-1.0)
+
+
+@pytest.mark.parametrize("boundary", ["taper", "pad", "circular"])
+def test_shared_plan_gives_the_solve_of_its_own_spectra_in_float64(boundary):
+    torch.manual_seed(0)
+    g, u, z = (torch.rand(2, 1, 20, 24, dtype=torch.float64) for _ in range(3))
+    kernel = torch.rand(2, 1, 5, 5, dtype=torch.float64)
+    kernel = kernel / kernel.sum(dim=(-2, -1), keepdim=True)
+    plan = fstep_plan(g, kernel, boundary=boundary, padding=6)
+    for lam in (0.005, 0.5, torch.tensor([0.1, 2.0], dtype=torch.float64)):
+        alone = fft_deconv(g, kernel, u, z, lam, boundary=boundary, padding=6)
+        torch.testing.assert_close(fft_deconv(g, kernel, u, z, lam, plan=plan), alone, atol=1e-12, rtol=0)
+
+
+def test_a_plan_for_other_images_is_refused():
+    g, kernel = torch.rand(1, 1, 16, 16), torch.full((1, 1, 3, 3), 1 / 9)
+    plan = fstep_plan(g, kernel)
+    with pytest.raises(ValueError, match=r"^plan was made for images of size \(16, 16\), got g of size \(16, 20\)"):
+        fft_deconv(torch.rand(1, 1, 16, 20), kernel, plan=plan)
+    with pytest.raises(ValueError, match="^plan was made for torch.float32"):
+        fft_deconv(g.double(), kernel.double(), plan=plan)
+    with pytest.raises(ValueError, match="^padding must be >= 1"):
+        fstep_plan(g, kernel, padding=0)
 
 
 def test_docstring_examples():

@@ -62,6 +62,28 @@ def test_the_unrolled_graph_is_algorithm_1():
             torch.testing.assert_close(estimates[index + 1], expected, atol=1e-5, rtol=0)
 
 
+def test_the_shared_plan_and_channels_last_weights_compute_the_reference_network_in_float64():
+    # The optimised forward (spectra shared by every f-step, channels-last convolution weights)
+    # against the plain route: every f-step solving its own spectra, contiguous weights.
+    torch.manual_seed(0)
+    net = TLSDeblur.from_preset("small", num_iters=2, zero_init=False, learn_lambdas=True, padding=8).double()
+    reference = TLSDeblur.from_preset("small", num_iters=2, zero_init=False, learn_lambdas=True, padding=8).double()
+    reference.load_state_dict(net.state_dict())
+    reference.to(memory_format=torch.contiguous_format)
+    assert next(net.stages[0].denoiser.parameters()).is_contiguous(memory_format=torch.channels_last)
+    blurred, kernel = textured_image(24, seed=2).double().expand(2, 1, 24, 24), _line_kernel(batch=2).double()
+    estimates = net(blurred, kernel)
+    expected = [fft_deconv(blurred, kernel, lam=reference.initial_lambda(), padding=8)]
+    for stage in reference.stages:
+        expected.append(stage(blurred, kernel, expected[-1]))
+    for a, b in zip(estimates, expected, strict=True):
+        torch.testing.assert_close(a, b, atol=1e-10, rtol=0)
+    sum(e.square().sum() for e in estimates).backward()
+    sum(e.square().sum() for e in expected).backward()
+    for (name, a), b in zip(net.named_parameters(), reference.parameters(), strict=True):
+        torch.testing.assert_close(a.grad, b.grad, atol=1e-9, rtol=1e-9, msg=name)
+
+
 def _params_without_gradient(net: nn.Module) -> list[str]:
     return [n for n, p in net.named_parameters() if p.grad is None or not bool((p.grad != 0).any())]
 

@@ -22,6 +22,7 @@ the padded grid and crops; ``"pad"`` pads without the taper; ``"circular"`` solv
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import torch
 import torch.nn.functional as F
@@ -144,11 +145,20 @@ def edgetaper(image: torch.Tensor, kernel: torch.Tensor, num_tapers: int = 3) ->
     height, width = image.shape[-2:]
     if min(height, width) <= kernel.shape[-1]:
         raise ValueError(f"image of size {(height, width)} must be larger than the kernel ({kernel.shape[-1]})")
-    rows = _taper_profile(kernel.sum(dim=-1), height)  # (B, 1, H)
-    cols = _taper_profile(kernel.sum(dim=-2), width)  # (B, 1, W)
-    alpha = rows[..., :, None] * cols[..., None, :]
+    return _blend_borders(image, _taper_weights(kernel, (height, width)), kernel_to_otf(kernel, (height, width)), num_tapers)
+
+
+def _taper_weights(kernel: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+    # α = w_y ⊗ w_x of edgetaper: 0 on the borders, 1 a kernel width inside.
+    rows = _taper_profile(kernel.sum(dim=-1), size[0])  # (B, 1, H)
+    cols = _taper_profile(kernel.sum(dim=-2), size[1])  # (B, 1, W)
+    return rows[..., :, None] * cols[..., None, :]
+
+
+def _blend_borders(image: torch.Tensor, alpha: torch.Tensor, otf: torch.Tensor, num_tapers: int) -> torch.Tensor:
+    size = image.shape[-2:]
     for _ in range(num_tapers):
-        image = alpha * image + (1.0 - alpha) * _circular_convolve(image, kernel)
+        image = alpha * image + (1.0 - alpha) * torch.fft.irfft2(torch.fft.rfft2(image) * otf, s=size)
     return image
 
 
@@ -171,6 +181,87 @@ def batch_weight(lam: float | torch.Tensor, reference: torch.Tensor, name: str =
     return float(lam)
 
 
+@dataclass(frozen=True)
+class FStepPlan:
+    """What every f-step on the same image size and kernel shares (:func:`fstep_plan`).
+
+    The unrolled network solves eq. (9) ``N + 1`` times with one kernel; computing these once per
+    batch removes more than half of each f-step's FFTs (the kernel's and the eight filters' on the
+    padded grid, and the kernel's in every edgetaper pass).
+
+    Attributes:
+        image_size: ``(H, W)`` of the images it serves.
+        pad: pixels added on each side (0 for ``boundary="circular"``).
+        boundary, num_tapers: as in :func:`fft_deconv`.
+        otf: the kernel's transfer function on the padded grid, ``(B or 1, 1, H', W' // 2 + 1)``.
+        otf_power: ``|K̂|²``.
+        prior_power: ``Σ_j w_j |Γ̂_j|²``, the regulariser ``R`` for ``λ = 1``, ``(H', W' // 2 + 1)``.
+        taper_weights: edgetaper's ``α`` on the padded grid (``boundary="taper"`` only).
+    """
+
+    image_size: tuple[int, int]
+    pad: int
+    boundary: str
+    num_tapers: int
+    otf: torch.Tensor
+    otf_power: torch.Tensor
+    prior_power: torch.Tensor
+    taper_weights: torch.Tensor | None
+
+
+def fstep_plan(
+    g: torch.Tensor,
+    kernel: torch.Tensor,
+    filters: torch.Tensor | None = None,
+    boundary: str = "taper",
+    padding: int | None = None,
+    num_tapers: int = 3,
+) -> FStepPlan:
+    """The spectra that every :func:`fft_deconv` of ``g``'s size with ``kernel`` shares.
+
+    Arguments as in :func:`fft_deconv` (``g`` gives the size, dtype and device only).
+
+    Examples:
+        >>> g, kernel = torch.rand(1, 1, 32, 32), torch.full((1, 1, 5, 5), 1 / 25)
+        >>> plan = fstep_plan(g, kernel)
+        >>> torch.allclose(fft_deconv(g, kernel, plan=plan), fft_deconv(g, kernel), atol=1e-6)
+        True
+    """
+    check_image("g", g)
+    check_kernel(kernel, g, "g")
+    check_choice("boundary", boundary, BOUNDARIES)
+    check_int("num_tapers", num_tapers, 0)
+    if filters is None:
+        filters = framelet_filters(include_lowpass=False, dtype=g.dtype, device=g.device)
+    else:
+        check_tensor("filters", filters)
+        check_shape("filters", filters, ("J", "h", "w"))
+        check_same_device_dtype(("g", g), ("filters", filters))
+    height, width = g.shape[-2:]
+    if boundary == "circular":
+        pad = 0
+    else:
+        pad = kernel.shape[-1] if padding is None else check_int("padding", padding, kernel.shape[-1] // 2)
+    size = (height + 2 * pad, width + 2 * pad)
+    if boundary == "taper" and min(size) <= kernel.shape[-1]:
+        raise ValueError(f"image of size {size} must be larger than the kernel ({kernel.shape[-1]})")
+    otf = kernel_to_otf(kernel, size)
+    filter_otf = kernel_to_otf(filters, size)
+    weights = framelet_weights(filters).reshape(-1, 1, 1)
+    # R = Σ_j λ_j |Γ̂_j|²: only the power of each filter matters.
+    prior_power = (weights * (filter_otf.real.square() + filter_otf.imag.square())).sum(0)
+    return FStepPlan(
+        image_size=(height, width),
+        pad=pad,
+        boundary=boundary,
+        num_tapers=num_tapers,
+        otf=otf,
+        otf_power=otf.real.square() + otf.imag.square(),
+        prior_power=prior_power,
+        taper_weights=_taper_weights(kernel, size) if boundary == "taper" else None,
+    )
+
+
 def fft_deconv(
     g: torch.Tensor,
     kernel: torch.Tensor,
@@ -181,6 +272,7 @@ def fft_deconv(
     boundary: str = "taper",
     padding: int | None = None,
     num_tapers: int = 3,
+    plan: FStepPlan | None = None,
 ) -> torch.Tensor:
     """The closed-form f-step of eq. (9), solved in Fourier (module docstring).
 
@@ -196,6 +288,8 @@ def fft_deconv(
             ``"circular"``.
         padding: pixels added on each side for ``"taper"``/``"pad"``; ``None`` = the kernel size.
         num_tapers: edgetaper passes for ``"taper"``.
+        plan: the shared spectra of :func:`fstep_plan` for this size and kernel; when given, it
+            replaces ``filters``, ``boundary``, ``padding`` and ``num_tapers``.
 
     Returns:
         ``(B, C, H, W)`` estimate ``f``.
@@ -215,37 +309,29 @@ def fft_deconv(
             check_tensor(name, value)
             check_shape(name, value, tuple(g.shape))
             check_same_device_dtype(("g", g), (name, value))
-    check_choice("boundary", boundary, BOUNDARIES)
-    check_int("num_tapers", num_tapers, 0)
     lam_b = batch_weight(lam, g)
-    if filters is None:
-        filters = framelet_filters(include_lowpass=False, dtype=g.dtype, device=g.device)
-    else:
-        check_tensor("filters", filters)
-        check_shape("filters", filters, ("J", "h", "w"))
-        check_same_device_dtype(("g", g), ("filters", filters))
-    height, width = g.shape[-2:]
+    if plan is None:
+        plan = fstep_plan(g, kernel, filters, boundary, padding, num_tapers)
+    elif tuple(g.shape[-2:]) != plan.image_size:
+        raise ValueError(f"plan was made for images of size {plan.image_size}, got g of size {tuple(g.shape[-2:])}")
+    elif plan.otf_power.dtype != g.dtype or plan.otf_power.device != g.device:
+        raise ValueError(
+            f"plan was made for {plan.otf_power.dtype} on {plan.otf_power.device}, got g {g.dtype} on {g.device}"
+        )
+    height, width, pad = *plan.image_size, plan.pad
     data = g if u is None else g - u
-    if boundary == "circular":
-        pad = 0
-        prior = z
-    else:
-        pad = kernel.shape[-1] if padding is None else check_int("padding", padding, kernel.shape[-1] // 2)
+    prior = z
+    if plan.boundary != "circular":
         data = F.pad(data, (pad,) * 4, mode="replicate")
-        if boundary == "taper":
-            data = edgetaper(data, kernel, num_tapers=num_tapers)
+        if plan.boundary == "taper":
+            data = _blend_borders(data, plan.taper_weights, plan.otf, plan.num_tapers)
         prior = None if z is None else F.pad(z, (pad,) * 4, mode="replicate")
     size = data.shape[-2:]
-    otf = kernel_to_otf(kernel, size)
-    filter_otf = kernel_to_otf(filters, size)
-    weights = framelet_weights(filters).reshape(-1, 1, 1)
-    # R = Σ_j λ_j |Γ̂_j|²: only the power of each filter matters.
-    regulariser = lam_b * (weights * (filter_otf.real.square() + filter_otf.imag.square())).sum(0)
-    numerator = otf.conj() * torch.fft.rfft2(data)
+    regulariser = lam_b * plan.prior_power
+    numerator = plan.otf.conj() * torch.fft.rfft2(data)
     if prior is not None:
         numerator = numerator + regulariser * torch.fft.rfft2(prior)
-    denominator = otf.real.square() + otf.imag.square() + regulariser
-    estimate = torch.fft.irfft2(numerator / denominator, s=size)
+    estimate = torch.fft.irfft2(numerator / (plan.otf_power + regulariser), s=size)
     if pad:
         estimate = estimate[..., pad : pad + height, pad : pad + width]
     return estimate

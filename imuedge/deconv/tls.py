@@ -22,7 +22,7 @@ import torch
 from torch import nn
 
 from imuedge._checks import check_choice, check_int, check_kernel, check_shape, check_tensor
-from imuedge.deconv.fft import BOUNDARIES, fft_convolve, fft_deconv
+from imuedge.deconv.fft import BOUNDARIES, FStepPlan, fft_convolve, fft_deconv, fstep_plan
 from imuedge.nets import DnCNN, DualPathUNet
 
 #: Size presets. ``paper``: the sizes of the paper and Nan & Ji (17-layer, 64-channel DnCNN,
@@ -94,7 +94,9 @@ class TLSStage(nn.Module):
         learn_lambda: learn ``λ⁽ᵗ⁾`` (as ``exp(ρ)``, starting at ``lam``; :class:`LearnableLambda`).
 
     Shape:
-        ``forward(blurred (B, 1, H, W), kernel (B, 1, k, k), estimate (B, 1, H, W))`` → ``(B, 1, H, W)``.
+        ``forward(blurred (B, 1, H, W), kernel (B, 1, k, k), estimate (B, 1, H, W), plan=None)`` →
+        ``(B, 1, H, W)``; ``plan`` (:func:`imuedge.deconv.fstep_plan` of ``blurred`` and ``kernel`` with
+        this stage's boundary handling) lets stages share the kernel's spectra.
 
     Examples:
         >>> from imuedge.nets import DnCNN, DualPathUNet
@@ -125,7 +127,9 @@ class TLSStage(nn.Module):
         self.padding = padding
         self.num_tapers = num_tapers
 
-    def forward(self, blurred: torch.Tensor, kernel: torch.Tensor, estimate: torch.Tensor) -> torch.Tensor:
+    def forward(
+        self, blurred: torch.Tensor, kernel: torch.Tensor, estimate: torch.Tensor, plan: FStepPlan | None = None
+    ) -> torch.Tensor:
         check_tensor("blurred", blurred)
         check_shape("blurred", blurred, ("B", 1, "H", "W"))
         check_tensor("estimate", estimate)
@@ -135,7 +139,7 @@ class TLSStage(nn.Module):
         residual = blurred - fft_convolve(estimate, kernel, _residual_border(self.boundary))
         u = self.corrector(residual, estimate)
         lam = self.lam_weight()
-        return fft_deconv(blurred, kernel, u, z, lam, None, self.boundary, self.padding, self.num_tapers)
+        return fft_deconv(blurred, kernel, u, z, lam, None, self.boundary, self.padding, self.num_tapers, plan)
 
     def extra_repr(self) -> str:
         return f"lam={self.lam}, boundary={self.boundary!r}"
@@ -232,12 +236,12 @@ class TLSDeblur(nn.Module):
         check_tensor("blurred", blurred)
         check_shape("blurred", blurred, ("B", 1, "H", "W"))
         check_kernel(kernel, blurred, "blurred")
-        estimate = fft_deconv(
-            blurred, kernel, None, None, self.initial_lambda(), None, self.boundary, self.padding, self.num_tapers
-        )
+        # Every f-step solves with the same kernel on the same grid: its spectra are computed once.
+        plan = fstep_plan(blurred, kernel, None, self.boundary, self.padding, self.num_tapers)
+        estimate = fft_deconv(blurred, kernel, lam=self.initial_lambda(), plan=plan)
         estimates = [estimate]
         for stage in self.stages:
-            estimate = stage(blurred, kernel, estimate)
+            estimate = stage(blurred, kernel, estimate, plan)
             estimates.append(estimate)
         return estimates
 

@@ -70,6 +70,9 @@ class DnCNN(nn.Module):
         orthogonal_init(self)
         if zero_last:
             zero_init(self.body[-1])
+        # Channels-last weights make oneDNN's convolutions ~20 % faster on CPU at these widths
+        # (experiments/benchmark_train_step.py); the function is the same.
+        self.to(memory_format=torch.channels_last)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         check_tensor("x", x)

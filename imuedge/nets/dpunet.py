@@ -106,6 +106,9 @@ class DualPathUNet(nn.Module):
         orthogonal_init(self)
         if zero_last:
             zero_init(self.out)
+        # Channels-last weights make oneDNN's convolutions ~20 % faster on CPU at these widths
+        # (experiments/benchmark_train_step.py); the function is the same.
+        self.to(memory_format=torch.channels_last)
 
     def forward(self, residual: torch.Tensor, image: torch.Tensor) -> torch.Tensor:
         check_tensor("residual", residual)

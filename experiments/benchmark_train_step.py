@@ -1,0 +1,223 @@
+"""Where ours' training step goes, and what the optimised route saves (issue 24, item 1).
+
+Three things, each in this one run (the machine is shared, so only ratios within a run count):
+
+1. **Steps inside a Lightning Trainer** (what ``imuedge-train`` runs), interleaved round by round:
+   ours (``model=small``) on the *reference* route (every f-step computes its own kernel and
+   filter spectra, contiguous convolution weights: the code before issue 24), ours on the
+   optimised route (one :func:`imuedge.deconv.fstep_plan` per batch shared by the five f-steps,
+   channels-last weights), and FDN's small preset (a joint step through all stages), the
+   reference that issue 24 measures against. Batch 4 × 1 × 128², kernel 33² (the fixed batch of
+   ``benchmark_competitors.py``); ours with learned λ and f-steps padded by 64 px, as issue 24
+   measures it and every BSDS500 run trains it.
+2. **By stage**: forward + backward of each part of ours' step on the same batch (the f-steps
+   with their plan, the four DnCNNs, the four DP-UNets, the four residual convolutions).
+3. **By operator**: a ``torch.profiler`` table of the optimised step (self CPU time).
+
+Run with ``python experiments/benchmark_train_step.py [--threads 1] [--rounds 3] [--steps 6]``;
+tables are printed and written to ``experiments/results/train_step_benchmark.{md,json}``.
+The float64 equality of the two routes is a test (``tests/test_tls.py``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import lightning as L
+import torch
+from benchmark_competitors import BATCH, KERNEL_SIZE, SIZE, FixedBatches, StepTimer
+from hydra import compose, initialize_config_module
+from rich.console import Console
+from torch.profiler import ProfilerActivity, profile
+from torch.utils.data import DataLoader
+
+import imuedge.deconv.tls as tls_module
+from imuedge.cli.train_job import build_module
+from imuedge.deconv import fft_convolve, fft_deconv
+from imuedge.io import atomic_path, markdown_table
+
+RESULTS = Path(__file__).parent / "results"
+ROUTES = ("ours, reference route", "ours, optimised", "FDN small")
+# Ours as issue 24 measures it and every BSDS500 run trains it: learned λ, f-steps padded by 64 px
+# (a 256² grid on 128² crops). FDN without its greedy phase: every step is a joint one, its dearest.
+OVERRIDES = {
+    "ours": ["model=small", "+model.overrides.learn_lambdas=true", "+model.overrides.padding=64"],
+    "fdn": ["model=fdn", "model.options.greedy_steps=0"],
+}
+
+
+def build(family: str) -> L.LightningModule:
+    with initialize_config_module(config_module="imuedge.conf", version_base="1.3"):
+        return build_module(compose("train", overrides=OVERRIDES[family]))
+
+
+@contextmanager
+def reference_route(module: torch.nn.Module):
+    """Ours as before issue 24: no shared plan (each f-step makes its own), contiguous weights."""
+    original = tls_module.fstep_plan
+    tls_module.fstep_plan = lambda *args, **kwargs: None
+    module.to(memory_format=torch.contiguous_format)
+    try:
+        yield
+    finally:
+        tls_module.fstep_plan = original
+        module.to(memory_format=torch.channels_last)
+
+
+def time_steps(route: str, steps: int) -> list[float]:
+    torch.manual_seed(0)
+    module = build("fdn" if route == "FDN small" else "ours")
+    timer = StepTimer()
+    trainer = L.Trainer(accelerator="cpu", max_epochs=1, limit_val_batches=0, logger=False,
+                        enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False,
+                        callbacks=[timer], num_sanity_val_steps=0)  # fmt: skip
+    loader = DataLoader(FixedBatches(steps + 2), batch_size=None)
+    if route == "ours, reference route":
+        with reference_route(module):
+            trainer.fit(module, train_dataloaders=loader)
+    else:
+        trainer.fit(module, train_dataloaders=loader)
+    return timer.times[2:]
+
+
+def _timed(fn, repeats: int = 5) -> float:
+    fn()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def stage_times(net: torch.nn.Module, batch: dict) -> list[dict]:
+    """Forward + backward of each part of the step, on the network's own intermediate estimates."""
+    blurred, kernel = batch["blurred"], batch["kernel"]
+    with torch.no_grad():
+        estimates = net(blurred, kernel)
+    inputs = [e.detach().requires_grad_() for e in estimates[:-1]]
+    plan = tls_module.fstep_plan(blurred, kernel, None, net.boundary, net.padding, net.num_tapers)
+
+    def backward(outputs):
+        sum(o.sum() for o in outputs).backward()
+
+    def f_steps():
+        local = tls_module.fstep_plan(blurred, kernel, None, net.boundary, net.padding, net.num_tapers)
+        outs = [fft_deconv(blurred, kernel, lam=net.initial_lambda(), plan=local)]
+        outs += [fft_deconv(blurred, kernel, x, x, s.lam_weight(), plan=local) for s, x in zip(net.stages, inputs, strict=True)]
+        backward(outs)
+
+    def denoisers():
+        backward([s.denoiser(x) for s, x in zip(net.stages, inputs, strict=True)])
+
+    def correctors():
+        backward([s.corrector(x, x) for s, x in zip(net.stages, inputs, strict=True)])
+
+    def residuals():
+        backward([blurred - fft_convolve(x, kernel, "replicate") for x in inputs])
+
+    parts = {"f-steps (5 solves, one plan)": f_steps, "DnCNN z-steps (4)": denoisers,
+             "DP-UNet u-steps (4)": correctors, "residual convolutions (4)": residuals}  # fmt: skip
+    rows = [{"part": name, "fwd_bwd_s": round(_timed(fn), 4)} for name, fn in parts.items()]
+    del plan
+    total = sum(r["fwd_bwd_s"] for r in rows)
+    for row in rows:
+        row["share"] = f"{100 * row['fwd_bwd_s'] / total:.0f} %"
+    return rows
+
+
+def operator_table(module: L.LightningModule, batch: dict, top: int = 12) -> list[dict]:
+    optimiser = torch.optim.Adam(module.parameters(), 1e-4)
+
+    def step():
+        estimates = module.net(batch["blurred"], batch["kernel"])
+        loss = sum((e - batch["sharp"]).square().mean() for e in estimates)
+        optimiser.zero_grad()
+        loss.backward()
+        optimiser.step()
+
+    step()
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        for _ in range(3):
+            step()
+    events = sorted(prof.key_averages(), key=lambda e: e.self_cpu_time_total, reverse=True)
+    total = sum(e.self_cpu_time_total for e in events)
+    return [{"operator": e.key, "self_cpu_ms_per_step": round(e.self_cpu_time_total / 3e3, 1),
+             "share": f"{100 * e.self_cpu_time_total / total:.1f} %", "calls_per_step": e.count // 3}
+            for e in events[:top]]  # fmt: skip
+
+
+def _commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds of the three routes")
+    parser.add_argument("--steps", type=int, default=6, help="timed steps per route and round (after 2 warm-up)")
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    load_before = os.getloadavg()
+    times: dict[str, list[float]] = {route: [] for route in ROUTES}
+    for _ in range(args.rounds):
+        for route in ROUTES:
+            times[route] += time_steps(route, args.steps)
+    fdn = statistics.median(times["FDN small"])
+    reference = statistics.median(times["ours, reference route"])
+    steps = [{"route": route, "median_step_s": round(statistics.median(t), 3), "min_step_s": round(min(t), 3),
+              "vs_fdn": round(statistics.median(t) / fdn, 2), "vs_reference": round(statistics.median(t) / reference, 2),
+              "steps_in_30_min": int(1800 / statistics.median(t))}
+             for route, t in times.items()]  # fmt: skip
+    module = build("ours")
+    batch = FixedBatches(1).batch
+    stages = stage_times(module.net, batch)
+    operators = operator_table(module, batch)
+    meta = {"threads": args.threads, "rounds": args.rounds, "steps": args.steps, "torch": torch.__version__,
+            "cpu": platform.processor(), "cores": os.cpu_count(), "load_average_before": load_before,
+            "load_average_after": os.getloadavg(), "commit": _commit(), "date": time.strftime("%Y-%m-%d"),
+            "batch": f"{BATCH} × 1 × {SIZE}²", "kernel": KERNEL_SIZE}  # fmt: skip
+    console = Console(width=150)
+    tables = [(list(steps[0]), steps), (list(stages[0]), stages), (list(operators[0]), operators)]
+    for columns, rows in tables:
+        console.print(*markdown_table(columns, ([r[c] for c in columns] for r in rows)), sep="\n")
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    with atomic_path(RESULTS / "train_step_benchmark.json") as tmp:
+        tmp.write_text(json.dumps({"meta": meta, "steps": steps, "stages": stages, "operators": operators}, indent=2) + "\n")
+    lines = [
+        f"# Ours' training step: reference route, optimised route, FDN small ({meta['date']}, commit {meta['commit']})",
+        "",
+        f"`python experiments/benchmark_train_step.py --threads {args.threads} --rounds {args.rounds} --steps {args.steps}`;"
+        f" batch {meta['batch']}, kernel {KERNEL_SIZE}², `model=small` and `model=fdn` inside a Lightning Trainer, "
+        f"{args.rounds} interleaved rounds × {args.steps} steps; {args.threads} thread(s), load average "
+        f"{load_before[0]:.2f} before, {meta['load_average_after'][0]:.2f} after (shared machine: ratios within this run count).",
+        "",
+        "## Steps",
+        "",
+        *markdown_table(tables[0][0], ([r[c] for c in tables[0][0]] for r in steps)),
+        "",
+        "## Ours by stage (forward + backward on the same batch)",
+        "",
+        *markdown_table(tables[1][0], ([r[c] for c in tables[1][0]] for r in stages)),
+        "",
+        "## Ours by operator (optimised route, torch.profiler, self CPU time)",
+        "",
+        *markdown_table(tables[2][0], ([r[c] for c in tables[2][0]] for r in operators)),
+    ]
+    with atomic_path(RESULTS / "train_step_benchmark.md") as tmp:
+        tmp.write_text("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -112,7 +112,10 @@ def stage_times(net: torch.nn.Module, batch: dict) -> list[dict]:
     def f_steps():
         local = tls_module.fstep_plan(blurred, kernel, None, net.boundary, net.padding, net.num_tapers)
         outs = [fft_deconv(blurred, kernel, lam=net.initial_lambda(), plan=local)]
-        outs += [fft_deconv(blurred, kernel, x, x, s.lam_weight(), plan=local) for s, x in zip(net.stages, inputs, strict=True)]
+        outs += [
+            fft_deconv(blurred, kernel, x, x, s.lam_weight(), plan=local)
+            for s, x in zip(net.stages, inputs, strict=True)
+        ]
         backward(outs)
 
     def denoisers():
@@ -157,7 +160,9 @@ def operator_table(module: L.LightningModule, batch: dict, top: int = 12) -> lis
 
 def _commit() -> str:
     try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
+        return subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True
+        ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
 
@@ -176,9 +181,10 @@ def main() -> None:
             times[route] += time_steps(route, args.steps)
     fdn = statistics.median(times["FDN small"])
     reference = statistics.median(times["ours, reference route"])
-    steps = [{"route": route, "median_step_s": round(statistics.median(t), 3), "min_step_s": round(min(t), 3),
-              "vs_fdn": round(statistics.median(t) / fdn, 2), "vs_reference": round(statistics.median(t) / reference, 2),
-              "steps_in_30_min": int(1800 / statistics.median(t))}
+    medians = {route: statistics.median(t) for route, t in times.items()}
+    steps = [{"route": route, "median_step_s": round(medians[route], 3), "min_step_s": round(min(t), 3),
+              "vs_fdn": round(medians[route] / fdn, 2), "vs_reference": round(medians[route] / reference, 2),
+              "steps_in_30_min": int(1800 / medians[route])}
              for route, t in times.items()]  # fmt: skip
     module = build("ours")
     batch = FixedBatches(1).batch
@@ -194,14 +200,18 @@ def main() -> None:
         console.print(*markdown_table(columns, ([r[c] for c in columns] for r in rows)), sep="\n")
     RESULTS.mkdir(parents=True, exist_ok=True)
     with atomic_path(RESULTS / "train_step_benchmark.json") as tmp:
-        tmp.write_text(json.dumps({"meta": meta, "steps": steps, "stages": stages, "operators": operators}, indent=2) + "\n")
+        tmp.write_text(
+            json.dumps({"meta": meta, "steps": steps, "stages": stages, "operators": operators}, indent=2) + "\n"
+        )
     lines = [
         f"# Ours' training step: reference route, optimised route, FDN small ({meta['date']}, commit {meta['commit']})",
         "",
-        f"`python experiments/benchmark_train_step.py --threads {args.threads} --rounds {args.rounds} --steps {args.steps}`;"
-        f" batch {meta['batch']}, kernel {KERNEL_SIZE}², `model=small` and `model=fdn` inside a Lightning Trainer, "
+        f"`python experiments/benchmark_train_step.py --threads {args.threads} --rounds {args.rounds} "
+        f"--steps {args.steps}`; batch {meta['batch']}, kernel {KERNEL_SIZE}², "
+        "`model=small` and `model=fdn` inside a Lightning Trainer, "
         f"{args.rounds} interleaved rounds × {args.steps} steps; {args.threads} thread(s), load average "
-        f"{load_before[0]:.2f} before, {meta['load_average_after'][0]:.2f} after (shared machine: ratios within this run count).",
+        f"{load_before[0]:.2f} before, {meta['load_average_after'][0]:.2f} after "
+        "(shared machine: ratios within this run count).",
         "",
         "## Steps",
         "",

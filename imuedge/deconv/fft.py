@@ -145,7 +145,9 @@ def edgetaper(image: torch.Tensor, kernel: torch.Tensor, num_tapers: int = 3) ->
     height, width = image.shape[-2:]
     if min(height, width) <= kernel.shape[-1]:
         raise ValueError(f"image of size {(height, width)} must be larger than the kernel ({kernel.shape[-1]})")
-    return _blend_borders(image, _taper_weights(kernel, (height, width)), kernel_to_otf(kernel, (height, width)), num_tapers)
+    return _blend_borders(
+        image, _taper_weights(kernel, (height, width)), kernel_to_otf(kernel, (height, width)), num_tapers
+    )
 
 
 def _taper_weights(kernel: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:

@@ -43,6 +43,7 @@ import torch
 from torch import nn
 
 from imuedge._checks import check_choice, check_image, check_int, check_odd_size, check_tensor
+from imuedge.deconv.fft import spectral_power
 from imuedge.geometry import imu_to_homographies, project_points
 from imuedge.kernels import kernel_from_homographies
 from imuedge.real.rolling import tile_centres
@@ -198,7 +199,7 @@ def _prepare_tiles(blurred: torch.Tensor, grid: tuple[int, int], tile_size: int,
         return _Tiles(centers, size, spectra=tile_spectra(tiles))
     window = torch.hann_window(size, periodic=False, dtype=torch.float64)
     centred = tiles.double() - tiles.double().mean(dim=(-2, -1), keepdim=True)
-    power = torch.fft.rfft2(centred[:, 0] * (window[:, None] * window[None, :])).abs().square()
+    power = spectral_power(torch.fft.rfft2(centred[:, 0] * (window[:, None] * window[None, :])))
     power = power / window.square().sum() ** 2
     fy = torch.fft.fftfreq(size, dtype=torch.float64)[:, None]
     fx = torch.fft.rfftfreq(size, dtype=torch.float64)[None, :]

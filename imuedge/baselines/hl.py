@@ -36,7 +36,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from imuedge._checks import check_choice, check_image, check_int, check_kernel, check_tensor
-from imuedge.deconv.fft import BOUNDARIES, batch_weight, edgetaper, kernel_to_otf
+from imuedge.deconv.fft import BOUNDARIES, batch_weight, edgetaper, kernel_to_otf, spectral_power
 
 _TWO_THIRDS = 2.0 / 3.0
 _NEWTON_ITERS = 30
@@ -151,7 +151,7 @@ def _difference_power(size: tuple[int, int], reference: torch.Tensor) -> torch.T
     filters[0, 1, 0], filters[0, 1, 1] = 1.0, -1.0  # f(x + 1) − f(x)
     filters[1, 0, 1], filters[1, 1, 1] = 1.0, -1.0  # f(y + 1) − f(y)
     otf = kernel_to_otf(filters, size)
-    return (otf.real.square() + otf.imag.square()).sum(0)
+    return spectral_power(otf).sum(0)
 
 
 def _beta_schedule(beta_init: float, beta_rate: float, beta_max: float) -> list[float]:
@@ -216,7 +216,7 @@ def hyper_laplacian_deconv(
     size = (data.shape[-2], data.shape[-1])
     otf = kernel_to_otf(kernel, size)
     data_numerator = otf.conj() * torch.fft.rfft2(data)
-    kernel_power = otf.real.square() + otf.imag.square()
+    kernel_power = spectral_power(otf)
     difference_power = _difference_power(size, data)
 
     estimate = data

@@ -44,7 +44,7 @@ from imuedge._checks import (
     check_shape,
     check_tensor,
 )
-from imuedge.deconv.fft import batch_weight, edgetaper, fft_convolve, kernel_to_otf
+from imuedge.deconv.fft import batch_weight, edgetaper, fft_convolve, kernel_to_otf, spectral_power
 from imuedge.edges import CannyEdgeHead
 from imuedge.lit import DeblurModule
 from imuedge.quality import psnr
@@ -125,9 +125,9 @@ def fdn_update(
     size = y_tilde.shape[-2:]
     otf = kernel_to_otf(kernel, size)
     filter_otf = kernel_to_otf(filters, size)
-    filter_power = (filter_otf.real.square() + filter_otf.imag.square()).sum(0)
+    filter_power = spectral_power(filter_otf).sum(0)
     numerator = lam_b * otf.conj() * torch.fft.rfft2(y_tilde) + torch.fft.rfft2(cnn_term)
-    denominator = lam_b * (otf.real.square() + otf.imag.square()) + filter_power
+    denominator = lam_b * spectral_power(otf) + filter_power
     return torch.fft.irfft2(numerator / denominator, s=size)
 
 

@@ -9,6 +9,7 @@ from imuedge.deconv.fft import (
     fft_deconv,
     fstep_plan,
     kernel_to_otf,
+    spectral_power,
 )
 from imuedge.deconv.framelets import framelet_filters, framelet_weights
 from imuedge.deconv.tls import TLS_PRESETS, TLSDeblur, TLSStage
@@ -27,4 +28,5 @@ __all__ = [
     "framelet_filters",
     "framelet_weights",
     "kernel_to_otf",
+    "spectral_power",
 ]

@@ -37,6 +37,7 @@ import torch
 from torch.nn import functional as F
 
 from imuedge._checks import check_image, check_int
+from imuedge.deconv.fft import spectral_power
 from imuedge.imu.io import FrameTimes, IMULog, exposure_window, scale_rates
 from imuedge.kernels import KernelSupportError
 from imuedge.real.rolling import RotationTrack, tile_centres, tile_kernels
@@ -73,7 +74,7 @@ def tile_spectra(tiles: torch.Tensor, band: tuple[float, float] = (0.04, 0.3)) -
     dtype = torch.float64
     window = torch.hann_window(size, periodic=False, dtype=dtype)
     centred = tiles.to(dtype) - tiles.to(dtype).mean(dim=(-2, -1), keepdim=True)
-    power = torch.fft.rfft2(centred * (window[:, None] * window[None, :])).abs().square()
+    power = spectral_power(torch.fft.rfft2(centred * (window[:, None] * window[None, :])))
     log_g = (power + 1e-6 * power.mean(dim=(-2, -1), keepdim=True)).log().flatten(1)
     fy = torch.fft.fftfreq(size, dtype=dtype)[:, None]
     fx = torch.fft.rfftfreq(size, dtype=dtype)[None, :]
@@ -88,7 +89,7 @@ def kernel_power(kernels: torch.Tensor, size: int) -> torch.Tensor:
 
     The power does not depend on where the kernel sits on the grid, so no centring roll is needed.
     """
-    return torch.fft.rfft2(kernels.to(torch.float64), s=(size, size)).abs().square()
+    return spectral_power(torch.fft.rfft2(kernels.to(torch.float64), s=(size, size)))
 
 
 def spectra_consistency(spectra: TileSpectra, kernels: torch.Tensor, eps: float = 1e-3) -> torch.Tensor:

@@ -20,6 +20,7 @@ split: test
 limit: null                   # score only the first N images (null: all)
 nthresh: 99
 workers: 2                    # benchmark worker processes
+threads: auto                 # torch threads of the deblurring: auto = the cores others leave free, re-counted every 5 images; N fixes it
 edge_scale: 2.59              # NMS magnitude of a unit step: edge map = magnitude / edge_scale
 align:
   max_shift: 10

@@ -19,6 +19,7 @@ seed: 0
 train: true
 test: true
 ckpt_path: null          # a checkpoint to resume from (Lightning restores weights, optimizer, loop)
+threads: auto            # torch threads: auto = the cores other processes leave free, re-counted every 25 steps (imuedge.threads); N fixes it
 
 hydra:
   run:

@@ -36,6 +36,7 @@ from imuedge.io import atomic_path, markdown_table
 from imuedge.methods import EVAL_METHODS
 from imuedge.metrics import BenchmarkSummary, align_images, apply_alignment, crop_border, evaluate_image, summarize
 from imuedge.quality import psnr
+from imuedge.threads import ThreadFollower
 
 METHODS = EVAL_METHODS
 UNIT_STEP_MAGNITUDE = 2.59
@@ -102,8 +103,13 @@ def evaluate_method(
     align: Mapping | None = None,
     edge_scale: float = UNIT_STEP_MAGNITUDE,
     progress: bool = True,
+    threads: object = None,
 ) -> tuple[BenchmarkSummary, dict]:
     """Deblur, align, detect edges and score ``dataset`` (module docstring).
+
+    ``threads="auto"`` re-counts every 5 images the cores that other processes (the scoring
+    workers among them) leave free and deblurs with that many torch threads
+    (:class:`imuedge.threads.ThreadFollower`); ``None`` or a number leaves torch's setting alone.
 
     Returns the benchmark summary and ``{"psnr", "psnr_per_image", "shifts", "seconds", "examples"}``
     where ``examples`` holds the first item's blurred image, estimate and edge maps.
@@ -112,9 +118,11 @@ def evaluate_method(
     count = len(dataset) if limit is None else min(limit, len(dataset))
     start = time.perf_counter()
     psnrs, shifts, futures, examples = [], [], [], {}
+    follower = ThreadFollower(threads if threads is not None else 1, every=5)
     with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=get_context("spawn")) as pool:
         indices = range(count)
         for index in track(indices, description="deblurring + scoring") if progress else indices:
+            follower.tick()
             item = dataset[index]
             with torch.no_grad():
                 estimate = method(item["blurred"][None], item["kernel"][None], item["sharp"][None])

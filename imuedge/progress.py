@@ -11,7 +11,9 @@ from __future__ import annotations
 import sys
 import time
 
-from lightning.pytorch.callbacks import ProgressBar, RichProgressBar
+from lightning.pytorch.callbacks import Callback, ProgressBar, RichProgressBar
+
+from imuedge.threads import ThreadFollower
 
 
 def _format_seconds(seconds: float) -> str:
@@ -81,3 +83,17 @@ def progress_bar(every_n_steps: int = 50, stream=None) -> ProgressBar:
     if hasattr(target, "isatty") and target.isatty():
         return RichProgressBar()
     return ProgressLines(every_n_steps=every_n_steps, stream=stream)
+
+
+class ThreadPolicy(Callback):
+    """Before every training step, a :class:`imuedge.threads.ThreadFollower` (``threads: auto``).
+
+    Every ``every_n_steps`` steps it counts the cores that other processes keep busy and gives
+    torch the rest; with a fixed ``setting`` (or ``OMP_NUM_THREADS`` set) it does nothing.
+    """
+
+    def __init__(self, setting: object = "auto", every_n_steps: int = 25):
+        self.follower = ThreadFollower(setting, every_n_steps)
+
+    def on_train_batch_start(self, trainer, pl_module, batch, batch_idx) -> None:
+        self.follower.tick()

@@ -73,6 +73,7 @@ CASES = [
     ("imuedge-train", "even size", ["data.kernel_size=64", RUN], ["data.kernel_size", "odd"]),
     ("imuedge-train", "unknown option", ["model=smal", RUN], ["model=smal", "small"]),
     ("imuedge-train", "misspelt key", ["trainer.max_epoch=3", RUN], ["trainer.max_epoch", "max_epochs"]),
+    ("imuedge-train", "zero threads", ["threads=0", RUN], ["threads", "'auto' or a whole number"]),
     # imuedge-eval
     ("imuedge-eval", "missing path", ["method=checkpoint", "checkpoint={t}/missing.ckpt", "results_dir={t}/out/r", RUN],
      ["checkpoint", "missing.ckpt"]),
@@ -88,6 +89,8 @@ CASES = [
     ("imuedge-eval", "even size", ["data.kernel_size=64", "results_dir={t}/out/r", RUN], ["data.kernel_size", "odd"]),
     ("imuedge-eval", "unknown option", ["method=foo", "results_dir={t}/out/r", RUN], ["method", "wiener"]),
     ("imuedge-eval", "misspelt key", ["methd=wiener", "results_dir={t}/out/r", RUN], ["methd", "method"]),
+    ("imuedge-eval", "threads word", ["threads=many", "results_dir={t}/out/r", RUN],
+     ["threads", "'auto' or a whole number"]),
     # imuedge-predict
     ("imuedge-predict", "missing path", [*PREDICT, "--kernels", "{t}/missing"], ["--kernels", "missing"]),
     ("imuedge-predict", "empty folder", ["--ckpt", SMALL, "--images", "{t}/empty", "--kernels", "{t}/k_good", "--out",

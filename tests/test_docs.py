@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-MODULES = ["imuedge.geometry", "imuedge.kernels", "imuedge.blur", "imuedge.io", "imuedge.quality"]
+MODULES = ["imuedge.geometry", "imuedge.kernels", "imuedge.blur", "imuedge.io", "imuedge.quality", "imuedge.threads"]
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 
 

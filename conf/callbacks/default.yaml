@@ -20,3 +20,8 @@ last:
 progress:
   _target_: imuedge.progress.progress_bar
   every_n_steps: 50
+# threads=auto: re-count the cores other processes leave free every 25 steps (imuedge.threads).
+threads:
+  _target_: imuedge.progress.ThreadPolicy
+  setting: ${threads}
+  every_n_steps: 25

@@ -13,6 +13,7 @@ from imuedge.data.synthetic import SyntheticBlurDataset
 from imuedge.evaluation import evaluate_method, load_summaries, make_method, result_row, write_row
 from imuedge.io import atomic_path
 from imuedge.metrics import plot_pr_curves
+from imuedge.threads import apply_threads
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -42,6 +43,7 @@ def _example_panel(path: Path, examples: dict, name: str, threshold: float) -> N
 
 
 def run(cfg: DictConfig) -> dict:
+    apply_threads(cfg.get("threads", "auto"))
     dataset = build_dataset(cfg)
     options = OmegaConf.to_container(cfg.options, resolve=True).get(cfg.method, {})
     overrides = (
@@ -49,7 +51,8 @@ def run(cfg: DictConfig) -> dict:
     )
     method = make_method(cfg.method, options, cfg.checkpoint, overrides)
     summary, extra = evaluate_method(dataset, method, cfg.limit, cfg.nthresh, cfg.workers,
-                                     OmegaConf.to_container(cfg.align), cfg.edge_scale)  # fmt: skip
+                                     OmegaConf.to_container(cfg.align), cfg.edge_scale,
+                                     threads=cfg.get("threads", "auto"))  # fmt: skip
     row = result_row(cfg.name, cfg.method, dataset, summary, extra, checkpoint_overrides=overrides)
     results = Path(cfg.results_dir)
     write_row(results, row, summary)

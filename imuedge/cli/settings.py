@@ -15,6 +15,7 @@ from imuedge._checks import check_choice, check_int, check_number, check_odd_siz
 from imuedge.methods import EVAL_METHODS
 from imuedge.methods import REAL_METHODS as DEBLUR_METHODS  # the methods of imuedge-deblur
 from imuedge.real.settings import check_deblur_settings
+from imuedge.threads import check_threads
 
 
 def check_imu_settings(settings: object) -> None:
@@ -50,6 +51,7 @@ def check_train(cfg: DictConfig) -> None:
     """``imuedge-train``: the optimiser, the data and a checkpoint to resume from."""
     check_number("model.lr", cfg.model.lr)
     check_number("model.weight_decay", cfg.model.weight_decay, inclusive=True)
+    check_threads(cfg.get("threads", "auto"))
     check_data(cfg.data)
     if cfg.get("ckpt_path") and not Path(str(cfg.ckpt_path)).is_file():
         raise FileNotFoundError(f"ckpt_path={cfg.ckpt_path}: no such checkpoint to resume from")
@@ -71,6 +73,7 @@ def check_eval(cfg: DictConfig) -> None:
         check_int("limit", cfg.limit, 1)
     check_int("nthresh", cfg.nthresh, 2)
     check_int("workers", cfg.workers, 1)
+    check_threads(cfg.get("threads", "auto"))
     check_data(cfg.data)
 
 

@@ -23,6 +23,7 @@ from omegaconf import DictConfig, OmegaConf
 from imuedge.cli.console import print_training_summary
 from imuedge.io import atomic_path
 from imuedge.lit import DeblurEdgeModule, DeblurModule, module_class, read_checkpoint
+from imuedge.threads import apply_threads
 
 log = logging.getLogger(__name__)
 
@@ -97,6 +98,7 @@ def _scalars(metrics: dict) -> dict[str, float]:
 def train(cfg: DictConfig) -> dict:
     """Run one configured job; returns the metrics it wrote to ``metrics.json``."""
     start = time.perf_counter()
+    threads = apply_threads(cfg.get("threads", "auto"))
     if cfg.ckpt_path:
         read_checkpoint(cfg.ckpt_path)  # a file that is not a checkpoint: one line naming it, before Lightning
     L.seed_everything(cfg.seed, workers=True)
@@ -120,6 +122,7 @@ def train(cfg: DictConfig) -> dict:
     result["best_checkpoint"] = best
     result["last_checkpoint"] = str(Path(checkpoint.dirpath) / "last.ckpt") if checkpoint is not None else ""
     result["wall_time_s"] = round(time.perf_counter() - start, 2)
+    result["threads_at_start"] = threads
     # The metrics first, the ~130 lines of the job's config last.
     result["config"] = OmegaConf.to_container(OmegaConf.masked_copy(cfg, job_keys), resolve=True)
     if trainer.is_global_zero:

@@ -9,6 +9,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 from helpers import textured_image, tolerance
+from scipy.fft import next_fast_len
 
 import imuedge.deconv.fft as fft_module
 from imuedge import imu_to_kernel, kernel_blur, pinhole_intrinsics
@@ -266,6 +267,27 @@ def test_shared_plan_gives_the_solve_of_its_own_spectra_in_float64(boundary):
     for lam in (0.005, 0.5, torch.tensor([0.1, 2.0], dtype=torch.float64)):
         alone = fft_deconv(g, kernel, u, z, lam, boundary=boundary, padding=6)
         torch.testing.assert_close(fft_deconv(g, kernel, u, z, lam, plan=plan), alone, atol=1e-12, rtol=0)
+
+
+def test_fast_fft_pads_to_a_fast_size_and_changes_little():
+    torch.manual_seed(0)
+    sharp = torch.rand(1, 1, 61, 83, dtype=torch.float64)
+    kernel = torch.zeros(1, 1, 7, 7, dtype=torch.float64)
+    kernel[0, 0, 3, :4] = 0.25
+    blurred = kernel_blur(sharp, kernel, border_type="replicate")
+    plan = fstep_plan(blurred, kernel, padding=7, fast_fft=True)
+    assert plan.extra == (0, 0) or max(plan.extra) > 0
+    assert plan.otf.shape[-2:] == (next_fast_len(75, real=True), next_fast_len(97, real=True) // 2 + 1)
+    exact = fft_deconv(blurred, kernel, lam=0.01, padding=7)
+    fast = fft_deconv(blurred, kernel, lam=0.01, padding=7, fast_fft=True)
+    inner = (..., slice(10, -10), slice(10, -10))
+    error = lambda estimate: (estimate - sharp)[inner].square().mean().sqrt()  # noqa: E731
+    assert (fast - exact)[inner].abs().max() < 0.05 and abs(error(fast) / error(exact) - 1) < 0.05
+    assert (fast - exact).abs().max() > 0  # 75 = 3 × 5², 97 is prime: it did pad
+    # A grid that is already a fast size (128 + 2 × 64 = 256) is solved exactly as before.
+    g = torch.rand(1, 1, 128, 128, dtype=torch.float64)
+    torch.testing.assert_close(fft_deconv(g, kernel, lam=0.1, padding=64, fast_fft=True),
+                               fft_deconv(g, kernel, lam=0.1, padding=64), atol=0, rtol=0)  # fmt: skip
 
 
 def test_a_plan_for_other_images_is_refused():

@@ -33,6 +33,7 @@ def wiener_deconv(
     nsr: float | torch.Tensor = 1e-2,
     boundary: str = "taper",
     prior: torch.Tensor | None = None,
+    fast_fft: bool = False,
 ) -> torch.Tensor:
     """Wiener filter ``F̂ = conj(K̂) Ĝ / (|K̂|² + nsr)`` with the kernel known (module docstring).
 
@@ -47,6 +48,7 @@ def wiener_deconv(
             times more.
         boundary: ``"taper"`` (replicate padding + edgetaper), ``"pad"`` or ``"circular"``.
         prior: ``(B, C, H, W)`` image the solution is pulled towards; ``None`` means 0 (Wiener).
+        fast_fft: pad to a fast FFT size (:func:`imuedge.deconv.fft_deconv`).
 
     Returns:
         ``(B, C, H, W)`` estimate of the sharp image (not clipped).
@@ -63,7 +65,7 @@ def wiener_deconv(
     nsr_value = batch_weight(nsr, blurred, name="nsr")
     # ‖k ⊛ f − g‖² + nsr ‖δ ⊛ f‖²: the f-step with the delta as its only filter (weight 1 / Σ|δ| = 1).
     delta = torch.ones(1, 1, 1, dtype=blurred.dtype, device=blurred.device)
-    return fft_deconv(blurred, kernel, z=prior, lam=nsr_value, filters=delta, boundary=boundary)
+    return fft_deconv(blurred, kernel, z=prior, lam=nsr_value, filters=delta, boundary=boundary, fast_fft=fast_fft)
 
 
 class WienerDeconv(nn.Module):

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import torch
 import torch.nn.functional as F
+from scipy.fft import next_fast_len
 from torch import nn
 
 from imuedge._checks import (
@@ -204,6 +205,8 @@ class FStepPlan:
     Attributes:
         image_size: ``(H, W)`` of the images it serves.
         pad: pixels added on each side (0 for ``boundary="circular"``).
+        extra: further pixels added below and to the right, so that the grid is a fast FFT size
+            (``fast_fft=True``; else ``(0, 0)``).
         boundary, num_tapers: as in :func:`fft_deconv`.
         otf: the kernel's transfer function on the padded grid, ``(B or 1, 1, H', W' // 2 + 1)``.
         otf_power: ``|K̂|²``.
@@ -213,6 +216,7 @@ class FStepPlan:
 
     image_size: tuple[int, int]
     pad: int
+    extra: tuple[int, int]
     boundary: str
     num_tapers: int
     otf: torch.Tensor
@@ -228,6 +232,7 @@ def fstep_plan(
     boundary: str = "taper",
     padding: int | None = None,
     num_tapers: int = 3,
+    fast_fft: bool = False,
 ) -> FStepPlan:
     """The spectra that every :func:`fft_deconv` of ``g``'s size with ``kernel`` shares.
 
@@ -255,6 +260,11 @@ def fstep_plan(
     else:
         pad = kernel.shape[-1] if padding is None else check_int("padding", padding, kernel.shape[-1] // 2)
     size = (height + 2 * pad, width + 2 * pad)
+    extra = (0, 0)
+    if fast_fft and boundary != "circular":
+        # A grid side with a large prime factor (321 + 2 × 64 = 449) makes the FFT 2–3 × slower.
+        extra = tuple(next_fast_len(side, real=True) - side for side in size)
+        size = (size[0] + extra[0], size[1] + extra[1])
     if boundary == "taper" and min(size) <= kernel.shape[-1]:
         raise ValueError(f"image of size {size} must be larger than the kernel ({kernel.shape[-1]})")
     otf = kernel_to_otf(kernel, size)
@@ -265,6 +275,7 @@ def fstep_plan(
     return FStepPlan(
         image_size=(height, width),
         pad=pad,
+        extra=extra,
         boundary=boundary,
         num_tapers=num_tapers,
         otf=otf,
@@ -285,6 +296,7 @@ def fft_deconv(
     padding: int | None = None,
     num_tapers: int = 3,
     plan: FStepPlan | None = None,
+    fast_fft: bool = False,
 ) -> torch.Tensor:
     """The closed-form f-step of eq. (9), solved in Fourier (module docstring).
 
@@ -301,7 +313,9 @@ def fft_deconv(
         padding: pixels added on each side for ``"taper"``/``"pad"``; ``None`` = the kernel size.
         num_tapers: edgetaper passes for ``"taper"``.
         plan: the shared spectra of :func:`fstep_plan` for this size and kernel; when given, it
-            replaces ``filters``, ``boundary``, ``padding`` and ``num_tapers``.
+            replaces ``filters``, ``boundary``, ``padding``, ``num_tapers`` and ``fast_fft``.
+        fast_fft: pad further below and to the right up to a fast FFT size
+            (``scipy.fft.next_fast_len``); the solution then differs slightly near the borders.
 
     Returns:
         ``(B, C, H, W)`` estimate ``f``.
@@ -323,7 +337,7 @@ def fft_deconv(
             check_same_device_dtype(("g", g), (name, value))
     lam_b = batch_weight(lam, g)
     if plan is None:
-        plan = fstep_plan(g, kernel, filters, boundary, padding, num_tapers)
+        plan = fstep_plan(g, kernel, filters, boundary, padding, num_tapers, fast_fft)
     elif tuple(g.shape[-2:]) != plan.image_size:
         raise ValueError(f"plan was made for images of size {plan.image_size}, got g of size {tuple(g.shape[-2:])}")
     elif plan.otf_power.dtype != g.dtype or plan.otf_power.device != g.device:
@@ -334,10 +348,11 @@ def fft_deconv(
     data = g if u is None else g - u
     prior = z
     if plan.boundary != "circular":
-        data = F.pad(data, (pad,) * 4, mode="replicate")
+        sides = (pad, pad + plan.extra[1], pad, pad + plan.extra[0])
+        data = F.pad(data, sides, mode="replicate")
         if plan.boundary == "taper":
             data = _blend_borders(data, plan.taper_weights, plan.otf, plan.num_tapers)
-        prior = None if z is None else F.pad(z, (pad,) * 4, mode="replicate")
+        prior = None if z is None else F.pad(z, sides, mode="replicate")
     size = data.shape[-2:]
     regulariser = lam_b * plan.prior_power
     numerator = plan.otf.conj() * torch.fft.rfft2(data)

@@ -162,6 +162,10 @@ class TLSDeblur(nn.Module):
             stage is a plain f-step with ``z = f`` and ``u = 0`` (it cannot make the estimate
             worse); ``False`` is the orthogonal initialisation of Nan & Ji everywhere.
         learn_lambdas: learn every ``λ`` (as ``exp(ρ)``, starting at ``lambdas``; :class:`LearnableLambda`).
+        fast_fft: pad every f-step's grid further, below and to the right, to a fast FFT size
+            (:func:`imuedge.deconv.fstep_plan`): 2–3 × faster FFTs on sizes such as 321 × 481, a
+            slightly different solution near the borders. Training crops of 128² padded by 64
+            are already a fast size.
 
     Shape:
         ``blurred (B, 1, H, W)``, ``kernel (B, 1, k, k)`` or ``(1, 1, k, k)`` → a list of ``N + 1``
@@ -189,6 +193,7 @@ class TLSDeblur(nn.Module):
         num_tapers: int = 3,
         zero_init: bool = True,
         learn_lambdas: bool = False,
+        fast_fft: bool = False,
     ):
         super().__init__()
         check_int("num_iters", num_iters, 0)
@@ -206,6 +211,7 @@ class TLSDeblur(nn.Module):
         self.num_tapers = num_tapers
         self.zero_init = bool(zero_init)
         self.learn_lambdas = bool(learn_lambdas)
+        self.fast_fft = bool(fast_fft)
         self.initial_lambda = LearnableLambda(self.lambdas[0], learn_lambdas)
         self.stages = nn.ModuleList(
             TLSStage(
@@ -237,7 +243,7 @@ class TLSDeblur(nn.Module):
         check_shape("blurred", blurred, ("B", 1, "H", "W"))
         check_kernel(kernel, blurred, "blurred")
         # Every f-step solves with the same kernel on the same grid: its spectra are computed once.
-        plan = fstep_plan(blurred, kernel, None, self.boundary, self.padding, self.num_tapers)
+        plan = fstep_plan(blurred, kernel, None, self.boundary, self.padding, self.num_tapers, self.fast_fft)
         estimate = fft_deconv(blurred, kernel, lam=self.initial_lambda(), plan=plan)
         estimates = [estimate]
         for stage in self.stages:

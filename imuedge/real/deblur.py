@@ -14,13 +14,20 @@ from imuedge.methods import REAL_METHODS
 from imuedge.real.rolling import blend_tiles, tile_kernels
 
 
-def make_restorer(method: str, options: Mapping | None = None, checkpoint: str | None = None,
-                  max_kernel: int = 65) -> Callable[[torch.Tensor, torch.Tensor], torch.Tensor]:  # fmt: skip
+def make_restorer(
+    method: str,
+    options: Mapping | None = None,
+    checkpoint: str | None = None,
+    max_kernel: int = 65,
+    fast_fft: bool = True,
+) -> Callable[[torch.Tensor, torch.Tensor], torch.Tensor]:
     """``restore(blurred (B, 1, h, w), kernel (B, 1, k, k)) → (B, 1, h, w)`` for a method of :data:`REAL_METHODS`.
 
     ``tls`` is the package's pretrained small model (:func:`imuedge.pretrained`); ``checkpoint``
     any ``imuedge-train`` checkpoint. Both get f-step padding of at least ``max_kernel // 2 + 1``
-    so that the largest kernel does not wrap around.
+    so that the largest kernel does not wrap around. ``fast_fft`` pads the Fourier solves of TLS
+    and Wiener further to a fast FFT size (tile crops have sizes such as 398 = 2 × 199, whose
+    FFT is 2–3 × slower; :func:`imuedge.deconv.fft_deconv`).
     """
     options = dict(options or {})
     if method not in REAL_METHODS:
@@ -30,6 +37,7 @@ def make_restorer(method: str, options: Mapping | None = None, checkpoint: str |
     if method == "wiener":
         from imuedge.baselines import wiener_deconv
 
+        options.setdefault("fast_fft", fast_fft)
         return lambda blurred, kernel: wiener_deconv(blurred, kernel, **options)
     if method == "hl":
         from imuedge.baselines import hyper_laplacian_deconv
@@ -43,9 +51,11 @@ def make_restorer(method: str, options: Mapping | None = None, checkpoint: str |
     stored = read_checkpoint(path)["hyper_parameters"]
     overrides = {}
     if "model_overrides" in stored:
-        padding = stored["model_overrides"].get("padding")
+        model_overrides = {**stored["model_overrides"], "fast_fft": fast_fft}
+        padding = model_overrides.get("padding")
         if padding is not None and padding < max_kernel // 2 + 1:
-            overrides["model_overrides"] = {**stored["model_overrides"], "padding": max_kernel // 2 + 1}
+            model_overrides["padding"] = max_kernel // 2 + 1
+        overrides["model_overrides"] = model_overrides
     module = load_module(path, map_location="cpu", **overrides)
 
     def restore(blurred: torch.Tensor, kernel: torch.Tensor) -> torch.Tensor:
@@ -71,7 +81,8 @@ def deblur_frame(
     Args:
         image: ``(1, 3, H, W)`` in [0, 1].
         kernels: ``(rows, cols, 1, k, k)``.
-        restore, chroma_restore: ``(B, 1, h, w), (B, 1, k, k) → (B, 1, h, w)`` (:func:`make_restorer`).
+        restore, chroma_restore: ``(B, 1, h, w), (B, 1, k, k) → (B, 1, h, w)`` (:func:`make_restorer`);
+            the tiles of one crop size come as one batch.
         margin: context pixels around each tile; ``None`` = ``k // 2 + 16``.
     """
     chroma_restore = restore if chroma_restore is None else chroma_restore
@@ -79,9 +90,11 @@ def deblur_frame(
     margin = size // 2 + 16 if margin is None else margin
     ycbcr = rgb_to_ycbcr(image)
 
-    def chroma(crop: torch.Tensor, kernel: torch.Tensor) -> torch.Tensor:
-        stacked = crop.transpose(0, 1)  # (2, 1, h, w): the two channels as a batch
-        return chroma_restore(stacked, kernel.expand(2, *kernel.shape[1:])).transpose(0, 1)
+    def chroma(crops: torch.Tensor, kernels: torch.Tensor) -> torch.Tensor:
+        count, channels, height, width = crops.shape  # the two channels of every tile as one batch
+        stacked = crops.reshape(count * channels, 1, height, width)
+        restored = chroma_restore(stacked, kernels.repeat_interleave(channels, dim=0))
+        return restored.reshape(count, channels, height, width)
 
     kernels = kernels.to(image.dtype)
     y = blend_tiles(ycbcr[:, :1], kernels, restore, margin)

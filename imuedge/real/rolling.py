@@ -243,8 +243,10 @@ def blend_tiles(
     Args:
         image: ``(1, C, H, W)`` blurred frame.
         kernels: ``(rows, cols, 1, k, k)`` (:func:`tile_kernels`).
-        operation: ``operation(crop (1, C, h, w), kernel (1, 1, k, k)) → (1, C, h, w)``, e.g. a
-            deconvolution, or :func:`imuedge.kernel_blur` to synthesise the tiled blur.
+        operation: ``operation(crops (B, C, h, w), kernels (B, 1, k, k)) → (B, C, h, w)``, e.g. a
+            deconvolution, or :func:`imuedge.kernel_blur` to synthesise the tiled blur. Tiles
+            whose crops have the same size go through it as one batch (a network runs once for
+            them, not once per tile).
         margin: context pixels; ``None`` = the kernel size.
 
     Returns:
@@ -261,11 +263,16 @@ def blend_tiles(
     weight_x = _hat_weights(cols, width, centres[0, :, 0])
     y_spans = [_support(weights, margin, height) for weights in weight_y]
     x_spans = [_support(weights, margin, width) for weights in weight_x]
-    output = torch.zeros_like(image)
+    groups: dict[tuple[int, int], list[tuple[int, int]]] = {}
     for i, (y0, y1) in enumerate(y_spans):
         for j, (x0, x1) in enumerate(x_spans):
-            kernel = kernels[i, j].unsqueeze(0).to(image.dtype)
-            restored = operation(image[..., y0:y1, x0:x1], kernel)
+            groups.setdefault((y1 - y0, x1 - x0), []).append((i, j))
+    output = torch.zeros_like(image)
+    for members in groups.values():
+        crops = torch.cat([image[..., slice(*y_spans[i]), slice(*x_spans[j])] for i, j in members])
+        restored = operation(crops, torch.stack([kernels[i, j] for i, j in members]).to(image.dtype))
+        for (i, j), tile in zip(members, restored, strict=True):
+            (y0, y1), (x0, x1) = y_spans[i], x_spans[j]
             weight = (weight_y[i, y0:y1, None] * weight_x[j, None, x0:x1]).to(image.dtype)
-            output[..., y0:y1, x0:x1] += weight * restored
+            output[..., y0:y1, x0:x1] += weight * tile
     return output

@@ -88,3 +88,22 @@ def test_the_shipped_model_is_the_default_of_predict_and_a_checkpoint_name_for_e
     np.save(kernels / "shot.npy", kernel[0, 0].numpy())
     predict_main(["--images", str(images), "--kernels", str(kernels), "--out", str(out)])  # no --ckpt: small
     assert (out / "shot_deblurred.png").is_file()
+
+
+@pytest.mark.skipif("small" not in available(), reason="no shipped 'small' model")
+def test_predict_takes_the_shipped_model_by_name(tmp_path, capsys):
+    import cv2
+    import numpy as np
+
+    from imuedge.cli.predict import main as predict_main
+
+    images, kernels = tmp_path / "images", tmp_path / "kernels"
+    images.mkdir()
+    kernels.mkdir()
+    cv2.imwrite(str(images / "shot.png"), (np.random.default_rng(0).random((40, 48)) * 255).astype(np.uint8))
+    np.save(kernels / "shot.npy", np.full((5, 5), 1 / 25, dtype=np.float32))
+    predict_main(
+        ["--model", "small", "--images", str(images), "--kernels", str(kernels), "--out", str(tmp_path / "out")]
+    )
+    assert "wrote 1 deblurred images" in capsys.readouterr().out
+    assert any((tmp_path / "out").iterdir())

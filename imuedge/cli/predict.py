@@ -94,8 +94,9 @@ def main(argv: list[str] | None = None) -> None:
     parser = OneLineParser(prog="imuedge-predict", description=__doc__.split("\n\n")[0])
     parser.add_argument(
         "--ckpt",
+        "--model",
         default="small",
-        help="an imuedge-train checkpoint (.ckpt), any method, or a shipped model (default: small)",
+        help="an imuedge-train checkpoint (.ckpt), any method, or a shipped model by name (default: small)",
     )
     parser.add_argument("--images", type=Path, required=True, help="folder of blurred images")
     parser.add_argument("--kernels", type=Path, required=True, help="folder of <name>.npy kernels")

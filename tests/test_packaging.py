@@ -6,6 +6,7 @@ which ``packages.find`` does not follow.
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 import tomllib
@@ -22,9 +23,17 @@ def test_every_subpackage_is_listed_for_the_wheel():
 
 
 def test_the_built_wheel_holds_every_subpackage_the_configs_and_the_shipped_weights(tmp_path):
-    # Build the wheel from this tree (no dependencies, no isolated build env: seconds) and read it.
+    # Build the wheel from a copy of the sources (no dependencies, no isolated build env: seconds;
+    # the copy keeps setuptools' build/ folder out of the working tree) and read it.
+    source = tmp_path / "source"
+    for name in ("pyproject.toml", "README.md"):
+        (source / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(ROOT / name, source / name)
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
+    for folder in ("imuedge", "conf"):
+        shutil.copytree(ROOT / folder, source / folder, ignore=ignore)
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",
-                    str(tmp_path), str(ROOT)], check=True, capture_output=True, cwd=tmp_path)  # fmt: skip
+                    str(tmp_path), str(source)], check=True, capture_output=True, cwd=tmp_path)  # fmt: skip
     (wheel,) = tmp_path.glob("imuedge-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
     packages = {init.parent.relative_to(ROOT).as_posix() for init in (ROOT / "imuedge").rglob("__init__.py")}

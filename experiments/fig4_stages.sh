@@ -13,5 +13,4 @@ stages=$1 minutes=${2:-10}
 here=$(dirname "$0")
 RESULTS=experiments/results/eval/bsds500_stages EVAL_CACHE="${EVAL_CACHE:-}" \
   "$here/table2_bsds_cpu.sh" "stages_n$stages" test "$minutes" '~callbacks.progress' \
-  "+model.overrides.num_iters=$stages" model=ours_cpu loss=all loss.edge_head.soft=gradient loss.balance=true \
-  loss.tolerance=2 loss.image_weight=1000.0 data.recenter_kernel=true
+  "+model.overrides.num_iters=$stages" model=ours_cpu loss=tolerant data.recenter_kernel=true

@@ -18,7 +18,7 @@ from pathlib import Path
 
 #: The overrides of each method's grid and test rows (ours: the loss=all configuration of row L5).
 ROWS = {
-    "ours_all": "loss=all loss.edge_head.soft=gradient loss.balance=true loss.tolerance=2 loss.image_weight=1000.0 "
+    "ours_all": "loss=tolerant "
     "+model.overrides.learn_lambdas=true +model.overrides.padding=64 +model.overrides.lambdas=[2.0,0.5] "
     "data.recenter_kernel=true",
     "fdn": "model=fdn",

@@ -32,7 +32,7 @@ OPTIONS = {
     "data": ["deadleaves", "bsds500"],
     "imu": ["paper", "handshake", "handshake_mild"],
     "model": ["small", "ours_cpu", "paper", "ircnn", "fdn", "deblurgan_v2"],
-    "loss": ["none", "output", "all"],
+    "loss": ["none", "output", "all", "tolerant"],
     "trainer": ["cpu", "gpu", "ddp", "ddp_sim"],
     "logger": ["csv", "tensorboard"],
     "experiment": ["demo", "paper", "ablation", "table2_cpu", "competitors", "bsds_cpu", "paper_table1",
@@ -212,3 +212,17 @@ def test_predict_writes_deblurred_images_and_edges(tmp_path):
     with pytest.raises(SystemExit):
         predict_main(["--ckpt", str(tmp_path / "run" / "checkpoints" / "last.ckpt"), "--images", str(images),
                       "--kernels", str(kernels), "--out", str(out)])  # fmt: skip
+
+
+def test_loss_groups_share_one_base_and_tolerant_is_the_spelled_out_recipe():
+    from omegaconf import OmegaConf
+
+    long_form = ["loss.edge_head.soft=gradient", "loss.balance=true", "loss.tolerance=2", "loss.image_weight=1000.0"]
+    with initialize_config_module(config_module="imuedge.conf", version_base="1.3"):
+        loss = {name: OmegaConf.to_container(compose("train", overrides=["experiment=bsds_cpu", f"loss={name}"]).loss)
+                for name in ("none", "output", "all", "tolerant")}  # fmt: skip
+        spelled = compose("train", overrides=["experiment=bsds_cpu", "loss=all", *long_form]).loss
+    assert {name: value.pop("mode") for name, value in loss.items()} == {
+        "none": "none", "output": "output", "all": "all", "tolerant": "all"}  # fmt: skip
+    assert loss["none"] == loss["output"] == loss["all"] != loss["tolerant"]
+    assert {**loss["tolerant"], "mode": "all"} == OmegaConf.to_container(spelled)

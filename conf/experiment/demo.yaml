@@ -20,7 +20,7 @@ data:
   batch_size: 4
   eval_batch_size: 4
   recenter_kernel: true
-loss:
+loss:                    # loss=tolerant's settings, as fields so that `-m loss=none,output,all` sweeps keep them
   balance: true
   tolerance: 2
   image_weight: 1000.0

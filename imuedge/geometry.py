@@ -30,7 +30,6 @@ Conventions (shared by the whole package)
 from __future__ import annotations
 
 import torch
-from kornia.geometry.conversions import axis_angle_to_rotation_matrix
 
 from imuedge._checks import (
     check_choice,
@@ -271,14 +270,12 @@ def imu_to_poses(
     dt = duration / steps  # (B, 1)
 
     angle = _rate_integral(times, gyro, grid)
-    steps_angle = angle[:, 1:] - angle[:, :-1]
+    increments = skew(angle[:, 1:] - angle[:, :-1])
     eye = torch.eye(3, dtype=dtype, device=gyro.device)
     if integration == "exp":
-        # exp([θ]×) in closed form (Rodrigues, Kornia): the same rotation as matrix_exp to 1e-15,
-        # 7 × faster, and its gradient is exact at θ = 0 too.
-        factors = axis_angle_to_rotation_matrix(steps_angle.reshape(-1, 3)).reshape(*steps_angle.shape, 3)
+        factors = torch.linalg.matrix_exp(increments)
     else:
-        factors = eye + skew(steps_angle)
+        factors = eye + increments
     identity = eye.expand(batch, 1, 3, 3)
     orientation = torch.cat((identity, _cumulative_matmul(factors)), dim=1)  # Q_j, (B, N, 3, 3)
 

@@ -3,8 +3,8 @@
 PyTorch starts one OpenMP thread per core. On a machine whose cores are busy with other work
 (another training, a data worker, a neighbour's job), a parallel region waits at every barrier for
 its slowest thread, and a thread that has lost its core stalls the whole step: on 2 cores with
-two busy neighbours a 2-thread training step was measured 3 × slower than a 1-thread one
-(``experiments/benchmark_threads.py``). ``threads: auto`` (the default of ``imuedge-train`` and
+two busy neighbours a 2-thread training step was measured 1.7 × slower than a 1-thread one, and
+2.3 × with three (``experiments/benchmark_threads.py``). ``threads: auto`` (the default of ``imuedge-train`` and
 ``imuedge-eval``) counts the cores that other processes keep busy, from ``/proc/stat``, and uses
 the rest (at least one); during training and evaluation :class:`ThreadFollower` counts again
 every few steps (:class:`imuedge.progress.ThreadPolicy` is its Lightning callback), so a

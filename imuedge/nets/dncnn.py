@@ -70,8 +70,8 @@ class DnCNN(nn.Module):
         orthogonal_init(self)
         if zero_last:
             zero_init(self.body[-1])
-        # Channels-last weights make oneDNN's convolutions ~20 % faster on CPU at these widths
-        # (experiments/benchmark_train_step.py); the function is the same.
+        # Channels-last weights: the same function; oneDNN's convolutions were faster with them at one
+        # thread (small TLS step 1.50 -> 1.21 s), no measurable change at two (docs/performance.md).
         self.to(memory_format=torch.channels_last)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:

@@ -1,4 +1,5 @@
-"""File output that never leaves a half-written file looking complete."""
+"""Files: output that never leaves a half-written file looking complete, and the readers of the
+command-line tools (torch-free; NumPy and OpenCV are imported when a reader is called)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,10 @@ import os
 import tempfile
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import numpy as np
 
 
 def _current_umask() -> int:
@@ -72,3 +77,39 @@ def read_yaml_mapping(path: str | os.PathLike, what: str) -> dict:
     if not isinstance(values, dict):
         raise ValueError(f"{what} {path} must hold a mapping of keys, got {type(values).__name__}")
     return values
+
+
+def read_gray(path: Path) -> np.ndarray:
+    """A grey image in [0, 1] (colour → luminance; 8- or 16-bit)."""
+    import cv2
+    import numpy as np
+
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if image is None:
+        raise ValueError(f"image file {path} could not be decoded")
+    scale = 65535.0 if image.dtype == np.uint16 else 255.0
+    if image.ndim == 3:
+        image = cv2.cvtColor(image[..., :3], cv2.COLOR_BGR2GRAY)
+    return image.astype(np.float32) / scale
+
+
+def read_kernel(path: Path) -> np.ndarray:
+    """A kernel file: a square, odd-sized, finite, non-negative 2-D array, normalised to sum 1."""
+    import numpy as np
+
+    if not path.is_file():
+        raise FileNotFoundError(f"kernel file {path} does not exist (one <name>.npy per image)")
+    try:
+        kernel = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as error:
+        raise ValueError(f"kernel file {path} is not a readable .npy array ({type(error).__name__})") from error
+    if not np.issubdtype(kernel.dtype, np.number):
+        raise ValueError(f"kernel file {path} must hold numbers, got dtype {kernel.dtype}")
+    kernel = kernel.astype(np.float32)
+    if kernel.ndim != 2 or kernel.shape[0] != kernel.shape[1] or kernel.shape[0] % 2 == 0:
+        raise ValueError(f"kernel file {path} must hold a square 2-D array of odd size, got {kernel.shape}")
+    if not np.isfinite(kernel).all():
+        raise ValueError(f"kernel file {path} holds {int((~np.isfinite(kernel)).sum())} NaN/Inf value(s)")
+    if kernel.min() < 0 or kernel.sum() <= 0:
+        raise ValueError(f"kernel file {path} must be non-negative with a positive sum")
+    return kernel / kernel.sum()

@@ -9,8 +9,7 @@ import numpy as np
 import torch
 from rich.progress import track
 
-from imuedge.cli.predict import read_gray, read_kernel
-from imuedge.io import atomic_path
+from imuedge.io import atomic_path, read_gray, read_kernel
 from imuedge.lit import load_module
 
 

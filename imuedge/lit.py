@@ -51,9 +51,9 @@ def tolerant_f_measure(edges: torch.Tensor, truth: torch.Tensor, tolerance: int 
 #: Method family → ``module:Class`` of its LightningModule (the ``family`` of ``conf/model``).
 MODULE_FAMILIES: dict[str, str] = {
     "tls": "imuedge.lit:DeblurEdgeModule",
-    "ircnn": "imuedge.competitors.ircnn:IRCNNModule",
-    "fdn": "imuedge.competitors.fdn:FDNModule",
-    "deblurgan_v2": "imuedge.competitors.deblurgan_v2:DeblurGANv2Module",
+    "ircnn": "imuedge.competitors.training:IRCNNModule",
+    "fdn": "imuedge.competitors.training:FDNModule",
+    "deblurgan_v2": "imuedge.competitors.training:DeblurGANv2Module",
 }
 _FAMILY_KEY = "imuedge_family"
 

@@ -9,6 +9,8 @@ protocol and benchmark as the other rows. The faithfulness tests of each method 
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import cv2
@@ -143,3 +145,13 @@ def test_eval_can_replace_a_stored_inference_setting(tmp_path):
                         "imu=handshake_mild", "data.lengths.test=1", "nthresh=5", "workers=1",
                         "+checkpoint_overrides.final_sigma=10")  # fmt: skip
     assert evaluate(eval_cfg)["checkpoint_overrides"] == {"final_sigma": 10}
+
+
+def test_the_competitor_networks_import_without_lightning():
+    # The networks are plain nn.Modules; only their LightningModules (imuedge.competitors.training) need Lightning.
+    code = (
+        "import sys, imuedge.competitors as c; from imuedge.competitors import FDN, IRCNNDeblur, DeblurGANv2Generator; "
+        "assert not any(m == 'lightning' or m.startswith('lightning.') for m in sys.modules), 'lightning imported'; "
+        "assert c.FDNModule.family == 'fdn' and 'lightning' in sys.modules"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)

@@ -15,12 +15,12 @@ import imuedge.competitors.deblurgan_v2 as dg
 from imuedge.competitors.deblurgan_v2 import (
     ContentLoss,
     DeblurGANv2Generator,
-    DeblurGANv2Module,
     DoubleScaleDiscriminator,
     MobileNetV2Encoder,
     NLayerDiscriminator,
     RelativisticLSLoss,
 )
+from imuedge.competitors.training import DeblurGANv2Module
 from imuedge.lit import load_module
 
 TINY_G = {"width_mult": 0.25, "num_filters": 8, "num_filters_fpn": 16}

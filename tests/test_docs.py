@@ -10,7 +10,15 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-MODULES = ["imuedge.geometry", "imuedge.kernels", "imuedge.blur", "imuedge.io", "imuedge.quality", "imuedge.threads"]
+MODULES = [
+    "imuedge.geometry",
+    "imuedge.kernels",
+    "imuedge.blur",
+    "imuedge.io",
+    "imuedge.quality",
+    "imuedge.threads",
+    "imuedge.competitors.training",
+]
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 
 

@@ -15,13 +15,13 @@ from torch.utils.data import DataLoader
 import imuedge.competitors.fdn as fdn_module
 from imuedge.competitors.fdn import (
     FDN,
-    FDNModule,
     FDNStage,
     adjusted_observation,
     dct_filter_basis,
     fdn_update,
     negative_psnr,
 )
+from imuedge.competitors.training import FDNModule
 from imuedge.deconv import edgetaper, fft_deconv
 from imuedge.lit import load_module
 

@@ -17,10 +17,10 @@ from imuedge.competitors.ircnn import (
     IRCNNDeblur,
     IRCNNDenoiser,
     IRCNNDenoiserBank,
-    IRCNNModule,
     hqs_data_step,
     hqs_schedule,
 )
+from imuedge.competitors.training import IRCNNModule
 from imuedge.deconv import kernel_to_otf
 from imuedge.lit import MODULE_FAMILIES, load_module
 
@@ -387,7 +387,7 @@ def test_evaluation_loss_is_the_mse_of_the_final_deblurred_image():
 
 
 def test_lightning_fit_checkpoint_and_reload(tmp_path):
-    assert MODULE_FAMILIES["ircnn"] == "imuedge.competitors.ircnn:IRCNNModule"
+    assert MODULE_FAMILIES["ircnn"] == "imuedge.competitors.training:IRCNNModule"
     torch.manual_seed(0)
     module = IRCNNModule(overrides={"num_denoisers": 2, "width": 4, "num_iters": 3}, noise_std=0.02, final_sigma=5.0)
     data = [{k: v[0] for k, v in _tiny_batch(1, 48, 33, seed=s).items()} for s in range(4)]

@@ -45,8 +45,6 @@ from imuedge._checks import (
     check_tensor,
 )
 from imuedge.deconv.fft import batch_weight, edgetaper, fft_convolve, kernel_to_otf, spectral_power
-from imuedge.edges import CannyEdgeHead
-from imuedge.lit import DeblurModule
 from imuedge.quality import psnr
 
 #: Noise std of the 8-bit images ω_t was defined on, per unit of our [0, 1] intensities.
@@ -359,83 +357,3 @@ def negative_psnr(estimate: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
         -20.0
     """
     return -psnr(estimate, target, clamp=False)
-
-
-class FDNModule(DeblurModule):
-    """FDN as a LightningModule, trained greedily stage by stage, then jointly.
-
-    The phase comes from ``self.global_step`` alone (:meth:`schedule`), so a resumed run continues
-    the same schedule: for the first ``T · greedy_steps`` optimiser steps stage
-    ``s = step // greedy_steps + 1`` is trained on ``−PSNR(x_s)`` with stages ``< s`` run without
-    gradient; afterwards all stages are trained on ``−PSNR(x_T)``. One Adam optimiser holds every
-    parameter: stages without a gradient in a step are left as they are.
-
-    Args:
-        preset: :attr:`FDN.PRESETS` name. overrides: :class:`FDN` arguments replacing the preset's.
-        lr: Adam learning rate (1e-3, Keras' default; the original's value is not documented).
-        weight_decay: Adam weight decay.
-        edge_head: :class:`imuedge.edges.CannyEdgeHead` arguments (metrics and panels only).
-        panel_every: write an example panel every this many validation epochs (0: never).
-        greedy_steps: optimiser steps per stage in the greedy phase (0: joint training only).
-        noise_std: the noise std of the data (``[0, 1]`` units), the input of every ``ω_t``.
-
-    Shape:
-        ``forward(blurred (B, 1, H, W), kernel (B, 1, k, k))`` → list of ``T`` estimates.
-
-    Examples:
-        >>> module = FDNModule(overrides={"num_stages": 2, "cnn_width": 4, "cnn_depth": 1}, greedy_steps=10)
-        >>> module.schedule(0), module.schedule(15), module.schedule(20)
-        ((1, 0), (2, 1), (2, 0))
-    """
-
-    family = "fdn"
-
-    def __init__(
-        self,
-        preset: str = "small",
-        overrides: dict[str, Any] | None = None,
-        lr: float = 1e-3,
-        weight_decay: float = 0.0,
-        edge_head: dict[str, Any] | None = None,
-        panel_every: int = 1,
-        greedy_steps: int = 64,
-        noise_std: float = 0.01,
-    ):
-        super().__init__()
-        check_int("greedy_steps", greedy_steps, 0)
-        batch_weight(noise_std, torch.zeros(1), "noise_std")
-        self.save_hyperparameters()
-        self.net = FDN.from_preset(preset, **(overrides or {}))
-        self.edge_head = CannyEdgeHead(**(edge_head or {}))
-
-    def forward(self, blurred: torch.Tensor, kernel: torch.Tensor) -> list[torch.Tensor]:
-        return self.net(blurred, kernel, noise_std=self.hparams.noise_std)
-
-    def schedule(self, step: int) -> tuple[int, int]:
-        """``(stages to run, stages frozen)`` at optimiser step ``step``; the loss is on the last run."""
-        total, per_stage = self.net.num_stages, self.hparams.greedy_steps
-        if step < total * per_stage:
-            stage = step // per_stage + 1
-            return stage, stage - 1
-        return total, 0
-
-    def training_loss(self, batch: dict, step: int) -> torch.Tensor:
-        """The loss of the schedule's phase at ``step``: ``−PSNR`` of the last stage it runs."""
-        stages, frozen = self.schedule(step)
-        outputs = self.net(
-            batch["blurred"], batch["kernel"], self.hparams.noise_std, num_stages=stages, frozen_stages=frozen
-        )
-        return negative_psnr(outputs[-1], batch["sharp"])
-
-    def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
-        loss = self.training_loss(batch, self.global_step)
-        size = batch["blurred"].shape[0]
-        self.log("train/loss", loss, on_step=True, on_epoch=True, prog_bar=True, batch_size=size, sync_dist=True)
-        self.log("train/stage", float(self.schedule(self.global_step)[0]), on_step=True, batch_size=size)
-        return loss
-
-    def evaluation_loss(self, estimates: list[torch.Tensor], batch: dict) -> torch.Tensor:
-        return negative_psnr(estimates[-1], batch["sharp"])
-
-    def configure_optimizers(self) -> torch.optim.Optimizer:
-        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)

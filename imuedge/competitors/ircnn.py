@@ -35,14 +35,11 @@ from collections.abc import Sequence
 from typing import Any
 
 import torch
-import torch.nn.functional as F
 from torch import nn
 
 from imuedge._checks import check_choice, check_image, check_int, check_kernel, check_number, check_shape, check_tensor
 from imuedge.baselines.wiener import wiener_deconv
 from imuedge.deconv.fft import BOUNDARIES, batch_weight
-from imuedge.edges import CannyEdgeHead
-from imuedge.lit import DeblurModule
 from imuedge.nets.init import orthogonal_init
 
 #: Dilations of the seven 3 × 3 convolutions of the IRCNN denoiser.
@@ -352,91 +349,3 @@ class IRCNNDeblur(nn.Module):
             f"num_iters={self.num_iters}, noise_std={self.noise_std}, final_sigma={self.final_sigma}, "
             f"first_sigma={self.first_sigma}, boundary={self.boundary!r}"
         )
-
-
-class IRCNNModule(DeblurModule):
-    """IRCNN as a LightningModule: trains the denoisers on noisy clean images, validates HQS deblurring.
-
-    Each training step draws one denoiser uniformly and, per image, a noise level uniform in that
-    denoiser's band, adds Gaussian noise to ``batch["sharp"]`` and minimises the MSE of the
-    denoised image (the original's training; only the drawn denoiser gets gradients, so under DDP
-    use ``strategy="ddp_find_unused_parameters_true"``). ``val/loss`` is the MSE of the full HQS
-    deblurring of ``batch["blurred"]`` with ``batch["kernel"]``.
-
-    Deviations from the original: x-step with replicate padding + edgetaper instead of circular
-    boundaries; "small" preset with 5 bands of 10 and 24 channels; no batch normalisation by
-    default; Adam at a constant ``lr`` (DnCNN-style 1e-3; the original decays it to 1e-4, which a
-    Lightning scheduler can add).
-
-    Args:
-        preset: :class:`IRCNNDeblur` preset (``"small"`` or ``"paper"``).
-        overrides: :class:`IRCNNDeblur` arguments that replace the preset's (not ``noise_std`` or
-            ``final_sigma``, which are arguments here).
-        lr: Adam learning rate. weight_decay: Adam weight decay.
-        edge_head: ``CannyEdgeHead`` arguments.
-        panel_every: write an example panel every this many validation epochs (0: never).
-        noise_std: noise std of the blurred images ([0, 1] units), sets the HQS schedule.
-        final_sigma: last denoiser level of the schedule (8-bit units); ``None`` = ``clamp(255 noise_std, 1, 15)``.
-
-    Shape:
-        ``forward(blurred (B, 1, H, W), kernel (B, 1, k, k))`` → list of 2 estimates.
-
-    Examples:
-        >>> module = IRCNNModule(overrides={"width": 4, "num_iters": 2})
-        >>> blurred, kernel = torch.rand(1, 1, 16, 16), torch.full((1, 1, 3, 3), 1 / 9)
-        >>> len(module(blurred, kernel))
-        2
-    """
-
-    family = "ircnn"
-
-    def __init__(
-        self,
-        preset: str = "small",
-        overrides: dict[str, Any] | None = None,
-        lr: float = 1e-3,
-        weight_decay: float = 0.0,
-        edge_head: dict[str, Any] | None = None,
-        panel_every: int = 1,
-        noise_std: float = 0.01,
-        final_sigma: float | None = None,
-    ):
-        super().__init__()
-        self.save_hyperparameters()
-        overrides = dict(overrides or {})
-        for name in ("noise_std", "final_sigma"):
-            if name in overrides:
-                raise ValueError(f"overrides must not set {name!r}: pass it as the module argument {name}=")
-        self.net = IRCNNDeblur.from_preset(preset, noise_std=noise_std, final_sigma=final_sigma, **overrides)
-        self.edge_head = CannyEdgeHead(**(edge_head or {}))
-
-    def forward(self, blurred: torch.Tensor, kernel: torch.Tensor) -> list[torch.Tensor]:
-        return self.net(blurred, kernel)
-
-    def noisy_training_pair(self, sharp: torch.Tensor) -> tuple[int, torch.Tensor, torch.Tensor]:
-        """Draw a denoiser and per-image noise levels in its band (torch RNG); return ``(index, sigmas_255, noisy)``.
-
-        ``sigmas_255`` is ``(B,)``, uniform in the band ``(low, high]``; ``noisy = sharp + σ / 255 · N(0, 1)``.
-        """
-        check_image("sharp", sharp)
-        bank = self.net.denoisers
-        index = int(torch.randint(len(bank), (1,)).item())
-        low, high = bank.band(index)
-        # high − (high − low) · U with U in [0, 1) lies in (low, high], the band denoiser `index` serves.
-        sigmas = high - (high - low) * torch.rand(sharp.shape[0], device=sharp.device, dtype=sharp.dtype)
-        noise = torch.randn_like(sharp) * (sigmas / 255.0).reshape(-1, 1, 1, 1)
-        return index, sigmas, sharp + noise
-
-    def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
-        sharp = batch["sharp"]
-        index, _, noisy = self.noisy_training_pair(sharp)
-        loss = F.mse_loss(self.net.denoisers[index](noisy), sharp)
-        size = sharp.shape[0]
-        self.log("train/loss", loss, on_step=True, on_epoch=True, prog_bar=True, batch_size=size, sync_dist=True)
-        return loss
-
-    def evaluation_loss(self, estimates: list[torch.Tensor], batch: dict) -> torch.Tensor:
-        return F.mse_loss(estimates[-1], batch["sharp"])
-
-    def configure_optimizers(self) -> torch.optim.Optimizer:
-        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)

@@ -127,6 +127,14 @@ class DeblurModule(L.LightningModule):
     def evaluation_loss(self, estimates: list[torch.Tensor], batch: dict) -> torch.Tensor:
         raise NotImplementedError
 
+    def log_training_loss(self, loss: torch.Tensor, batch_size: int) -> None:
+        """Log ``train/loss`` per step and per epoch (on the progress bar), as every method does."""
+        self.log("train/loss", loss, on_step=True, on_epoch=True, prog_bar=True, batch_size=batch_size, sync_dist=True)
+
+    def configure_optimizers(self) -> torch.optim.Optimizer:
+        """Adam over every parameter with the module's ``lr`` and ``weight_decay`` hyperparameters."""
+        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+
     def _evaluate(self, batch: dict, stage: str) -> list[torch.Tensor]:
         estimates = self(batch["blurred"], batch["kernel"])
         loss = self.evaluation_loss(estimates, batch)
@@ -234,8 +242,7 @@ class DeblurEdgeModule(DeblurModule):
     def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
         estimates = self(batch["blurred"], batch["kernel"])
         loss = self.criterion(estimates, batch["sharp"], batch["edges"])
-        size = batch["blurred"].shape[0]
-        self.log("train/loss", loss, on_step=True, on_epoch=True, prog_bar=True, batch_size=size, sync_dist=True)
+        self.log_training_loss(loss, batch["blurred"].shape[0])
         return loss
 
     def evaluation_loss(self, estimates: list[torch.Tensor], batch: dict) -> torch.Tensor:
@@ -244,7 +251,7 @@ class DeblurEdgeModule(DeblurModule):
     def configure_optimizers(self) -> torch.optim.Optimizer:
         lambda_lr = self.hparams.get("lambda_lr")
         if lambda_lr is None:
-            return torch.optim.Adam(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+            return super().configure_optimizers()
         # The learned λ (LearnableLambda.log_value) get their own rate and no weight decay.
         others, lambdas = [], []
         for name, parameter in self.named_parameters():

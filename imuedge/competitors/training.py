@@ -97,15 +97,12 @@ class FDNModule(DeblurModule):
     def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
         loss = self.training_loss(batch, self.global_step)
         size = batch["blurred"].shape[0]
-        self.log("train/loss", loss, on_step=True, on_epoch=True, prog_bar=True, batch_size=size, sync_dist=True)
+        self.log_training_loss(loss, size)
         self.log("train/stage", float(self.schedule(self.global_step)[0]), on_step=True, batch_size=size)
         return loss
 
     def evaluation_loss(self, estimates: list[torch.Tensor], batch: dict) -> torch.Tensor:
         return negative_psnr(estimates[-1], batch["sharp"])
-
-    def configure_optimizers(self) -> torch.optim.Optimizer:
-        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
 
 
 class IRCNNModule(DeblurModule):
@@ -185,15 +182,11 @@ class IRCNNModule(DeblurModule):
         sharp = batch["sharp"]
         index, _, noisy = self.noisy_training_pair(sharp)
         loss = F.mse_loss(self.net.denoisers[index](noisy), sharp)
-        size = sharp.shape[0]
-        self.log("train/loss", loss, on_step=True, on_epoch=True, prog_bar=True, batch_size=size, sync_dist=True)
+        self.log_training_loss(loss, sharp.shape[0])
         return loss
 
     def evaluation_loss(self, estimates: list[torch.Tensor], batch: dict) -> torch.Tensor:
         return F.mse_loss(estimates[-1], batch["sharp"])
-
-    def configure_optimizers(self) -> torch.optim.Optimizer:
-        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
 
 
 class DeblurGANv2Module(DeblurModule):
@@ -306,8 +299,7 @@ class DeblurGANv2Module(DeblurModule):
         d_loss = self.discriminator_step(fake, sharp, discriminator_optimizer)
         losses = self.generator_step(fake, sharp, generator_optimizer)
         size = sharp.shape[0]
-        self.log("train/loss", losses["loss"], on_step=True, on_epoch=True, prog_bar=True, batch_size=size,
-                 sync_dist=True)  # fmt: skip
+        self.log_training_loss(losses["loss"], size)
         for name, value in (("d_loss", d_loss), ("adv", losses["adv"]), ("content", losses["content"])):
             self.log(f"train/{name}", value, on_step=True, on_epoch=True, batch_size=size, sync_dist=True)
         return losses["loss"]

@@ -32,7 +32,8 @@ from imuedge.io import atomic_path, markdown_table
 RESULTS = Path(__file__).parent / "results"
 
 
-def _median_seconds(fn, repeats: int) -> float:
+def median_seconds(fn, repeats: int) -> float:
+    """Median wall time of ``fn`` over ``repeats`` calls after one warm-up call."""
     fn()  # warm-up
     times = []
     for _ in range(repeats):
@@ -73,11 +74,11 @@ def run(repeats: int) -> list[dict[str, object]]:
             }
         )
 
-    homography_s = _median_seconds(lambda: imu_to_homographies(**trace, intrinsics=k), repeats)
+    homography_s = median_seconds(lambda: imu_to_homographies(**trace, intrinsics=k), repeats)
     add("homographies (30 poses)", "imu_to_homographies", batch, homography_s, None, None)
-    full_s = _median_seconds(lambda: imu_to_kernel(**trace, intrinsics=k, method="warp_full"), max(1, repeats // 2))
+    full_s = median_seconds(lambda: imu_to_kernel(**trace, intrinsics=k, method="warp_full"), max(1, repeats // 2))
     for method in ("warp", "splat"):
-        seconds = _median_seconds(lambda m=method: imu_to_kernel(**trace, intrinsics=k, method=m), repeats)
+        seconds = median_seconds(lambda m=method: imu_to_kernel(**trace, intrinsics=k, method=m), repeats)
         add("kernels 65x65, batch 256", method, batch, seconds, full_s, 1000.0)
     add("kernels 65x65, batch 256", "warp_full (reference)", batch, full_s, full_s, None)
 
@@ -87,8 +88,8 @@ def run(repeats: int) -> list[dict[str, object]]:
     for channels, count in ((1, 1), (1, 4), (3, 4)):
         image = torch.rand(count, channels, 256, 256)
         h = homographies[:count]
-        reference = _median_seconds(lambda i=image, c=count: kernel_blur(i, kernels[:c]), repeats)
-        seconds = _median_seconds(lambda i=image, h=h: homography_blur(i, h), repeats)
+        reference = median_seconds(lambda i=image, c=count: kernel_blur(i, kernels[:c]), repeats)
+        seconds = median_seconds(lambda i=image, h=h: homography_blur(i, h), repeats)
         label = f"blur 256x256, {channels} ch, batch {count}"
         add(label, "homography_blur, 30 poses", count, seconds, reference, 20.0)
         add(label, "kernel_blur 65x65 (reference)", count, reference, reference, None)

@@ -30,6 +30,7 @@ import cv2
 import numpy as np
 import torch
 from hydra import compose, initialize_config_module
+from result_files import current_commit
 
 import imuedge.real.capture as capture_module
 from imuedge.io import atomic_path, markdown_table
@@ -119,7 +120,8 @@ def main() -> None:
             "working_size": reports["today"]["working_size"], "output_size": reports["today"]["output_size"],
             "kernel_size": reports["today"]["kernel_size"], "grid": reports["today"]["grid"],
             "load_average_before": load_before, "load_average_after": os.getloadavg(),
-            "date": time.strftime("%Y-%m-%d"), "mean_abs_diff": mean_diff, "max_abs_diff": max_diff}  # fmt: skip
+            "date": time.strftime("%Y-%m-%d"),
+            "commit": current_commit(), "mean_abs_diff": mean_diff, "max_abs_diff": max_diff}  # fmt: skip
     RESULTS.mkdir(parents=True, exist_ok=True)
     stem = (
         "real_benchmark"

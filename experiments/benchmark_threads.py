@@ -26,6 +26,7 @@ import time
 from pathlib import Path
 
 import torch
+from result_files import current_commit
 
 from imuedge.deconv import TLSDeblur
 from imuedge.io import atomic_path, markdown_table
@@ -87,6 +88,7 @@ def main() -> None:
     lines = markdown_table(columns, ([r[c] for c in columns] for r in rows))
     print("\n".join(lines))
     meta = {"cores": os.cpu_count(), "torch": torch.__version__, "steps": args.steps, "date": time.strftime("%Y-%m-%d"),
+            "commit": current_commit(),
             "load_average_before": load_before, "load_average_after": os.getloadavg()}  # fmt: skip
     RESULTS.mkdir(parents=True, exist_ok=True)
     with atomic_path(RESULTS / "threads_benchmark.json") as tmp:

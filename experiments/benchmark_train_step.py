@@ -26,7 +26,6 @@ import json
 import os
 import platform
 import statistics
-import subprocess
 import time
 from contextlib import contextmanager
 from pathlib import Path
@@ -34,14 +33,16 @@ from pathlib import Path
 import lightning as L
 import torch
 from benchmark_competitors import BATCH, KERNEL_SIZE, SIZE, FixedBatches, StepTimer
+from benchmark_physics import median_seconds
 from hydra import compose, initialize_config_module
+from result_files import current_commit
 from rich.console import Console
 from torch.profiler import ProfilerActivity, profile
 from torch.utils.data import DataLoader
 
 import imuedge.deconv.tls as tls_module
 from imuedge.cli.train_job import build_module
-from imuedge.deconv import fft_convolve, fft_deconv
+from imuedge.deconv import fft_convolve, fft_deconv, fstep_plan
 from imuedge.io import atomic_path, markdown_table
 
 RESULTS = Path(__file__).parent / "results"
@@ -88,29 +89,18 @@ def time_steps(route: str, steps: int) -> list[float]:
     return timer.times[2:]
 
 
-def _timed(fn, repeats: int = 5) -> float:
-    fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
-
-
 def stage_times(net: torch.nn.Module, batch: dict) -> list[dict]:
     """Forward + backward of each part of the step, on the network's own intermediate estimates."""
     blurred, kernel = batch["blurred"], batch["kernel"]
     with torch.no_grad():
         estimates = net(blurred, kernel)
     inputs = [e.detach().requires_grad_() for e in estimates[:-1]]
-    plan = tls_module.fstep_plan(blurred, kernel, None, net.boundary, net.padding, net.num_tapers)
 
     def backward(outputs):
         sum(o.sum() for o in outputs).backward()
 
     def f_steps():
-        local = tls_module.fstep_plan(blurred, kernel, None, net.boundary, net.padding, net.num_tapers)
+        local = fstep_plan(blurred, kernel, None, net.boundary, net.padding, net.num_tapers)
         outs = [fft_deconv(blurred, kernel, lam=net.initial_lambda(), plan=local)]
         outs += [
             fft_deconv(blurred, kernel, x, x, s.lam_weight(), plan=local)
@@ -129,8 +119,7 @@ def stage_times(net: torch.nn.Module, batch: dict) -> list[dict]:
 
     parts = {"f-steps (5 solves, one plan)": f_steps, "DnCNN z-steps (4)": denoisers,
              "DP-UNet u-steps (4)": correctors, "residual convolutions (4)": residuals}  # fmt: skip
-    rows = [{"part": name, "fwd_bwd_s": round(_timed(fn), 4)} for name, fn in parts.items()]
-    del plan
+    rows = [{"part": name, "fwd_bwd_s": round(median_seconds(fn, 5), 4)} for name, fn in parts.items()]
     total = sum(r["fwd_bwd_s"] for r in rows)
     for row in rows:
         row["share"] = f"{100 * row['fwd_bwd_s'] / total:.0f} %"
@@ -158,15 +147,6 @@ def operator_table(module: L.LightningModule, batch: dict, top: int = 12) -> lis
             for e in events[:top]]  # fmt: skip
 
 
-def _commit() -> str:
-    try:
-        return subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True
-        ).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--threads", type=int, default=1)
@@ -192,7 +172,7 @@ def main() -> None:
     operators = operator_table(module, batch)
     meta = {"threads": args.threads, "rounds": args.rounds, "steps": args.steps, "torch": torch.__version__,
             "cpu": platform.processor(), "cores": os.cpu_count(), "load_average_before": load_before,
-            "load_average_after": os.getloadavg(), "commit": _commit(), "date": time.strftime("%Y-%m-%d"),
+            "load_average_after": os.getloadavg(), "commit": current_commit(), "date": time.strftime("%Y-%m-%d"),
             "batch": f"{BATCH} × 1 × {SIZE}²", "kernel": KERNEL_SIZE}  # fmt: skip
     console = Console(width=150)
     tables = [(list(steps[0]), steps), (list(stages[0]), stages), (list(operators[0]), operators)]

@@ -1,4 +1,4 @@
-"""Which result files a summary may read: the committed ones.
+"""Which result files a summary may read (the committed ones), and the commit a result is recorded with.
 
 The summary scripts (``table1_summary.py``, ``table2_summary.py``, ``paper_suite.py``) rebuild
 committed pages byte for byte from committed rows; a row that a run has just written but nobody
@@ -24,3 +24,12 @@ def committed(paths: list[Path]) -> list[Path]:
         return list(paths)
     tracked = {(folder / name).resolve() for name in listing.split("\0") if name}
     return [path for path in paths if path.resolve() in tracked]
+
+
+def current_commit() -> str:
+    """The short hash of the checked-out commit, for a result's record; ``"unknown"`` outside git."""
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                              check=True).stdout.strip()  # fmt: skip
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"

@@ -20,6 +20,8 @@ import os
 import time
 from dataclasses import dataclass
 
+from imuedge._checks import check_int
+
 
 @dataclass(frozen=True)
 class CpuSample:
@@ -77,14 +79,20 @@ def check_threads(setting: object) -> int | None:
     return setting
 
 
+def _environment_threads() -> int | None:
+    # OMP_NUM_THREADS as a count, or None when it is unset (or not a count).
+    value = os.environ.get("OMP_NUM_THREADS", "")
+    return int(value) if value.isdigit() and int(value) >= 1 else None
+
+
 def resolve_threads(setting: object, probe_s: float = 0.25) -> int:
     """The thread count for ``setting`` (``"auto"`` or N; module docstring), measured now if ``auto``."""
     fixed = check_threads(setting)
     if fixed is not None:
         return fixed
-    environment = os.environ.get("OMP_NUM_THREADS", "")
-    if environment.isdigit() and int(environment) >= 1:
-        return int(environment)
+    environment = _environment_threads()
+    if environment is not None:
+        return environment
     before = cpu_sample()
     time.sleep(probe_s)
     return free_cores(neighbour_cores(before, cpu_sample()))
@@ -108,11 +116,8 @@ class ThreadFollower:
     """
 
     def __init__(self, setting: object = "auto", every: int = 25):
-        if isinstance(every, bool) or not isinstance(every, int) or every < 1:
-            raise ValueError(f"every must be a whole number >= 1, got {every!r}")
-        environment = os.environ.get("OMP_NUM_THREADS", "")
-        self.active = check_threads(setting) is None and not environment.isdigit()
-        self.every = every
+        self.every = check_int("every", every, 1)
+        self.active = check_threads(setting) is None and _environment_threads() is None
         self.threads: int | None = None
         self._calls = 0
         self._sample: CpuSample | None = None

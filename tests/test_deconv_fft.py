@@ -276,7 +276,6 @@ def test_fast_fft_pads_to_a_fast_size_and_changes_little():
     kernel[0, 0, 3, :4] = 0.25
     blurred = kernel_blur(sharp, kernel, border_type="replicate")
     plan = fstep_plan(blurred, kernel, padding=7, fast_fft=True)
-    assert plan.extra == (0, 0) or max(plan.extra) > 0
     assert plan.otf.shape[-2:] == (next_fast_len(75, real=True), next_fast_len(97, real=True) // 2 + 1)
     exact = fft_deconv(blurred, kernel, lam=0.01, padding=7)
     fast = fft_deconv(blurred, kernel, lam=0.01, padding=7, fast_fft=True)

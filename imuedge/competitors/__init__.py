@@ -22,16 +22,14 @@ __getattr__, __dir__, _lazy_names = lazy_exports(
 )
 
 __all__ = [
+    *_lazy_names,
     "FDN",
     "ContentLoss",
     "DeblurGANv2Generator",
-    "DeblurGANv2Module",
     "DoubleScaleDiscriminator",
-    "FDNModule",
     "IRCNNDeblur",
     "IRCNNDenoiser",
     "IRCNNDenoiserBank",
-    "IRCNNModule",
     "RelativisticLSLoss",
     "adjusted_observation",
     "dct_filter_basis",

@@ -84,9 +84,13 @@ def kernel_to_otf(kernel: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
     return torch.fft.rfft2(padded)
 
 
+def _apply_otf(image: torch.Tensor, otf: torch.Tensor) -> torch.Tensor:
+    # Circular filtering of the image by a transfer function of its own grid.
+    return torch.fft.irfft2(torch.fft.rfft2(image) * otf, s=image.shape[-2:])
+
+
 def _circular_convolve(image: torch.Tensor, kernel: torch.Tensor) -> torch.Tensor:
-    size = image.shape[-2:]
-    return torch.fft.irfft2(torch.fft.rfft2(image) * kernel_to_otf(kernel, size), s=size)
+    return _apply_otf(image, kernel_to_otf(kernel, image.shape[-2:]))
 
 
 def fft_convolve(image: torch.Tensor, kernel: torch.Tensor, border_type: str = "replicate") -> torch.Tensor:
@@ -169,9 +173,8 @@ def _taper_weights(kernel: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
 
 
 def _blend_borders(image: torch.Tensor, alpha: torch.Tensor, otf: torch.Tensor, num_tapers: int) -> torch.Tensor:
-    size = image.shape[-2:]
     for _ in range(num_tapers):
-        image = alpha * image + (1.0 - alpha) * torch.fft.irfft2(torch.fft.rfft2(image) * otf, s=size)
+        image = alpha * image + (1.0 - alpha) * _apply_otf(image, otf)
     return image
 
 

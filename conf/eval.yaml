@@ -12,7 +12,7 @@ defaults:
   - _self_
   - override hydra/job_logging: imuedge
 
-method: blurred               # sharp | blurred | wiener | hl | checkpoint (ours, ircnn, fdn, deblurgan_v2)
+method: blurred               # sharp | blurred | wiener | hl | tls (the shipped model) | checkpoint (ours, ircnn, fdn, deblurgan_v2)
 checkpoint: null              # any imuedge-train .ckpt (ours or a competitor), or small (the shipped model), for method=checkpoint
 checkpoint_overrides: {}      # stored hyperparameters to replace, e.g. {final_sigma: 10} (IRCNN)
 name: ${method}               # the row's name in the results table

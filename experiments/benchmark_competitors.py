@@ -72,7 +72,7 @@ class StepTimer(L.Callback):
 
 def build(config: str, preset: str):
     # FDN: no greedy phase, so every timed step is a joint step through all stages (the dearest).
-    extra = ["model.options.greedy_steps=0"] if config == "fdn" else []
+    extra = ["model.greedy_steps=0"] if config == "fdn" else []
     with initialize_config_module(config_module="imuedge.conf", version_base="1.3"):
         cfg = compose("train", overrides=[f"model={config}", f"model.preset={preset}", *extra])
     return build_module(cfg)

@@ -51,7 +51,7 @@ ROUTES = ("ours, reference route", "ours, optimised", "FDN small")
 # (a 256² grid on 128² crops). FDN without its greedy phase: every step is a joint one, its dearest.
 OVERRIDES = {
     "ours": ["model=small", "+model.overrides.learn_lambdas=true", "+model.overrides.padding=64"],
-    "fdn": ["model=fdn", "model.options.greedy_steps=0"],
+    "fdn": ["model=fdn", "model.greedy_steps=0"],
 }
 
 

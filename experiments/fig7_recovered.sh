@@ -21,7 +21,7 @@ for row in "${rows[@]}"; do
     hl|wiener) method=("method=$row") ;;
     # The shipped model pads each f-step by 64 px; a 257-px kernel needs 128 (no weight changes).
     small) method=(method=checkpoint checkpoint=small
-                   '+checkpoint_overrides={model_overrides: {learn_lambdas: true, padding: 128, lambdas: [2.0, 0.5]}}') ;;
+                   '+checkpoint_overrides={overrides: {learn_lambdas: true, padding: 128, lambdas: [2.0, 0.5]}}') ;;
     *) echo "fig7_recovered.sh: unknown row '$row'" >&2; exit 2 ;;
   esac
   imuedge-eval data=bsds500 split=test "data.error_level=$level" data.kernel_size=257 data.kernel_source=recovered \

@@ -25,7 +25,7 @@ for row in "${rows[@]}"; do
   # Ours pads each f-step by 64 px (>= k // 2 for the 129-px kernels it was trained with); a 257-px
   # kernel needs 128. The padding changes no weight; the other stored overrides stay as trained.
   case "$row" in
-    ours_*) method+=('+checkpoint_overrides={model_overrides: {learn_lambdas: true, padding: 128, lambdas: [2.0, 0.5]}}') ;;
+    ours_*) method+=('+checkpoint_overrides={overrides: {learn_lambdas: true, padding: 128, lambdas: [2.0, 0.5]}}') ;;
   esac
   imuedge-eval data=bsds500 split=test "data.error_level=$level" data.kernel_size=257 "${method[@]}" \
     "results_dir=$results" workers=1 ${EVAL_CACHE:+"data.cache_dir=$EVAL_CACHE"}

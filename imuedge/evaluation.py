@@ -31,9 +31,10 @@ import torch
 from kornia.filters import canny
 from rich.progress import track
 
+from imuedge._checks import check_choice
 from imuedge.data.synthetic import SyntheticBlurDataset
 from imuedge.io import atomic_path, markdown_table
-from imuedge.methods import EVAL_METHODS
+from imuedge.methods import EVAL_METHODS, make_restorer
 from imuedge.metrics import BenchmarkSummary, align_images, apply_alignment, crop_border, evaluate_image, summarize
 from imuedge.quality import psnr
 from imuedge.threads import ThreadFollower
@@ -50,32 +51,15 @@ def make_method(
 ) -> Callable:
     """A function ``(blurred (1,1,H,W), kernel (1,1,k,k), sharp) → estimate (1,1,H,W)``.
 
-    ``checkpoint_overrides`` replace hyperparameters stored in the checkpoint (see
-    :func:`imuedge.lit.load_module`), e.g. ``{"final_sigma": 10}`` for IRCNN.
+    ``sharp`` is the oracle row; every other method is the restorer of
+    :func:`imuedge.methods.make_restorer` (``checkpoint_overrides`` replace hyperparameters stored
+    in the checkpoint, e.g. ``{"final_sigma": 10}`` for IRCNN).
     """
-    options = dict(options or {})
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {list(METHODS)}, got {method!r}")
+    check_choice("method", method, METHODS)
     if method == "sharp":
         return lambda blurred, kernel, sharp: sharp
-    if method == "blurred":
-        return lambda blurred, kernel, sharp: blurred
-    if method == "wiener":
-        from imuedge.baselines import wiener_deconv
-
-        return lambda blurred, kernel, sharp: wiener_deconv(blurred, kernel, **options)
-    if method == "hl":
-        from imuedge.baselines import hyper_laplacian_deconv
-
-        return lambda blurred, kernel, sharp: hyper_laplacian_deconv(blurred, kernel, **options)
-    from imuedge.lit import load_module
-    from imuedge.paths import existing_checkpoint
-
-    path = existing_checkpoint(checkpoint)
-
-    # Any trained family: ours or a competitor; "small" is the shipped model.
-    module = load_module(path, map_location="cpu", **dict(checkpoint_overrides or {}))
-    return lambda blurred, kernel, sharp: module(blurred, kernel)[-1]
+    restore = make_restorer(method, options, checkpoint, checkpoint_overrides)
+    return lambda blurred, kernel, sharp: restore(blurred, kernel)
 
 
 def edge_map(image: torch.Tensor, edge_scale: float = UNIT_STEP_MAGNITUDE) -> np.ndarray:

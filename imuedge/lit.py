@@ -5,9 +5,11 @@ Every deblurring method that ``imuedge-train`` trains (this one and the competit
 validation/test metrics, example panels, ``predict_step`` and a checkpoint tag naming the method
 family, so :func:`load_module` reloads any of them from its checkpoint alone.
 
-It is built from primitive hyperparameters only (preset names, numbers, plain dicts), so a
-checkpoint reloads with Lightning's defaults (``torch.load(weights_only=True)``):
-``DeblurEdgeModule.load_from_checkpoint(path)``.
+Every one takes the same first arguments (``preset``, ``overrides``, ``lr``, ``weight_decay``,
+``edge_head``, ``panel_every``) and then its own, all primitive (preset names, numbers, plain
+dicts), so ``imuedge-train`` builds any of them with one ``hydra.utils.instantiate`` of its
+``conf/model/*.yaml`` (``_target_``; :func:`build_module`) and a checkpoint reloads with
+Lightning's defaults (``torch.load(weights_only=True)``): ``DeblurEdgeModule.load_from_checkpoint(path)``.
 
 Logged metrics: ``train/loss``; ``val/loss``, ``val/psnr`` (last stage, dB), ``val/edge_f`` (a
 quick pixel F-measure of the binary Canny edges of the last stage with a 2-pixel tolerance
@@ -48,7 +50,8 @@ def tolerant_f_measure(edges: torch.Tensor, truth: torch.Tensor, tolerance: int 
     return 2 * precision * recall / (precision + recall).clamp_min(1e-12)
 
 
-#: Method family → ``module:Class`` of its LightningModule (the ``family`` of ``conf/model``).
+#: Method family → ``module:Class`` of its LightningModule (the class's ``family``; the ``_target_``
+#: of ``conf/model/*.yaml``). Checkpoints name their family, so a class may move without breaking them.
 MODULE_FAMILIES: dict[str, str] = {
     "tls": "imuedge.lit:DeblurEdgeModule",
     "ircnn": "imuedge.competitors.training:IRCNNModule",
@@ -56,14 +59,64 @@ MODULE_FAMILIES: dict[str, str] = {
     "deblurgan_v2": "imuedge.competitors.training:DeblurGANv2Module",
 }
 _FAMILY_KEY = "imuedge_family"
+_CLASS_KEY = "imuedge_class"  # ``module:Class`` of a family outside MODULE_FAMILIES (a user's own method)
 
 
 def module_class(family: str) -> type[DeblurModule]:
     """The LightningModule class of a method family (a key of :data:`MODULE_FAMILIES`)."""
     if family not in MODULE_FAMILIES:
         raise ValueError(f"family must be one of {list(MODULE_FAMILIES)}, got {family!r}")
-    module_name, class_name = MODULE_FAMILIES[family].split(":")
+    return _import_class(MODULE_FAMILIES[family])
+
+
+def _import_class(path: str) -> type:
+    module_name, class_name = path.split(":")
     return getattr(importlib.import_module(module_name), class_name)
+
+
+def checkpoint_class(stored: dict[str, Any], source: str = "checkpoint") -> type[DeblurModule]:
+    """The LightningModule class that wrote ``stored`` (a dictionary from :func:`read_checkpoint`).
+
+    A family of :data:`MODULE_FAMILIES` gives its class there; any other method's checkpoint
+    names its class (``module:Class``), whose module must be importable (on ``sys.path``).
+    Checkpoints without a tag are ``DeblurEdgeModule``'s (written before the tag existed).
+    """
+    family = stored.get(_FAMILY_KEY, "tls")
+    if family in MODULE_FAMILIES:
+        return module_class(family)
+    path = stored.get(_CLASS_KEY)
+    if path is None:
+        raise ValueError(f"{source} has family {family!r}, not one of {list(MODULE_FAMILIES)}, and names no class")
+    try:
+        cls = _import_class(path)
+    except (ImportError, AttributeError, ValueError) as error:
+        raise ValueError(f"{source} was written by {path!r}, which does not import here ({error})") from None
+    if not (isinstance(cls, type) and issubclass(cls, DeblurModule)):
+        raise ValueError(f"{source} names {path!r}, which is not an imuedge.lit.DeblurModule")
+    return cls
+
+
+def build_module(cfg: Any) -> DeblurModule:
+    """The LightningModule a composed ``imuedge-train`` config describes: ``instantiate(cfg.model)``.
+
+    ``cfg.model`` (a ``conf/model/*.yaml``) names the class in ``_target_`` and holds its
+    arguments; ours takes the ``loss`` group's settings by interpolation. A new method is one
+    class deriving from :class:`DeblurModule` and one such YAML.
+    """
+    from hydra.errors import InstantiationException
+    from hydra.utils import instantiate
+
+    node = cfg.model
+    if node.get("_target_") is None:
+        raise ValueError("model has no _target_: a conf/model/*.yaml names its LightningModule class in _target_")
+    try:
+        module = instantiate(node, _convert_="all")
+    except InstantiationException as error:
+        # Hydra wraps the class's own one-line error (a bad argument) in three lines: raise the error itself.
+        raise (error.__cause__ or error) from None
+    if not isinstance(module, DeblurModule):
+        raise ValueError(f"model._target_={node._target_!r} is not an imuedge.lit.DeblurModule")
+    return module
 
 
 def read_checkpoint(checkpoint: str | Path) -> dict[str, Any]:
@@ -91,13 +144,15 @@ def load_module(checkpoint: str | Path, map_location: str | torch.device = "cpu"
     """Reload any ``imuedge-train`` checkpoint as its own LightningModule class, in eval mode.
 
     The class comes from the family tag :class:`DeblurModule` writes into every checkpoint
-    (checkpoints without one are ``DeblurEdgeModule``'s). ``hparams`` replace stored
-    hyperparameters that do not change the weights' shapes, e.g. IRCNN's ``final_sigma``.
+    (checkpoints without one are ``DeblurEdgeModule``'s; :func:`checkpoint_class`). ``hparams``
+    replace stored hyperparameters that do not change the weights' shapes, e.g. IRCNN's
+    ``final_sigma``; hyperparameters under names a class used before are renamed
+    (:attr:`DeblurModule.renamed_hparams`).
     """
     path = Path(checkpoint)
     stored = read_checkpoint(path)  # names a missing or unreadable file
-    family = stored.get(_FAMILY_KEY, "tls")
-    return module_class(family).load_from_checkpoint(path, map_location=map_location, **hparams).eval()
+    cls = checkpoint_class(stored, f"checkpoint {str(path)!r}")
+    return cls.load_from_checkpoint(path, map_location=map_location, **hparams).eval()
 
 
 def column_labels(labels: list[str], tile_width: int, height: int = 16) -> np.ndarray:
@@ -122,7 +177,33 @@ class DeblurModule(L.LightningModule):
     """
 
     family: ClassVar[str] = ""
+    #: Old hyperparameter name → today's, for checkpoints written before a rename.
+    renamed_hparams: ClassVar[dict[str, str]] = {}
     edge_head: CannyEdgeHead
+
+    @classmethod
+    def upgrade_hparams(cls, hparams: dict[str, Any]) -> dict[str, Any]:
+        """``hparams`` with the names of :attr:`renamed_hparams` replaced by today's."""
+        upgraded = dict(hparams)
+        for old, new in cls.renamed_hparams.items():
+            if old in upgraded:
+                value = upgraded.pop(old)
+                upgraded.setdefault(new, value)
+        return upgraded
+
+    @classmethod
+    def load_from_checkpoint(cls, checkpoint_path: str | Path, *args: Any, **kwargs: Any) -> DeblurModule:
+        """Lightning's ``load_from_checkpoint``, which also reads checkpoints from before a renamed hyperparameter.
+
+        Lightning drops stored hyperparameters that ``__init__`` does not take, so a renamed one
+        would silently fall back to its default; here it is passed under today's name.
+        """
+        kwargs = cls.upgrade_hparams(kwargs)
+        if cls.renamed_hparams:
+            stored = read_checkpoint(checkpoint_path).get(cls.CHECKPOINT_HYPER_PARAMS_KEY, {})
+            renamed = cls.upgrade_hparams({k: v for k, v in stored.items() if k in cls.renamed_hparams})
+            kwargs = {**renamed, **kwargs}
+        return super().load_from_checkpoint(checkpoint_path, *args, **kwargs)
 
     def evaluation_loss(self, estimates: list[torch.Tensor], batch: dict) -> torch.Tensor:
         raise NotImplementedError
@@ -165,6 +246,8 @@ class DeblurModule(L.LightningModule):
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         checkpoint[_FAMILY_KEY] = self.family
+        cls = type(self)
+        checkpoint[_CLASS_KEY] = f"{cls.__module__}:{cls.__qualname__}"
 
     @torch.no_grad()
     def _write_panel(self, batch: dict, estimates: list[torch.Tensor]) -> None:
@@ -192,8 +275,8 @@ class DeblurEdgeModule(DeblurModule):
     """The paper's method as a LightningModule.
 
     Args:
-        model: ``TLSDeblur`` preset name (``"small"`` or ``"paper"``).
-        model_overrides: ``TLSDeblur`` arguments that replace the preset's (e.g. ``num_iters``).
+        preset: ``TLSDeblur`` preset name (``"small"`` or ``"paper"``).
+        overrides: ``TLSDeblur`` arguments that replace the preset's (e.g. ``num_iters``).
         loss: ``"none"`` (eq. 12), ``"output"`` or ``"all"`` (eq. 14).
         mu: weight of intermediate stages. balance: HED class balancing of the edge BCE.
         image_weight: weight of eq. (12) added to an edge loss (0 in the paper).
@@ -201,7 +284,7 @@ class DeblurEdgeModule(DeblurModule):
             0, the paper's plain cross-entropy).
         edge_head: ``CannyEdgeHead`` arguments (thresholds in Kornia 0.9 units).
         lr: Adam learning rate (paper 1e-4). weight_decay: Adam weight decay.
-        lambda_lr: learning rate of learned f-step weights (``model_overrides.learn_lambdas``,
+        lambda_lr: learning rate of learned f-step weights (``overrides.learn_lambdas``,
             log-parametrised); ``None`` = ``lr``. Each Adam step moves ``log λ`` by about this much.
         panel_every: write an example panel every this many validation epochs (0: never).
 
@@ -210,27 +293,29 @@ class DeblurEdgeModule(DeblurModule):
     """
 
     family = "tls"
+    # Checkpoints written before every method took preset/overrides (the shipped small.ckpt among them).
+    renamed_hparams = {"model": "preset", "model_overrides": "overrides"}
 
     def __init__(
         self,
-        model: str = "small",
-        model_overrides: dict[str, Any] | None = None,
+        preset: str = "small",
+        overrides: dict[str, Any] | None = None,
+        lr: float = 1e-4,
+        weight_decay: float = 0.0,
+        edge_head: dict[str, Any] | None = None,
+        panel_every: int = 1,
         loss: str = "all",
         mu: float = 0.8,
         balance: bool = False,
         image_weight: float = 0.0,
-        edge_head: dict[str, Any] | None = None,
         tolerance: int = 0,
-        lr: float = 1e-4,
-        weight_decay: float = 0.0,
-        panel_every: int = 1,
         lambda_lr: float | None = None,
     ):
         super().__init__()
         if loss not in LOSS_MODES:
             raise ValueError(f"loss must be one of {list(LOSS_MODES)}, got {loss!r}")
         self.save_hyperparameters()
-        self.net = TLSDeblur.from_preset(model, **(model_overrides or {}))
+        self.net = TLSDeblur.from_preset(preset, **(overrides or {}))
         self.edge_head = CannyEdgeHead(**(edge_head or {}))
         self.criterion = DeblurLoss(
             loss, head=self.edge_head, mu=mu, balance=balance, image_weight=image_weight, tolerance=tolerance

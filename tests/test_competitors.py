@@ -41,7 +41,7 @@ TINY = [
 ]
 CHEAP = {
     "ircnn": ["+model.overrides.num_iters=4"],
-    "fdn": ["+model.overrides.num_stages=2", "model.options.greedy_steps=1"],
+    "fdn": ["+model.overrides.num_stages=2", "model.greedy_steps=1"],
     "deblurgan_v2": [],
 }
 
@@ -92,7 +92,8 @@ def test_fast_dev_run_through_imuedge_train(tmp_path, family):
     result = train(cfg)
     assert torch.isfinite(torch.tensor(result["test"]["test/loss"]))
     assert 0 < result["test"]["test/psnr"] < 100
-    assert json.loads((tmp_path / "metrics.json").read_text())["config"]["model"]["family"] == family
+    target = json.loads((tmp_path / "metrics.json").read_text())["config"]["model"]["_target_"]
+    assert target == MODULE_FAMILIES[family].replace(":", ".")
 
 
 @pytest.mark.parametrize("family", COMPETITORS)

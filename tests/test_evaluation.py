@@ -38,7 +38,8 @@ def test_sharp_beats_blurred_and_is_not_shifted():
 
 
 def test_bad_method_and_checkpoint_are_named(tmp_path):
-    with pytest.raises(ValueError, match=r"method must be one of \['sharp', 'blurred', 'wiener', 'hl', 'checkpoint'\]"):
+    names = r"\['sharp', 'blurred', 'wiener', 'hl', 'tls', 'checkpoint'\]"
+    with pytest.raises(ValueError, match=rf"method must be one of {names}"):
         make_method("unet")
     with pytest.raises(FileNotFoundError, match="checkpoint must name an existing"):
         make_method("checkpoint", checkpoint=str(tmp_path / "none.ckpt"))

@@ -180,6 +180,32 @@ def test_restorer_names_and_missing_checkpoint():
     assert make_restorer("tls", max_kernel=5)(blurred, kernel).shape == blurred.shape
 
 
+def test_one_registry_serves_eval_and_real_photos_with_their_own_settings():
+    # imuedge-eval's rows: the stored model as it is; imuedge-deblur's: f-step padding for the
+    # largest kernel and fast FFT sizes. Both through make_restorer, checked against load_module.
+    from imuedge.evaluation import make_method
+    from imuedge.lit import load_module
+    from imuedge.zoo import checkpoint_path
+
+    gen = torch.Generator().manual_seed(3)
+    blurred, kernel = torch.rand(1, 1, 45, 38, generator=gen), torch.rand(1, 1, 9, 9, generator=gen)
+    kernel = kernel / kernel.sum()
+    stored = load_module(checkpoint_path("small"))
+    with torch.no_grad():
+        plain = stored(blurred, kernel)[-1]
+        wide = load_module(checkpoint_path("small"), overrides={**stored.hparams.overrides, "padding": 129,
+                                                                "fast_fft": True})(blurred, kernel)[-1]  # fmt: skip
+    torch.testing.assert_close(make_method("tls")(blurred, kernel, None), plain, rtol=0, atol=0)
+    torch.testing.assert_close(make_restorer("checkpoint", checkpoint="small")(blurred, kernel), plain, rtol=0, atol=0)
+    real = make_restorer("tls", max_kernel=257, fast_fft=True)(blurred, kernel)
+    torch.testing.assert_close(real, wide, rtol=0, atol=0)
+    assert not torch.equal(real, plain)  # other FFT sizes: equal to rounding (a 9 × 9 kernel needs no more padding)
+    # An old checkpoint's hyperparameter names as overrides (the scripts of earlier rows pass them).
+    renamed = make_restorer("checkpoint", checkpoint="small", checkpoint_overrides={"model_overrides": {
+        **stored.hparams.overrides, "padding": 129, "fast_fft": True}})(blurred, kernel)  # fmt: skip
+    torch.testing.assert_close(renamed, wide, rtol=0, atol=0)
+
+
 FOCAL, WIDTH, HEIGHT, EXPOSURE, READOUT, OFFSET = 150.0, 160, 120, 0.03, 0.02, 0.004
 
 

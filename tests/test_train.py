@@ -149,7 +149,7 @@ def test_checkpoint_reloads_with_defaults_and_same_outputs(tmp_path):
         for a, b in zip(reloaded(blurred, kernel), module(blurred, kernel), strict=True):
             torch.testing.assert_close(a, b, rtol=0, atol=0)
     # The main job's model=ours_cpu, with TINY's stage count added.
-    assert reloaded.hparams.loss == "all" and reloaded.hparams.model_overrides == {
+    assert reloaded.hparams.loss == "all" and reloaded.hparams.overrides == {
         "learn_lambdas": True, "padding": 64, "lambdas": [2.0, 0.5], "num_iters": 2}  # fmt: skip
 
 

@@ -133,7 +133,8 @@ def check_overrides(
     one usage-error line (Hydra itself prints several lines and exits with status 1); ``check``
     then vets the composed settings, so a bad value is reported before Hydra creates the run
     folder. Command lines with flags (``--help``, ``--cfg``, ``-m``) are left to Hydra, and
-    ``hydra.*`` overrides are not composed. Returns whether the settings were checked here.
+    ``hydra.*`` overrides are not composed, except ``hydra.searchpath`` (a user's own config
+    folder, e.g. with a new ``model/*.yaml``). Returns whether the settings were checked here.
     """
     if any(arg.startswith("-") for arg in argv):
         return False
@@ -143,11 +144,12 @@ def check_overrides(
     from omegaconf.errors import OmegaConfBaseException
 
     overrides = [arg for arg in argv if not arg.lstrip("+~").startswith("hydra")]
+    search_paths = [arg for arg in argv if arg.lstrip("+~").startswith("hydra.searchpath")]
     if not overrides or GlobalHydra.instance().is_initialized():
         return False  # nothing to compose, or inside another Hydra application (tests)
     try:
         with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
-            cfg = compose(config_name, overrides=overrides)
+            cfg = compose(config_name, overrides=[*search_paths, *overrides])
     except (HydraException, OmegaConfBaseException) as error:
         if debug_requested():
             raise

@@ -22,40 +22,10 @@ from omegaconf import DictConfig, OmegaConf
 
 from imuedge.cli.console import print_training_summary
 from imuedge.io import atomic_path
-from imuedge.lit import DeblurEdgeModule, DeblurModule, module_class, read_checkpoint
+from imuedge.lit import build_module, read_checkpoint
 from imuedge.threads import apply_threads
 
 log = logging.getLogger(__name__)
-
-
-def build_module(cfg: DictConfig) -> DeblurModule:
-    """The LightningModule of ``cfg.model.family`` (``tls``: ours, with the ``loss`` group; or a
-    competitor of :mod:`imuedge.competitors`, which trains with its own loss), from primitive arguments."""
-    plain = lambda node: OmegaConf.to_container(node, resolve=True)  # noqa: E731
-    family = cfg.model.get("family", "tls")
-    if family == "tls":
-        return DeblurEdgeModule(
-            model=cfg.model.preset,
-            model_overrides=plain(cfg.model.overrides),
-            loss=cfg.loss.mode,
-            mu=cfg.loss.mu,
-            balance=cfg.loss.balance,
-            image_weight=cfg.loss.image_weight,
-            edge_head=plain(cfg.loss.edge_head),
-            tolerance=cfg.loss.get("tolerance", 0),
-            lr=cfg.model.lr,
-            weight_decay=cfg.model.weight_decay,
-            lambda_lr=cfg.model.get("lambda_lr"),
-        )
-    log.info("model.family=%s trains with its own loss; the loss group only sets the edge head of the metrics", family)
-    return module_class(family)(
-        preset=cfg.model.preset,
-        overrides=plain(cfg.model.overrides),
-        lr=cfg.model.lr,
-        weight_decay=cfg.model.weight_decay,
-        edge_head=plain(cfg.loss.edge_head),
-        **(plain(cfg.model.options) if cfg.model.get("options") else {}),
-    )
 
 
 def _in_multirun() -> bool:

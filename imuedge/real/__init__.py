@@ -34,7 +34,8 @@ from imuedge._lazy import lazy_exports
 _EXPORTS = {
     "imuedge.real.settings": ["DEBLUR_SETTINGS", "check_deblur_settings"],
     "imuedge.real.calibration": ["Calibration", "read_frame", "luminance"],
-    "imuedge.real.deblur": ["REAL_METHODS", "make_restorer", "deblur_frame", "frame_kernels", "fitting_kernel_size"],
+    "imuedge.methods": ["REAL_METHODS", "make_restorer"],  # the one registry of methods, shared with imuedge-eval
+    "imuedge.real.deblur": ["deblur_frame", "frame_kernels", "fitting_kernel_size"],
     "imuedge.real.consistency": ["frame_homography", "register_frames", "compare_with_blurred", "burst_consistency",
                                  "ScaleEstimate", "estimate_gyro_scale", "reference_times"],
     "imuedge.real.time_offset": ["estimate_time_offset", "estimate_kernel_scale", "OffsetEstimate",

@@ -35,6 +35,7 @@ from imuedge.imu.io import (
     scale_rates,
 )
 from imuedge.io import atomic_path
+from imuedge.methods import make_restorer
 from imuedge.real.calibration import Calibration, luminance, read_frame
 from imuedge.real.consistency import (
     burst_consistency,
@@ -44,7 +45,7 @@ from imuedge.real.consistency import (
     reference_times,
     register_frames,
 )
-from imuedge.real.deblur import deblur_frame, fitting_kernel_size, frame_kernels, make_restorer
+from imuedge.real.deblur import deblur_frame, fitting_kernel_size, frame_kernels
 from imuedge.real.rolling import tile_centres
 from imuedge.real.settings import DEBLUR_SETTINGS, check_deblur_settings
 from imuedge.real.time_offset import KERNEL_SCALES, estimate_kernel_scale, estimate_time_offset
@@ -198,10 +199,11 @@ def deblur_capture(cfg: DictConfig | Mapping) -> dict:
     check_int("offset_tile_size", settings["offset_tile_size"], kernel_size)
     restore = make_restorer(
         cfg.method, OmegaConf.to_container(cfg.options, resolve=True).get(cfg.method, {}), cfg.checkpoint,
-        max_kernel=kernel_size,
+        max_kernel=kernel_size, fast_fft=True,
     )  # fmt: skip
     # The colour-difference channels: a Wiener filter for every deblurring method (blurred: none).
-    chroma = restore if cfg.method == "blurred" else make_restorer("wiener", {"nsr": float(cfg.chroma_nsr)})
+    chroma = restore if cfg.method == "blurred" else make_restorer("wiener", {"nsr": float(cfg.chroma_nsr)},
+                                                                   fast_fft=True)  # fmt: skip
 
     # gyro_scale=auto: two factors on the rates, kept apart. The one that registers consecutive
     # frames best (their motion) is reported and registers pairs that ECC cannot; the one whose

@@ -3,66 +3,14 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 
 import torch
 from kornia.color import rgb_to_ycbcr, ycbcr_to_rgb
 
 from imuedge.imu.io import IMULog
 from imuedge.kernels import KernelSupportError
-from imuedge.methods import REAL_METHODS
 from imuedge.real.rolling import blend_tiles, tile_kernels
-
-
-def make_restorer(
-    method: str,
-    options: Mapping | None = None,
-    checkpoint: str | None = None,
-    max_kernel: int = 65,
-    fast_fft: bool = True,
-) -> Callable[[torch.Tensor, torch.Tensor], torch.Tensor]:
-    """``restore(blurred (B, 1, h, w), kernel (B, 1, k, k)) → (B, 1, h, w)`` for a method of :data:`REAL_METHODS`.
-
-    ``tls`` is the package's pretrained small model (:func:`imuedge.pretrained`); ``checkpoint``
-    any ``imuedge-train`` checkpoint. Both get f-step padding of at least ``max_kernel // 2 + 1``
-    so that the largest kernel does not wrap around. ``fast_fft`` pads the Fourier solves of TLS
-    and Wiener further to a fast FFT size (tile crops have sizes such as 398 = 2 × 199, whose
-    FFT is 2–3 × slower; :func:`imuedge.deconv.fft_deconv`).
-    """
-    options = dict(options or {})
-    if method not in REAL_METHODS:
-        raise ValueError(f"method must be one of {list(REAL_METHODS)}, got {method!r}")
-    if method == "blurred":
-        return lambda blurred, kernel: blurred
-    if method == "wiener":
-        from imuedge.baselines import wiener_deconv
-
-        options.setdefault("fast_fft", fast_fft)
-        return lambda blurred, kernel: wiener_deconv(blurred, kernel, **options)
-    if method == "hl":
-        from imuedge.baselines import hyper_laplacian_deconv
-
-        return lambda blurred, kernel: hyper_laplacian_deconv(blurred, kernel, **options)
-    from imuedge.lit import load_module, read_checkpoint
-    from imuedge.paths import existing_checkpoint
-    from imuedge.zoo import checkpoint_path
-
-    path = checkpoint_path("small") if method == "tls" else existing_checkpoint(checkpoint)
-    stored = read_checkpoint(path)["hyper_parameters"]
-    overrides = {}
-    if "model_overrides" in stored:
-        model_overrides = {**stored["model_overrides"], "fast_fft": fast_fft}
-        padding = model_overrides.get("padding")
-        if padding is not None and padding < max_kernel // 2 + 1:
-            model_overrides["padding"] = max_kernel // 2 + 1
-        overrides["model_overrides"] = model_overrides
-    module = load_module(path, map_location="cpu", **overrides)
-
-    def restore(blurred: torch.Tensor, kernel: torch.Tensor) -> torch.Tensor:
-        with torch.no_grad():
-            return module(blurred.float(), kernel.float())[-1].to(blurred.dtype)
-
-    return restore
 
 
 def deblur_frame(
@@ -81,7 +29,7 @@ def deblur_frame(
     Args:
         image: ``(1, 3, H, W)`` in [0, 1].
         kernels: ``(rows, cols, 1, k, k)``.
-        restore, chroma_restore: ``(B, 1, h, w), (B, 1, k, k) → (B, 1, h, w)`` (:func:`make_restorer`);
+        restore, chroma_restore: ``(B, 1, h, w), (B, 1, k, k) → (B, 1, h, w)`` (:func:`imuedge.methods.make_restorer`);
             the tiles of one crop size come as one batch.
         margin: context pixels around each tile; ``None`` = ``k // 2 + 16``.
     """

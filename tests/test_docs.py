@@ -17,6 +17,7 @@ MODULES = [
     "imuedge.io",
     "imuedge.quality",
     "imuedge.threads",
+    "imuedge.methods",
     "imuedge.competitors.training",
 ]
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]

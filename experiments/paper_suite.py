@@ -176,7 +176,8 @@ def _table2_part(table2: dict[str, dict], provenance: dict) -> list[str]:
         "with 10-minute runs (`experiments/results/lr_grid/bsds500_val/`), then `imuedge-eval` on the 200",
         "BSDS500 test images. Commands: `python experiments/table2_from_grid.py` prints each row's;",
         "rebuild the table with `python experiments/table2_summary.py`. Scoring minutes per row: "
-        + ", ".join(seconds) + ".",
+        + ", ".join(seconds)
+        + ".",
         "",
         *_provenance_line(provenance, "table2"),
         *body,
@@ -241,8 +242,10 @@ def _fig4_part(stages: dict[int, dict], training: dict, provenance: dict, spread
                         + (f"; from N = {min(values)} to N = 4: {ods[4] - ods[min(values)]:+.4f}." if min(values) < 4
                            else "."))  # fmt: skip
     if spread is not None:
-        spread_text = (f"Yardstick: the seed standard deviation of ODS in Table 1 is up to {spread:.4f} "
-                       "(30-minute runs), so differences below about twice that are not resolved.")
+        spread_text = (
+            f"Yardstick: the seed standard deviation of ODS in Table 1 is up to {spread:.4f} "
+            "(30-minute runs), so differences below about twice that are not resolved."
+        )
         findings.append(spread_text)
     return [*paper, "",
             "Here: ODS on the 200 BSDS500 test images, every N trained with `experiments/fig4_stages.sh N` "
@@ -406,8 +409,11 @@ def _verdict(table2: dict[str, dict]) -> list[str]:
         f"(`loss=all` {table2['ours_all']['row']['ODS']:.4f} vs `loss=none` "
         f"{table2['ours_none_lr3e-4']['row']['ODS']:.4f}; Table 1 below gives the seed spread and the paired "
         "test); no row closes half the gap; "
-        + (", ".join(LABELS.get(n, n) for n in below) + " score below the blurred input" if below
-           else "every learned row beats the blurred input")
+        + (
+            ", ".join(LABELS.get(n, n) for n in below) + " score below the blurred input"
+            if below
+            else "every learned row beats the blurred input"
+        )
         + " (the paper has every method above it).",
         "* **Why, as far as measured** ([Results](results.md) §2, validation split): the kernel error and the "
         "short training both limit it. A plain deconvolution with the *true* kernel closes 74 % of the gap, "
@@ -434,11 +440,13 @@ def _suite_verdict(stages: dict[int, dict], levels: dict[int, dict[str, dict]]) 
         ours = [name for name in ("ours_none_lr3e-4", "ours_all") if name in drops]
         others = [drops[name] for name in drops if name not in ours and name != "blurred"]
         held = bool(ours) and bool(others) and min(drops[name] for name in ours) > max(others)
-        lines.append(f"* **Fig. 7, {'held' if held else 'not held'}:** at ×{top} "
-                     + (", ".join(above) + " still beat" if above else "no method beats")
-                     + f" the blurred input ({rows['blurred']['row']['ODS']:.4f}); ours drops "
-                     + " and ".join(f"{drops[name]:+.4f}" for name in ours)
-                     + f" from ×1 against the blurred input's {drops['blurred']:+.4f} (the paper: ours drops least).")
+        lines.append(
+            f"* **Fig. 7, {'held' if held else 'not held'}:** at ×{top} "
+            + (", ".join(above) + " still beat" if above else "no method beats")
+            + f" the blurred input ({rows['blurred']['row']['ODS']:.4f}); ours drops "
+            + " and ".join(f"{drops[name]:+.4f}" for name in ours)
+            + f" from ×1 against the blurred input's {drops['blurred']:+.4f} (the paper: ours drops least)."
+        )
     return lines
 
 

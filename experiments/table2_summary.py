@@ -35,7 +35,7 @@ ROWS = [
     ("ircnn", "IRCNN, lr 3e-4", (0.564, 0.590)),
     ("ours_none_lr3e-4", "ours, `loss=none` (eq. 12), lr 3e-4", None),
     ("ours_all", "ours, `loss=all` (edge loss + 1000 × eq. 12), lr 3e-4", (0.569, 0.596)),
-    ("ours_none", "ours, `loss=none`, lr 1e-3 (the shipped `pretrained(\"small\")`)", None),
+    ("ours_none", 'ours, `loss=none`, lr 1e-3 (the shipped `pretrained("small")`)', None),
 ]
 PAIR = ("ours_all", "ours_none_lr3e-4")
 

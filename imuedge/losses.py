@@ -344,8 +344,8 @@ class DeblurLoss(nn.Module):
         self.mode = mode
         self.image_weight = float(image_weight)
         self.image_loss = ImageLoss(mu, include_initial, reduction)
-        self.edge_loss = None if mode == "none" else EdgeLoss(
-            mode, head, mu, balance, include_initial, reduction, tolerance
+        self.edge_loss = (
+            None if mode == "none" else EdgeLoss(mode, head, mu, balance, include_initial, reduction, tolerance)
         )
 
     def forward(

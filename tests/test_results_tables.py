@@ -96,9 +96,11 @@ def test_table1_order_verdict_on_made_up_rows(tmp_path):
             _write_row(table1, f"t1_{loss}_s{seed}", 0.50 + 0.05 * offset + jitter,
                        [v + 0.05 * offset + 0.001 * i for i, v in enumerate(base)])  # fmt: skip
     text = _script("table1_summary").render(table1, tmp_path / "no_table2", tmp_path / "no_training.json")
-    assert "order none < output < all holds beyond the seed spread: the ODS means order as none < output < all, " \
-        "0.1000 apart at most against a seed standard deviation of up to 0.0010; the smallest paired p is 0.0312." \
+    assert (
+        "order none < output < all holds beyond the seed spread: the ODS means order as none < output < all, "
+        "0.1000 apart at most against a seed standard deviation of up to 0.0010; the smallest paired p is 0.0312."
         in text
+    )
     _write_row(table1, "t1_output_s2", 0.40, base)  # one bad seed: output's mean falls below none's
     text = _script("table1_summary").render(table1, tmp_path / "no_table2", tmp_path / "no_training.json")
     assert "order none < output < all does not hold: the ODS means order as output < none < all" in text
@@ -133,8 +135,10 @@ def test_fig7_findings_on_made_up_rows():
     text = "\n".join(suite._fig7_part({1: level1, 2: level2, 3: level3}, {}))
     assert "| FDN | 0.5200 | 0.4500 | 0.4000 | -0.0700 | -0.1200 |" in text
     assert "| ours, loss=all | 0.5300 | 0.5000 |  | -0.0300 |  |" in text
-    assert "×2: highest ODS ours, loss=all (0.5000, blurred 0.4600); smallest drop among the deblurring " \
+    assert (
+        "×2: highest ODS ours, loss=all (0.5000, blurred 0.4600); smallest drop among the deblurring "
         "methods ours, loss=all (-0.0300)." in text
+    )
     assert "×3: 1 of 3 methods not scored yet." in text
 
 
@@ -145,8 +149,10 @@ def test_suite_verdict_on_made_up_rows():
     level3 = {"blurred": _row("blurred", 0.46), "fdn": _row("fdn", 0.40), "ours_all": _row("ours_all", 0.50)}
     fig4, fig7 = suite._suite_verdict(stages, {1: level1, 3: level3})
     assert fig4.startswith("* **Fig. 4:** under one 10-minute budget the best N is 4 (ODS 0.5200; N = 2: 0.5000)")
-    assert fig7 == ("* **Fig. 7, held:** at ×3 ours, loss=all still beat the blurred input (0.4600); ours drops "
-                    "-0.0300 from ×1 against the blurred input's -0.0200 (the paper: ours drops least).")
+    assert fig7 == (
+        "* **Fig. 7, held:** at ×3 ours, loss=all still beat the blurred input (0.4600); ours drops "
+        "-0.0300 from ×1 against the blurred input's -0.0200 (the paper: ours drops least)."
+    )
     level3["ours_all"] = _row("ours_all", 0.45)  # ours now drops -0.08, still less than FDN's -0.12
     assert suite._suite_verdict({}, {1: level1, 3: level3})[0].startswith("* **Fig. 7, held:** at ×3 no method")
     level3["fdn"] = _row("fdn", 0.50)  # FDN drops -0.02, less than ours' -0.08

@@ -35,8 +35,16 @@ OPTIONS = {
     "loss": ["none", "output", "all", "tolerant"],
     "trainer": ["cpu", "gpu", "ddp", "ddp_sim"],
     "logger": ["csv", "tensorboard"],
-    "experiment": ["demo", "paper", "ablation", "table2_cpu", "competitors", "bsds_cpu", "paper_table1",
-                   "paper_stages"],
+    "experiment": [
+        "demo",
+        "paper",
+        "ablation",
+        "table2_cpu",
+        "competitors",
+        "bsds_cpu",
+        "paper_table1",
+        "paper_stages",
+    ],
 }
 
 

@@ -17,13 +17,15 @@ SUFFIXES = (".png", ".svg")
 
 
 def _tracked_figures() -> list[str]:
-    listing = subprocess.run(["git", "ls-files", "experiments/results"], cwd=ROOT, capture_output=True,
-                             text=True, check=True).stdout.split()
+    listing = subprocess.run(
+        ["git", "ls-files", "experiments/results"], cwd=ROOT, capture_output=True, text=True, check=True
+    ).stdout.split()
     return [path for path in listing if path.endswith(SUFFIXES)]
 
 
 def on_files(files, config):
     for path in _tracked_figures():
-        files.append(File(path, src_dir=str(ROOT), dest_dir=config["site_dir"],
-                          use_directory_urls=config["use_directory_urls"]))
+        files.append(
+            File(path, src_dir=str(ROOT), dest_dir=config["site_dir"], use_directory_urls=config["use_directory_urls"])
+        )
     return files

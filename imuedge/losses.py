@@ -28,18 +28,12 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from imuedge._checks import check_choice, check_int, check_same_device_dtype, check_shape, check_tensor
+from imuedge._checks import check_choice, check_int, check_number, check_same_device_dtype, check_shape, check_tensor
 from imuedge.edges import CannyEdgeHead
 
 LOSS_MODES = ("none", "output", "all")
 EDGE_MODES = ("output", "all")
 REDUCTIONS = ("mean", "sum")
-
-
-def _check_mu(mu: float) -> float:
-    if isinstance(mu, bool) or not isinstance(mu, int | float) or not 0 <= mu:
-        raise ValueError(f"mu must be a number >= 0, got {mu!r}")
-    return float(mu)
 
 
 def stage_weights(num_estimates: int, mu: float = 0.8, mode: str = "all", include_initial: bool = False) -> list[float]:
@@ -60,7 +54,7 @@ def stage_weights(num_estimates: int, mu: float = 0.8, mode: str = "all", includ
     if num_estimates < 1:
         raise ValueError(f"estimates must hold at least one image, got {num_estimates}")
     check_choice("mode", mode, EDGE_MODES)
-    mu = _check_mu(mu)
+    mu = check_number("mu", mu, inclusive=True)
     if mode == "output":
         return [0.0] * (num_estimates - 1) + [1.0]
     weights = [mu] * (num_estimates - 1) + [1.0]
@@ -218,7 +212,7 @@ class ImageLoss(nn.Module):
     def __init__(self, mu: float = 0.8, include_initial: bool = False, reduction: str = "mean"):
         super().__init__()
         check_choice("reduction", reduction, REDUCTIONS)
-        self.mu = _check_mu(mu)
+        self.mu = check_number("mu", mu, inclusive=True)
         self.include_initial = bool(include_initial)
         self.reduction = reduction
 
@@ -271,7 +265,7 @@ class EdgeLoss(nn.Module):
         self.tolerance = check_int("tolerance", tolerance, 0)
         self.mode = mode
         self.head = CannyEdgeHead() if head is None else head
-        self.mu = _check_mu(mu)
+        self.mu = check_number("mu", mu, inclusive=True)
         self.balance = bool(balance)
         self.include_initial = bool(include_initial)
         self.reduction = reduction

@@ -103,7 +103,7 @@ def test_bad_arguments_are_named():
 
 
 def test_fft_shift_search_equals_the_direct_ncc_at_every_shift():
-    from imuedge.metrics.align import _ncc, _ncc_all_shifts
+    from imuedge.metrics.align import _ncc_all_shifts, ncc
 
     rng = np.random.default_rng(3)
     image, target = rng.random((60, 80)), rng.random((60 - 14, 80 - 14))
@@ -111,4 +111,4 @@ def test_fft_shift_search_equals_the_direct_ncc_at_every_shift():
     for dy in range(-5, 6):
         for dx in range(-5, 6):
             window = image[7 - dy : 60 - 7 - dy, 7 - dx : 80 - 7 - dx]
-            assert scores[dy + 5, dx + 5] == pytest.approx(_ncc(window, target), abs=1e-12)
+            assert scores[dy + 5, dx + 5] == pytest.approx(ncc(window, target), abs=1e-12)

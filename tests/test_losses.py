@@ -153,7 +153,7 @@ def test_bad_input_names_the_argument():
         ImageLoss()([sharp.double()], sharp)
     with pytest.raises(ValueError, match="^sharp must have shape"):
         ImageLoss()([sharp], torch.zeros(1, 3, 4, 4))
-    with pytest.raises(ValueError, match="^mu must be a number >= 0"):
+    with pytest.raises(ValueError, match="^mu must be a finite number >= 0"):
         ImageLoss(mu=-0.1)
     with pytest.raises(ValueError, match="^reduction must be one of"):
         EdgeLoss(reduction="none")

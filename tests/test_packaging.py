@@ -42,3 +42,7 @@ def test_the_built_wheel_holds_every_subpackage_the_configs_and_the_shipped_weig
     assert {"imuedge/weights/small.ckpt", "imuedge/weights/small.json", "imuedge/conf/train.yaml"} <= names
     configs = {f"imuedge/conf/{path.relative_to(ROOT / 'conf').as_posix()}" for path in (ROOT / "conf").rglob("*.yaml")}
     assert configs <= names, f"the wheel lacks configs {sorted(configs - names)}"
+    # One version string: the wheel's is imuedge.__version__ (pyproject reads it, tool.setuptools.dynamic).
+    import imuedge
+
+    assert wheel.name.startswith(f"imuedge-{imuedge.__version__}-")

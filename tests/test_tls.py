@@ -291,7 +291,7 @@ def test_bad_input_names_the_argument():
         net(torch.rand(2, 1, 16, 16), _box(batch=3))
     with pytest.raises(ValueError, match="^lambdas must hold 2 or num_iters"):
         TLSDeblur(num_iters=3, lambdas=(0.1, 0.2, 0.3))
-    with pytest.raises(ValueError, match="^lambdas must be a number > 0"):
+    with pytest.raises(ValueError, match="^lambdas must be a finite number > 0"):
         _tiny(lambdas=(0.005, -0.5))
     with pytest.raises(ValueError, match=r"^name must be one of \['paper', 'small'\], got 'huge'"):
         TLSDeblur.from_preset("huge")
@@ -299,7 +299,7 @@ def test_bad_input_names_the_argument():
         _tiny(boundary="periodic")
     with pytest.raises(ValueError, match="^estimate must have shape"):
         net.stages[0](torch.rand(1, 1, 16, 16), _box(), torch.rand(1, 1, 16, 8))
-    with pytest.raises(ValueError, match="^lam must be a number > 0"):
+    with pytest.raises(ValueError, match="^lam must be a finite number > 0"):
         TLSStage(nn.Identity(), nn.Identity(), lam=0)
 
 

@@ -35,20 +35,12 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from imuedge._checks import check_choice, check_image, check_int, check_kernel, check_tensor
+from imuedge._checks import check_choice, check_image, check_int, check_kernel, check_number, check_tensor
 from imuedge.deconv.fft import BOUNDARIES, batch_weight, edgetaper, kernel_to_otf, spectral_power
 
 _TWO_THIRDS = 2.0 / 3.0
 _NEWTON_ITERS = 30
 _NUM_TAPERS = 3  # as fft_deconv's default
-
-
-def _check_positive(name: str, value: object, above: float = 0.0) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise TypeError(f"{name} must be a float, got {type(value).__name__}")
-    if not above < value < math.inf:
-        raise ValueError(f"{name} must be finite and > {above}, got {value}")
-    return float(value)
 
 
 def _check_alpha(alpha: object) -> float:
@@ -127,7 +119,7 @@ def hyper_laplacian_prox(v: torch.Tensor, beta: float, alpha: float = _TWO_THIRD
         tensor([0.0000, 0.0000, 0.9141])
     """
     check_tensor("v", v)
-    beta = _check_positive("beta", beta)
+    beta = check_number("beta", beta)
     alpha = _check_alpha(alpha)
     if math.isclose(alpha, _TWO_THIRDS, rel_tol=0.0, abs_tol=1e-12):
         return _prox_two_thirds(v, beta)
@@ -201,9 +193,9 @@ def hyper_laplacian_deconv(
     check_choice("boundary", boundary, BOUNDARIES)
     lam_b = batch_weight(lam, blurred)
     alpha = _check_alpha(alpha)
-    beta_init = _check_positive("beta_init", beta_init)
-    beta_rate = _check_positive("beta_rate", beta_rate, above=1.0)
-    beta_max = _check_positive("beta_max", beta_max, above=beta_init)
+    beta_init = check_number("beta_init", beta_init)
+    beta_rate = check_number("beta_rate", beta_rate, 1.0)
+    beta_max = check_number("beta_max", beta_max, beta_init)
     check_int("inner_iters", inner_iters, 1)
 
     height, width = blurred.shape[-2:]
@@ -259,11 +251,11 @@ class HyperLaplacianDeconv(nn.Module):
         boundary: str = "taper",
     ):
         super().__init__()
-        self.lam = _check_positive("lam", lam)
+        self.lam = check_number("lam", lam)
         self.alpha = _check_alpha(alpha)
-        self.beta_init = _check_positive("beta_init", beta_init)
-        self.beta_rate = _check_positive("beta_rate", beta_rate, above=1.0)
-        self.beta_max = _check_positive("beta_max", beta_max, above=self.beta_init)
+        self.beta_init = check_number("beta_init", beta_init)
+        self.beta_rate = check_number("beta_rate", beta_rate, 1.0)
+        self.beta_max = check_number("beta_max", beta_max, self.beta_init)
         self.inner_iters = check_int("inner_iters", inner_iters, 1)
         check_choice("boundary", boundary, BOUNDARIES)
         self.boundary = boundary

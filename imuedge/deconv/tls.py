@@ -21,7 +21,7 @@ from typing import Any
 import torch
 from torch import nn
 
-from imuedge._checks import check_choice, check_int, check_kernel, check_shape, check_tensor
+from imuedge._checks import check_choice, check_int, check_kernel, check_number, check_shape, check_tensor
 from imuedge.deconv.fft import BOUNDARIES, FStepPlan, fft_convolve, fft_deconv, fstep_plan
 from imuedge.nets import DnCNN, DualPathUNet
 
@@ -32,12 +32,6 @@ TLS_PRESETS: dict[str, dict[str, Any]] = {
     "paper": {"denoiser_depth": 17, "denoiser_width": 64, "unet_widths": (64, 128, 256, 256)},
     "small": {"denoiser_depth": 5, "denoiser_width": 16, "unet_widths": (8, 16, 32, 32)},
 }
-
-
-def _check_lambda(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
-        raise ValueError(f"{name} must be a number > 0, got {value!r}")
-    return float(value)
 
 
 class LearnableLambda(nn.Module):
@@ -57,7 +51,7 @@ class LearnableLambda(nn.Module):
 
     def __init__(self, value: float, learn: bool = False):
         super().__init__()
-        value = _check_lambda("lam", value)
+        value = check_number("lam", value)
         self.learn = bool(learn)
         if self.learn:
             self.log_value = nn.Parameter(torch.tensor(math.log(value)))
@@ -121,7 +115,7 @@ class TLSStage(nn.Module):
         check_int("num_tapers", num_tapers, 0)
         self.denoiser = denoiser
         self.corrector = corrector
-        self.lam = _check_lambda("lam", lam)
+        self.lam = check_number("lam", lam)
         self.lam_weight = LearnableLambda(self.lam, learn_lambda)
         self.boundary = boundary
         self.padding = padding
@@ -204,7 +198,7 @@ class TLSDeblur(nn.Module):
             lambdas = (lambdas[0],) + (lambdas[1],) * num_iters
         if len(lambdas) != num_iters + 1:
             raise ValueError(f"lambdas must hold 2 or num_iters + 1 = {num_iters + 1} values, got {len(lambdas)}")
-        self.lambdas = tuple(_check_lambda("lambdas", value) for value in lambdas)
+        self.lambdas = tuple(check_number("lambdas", value) for value in lambdas)
         self.num_iters = num_iters
         self.boundary = boundary
         self.padding = padding

@@ -3,7 +3,7 @@
 Independent of the model code: it reads edge maps and BSDS ground truth from files or arrays.
 """
 
-from imuedge.metrics.align import Alignment, align_images, apply_alignment, crop_border
+from imuedge.metrics.align import Alignment, align_images, apply_alignment, crop_border, ncc
 from imuedge.metrics.bsds import (
     BenchmarkRun,
     BenchmarkSummary,
@@ -38,6 +38,7 @@ __all__ = [
     "evaluate_folder",
     "evaluate_image",
     "max_f",
+    "ncc",
     "plot_pr_curves",
     "read_counts",
     "read_ground_truth",

@@ -60,7 +60,8 @@ def _grey(image: np.ndarray, name: str) -> np.ndarray:
     return image
 
 
-def _ncc(a: np.ndarray, b: np.ndarray) -> float:
+def ncc(a: np.ndarray, b: np.ndarray) -> float:
+    """Normalised cross-correlation of two arrays of the same shape, in [-1, 1]; 0 when one is constant."""
     a = a - a.mean()
     b = b - b.mean()
     denom = math.sqrt(float((a * a).sum()) * float((b * b).sum()))
@@ -71,7 +72,7 @@ def _ncc_all_shifts(image: np.ndarray, target: np.ndarray, margin: int, max_shif
     """NCC of ``target`` with every window ``image[margin - dy :, margin - dx :]`` of its size.
 
     Returns ``(2 max_shift + 1, 2 max_shift + 1)`` scores indexed by ``(dy + max_shift, dx + max_shift)``:
-    the same values as :func:`_ncc` per shift, from one FFT correlation and box sums, instead of
+    the same values as :func:`ncc` per shift, from one FFT correlation and box sums, instead of
     ``(2 max_shift + 1)²`` full passes.
     """
     h, w = target.shape
@@ -170,13 +171,13 @@ def align_images(
     best = (flat // scores.shape[1] - max_shift, flat % scores.shape[1] - max_shift)
     moved = grey_est[margin - best[0] : height - margin - best[0], margin - best[1] : width - margin - best[1]]
     shift = (float(best[0]), float(best[1]))
-    score = _ncc(moved, target)  # exact value at the chosen shift
+    score = ncc(moved, target)  # exact value at the chosen shift
     if subpixel:
         coefficients = ndimage.spline_filter(grey_est, order=3, mode="nearest")
 
         def ncc_at(s: tuple[float, float]) -> float:
             moved = ndimage.shift(coefficients, s, order=3, mode="nearest", prefilter=False)
-            return _ncc(moved[window], target)
+            return ncc(moved[window], target)
 
         step = 0.5
         while step >= precision - 1e-12:

@@ -15,6 +15,7 @@ from kornia.geometry.transform import warp_perspective
 
 from imuedge.edges import CannyEdgeHead
 from imuedge.imu.io import IMULog, check_coverage, scale_rates
+from imuedge.metrics.align import ncc as correlation
 from imuedge.metrics.matching import correspond_pixels
 from imuedge.real.calibration import luminance
 from imuedge.real.rolling import RotationTrack, reference_time
@@ -90,10 +91,6 @@ def _warp_onto(first: torch.Tensor, homography: torch.Tensor, border: int) -> tu
     return warped, cv2.erode(valid.numpy().astype(np.uint8), kernel).astype(bool)
 
 
-def _ncc(a: np.ndarray, b: np.ndarray) -> float:
-    return float(((a - a.mean()) * (b - b.mean())).mean() / (a.std() * b.std() + 1e-12))
-
-
 def burst_consistency(
     first: torch.Tensor, second: torch.Tensor, homography: torch.Tensor, border: int = 16
 ) -> dict[str, float]:
@@ -115,7 +112,7 @@ def burst_consistency(
     warped, mask = _warp_onto(luminance(first).float(), homography, border)
     if mask.sum() < 100:
         raise ValueError("the two frames barely overlap after warping; check the axes and the time offset")
-    ncc = _ncc(warped[0, 0].numpy()[mask], target[0, 0].numpy()[mask])
+    ncc = correlation(warped[0, 0].numpy()[mask], target[0, 0].numpy()[mask])
     head = CannyEdgeHead()
     edges_a = head.binary(warped)[0, 0].numpy().astype(bool) & mask
     edges_b = head.binary(target)[0, 0].numpy().astype(bool) & mask
@@ -189,7 +186,7 @@ def estimate_gyro_scale(
             for column, scale in enumerate(candidates):
                 homography = frame_homography(scale_rates(log, float(scale)), times[a], times[b], intrinsics)
                 warped, mask = _warp_onto(greys[a], homography, border)
-                ncc[row, column] = _ncc(warped[0, 0].numpy()[mask], target[mask]) if mask.sum() > 100 else -1.0
+                ncc[row, column] = correlation(warped[0, 0].numpy()[mask], target[mask]) if mask.sum() > 100 else -1.0
         return ncc
 
     if scales is None:

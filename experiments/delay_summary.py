@@ -13,14 +13,11 @@ the estimated kernel to HL with the true delay the recovered kernel covers; writ
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+import table2_summary
 
-import table2_summary  # noqa: E402  (the experiments folder is not a package)
-
-from imuedge.io import atomic_path, markdown_table  # noqa: E402
+from imuedge.io import atomic_path, markdown_table
 
 EVAL = Path(__file__).resolve().parent / "results" / "eval"
 OUT = Path(__file__).resolve().parent / "results" / "delay" / "table2_recovered.md"

@@ -24,21 +24,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
+import delay_summary
 import numpy as np
+import table1_summary
+import table2_summary
 import yaml
+from result_files import committed
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-import delay_summary  # noqa: E402
-import table1_summary  # noqa: E402  (the experiments folder is not a package)
-import table2_summary  # noqa: E402
-from result_files import committed  # noqa: E402
-
-from imuedge.evaluation import summary_from_dict  # noqa: E402
-from imuedge.io import atomic_path, markdown_table  # noqa: E402
+from imuedge.evaluation import summary_from_dict
+from imuedge.io import atomic_path, markdown_table
 
 ROOT = Path(__file__).resolve().parents[1]
 EVAL = ROOT / "experiments" / "results" / "eval"

@@ -16,16 +16,12 @@ from __future__ import annotations
 import argparse
 import shlex
 import subprocess
-import sys
 from pathlib import Path
 
+import table1_summary
 import yaml
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-import table1_summary  # noqa: E402  (the experiments folder is not a package)
-
-from imuedge.io import atomic_path  # noqa: E402
+from imuedge.io import atomic_path
 
 
 def jobs(multirun: Path) -> dict[str, Path]:

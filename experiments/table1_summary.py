@@ -22,18 +22,14 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
+from result_files import committed
 from scipy.stats import wilcoxon
+from table2_summary import image_f
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from result_files import committed  # noqa: E402  (the experiments folder is not a package)
-from table2_summary import image_f  # noqa: E402
-
-from imuedge.io import atomic_path, markdown_table  # noqa: E402
+from imuedge.io import atomic_path, markdown_table
 
 ROOT = Path(__file__).resolve().parents[1]
 TABLE1 = ROOT / "experiments" / "results" / "eval" / "bsds500_table1"

@@ -16,13 +16,10 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from result_files import committed
 from scipy.stats import wilcoxon
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from result_files import committed  # noqa: E402  (the experiments folder is not a package)
-
-from imuedge.io import atomic_path, markdown_table  # noqa: E402
+from imuedge.io import atomic_path, markdown_table
 
 #: (row file, what the table calls it, the paper's Table 2 ODS / OIS or None)
 ROWS = [

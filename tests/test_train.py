@@ -11,6 +11,7 @@ from pathlib import Path
 import lightning as L
 import pytest
 import torch
+from collect_multirun import collect  # experiments/ is on pytest's pythonpath (pyproject)
 from helpers import TINY_TRAIN
 from hydra import compose, initialize_config_module
 from hydra.core.global_hydra import GlobalHydra
@@ -24,8 +25,6 @@ from imuedge.lit import DeblurEdgeModule
 from imuedge.paths import bsds500_root
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "experiments"))
-from collect_multirun import collect  # noqa: E402
 
 TINY = TINY_TRAIN
 OPTIONS = {

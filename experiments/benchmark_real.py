@@ -45,11 +45,11 @@ CAPTURES = {
 
 @contextmanager
 def reference_path():
-    """The path before issue 24: one tile per network call, exact FFT grids."""
+    """The path before issue 24: one tile per network call, exact FFT grids, batch norm as its own layer."""
     original = capture_module.make_restorer
 
     def per_tile(*args, **kwargs):
-        restore = original(*args, **{**kwargs, "fast_fft": False})
+        restore = original(*args, **{**kwargs, "fast_fft": False, "fuse_batch_norm": False})
 
         def one_by_one(crops: torch.Tensor, kernels: torch.Tensor) -> torch.Tensor:
             return torch.cat([restore(crop[None], kernel[None]) for crop, kernel in zip(crops, kernels, strict=True)])

@@ -39,7 +39,7 @@ def _hyper_laplacian(options: dict, **_: Any) -> Restorer:
 
 def _trained(
     options: dict, checkpoint: str | None = None, checkpoint_overrides: Mapping | None = None,
-    max_kernel: int | None = None, fast_fft: bool = False, **_: Any,
+    max_kernel: int | None = None, fast_fft: bool = False, fuse_batch_norm: bool = False, **_: Any,
 ) -> Restorer:  # fmt: skip
     import torch
 
@@ -59,6 +59,10 @@ def _trained(
             network["padding"] = max_kernel // 2 + 1
         overrides["overrides"] = network
     module = cls.load_from_checkpoint(path, map_location="cpu", **overrides).eval()
+    if fuse_batch_norm:
+        from imuedge.nets import fuse_batch_norm as fuse
+
+        fuse(module)
 
     def restore(blurred: torch.Tensor, kernel: torch.Tensor) -> torch.Tensor:
         with torch.no_grad():
@@ -93,6 +97,7 @@ def make_restorer(
     checkpoint_overrides: Mapping[str, Any] | None = None,
     max_kernel: int | None = None,
     fast_fft: bool = False,
+    fuse_batch_norm: bool = False,
 ) -> Restorer:
     """``restore(blurred (B, 1, h, w), kernel (B, 1, k, k)) → (B, 1, h, w)`` for a method of :data:`RESTORERS`.
 
@@ -109,6 +114,9 @@ def make_restorer(
             photos have sizes such as 398 = 2 × 199, whose FFT is 2–3 × slower;
             :func:`imuedge.deconv.fft_deconv`). Off for the benchmark rows, whose committed scores
             were made without it.
+        fuse_batch_norm: fold a trained network's batch norms into its convolutions
+            (:func:`imuedge.nets.fuse_batch_norm`; the same outputs up to float rounding, about a
+            tenth faster). Off for the benchmark rows, on for real photos.
 
     Examples:
         >>> import torch
@@ -118,5 +126,5 @@ def make_restorer(
     """
     check_choice("method", method, list(RESTORERS))
     settings = {"checkpoint": checkpoint, "checkpoint_overrides": checkpoint_overrides, "max_kernel": max_kernel,
-                "fast_fft": fast_fft}  # fmt: skip
+                "fast_fft": fast_fft, "fuse_batch_norm": fuse_batch_norm}  # fmt: skip
     return RESTORERS[method](dict(options or {}), **settings)

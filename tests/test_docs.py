@@ -18,6 +18,7 @@ MODULES = [
     "imuedge.quality",
     "imuedge.threads",
     "imuedge.methods",
+    "imuedge.nets.fusion",
     "imuedge.competitors.training",
 ]
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]

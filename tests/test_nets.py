@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import doctest
 
 import kornia
@@ -155,3 +156,41 @@ def test_bad_input_names_the_argument():
 def test_docstring_examples(module):
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0
+
+
+def _with_running_statistics(net: torch.nn.Module, seed: int = 0) -> torch.nn.Module:
+    # Fresh batch norms are the identity (mean 0, var 1, γ 1, β 0): give them trained-looking values.
+    gen = torch.Generator().manual_seed(seed)
+    for norm in (m for m in net.modules() if isinstance(m, torch.nn.BatchNorm2d)):
+        count = norm.num_features
+        norm.running_mean.copy_(0.3 * torch.randn(count, generator=gen))
+        norm.running_var.copy_(0.5 + torch.rand(count, generator=gen))
+        norm.weight.data.copy_(1 + 0.2 * torch.randn(count, generator=gen))
+        norm.bias.data.copy_(0.1 * torch.randn(count, generator=gen))
+    return net.eval()
+
+
+def test_fused_batch_norm_gives_the_unfused_outputs_in_float64():
+    from imuedge.nets import fuse_batch_norm
+
+    x = torch.rand(2, 1, 24, 20, dtype=torch.float64)
+    dncnn = _with_running_statistics(DnCNN(width=8, depth=5).double())
+    with torch.no_grad():
+        expected = dncnn(x)
+        fused = fuse_batch_norm(copy.deepcopy(dncnn))
+        torch.testing.assert_close(fused(x), expected, rtol=1e-12, atol=1e-12)
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in fused.modules())
+    assert any(isinstance(m, torch.nn.BatchNorm2d) for m in dncnn.modules())  # the copy was fused, not this
+    unet = _with_running_statistics(DualPathUNet(widths=(4, 8, 8, 8)).double(), seed=1)
+    residual, image = torch.rand(2, 2, 1, 24, 24, dtype=torch.float64)
+    with torch.no_grad():
+        expected = unet(residual, image)
+        got = fuse_batch_norm(copy.deepcopy(unet))(residual, image)
+    torch.testing.assert_close(got, expected, rtol=1e-12, atol=1e-12)
+
+
+def test_batch_norm_in_training_mode_is_not_folded():
+    from imuedge.nets import fuse_batch_norm
+
+    with pytest.raises(ValueError, match="^module must be in eval mode"):
+        fuse_batch_norm(DnCNN(width=4, depth=3))

@@ -2,5 +2,6 @@
 
 from imuedge.nets.dncnn import DnCNN
 from imuedge.nets.dpunet import DualPathUNet
+from imuedge.nets.fusion import fuse_batch_norm
 
-__all__ = ["DnCNN", "DualPathUNet"]
+__all__ = ["DnCNN", "DualPathUNet", "fuse_batch_norm"]

@@ -199,7 +199,7 @@ def deblur_capture(cfg: DictConfig | Mapping) -> dict:
     check_int("offset_tile_size", settings["offset_tile_size"], kernel_size)
     restore = make_restorer(
         cfg.method, OmegaConf.to_container(cfg.options, resolve=True).get(cfg.method, {}), cfg.checkpoint,
-        max_kernel=kernel_size, fast_fft=True,
+        max_kernel=kernel_size, fast_fft=True, fuse_batch_norm=True,
     )  # fmt: skip
     # The colour-difference channels: a Wiener filter for every deblurring method (blurred: none).
     chroma = restore if cfg.method == "blurred" else make_restorer("wiener", {"nsr": float(cfg.chroma_nsr)},

@@ -23,27 +23,31 @@ def deblur_frame(
     """Deblur an RGB frame ``(1, 3, H, W)`` tile by tile, every tile with its own kernel.
 
     ``restore`` deblurs the luminance (Y of YCbCr); the two colour-difference channels, which
-    carry little detail, go through ``chroma_restore`` (``None``: ``restore`` as well). A learned
-    method thus runs once per tile instead of three times, with a Wiener filter on the chroma.
+    carry little detail, go through ``chroma_restore`` (``None``: ``restore``, channel by channel).
+    A learned method thus runs once per tile instead of three times, with a Wiener filter on the
+    chroma.
 
     Args:
         image: ``(1, 3, H, W)`` in [0, 1].
         kernels: ``(rows, cols, 1, k, k)``.
-        restore, chroma_restore: ``(B, 1, h, w), (B, 1, k, k) → (B, 1, h, w)`` (:func:`imuedge.methods.make_restorer`);
+        restore: ``(B, 1, h, w), (B, 1, k, k) → (B, 1, h, w)`` (:func:`imuedge.methods.make_restorer`);
             the tiles of one crop size come as one batch.
+        chroma_restore: ``(B, 2, h, w), (B, 1, k, k) → (B, 2, h, w)``: both colour differences of
+            each tile with its kernel, e.g. a Wiener restorer (which filters channels alike, so each
+            tile's kernel spectrum and taper are computed once for the two).
         margin: context pixels around each tile; ``None`` = ``k // 2 + 16``.
     """
-    chroma_restore = restore if chroma_restore is None else chroma_restore
     size = kernels.shape[-1]
     margin = size // 2 + 16 if margin is None else margin
     ycbcr = rgb_to_ycbcr(image)
 
-    def chroma(crops: torch.Tensor, kernels: torch.Tensor) -> torch.Tensor:
+    def channel_by_channel(crops: torch.Tensor, kernels: torch.Tensor) -> torch.Tensor:
         count, channels, height, width = crops.shape  # the two channels of every tile as one batch
         stacked = crops.reshape(count * channels, 1, height, width)
-        restored = chroma_restore(stacked, kernels.repeat_interleave(channels, dim=0))
+        restored = restore(stacked, kernels.repeat_interleave(channels, dim=0))
         return restored.reshape(count, channels, height, width)
 
+    chroma = channel_by_channel if chroma_restore is None else chroma_restore
     kernels = kernels.to(image.dtype)
     y = blend_tiles(ycbcr[:, :1], kernels, restore, margin)
     cbcr = blend_tiles(ycbcr[:, 1:], kernels, chroma, margin)

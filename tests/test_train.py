@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import inspect
 import json
 import subprocess
@@ -47,6 +48,23 @@ OPTIONS = {
 }
 
 
+# Options that need an extra of pyproject (dev installs both): skipped without it.
+SUBMITIT = "hydra_plugins.hydra_submitit_launcher"
+NEEDS_EXTRA = {
+    ("logger", "tensorboard"): "tensorboard",
+    ("experiment", "paper_table1"): SUBMITIT,
+    ("experiment", "paper_stages"): SUBMITIT,
+    ("launcher", "joblib"): "hydra_plugins.hydra_joblib_launcher",
+    ("launcher", "submitit_slurm"): SUBMITIT,
+    ("launcher", "slurm"): SUBMITIT,
+}
+
+
+def _needs_extra(group: str, option: str) -> None:
+    if (group, option) in NEEDS_EXTRA:
+        pytest.importorskip(NEEDS_EXTRA[group, option], reason=f"{group}={option} needs an extra (install .[dev])")
+
+
 def _compose(tmp_path: Path, *overrides: str):
     GlobalHydra.instance().clear()
     with initialize_config_module(config_module="imuedge.conf", version_base="1.3"):
@@ -59,6 +77,7 @@ def _compose(tmp_path: Path, *overrides: str):
 
 @pytest.mark.parametrize(("group", "option"), [(g, o) for g, opts in OPTIONS.items() for o in opts])
 def test_every_group_option_composes_and_instantiates(tmp_path, group, option):
+    _needs_extra(group, option)
     cfg = _compose(tmp_path, f"{group}={option}")
     build_module(cfg)  # the model and loss groups
     if cfg.data.source == "deadleaves" or (bsds500_root() / "data" / "images").is_dir():
@@ -77,6 +96,8 @@ def test_every_group_option_composes_and_instantiates(tmp_path, group, option):
 def test_paper_suite_sweeps_expand_to_one_composable_job_per_point(tmp_path, experiment, jobs):
     import itertools
 
+    _needs_extra("experiment", experiment)
+
     cfg = _compose(tmp_path, f"experiment={experiment}")
     assert cfg.hydra.mode.name == "MULTIRUN" and cfg.hydra.launcher.gpus_per_node == cfg.trainer.devices == 1
     params = {key: str(values).split(",") for key, values in cfg.hydra.sweeper.params.items()}
@@ -94,6 +115,7 @@ def test_paper_suite_sweeps_expand_to_one_composable_job_per_point(tmp_path, exp
 
 @pytest.mark.parametrize("launcher", ["basic", "joblib", "submitit_slurm", "slurm"])
 def test_launchers_compose(tmp_path, launcher):
+    _needs_extra("launcher", launcher)
     cfg = _compose(tmp_path, f"hydra/launcher={launcher}")
     assert get_class(cfg.hydra.launcher._target_)
     if launcher == "slurm":
@@ -233,3 +255,29 @@ def test_loss_groups_share_one_base_and_tolerant_is_the_spelled_out_recipe():
         "none": "none", "output": "output", "all": "all", "tolerant": "all"}  # fmt: skip
     assert loss["none"] == loss["output"] == loss["all"] != loss["tolerant"]
     assert {**loss["tolerant"], "mode": "all"} == OmegaConf.to_container(spelled)
+
+
+def test_a_missing_extra_is_named_with_its_install_command(monkeypatch):
+    from hydra.errors import MissingConfigException
+
+    from imuedge.cli import settings
+    from imuedge.cli.errors import describe_override_error
+
+    # What Hydra raises for hydra/launcher=joblib when the plugin is not installed.
+    error = MissingConfigException("Could not find 'hydra/launcher/joblib'\n\nAvailable options:\n\tbasic",
+                                   "hydra/launcher/joblib", options=["basic"])  # fmt: skip
+    assert describe_override_error(error, "train") == (
+        "hydra/launcher=joblib needs the launcher plugins: pip install 'imuedge[launchers]'"
+    )
+    # experiment=paper_table1 without the plugin: its launcher cannot be loaded.
+    error = MissingConfigException("In 'hydra/launcher/slurm': Could not load 'hydra/launcher/submitit_slurm'.", "x")
+    assert describe_override_error(error, "train").startswith("hydra/launcher=submitit_slurm needs the launcher")
+    error = MissingConfigException("Could not find 'loss/edges'", "loss/edges", options=["all", "none"])
+    assert describe_override_error(error, "train") == "loss=edges: no such option; choose one of all, none"
+    cfg = _compose(Path("."), "logger=tensorboard")
+    if importlib.util.find_spec("tensorboard"):
+        settings.check_logger(cfg.logger)  # installed (the dev extra): no error
+    monkeypatch.setattr("importlib.util.find_spec", lambda name: None)
+    with pytest.raises(ValueError, match=r"^logger=tensorboard needs TensorBoard: pip install 'imuedge\[tensorboard\]"):
+        settings.check_logger(cfg.logger)
+    settings.check_logger(_compose(Path("."), "logger=csv").logger)  # the default needs nothing

@@ -21,6 +21,8 @@ from typing import Any, NoReturn, TypeVar
 # TypeError too: the argument checks raise it for a value of the wrong kind (kernel_size=abc).
 USAGE_ERRORS = (FileNotFoundError, NotADirectoryError, IsADirectoryError, ValueError, TypeError)
 CONFIG_MODULE = "imuedge.conf"
+#: Launchers of the ``launchers`` extra (Hydra plugins); ``slurm`` is ours, on top of submitit.
+PLUGIN_LAUNCHERS = ("joblib", "submitit_slurm", "submitit_local", "slurm")
 T = TypeVar("T")
 
 
@@ -112,6 +114,9 @@ def describe_override_error(error: BaseException, config_name: str) -> str:
         close = difflib.get_close_matches(key, _setting_names(config_name), n=1, cutoff=0.6)
         hint = f"did you mean {close[0]}? " if close else ""
         return f"{key}: no such setting ({hint}a new key is added with +{key}=...)"
+    plugin = re.search(r"Could not (?:find|load) 'hydra/launcher/([^']+)'", lines[0])
+    if plugin and plugin.group(1) in PLUGIN_LAUNCHERS:  # a launcher of the extra, or an experiment using one
+        return f"hydra/launcher={plugin.group(1)} needs the launcher plugins: pip install 'imuedge[launchers]'"
     missing = re.search(r"Could not find '([^']+)'", lines[0])
     options = getattr(error, "options", None)
     if missing and options:
@@ -134,7 +139,8 @@ def check_overrides(
     then vets the composed settings, so a bad value is reported before Hydra creates the run
     folder. Command lines with flags (``--help``, ``--cfg``, ``-m``) are left to Hydra, and
     ``hydra.*`` overrides are not composed, except ``hydra.searchpath`` (a user's own config
-    folder, e.g. with a new ``model/*.yaml``). Returns whether the settings were checked here.
+    folder, e.g. with a new ``model/*.yaml``) and Hydra's group choices (``hydra/launcher=…``).
+    Returns whether the settings were checked here.
     """
     if any(arg.startswith("-") for arg in argv):
         return False
@@ -143,13 +149,15 @@ def check_overrides(
     from hydra.errors import HydraException
     from omegaconf.errors import OmegaConfBaseException
 
+    # Hydra's own settings are left to Hydra, except its search path and its group choices
+    # (hydra/launcher=joblib), which decide what composes.
     overrides = [arg for arg in argv if not arg.lstrip("+~").startswith("hydra")]
-    search_paths = [arg for arg in argv if arg.lstrip("+~").startswith("hydra.searchpath")]
-    if not overrides or GlobalHydra.instance().is_initialized():
+    hydra_choices = [arg for arg in argv if arg.lstrip("+~").startswith(("hydra.searchpath", "hydra/"))]
+    if not (overrides or hydra_choices) or GlobalHydra.instance().is_initialized():
         return False  # nothing to compose, or inside another Hydra application (tests)
     try:
         with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
-            cfg = compose(config_name, overrides=[*search_paths, *overrides])
+            cfg = compose(config_name, overrides=[*hydra_choices, *overrides])
     except (HydraException, OmegaConfBaseException) as error:
         if debug_requested():
             raise

@@ -53,8 +53,19 @@ def check_train(cfg: DictConfig) -> None:
     check_number("model.weight_decay", cfg.model.weight_decay, inclusive=True)
     check_threads(cfg.get("threads", "auto"))
     check_data(cfg.data)
+    check_logger(cfg.get("logger"))
     if cfg.get("ckpt_path") and not Path(str(cfg.ckpt_path)).is_file():
         raise FileNotFoundError(f"ckpt_path={cfg.ckpt_path}: no such checkpoint to resume from")
+
+
+def check_logger(loggers: DictConfig | None) -> None:
+    """``logger=tensorboard`` needs TensorBoard, an extra (Lightning would fail after the data are built)."""
+    import importlib.util
+
+    targets = [str(node.get("_target_", "")) for node in (loggers or {}).values() if isinstance(node, DictConfig)]
+    wants_tensorboard = any(target.endswith("TensorBoardLogger") for target in targets)
+    if wants_tensorboard and not any(importlib.util.find_spec(name) for name in ("tensorboard", "tensorboardX")):
+        raise ValueError("logger=tensorboard needs TensorBoard: pip install 'imuedge[tensorboard]'")
 
 
 def check_checkpoint_argument(method: str, checkpoint: object) -> None:

@@ -79,14 +79,30 @@ def read_yaml_mapping(path: str | os.PathLike, what: str) -> dict:
     return values
 
 
+def decode_image(path: str | os.PathLike, flags: int | None = None) -> np.ndarray:
+    """The pixels of an image file as OpenCV decodes them (``flags``: ``cv2.IMREAD_*``, default unchanged).
+
+    The one reader of the package's image files (photos, BSDS500 images, images to deblur): a
+    missing file is a ``FileNotFoundError`` and an undecodable one a ``ValueError``, both naming
+    the file, where ``cv2.imread`` would return ``None``.
+    """
+    import cv2
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"image file {path} does not exist")
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED if flags is None else flags)
+    if image is None:
+        raise ValueError(f"image file {path} could not be decoded")
+    return image
+
+
 def read_gray(path: Path) -> np.ndarray:
     """A grey image in [0, 1] (colour → luminance; 8- or 16-bit)."""
     import cv2
     import numpy as np
 
-    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if image is None:
-        raise ValueError(f"image file {path} could not be decoded")
+    image = decode_image(path)
     scale = 65535.0 if image.dtype == np.uint16 else 255.0
     if image.ndim == 3:
         image = cv2.cvtColor(image[..., :3], cv2.COLOR_BGR2GRAY)

@@ -27,3 +27,25 @@ def test_the_written_file_has_the_umask_mode_not_mkstemps_private_one(tmp_path):
     finally:
         os.umask(previous)
     assert (tmp_path / "panel.png").stat().st_mode & 0o777 == 0o644
+
+
+def test_the_one_image_decoder_names_a_missing_or_undecodable_file(tmp_path):
+    import cv2
+    import numpy as np
+
+    from imuedge.data.bsds import read_image
+    from imuedge.io import decode_image, read_gray
+    from imuedge.real.calibration import read_frame
+
+    with pytest.raises(FileNotFoundError, match=r"^image file .*missing.png does not exist"):
+        decode_image(tmp_path / "missing.png")
+    (tmp_path / "bad.png").write_text("not an image")
+    for reader in (decode_image, read_gray, read_image, lambda path: read_frame(path, 1.0)):
+        with pytest.raises(ValueError, match=r"^image file .*bad.png could not be decoded"):
+            reader(tmp_path / "bad.png")
+    bgr = np.zeros((4, 5, 3), np.uint8)
+    bgr[..., 2] = 200  # red in OpenCV's order
+    cv2.imwrite(str(tmp_path / "red.png"), bgr)
+    assert decode_image(tmp_path / "red.png").shape == (4, 5, 3)
+    assert read_image(tmp_path / "red.png")[0, 0].tolist() == [200, 0, 0]  # RGB
+    assert read_frame(tmp_path / "red.png", 1.0)[0, :, 0, 0].tolist() == pytest.approx([200 / 255, 0, 0])

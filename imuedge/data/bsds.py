@@ -19,6 +19,7 @@ import numpy as np
 from scipy.io import loadmat
 
 from imuedge._checks import check_choice
+from imuedge.io import decode_image
 from imuedge.paths import resolve_bsds500_root
 
 SPLITS = ("train", "val", "test")
@@ -58,13 +59,7 @@ def truth_path(root: str | Path | None, split: str, image_id: str) -> Path:
 @lru_cache(maxsize=256)
 def read_image(path: str | Path) -> np.ndarray:
     """RGB image ``(H, W, 3)`` uint8; raises ``FileNotFoundError``/``ValueError`` naming the file."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"image file {path} does not exist")
-    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if bgr is None:
-        raise ValueError(f"image file {path} could not be decoded")
-    rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+    rgb = cv2.cvtColor(decode_image(path, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
     rgb.setflags(write=False)  # shared through the cache
     return rgb
 

@@ -14,7 +14,7 @@ import torch
 from kornia.color import rgb_to_grayscale
 
 from imuedge.imu.io import READOUT_DIRECTIONS, axis_matrix
-from imuedge.io import read_yaml_mapping
+from imuedge.io import decode_image, read_yaml_mapping
 from imuedge.real.settings import DEBLUR_SETTINGS
 
 
@@ -168,9 +168,7 @@ def _undistortion_maps(k: tuple[float, ...], distortion: tuple[float, ...], size
 
 def read_frame(path: str | os.PathLike, scale: float) -> torch.Tensor:
     """RGB frame ``(1, 3, H·scale, W·scale)`` in [0, 1], area-resampled."""
-    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if image is None:
-        raise ValueError(f"image file {path} could not be decoded")
+    image = decode_image(path, cv2.IMREAD_COLOR)
     if scale != 1:
         image = cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
     rgb = cv2.cvtColor(image, cv2.COLOR_BGR2RGB).astype(np.float32) / 255.0

@@ -6,7 +6,6 @@ limits, the HL objective, batching, modules and bad input.
 
 from __future__ import annotations
 
-import doctest
 import math
 
 import pytest
@@ -14,7 +13,6 @@ import torch
 from helpers import textured_image
 
 import imuedge.baselines.hl as hl_module
-import imuedge.baselines.wiener as wiener_module
 from imuedge import imu_to_kernel, kernel_blur, pinhole_intrinsics
 from imuedge.baselines import (
     HyperLaplacianDeconv,
@@ -175,12 +173,6 @@ def test_modules_match_the_functions():
         wiener(blurred, kernel), wiener_deconv(blurred, kernel, 3e-3, "circular"), atol=0, rtol=0
     )
     assert "nsr=0.003" in repr(wiener) and "alpha=0.5" in repr(hl)
-
-
-@pytest.mark.parametrize("module", [hl_module, wiener_module])
-def test_docstring_examples(module):
-    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
-    assert result.attempted > 0 and result.failed == 0
 
 
 _IMAGE = torch.rand(2, 1, 24, 24)

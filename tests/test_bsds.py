@@ -427,15 +427,6 @@ def test_cli_errors_name_the_argument(bench, tmp_path, capsys):
     assert not (tmp_path / "o").exists()  # nothing written on a usage error
 
 
-def test_docstring_examples_run():
-    import doctest
-    import importlib
-
-    for name in ("imuedge.metrics.matching", "imuedge.metrics.thinning"):
-        result = doctest.testmod(importlib.import_module(name))
-        assert result.attempted > 0 and result.failed == 0, name
-
-
 # ---- slow: a real BSDS500 image at the default 99 thresholds ---------------------------------
 
 

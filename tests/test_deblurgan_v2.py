@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import doctest
-
 import pytest
 import torch
 import torch.nn.functional as F
@@ -55,11 +53,6 @@ def _snapshot(tensors) -> list[torch.Tensor]:
 
 def _same(before: list[torch.Tensor], tensors) -> bool:
     return all(torch.equal(a, b.detach()) for a, b in zip(before, tensors, strict=True))
-
-
-def test_docstring_examples():
-    result = doctest.testmod(dg, optionflags=doctest.ELLIPSIS)
-    assert result.attempted > 0 and result.failed == 0
 
 
 def test_make_divisible_rounds_to_multiples_of_eight():

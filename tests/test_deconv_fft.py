@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import doctest
 import math
 
 import pytest
@@ -11,7 +10,6 @@ import torch.nn.functional as F
 from helpers import textured_image, tolerance
 from scipy.fft import next_fast_len
 
-import imuedge.deconv.fft as fft_module
 from imuedge import imu_to_kernel, kernel_blur, pinhole_intrinsics
 from imuedge.deconv import FFTDeconv, edgetaper, fft_convolve, fft_deconv, framelet_filters, fstep_plan, kernel_to_otf
 from imuedge.imu import constant_motion_trace
@@ -298,8 +296,3 @@ def test_a_plan_for_other_images_is_refused():
         fft_deconv(g.double(), kernel.double(), plan=plan)
     with pytest.raises(ValueError, match="^padding must be >= 1"):
         fstep_plan(g, kernel, padding=0)
-
-
-def test_docstring_examples():
-    result = doctest.testmod(fft_module, optionflags=doctest.ELLIPSIS)
-    assert result.attempted > 0 and result.failed == 0

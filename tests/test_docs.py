@@ -10,6 +10,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+# Modules whose docstring examples are part of their documentation: each must keep at least one.
+# pytest runs every example of the package (--doctest-modules in pyproject's addopts).
 MODULES = [
     "imuedge.geometry",
     "imuedge.kernels",
@@ -19,7 +21,22 @@ MODULES = [
     "imuedge.threads",
     "imuedge.methods",
     "imuedge.nets.fusion",
+    "imuedge.nets.dncnn",
+    "imuedge.nets.dpunet",
+    "imuedge.edges",
+    "imuedge.losses",
+    "imuedge.zoo",
+    "imuedge.deconv.fft",
+    "imuedge.deconv.framelets",
+    "imuedge.deconv.tls",
+    "imuedge.baselines.hl",
+    "imuedge.baselines.wiener",
+    "imuedge.competitors.fdn",
+    "imuedge.competitors.ircnn",
+    "imuedge.competitors.deblurgan_v2",
     "imuedge.competitors.training",
+    "imuedge.metrics.matching",
+    "imuedge.metrics.thinning",
 ]
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 
@@ -60,7 +77,13 @@ def test_readme_links_to_existing_docs_pages():
 
 
 @pytest.mark.parametrize("name", MODULES)
-def test_docstring_examples(name):
-    result = doctest.testmod(importlib.import_module(name), optionflags=doctest.ELLIPSIS)
-    assert result.attempted > 0, f"{name} has no examples"
-    assert result.failed == 0
+def test_documented_modules_keep_their_examples(name):
+    tests = doctest.DocTestFinder().find(importlib.import_module(name))
+    assert sum(len(test.examples) for test in tests) > 0, f"{name} has no examples"
+
+
+def test_pytest_runs_the_docstring_examples_of_the_package():
+    import tomllib
+
+    options = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["pytest"]["ini_options"]
+    assert "--doctest-modules" in options["addopts"] and "imuedge" in options["testpaths"]

@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-import doctest
-
 import pytest
 import torch
 from helpers import textured_image
 from kornia.filters import canny
 from omegaconf import OmegaConf
 
-import imuedge.edges as edges_module
 from imuedge.edges import CannyEdgeHead, canny_edge_logits, canny_edge_probability
 
 pytestmark = pytest.mark.usefixtures("one_thread")
@@ -138,11 +135,6 @@ def test_bad_input_names_the_argument():
         CannyEdgeHead(sigma=None)
     with pytest.raises(TypeError, match="^sigma must be a number"):
         CannyEdgeHead(sigma="12")
-
-
-def test_docstring_examples():
-    result = doctest.testmod(edges_module, optionflags=doctest.ELLIPSIS)
-    assert result.attempted > 0 and result.failed == 0
 
 
 def test_gradient_logits_equal_the_canny_magnitude_on_its_ridges_and_exist_everywhere():

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import doctest
-
 import numpy as np
 import pytest
 import scipy.fft
@@ -387,8 +385,3 @@ def test_module_trains_saves_and_reloads(tmp_path, one_thread):
     assert len(got) == 3
     for a, b in zip(expected, got, strict=True):
         torch.testing.assert_close(a, b, atol=0, rtol=0)
-
-
-def test_docstring_examples():
-    result = doctest.testmod(fdn_module, optionflags=doctest.ELLIPSIS)
-    assert result.attempted > 0 and result.failed == 0

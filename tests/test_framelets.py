@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import doctest
 import math
 
 import pytest
 import torch
 import torch.nn.functional as F
 
-import imuedge.deconv.framelets as framelet_module
 from imuedge.deconv import fft_deconv, framelet_filters, framelet_weights, kernel_to_otf
 
 H0 = torch.tensor([1.0, 2.0, 1.0], dtype=torch.float64) / 4
@@ -94,8 +92,3 @@ def test_f_step_weights_each_filter_by_lambda_over_its_l1_norm():
 def test_dtype_and_device(device, dtype):
     filters = framelet_filters(dtype=dtype, device=device)
     assert filters.dtype == dtype and filters.device.type == device.type
-
-
-def test_docstring_examples():
-    result = doctest.testmod(framelet_module, optionflags=doctest.ELLIPSIS)
-    assert result.attempted > 0 and result.failed == 0

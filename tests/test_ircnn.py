@@ -3,7 +3,6 @@ x-step against closed forms, the HQS loop, the training step, and a Lightning fi
 
 from __future__ import annotations
 
-import doctest
 import math
 
 import pytest
@@ -11,7 +10,6 @@ import torch
 from helpers import quiet_trainer
 from torch import nn
 
-import imuedge.competitors.ircnn as ircnn_module
 from imuedge.competitors.ircnn import (
     DILATIONS,
     IRCNNDeblur,
@@ -408,8 +406,3 @@ def test_lightning_fit_checkpoint_and_reload(tmp_path):
     assert len(got) == 2
     for a, b in zip(expected, got, strict=True):
         torch.testing.assert_close(a, b, rtol=0, atol=0)
-
-
-def test_docstring_examples():
-    result = doctest.testmod(ircnn_module, optionflags=doctest.ELLIPSIS)
-    assert result.attempted > 0 and result.failed == 0

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import doctest
 import math
 
 import pytest
@@ -10,7 +9,6 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-import imuedge.losses as losses_module
 from imuedge.edges import CannyEdgeHead
 from imuedge.losses import LOSS_MODES, DeblurLoss, EdgeLoss, ImageLoss, edge_bce, stage_weights, tolerant_edge_bce
 
@@ -161,11 +159,6 @@ def test_bad_input_names_the_argument():
         edge_bce(sharp, torch.zeros(1, 1, 4, 3))
     with pytest.raises(ValueError, match="^image_weight must be a number >= 0"):
         DeblurLoss("all", image_weight=-1.0)
-
-
-def test_docstring_examples():
-    result = doctest.testmod(losses_module, optionflags=doctest.ELLIPSIS)
-    assert result.attempted > 0 and result.failed == 0
 
 
 def test_gradient_edge_loss_reaches_a_missing_edge_and_the_nms_loss_cannot():

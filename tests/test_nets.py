@@ -3,15 +3,12 @@
 from __future__ import annotations
 
 import copy
-import doctest
 
 import kornia
 import pytest
 import torch
 from torch import nn
 
-import imuedge.nets.dncnn as dncnn_module
-import imuedge.nets.dpunet as dpunet_module
 from imuedge.nets import DnCNN, DualPathUNet
 
 
@@ -150,12 +147,6 @@ def test_bad_input_names_the_argument():
         net(torch.rand(1, 1, 4, 16), torch.rand(1, 1, 4, 16))
     with pytest.raises(TypeError, match="^image has dtype"):
         net(torch.rand(1, 1, 8, 8), torch.rand(1, 1, 8, 8, dtype=torch.float64))
-
-
-@pytest.mark.parametrize("module", [dncnn_module, dpunet_module])
-def test_docstring_examples(module):
-    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
-    assert result.attempted > 0 and result.failed == 0
 
 
 def _with_running_statistics(net: torch.nn.Module, seed: int = 0) -> torch.nn.Module:

@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-import doctest
-
 import kornia
 import pytest
 import torch
 from helpers import textured_image
 from torch import nn
 
-import imuedge.deconv.tls as tls_module
 from imuedge import kernel_blur
 from imuedge.deconv import TLS_PRESETS, TLSDeblur, TLSStage, fft_deconv
 from imuedge.edges import CannyEdgeHead
@@ -301,11 +298,6 @@ def test_bad_input_names_the_argument():
         net.stages[0](torch.rand(1, 1, 16, 16), _box(), torch.rand(1, 1, 16, 8))
     with pytest.raises(ValueError, match="^lam must be a finite number > 0"):
         TLSStage(nn.Identity(), nn.Identity(), lam=0)
-
-
-def test_docstring_examples():
-    result = doctest.testmod(tls_module, optionflags=doctest.ELLIPSIS)
-    assert result.attempted > 0 and result.failed == 0
 
 
 def test_f_step_with_the_oracle_correction_recovers_the_image():

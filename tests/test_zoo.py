@@ -46,8 +46,6 @@ def test_unknown_name_lists_the_shipped_models():
 
 @pytest.mark.skipif("small" not in available(), reason="no shipped 'small' model")
 def test_shipped_small_model_loads_runs_is_small_and_has_its_card():
-    import doctest
-
     import imuedge.zoo as zoo
 
     model = imuedge.pretrained("small")
@@ -58,7 +56,6 @@ def test_shipped_small_model_loads_runs_is_small_and_has_its_card():
     with torch.no_grad():
         out = model(torch.rand(1, 1, 64, 64), torch.full((1, 1, 5, 5), 1 / 25))[-1]
     assert out.shape == (1, 1, 64, 64) and torch.isfinite(out).all()
-    assert doctest.testmod(zoo, extraglobs={"torch": torch}).failed == 0
 
 
 @pytest.mark.skipif("small" not in available(), reason="no shipped 'small' model")

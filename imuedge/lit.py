@@ -113,7 +113,10 @@ def build_module(cfg: Any) -> DeblurModule:
         module = instantiate(node, _convert_="all")
     except InstantiationException as error:
         # Hydra wraps the class's own one-line error (a bad argument) in three lines: raise the error itself.
-        raise (error.__cause__ or error) from None
+        cause = error.__cause__ or error
+        if isinstance(cause, ImportError | AttributeError):  # a misspelt _target_: its module or class
+            raise ValueError(f"model._target_={node._target_!r} does not import here ({cause})") from None
+        raise cause from None
     if not isinstance(module, DeblurModule):
         raise ValueError(f"model._target_={node._target_!r} is not an imuedge.lit.DeblurModule")
     return module

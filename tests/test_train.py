@@ -205,6 +205,15 @@ def test_unknown_loss_lists_the_valid_ones(tmp_path):
     assert all(name in str(error.value) for name in ("none", "output", "all"))
 
 
+def test_a_model_yaml_with_a_bad_target_or_argument_is_one_line(tmp_path):
+    with pytest.raises(ValueError, match=r"^model._target_='imuedge.lit.NoSuchModule' does not import here"):
+        build_module(_compose(tmp_path, "model._target_=imuedge.lit.NoSuchModule"))
+    with pytest.raises(ValueError, match=r"^model._target_='builtins.dict' is not an imuedge.lit.DeblurModule"):
+        build_module(_compose(tmp_path, "model._target_=builtins.dict"))
+    with pytest.raises(TypeError, match="unexpected keyword argument 'learning_rate'"):
+        build_module(_compose(tmp_path, "+model.learning_rate=0.1"))
+
+
 def test_missing_bsds_root_says_where_it_looked(tmp_path):
     cfg = _compose(tmp_path, "data=bsds500", f"data.root={tmp_path / 'nowhere'}")
     with pytest.raises(FileNotFoundError, match=r"BSDS500 not found at .*nowhere.*IMUEDGE_BSDS500"):

@@ -32,6 +32,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from imuedge.checkpoints import FAMILY_KEY, TLS_RENAMED_HPARAMS, read_checkpoint, rename_hparams
 from imuedge.deconv import TLSDeblur
 from imuedge.edges import CannyEdgeHead
 from imuedge.io import atomic_path
@@ -58,7 +59,7 @@ MODULE_FAMILIES: dict[str, str] = {
     "fdn": "imuedge.competitors.training:FDNModule",
     "deblurgan_v2": "imuedge.competitors.training:DeblurGANv2Module",
 }
-_FAMILY_KEY = "imuedge_family"
+_FAMILY_KEY = FAMILY_KEY
 _CLASS_KEY = "imuedge_class"  # ``module:Class`` of a family outside MODULE_FAMILIES (a user's own method)
 
 
@@ -122,27 +123,6 @@ def build_module(cfg: Any) -> DeblurModule:
     return module
 
 
-def read_checkpoint(checkpoint: str | Path) -> dict[str, Any]:
-    """The stored dictionary of a checkpoint file, or a one-line ``ValueError`` saying it is not one.
-
-    A truncated download or a text file named ``.ckpt`` makes ``torch.load`` fail with advice about
-    zip serialisation that does not apply; this names the file and what it holds instead.
-    """
-    path = Path(checkpoint)
-    if not path.is_file():
-        raise FileNotFoundError(f"checkpoint {str(path)!r} is not an existing .ckpt file")
-    try:
-        stored = torch.load(path, map_location="cpu", weights_only=True, mmap=True)
-    except Exception as error:  # torch raises RuntimeError, UnpicklingError, EOFError, … for a bad file
-        raise ValueError(
-            f"checkpoint {str(path)!r} is not a readable PyTorch checkpoint ({type(error).__name__}); "
-            "is it a complete .ckpt written by imuedge-train?"
-        ) from None
-    if not isinstance(stored, dict) or "state_dict" not in stored:
-        raise ValueError(f"checkpoint {str(path)!r} holds no state_dict: not an imuedge-train checkpoint")
-    return stored
-
-
 def load_module(checkpoint: str | Path, map_location: str | torch.device = "cpu", **hparams: Any) -> DeblurModule:
     """Reload any ``imuedge-train`` checkpoint as its own LightningModule class, in eval mode.
 
@@ -187,12 +167,7 @@ class DeblurModule(L.LightningModule):
     @classmethod
     def upgrade_hparams(cls, hparams: dict[str, Any]) -> dict[str, Any]:
         """``hparams`` with the names of :attr:`renamed_hparams` replaced by today's."""
-        upgraded = dict(hparams)
-        for old, new in cls.renamed_hparams.items():
-            if old in upgraded:
-                value = upgraded.pop(old)
-                upgraded.setdefault(new, value)
-        return upgraded
+        return rename_hparams(hparams, cls.renamed_hparams)
 
     @classmethod
     def load_from_checkpoint(cls, checkpoint_path: str | Path, *args: Any, **kwargs: Any) -> DeblurModule:
@@ -297,7 +272,7 @@ class DeblurEdgeModule(DeblurModule):
 
     family = "tls"
     # Checkpoints written before every method took preset/overrides (the shipped small.ckpt among them).
-    renamed_hparams = {"model": "preset", "model_overrides": "overrides"}
+    renamed_hparams = TLS_RENAMED_HPARAMS
 
     def __init__(
         self,

@@ -43,22 +43,28 @@ def _trained(
 ) -> Restorer:  # fmt: skip
     import torch
 
-    from imuedge.lit import DeblurEdgeModule, checkpoint_class, read_checkpoint
+    from imuedge.checkpoints import TLS_RENAMED_HPARAMS, is_tls, read_checkpoint, rename_hparams, tls_network
     from imuedge.paths import existing_checkpoint
 
     path = existing_checkpoint(checkpoint)  # a path, or the name of a shipped model
     stored = read_checkpoint(path)
-    cls = checkpoint_class(stored, f"checkpoint {str(path)!r}")
     overrides = dict(checkpoint_overrides or {})
-    if issubclass(cls, DeblurEdgeModule) and (fast_fft or max_kernel is not None):
-        hparams = cls.upgrade_hparams({**stored["hyper_parameters"], **overrides})
-        network = {**(hparams.get("overrides") or {}), "fast_fft": fast_fft}
+    if is_tls(stored):
+        # Ours needs only its network (no Lightning import); real photos change its f-steps.
+        hparams = rename_hparams({**stored.get("hyper_parameters", {}), **overrides}, TLS_RENAMED_HPARAMS)
+        network = {**(hparams.get("overrides") or {})}
+        if fast_fft:
+            network["fast_fft"] = True
         # The f-steps' padding must hold the largest kernel's half-width, or its blur wraps around.
         padding = network.get("padding")
         if max_kernel is not None and padding is not None and padding < max_kernel // 2 + 1:
             network["padding"] = max_kernel // 2 + 1
-        overrides["overrides"] = network
-    module = cls.load_from_checkpoint(path, map_location="cpu", **overrides).eval()
+        module = tls_network(stored, **{**hparams, "overrides": network})
+    else:
+        from imuedge.lit import checkpoint_class
+
+        cls = checkpoint_class(stored, f"checkpoint {str(path)!r}")
+        module = cls.load_from_checkpoint(path, map_location="cpu", **overrides).eval()
     if fuse_batch_norm:
         from imuedge.nets import fuse_batch_norm as fuse
 

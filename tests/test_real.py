@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import cv2
@@ -412,3 +414,17 @@ def test_deblur_command_takes_axes_and_readout_from_a_gcsv_header(tmp_path):
     unturned = deblur_cli.run(_deblur_cfg(photo, bare, tmp_path / "plain", f"imu_log={plain}", *common))
     assert unturned["axes_source"] == "default"
     assert np.abs(cv2.imread(str(tmp_path / "plain" / "0001_deblurred.png")).astype(int) - theirs).max() > 10
+
+
+def test_ours_restores_without_importing_lightning():
+    # imuedge-deblur loads only the network of ours' checkpoints (imuedge.checkpoints.tls_network):
+    # Lightning's import costs it 2-4 s. Checked in a fresh interpreter.
+    code = (
+        "import sys, torch\n"
+        "from imuedge.methods import make_restorer\n"
+        "import imuedge.real.capture\n"
+        "restore = make_restorer('tls', max_kernel=33, fast_fft=True, fuse_batch_norm=True)\n"
+        "assert restore(torch.rand(1, 1, 40, 40), torch.full((1, 1, 5, 5), 1 / 25)).shape == (1, 1, 40, 40)\n"
+        "assert 'lightning' not in sys.modules, 'lightning was imported'\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=300)

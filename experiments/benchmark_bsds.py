@@ -36,7 +36,7 @@ from imuedge.metrics.bsds import evaluate_files, run_benchmark, summarize
 from imuedge.paths import bsds500_root, bsds_bench_dir
 
 RESULTS = Path(__file__).parent / "results"
-TARGET_SECONDS = 180.0
+TARGET_SECONDS = 60.0  # issue 24 (issue 2 asked for 180 s)
 
 
 def canny_edge_maps(image_dir: Path, out_dir: Path, names: list[str]) -> float:

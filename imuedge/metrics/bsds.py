@@ -38,7 +38,7 @@ from imuedge.metrics.io import (
     write_eval_files,
     write_summary_json,
 )
-from imuedge.metrics.matching import DEFAULT_MAX_DIST, PixelMatcher, dilate_disc, resolve_solver
+from imuedge.metrics.matching import DEFAULT_MAX_DIST, PixelMatcher, dilate_disc, pixel_coordinates, resolve_solver
 from imuedge.metrics.thinning import bwmorph_thin
 
 DEFAULT_NTHRESH = 99
@@ -246,7 +246,7 @@ def evaluate_image(
         bmap = pb >= thresh[t]
         if thin:
             bmap = bwmorph_thin(bmap)
-        pred_yx = np.ascontiguousarray(np.argwhere(bmap), dtype=np.int64)
+        pred_yx = pixel_coordinates(bmap)  # the benchmark's 99 thresholds: argwhere was ~15 % of an image
         if previous is not None and np.array_equal(pred_yx, previous):
             # Same machine map as at the previous threshold: the same (deterministic) counts.
             cnt_r[t], cnt_p[t], sum_p[t] = cnt_r[t - 1], cnt_p[t - 1], sum_p[t - 1]

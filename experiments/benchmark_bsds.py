@@ -99,6 +99,44 @@ def solver_agreement(pred_dir: Path, gt_dir: Path, names: list[str], nthresh: in
     return {"images": rows, "max_ods_difference": max(abs(r["ods_fast"] - r["ods_scipy"]) for r in rows)}
 
 
+def coordinates_comparison(pred_dir: Path, gt_dir: Path, names: list[str], nthresh: int, rounds: int = 3) -> dict:
+    """Issue 24's change in the same run: the pixel listing of today (``pixel_coordinates``) against ``np.argwhere``.
+
+    One process, the two routes interleaved image by image ``rounds`` times (so a change of load
+    hits both alike); the counts must be identical.
+    """
+    import imuedge.metrics.bsds as bsds_module
+
+    today = bsds_module.pixel_coordinates
+
+    def argwhere(bmap: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(np.argwhere(bmap), dtype=np.int64)
+
+    seconds = {"pixel_coordinates": 0.0, "argwhere": 0.0}
+    identical = True
+    try:
+        for _ in range(rounds):
+            for name in names:
+                counts = {}
+                for label, route in (("pixel_coordinates", today), ("argwhere", argwhere)):
+                    bsds_module.pixel_coordinates = route
+                    start = time.perf_counter()
+                    counts[label] = evaluate_files(pred_dir / f"{name}.npy", gt_dir / f"{name}.mat", nthresh)
+                    seconds[label] += time.perf_counter() - start
+                a, b = counts["pixel_coordinates"], counts["argwhere"]
+                identical &= bool(np.array_equal(a.cnt_r, b.cnt_r) and np.array_equal(a.cnt_p, b.cnt_p))
+    finally:
+        bsds_module.pixel_coordinates = today
+    images = rounds * len(names)
+    return {
+        "images": len(names),
+        "rounds": rounds,
+        "seconds_per_image": {label: value / images for label, value in seconds.items()},
+        "ratio": seconds["pixel_coordinates"] / seconds["argwhere"],
+        "counts_identical": identical,
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--split", default="test", choices=("train", "val", "test"))
@@ -107,6 +145,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--limit", type=int, default=None, help="only the first N images (quick runs)")
     parser.add_argument("--check", type=int, default=3, help="images cross-checked against the scipy solver")
+    parser.add_argument("--compare", type=int, default=10, help="images timed with argwhere too (same run)")
     parser.add_argument(
         "--edges", type=Path, default=Path(tempfile.gettempdir()) / "imuedge_bsds_canny", help="scratch folder"
     )
@@ -162,6 +201,7 @@ def main() -> None:
 
     agreement = reference_agreement()
     solvers = solver_agreement(pred_dir, gt_dir, names[: args.check], args.nthresh) if args.check else None
+    listing = coordinates_comparison(pred_dir, gt_dir, names[: args.compare], args.nthresh) if args.compare else None
     record = {
         "split": args.split,
         "nthresh": args.nthresh,
@@ -175,6 +215,7 @@ def main() -> None:
         "runs": runs,
         "reference_png_example": agreement,
         "solver_cross_check": solvers,
+        "pixel_listing_same_run": listing,
     }
     RESULTS.mkdir(parents=True, exist_ok=True)
     with atomic_path(RESULTS / "bsds_benchmark.json") as tmp:
@@ -223,9 +264,17 @@ def main() -> None:
             f"{all(r['cnt_r_equal'] for r in solvers['images'])}, largest ODS difference "
             f"{solvers['max_ods_difference']:.2e} (ties between equally good matchings)."
         )
+    if listing:
+        per_image = listing["seconds_per_image"]
+        lines.append(
+            f"Pixel listing, same run, one process, {listing['images']} images × {listing['rounds']} interleaved: "
+            f"pixel_coordinates {per_image['pixel_coordinates']:.3f} s/image vs np.argwhere "
+            f"{per_image['argwhere']:.3f} s/image (ratio {listing['ratio']:.3f}); counts identical "
+            f"{listing['counts_identical']}."
+        )
     with atomic_path(RESULTS / "bsds_benchmark.md") as tmp:
         tmp.write_text("\n".join(lines) + "\n")
-    console.print("\n".join(lines[-3:]))
+    console.print("\n".join(lines[-4:]))
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@ from typing import Any
 import torch
 
 FAMILY_KEY = "imuedge_family"
+CLASS_KEY = "imuedge_class"  # ``module:Class`` of the LightningModule that wrote the checkpoint
 #: Ours' hyperparameters renamed since: old name → today's (checkpoints before issue 25, the shipped small.ckpt).
 TLS_RENAMED_HPARAMS = {"model": "preset", "model_overrides": "overrides"}
 
@@ -50,9 +51,19 @@ def rename_hparams(hparams: dict[str, Any], renamed: dict[str, str]) -> dict[str
     return upgraded
 
 
+def checkpoint_family(stored: dict[str, Any]) -> str:
+    """The method family that wrote ``stored`` (from :func:`read_checkpoint`); untagged checkpoints are ours."""
+    return stored.get(FAMILY_KEY, "tls")
+
+
 def is_tls(stored: dict[str, Any]) -> bool:
-    """Whether ``stored`` (from :func:`read_checkpoint`) is ours (checkpoints without a tag are)."""
-    return stored.get(FAMILY_KEY, "tls") == "tls"
+    """Whether ``stored`` (from :func:`read_checkpoint`) is ours."""
+    return checkpoint_family(stored) == "tls"
+
+
+def tls_hparams(stored: dict[str, Any], **overrides: Any) -> dict[str, Any]:
+    """Ours' stored hyperparameters with ``overrides`` replacing some, under today's names."""
+    return rename_hparams({**stored.get("hyper_parameters", {}), **overrides}, TLS_RENAMED_HPARAMS)
 
 
 def tls_network(stored: dict[str, Any], **overrides: Any) -> torch.nn.Module:
@@ -65,8 +76,8 @@ def tls_network(stored: dict[str, Any], **overrides: Any) -> torch.nn.Module:
     from imuedge.deconv import TLSDeblur
 
     if not is_tls(stored):
-        raise ValueError(f"checkpoint holds family {stored.get(FAMILY_KEY)!r}, not ours (tls)")
-    hparams = rename_hparams({**stored.get("hyper_parameters", {}), **overrides}, TLS_RENAMED_HPARAMS)
+        raise ValueError(f"checkpoint holds family {checkpoint_family(stored)!r}, not ours (tls)")
+    hparams = tls_hparams(stored, **overrides)
     network = TLSDeblur.from_preset(hparams.get("preset", "small"), **(hparams.get("overrides") or {}))
     weights = {name[len("net.") :]: value for name, value in stored["state_dict"].items() if name.startswith("net.")}
     network.load_state_dict(weights)

@@ -32,7 +32,14 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from imuedge.checkpoints import FAMILY_KEY, TLS_RENAMED_HPARAMS, read_checkpoint, rename_hparams
+from imuedge.checkpoints import (
+    CLASS_KEY,
+    FAMILY_KEY,
+    TLS_RENAMED_HPARAMS,
+    checkpoint_family,
+    read_checkpoint,
+    rename_hparams,
+)
 from imuedge.deconv import TLSDeblur
 from imuedge.edges import CannyEdgeHead
 from imuedge.io import atomic_path
@@ -59,8 +66,6 @@ MODULE_FAMILIES: dict[str, str] = {
     "fdn": "imuedge.competitors.training:FDNModule",
     "deblurgan_v2": "imuedge.competitors.training:DeblurGANv2Module",
 }
-_FAMILY_KEY = FAMILY_KEY
-_CLASS_KEY = "imuedge_class"  # ``module:Class`` of a family outside MODULE_FAMILIES (a user's own method)
 
 
 def module_class(family: str) -> type[DeblurModule]:
@@ -82,10 +87,10 @@ def checkpoint_class(stored: dict[str, Any], source: str = "checkpoint") -> type
     names its class (``module:Class``), whose module must be importable (on ``sys.path``).
     Checkpoints without a tag are ``DeblurEdgeModule``'s (written before the tag existed).
     """
-    family = stored.get(_FAMILY_KEY, "tls")
+    family = checkpoint_family(stored)
     if family in MODULE_FAMILIES:
         return module_class(family)
-    path = stored.get(_CLASS_KEY)
+    path = stored.get(CLASS_KEY)
     if path is None:
         raise ValueError(f"{source} has family {family!r}, not one of {list(MODULE_FAMILIES)}, and names no class")
     try:
@@ -135,7 +140,7 @@ def load_module(checkpoint: str | Path, map_location: str | torch.device = "cpu"
     path = Path(checkpoint)
     stored = read_checkpoint(path)  # names a missing or unreadable file
     cls = checkpoint_class(stored, f"checkpoint {str(path)!r}")
-    return cls.load_from_checkpoint(path, map_location=map_location, **hparams).eval()
+    return cls._load_stored(path, stored, map_location=map_location, **hparams).eval()
 
 
 def column_labels(labels: list[str], tile_width: int, height: int = 16) -> np.ndarray:
@@ -152,17 +157,21 @@ def column_labels(labels: list[str], tile_width: int, height: int = 16) -> np.nd
 class DeblurModule(L.LightningModule):
     """What every trained deblurring method shares: metrics, panels, prediction, checkpoint tag.
 
-    A subclass sets ``family`` (a key of :data:`MODULE_FAMILIES`) and ``self.edge_head`` (a
-    :class:`CannyEdgeHead`, used for the edge metrics, panels and predictions), and implements
-    ``forward(blurred, kernel) → list of estimates`` (the last one is the result),
-    ``training_step`` and :meth:`evaluation_loss` (logged as ``val/loss`` and ``test/loss``, which
-    the best checkpoint monitors).
+    A subclass sets ``family`` (a key of :data:`MODULE_FAMILIES`), passes its ``edge_head``
+    argument to ``super().__init__`` (the :class:`CannyEdgeHead` of the edge metrics, panels and
+    predictions, ``self.edge_head``), and implements ``forward(blurred, kernel) → list of
+    estimates`` (the last one is the result), ``training_step`` and :meth:`evaluation_loss`
+    (logged as ``val/loss`` and ``test/loss``, which the best checkpoint monitors).
     """
 
     family: ClassVar[str] = ""
     #: Old hyperparameter name → today's, for checkpoints written before a rename.
     renamed_hparams: ClassVar[dict[str, str]] = {}
     edge_head: CannyEdgeHead
+
+    def __init__(self, edge_head: dict[str, Any] | None = None):
+        super().__init__()
+        self.edge_head = CannyEdgeHead(**(edge_head or {}))  # no parameters or buffers: the state dict is the net's
 
     @classmethod
     def upgrade_hparams(cls, hparams: dict[str, Any]) -> dict[str, Any]:
@@ -176,12 +185,15 @@ class DeblurModule(L.LightningModule):
         Lightning drops stored hyperparameters that ``__init__`` does not take, so a renamed one
         would silently fall back to its default; here it is passed under today's name.
         """
-        kwargs = cls.upgrade_hparams(kwargs)
-        if cls.renamed_hparams:
-            stored = read_checkpoint(checkpoint_path).get(cls.CHECKPOINT_HYPER_PARAMS_KEY, {})
-            renamed = cls.upgrade_hparams({k: v for k, v in stored.items() if k in cls.renamed_hparams})
-            kwargs = {**renamed, **kwargs}
-        return super().load_from_checkpoint(checkpoint_path, *args, **kwargs)
+        stored = read_checkpoint(checkpoint_path) if cls.renamed_hparams else {}
+        return cls._load_stored(checkpoint_path, stored, *args, **kwargs)
+
+    @classmethod
+    def _load_stored(cls, checkpoint_path: str | Path, stored: dict, *args: Any, **kwargs: Any) -> DeblurModule:
+        # load_from_checkpoint for a checkpoint already read (``stored``: its dictionary).
+        hparams = stored.get(cls.CHECKPOINT_HYPER_PARAMS_KEY, {})
+        renamed = cls.upgrade_hparams({k: v for k, v in hparams.items() if k in cls.renamed_hparams})
+        return super().load_from_checkpoint(checkpoint_path, *args, **{**renamed, **cls.upgrade_hparams(kwargs)})
 
     def evaluation_loss(self, estimates: list[torch.Tensor], batch: dict) -> torch.Tensor:
         raise NotImplementedError
@@ -223,9 +235,9 @@ class DeblurModule(L.LightningModule):
         return {"deblurred": output, "edges": self.edge_head.binary(output), "edge_probability": self.edge_head(output)}
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
-        checkpoint[_FAMILY_KEY] = self.family
+        checkpoint[FAMILY_KEY] = self.family
         cls = type(self)
-        checkpoint[_CLASS_KEY] = f"{cls.__module__}:{cls.__qualname__}"
+        checkpoint[CLASS_KEY] = f"{cls.__module__}:{cls.__qualname__}"
 
     @torch.no_grad()
     def _write_panel(self, batch: dict, estimates: list[torch.Tensor]) -> None:
@@ -289,12 +301,11 @@ class DeblurEdgeModule(DeblurModule):
         tolerance: int = 0,
         lambda_lr: float | None = None,
     ):
-        super().__init__()
+        super().__init__(edge_head)
         if loss not in LOSS_MODES:
             raise ValueError(f"loss must be one of {list(LOSS_MODES)}, got {loss!r}")
         self.save_hyperparameters()
         self.net = TLSDeblur.from_preset(preset, **(overrides or {}))
-        self.edge_head = CannyEdgeHead(**(edge_head or {}))
         self.criterion = DeblurLoss(
             loss, head=self.edge_head, mu=mu, balance=balance, image_weight=image_weight, tolerance=tolerance
         )

@@ -43,7 +43,7 @@ def _trained(
 ) -> Restorer:  # fmt: skip
     import torch
 
-    from imuedge.checkpoints import TLS_RENAMED_HPARAMS, is_tls, read_checkpoint, rename_hparams, tls_network
+    from imuedge.checkpoints import is_tls, read_checkpoint, tls_hparams, tls_network
     from imuedge.paths import existing_checkpoint
 
     path = existing_checkpoint(checkpoint)  # a path, or the name of a shipped model
@@ -51,20 +51,19 @@ def _trained(
     overrides = dict(checkpoint_overrides or {})
     if is_tls(stored):
         # Ours needs only its network (no Lightning import); real photos change its f-steps.
-        hparams = rename_hparams({**stored.get("hyper_parameters", {}), **overrides}, TLS_RENAMED_HPARAMS)
-        network = {**(hparams.get("overrides") or {})}
+        network = dict(tls_hparams(stored, **overrides).get("overrides") or {})
         if fast_fft:
             network["fast_fft"] = True
         # The f-steps' padding must hold the largest kernel's half-width, or its blur wraps around.
         padding = network.get("padding")
         if max_kernel is not None and padding is not None and padding < max_kernel // 2 + 1:
             network["padding"] = max_kernel // 2 + 1
-        module = tls_network(stored, **{**hparams, "overrides": network})
+        module = tls_network(stored, **{**overrides, "overrides": network})
     else:
         from imuedge.lit import checkpoint_class
 
         cls = checkpoint_class(stored, f"checkpoint {str(path)!r}")
-        module = cls.load_from_checkpoint(path, map_location="cpu", **overrides).eval()
+        module = cls._load_stored(path, stored, map_location="cpu", **overrides).eval()  # read once
     if fuse_batch_norm:
         from imuedge.nets import fuse_batch_norm as fuse
 

@@ -24,7 +24,6 @@ BIN = Path(sys.executable).parent
 TOY_MODULE = '''
 import torch
 from imuedge.baselines import wiener_deconv
-from imuedge.edges import CannyEdgeHead
 from imuedge.lit import DeblurModule
 
 
@@ -35,10 +34,9 @@ class ToyWiener(DeblurModule):
 
     def __init__(self, preset="small", overrides=None, lr=1e-2, weight_decay=0.0, edge_head=None, panel_every=1,
                  initial_nsr=0.1):
-        super().__init__()
+        super().__init__(edge_head)  # the base builds self.edge_head
         self.save_hyperparameters()
         self.log_nsr = torch.nn.Parameter(torch.tensor(float(initial_nsr)).log())
-        self.edge_head = CannyEdgeHead(**(edge_head or {}))
 
     def forward(self, blurred, kernel):
         return [wiener_deconv(blurred, kernel, nsr=self.log_nsr.exp())]

@@ -24,7 +24,6 @@ from imuedge.competitors.deblurgan_v2 import (
 from imuedge.competitors.fdn import FDN, negative_psnr
 from imuedge.competitors.ircnn import IRCNNDeblur
 from imuedge.deconv.fft import batch_weight
-from imuedge.edges import CannyEdgeHead
 from imuedge.lit import DeblurModule
 
 
@@ -68,12 +67,11 @@ class FDNModule(DeblurModule):
         greedy_steps: int = 64,
         noise_std: float = 0.01,
     ):
-        super().__init__()
+        super().__init__(edge_head)
         check_int("greedy_steps", greedy_steps, 0)
         batch_weight(noise_std, torch.zeros(1), "noise_std")
         self.save_hyperparameters()
         self.net = FDN.from_preset(preset, **(overrides or {}))
-        self.edge_head = CannyEdgeHead(**(edge_head or {}))
 
     def forward(self, blurred: torch.Tensor, kernel: torch.Tensor) -> list[torch.Tensor]:
         return self.net(blurred, kernel, noise_std=self.hparams.noise_std)
@@ -152,14 +150,13 @@ class IRCNNModule(DeblurModule):
         noise_std: float = 0.01,
         final_sigma: float | None = None,
     ):
-        super().__init__()
+        super().__init__(edge_head)
         self.save_hyperparameters()
         overrides = dict(overrides or {})
         for name in ("noise_std", "final_sigma"):
             if name in overrides:
                 raise ValueError(f"overrides must not set {name!r}: pass it as the module argument {name}=")
         self.net = IRCNNDeblur.from_preset(preset, noise_std=noise_std, final_sigma=final_sigma, **overrides)
-        self.edge_head = CannyEdgeHead(**(edge_head or {}))
 
     def forward(self, blurred: torch.Tensor, kernel: torch.Tensor) -> list[torch.Tensor]:
         return self.net(blurred, kernel)
@@ -238,7 +235,7 @@ class DeblurGANv2Module(DeblurModule):
         gradient_weight: float = 0.25,
         pool_size: int = 50,
     ):
-        super().__init__()
+        super().__init__(edge_head)
         check_number("lr", lr)
         check_number("weight_decay", weight_decay, inclusive=True)
         check_number("adv_lambda", adv_lambda, inclusive=True)
@@ -251,7 +248,6 @@ class DeblurGANv2Module(DeblurModule):
         # One pair of pools per discriminator (the original deep-copies its criterion for the full D).
         self.adversarial = nn.ModuleList([RelativisticLSLoss(pool_size) for _ in range(2)])
         self.content_loss = ContentLoss(pixel_weight, gradient_weight)
-        self.edge_head = CannyEdgeHead(**(edge_head or {}))
 
     def forward(self, blurred: torch.Tensor, kernel: torch.Tensor | None = None) -> list[torch.Tensor]:
         return self.generator(blurred, kernel)

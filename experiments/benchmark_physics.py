@@ -3,11 +3,13 @@
 Measures, on this machine and in one run:
 
 * kernels per second at batch 256 (IMU trace → homographies → 65 × 65 kernel) for the default
-  windowed Kornia warp, the splat cross-check and the literal full-canvas warp of Algorithm 1;
+  windowed Kornia warp, the splat cross-check and the literal full-canvas warp of Algorithm 1, and
+  the default once more with the rotations computed as before issue 24 (``torch.linalg.matrix_exp``
+  of every gyro increment, Hillis–Steele prefix products);
 * blurred 256 × 256 patches per second with 30 poses (eq. 1), grayscale and RGB, against a
   uniform 65 × 65 convolution of the same images as the in-run reference.
 
-Targets (issue 2): ≥ 1,000 kernels/s and ≥ 20 blurred patches/s on 2 cores. Run with
+Targets: ≥ 10,000 kernels/s (issue 24; issue 2 asked 1,000) and ≥ 20 blurred patches/s on 2 cores. Run with
 ``python experiments/benchmark_physics.py [--threads 2] [--repeats 5]``; the table is printed and
 written to ``experiments/results/physics_benchmark.{md,json}``.
 """
@@ -19,17 +21,40 @@ import json
 import platform
 import statistics
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import torch
 from rich.console import Console
 from rich.table import Table
 
+import imuedge.geometry as geometry
 from imuedge import homography_blur, imu_to_homographies, imu_to_kernel, kernel_blur, pinhole_intrinsics
 from imuedge.imu import constant_motion_trace
 from imuedge.io import atomic_path, markdown_table
 
 RESULTS = Path(__file__).parent / "results"
+KERNEL_TARGET = 10_000.0  # kernels/s, issue 24
+
+
+def _hillis_steele(factors: torch.Tensor) -> torch.Tensor:
+    prefix, offset = factors, 1
+    while offset < prefix.shape[1]:
+        prefix = torch.cat((prefix[:, :offset], prefix[:, :-offset] @ prefix[:, offset:]), dim=1)
+        offset *= 2
+    return prefix
+
+
+@contextmanager
+def rotations_before_issue_24():
+    """imu_to_poses as it was: matrix_exp of every increment, log2(N) rounds of N products."""
+    saved = geometry.axis_angle_to_rotation_matrix, geometry._cumulative_matmul
+    geometry.axis_angle_to_rotation_matrix = lambda angle: torch.linalg.matrix_exp(geometry.skew(angle))
+    geometry._cumulative_matmul = _hillis_steele
+    try:
+        yield
+    finally:
+        geometry.axis_angle_to_rotation_matrix, geometry._cumulative_matmul = saved
 
 
 def median_seconds(fn, repeats: int) -> float:
@@ -79,7 +104,10 @@ def run(repeats: int) -> list[dict[str, object]]:
     full_s = median_seconds(lambda: imu_to_kernel(**trace, intrinsics=k, method="warp_full"), max(1, repeats // 2))
     for method in ("warp", "splat"):
         seconds = median_seconds(lambda m=method: imu_to_kernel(**trace, intrinsics=k, method=m), repeats)
-        add("kernels 65x65, batch 256", method, batch, seconds, full_s, 1000.0)
+        add("kernels 65x65, batch 256", method, batch, seconds, full_s, KERNEL_TARGET)
+    with rotations_before_issue_24():
+        before = median_seconds(lambda: imu_to_kernel(**trace, intrinsics=k), repeats)
+    add("kernels 65x65, batch 256", "warp, rotations before issue 24", batch, before, full_s, None)
     add("kernels 65x65, batch 256", "warp_full (reference)", batch, full_s, full_s, None)
 
     single = {name: value[:4] for name, value in trace.items()}

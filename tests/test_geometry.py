@@ -9,6 +9,7 @@ import torch
 from helpers import tolerance
 
 from imuedge import imu_to_homographies, imu_to_poses, pinhole_intrinsics, project_points
+from imuedge.geometry import _cumulative_matmul, _rate_integral, skew
 from imuedge.imu import constant_motion_trace
 
 FOCAL = 500.0
@@ -139,6 +140,43 @@ def test_large_clock_values_keep_precision():
     torch.testing.assert_close(
         imu_to_homographies(**shifted, intrinsics=k), imu_to_homographies(**trace, intrinsics=k), atol=1e-5, rtol=0
     )
+
+
+def _poses_by_matrix_exp(timestamps, gyro, exposure, num_poses, substeps=8):
+    """The orientations as they were computed first: matrix_exp of every increment, then products in order."""
+    steps = (num_poses - 1) * substeps
+    grid = (exposure[:, 1:] - exposure[:, :1]) * torch.linspace(0, 1, steps + 1, dtype=gyro.dtype)
+    angle = _rate_integral(timestamps - exposure[:, :1], gyro, grid)
+    factors = torch.linalg.matrix_exp(skew(angle[:, 1:] - angle[:, :-1]))
+    orientation = [torch.eye(3, dtype=gyro.dtype).expand(gyro.shape[0], 3, 3)]
+    for j in range(steps):
+        orientation.append(orientation[-1] @ factors[:, j])
+    return torch.stack(orientation, dim=1)[:, ::substeps].transpose(-1, -2)
+
+
+def test_rotations_equal_the_matrix_exponential_route_in_float64():
+    # Random shake with a zero-rate stretch (zero increments), float64: closed-form exponential and
+    # blocked products give the rotations of matrix_exp and sequential products to rounding.
+    torch.manual_seed(0)
+    trace = constant_motion_trace(0.1, batch_size=3, dtype=torch.float64)
+    trace["gyro"] = 0.5 * torch.randn(trace["gyro"].shape, dtype=torch.float64)
+    trace["gyro"][0] = 0.0
+    trace["exposure"] = torch.tensor([[0.0, 0.03], [0.01, 0.09], [0.0, 0.1]], dtype=torch.float64)
+    rotation, _ = imu_to_poses(**trace, num_poses=30)
+    expected = _poses_by_matrix_exp(trace["timestamps"], trace["gyro"], trace["exposure"], 30)
+    torch.testing.assert_close(rotation, expected, rtol=0, atol=1e-13)
+    torch.testing.assert_close(rotation[0], torch.eye(3, dtype=torch.float64).expand(30, 3, 3), rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("count", [1, 7, 8, 9, 232])
+def test_blocked_prefix_products_equal_the_sequential_ones_in_float64(count):
+    torch.manual_seed(count)
+    factors = torch.linalg.matrix_exp(skew(0.3 * torch.randn(2, count, 3, dtype=torch.float64)))
+    expected = [factors[:, 0]]
+    for j in range(1, count):
+        expected.append(expected[-1] @ factors[:, j])
+    torch.testing.assert_close(_cumulative_matmul(factors), torch.stack(expected, dim=1), rtol=0, atol=1e-13)
+    torch.testing.assert_close(_cumulative_matmul(factors, block=3), torch.stack(expected, dim=1), rtol=0, atol=1e-13)
 
 
 def test_gradcheck_wrt_gyro_and_accel():

@@ -17,6 +17,7 @@ gyro_scale: null           # null: the calibration file's (default 1) | auto: me
 method: tls                # tls (the shipped small model) | wiener | hl | checkpoint | blurred
 checkpoint: null           # an imuedge-train .ckpt, for method=checkpoint
 chroma_nsr: 0.01           # the method deblurs the luminance; the colour differences get a Wiener filter
+fast_fft: true             # pad each tile's Fourier solves to a fast FFT size: ~2 x faster, outputs differ near tile borders (max 0.035) | false: exact grids
 options:                   # per-method settings
   wiener: {nsr: 0.01}
   hl: {}

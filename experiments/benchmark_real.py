@@ -5,11 +5,13 @@ calibration file's ¼ scale) twice in this process, with the shipped model:
 
 * **reference**: every tile through the network on its own, every Fourier solve on the exact
   padded grid (``fast_fft=False``): the path before issue 24;
-* **today**: the tiles of one crop size as one batch, the solves padded to fast FFT sizes.
+* **today, exact grids** (``fast_fft=false``): the tiles of one crop size as one batch, batch norm
+  folded into the convolutions, the Fourier solves on the reference's exact grids;
+* **today**: the same, the solves padded to fast FFT sizes (the default).
 
-and reports each run's wall time (and the report's own split of it), and how far today's
+and reports each run's wall time (and the report's own split of it), and how far each run's
 deblurred frames are from the reference's (mean and max absolute difference, in [0, 1] units, of
-the written 8-bit frames), with the burst-consistency numbers of both. It needs ``../shared/real``
+the written 8-bit frames), with the burst-consistency numbers of each. It needs ``../shared/real``
 (the captures are not in the repository). Run with
 ``python experiments/benchmark_real.py [--capture deepgyro_shield] [--threads 2] [key=value ...]``
 (extra ``imuedge-deblur`` settings, e.g. ``scale=1.0`` for full size); the table is printed and
@@ -98,10 +100,11 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     load_before = os.getloadavg()
     rows, reports = [], {}
+    paths = {"reference": ["fast_fft=false"], "today, exact grids": ["fast_fft=false"], "today": []}
     with tempfile.TemporaryDirectory() as scratch:
-        outs = {name: Path(scratch) / name for name in ("reference", "today")}
-        for name in ("reference", "today"):
-            report, wall = run(args.real, args.capture, outs[name], args.settings, name == "reference")
+        outs = {name: Path(scratch) / f"path{i}" for i, name in enumerate(paths)}
+        for name, settings in paths.items():
+            report, wall = run(args.real, args.capture, outs[name], [*args.settings, *settings], name == "reference")
             reports[name] = report
             consistency = report["burst_consistency_mean"]["tls"]
             frames = len(report["frames"])
@@ -109,13 +112,14 @@ def main() -> None:
                          "frames": frames, "s_per_frame": round(wall / frames, 1),
                          "burst_ncc": round(consistency["ncc"], 4),
                          "burst_edge_f": round(consistency["edge_f"], 4)})  # fmt: skip
-        mean_diff, max_diff = frame_difference(outs["today"], outs["reference"])
-    rows[0]["vs_reference"] = 1.0
-    rows[1]["vs_reference"] = round(rows[1]["wall_s"] / rows[0]["wall_s"], 2)
+        for row in rows:
+            row["vs_reference"] = round(row["wall_s"] / rows[0]["wall_s"], 2)
+            mean_diff, max_diff = frame_difference(outs[row["path"]], outs["reference"])
+            row["mean_abs_diff"], row["max_abs_diff"] = round(mean_diff, 6), round(max_diff, 4)
+    mean_diff, max_diff = rows[-1]["mean_abs_diff"], rows[-1]["max_abs_diff"]
     columns = list(rows[0])
     lines = markdown_table(columns, ([r.get(c) for c in columns] for r in rows))
     print("\n".join(lines))
-    print(f"today vs reference, deblurred frames: mean |diff| {mean_diff:.5f}, max {max_diff:.4f}")
     meta = {"capture": args.capture, "settings": args.settings, "threads": args.threads, "cores": os.cpu_count(),
             "working_size": reports["today"]["working_size"], "output_size": reports["today"]["output_size"],
             "kernel_size": reports["today"]["kernel_size"], "grid": reports["today"]["grid"],
@@ -142,9 +146,10 @@ def main() -> None:
         "burst consistency); imports excluded.",
         "",
     ]
-    footer = ["", f"Deblurred frames, today against the reference: mean |difference| {mean_diff:.5f}, "
-              f"max {max_diff:.4f} (8-bit frames in [0, 1] units; the fast FFT grids change the solution "
-              "slightly near each tile's border)."]  # fmt: skip
+    footer = ["", "Differences: the deblurred frames of each path against the reference's (8-bit frames, "
+              "[0, 1] units; one 8-bit step is 0.0039). The exact grids compute what the reference does "
+              "(batching and the folded batch norm change only rounding); the fast FFT grids change the solution "
+              "slightly near each tile's border."]  # fmt: skip
     with atomic_path(RESULTS / f"{stem}.md") as tmp:
         tmp.write_text("\n".join(header + lines + footer) + "\n")
 

@@ -299,6 +299,38 @@ def test_deblur_command_takes_its_settings_from_the_calibration_file_and_writes_
         Calibration.from_yaml(calibration)
 
 
+def test_exact_grids_give_the_per_tile_reference_frames_and_fast_grids_differ_little(tmp_path):
+    # Ours on the synthetic capture three ways: the per-tile path before issue 24 (one tile per network
+    # call, exact grids, batch norm as its own layer), today with exact grids (fast_fft=false: the
+    # same frames to 8-bit rounding) and today's default fast grids (a small change near tile borders).
+    from benchmark_real import reference_path
+
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    settings = ("method=tls", f"time_offset={OFFSET}", "consistency=false")
+    outs = {name: tmp_path / name for name in ("reference", "exact", "fast")}
+    with reference_path():
+        deblur_cli.run(_deblur_cfg(capture, calibration, outs["reference"], *settings, "fast_fft=false"))
+    exact = deblur_cli.run(_deblur_cfg(capture, calibration, outs["exact"], *settings, "fast_fft=false"))
+    fast = deblur_cli.run(_deblur_cfg(capture, calibration, outs["fast"], *settings))
+    assert exact["fast_fft"] is False and fast["fast_fft"] is True
+
+    def frames(name):
+        stems = ("0001", "0002", "0003")
+        return np.stack([cv2.imread(str(outs[name] / f"{stem}_deblurred.png")).astype(int) for stem in stems])
+
+    reference = frames("reference")
+    assert np.abs(frames("exact") - reference).max() <= 1  # one 8-bit step: rounding
+    fast_diff = np.abs(frames("fast") - reference)  # this capture's grids are nearly fast sizes: max 1 step
+    assert fast_diff.max() <= 16 and fast_diff.mean() < 0.5
+
+
+def test_deblur_fast_fft_must_be_a_boolean(tmp_path):
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    with pytest.raises(ValueError, match=r"^fast_fft must be true or false, got 'sometimes'$"):
+        deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "out", "fast_fft=sometimes"))
+    assert not (tmp_path / "out").exists()
+
+
 def test_deblur_command_with_a_given_offset_outside_the_log_says_so(tmp_path):
     capture, calibration = _synthetic_capture(tmp_path / "capture")
     with pytest.raises(ValueError, match="no frame of .* lies inside the IMU log at time_offset=5.0000 s"):

@@ -197,13 +197,14 @@ def deblur_capture(cfg: DictConfig | Mapping) -> dict:
     if settings["offset_tile_size"] == "auto":
         settings["offset_tile_size"] = max(128, 32 * math.ceil(kernel_size / 32))
     check_int("offset_tile_size", settings["offset_tile_size"], kernel_size)
+    fast_fft = bool(cfg.get("fast_fft", True))
     restore = make_restorer(
         cfg.method, OmegaConf.to_container(cfg.options, resolve=True).get(cfg.method, {}), cfg.checkpoint,
-        max_kernel=kernel_size, fast_fft=True, fuse_batch_norm=True,
+        max_kernel=kernel_size, fast_fft=fast_fft, fuse_batch_norm=True,
     )  # fmt: skip
     # The colour-difference channels: a Wiener filter for every deblurring method (blurred: none).
     chroma = restore if cfg.method == "blurred" else make_restorer("wiener", {"nsr": float(cfg.chroma_nsr)},
-                                                                   fast_fft=True)  # fmt: skip
+                                                                   fast_fft=fast_fft)  # fmt: skip
 
     # gyro_scale=auto: two factors on the rates, kept apart. The one that registers consecutive
     # frames best (their motion) is reported and registers pairs that ECC cannot; the one whose
@@ -344,6 +345,7 @@ def deblur_capture(cfg: DictConfig | Mapping) -> dict:
         "working_size": list(size),
         "grid": list(grid),
         "kernel_size": kernel_size,
+        "fast_fft": fast_fft,
         "axes": axes if isinstance(axes, str) else [list(r) for r in axes],
         "axes_source": axes_source,
         "readout_direction": capture.frames.direction,

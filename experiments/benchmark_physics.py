@@ -4,8 +4,9 @@ Measures, on this machine and in one run:
 
 * kernels per second at batch 256 (IMU trace → homographies → 65 × 65 kernel) for the default
   windowed Kornia warp, the splat cross-check and the literal full-canvas warp of Algorithm 1, and
-  the default once more with the rotations computed as before issue 24 (``torch.linalg.matrix_exp``
-  of every gyro increment, Hillis–Steele prefix products);
+  the default once more as it was computed before issue 24 (``torch.linalg.matrix_exp`` of every
+  gyro increment, Hillis–Steele prefix products, each pose's 5 × 5 window warped by Kornia's
+  ``warp_perspective``): the same kernels to rounding, timed in the same run;
 * blurred 256 × 256 patches per second with 30 poses (eq. 1), grayscale and RGB, against a
   uniform 65 × 65 convolution of the same images as the in-run reference.
 
@@ -25,10 +26,12 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import torch
+from kornia.geometry.transform import warp_perspective
 from rich.console import Console
 from rich.table import Table
 
 import imuedge.geometry as geometry
+import imuedge.kernels as kernels
 from imuedge import homography_blur, imu_to_homographies, imu_to_kernel, kernel_blur, pinhole_intrinsics
 from imuedge.imu import constant_motion_trace
 from imuedge.io import atomic_path, markdown_table
@@ -45,16 +48,36 @@ def _hillis_steele(factors: torch.Tensor) -> torch.Tensor:
     return prefix
 
 
+def _kornia_windows(local: torch.Tensor, offsets: torch.Tensor, kernel_size: int) -> torch.Tensor:
+    """The "warp" windows as they were rendered: Kornia's warp_perspective of a 3 x 3 delta patch."""
+    batch, poses = offsets.shape[:2]
+    radius, size, window = kernel_size // 2, kernel_size + 2 * kernels._MARGIN, kernels._WINDOW
+    origin = torch.floor(offsets.detach()) + radius - (window // 2)
+    patch = offsets.new_zeros(batch * poses, 1, 3, 3)
+    patch[:, :, 1, 1] = 1
+    to_canvas = kernels._translation(offsets.new_tensor(radius - 1.0), offsets.new_tensor(radius - 1.0))
+    to_window = kernels._translation(-origin[..., 0], -origin[..., 1])
+    window_map = (to_window @ local @ to_canvas).reshape(-1, 3, 3)
+    windows = warp_perspective(patch, window_map, (window, window), padding_mode="zeros", align_corners=True)
+    steps = torch.arange(window)
+    row = (origin[..., 1].long() + kernels._MARGIN)[..., None, None] + steps[:, None]
+    col = (origin[..., 0].long() + kernels._MARGIN)[..., None, None] + steps[None, :]
+    index = (row * size + col).reshape(batch, -1)
+    canvas = offsets.new_zeros(batch, size * size).scatter_add(1, index, windows.reshape(batch, -1))
+    return canvas.view(batch, 1, size, size)
+
+
 @contextmanager
-def rotations_before_issue_24():
-    """imu_to_poses as it was: matrix_exp of every increment, log2(N) rounds of N products."""
-    saved = geometry.axis_angle_to_rotation_matrix, geometry._cumulative_matmul
+def kernels_before_issue_24():
+    """Kernels as they were: matrix_exp of every increment, log2(N) rounds of N products, Kornia windows."""
+    saved = geometry.axis_angle_to_rotation_matrix, geometry._cumulative_matmul, kernels._render_warp_windows
     geometry.axis_angle_to_rotation_matrix = lambda angle: torch.linalg.matrix_exp(geometry.skew(angle))
     geometry._cumulative_matmul = _hillis_steele
+    kernels._render_warp_windows = _kornia_windows
     try:
         yield
     finally:
-        geometry.axis_angle_to_rotation_matrix, geometry._cumulative_matmul = saved
+        geometry.axis_angle_to_rotation_matrix, geometry._cumulative_matmul, kernels._render_warp_windows = saved
 
 
 def median_seconds(fn, repeats: int) -> float:
@@ -105,9 +128,12 @@ def run(repeats: int) -> list[dict[str, object]]:
     for method in ("warp", "splat"):
         seconds = median_seconds(lambda m=method: imu_to_kernel(**trace, intrinsics=k, method=m), repeats)
         add("kernels 65x65, batch 256", method, batch, seconds, full_s, KERNEL_TARGET)
-    with rotations_before_issue_24():
+    with kernels_before_issue_24():
         before = median_seconds(lambda: imu_to_kernel(**trace, intrinsics=k), repeats)
-    add("kernels 65x65, batch 256", "warp, rotations before issue 24", batch, before, full_s, None)
+        old = imu_to_kernel(**trace, intrinsics=k)
+    difference = float((old - imu_to_kernel(**trace, intrinsics=k)).abs().max())
+    label = f"warp before issue 24 (max abs diff {difference:.1e})"
+    add("kernels 65x65, batch 256", label, batch, before, full_s, None)
     add("kernels 65x65, batch 256", "warp_full (reference)", batch, full_s, full_s, None)
 
     single = {name: value[:4] for name, value in trace.items()}

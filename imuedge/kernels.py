@@ -7,11 +7,13 @@ that kernel, blurring is true convolution, ``g = f ⊛ k`` (see :func:`imuedge.b
 
 Three renderings of the same kernel:
 
-* ``"warp"`` (default): the delta image warped to every pose with
-  :func:`kornia.geometry.transform.warp_perspective` (bilinear), as in Algorithm 1. A warped
-  delta is non-zero only within about a pixel of the projected point, so each pose's warp is
-  evaluated on the 5 × 5 output window around that point only: identical to warping the whole
-  canvas (``"warp_full"``, kept as the literal reference) at a fraction of the cost.
+* ``"warp"`` (default): the delta image warped to every pose (bilinear), as in Algorithm 1. A
+  warped delta is non-zero only within about a pixel of the projected point, so each pose's warp
+  is evaluated on the 5 × 5 output window around that point only, in closed form: a window pixel
+  ``p`` takes the bilinear weight of the delta at ``H⁻¹ p``, ``max(0, 1 − |dx|) · max(0, 1 − |dy|)``,
+  which is what :func:`kornia.geometry.transform.warp_perspective` computes there. Identical to
+  warping the whole canvas with Kornia (``"warp_full"``, kept as the literal reference) at a
+  fraction of the cost.
 * ``"splat"``: the projected trajectory splatted bilinearly onto the grid; an independent route
   used to cross-check the warp.
 
@@ -78,7 +80,7 @@ def _render_splat(offsets: torch.Tensor, kernel_size: int) -> torch.Tensor:
             wx = frac[..., 0] if dx else 1 - frac[..., 0]
             wy = frac[..., 1] if dy else 1 - frac[..., 1]
             index = (base[..., 1] + dy) * size + base[..., 0] + dx
-            canvas = canvas.scatter_add(1, index, wx * wy)
+            canvas.scatter_add_(1, index, wx * wy)
     return canvas.view(batch, 1, size, size)
 
 
@@ -88,19 +90,23 @@ def _render_warp_windows(local: torch.Tensor, offsets: torch.Tensor, kernel_size
     size = kernel_size + 2 * _MARGIN
     # Window origin (canvas px): the window spans origin .. origin + 4 around the projected delta.
     origin = torch.floor(offsets.detach()) + radius - (_WINDOW // 2)
-    # Source: 3 × 3 patch of the delta canvas (pixels radius - 1 .. radius + 1), zero elsewhere.
-    patch = offsets.new_zeros(batch * poses, 1, 3, 3)
-    patch[:, :, 1, 1] = 1
-    to_canvas = _translation(offsets.new_tensor(radius - 1.0), offsets.new_tensor(radius - 1.0))
-    to_window = _translation(-origin[..., 0], -origin[..., 1])
-    window_map = (to_window @ local @ to_canvas).reshape(-1, 3, 3)
-    windows = warp_perspective(patch, window_map, (_WINDOW, _WINDOW), padding_mode="zeros", align_corners=True)
     steps = torch.arange(_WINDOW, device=offsets.device)
+    rows, cols = torch.meshgrid(steps.to(offsets.dtype), steps.to(offsets.dtype), indexing="ij")
+    # Each window pixel, in kernel-local coordinates, pulled back through the pose: the warped
+    # delta (at local pixel (radius, radius)) there is its bilinear weight, a product of two tents.
+    # Evaluated directly on the 25 pixels (Kornia's warp_perspective of a 3 x 3 patch gave the same
+    # values to 3e-15 in float64, through normalised grids and grid_sample: 1.6 x slower).
+    x = origin[..., 0, None] + cols.reshape(-1)  # (B, P, 25)
+    y = origin[..., 1, None] + rows.reshape(-1)
+    inverse = torch.linalg.inv(local)[..., None]  # (B, P, 3, 3, 1)
+    mapped = [inverse[..., i, 0, :] * x + inverse[..., i, 1, :] * y + inverse[..., i, 2, :] for i in range(3)]
+    source_x, source_y = mapped[0] / mapped[2], mapped[1] / mapped[2]
+    windows = (1 - (source_x - radius).abs()).clamp_min(0) * (1 - (source_y - radius).abs()).clamp_min(0)
     row = (origin[..., 1].long() + _MARGIN)[..., None, None] + steps[:, None]
     col = (origin[..., 0].long() + _MARGIN)[..., None, None] + steps[None, :]
     index = (row * size + col).reshape(batch, -1)
     canvas = offsets.new_zeros(batch, size * size)
-    canvas = canvas.scatter_add(1, index, windows.reshape(batch, -1))
+    canvas.scatter_add_(1, index, windows.reshape(batch, -1))  # in place: a fresh zero canvas, no copy
     return canvas.view(batch, 1, size, size)
 
 

@@ -7,9 +7,10 @@ Three things, each in this one run (the machine is shared, so only ratios within
    filter spectra, contiguous convolution weights: the code before issue 24), ours on the
    optimised route (one :func:`imuedge.deconv.fstep_plan` per batch shared by the five f-steps,
    channels-last weights), and FDN's small preset (a joint step through all stages), the
-   reference that issue 24 measures against. Batch 4 × 1 × 128², kernel 33² (the fixed batch of
-   ``benchmark_competitors.py``); ours with learned λ and f-steps padded by 64 px, as issue 24
-   measures it and every BSDS500 run trains it.
+   reference that issue 24 measures against; and ours without batch norm (a different network:
+   ``+model.overrides.batch_norm=false``, judged on validation apart). Batch 4 × 1 × 128²,
+   kernel 33² (the fixed batch of ``benchmark_competitors.py``); ours with learned λ and f-steps
+   padded by 64 px, as issue 24 measures it and every BSDS500 run trains it.
 2. **By stage**: forward + backward of each part of ours' step on the same batch (the f-steps
    with their plan, the four DnCNNs, the four DP-UNets, the four residual convolutions).
 3. **By operator**: a ``torch.profiler`` table of the optimised step (self CPU time).
@@ -46,13 +47,18 @@ from imuedge.deconv import fft_convolve, fft_deconv, fstep_plan
 from imuedge.io import atomic_path, markdown_table
 
 RESULTS = Path(__file__).parent / "results"
-ROUTES = ("ours, reference route", "ours, optimised", "FDN small")
+ROUTES = ("ours, reference route", "ours, optimised", "ours, optimised, no batch norm", "FDN small")
 # Ours as issue 24 measures it and every BSDS500 run trains it: learned λ, f-steps padded by 64 px
 # (a 256² grid on 128² crops). FDN without its greedy phase: every step is a joint one, its dearest.
 OVERRIDES = {
     "ours": ["model=small", "+model.overrides.learn_lambdas=true", "+model.overrides.padding=64"],
     "fdn": ["model=fdn", "model.greedy_steps=0"],
 }
+# A smaller network, not the same one: batch norm off in both of ours' networks (a candidate that has to
+# be judged on validation: experiments/results/lr_grid/bsds500_val_batch_norm).
+OVERRIDES["ours_no_bn"] = [*OVERRIDES["ours"], "+model.overrides.batch_norm=false"]
+FAMILY = {"ours, reference route": "ours", "ours, optimised": "ours", "ours, optimised, no batch norm": "ours_no_bn",
+          "FDN small": "fdn"}  # fmt: skip
 
 
 def build(family: str) -> L.LightningModule:
@@ -75,7 +81,7 @@ def reference_route(module: torch.nn.Module):
 
 def time_steps(route: str, steps: int) -> list[float]:
     torch.manual_seed(0)
-    module = build("fdn" if route == "FDN small" else "ours")
+    module = build(FAMILY[route])
     timer = StepTimer()
     trainer = L.Trainer(accelerator="cpu", max_epochs=1, limit_val_batches=0, logger=False,
                         enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False,
@@ -184,7 +190,8 @@ def main() -> None:
             json.dumps({"meta": meta, "steps": steps, "stages": stages, "operators": operators}, indent=2) + "\n"
         )
     lines = [
-        f"# Ours' training step: reference route, optimised route, FDN small ({meta['date']}, commit {meta['commit']})",
+        f"# Ours' training step: reference route, optimised route (with and without batch norm), FDN small "
+        f"({meta['date']}, commit {meta['commit']})",
         "",
         f"`python experiments/benchmark_train_step.py --threads {args.threads} --rounds {args.rounds} "
         f"--steps {args.steps}`; batch {meta['batch']}, kernel {KERNEL_SIZE}², "

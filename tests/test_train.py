@@ -31,7 +31,7 @@ TINY = TINY_TRAIN
 OPTIONS = {
     "data": ["deadleaves", "bsds500"],
     "imu": ["paper", "handshake", "handshake_mild"],
-    "model": ["small", "ours_cpu", "paper", "ircnn", "fdn", "deblurgan_v2"],
+    "model": ["small", "ours_cpu", "ours_cpu_nobn", "paper", "ircnn", "fdn", "deblurgan_v2"],
     "loss": ["none", "output", "all", "tolerant"],
     "trainer": ["cpu", "gpu", "ddp", "ddp_sim"],
     "logger": ["csv", "tensorboard"],

@@ -289,7 +289,7 @@ def imu_to_poses(
     eye = torch.eye(3, dtype=dtype, device=gyro.device)
     if integration == "exp":
         # Rodrigues' closed form (Kornia's, with its Taylor branch at small angles): the rotations
-        # of torch.linalg.matrix_exp to rounding, 4-5 x faster on these 3 x 3 batches.
+        # of torch.linalg.matrix_exp to rounding, 4-8 x faster on these 3 x 3 batches (1-2 threads).
         factors = axis_angle_to_rotation_matrix(increments.reshape(-1, 3)).view(*increments.shape, 3)
     else:
         factors = eye + skew(increments)

@@ -114,9 +114,9 @@ def main() -> None:
                          "burst_edge_f": round(consistency["edge_f"], 4)})  # fmt: skip
         for row in rows:
             row["vs_reference"] = round(row["wall_s"] / rows[0]["wall_s"], 2)
-            mean_diff, max_diff = frame_difference(outs[row["path"]], outs["reference"])
-            row["mean_abs_diff"], row["max_abs_diff"] = round(mean_diff, 6), round(max_diff, 4)
-    mean_diff, max_diff = rows[-1]["mean_abs_diff"], rows[-1]["max_abs_diff"]
+            mean, largest = frame_difference(outs[row["path"]], outs["reference"])
+            row["mean_abs_diff"], row["max_abs_diff"] = round(mean, 6), round(largest, 4)
+    mean_diff, max_diff = rows[-1]["mean_abs_diff"], rows[-1]["max_abs_diff"]  # today's, for the json
     columns = list(rows[0])
     lines = markdown_table(columns, ([r.get(c) for c in columns] for r in rows))
     print("\n".join(lines))

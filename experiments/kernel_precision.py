@@ -41,15 +41,9 @@ def main() -> None:
     def also_in_float64(self, trace, intrinsics, centre):
         result = original(self, trace, intrinsics, centre)
         if result is not None:  # the same trace and exposures as the float32 kernels, in float64
-            common = {"intrinsics": intrinsics.double(), "depth": self.imu.depth, "num_poses": self.num_poses}
-            times = torch.from_numpy(trace["timestamps"])[None]
-            for name, suffix in (("true", ""), ("estimated", "_measured")):
-                homographies = synthetic.imu_to_homographies(
-                    times, torch.from_numpy(trace["gyro" + suffix]).double()[None],
-                    torch.from_numpy(trace["accel" + suffix]).double()[None],
-                    exposure=torch.from_numpy(trace["exposure" + suffix])[None], **common,
-                )  # fmt: skip
-                rendered[name] = synthetic.kernel_from_homographies(homographies, centre.double(), self.kernel_size)
+            _, rendered["true"], rendered["estimated"] = original(
+                self, trace, intrinsics.double(), centre.double(), torch.float64
+            )
         return result
 
     synthetic.SyntheticBlurDataset._kernels = also_in_float64

@@ -91,7 +91,8 @@ def _render_warp_windows(local: torch.Tensor, offsets: torch.Tensor, kernel_size
     # Window origin (canvas px): the window spans origin .. origin + 4 around the projected delta.
     origin = torch.floor(offsets.detach()) + radius - (_WINDOW // 2)
     steps = torch.arange(_WINDOW, device=offsets.device)
-    rows, cols = torch.meshgrid(steps.to(offsets.dtype), steps.to(offsets.dtype), indexing="ij")
+    along = steps.to(offsets.dtype)
+    rows, cols = torch.meshgrid(along, along, indexing="ij")
     # Each window pixel, in kernel-local coordinates, pulled back through the pose: the warped
     # delta (at local pixel (radius, radius)) there is its bilinear weight, a product of two tents.
     # Evaluated directly on the 25 pixels (Kornia's warp_perspective of a 3 x 3 patch gave the same

@@ -111,5 +111,5 @@ def check_deblur(cfg: DictConfig) -> None:
         check_number("gyro_scale", cfg.gyro_scale)
     check_choice("registration", cfg.registration, ("images", "gyro"))
     check_choice("output_size", cfg.output_size, ("native", "working"))
-    if not isinstance(cfg.get("fast_fft", True), bool):
+    if not isinstance(cfg.fast_fft, bool):
         raise ValueError(f"fast_fft must be true or false, got {cfg.fast_fft!r}")

@@ -279,18 +279,21 @@ class SyntheticBlurDataset(Dataset):
         info = {"image_id": image_id, "crop": (row, col), "transposed": transposed}
         return rgb.astype(np.float32) / 255.0, np.ascontiguousarray(target, dtype=np.float32), info
 
-    def _kernels(self, trace: dict, intrinsics: torch.Tensor, centre: torch.Tensor):
-        """Exact homographies and both kernels, or ``None`` if a kernel leaves the support."""
+    def _kernels(self, trace: dict, intrinsics: torch.Tensor, centre: torch.Tensor, dtype: torch.dtype = torch.float32):
+        """Exact homographies and both kernels, or ``None`` if a kernel leaves the support.
+
+        ``dtype`` of the rates (the data set's float32; ``intrinsics`` and ``centre`` must match it).
+        """
         times = torch.from_numpy(trace["timestamps"])[None]
-        as32 = lambda name: torch.from_numpy(trace[name]).float()[None]  # noqa: E731
+        rates = lambda name: torch.from_numpy(trace[name]).to(dtype)[None]  # noqa: E731
         common = {"intrinsics": intrinsics, "depth": self.imu.depth, "num_poses": self.num_poses}
         exact = imu_to_homographies(
-            times, as32("gyro"), as32("accel"), exposure=torch.from_numpy(trace["exposure"])[None], **common
+            times, rates("gyro"), rates("accel"), exposure=torch.from_numpy(trace["exposure"])[None], **common
         )
         measured = imu_to_homographies(
             times,
-            as32("gyro_measured"),
-            as32("accel_measured"),
+            rates("gyro_measured"),
+            rates("accel_measured"),
             exposure=torch.from_numpy(trace["exposure_measured"])[None],
             **common,
         )

@@ -197,7 +197,7 @@ def deblur_capture(cfg: DictConfig | Mapping) -> dict:
     if settings["offset_tile_size"] == "auto":
         settings["offset_tile_size"] = max(128, 32 * math.ceil(kernel_size / 32))
     check_int("offset_tile_size", settings["offset_tile_size"], kernel_size)
-    fast_fft = bool(cfg.get("fast_fft", True))
+    fast_fft = bool(cfg.fast_fft)
     restore = make_restorer(
         cfg.method, OmegaConf.to_container(cfg.options, resolve=True).get(cfg.method, {}), cfg.checkpoint,
         max_kernel=kernel_size, fast_fft=fast_fft, fuse_batch_norm=True,

@@ -3,10 +3,11 @@
 Measures, on this machine and in one run:
 
 * kernels per second at batch 256 (IMU trace → homographies → 65 × 65 kernel) for the default
-  windowed Kornia warp, the splat cross-check and the literal full-canvas warp of Algorithm 1, and
-  the default once more as it was computed before issue 24 (``torch.linalg.matrix_exp`` of every
-  gyro increment, Hillis–Steele prefix products, each pose's 5 × 5 window warped by Kornia's
-  ``warp_perspective``): the same kernels to rounding, timed in the same run;
+  windowed warp, the splat cross-check and the literal full-canvas warp of Algorithm 1, and the
+  default once more as it was computed before issue 24 (components-last traces,
+  ``torch.linalg.matrix_exp`` of every gyro increment, Hillis–Steele prefix products, every
+  substep's orientation in full, each pose's 5 × 5 window warped by Kornia's ``warp_perspective``):
+  the same kernels to rounding, timed in the same run;
 * blurred 256 × 256 patches per second with 30 poses (eq. 1), grayscale and RGB, against a
   uniform 65 × 65 convolution of the same images as the in-run reference.
 
@@ -48,10 +49,45 @@ def _hillis_steele(factors: torch.Tensor) -> torch.Tensor:
     return prefix
 
 
+def _poses_before_issue_24(timestamps, gyro, accel, exposure, num_poses=30, integration="exp", substeps=8):
+    """``imu_to_poses`` as it was: components last, matrix_exp of every increment, every Q_j in full."""
+    geometry._check_trace(timestamps, gyro, accel, exposure, num_poses, integration)
+    batch, steps, dtype = gyro.shape[0], (num_poses - 1) * substeps, gyro.dtype
+    open_time = exposure[:, :1].double()
+    times = (timestamps.double() - open_time).to(dtype)
+    duration = (exposure[:, 1:].double() - open_time).to(dtype)
+    grid = duration * torch.linspace(0, 1, steps + 1, dtype=dtype)
+    dt = (duration / steps).unsqueeze(-1)
+    step = times[:, 1:] - times[:, :-1]
+    cumulative = torch.cat(
+        (torch.zeros_like(gyro[:, :1]), torch.cumsum(0.5 * (gyro[:, 1:] + gyro[:, :-1]) * step.unsqueeze(-1), dim=1)),
+        dim=1,
+    )
+    index = (torch.searchsorted(times.contiguous(), grid.contiguous(), right=True) - 1).clamp(0, times.shape[1] - 2)
+    h = torch.gather(step, 1, index)
+    alpha = ((grid - torch.gather(times, 1, index)) / h).unsqueeze(-1)
+    idx3 = index.unsqueeze(-1).expand(-1, -1, 3)
+    w0, w1 = torch.gather(gyro, 1, idx3), torch.gather(gyro, 1, idx3 + 1)
+    angle = torch.gather(cumulative, 1, idx3) + h.unsqueeze(-1) * (alpha * w0 + 0.5 * alpha**2 * (w1 - w0))
+    factors = torch.linalg.matrix_exp(geometry.skew(angle[:, 1:] - angle[:, :-1]))
+    eye = torch.eye(3, dtype=dtype).expand(batch, 1, 3, 3)
+    orientation = torch.cat((eye, _hillis_steele(factors)), dim=1)
+    right = torch.searchsorted(times.contiguous(), grid.contiguous()).clamp(1, times.shape[1] - 1)
+    closer_left = (grid - torch.gather(times, 1, right - 1)) <= (torch.gather(times, 1, right) - grid)
+    nearest = torch.where(closer_left, right - 1, right).unsqueeze(-1).expand(-1, -1, 3)
+    accel_world = (orientation @ torch.gather(accel, 1, nearest).unsqueeze(-1)).squeeze(-1)
+    zero = torch.zeros_like(accel_world[:, :1])
+    velocity = torch.cat((zero, torch.cumsum(0.5 * (accel_world[:, 1:] + accel_world[:, :-1]), dim=1) * dt), 1)
+    position = torch.cat((zero, torch.cumsum(0.5 * (velocity[:, 1:] + velocity[:, :-1]), dim=1) * dt), 1)
+    rotation = orientation[:, ::substeps].transpose(-1, -2)
+    return rotation, -(rotation @ position[:, ::substeps].unsqueeze(-1)).squeeze(-1)
+
+
 def _kornia_windows(local: torch.Tensor, offsets: torch.Tensor, kernel_size: int) -> torch.Tensor:
-    """The "warp" windows as they were rendered: Kornia's warp_perspective of a 3 x 3 delta patch."""
+    """The "warp" kernel as it was rendered: Kornia's warp_perspective of a 3 x 3 delta patch per pose."""
     batch, poses = offsets.shape[:2]
-    radius, size, window = kernel_size // 2, kernel_size + 2 * kernels._MARGIN, kernels._WINDOW
+    margin, window = 2, kernels._WINDOW
+    radius, size = kernel_size // 2, kernel_size + 2 * margin
     origin = torch.floor(offsets.detach()) + radius - (window // 2)
     patch = offsets.new_zeros(batch * poses, 1, 3, 3)
     patch[:, :, 1, 1] = 1
@@ -60,24 +96,24 @@ def _kornia_windows(local: torch.Tensor, offsets: torch.Tensor, kernel_size: int
     window_map = (to_window @ local @ to_canvas).reshape(-1, 3, 3)
     windows = warp_perspective(patch, window_map, (window, window), padding_mode="zeros", align_corners=True)
     steps = torch.arange(window)
-    row = (origin[..., 1].long() + kernels._MARGIN)[..., None, None] + steps[:, None]
-    col = (origin[..., 0].long() + kernels._MARGIN)[..., None, None] + steps[None, :]
+    row = (origin[..., 1].long() + margin)[..., None, None] + steps[:, None]
+    col = (origin[..., 0].long() + margin)[..., None, None] + steps[None, :]
     index = (row * size + col).reshape(batch, -1)
     canvas = offsets.new_zeros(batch, size * size).scatter_add(1, index, windows.reshape(batch, -1))
-    return canvas.view(batch, 1, size, size)
+    kernel = canvas.view(batch, 1, size, size)[..., margin:-margin, margin:-margin]
+    return kernel / kernel.sum(dim=(-2, -1), keepdim=True)
 
 
 @contextmanager
 def kernels_before_issue_24():
-    """Kernels as they were: matrix_exp of every increment, log2(N) rounds of N products, Kornia windows."""
-    saved = geometry.axis_angle_to_rotation_matrix, geometry._cumulative_matmul, kernels._render_warp_windows
-    geometry.axis_angle_to_rotation_matrix = lambda angle: torch.linalg.matrix_exp(geometry.skew(angle))
-    geometry._cumulative_matmul = _hillis_steele
+    """Kernels as they were computed before issue 24: `_poses_before_issue_24` and `_kornia_windows`."""
+    saved = geometry.imu_to_poses, kernels._render_warp_windows
+    geometry.imu_to_poses = _poses_before_issue_24
     kernels._render_warp_windows = _kornia_windows
     try:
         yield
     finally:
-        geometry.axis_angle_to_rotation_matrix, geometry._cumulative_matmul, kernels._render_warp_windows = saved
+        geometry.imu_to_poses, kernels._render_warp_windows = saved
 
 
 def median_seconds(fn, repeats: int) -> float:

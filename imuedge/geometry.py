@@ -97,55 +97,51 @@ def pinhole_intrinsics(
     return k
 
 
-def _cumulative_matmul(factors: torch.Tensor, block: int = 8) -> torch.Tensor:
-    """Inclusive prefix products ``P_j = A_0 A_1 … A_j`` along dim 1 of ``(B, N, 3, 3)``.
+def _block_prefix_products(factors: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Prefix products ``P_j = A_0 A_1 … A_j`` of 3 × 3 factors in blocks, in two parts.
 
-    In blocks of ``block``: the prefixes inside every block (``block − 1`` batched products), the
-    prefixes of the block totals (one product per block), then one product joins them. About
-    ``3 N`` matrix products in ``N / block + block`` calls, where a Hillis–Steele scan needs
-    ``N log2 N`` in ``log2 N``: the products are 3 × 3, so the work is what costs (4.6 × faster for
-    256 traces of 232 steps, one thread; a single trace is 0.4 ms slower). The same products in
-    another order: equal to rounding.
+    ``factors (S, B, K, 3, 3)`` holds factor ``A_{S·b + r}`` of item ``i`` at ``[r, i, b]`` (block-major,
+    so each step below multiplies contiguous ``(B, K)`` batches). Returns ``(within, leading)``:
+    ``within (S, B, K, 3, 3)``, the prefixes inside each block, and ``leading (B, K + 1, 3, 3)``, the
+    products of all blocks before each one (``leading[:, 0] = I``, ``leading[:, K] = P_{S·K − 1}``), so
+    ``P_{S·b + r} = leading[:, b] @ within[r, :, b]``. About ``2 N`` products in ``S + K`` calls, where a
+    Hillis–Steele scan needs ``N log2 N`` in ``log2 N``: the products are tiny, so the work is what
+    costs. The caller forms only the ``P_j`` it needs.
     """
-    batch, count = factors.shape[:2]
-    blocks = -(-count // block)
-    eye = torch.eye(3, dtype=factors.dtype, device=factors.device)
-    if blocks * block > count:
-        factors = torch.cat((factors, eye.expand(batch, blocks * block - count, 3, 3)), dim=1)
-    grouped = factors.view(batch, blocks, block, 3, 3)
-    inner = [grouped[:, :, 0]]
-    for j in range(1, block):
-        inner.append(inner[-1] @ grouped[:, :, j])
-    within = torch.stack(inner, dim=2)  # (B, blocks, block, 3, 3): prefixes inside each block
-    before = [eye.expand(batch, 3, 3)]
-    for j in range(blocks - 1):
-        before.append(before[-1] @ within[:, j, -1])
-    leading = torch.stack(before, dim=1)  # (B, blocks, 3, 3): product of all earlier blocks
-    return (leading[:, :, None] @ within).reshape(batch, blocks * block, 3, 3)[:, :count]
+    inner = [factors[0]]
+    for r in range(1, factors.shape[0]):
+        inner.append(inner[-1] @ factors[r])
+    within = torch.stack(inner)
+    before = [torch.eye(3, dtype=factors.dtype, device=factors.device).expand(factors.shape[1], 3, 3)]
+    for b in range(factors.shape[2]):
+        before.append(before[-1] @ within[-1, :, b])
+    return within, torch.stack(before, dim=1)
 
 
 def _rate_integral(times: torch.Tensor, rates: torch.Tensor, query: torch.Tensor) -> torch.Tensor:
     """Integral from ``times[:, 0]`` to ``query`` of the linear interpolant of ``rates``.
 
-    ``times (B, T)``, ``rates (B, T, 3)``, ``query (B, N)`` inside the trace → ``(B, N, 3)``.
+    ``times (B, T)``, ``rates (B, T, 3)``, ``query (B, N)`` inside the trace → ``(B, 3, N)``: components
+    first, because gathers and broadcasts over a 3-wide last dimension are several times slower.
     """
+    rates = rates.transpose(1, 2).contiguous()  # (B, 3, T)
     step = times[:, 1:] - times[:, :-1]
     cumulative = torch.cat(
         (
-            torch.zeros_like(rates[:, :1]),
-            torch.cumsum(0.5 * (rates[:, 1:] + rates[:, :-1]) * step.unsqueeze(-1), dim=1),
+            torch.zeros_like(rates[..., :1]),
+            torch.cumsum(0.5 * (rates[..., 1:] + rates[..., :-1]) * step.unsqueeze(1), dim=-1),
         ),
-        dim=1,
+        dim=-1,
     )
     index = (torch.searchsorted(times.contiguous(), query.contiguous(), right=True) - 1).clamp(0, times.shape[1] - 2)
     t0 = torch.gather(times, 1, index)
     h = torch.gather(step, 1, index)
-    alpha = ((query - t0) / h).unsqueeze(-1)
-    idx3 = index.unsqueeze(-1).expand(-1, -1, 3)
-    w0 = torch.gather(rates, 1, idx3)
-    w1 = torch.gather(rates, 1, idx3 + 1)
-    partial = h.unsqueeze(-1) * (alpha * w0 + 0.5 * alpha**2 * (w1 - w0))
-    return torch.gather(cumulative, 1, idx3) + partial
+    alpha = ((query - t0) / h).unsqueeze(1)
+    idx3 = index.unsqueeze(1).expand(-1, 3, -1)
+    w0 = torch.gather(rates, 2, idx3)
+    w1 = torch.gather(rates, 2, idx3 + 1)
+    partial = h.unsqueeze(1) * (alpha * w0 + 0.5 * alpha**2 * (w1 - w0))
+    return torch.gather(cumulative, 2, idx3) + partial
 
 
 def _nearest_sample(times: torch.Tensor, values: torch.Tensor, query: torch.Tensor) -> torch.Tensor:
@@ -153,8 +149,10 @@ def _nearest_sample(times: torch.Tensor, values: torch.Tensor, query: torch.Tens
     right = torch.searchsorted(times.contiguous(), query.contiguous()).clamp(1, times.shape[1] - 1)
     left = right - 1
     closer_left = (query - torch.gather(times, 1, left)) <= (torch.gather(times, 1, right) - query)
-    index = torch.where(closer_left, left, right).unsqueeze(-1).expand(-1, -1, 3)
-    return torch.gather(values, 1, index)
+    index = torch.where(closer_left, left, right)
+    # Rows of the flattened (B * T, 3) values: one index_select instead of a gather over a 3-wide dim.
+    rows = index + times.shape[1] * torch.arange(index.shape[0], device=index.device).unsqueeze(1)
+    return values.reshape(-1, 3).index_select(0, rows.reshape(-1)).view(*index.shape, 3)
 
 
 def _check_trace(
@@ -285,27 +283,31 @@ def imu_to_poses(
     dt = duration / steps  # (B, 1)
 
     angle = _rate_integral(times, gyro, grid)
-    increments = angle[:, 1:] - angle[:, :-1]
-    eye = torch.eye(3, dtype=dtype, device=gyro.device)
+    gaps = num_poses - 1
+    # Increments in block-major order (substep, item, pose gap): see _block_prefix_products.
+    increments = (angle[..., 1:] - angle[..., :-1]).view(batch, 3, gaps, substeps).permute(3, 0, 2, 1)
     if integration == "exp":
         # Rodrigues' closed form (Kornia's, with its Taylor branch at small angles): the rotations
         # of torch.linalg.matrix_exp to rounding, 4-8 x faster on these 3 x 3 batches (1-2 threads).
-        factors = axis_angle_to_rotation_matrix(increments.reshape(-1, 3)).view(*increments.shape, 3)
+        factors = axis_angle_to_rotation_matrix(increments)
     else:
-        factors = eye + skew(increments)
-    identity = eye.expand(batch, 1, 3, 3)
-    orientation = torch.cat((identity, _cumulative_matmul(factors)), dim=1)  # Q_j, (B, N, 3, 3)
-
-    accel_world = (orientation @ _nearest_sample(times, accel, grid).unsqueeze(-1)).squeeze(-1)
+        factors = torch.eye(3, dtype=dtype, device=gyro.device) + skew(increments)
+    # Orientation Q_j = A_0 … A_{j-1} (Q_0 = I). In blocks of one pose gap, the products before each block
+    # are the poses' orientations; the other Q_j are needed only applied to the acceleration, which is
+    # rotated through the block's inner prefix first (matrix-vector products instead of a full product).
+    within, orientation = _block_prefix_products(factors)  # (s, B, P - 1, 3, 3), (B, P, 3, 3)
+    accel_grid = _nearest_sample(times, accel, grid)  # (B, N + 1, 3)
+    inner = within @ accel_grid[:, 1:].view(batch, gaps, substeps, 3).permute(2, 0, 1, 3).unsqueeze(-1)
+    rotated = orientation[:, :-1] @ inner.squeeze(-1).permute(1, 2, 3, 0)  # (B, P - 1, 3, s)
+    accel_world = torch.cat((accel_grid[:, :1], rotated.transpose(-1, -2).reshape(batch, steps, 3)), dim=1)
     zero = torch.zeros_like(accel_world[:, :1])
     velocity = torch.cat(
         (zero, torch.cumsum(0.5 * (accel_world[:, 1:] + accel_world[:, :-1]), dim=1) * dt.unsqueeze(-1)), 1
     )
     position = torch.cat((zero, torch.cumsum(0.5 * (velocity[:, 1:] + velocity[:, :-1]), dim=1) * dt.unsqueeze(-1)), 1)
 
-    pose_index = torch.arange(0, steps + 1, substeps, device=gyro.device)
-    rotation = orientation[:, pose_index].transpose(-1, -2)
-    translation = -(rotation @ position[:, pose_index].unsqueeze(-1)).squeeze(-1)
+    rotation = orientation.transpose(-1, -2)
+    translation = -(rotation @ position[:, ::substeps].unsqueeze(-1)).squeeze(-1)
     return rotation, translation
 
 

@@ -34,7 +34,7 @@ from imuedge.geometry import INTEGRATION_METHODS, imu_to_homographies, project_p
 
 RENDER_METHODS = ("warp", "splat", "warp_full")
 _WINDOW = 5  # output window per pose for the "warp" route; covers the warped delta's support
-_MARGIN = 2  # padding of the accumulation canvas so every window fits
+_MARGIN = 2  # padding of the "splat" and "warp_full" canvases so every tent fits
 
 
 def _translation(dx: torch.Tensor, dy: torch.Tensor) -> torch.Tensor:
@@ -84,11 +84,20 @@ def _render_splat(offsets: torch.Tensor, kernel_size: int) -> torch.Tensor:
     return canvas.view(batch, 1, size, size)
 
 
+def _adjugate(matrix: torch.Tensor) -> torch.Tensor:
+    """Adjugate of ``(..., 3, 3)`` matrices (``det · inverse``): rows are cross products of the columns.
+
+    It is the inverse up to scale, all a homography needs, without a batched LU (3 × faster here).
+    """
+    c0, c1, c2 = matrix.unbind(-1)
+    return torch.stack((torch.linalg.cross(c1, c2), torch.linalg.cross(c2, c0), torch.linalg.cross(c0, c1)), dim=-2)
+
+
 def _render_warp_windows(local: torch.Tensor, offsets: torch.Tensor, kernel_size: int) -> torch.Tensor:
+    """The normalised ``(B, 1, k, k)`` kernel from each pose's 5 × 5 window of the warped delta."""
     batch, poses = offsets.shape[:2]
     radius = kernel_size // 2
-    size = kernel_size + 2 * _MARGIN
-    # Window origin (canvas px): the window spans origin .. origin + 4 around the projected delta.
+    # Window origin (kernel px): the window spans origin .. origin + 4 around the projected delta.
     origin = torch.floor(offsets.detach()) + radius - (_WINDOW // 2)
     steps = torch.arange(_WINDOW, device=offsets.device)
     along = steps.to(offsets.dtype)
@@ -99,16 +108,21 @@ def _render_warp_windows(local: torch.Tensor, offsets: torch.Tensor, kernel_size
     # values to 3e-15 in float64, through normalised grids and grid_sample: 1.6 x slower).
     x = origin[..., 0, None] + cols.reshape(-1)  # (B, P, 25)
     y = origin[..., 1, None] + rows.reshape(-1)
-    inverse = torch.linalg.inv(local)[..., None]  # (B, P, 3, 3, 1)
+    inverse = _adjugate(local)[..., None]  # (B, P, 3, 3, 1)
     mapped = [inverse[..., i, 0, :] * x + inverse[..., i, 1, :] * y + inverse[..., i, 2, :] for i in range(3)]
     source_x, source_y = mapped[0] / mapped[2], mapped[1] / mapped[2]
     windows = (1 - (source_x - radius).abs()).clamp_min(0) * (1 - (source_y - radius).abs()).clamp_min(0)
-    row = (origin[..., 1].long() + _MARGIN)[..., None, None] + steps[:, None]
-    col = (origin[..., 0].long() + _MARGIN)[..., None, None] + steps[None, :]
-    index = (row * size + col).reshape(batch, -1)
-    canvas = offsets.new_zeros(batch, size * size)
-    canvas.scatter_add_(1, index, windows.reshape(batch, -1))  # in place: a fresh zero canvas, no copy
-    return canvas.view(batch, 1, size, size)
+    # Normalised before accumulating: the windows hold all of the kernel's mass (the support check
+    # keeps every non-zero weight inside it), and this divides 25 P values per kernel instead of k².
+    windows = windows / windows.sum(dim=(1, 2)).view(batch, 1, 1)
+    # Window pixels outside the kernel have zero weight (the support check leaves a pixel of room):
+    # clamping their indices adds those zeros to an edge pixel instead of cropping a padded canvas.
+    row = (origin[..., 1].long()[..., None, None] + steps[:, None]).clamp(0, kernel_size - 1)
+    col = (origin[..., 0].long()[..., None, None] + steps[None, :]).clamp(0, kernel_size - 1)
+    index = (row * kernel_size + col).reshape(batch, -1)
+    kernel = offsets.new_zeros(batch, kernel_size * kernel_size)
+    kernel.scatter_add_(1, index, windows.reshape(batch, -1))  # in place: a fresh zero canvas, no copy
+    return kernel.view(batch, 1, kernel_size, kernel_size)
 
 
 def _render_warp_full(local: torch.Tensor, kernel_size: int) -> torch.Tensor:
@@ -166,9 +180,8 @@ def kernel_from_homographies(
         local = _translation(-shift[:, 0], -shift[:, 1])[:, None] @ homographies
         local = local @ _translation(shift[:, 0], shift[:, 1])[:, None]
         if method == "warp":
-            canvas = _render_warp_windows(local, offsets, kernel_size)
-        else:
-            canvas = _render_warp_full(local, kernel_size)
+            return _render_warp_windows(local, offsets, kernel_size)
+        canvas = _render_warp_full(local, kernel_size)
     kernel = canvas[..., _MARGIN:-_MARGIN, _MARGIN:-_MARGIN]
     return kernel / kernel.sum(dim=(-2, -1), keepdim=True)
 

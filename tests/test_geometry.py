@@ -9,7 +9,7 @@ import torch
 from helpers import tolerance
 
 from imuedge import imu_to_homographies, imu_to_poses, pinhole_intrinsics, project_points
-from imuedge.geometry import _cumulative_matmul, _rate_integral, skew
+from imuedge.geometry import _block_prefix_products, _rate_integral, skew
 from imuedge.imu import constant_motion_trace
 
 FOCAL = 500.0
@@ -142,41 +142,60 @@ def test_large_clock_values_keep_precision():
     )
 
 
-def _poses_by_matrix_exp(timestamps, gyro, exposure, num_poses, substeps=8):
-    """The orientations as they were computed first: matrix_exp of every increment, then products in order."""
+def _poses_by_matrix_exp(timestamps, gyro, accel, exposure, num_poses, substeps=8):
+    """The poses as they were computed first: matrix_exp of every increment, products in order, every
+    substep's orientation in full applied to the acceleration held at its nearest sample."""
     steps = (num_poses - 1) * substeps
+    times = timestamps - exposure[:, :1]
     grid = (exposure[:, 1:] - exposure[:, :1]) * torch.linspace(0, 1, steps + 1, dtype=gyro.dtype)
-    angle = _rate_integral(timestamps - exposure[:, :1], gyro, grid)
+    angle = _rate_integral(times, gyro, grid).transpose(1, 2)
     factors = torch.linalg.matrix_exp(skew(angle[:, 1:] - angle[:, :-1]))
     orientation = [torch.eye(3, dtype=gyro.dtype).expand(gyro.shape[0], 3, 3)]
     for j in range(steps):
         orientation.append(orientation[-1] @ factors[:, j])
-    return torch.stack(orientation, dim=1)[:, ::substeps].transpose(-1, -2)
+    orientation = torch.stack(orientation, dim=1)
+    nearest = (grid[..., None] - times[:, None, :]).abs().argmin(-1)  # ties: the earlier sample, as the library
+    accel_world = (orientation @ torch.gather(accel, 1, nearest[..., None].expand(-1, -1, 3))[..., None])[..., 0]
+    dt = (grid[:, 1] - grid[:, 0])[:, None, None]
+    velocity = torch.cat((0 * accel_world[:, :1], 0.5 * (accel_world[:, 1:] + accel_world[:, :-1]) * dt), 1).cumsum(1)
+    position = torch.cat((0 * velocity[:, :1], 0.5 * (velocity[:, 1:] + velocity[:, :-1]) * dt), 1).cumsum(1)
+    rotation = orientation[:, ::substeps].transpose(-1, -2)
+    return rotation, -(rotation @ position[:, ::substeps, :, None])[..., 0]
 
 
-def test_rotations_equal_the_matrix_exponential_route_in_float64():
-    # Random shake with a zero-rate stretch (zero increments), float64: closed-form exponential and
-    # blocked products give the rotations of matrix_exp and sequential products to rounding.
-    torch.manual_seed(0)
+@pytest.mark.parametrize("substeps", [1, 3, 8])
+def test_poses_equal_the_matrix_exponential_route_in_float64(substeps):
+    # Random shake and acceleration with a zero-rate stretch (zero increments), float64: closed-form
+    # exponentials, blocked products and the block-wise rotated acceleration give the poses of
+    # matrix_exp, sequential products and every orientation in full, to rounding.
+    torch.manual_seed(substeps)
     trace = constant_motion_trace(0.1, batch_size=3, dtype=torch.float64)
     trace["gyro"] = 0.5 * torch.randn(trace["gyro"].shape, dtype=torch.float64)
     trace["gyro"][0] = 0.0
+    trace["accel"] = 2.0 * torch.randn(trace["accel"].shape, dtype=torch.float64)
     trace["exposure"] = torch.tensor([[0.0, 0.03], [0.01, 0.09], [0.0, 0.1]], dtype=torch.float64)
-    rotation, _ = imu_to_poses(**trace, num_poses=30)
-    expected = _poses_by_matrix_exp(trace["timestamps"], trace["gyro"], trace["exposure"], 30)
-    torch.testing.assert_close(rotation, expected, rtol=0, atol=1e-13)
+    rotation, translation = imu_to_poses(**trace, num_poses=30, substeps=substeps)
+    expected_rotation, expected_translation = _poses_by_matrix_exp(**trace, num_poses=30, substeps=substeps)
+    torch.testing.assert_close(rotation, expected_rotation, rtol=0, atol=1e-13)
+    assert float(expected_translation.abs().max()) > 1e-4  # the acceleration moves the camera
+    torch.testing.assert_close(translation, expected_translation, rtol=0, atol=1e-15)
     torch.testing.assert_close(rotation[0], torch.eye(3, dtype=torch.float64).expand(30, 3, 3), rtol=0, atol=0)
 
 
-@pytest.mark.parametrize("count", [1, 7, 8, 9, 232])
-def test_blocked_prefix_products_equal_the_sequential_ones_in_float64(count):
-    torch.manual_seed(count)
-    factors = torch.linalg.matrix_exp(skew(0.3 * torch.randn(2, count, 3, dtype=torch.float64)))
+@pytest.mark.parametrize(("block", "blocks"), [(1, 5), (3, 1), (3, 4), (8, 29)])
+def test_blocked_prefix_products_equal_the_sequential_ones_in_float64(block, blocks):
+    torch.manual_seed(block * blocks)
+    factors = torch.linalg.matrix_exp(skew(0.3 * torch.randn(2, block * blocks, 3, dtype=torch.float64)))
     expected = [factors[:, 0]]
-    for j in range(1, count):
+    for j in range(1, block * blocks):
         expected.append(expected[-1] @ factors[:, j])
-    torch.testing.assert_close(_cumulative_matmul(factors), torch.stack(expected, dim=1), rtol=0, atol=1e-13)
-    torch.testing.assert_close(_cumulative_matmul(factors, block=3), torch.stack(expected, dim=1), rtol=0, atol=1e-13)
+    expected = torch.stack(expected, dim=1)
+    within, leading = _block_prefix_products(factors.view(2, blocks, block, 3, 3).permute(2, 0, 1, 3, 4))
+    assert within.shape == (block, 2, blocks, 3, 3) and leading.shape == (2, blocks + 1, 3, 3)
+    prefixes = (leading[:, :-1, None] @ within.permute(1, 2, 0, 3, 4)).reshape(2, block * blocks, 3, 3)
+    torch.testing.assert_close(prefixes, expected, rtol=0, atol=1e-13)
+    torch.testing.assert_close(leading[:, 1:], expected[:, block - 1 :: block], rtol=0, atol=1e-13)
+    torch.testing.assert_close(leading[:, 0], torch.eye(3, dtype=torch.float64).expand(2, 3, 3), rtol=0, atol=0)
 
 
 def test_gradcheck_wrt_gyro_and_accel():

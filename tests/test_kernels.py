@@ -14,6 +14,7 @@ from imuedge import (
     imu_to_kernel,
     kernel_from_homographies,
     pinhole_intrinsics,
+    project_points,
 )
 from imuedge.imu import constant_motion_trace
 
@@ -114,6 +115,29 @@ def test_windowed_warp_equals_full_warp_of_the_delta():
     window = kernel_from_homographies(h, centre, kernel_size=31, method="warp")
     full = kernel_from_homographies(h, centre, kernel_size=31, method="warp_full")
     torch.testing.assert_close(window, full, atol=1e-12, rtol=0)
+
+
+def test_windowed_warp_equals_full_warp_at_the_smallest_kernel_that_holds_it():
+    # Each item in the smallest support the check allows, and its transpose and 180-degree turn so that
+    # the trajectory touches every side: windows reach past the kernel's edge (rows outside it would
+    # index out of range), and their pixels there (zero weight, indices clamped) must change nothing.
+    h, centre = _generic_homographies()
+    swap = torch.tensor([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]], dtype=h.dtype)
+    h, centre = torch.cat((h, swap @ h @ swap)), torch.cat((centre, centre.flip(-1)))  # and their transposes
+    turn = torch.diag(torch.tensor([-1.0, -1.0, 1.0], dtype=h.dtype))
+    h, centre = torch.cat((h, turn @ h @ turn)), torch.cat((centre, -centre))  # and turned by 180 degrees
+    for item in range(h.shape[0]):
+        offsets = project_points(h[item : item + 1], centre[item : item + 1]) - centre[item]
+        size = 2 * math.ceil(float(offsets.abs().max())) + 3
+        with pytest.raises(ValueError, match="too small"):
+            kernel_from_homographies(h[item : item + 1], centre[item : item + 1], kernel_size=size - 2)
+        window = kernel_from_homographies(h[item : item + 1], centre[item : item + 1], kernel_size=size)
+        full = kernel_from_homographies(
+            h[item : item + 1], centre[item : item + 1], kernel_size=size, method="warp_full"
+        )
+        torch.testing.assert_close(window, full, atol=1e-12, rtol=0)
+        border = window[0, 0, [0, -1]].sum() + window[0, 0, :, [0, -1]].sum()
+        assert float(window[0, 0, 1:-1, 1:-1].sum()) == pytest.approx(1.0, abs=1e-12) and float(border) == 0.0
 
 
 def test_warp_and_splat_routes_agree():

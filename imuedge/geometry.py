@@ -104,7 +104,7 @@ def _block_prefix_products(factors: torch.Tensor) -> tuple[torch.Tensor, torch.T
     so each step below multiplies contiguous ``(B, K)`` batches). Returns ``(within, leading)``:
     ``within (S, B, K, 3, 3)``, the prefixes inside each block, and ``leading (B, K + 1, 3, 3)``, the
     products of all blocks before each one (``leading[:, 0] = I``, ``leading[:, K] = P_{S·K − 1}``), so
-    ``P_{S·b + r} = leading[:, b] @ within[r, :, b]``. About ``2 N`` products in ``S + K`` calls, where a
+    ``P_{S·b + r} = leading[:, b] @ within[r, :, b]``. About ``N`` products in ``S + K`` calls, where a
     Hillis–Steele scan needs ``N log2 N`` in ``log2 N``: the products are tiny, so the work is what
     costs. The caller forms only the ``P_j`` it needs.
     """

@@ -299,6 +299,6 @@ def test_the_measured_log_changes_no_blurred_image_and_no_estimated_kernel(split
         assert [float(v) for v in got[:2]] == pytest.approx(expected[:2], rel=1e-6)
         # Kernel energies to float32's own accuracy: the stored ones (matrix_exp, Hillis-Steele scan)
         # are up to 2.9e-5 from the same kernels in float64, today's (closed-form exponential, blocked
-        # products; issue 24) up to 7.1e-6, so the two differ by up to 3.4e-5. A change of the data
+        # products; issue 24) up to 8.5e-6, so the two differ by up to 3.4e-5. A change of the data
         # moves them far more.
         assert [float(v) for v in got[2:]] == pytest.approx(expected[2:], rel=5e-5)

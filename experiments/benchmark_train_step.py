@@ -7,8 +7,9 @@ Three things, each in this one run (the machine is shared, so only ratios within
    filter spectra, contiguous convolution weights: the code before issue 24), ours on the
    optimised route (one :func:`imuedge.deconv.fstep_plan` per batch shared by the five f-steps,
    channels-last weights), and FDN's small preset (a joint step through all stages), the
-   reference that issue 24 measures against; and ours without batch norm (a different network:
-   ``+model.overrides.batch_norm=false``, judged on validation apart). Batch 4 × 1 × 128²,
+   reference that issue 24 measures against; and two different networks, each judged on validation
+   apart: ours without batch norm (``+model.overrides.batch_norm=false``) and ours with three stages
+   instead of four (``+model.overrides.num_iters=3``). Batch 4 × 1 × 128²,
    kernel 33² (the fixed batch of ``benchmark_competitors.py``); ours with learned λ and f-steps
    padded by 64 px, as issue 24 measures it and every BSDS500 run trains it.
 2. **By stage**: forward + backward of each part of ours' step on the same batch (the f-steps
@@ -47,7 +48,13 @@ from imuedge.deconv import fft_convolve, fft_deconv, fstep_plan
 from imuedge.io import atomic_path, markdown_table
 
 RESULTS = Path(__file__).parent / "results"
-ROUTES = ("ours, reference route", "ours, optimised", "ours, optimised, no batch norm", "FDN small")
+ROUTES = (
+    "ours, reference route",
+    "ours, optimised",
+    "ours, optimised, no batch norm",
+    "ours, optimised, 3 stages",
+    "FDN small",
+)
 # Ours as issue 24 measures it and every BSDS500 run trains it: learned λ, f-steps padded by 64 px
 # (a 256² grid on 128² crops). FDN without its greedy phase: every step is a joint one, its dearest.
 OVERRIDES = {
@@ -57,8 +64,10 @@ OVERRIDES = {
 # A smaller network, not the same one: batch norm off in both of ours' networks (a candidate that has to
 # be judged on validation: experiments/results/lr_grid/bsds500_val_batch_norm).
 OVERRIDES["ours_no_bn"] = [*OVERRIDES["ours"], "+model.overrides.batch_norm=false"]
+# Another: three stages instead of four (experiments/results/lr_grid/bsds500_val_num_iters).
+OVERRIDES["ours_3_stages"] = [*OVERRIDES["ours"], "+model.overrides.num_iters=3"]
 FAMILY = {"ours, reference route": "ours", "ours, optimised": "ours", "ours, optimised, no batch norm": "ours_no_bn",
-          "FDN small": "fdn"}  # fmt: skip
+          "ours, optimised, 3 stages": "ours_3_stages", "FDN small": "fdn"}  # fmt: skip
 
 
 def build(family: str) -> L.LightningModule:
@@ -156,7 +165,7 @@ def operator_table(module: L.LightningModule, batch: dict, top: int = 12) -> lis
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds of the three routes")
+    parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds of the routes")
     parser.add_argument("--steps", type=int, default=6, help="timed steps per route and round (after 2 warm-up)")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -190,7 +199,7 @@ def main() -> None:
             json.dumps({"meta": meta, "steps": steps, "stages": stages, "operators": operators}, indent=2) + "\n"
         )
     lines = [
-        f"# Ours' training step: reference route, optimised route (with and without batch norm), FDN small "
+        f"# Ours' training step: reference route, optimised route (also without batch norm, with 3 stages), FDN small "
         f"({meta['date']}, commit {meta['commit']})",
         "",
         f"`python experiments/benchmark_train_step.py --threads {args.threads} --rounds {args.rounds} "

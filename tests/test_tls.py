@@ -87,13 +87,19 @@ def _params_without_gradient(net: nn.Module) -> list[str]:
 
 def test_gradients_reach_every_parameter():
     torch.manual_seed(0)
-    net = TLSDeblur.from_preset("small", zero_init=False, learn_lambdas=True)
-    blurred = torch.rand(2, 1, 16, 16)
-    ImageLoss()(net(blurred, _line_kernel()), torch.rand(2, 1, 16, 16)).backward()
+    net = TLSDeblur.from_preset("small", zero_init=False, learn_lambdas=True).double()
+    blurred = torch.rand(2, 1, 16, 16, dtype=torch.float64)
+    ImageLoss()(net(blurred, _line_kernel().double()), torch.rand(2, 1, 16, 16, dtype=torch.float64)).backward()
     names = [n for n, _ in net.named_parameters()]
     assert len(names) > 0 and any(n.startswith("stages.3.") for n in names)
     assert "initial_lambda.log_value" in names and "stages.3.lam_weight.log_value" in names
-    assert not _params_without_gradient(net)
+    # Each DnCNN's last bias shifts z by a constant, which the f-step cannot see (its prior acts through
+    # high-pass filters only): that gradient is zero but for rounding (in float32 it is 1e-9-1e-7 and
+    # may come out exactly 0). Every other parameter gets a real gradient.
+    blind = {f"stages.{i}.denoiser.body.{len(stage.denoiser.body) - 1}.bias" for i, stage in enumerate(net.stages)}
+    assert blind <= set(names)
+    assert all(float(p.grad.abs().max()) < 1e-12 for n, p in net.named_parameters() if n in blind)
+    assert sorted(set(_params_without_gradient(net)) - blind) == []
 
 
 def test_zero_init_stages_start_as_plain_f_steps_and_learn_after_one_step():

@@ -72,7 +72,8 @@ def main() -> None:
         "`python experiments/kernel_precision.py`: the items of the data guard in `tests/test_delay.py` "
         "(deadleaves, `handshake`, kernel 129); relative error of each kernel's energy against the same "
         "kernel rendered in float64. `stored`: the guard's values (commit ae6be83: matrix_exp, "
-        "Hillis–Steele products); `today`: the data set now (closed-form exponential, blocked products, components-first integration).",
+        "Hillis–Steele products); `today`: the data set now (closed-form exponential, blocked products, "
+        "components-first integration).",
         "",
         *table,
         "",

@@ -50,7 +50,8 @@ def _hillis_steele(factors: torch.Tensor) -> torch.Tensor:
 
 
 def _poses_before_issue_24(timestamps, gyro, accel, exposure, num_poses=30, integration="exp", substeps=8):
-    """``imu_to_poses`` as it was: components last, matrix_exp of every increment, every Q_j in full."""
+    """``imu_to_poses`` as it was (``integration="exp"`` only): components last, matrix_exp of every
+    increment, every Q_j in full."""
     geometry._check_trace(timestamps, gyro, accel, exposure, num_poses, integration)
     batch, steps, dtype = gyro.shape[0], (num_poses - 1) * substeps, gyro.dtype
     open_time = exposure[:, :1].double()
@@ -86,8 +87,7 @@ def _poses_before_issue_24(timestamps, gyro, accel, exposure, num_poses=30, inte
 def _kornia_windows(local: torch.Tensor, offsets: torch.Tensor, kernel_size: int) -> torch.Tensor:
     """The "warp" kernel as it was rendered: Kornia's warp_perspective of a 3 x 3 delta patch per pose."""
     batch, poses = offsets.shape[:2]
-    margin, window = 2, kernels._WINDOW
-    radius, size = kernel_size // 2, kernel_size + 2 * margin
+    radius, size, window = kernel_size // 2, kernel_size + 2 * kernels._MARGIN, kernels._WINDOW
     origin = torch.floor(offsets.detach()) + radius - (window // 2)
     patch = offsets.new_zeros(batch * poses, 1, 3, 3)
     patch[:, :, 1, 1] = 1
@@ -96,12 +96,11 @@ def _kornia_windows(local: torch.Tensor, offsets: torch.Tensor, kernel_size: int
     window_map = (to_window @ local @ to_canvas).reshape(-1, 3, 3)
     windows = warp_perspective(patch, window_map, (window, window), padding_mode="zeros", align_corners=True)
     steps = torch.arange(window)
-    row = (origin[..., 1].long() + margin)[..., None, None] + steps[:, None]
-    col = (origin[..., 0].long() + margin)[..., None, None] + steps[None, :]
+    row = (origin[..., 1].long() + kernels._MARGIN)[..., None, None] + steps[:, None]
+    col = (origin[..., 0].long() + kernels._MARGIN)[..., None, None] + steps[None, :]
     index = (row * size + col).reshape(batch, -1)
     canvas = offsets.new_zeros(batch, size * size).scatter_add(1, index, windows.reshape(batch, -1))
-    kernel = canvas.view(batch, 1, size, size)[..., margin:-margin, margin:-margin]
-    return kernel / kernel.sum(dim=(-2, -1), keepdim=True)
+    return kernels._normalised_crop(canvas.view(batch, 1, size, size))
 
 
 @contextmanager

@@ -48,13 +48,6 @@ from imuedge.deconv import fft_convolve, fft_deconv, fstep_plan
 from imuedge.io import atomic_path, markdown_table
 
 RESULTS = Path(__file__).parent / "results"
-ROUTES = (
-    "ours, reference route",
-    "ours, optimised",
-    "ours, optimised, no batch norm",
-    "ours, optimised, 3 stages",
-    "FDN small",
-)
 # Ours as issue 24 measures it and every BSDS500 run trains it: learned λ, f-steps padded by 64 px
 # (a 256² grid on 128² crops). FDN without its greedy phase: every step is a joint one, its dearest.
 OVERRIDES = {
@@ -68,6 +61,7 @@ OVERRIDES["ours_no_bn"] = [*OVERRIDES["ours"], "+model.overrides.batch_norm=fals
 OVERRIDES["ours_3_stages"] = [*OVERRIDES["ours"], "+model.overrides.num_iters=3"]
 FAMILY = {"ours, reference route": "ours", "ours, optimised": "ours", "ours, optimised, no batch norm": "ours_no_bn",
           "ours, optimised, 3 stages": "ours_3_stages", "FDN small": "fdn"}  # fmt: skip
+ROUTES = tuple(FAMILY)  # timed in this order
 
 
 def build(family: str) -> L.LightningModule:

@@ -34,7 +34,7 @@ from imuedge.geometry import INTEGRATION_METHODS, imu_to_homographies, project_p
 
 RENDER_METHODS = ("warp", "splat", "warp_full")
 _WINDOW = 5  # output window per pose for the "warp" route; covers the warped delta's support
-_MARGIN = 2  # padding of the "splat" and "warp_full" canvases so every tent fits
+_MARGIN = 2  # padding of the "splat" canvas so every tent fits
 
 
 def _translation(dx: torch.Tensor, dy: torch.Tensor) -> torch.Tensor:
@@ -67,6 +67,12 @@ def _check_support(offsets: torch.Tensor, kernel_size: int) -> None:
         )
 
 
+def _normalised_crop(canvas: torch.Tensor) -> torch.Tensor:
+    """The ``(B, 1, k, k)`` kernel of a canvas padded by ``_MARGIN``, scaled to sum 1."""
+    kernel = canvas[..., _MARGIN:-_MARGIN, _MARGIN:-_MARGIN]
+    return kernel / kernel.sum(dim=(-2, -1), keepdim=True)
+
+
 def _render_splat(offsets: torch.Tensor, kernel_size: int) -> torch.Tensor:
     batch, poses, _ = offsets.shape
     size = kernel_size + 2 * _MARGIN
@@ -81,7 +87,7 @@ def _render_splat(offsets: torch.Tensor, kernel_size: int) -> torch.Tensor:
             wy = frac[..., 1] if dy else 1 - frac[..., 1]
             index = (base[..., 1] + dy) * size + base[..., 0] + dx
             canvas.scatter_add_(1, index, wx * wy)
-    return canvas.view(batch, 1, size, size)
+    return _normalised_crop(canvas.view(batch, 1, size, size))
 
 
 def _adjugate(matrix: torch.Tensor) -> torch.Tensor:
@@ -94,7 +100,7 @@ def _adjugate(matrix: torch.Tensor) -> torch.Tensor:
 
 
 def _render_warp_windows(local: torch.Tensor, offsets: torch.Tensor, kernel_size: int) -> torch.Tensor:
-    """The normalised ``(B, 1, k, k)`` kernel from each pose's 5 × 5 window of the warped delta."""
+    """The ``(B, 1, k, k)`` kernel (sum 1, as every renderer returns it) from each pose's 5 × 5 window."""
     batch, poses = offsets.shape[:2]
     radius = kernel_size // 2
     # Window origin (kernel px): the window spans origin .. origin + 4 around the projected delta.
@@ -114,7 +120,7 @@ def _render_warp_windows(local: torch.Tensor, offsets: torch.Tensor, kernel_size
     windows = (1 - (source_x - radius).abs()).clamp_min(0) * (1 - (source_y - radius).abs()).clamp_min(0)
     # Normalised before accumulating: the windows hold all of the kernel's mass (the support check
     # keeps every non-zero weight inside it), and this divides 25 P values per kernel instead of k².
-    windows = windows / windows.sum(dim=(1, 2)).view(batch, 1, 1)
+    windows = windows / windows.sum(dim=(1, 2), keepdim=True)
     # Window pixels outside the kernel have zero weight (the support check leaves a pixel of room):
     # clamping their indices adds those zeros to an edge pixel instead of cropping a padded canvas.
     row = (origin[..., 1].long()[..., None, None] + steps[:, None]).clamp(0, kernel_size - 1)
@@ -133,8 +139,8 @@ def _render_warp_full(local: torch.Tensor, kernel_size: int) -> torch.Tensor:
     warped = warp_perspective(
         delta, local.reshape(-1, 3, 3), (kernel_size, kernel_size), padding_mode="zeros", align_corners=True
     )
-    warped = warped.view(batch, poses, kernel_size, kernel_size).sum(1, keepdim=True)
-    return nn.functional.pad(warped, (_MARGIN,) * 4)
+    kernel = warped.view(batch, poses, kernel_size, kernel_size).sum(1, keepdim=True)
+    return kernel / kernel.sum(dim=(-2, -1), keepdim=True)
 
 
 def kernel_centroid(kernel: torch.Tensor) -> torch.Tensor:
@@ -173,17 +179,14 @@ def kernel_from_homographies(
     offsets = project_points(homographies, center) - center[:, None, :]  # (B, P, 2) px
     _check_support(offsets, kernel_size)
     if method == "splat":
-        canvas = _render_splat(offsets, kernel_size)
-    else:
-        # Kernel-local coordinates: canvas pixel u is image pixel u + center - radius.
-        shift = center - kernel_size // 2
-        local = _translation(-shift[:, 0], -shift[:, 1])[:, None] @ homographies
-        local = local @ _translation(shift[:, 0], shift[:, 1])[:, None]
-        if method == "warp":
-            return _render_warp_windows(local, offsets, kernel_size)
-        canvas = _render_warp_full(local, kernel_size)
-    kernel = canvas[..., _MARGIN:-_MARGIN, _MARGIN:-_MARGIN]
-    return kernel / kernel.sum(dim=(-2, -1), keepdim=True)
+        return _render_splat(offsets, kernel_size)
+    # Kernel-local coordinates: kernel pixel u is image pixel u + center - radius.
+    shift = center - kernel_size // 2
+    local = _translation(-shift[:, 0], -shift[:, 1])[:, None] @ homographies
+    local = local @ _translation(shift[:, 0], shift[:, 1])[:, None]
+    if method == "warp":
+        return _render_warp_windows(local, offsets, kernel_size)
+    return _render_warp_full(local, kernel_size)
 
 
 def imu_to_kernel(

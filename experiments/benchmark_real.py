@@ -4,9 +4,9 @@ Runs :func:`imuedge.real.deblur_capture` on one capture (default the DeepGyro SH
 calibration file's ¼ scale) twice in this process, with the shipped model:
 
 * **reference**: every tile through the network on its own, every Fourier solve on the exact
-  padded grid (``fast_fft=False``): the path before issue 24;
+  padded grid (``fast_fft=False``), frames in float64: the path before issue 24;
 * **today, exact grids** (``fast_fft=false``): the tiles of one crop size as one batch, batch norm
-  folded into the convolutions, the Fourier solves on the reference's exact grids;
+  folded into the convolutions, frames in float32, the Fourier solves on the reference's exact grids;
 * **today**: the same, the solves padded to fast FFT sizes (the default).
 
 and reports each run's wall time (and the report's own split of it), and how far each run's
@@ -47,8 +47,13 @@ CAPTURES = {
 
 @contextmanager
 def reference_path():
-    """The path before issue 24: one tile per network call, exact FFT grids, batch norm as its own layer."""
+    """The path before issue 24: one tile per network call, exact FFT grids, batch norm as its own layer,
+    frames deblurred in float64 (so the chroma Wiener filter too)."""
     original = capture_module.make_restorer
+    original_frame = capture_module.deblur_frame
+
+    def in_float64(image: torch.Tensor, *args, **kwargs) -> torch.Tensor:
+        return original_frame(image.double(), *args, **kwargs).float()
 
     def per_tile(*args, **kwargs):
         restore = original(*args, **{**kwargs, "fast_fft": False, "fuse_batch_norm": False})
@@ -58,11 +63,11 @@ def reference_path():
 
         return one_by_one
 
-    capture_module.make_restorer = per_tile
+    capture_module.make_restorer, capture_module.deblur_frame = per_tile, in_float64
     try:
         yield
     finally:
-        capture_module.make_restorer = original
+        capture_module.make_restorer, capture_module.deblur_frame = original, original_frame
 
 
 def run(real: Path, capture: str, out: Path, extra: list[str], reference: bool) -> tuple[dict, float]:
@@ -148,7 +153,7 @@ def main() -> None:
     ]
     footer = ["", "Differences: the deblurred frames of each path against the reference's (8-bit frames, "
               "[0, 1] units; one 8-bit step is 0.0039). The exact grids compute what the reference does "
-              "(batching and the folded batch norm change only rounding); the fast FFT grids change the solution "
+              "(batching, the folded batch norm and float32 frames change only rounding); the fast FFT grids change the solution "
               "slightly near each tile's border."]  # fmt: skip
     with atomic_path(RESULTS / f"{stem}.md") as tmp:
         tmp.write_text("\n".join(header + lines + footer) + "\n")

@@ -97,6 +97,12 @@ def pinhole_intrinsics(
     return k
 
 
+#: Up to this many items, the products before each block are a Hillis-Steele scan instead of a loop over the
+#: blocks: K log2 K products in log2 K calls beat K calls there (B = 1, K = 5,000: 2.5 against 50 ms here;
+#: at B = 256, K = 29 the loop is 1.4 x faster).
+_SCAN_BATCH = 16
+
+
 def _block_prefix_products(factors: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Prefix products ``P_j = A_0 A_1 … A_j`` of 3 × 3 factors in blocks, in two parts.
 
@@ -106,14 +112,25 @@ def _block_prefix_products(factors: torch.Tensor) -> tuple[torch.Tensor, torch.T
     products of all blocks before each one (``leading[:, 0] = I``, ``leading[:, K] = P_{S·K − 1}``), so
     ``P_{S·b + r} = leading[:, b] @ within[r, :, b]``. About ``N`` products in ``S + K`` calls, where a
     Hillis–Steele scan needs ``N log2 N`` in ``log2 N``: the products are tiny, so the work is what
-    costs. The caller forms only the ``P_j`` it needs.
+    costs. For at most ``_SCAN_BATCH`` items the leading products are a scan over the ``K`` blocks
+    instead (there the number of calls is what costs). The caller forms only the ``P_j`` it needs.
     """
     inner = [factors[0]]
     for r in range(1, factors.shape[0]):
         inner.append(inner[-1] @ factors[r])
     within = torch.stack(inner)
-    before = [torch.eye(3, dtype=factors.dtype, device=factors.device).expand(factors.shape[1], 3, 3)]
-    for b in range(factors.shape[2]):
+    batch, blocks = factors.shape[1:3]
+    eye = torch.eye(3, dtype=factors.dtype, device=factors.device).expand(batch, 1, 3, 3)
+    if batch <= _SCAN_BATCH:
+        # Few items, many blocks (a real photo's pose track: 1 item, thousands of poses): the loop below
+        # would be thousands of calls on 3 x 3 batches; a Hillis-Steele scan is log2 K calls.
+        prefix, offset = within[-1], 1
+        while offset < blocks:
+            prefix = torch.cat((prefix[:, :offset], prefix[:, :-offset] @ prefix[:, offset:]), dim=1)
+            offset *= 2
+        return within, torch.cat((eye, prefix), dim=1)
+    before = [eye[:, 0]]
+    for b in range(blocks):
         before.append(before[-1] @ within[-1, :, b])
     return within, torch.stack(before, dim=1)
 

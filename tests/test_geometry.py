@@ -9,7 +9,7 @@ import torch
 from helpers import tolerance
 
 from imuedge import imu_to_homographies, imu_to_poses, pinhole_intrinsics, project_points
-from imuedge.geometry import _block_prefix_products, _rate_integral, skew
+from imuedge.geometry import _SCAN_BATCH, _block_prefix_products, _rate_integral, skew
 from imuedge.imu import constant_motion_trace
 
 FOCAL = 500.0
@@ -182,20 +182,22 @@ def test_poses_equal_the_matrix_exponential_route_in_float64(substeps):
     torch.testing.assert_close(rotation[0], torch.eye(3, dtype=torch.float64).expand(30, 3, 3), rtol=0, atol=0)
 
 
-@pytest.mark.parametrize(("block", "blocks"), [(1, 5), (3, 1), (3, 4), (8, 29)])
-def test_blocked_prefix_products_equal_the_sequential_ones_in_float64(block, blocks):
+@pytest.mark.parametrize("batch", [2, _SCAN_BATCH + 1])  # the scan over blocks, and the loop
+@pytest.mark.parametrize(("block", "blocks"), [(1, 5), (3, 1), (3, 4), (8, 29), (1, 300)])
+def test_blocked_prefix_products_equal_the_sequential_ones_in_float64(block, blocks, batch):
     torch.manual_seed(block * blocks)
-    factors = torch.linalg.matrix_exp(skew(0.3 * torch.randn(2, block * blocks, 3, dtype=torch.float64)))
+    factors = torch.linalg.matrix_exp(skew(0.3 * torch.randn(batch, block * blocks, 3, dtype=torch.float64)))
     expected = [factors[:, 0]]
     for j in range(1, block * blocks):
         expected.append(expected[-1] @ factors[:, j])
     expected = torch.stack(expected, dim=1)
-    within, leading = _block_prefix_products(factors.view(2, blocks, block, 3, 3).permute(2, 0, 1, 3, 4))
-    assert within.shape == (block, 2, blocks, 3, 3) and leading.shape == (2, blocks + 1, 3, 3)
-    prefixes = (leading[:, :-1, None] @ within.permute(1, 2, 0, 3, 4)).reshape(2, block * blocks, 3, 3)
+    within, leading = _block_prefix_products(factors.view(batch, blocks, block, 3, 3).permute(2, 0, 1, 3, 4))
+    assert within.shape == (block, batch, blocks, 3, 3) and leading.shape == (batch, blocks + 1, 3, 3)
+    prefixes = (leading[:, :-1, None] @ within.permute(1, 2, 0, 3, 4)).reshape(batch, block * blocks, 3, 3)
     torch.testing.assert_close(prefixes, expected, rtol=0, atol=1e-13)
     torch.testing.assert_close(leading[:, 1:], expected[:, block - 1 :: block], rtol=0, atol=1e-13)
-    torch.testing.assert_close(leading[:, 0], torch.eye(3, dtype=torch.float64).expand(2, 3, 3), rtol=0, atol=0)
+    eye = torch.eye(3, dtype=torch.float64).expand(batch, 3, 3)
+    torch.testing.assert_close(leading[:, 0], eye, rtol=0, atol=0)
 
 
 def test_gradcheck_wrt_gyro_and_accel():

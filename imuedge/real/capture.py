@@ -274,7 +274,9 @@ def deblur_capture(cfg: DictConfig | Mapping) -> dict:
     for index in track(covered, description=f"deblurring ({cfg.method})"):
         kernels = frame_kernels(log, capture.frames, index, intrinsics, size, grid, kernel_size, offset)
         frame_started = time.perf_counter()
-        deblurred = deblur_frame(images[index].double(), kernels, restore, chroma).float()
+        # float32 throughout: the network computes in it anyway, and float64 doubled the chroma Wiener's
+        # FFTs (the frames move by float32 rounding, under an 8-bit step).
+        deblurred = deblur_frame(images[index].float(), kernels, restore, chroma)
         frame_seconds = time.perf_counter() - frame_started
         stem = capture.images[index].stem
         written = deblurred

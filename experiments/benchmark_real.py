@@ -6,7 +6,8 @@ calibration file's ¼ scale) twice in this process, with the shipped model:
 * **reference**: every tile through the network on its own, every Fourier solve on the exact
   padded grid (``fast_fft=False``), frames in float64: the path before issue 24;
 * **today, exact grids** (``fast_fft=false``): the tiles of one crop size as one batch, batch norm
-  folded into the convolutions, frames in float32, the Fourier solves on the reference's exact grids;
+  folded into the convolutions, frames in float32, the Fourier solves on the reference's exact grids
+  (transposed where that is faster, :func:`imuedge.deconv.fft.transposed_is_faster`);
 * **today**: the same, the solves padded to fast FFT sizes (the default).
 
 and reports each run's wall time (and the report's own split of it), and how far each run's
@@ -34,6 +35,7 @@ import torch
 from hydra import compose, initialize_config_module
 from result_files import current_commit
 
+import imuedge.deconv.fft as fft_module
 import imuedge.real.capture as capture_module
 from imuedge.io import atomic_path, markdown_table
 
@@ -47,8 +49,8 @@ CAPTURES = {
 
 @contextmanager
 def reference_path():
-    """The path before issue 24: one tile per network call, exact FFT grids, batch norm as its own layer,
-    frames deblurred in float64 (so the chroma Wiener filter too)."""
+    """The path before issue 24: one tile per network call, exact FFT grids in the image's layout, batch norm
+    as its own layer, frames deblurred in float64 (so the chroma Wiener filter too)."""
     original = capture_module.make_restorer
     original_frame = capture_module.deblur_frame
 
@@ -63,11 +65,14 @@ def reference_path():
 
         return one_by_one
 
+    original_layout = fft_module.transposed_is_faster
     capture_module.make_restorer, capture_module.deblur_frame = per_tile, in_float64
+    fft_module.transposed_is_faster = lambda size, reference: False  # every grid in its own layout
     try:
         yield
     finally:
         capture_module.make_restorer, capture_module.deblur_frame = original, original_frame
+        fft_module.transposed_is_faster = original_layout
 
 
 def run(real: Path, capture: str, out: Path, extra: list[str], reference: bool) -> tuple[dict, float]:
@@ -153,8 +158,8 @@ def main() -> None:
     ]
     footer = ["", "Differences: the deblurred frames of each path against the reference's (8-bit frames, "
               "[0, 1] units; one 8-bit step is 0.0039). The exact grids compute what the reference does "
-              "(batching, the folded batch norm and float32 frames change only rounding); the fast FFT grids change the solution "
-              "slightly near each tile's border."]  # fmt: skip
+              "(batching, the folded batch norm, float32 frames and transposed grids change only rounding); "
+              "the fast FFT grids change the solution slightly near each tile's border."]  # fmt: skip
     with atomic_path(RESULTS / f"{stem}.md") as tmp:
         tmp.write_text("\n".join(header + lines + footer) + "\n")
 

@@ -10,6 +10,7 @@ import torch.nn.functional as F
 from helpers import textured_image, tolerance
 from scipy.fft import next_fast_len
 
+import imuedge.deconv.fft as fft_module
 from imuedge import imu_to_kernel, kernel_blur, pinhole_intrinsics
 from imuedge.deconv import FFTDeconv, edgetaper, fft_convolve, fft_deconv, framelet_filters, fstep_plan, kernel_to_otf
 from imuedge.imu import constant_motion_trace
@@ -285,6 +286,42 @@ def test_fast_fft_pads_to_a_fast_size_and_changes_little():
     g = torch.rand(1, 1, 128, 128, dtype=torch.float64)
     torch.testing.assert_close(fft_deconv(g, kernel, lam=0.1, padding=64, fast_fft=True),
                                fft_deconv(g, kernel, lam=0.1, padding=64), atol=0, rtol=0)  # fmt: skip
+
+
+@pytest.mark.parametrize("fast_fft", [False, True])
+@pytest.mark.parametrize("boundary", ["taper", "pad", "circular"])
+def test_the_transposed_grid_gives_the_same_solve_and_blur_in_float64(monkeypatch, boundary, fast_fft):
+    # An asymmetric kernel on a non-square grid with prime sides: solved transposed (the layout that
+    # transposed_is_faster may pick), the f-step, its plan and the FFT blur are the same to rounding.
+    torch.manual_seed(1)
+    g, u, z = (torch.rand(2, 1, 23, 37, dtype=torch.float64) for _ in range(3))
+    kernel = torch.rand(2, 1, 5, 5, dtype=torch.float64)
+    kernel[..., :2, :] = 0  # no symmetry between rows and columns
+    kernel = kernel / kernel.sum(dim=(-2, -1), keepdim=True)
+    lam = torch.tensor([0.05, 0.7], dtype=torch.float64)
+    results = {}
+    for transposed in (False, True):
+        monkeypatch.setattr(fft_module, "transposed_is_faster", lambda size, reference, t=transposed: t)
+        plan = fstep_plan(g, kernel, boundary=boundary, padding=6, fast_fft=fast_fft)
+        assert plan.transposed is transposed
+        solve = fft_deconv(g, kernel, u, z, lam, plan=plan)
+        assert solve.stride(-1) == 1 and solve.shape == g.shape  # back in the image's layout
+        blurs = [fft_convolve(g, kernel, border) for border in ("replicate", "circular")]
+        results[transposed] = (solve, *blurs)
+    for natural, flipped in zip(results[False], results[True], strict=True):
+        torch.testing.assert_close(flipped, natural, atol=1e-12, rtol=0)
+    torch.testing.assert_close(results[False][1], kernel_blur(g, kernel, "replicate"), atol=1e-12, rtol=0)
+
+
+def test_the_layout_is_timed_only_for_awkward_cpu_grids():
+    image = torch.rand(1, 1, 8, 8)
+    assert not fft_module.transposed_is_faster((398, 398), image)  # square: nothing to choose
+    assert not fft_module.transposed_is_faster((256, 320), image)  # fast sizes (training crops, fast_fft)
+    fft_module._time_layouts.cache_clear()
+    choice = fft_module.transposed_is_faster((398, 493), image)  # 2 x 199 by 17 x 29: timed once
+    assert isinstance(choice, bool) and fft_module._time_layouts.cache_info().currsize == 1
+    assert fft_module.transposed_is_faster((398, 493), image) is choice  # cached, not timed again
+    assert fft_module._time_layouts.cache_info().hits == 1
 
 
 def test_a_plan_for_other_images_is_refused():

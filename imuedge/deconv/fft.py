@@ -21,7 +21,9 @@ the padded grid and crops; ``"pad"`` pads without the taper; ``"circular"`` solv
 
 from __future__ import annotations
 
+import functools
 import math
+import time
 from dataclasses import dataclass
 
 import torch
@@ -53,6 +55,38 @@ def spectral_power(spectrum: torch.Tensor) -> torch.Tensor:
         25.0
     """
     return spectrum.real.square() + spectrum.imag.square()
+
+
+@functools.lru_cache(maxsize=128)
+def _time_layouts(height: int, width: int, dtype: torch.dtype, threads: int) -> bool:
+    # Whether rfft2 + irfft2 of a (height, width) grid is faster transposed (the real transform along
+    # the other axis), timed here once per size: on grids with large prime factors MKL's cost depends
+    # on the layout by up to 1.5 x either way (398 x 493: 21 against 15 ms), and no rule of the sizes'
+    # factors predicted which.
+    images = (torch.rand(1, 1, height, width, dtype=dtype), torch.rand(1, 1, width, height, dtype=dtype))
+    best = [math.inf, math.inf]
+    for _ in range(3):
+        for layout, image in enumerate(images):
+            start = time.perf_counter()
+            torch.fft.irfft2(torch.fft.rfft2(image), s=image.shape[-2:])
+            best[layout] = min(best[layout], time.perf_counter() - start)
+    return best[1] < 0.9 * best[0]
+
+
+def transposed_is_faster(size: tuple[int, int], reference: torch.Tensor) -> bool:
+    """Whether the Fourier solves of a ``size`` grid run faster on the transposed grid (the same values).
+
+    Only for CPU grids that are not square and not already a fast FFT size (``scipy.fft.next_fast_len``
+    on both sides: training crops, ``fast_fft=True``), where the choice is timed once per size and
+    dtype; never while compiling.
+    """
+    if torch.compiler.is_compiling() or reference.device.type != "cpu":
+        return False
+    height, width = size
+    fast = next_fast_len(height, real=True) == height and next_fast_len(width, real=True) == width
+    if height == width or fast:
+        return False
+    return _time_layouts(height, width, reference.dtype, torch.get_num_threads())
 
 
 def kernel_to_otf(kernel: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
@@ -90,6 +124,10 @@ def _apply_otf(image: torch.Tensor, otf: torch.Tensor) -> torch.Tensor:
 
 
 def _circular_convolve(image: torch.Tensor, kernel: torch.Tensor) -> torch.Tensor:
+    # May return a transposed view (transposed_is_faster); callers crop it, then make it contiguous.
+    if transposed_is_faster(tuple(image.shape[-2:]), image):
+        flipped = image.transpose(-1, -2).contiguous()
+        return _apply_otf(flipped, kernel_to_otf(kernel.transpose(-1, -2), flipped.shape[-2:])).transpose(-1, -2)
     return _apply_otf(image, kernel_to_otf(kernel, image.shape[-2:]))
 
 
@@ -117,10 +155,11 @@ def fft_convolve(image: torch.Tensor, kernel: torch.Tensor, border_type: str = "
     check_kernel(kernel, image)
     check_choice("border_type", border_type, CONVOLUTION_BORDERS)
     if border_type == "circular":
-        return _circular_convolve(image, kernel)
+        return _circular_convolve(image, kernel).contiguous()
     radius = kernel.shape[-1] // 2
     padded = F.pad(image, (radius,) * 4, mode=border_type)
-    return _circular_convolve(padded, kernel)[..., radius:-radius, radius:-radius] if radius else padded
+    blurred = _circular_convolve(padded, kernel)
+    return blurred[..., radius : blurred.shape[-2] - radius, radius : blurred.shape[-1] - radius].contiguous()
 
 
 def _taper_profile(projection: torch.Tensor, length: int) -> torch.Tensor:
@@ -211,6 +250,9 @@ class FStepPlan:
         extra: further pixels added below and to the right, so that the grid is a fast FFT size
             (``fast_fft=True``; else ``(0, 0)``).
         boundary, num_tapers: as in :func:`fft_deconv`.
+        transposed: the solve runs on the transposed padded grid, ``W' × H'``, which is faster for
+            some sizes (:func:`transposed_is_faster`); the spectra and weights below are then of that
+            grid, and the solution is transposed back.
         otf: the kernel's transfer function on the padded grid, ``(B or 1, 1, H', W' // 2 + 1)``.
         otf_power: ``|K̂|²``.
         prior_power: ``Σ_j w_j |Γ̂_j|²``, the regulariser ``R`` for ``λ = 1``, ``(H', W' // 2 + 1)``.
@@ -222,6 +264,7 @@ class FStepPlan:
     extra: tuple[int, int]
     boundary: str
     num_tapers: int
+    transposed: bool
     otf: torch.Tensor
     otf_power: torch.Tensor
     prior_power: torch.Tensor
@@ -270,9 +313,13 @@ def fstep_plan(
         size = (size[0] + extra[0], size[1] + extra[1])
     if boundary == "taper" and min(size) <= kernel.shape[-1]:
         raise ValueError(f"image of size {size} must be larger than the kernel ({kernel.shape[-1]})")
+    weights = framelet_weights(filters).reshape(-1, 1, 1)
+    transposed = transposed_is_faster(size, g)
+    if transposed:
+        # The transposed problem: its kernel, filters and taper are the transposes (the same solution).
+        kernel, filters, size = kernel.transpose(-1, -2), filters.transpose(-1, -2), (size[1], size[0])
     otf = kernel_to_otf(kernel, size)
     filter_otf = kernel_to_otf(filters, size)
-    weights = framelet_weights(filters).reshape(-1, 1, 1)
     # R = Σ_j λ_j |Γ̂_j|²: only the power of each filter matters.
     prior_power = (weights * spectral_power(filter_otf)).sum(0)
     return FStepPlan(
@@ -281,6 +328,7 @@ def fstep_plan(
         extra=extra,
         boundary=boundary,
         num_tapers=num_tapers,
+        transposed=transposed,
         otf=otf,
         otf_power=spectral_power(otf),
         prior_power=prior_power,
@@ -353,18 +401,24 @@ def fft_deconv(
     if plan.boundary != "circular":
         sides = (pad, pad + plan.extra[1], pad, pad + plan.extra[0])
         data = F.pad(data, sides, mode="replicate")
-        if plan.boundary == "taper":
-            data = _blend_borders(data, plan.taper_weights, plan.otf, plan.num_tapers)
         prior = None if z is None else F.pad(z, sides, mode="replicate")
+    if plan.transposed:
+        data = data.transpose(-1, -2).contiguous()
+        prior = None if prior is None else prior.transpose(-1, -2).contiguous()
+    if plan.boundary == "taper":
+        data = _blend_borders(data, plan.taper_weights, plan.otf, plan.num_tapers)
     size = data.shape[-2:]
     regulariser = lam_b * plan.prior_power
     numerator = plan.otf.conj() * torch.fft.rfft2(data)
     if prior is not None:
         numerator = numerator + regulariser * torch.fft.rfft2(prior)
     estimate = torch.fft.irfft2(numerator / (plan.otf_power + regulariser), s=size)
+    if plan.transposed:
+        estimate = estimate.transpose(-1, -2)
     if pad:
         estimate = estimate[..., pad : pad + height, pad : pad + width]
-    return estimate
+    # Back in the image's layout, so that the networks' convolutions get the strides they expect.
+    return estimate.contiguous() if plan.transposed else estimate
 
 
 class FFTDeconv(nn.Module):

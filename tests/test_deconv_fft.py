@@ -275,7 +275,8 @@ def test_fast_fft_pads_to_a_fast_size_and_changes_little():
     kernel[0, 0, 3, :4] = 0.25
     blurred = kernel_blur(sharp, kernel, border_type="replicate")
     plan = fstep_plan(blurred, kernel, padding=7, fast_fft=True)
-    assert plan.otf.shape[-2:] == (next_fast_len(75, real=True), next_fast_len(97, real=True) // 2 + 1)
+    rows, cols = next_fast_len(75, real=True), next_fast_len(97, real=True)
+    assert plan.otf.shape[-2:] == ((cols, rows // 2 + 1) if plan.transposed else (rows, cols // 2 + 1))
     exact = fft_deconv(blurred, kernel, lam=0.01, padding=7)
     fast = fft_deconv(blurred, kernel, lam=0.01, padding=7, fast_fft=True)
     inner = (..., slice(10, -10), slice(10, -10))
@@ -313,11 +314,18 @@ def test_the_transposed_grid_gives_the_same_solve_and_blur_in_float64(monkeypatc
     torch.testing.assert_close(results[False][1], kernel_blur(g, kernel, "replicate"), atol=1e-12, rtol=0)
 
 
-def test_the_layout_is_timed_only_for_awkward_cpu_grids():
+def test_a_one_pixel_kernel_scales_the_image():
+    image = torch.rand(2, 1, 9, 13, dtype=torch.float64)
+    for border in ("replicate", "reflect", "circular"):
+        torch.testing.assert_close(fft_convolve(image, torch.full((1, 1, 1, 1), 0.5, dtype=torch.float64), border),
+                                   0.5 * image, atol=1e-15, rtol=0)  # fmt: skip
+
+
+def test_the_layout_is_timed_once_for_non_square_cpu_grids():
     image = torch.rand(1, 1, 8, 8)
-    assert not fft_module.transposed_is_faster((398, 398), image)  # square: nothing to choose
-    assert not fft_module.transposed_is_faster((256, 320), image)  # fast sizes (training crops, fast_fft)
     fft_module._time_layouts.cache_clear()
+    assert not fft_module.transposed_is_faster((398, 398), image)  # square: nothing to choose, not timed
+    assert fft_module._time_layouts.cache_info().currsize == 0
     choice = fft_module.transposed_is_faster((398, 493), image)  # 2 x 199 by 17 x 29: timed once
     assert isinstance(choice, bool) and fft_module._time_layouts.cache_info().currsize == 1
     assert fft_module.transposed_is_faster((398, 493), image) is choice  # cached, not timed again

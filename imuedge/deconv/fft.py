@@ -60,9 +60,9 @@ def spectral_power(spectrum: torch.Tensor) -> torch.Tensor:
 @functools.lru_cache(maxsize=128)
 def _time_layouts(height: int, width: int, dtype: torch.dtype, threads: int) -> bool:
     # Whether rfft2 + irfft2 of a (height, width) grid is faster transposed (the real transform along
-    # the other axis), timed here once per size: on grids with large prime factors MKL's cost depends
-    # on the layout by up to 1.5 x either way (398 x 493: 21 against 15 ms), and no rule of the sizes'
-    # factors predicted which.
+    # the other axis), timed here once per size: MKL's cost depends on the layout by up to 1.5 x either
+    # way (398 x 493: 21 against 15 ms; 384 x 512 is faster as it is), and no rule of the sizes' factors
+    # predicted which. A 10 % margin keeps near ties in the image's layout.
     images = (torch.rand(1, 1, height, width, dtype=dtype), torch.rand(1, 1, width, height, dtype=dtype))
     best = [math.inf, math.inf]
     for _ in range(3):
@@ -76,17 +76,12 @@ def _time_layouts(height: int, width: int, dtype: torch.dtype, threads: int) -> 
 def transposed_is_faster(size: tuple[int, int], reference: torch.Tensor) -> bool:
     """Whether the Fourier solves of a ``size`` grid run faster on the transposed grid (the same values).
 
-    Only for CPU grids that are not square and not already a fast FFT size (``scipy.fft.next_fast_len``
-    on both sides: training crops, ``fast_fft=True``), where the choice is timed once per size and
-    dtype; never while compiling.
+    Timed once per size, dtype and thread count, for CPU grids that are not square (square ones, such
+    as training crops of 128² padded by 64, keep their layout); never while compiling.
     """
-    if torch.compiler.is_compiling() or reference.device.type != "cpu":
+    if torch.compiler.is_compiling() or reference.device.type != "cpu" or size[0] == size[1]:
         return False
-    height, width = size
-    fast = next_fast_len(height, real=True) == height and next_fast_len(width, real=True) == width
-    if height == width or fast:
-        return False
-    return _time_layouts(height, width, reference.dtype, torch.get_num_threads())
+    return _time_layouts(*size, reference.dtype, torch.get_num_threads())
 
 
 def kernel_to_otf(kernel: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:

@@ -306,7 +306,8 @@ def imu_to_poses(
     if integration == "exp":
         # Rodrigues' closed form (Kornia's, with its Taylor branch at small angles): the rotations
         # of torch.linalg.matrix_exp to rounding, 4-8 x faster on these 3 x 3 batches (1-2 threads).
-        factors = axis_angle_to_rotation_matrix(increments)
+        # Contiguous first: on the permuted view its component-wise arithmetic was 1.7 x slower.
+        factors = axis_angle_to_rotation_matrix(increments.contiguous())
     else:
         factors = torch.eye(3, dtype=dtype, device=gyro.device) + skew(increments)
     # Orientation Q_j = A_0 … A_{j-1} (Q_0 = I). In blocks of one pose gap, the products before each block

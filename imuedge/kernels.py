@@ -39,8 +39,9 @@ _MARGIN = 2  # padding of the "splat" canvas so every tent fits
 
 def _translation(dx: torch.Tensor, dy: torch.Tensor) -> torch.Tensor:
     """Batched 3 × 3 translation matrices ``x ↦ x + (dx, dy)``."""
-    shape = torch.broadcast_shapes(dx.shape, dy.shape)
-    m = torch.eye(3, dtype=dx.dtype, device=dx.device).expand(*shape, 3, 3).clone()
+    # broadcast_tensors, not torch.broadcast_shapes: that imports sympy on its first call (0.5 s).
+    dx, dy = torch.broadcast_tensors(dx, dy)
+    m = torch.eye(3, dtype=dx.dtype, device=dx.device).expand(*dx.shape, 3, 3).clone()
     m[..., 0, 2] = dx
     m[..., 1, 2] = dy
     return m

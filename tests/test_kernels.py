@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 import pytest
 import torch
@@ -243,3 +245,18 @@ def test_module_rejects_bad_settings():
         IMUToKernel(kernel_size=64)
     with pytest.raises(ValueError, match="integration must be one of"):
         IMUToKernel(integration="rk4")
+
+
+def test_rendering_a_kernel_does_not_import_sympy():
+    # torch.broadcast_shapes imports sympy (0.5 s) on its first call: every process that renders kernels
+    # (training, its data workers, each real photo) paid for it.
+    code = (
+        "import sys\n"
+        "from imuedge import imu_to_kernel, pinhole_intrinsics\n"
+        "from imuedge.imu import constant_motion_trace\n"
+        "trace = constant_motion_trace(0.05, gyro=(0.0, 0.2, 0.0))\n"
+        "imu_to_kernel(**trace, intrinsics=pinhole_intrinsics(500.0, (64, 64)), kernel_size=15)\n"
+        "print('sympy' in sys.modules)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert result.stdout.strip() == "False"

@@ -142,9 +142,10 @@ def at_native_size(deblurred: torch.Tensor, blurred: torch.Tensor, native: torch
     ``native + resize(deblurred − blurred)``: the photo keeps the detail the working scale lost,
     and gets the sharpening at the working scale's resolution (bicubic).
     """
-    correction = F.interpolate(deblurred.double() - blurred.double(), size=native.shape[-2:], mode="bicubic",
+    # float32, as the frames are deblurred: float64 took 2-3 x as long for changes of 2e-7.
+    correction = F.interpolate(deblurred.float() - blurred.float(), size=native.shape[-2:], mode="bicubic",
                                align_corners=False)  # fmt: skip
-    return (native.double() + correction).clamp(0, 1).float()
+    return (native.float() + correction).clamp(0, 1)
 
 
 def describe_offset(report: dict) -> str:

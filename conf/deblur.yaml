@@ -17,7 +17,7 @@ gyro_scale: null           # null: the calibration file's (default 1) | auto: me
 method: tls                # tls (the shipped small model) | wiener | hl | checkpoint | blurred
 checkpoint: null           # an imuedge-train .ckpt, for method=checkpoint
 chroma_nsr: 0.01           # the method deblurs the luminance; the colour differences get a Wiener filter
-fast_fft: true             # pad each tile's Fourier solves to a fast FFT size: ~2 x faster, outputs differ near tile borders (max 0.035) | false: exact grids
+fast_fft: false            # false: every tile solved on its exact grid (the per-tile frames) | true: padded to a fast FFT size, ~1.25 x faster, frames differ near tile borders (max 0.035)
 options:                   # per-method settings
   wiener: {nsr: 0.01}
   hl: {}

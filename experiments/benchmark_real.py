@@ -5,10 +5,10 @@ calibration file's ¼ scale) twice in this process, with the shipped model:
 
 * **reference**: every tile through the network on its own, every Fourier solve on the exact
   padded grid (``fast_fft=False``), frames in float64: the path before issue 24;
-* **today, exact grids** (``fast_fft=false``): the tiles of one crop size as one batch, batch norm
-  folded into the convolutions, frames in float32, the Fourier solves on the reference's exact grids
-  (transposed where that is faster, :func:`imuedge.deconv.fft.transposed_is_faster`);
-* **today**: the same, the solves padded to fast FFT sizes (the default).
+* **today, exact grids** (the default since 2026-12-20): the tiles of one crop size as one batch, batch
+  norm folded into the convolutions, frames in float32, the Fourier solves on the reference's exact
+  grids (transposed where that is faster, :func:`imuedge.deconv.fft.transposed_is_faster`);
+* **today, fast grids** (``fast_fft=true``): the same, the solves padded to fast FFT sizes.
 
 and reports each run's wall time (and the report's own split of it), and how far each run's
 deblurred frames are from the reference's (mean and max absolute difference, in [0, 1] units, of
@@ -45,6 +45,9 @@ CAPTURES = {
     "deepgyro_shield": ("deepgyro-shield", "experiments/real/deepgyro_shield.yaml"),
     "mars_logger": ("mars-logger", "experiments/real/mars_logger.yaml"),
 }
+
+
+DEFAULT_PATH = "today, exact grids"  # what imuedge-deblur runs without settings (fast_fft: false)
 
 
 @contextmanager
@@ -110,7 +113,8 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     load_before = os.getloadavg()
     rows, reports = [], {}
-    paths = {"reference": ["fast_fft=false"], "today, exact grids": ["fast_fft=false"], "today": []}
+    paths = {"reference": ["fast_fft=false"], "today, exact grids": ["fast_fft=false"],
+             "today, fast grids": ["fast_fft=true"]}  # fmt: skip
     with tempfile.TemporaryDirectory() as scratch:
         outs = {name: Path(scratch) / f"path{i}" for i, name in enumerate(paths)}
         for name, settings in paths.items():
@@ -126,16 +130,18 @@ def main() -> None:
             row["vs_reference"] = round(row["wall_s"] / rows[0]["wall_s"], 2)
             mean, largest = frame_difference(outs[row["path"]], outs["reference"])
             row["mean_abs_diff"], row["max_abs_diff"] = round(mean, 6), round(largest, 4)
-    mean_diff, max_diff = rows[-1]["mean_abs_diff"], rows[-1]["max_abs_diff"]  # today's, for the json
+    default = next(row for row in rows if row["path"] == DEFAULT_PATH)  # the default's, for the json
+    mean_diff, max_diff = default["mean_abs_diff"], default["max_abs_diff"]
     columns = list(rows[0])
     lines = markdown_table(columns, ([r.get(c) for c in columns] for r in rows))
     print("\n".join(lines))
     meta = {"capture": args.capture, "settings": args.settings, "threads": args.threads, "cores": os.cpu_count(),
-            "working_size": reports["today"]["working_size"], "output_size": reports["today"]["output_size"],
-            "kernel_size": reports["today"]["kernel_size"], "grid": reports["today"]["grid"],
+            "working_size": reports[DEFAULT_PATH]["working_size"], "output_size": reports[DEFAULT_PATH]["output_size"],
+            "kernel_size": reports[DEFAULT_PATH]["kernel_size"], "grid": reports[DEFAULT_PATH]["grid"],
             "load_average_before": load_before, "load_average_after": os.getloadavg(),
             "date": time.strftime("%Y-%m-%d"),
-            "commit": current_commit(), "mean_abs_diff": mean_diff, "max_abs_diff": max_diff}  # fmt: skip
+            "commit": current_commit(), "default_path": DEFAULT_PATH, "mean_abs_diff": mean_diff,
+            "max_abs_diff": max_diff}  # fmt: skip
     RESULTS.mkdir(parents=True, exist_ok=True)
     stem = (
         "real_benchmark"

@@ -301,8 +301,8 @@ def test_deblur_command_takes_its_settings_from_the_calibration_file_and_writes_
 
 def test_exact_grids_give_the_per_tile_reference_frames_and_fast_grids_differ_little(tmp_path):
     # Ours on the synthetic capture three ways: the per-tile path before issue 24 (one tile per network
-    # call, exact grids, batch norm as its own layer), today with exact grids (fast_fft=false: the
-    # same frames to 8-bit rounding) and today's default fast grids (a small change near tile borders).
+    # call, exact grids, batch norm as its own layer), today's default exact grids (the same frames to
+    # 8-bit rounding) and fast grids (fast_fft=true: a small change near tile borders).
     from benchmark_real import reference_path
 
     capture, calibration = _synthetic_capture(tmp_path / "capture")
@@ -310,8 +310,8 @@ def test_exact_grids_give_the_per_tile_reference_frames_and_fast_grids_differ_li
     outs = {name: tmp_path / name for name in ("reference", "exact", "fast")}
     with reference_path():
         deblur_cli.run(_deblur_cfg(capture, calibration, outs["reference"], *settings, "fast_fft=false"))
-    exact = deblur_cli.run(_deblur_cfg(capture, calibration, outs["exact"], *settings, "fast_fft=false"))
-    fast = deblur_cli.run(_deblur_cfg(capture, calibration, outs["fast"], *settings))
+    exact = deblur_cli.run(_deblur_cfg(capture, calibration, outs["exact"], *settings))
+    fast = deblur_cli.run(_deblur_cfg(capture, calibration, outs["fast"], *settings, "fast_fft=true"))
     assert exact["fast_fft"] is False and fast["fast_fft"] is True
 
     def frames(name):

@@ -19,7 +19,7 @@ import math
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
-from scipy import ndimage, signal
+from scipy import ndimage
 
 
 @dataclass(frozen=True)
@@ -75,10 +75,13 @@ def _ncc_all_shifts(image: np.ndarray, target: np.ndarray, margin: int, max_shif
     the same values as :func:`ncc` per shift, from one FFT correlation and box sums, instead of
     ``(2 max_shift + 1)²`` full passes.
     """
+    # Imported here: scipy.signal takes 0.7 s to import, and most importers of this module only need ncc.
+    from scipy.signal import fftconvolve
+
     h, w = target.shape
     n = h * w
     t = target - target.mean()
-    cross = signal.fftconvolve(image, t[::-1, ::-1], mode="valid")  # Σ window · (t - mean t)
+    cross = fftconvolve(image, t[::-1, ::-1], mode="valid")  # Σ window · (t - mean t)
 
     def box(values: np.ndarray) -> np.ndarray:
         c = np.pad(values.cumsum(0).cumsum(1), ((1, 0), (1, 0)))

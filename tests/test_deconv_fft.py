@@ -330,6 +330,9 @@ def test_the_layout_is_timed_once_for_non_square_cpu_grids():
     assert isinstance(choice, bool) and fft_module._time_layouts.cache_info().currsize == 1
     assert fft_module.transposed_is_faster((398, 493), image) is choice  # cached, not timed again
     assert fft_module._time_layouts.cache_info().hits == 1
+    state = torch.get_rng_state()
+    fft_module.transposed_is_faster((97, 61), image)  # timing leaves the global random stream alone
+    assert torch.equal(torch.get_rng_state(), state)
 
 
 def test_a_plan_for_other_images_is_refused():

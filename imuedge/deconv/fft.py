@@ -63,7 +63,11 @@ def _time_layouts(height: int, width: int, dtype: torch.dtype, threads: int) -> 
     # the other axis), timed here once per size: MKL's cost depends on the layout by up to 1.5 x either
     # way (398 x 493: 21 against 15 ms; 384 x 512 is faster as it is), and no rule of the sizes' factors
     # predicted which. A 10 % margin keeps near ties in the image's layout.
-    images = (torch.rand(1, 1, height, width, dtype=dtype), torch.rand(1, 1, width, height, dtype=dtype))
+    # A generator of its own: timing must not move the global random stream (data, noise, dropout).
+    generator = torch.Generator().manual_seed(0)
+    images = tuple(
+        torch.rand(1, 1, *size, dtype=dtype, generator=generator) for size in ((height, width), (width, height))
+    )
     best = [math.inf, math.inf]
     for _ in range(3):
         for layout, image in enumerate(images):
@@ -77,7 +81,8 @@ def transposed_is_faster(size: tuple[int, int], reference: torch.Tensor) -> bool
     """Whether the Fourier solves of a ``size`` grid run faster on the transposed grid (the same values).
 
     Timed once per size, dtype and thread count, for CPU grids that are not square (square ones, such
-    as training crops of 128² padded by 64, keep their layout); never while compiling.
+    as training crops of 128² padded by 64, keep their layout); never while compiling. The choice can
+    differ between runs on a busy machine, which changes a solution only at float rounding.
     """
     if torch.compiler.is_compiling() or reference.device.type != "cpu" or size[0] == size[1]:
         return False

@@ -7,7 +7,7 @@ calibration file's ¼ scale) twice in this process, with the shipped model:
   padded grid (``fast_fft=False``), frames in float64: the path before issue 24;
 * **today, exact grids** (the default since 2026-12-20): the tiles of one crop size as one batch, batch
   norm folded into the convolutions, frames in float32, the Fourier solves on the reference's exact
-  grids (transposed where that is faster, :func:`imuedge.deconv.fft.transposed_is_faster`);
+  grids (transposed where that is faster, :func:`imuedge.deconv.timed_fft_layouts`);
 * **today, fast grids** (``fast_fft=true``): the same, the solves padded to fast FFT sizes.
 
 and reports each run's wall time (and the report's own split of it), and how far each run's

@@ -321,18 +321,23 @@ def test_a_one_pixel_kernel_scales_the_image():
                                    0.5 * image, atol=1e-15, rtol=0)  # fmt: skip
 
 
-def test_the_layout_is_timed_once_for_non_square_cpu_grids():
+def test_the_layout_is_timed_once_for_non_square_cpu_grids_and_only_when_asked():
     image = torch.rand(1, 1, 8, 8)
     fft_module._time_layouts.cache_clear()
-    assert not fft_module.transposed_is_faster((398, 398), image)  # square: nothing to choose, not timed
-    assert fft_module._time_layouts.cache_info().currsize == 0
-    choice = fft_module.transposed_is_faster((398, 493), image)  # 2 x 199 by 17 x 29: timed once
-    assert isinstance(choice, bool) and fft_module._time_layouts.cache_info().currsize == 1
-    assert fft_module.transposed_is_faster((398, 493), image) is choice  # cached, not timed again
-    assert fft_module._time_layouts.cache_info().hits == 1
-    state = torch.get_rng_state()
-    fft_module.transposed_is_faster((97, 61), image)  # timing leaves the global random stream alone
-    assert torch.equal(torch.get_rng_state(), state)
+    assert not fft_module.transposed_is_faster((398, 493), image)  # off by default: reproducible runs
+    with fft_module.timed_fft_layouts():
+        assert not fft_module.transposed_is_faster((398, 398), image)  # square: nothing to choose
+        assert fft_module._time_layouts.cache_info().currsize == 0  # neither was timed
+        choice = fft_module.transposed_is_faster((398, 493), image)  # 2 x 199 by 17 x 29: timed once
+        assert isinstance(choice, bool) and fft_module._time_layouts.cache_info().currsize == 1
+        assert fft_module.transposed_is_faster((398, 493), image) is choice  # cached, not timed again
+        assert fft_module._time_layouts.cache_info().hits == 1
+        state = torch.get_rng_state()
+        fft_module.transposed_is_faster((97, 61), image)  # timing leaves the global random stream alone
+        assert torch.equal(torch.get_rng_state(), state)
+        with fft_module.timed_fft_layouts(False):
+            assert not fft_module.transposed_is_faster((398, 493), image)
+    assert not fft_module.transposed_is_faster((398, 493), image)
 
 
 def test_a_plan_for_other_images_is_refused():

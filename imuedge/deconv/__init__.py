@@ -10,6 +10,7 @@ from imuedge.deconv.fft import (
     fstep_plan,
     kernel_to_otf,
     spectral_power,
+    timed_fft_layouts,
 )
 from imuedge.deconv.framelets import framelet_filters, framelet_weights
 from imuedge.deconv.tls import TLS_PRESETS, TLSDeblur, TLSStage
@@ -29,4 +30,5 @@ __all__ = [
     "framelet_weights",
     "kernel_to_otf",
     "spectral_power",
+    "timed_fft_layouts",
 ]

@@ -21,9 +21,12 @@ the padded grid and crops; ``"pad"`` pads without the taper; ``"circular"`` solv
 
 from __future__ import annotations
 
+import contextvars
 import functools
 import math
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import torch
@@ -77,14 +80,39 @@ def _time_layouts(height: int, width: int, dtype: torch.dtype, threads: int) -> 
     return best[1] < 0.9 * best[0]
 
 
+_TIMED_LAYOUTS = contextvars.ContextVar("timed_layouts", default=False)
+
+
+@contextmanager
+def timed_fft_layouts(enabled: bool = True) -> Iterator[None]:
+    """Inside, Fourier solves on non-square CPU grids run in the faster of their two layouts.
+
+    The solves equal those outside to float rounding, but which layout a grid gets is timed
+    (:func:`transposed_is_faster`), so two runs on a busy machine may differ at that level: it is off
+    by default, so that training, evaluation and their tests stay reproducible; ``imuedge-deblur``
+    turns it on (1.1–1.2 × faster on SHIELD's tile grids).
+
+    Examples:
+        >>> with timed_fft_layouts():
+        ...     restored = fft_deconv(torch.rand(1, 1, 40, 50), torch.full((1, 1, 5, 5), 1 / 25))
+    """
+    token = _TIMED_LAYOUTS.set(bool(enabled))
+    try:
+        yield
+    finally:
+        _TIMED_LAYOUTS.reset(token)
+
+
 def transposed_is_faster(size: tuple[int, int], reference: torch.Tensor) -> bool:
     """Whether the Fourier solves of a ``size`` grid run faster on the transposed grid (the same values).
 
-    Timed once per size, dtype and thread count, for CPU grids that are not square (square ones, such
-    as training crops of 128² padded by 64, keep their layout); never while compiling. The choice can
-    differ between runs on a busy machine, which changes a solution only at float rounding.
+    Only inside :func:`timed_fft_layouts`, for CPU grids that are not square (square ones, such as
+    training crops of 128² padded by 64, keep their layout), never while compiling; timed once per
+    size, dtype and thread count.
     """
-    if torch.compiler.is_compiling() or reference.device.type != "cpu" or size[0] == size[1]:
+    if torch.compiler.is_compiling() or not _TIMED_LAYOUTS.get():
+        return False
+    if reference.device.type != "cpu" or size[0] == size[1]:
         return False
     return _time_layouts(*size, reference.dtype, torch.get_num_threads())
 

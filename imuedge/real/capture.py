@@ -22,6 +22,7 @@ from rich.progress import track
 from torch.nn import functional as F
 
 from imuedge._checks import check_int
+from imuedge.deconv import timed_fft_layouts
 from imuedge.edges import CannyEdgeHead
 from imuedge.imu.io import (
     Capture,
@@ -165,8 +166,14 @@ def deblur_capture(cfg: DictConfig | Mapping) -> dict:
 
     ``cfg`` holds the settings of ``conf/deblur.yaml`` (a ``DictConfig``, or a plain mapping of the
     same keys: every key of that file must be present). Prints one line per pair that the images
-    cannot register; the summary is :func:`imuedge.cli.deblur_job.print_summary`'s.
+    cannot register; the summary is :func:`imuedge.cli.deblur_job.print_summary`'s. Its Fourier
+    solves run in the faster of their two layouts (:func:`imuedge.deconv.timed_fft_layouts`).
     """
+    with timed_fft_layouts():
+        return _deblur_capture(cfg)
+
+
+def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
     if not isinstance(cfg, DictConfig):
         cfg = OmegaConf.create(dict(cfg))
     started = time.perf_counter()

@@ -22,6 +22,7 @@ written to ``experiments/results/real_benchmark.{md,json}``.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import tempfile
@@ -35,8 +36,8 @@ import torch
 from hydra import compose, initialize_config_module
 from result_files import current_commit
 
-import imuedge.deconv.fft as fft_module
 import imuedge.real.capture as capture_module
+from imuedge.deconv import timed_fft_layouts
 from imuedge.io import atomic_path, markdown_table
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -68,14 +69,14 @@ def reference_path():
 
         return one_by_one
 
-    original_layout = fft_module.transposed_is_faster
+    original_layouts = capture_module.timed_fft_layouts
     capture_module.make_restorer, capture_module.deblur_frame = per_tile, in_float64
-    fft_module.transposed_is_faster = lambda size, reference: False  # every grid in its own layout
+    capture_module.timed_fft_layouts = functools.partial(timed_fft_layouts, False)  # every grid as it is
     try:
         yield
     finally:
         capture_module.make_restorer, capture_module.deblur_frame = original, original_frame
-        fft_module.transposed_is_faster = original_layout
+        capture_module.timed_fft_layouts = original_layouts
 
 
 def run(real: Path, capture: str, out: Path, extra: list[str], reference: bool) -> tuple[dict, float]:

@@ -151,12 +151,16 @@ def _apply_otf(image: torch.Tensor, otf: torch.Tensor) -> torch.Tensor:
     return torch.fft.irfft2(torch.fft.rfft2(image) * otf, s=image.shape[-2:])
 
 
-def _circular_convolve(image: torch.Tensor, kernel: torch.Tensor) -> torch.Tensor:
-    # May return a transposed view (transposed_is_faster); callers crop it, then make it contiguous.
-    if transposed_is_faster(tuple(image.shape[-2:]), image):
-        flipped = image.transpose(-1, -2).contiguous()
-        return _apply_otf(flipped, kernel_to_otf(kernel.transpose(-1, -2), flipped.shape[-2:])).transpose(-1, -2)
-    return _apply_otf(image, kernel_to_otf(kernel, image.shape[-2:]))
+def _circular_convolve(image: torch.Tensor, kernel: torch.Tensor, crop: int = 0) -> torch.Tensor:
+    # Circular blur of the image's grid, ``crop`` pixels then cut from every side; on the transposed
+    # grid where that is faster (transposed_is_faster), whose result alone needs a copy back.
+    transposed = transposed_is_faster(tuple(image.shape[-2:]), image)
+    if transposed:
+        image, kernel = image.transpose(-1, -2).contiguous(), kernel.transpose(-1, -2)
+    blurred = _apply_otf(image, kernel_to_otf(kernel, image.shape[-2:]))
+    if crop:
+        blurred = blurred[..., crop:-crop, crop:-crop]
+    return blurred.transpose(-1, -2).contiguous() if transposed else blurred
 
 
 def fft_convolve(image: torch.Tensor, kernel: torch.Tensor, border_type: str = "replicate") -> torch.Tensor:
@@ -183,11 +187,9 @@ def fft_convolve(image: torch.Tensor, kernel: torch.Tensor, border_type: str = "
     check_kernel(kernel, image)
     check_choice("border_type", border_type, CONVOLUTION_BORDERS)
     if border_type == "circular":
-        return _circular_convolve(image, kernel).contiguous()
+        return _circular_convolve(image, kernel)
     radius = kernel.shape[-1] // 2
-    padded = F.pad(image, (radius,) * 4, mode=border_type)
-    blurred = _circular_convolve(padded, kernel)
-    return blurred[..., radius : blurred.shape[-2] - radius, radius : blurred.shape[-1] - radius].contiguous()
+    return _circular_convolve(F.pad(image, (radius,) * 4, mode=border_type), kernel, crop=radius)
 
 
 def _taper_profile(projection: torch.Tensor, length: int) -> torch.Tensor:

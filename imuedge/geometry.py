@@ -30,7 +30,6 @@ Conventions (shared by the whole package)
 from __future__ import annotations
 
 import torch
-from kornia.geometry.conversions import axis_angle_to_rotation_matrix
 
 from imuedge._checks import (
     check_choice,
@@ -55,6 +54,36 @@ def skew(vector: torch.Tensor) -> torch.Tensor:
         torch.stack((-y, x, zero), dim=-1),
     )
     return torch.stack(rows, dim=-2)
+
+
+def _rotations(x: torch.Tensor, y: torch.Tensor, z: torch.Tensor, exact: bool = True) -> torch.Tensor:
+    """Rotation matrices ``(..., 3, 3)`` of the rotation vectors with components ``x, y, z`` (each ``(...)``).
+
+    ``exact``: Rodrigues' formula ``cos θ I + (sin θ / θ) [v]× + ((1 − cos θ) / θ²) v vᵀ``, i.e.
+    ``matrix_exp([v]×)`` to rounding, with Taylor series below ``θ² = √eps`` (where the closed forms'
+    gradients lose accuracy, and at 0 divide by zero); else the first-order ``I + [v]×``. From the
+    components, written entry by entry: Kornia's ``axis_angle_to_rotation_matrix`` on ``(..., 3)`` vectors
+    was 2.4-3.5 x slower on a kernel batch's 59,000 increments, its arithmetic on 3-wide rows.
+    """
+    if exact:
+        t2 = x * x + y * y + z * z
+        small = t2 < torch.finfo(x.dtype).eps ** 0.5
+        theta = torch.where(small, 1.0, t2).sqrt()  # no sqrt(0): its gradient is infinite
+        half = 0.5 * theta
+        sinc_half = half.sin() / half  # (1 - cos θ) / θ² = sinc(θ / 2)² / 2, without cancellation
+        a = torch.where(small, 1 - t2 / 6 * (1 - t2 / 20), theta.sin() / theta)
+        b = torch.where(small, 0.5 - t2 / 24 * (1 - t2 / 30), 0.5 * sinc_half.square())
+        c = torch.where(small, 1 - t2 / 2 * (1 - t2 / 12), theta.cos())
+    else:
+        a, b, c = 1.0, 0.0, 1.0
+    ax, ay, az = a * x, a * y, a * z
+    bx, by = b * x, b * y
+    bxy, bxz, byz = bx * y, bx * z, by * z
+    out = x.new_empty(*x.shape, 9)
+    out[..., 0], out[..., 1], out[..., 2] = c + bx * x, bxy - az, bxz + ay
+    out[..., 3], out[..., 4], out[..., 5] = bxy + az, c + by * y, byz - ax
+    out[..., 6], out[..., 7], out[..., 8] = bxz - ay, byz + ax, c + b * z * z
+    return out.unflatten(-1, (3, 3))
 
 
 def pinhole_intrinsics(
@@ -301,15 +330,10 @@ def imu_to_poses(
 
     angle = _rate_integral(times, gyro, grid)
     gaps = num_poses - 1
-    # Increments in block-major order (substep, item, pose gap): see _block_prefix_products.
-    increments = (angle[..., 1:] - angle[..., :-1]).view(batch, 3, gaps, substeps).permute(3, 0, 2, 1)
-    if integration == "exp":
-        # Rodrigues' closed form (Kornia's, with its Taylor branch at small angles): the rotations
-        # of torch.linalg.matrix_exp to rounding, 4-8 x faster on these 3 x 3 batches (1-2 threads).
-        # Contiguous first: on the permuted view its component-wise arithmetic was 1.7 x slower.
-        factors = axis_angle_to_rotation_matrix(increments.contiguous())
-    else:
-        factors = torch.eye(3, dtype=dtype, device=gyro.device) + skew(increments)
+    # Increments in block-major order (substep, item, pose gap): see _block_prefix_products. Components
+    # first and contiguous, so that the rotations' arithmetic runs on contiguous arrays.
+    increments = (angle[..., 1:] - angle[..., :-1]).view(batch, 3, gaps, substeps).permute(1, 3, 0, 2)
+    factors = _rotations(*increments.contiguous().unbind(0), exact=integration == "exp")
     # Orientation Q_j = A_0 … A_{j-1} (Q_0 = I). In blocks of one pose gap, the products before each block
     # are the poses' orientations; the other Q_j are needed only applied to the acceleration, which is
     # rotated through the block's inner prefix first (matrix-vector products instead of a full product).

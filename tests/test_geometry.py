@@ -9,7 +9,7 @@ import torch
 from helpers import tolerance
 
 from imuedge import imu_to_homographies, imu_to_poses, pinhole_intrinsics, project_points
-from imuedge.geometry import _SCAN_BATCH, _block_prefix_products, _rate_integral, skew
+from imuedge.geometry import _SCAN_BATCH, _block_prefix_products, _rate_integral, _rotations, skew
 from imuedge.imu import constant_motion_trace
 
 FOCAL = 500.0
@@ -198,6 +198,29 @@ def test_blocked_prefix_products_equal_the_sequential_ones_in_float64(block, blo
     torch.testing.assert_close(leading[:, 1:], expected[:, block - 1 :: block], rtol=0, atol=1e-13)
     eye = torch.eye(3, dtype=torch.float64).expand(batch, 3, 3)
     torch.testing.assert_close(leading[:, 0], eye, rtol=0, atol=0)
+
+
+def test_rotations_equal_the_matrix_exponential_with_its_gradient_in_float64():
+    # Angles from 1e-12 rad (the Taylor branch) through the switch at θ² = √eps to 5 rad, and 0 itself.
+    torch.manual_seed(0)
+    vectors = torch.randn(400, 3, dtype=torch.float64) * torch.logspace(-12, 0.7, 400, dtype=torch.float64)[:, None]
+    vectors = torch.cat((vectors, torch.zeros(1, 3, dtype=torch.float64))).requires_grad_()
+    weights = torch.randn(401, 3, 3, dtype=torch.float64)
+    rotations = _rotations(*vectors.unbind(-1))
+    expected = torch.linalg.matrix_exp(skew(vectors))
+    torch.testing.assert_close(rotations, expected, rtol=0, atol=1e-14)
+    (gradient,) = torch.autograd.grad((rotations * weights).sum(), vectors)
+    (expected_gradient,) = torch.autograd.grad((expected * weights).sum(), vectors)
+    assert torch.isfinite(gradient).all()
+    torch.testing.assert_close(gradient, expected_gradient, rtol=0, atol=1e-12)
+    first_order = _rotations(*vectors.detach().unbind(-1), exact=False)
+    torch.testing.assert_close(first_order, torch.eye(3, dtype=torch.float64) + skew(vectors.detach()), rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("scale", [0.0, 1e-5, 1.0])
+def test_rotations_gradcheck_at_zero_small_and_large_angles(scale):
+    vectors = (scale * torch.randn(6, 3, dtype=torch.float64)).requires_grad_()
+    assert torch.autograd.gradcheck(lambda v: _rotations(*v.unbind(-1)), (vectors,))
 
 
 def test_gradcheck_wrt_gyro_and_accel():

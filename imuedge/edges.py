@@ -31,8 +31,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import torch
+import torch.nn.functional as F
 from kornia.color import rgb_to_grayscale
-from kornia.filters import canny, gaussian_blur2d, spatial_gradient
+from kornia.filters import canny, gaussian_blur2d, get_gaussian_kernel1d, spatial_gradient
 from torch import nn
 
 from imuedge._checks import check_choice, check_image
@@ -84,6 +85,36 @@ def _check_soft(threshold: float, temperature: float) -> None:
         raise ValueError(f"temperature must be > 0, got {temperature}")
 
 
+def _blurred_sobel(
+    grey: torch.Tensor, kernel_size: tuple[int, int], sigma: tuple[float, float] | torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(gx, gy)`` of ``spatial_gradient(gaussian_blur2d(grey, kernel_size, sigma), normalized=False)``.
+
+    The same filters and borders (reflect for the blur, replicate for the Sobel), summed from shifted slices:
+    the convolutions of one-channel images were 8 x slower forward and backward on CPU (a 4 × 128² batch),
+    and the training loss runs one per stage. Equal to Kornia's to rounding; a ``sigma`` tensor (one per
+    image) or a half-precision image goes through Kornia itself.
+    """
+    if isinstance(sigma, torch.Tensor) or grey.dtype not in (torch.float32, torch.float64):
+        gradient = spatial_gradient(gaussian_blur2d(grey, kernel_size, sigma), normalized=False)
+        return gradient[:, :, 0], gradient[:, :, 1]
+    (size_y, size_x), (sigma_y, sigma_x) = kernel_size, sigma
+    height, width = grey.shape[-2:]
+    blurred = F.pad(grey, (size_x // 2, size_x // 2, size_y // 2, size_y // 2), mode="reflect")
+    for size, std, dim, length in ((size_x, sigma_x, -1, width), (size_y, sigma_y, -2, height)):
+        taps = get_gaussian_kernel1d(size, std, dtype=grey.dtype, device=grey.device).reshape(-1).tolist()
+        total = taps[0] * blurred.narrow(dim, 0, length)
+        for offset in range(1, size):
+            total = total.add(blurred.narrow(dim, offset, length), alpha=taps[offset])
+        blurred = total
+    padded = F.pad(blurred, (1, 1, 1, 1), mode="replicate")
+    across = padded[..., 2:] - padded[..., :-2]  # x-difference, then [1, 2, 1] down the rows
+    gx = (across[..., :-2, :] + across[..., 2:, :]).add(across[..., 1:-1, :], alpha=2)
+    down = padded[..., 2:, :] - padded[..., :-2, :]
+    gy = (down[..., :-2] + down[..., 2:]).add(down[..., 1:-1], alpha=2)
+    return gx, gy
+
+
 def canny_edge_logits(
     image: torch.Tensor,
     threshold: float = 0.35,
@@ -117,8 +148,8 @@ def canny_edge_logits(
     else:
         # Kornia's canny up to its suppression: grey, Gaussian blur, unnormalised Sobel, magnitude.
         grey = rgb_to_grayscale(image) if image.shape[1] == 3 else image
-        gradient = spatial_gradient(gaussian_blur2d(grey, kernel_size, sigma), normalized=False)
-        magnitude = torch.sqrt(gradient[:, :, 0].square() + gradient[:, :, 1].square() + eps)
+        gx, gy = _blurred_sobel(grey, kernel_size, sigma)
+        magnitude = torch.sqrt(gx.square() + gy.square() + eps)
     return (magnitude - threshold) / temperature
 
 

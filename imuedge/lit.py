@@ -154,6 +154,18 @@ def column_labels(labels: list[str], tile_width: int, height: int = 16) -> np.nd
     return strip.astype(np.float32) / 255
 
 
+def adam(params, **settings) -> torch.optim.Adam:
+    """``torch.optim.Adam``, fused (one kernel per parameter) where every parameter is a float on CPU or CUDA.
+
+    The same update to rounding; torch's default on CPU is a loop of about ten operations per parameter
+    tensor, 9 ms of ours' (small preset, 329 tensors) training step against 2.4 ms fused.
+    """
+    params = list(params)
+    tensors = [p for group in params for p in (group["params"] if isinstance(group, dict) else [group])]
+    fused = all(p.is_floating_point() and p.device.type in ("cpu", "cuda") for p in tensors)
+    return torch.optim.Adam(params, fused=fused or None, **settings)
+
+
 class DeblurModule(L.LightningModule):
     """What every trained deblurring method shares: metrics, panels, prediction, checkpoint tag.
 
@@ -204,7 +216,7 @@ class DeblurModule(L.LightningModule):
 
     def configure_optimizers(self) -> torch.optim.Optimizer:
         """Adam over every parameter with the module's ``lr`` and ``weight_decay`` hyperparameters."""
-        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+        return adam(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
 
     def _evaluate(self, batch: dict, stage: str) -> list[torch.Tensor]:
         estimates = self(batch["blurred"], batch["kernel"])
@@ -332,4 +344,4 @@ class DeblurEdgeModule(DeblurModule):
             (lambdas if name.endswith("log_value") else others).append(parameter)
         groups = [{"params": others, "weight_decay": self.hparams.weight_decay},
                   {"params": lambdas, "lr": lambda_lr, "weight_decay": 0.0}]  # fmt: skip
-        return torch.optim.Adam(groups, lr=self.hparams.lr)
+        return adam(groups, lr=self.hparams.lr)

@@ -163,3 +163,24 @@ def test_gradient_logits_gradcheck_float64():
 
     image = torch.rand(1, 1, 10, 10, dtype=torch.float64, requires_grad=True)
     assert torch.autograd.gradcheck(lambda x: gradient_edge_logits(x), (image,))
+
+
+@pytest.mark.parametrize(("kernel_size", "sigma"), [((5, 5), (1.0, 1.0)), ((3, 7), (0.8, 2.0)), ((1, 5), (1.0, 1.5))])
+def test_blurred_sobel_equals_kornias_filters_with_the_gradient_in_float64(kernel_size, sigma):
+    # Two routes to the same gradient: shifted slices (the fast one) and Kornia's blur and Sobel convolutions.
+    from kornia.filters import gaussian_blur2d, spatial_gradient
+
+    from imuedge.edges import _blurred_sobel
+
+    torch.manual_seed(0)
+    image = torch.rand(2, 1, 17, 12, dtype=torch.float64, requires_grad=True)
+    weights = torch.randn(2, 2, 1, 17, 12, dtype=torch.float64)
+    fast = torch.stack(_blurred_sobel(image, kernel_size, sigma))
+    kornia = spatial_gradient(gaussian_blur2d(image, kernel_size, sigma), normalized=False)[:, :, :].movedim(2, 0)
+    torch.testing.assert_close(fast, kornia, rtol=0, atol=1e-13)
+    (fast_gradient,) = torch.autograd.grad((fast * weights).sum(), image)
+    (kornia_gradient,) = torch.autograd.grad((kornia * weights).sum(), image)
+    torch.testing.assert_close(fast_gradient, kornia_gradient, rtol=0, atol=1e-13)
+    # A per-image sigma tensor goes through Kornia itself, with the same values.
+    per_image = torch.tensor([sigma, sigma], dtype=torch.float64)
+    torch.testing.assert_close(torch.stack(_blurred_sobel(image, kernel_size, per_image)), fast, rtol=0, atol=1e-13)

@@ -290,3 +290,27 @@ def test_a_missing_extra_is_named_with_its_install_command(monkeypatch):
     with pytest.raises(ValueError, match=r"^logger=tensorboard needs TensorBoard: pip install 'imuedge\[tensorboard\]"):
         settings.check_logger(cfg.logger)
     settings.check_logger(_compose(Path("."), "logger=csv").logger)  # the default needs nothing
+
+
+def test_adam_is_fused_on_cpu_and_steps_as_the_plain_loop():
+    from imuedge.lit import adam
+
+    torch.manual_seed(0)
+    weights = [
+        torch.randn(5, 3, dtype=torch.float64, requires_grad=True),
+        torch.randn(4, dtype=torch.float64, requires_grad=True),
+    ]
+    copies = [w.detach().clone().requires_grad_() for w in weights]
+    fused = adam([{"params": weights[:1]}, {"params": weights[1:], "lr": 1e-2}], lr=1e-3, weight_decay=1e-4)
+    plain = torch.optim.Adam(
+        [{"params": copies[:1]}, {"params": copies[1:], "lr": 1e-2}], lr=1e-3, weight_decay=1e-4, foreach=False
+    )
+    assert fused.defaults["fused"] and not plain.defaults["fused"]
+    for step in range(3):
+        for group in (weights, copies):
+            for w in group:
+                w.grad = torch.full_like(w, 0.5 * (step + 1)) + w.detach()
+        fused.step()
+        plain.step()
+    for w, c in zip(weights, copies, strict=True):
+        torch.testing.assert_close(w, c, rtol=0, atol=1e-12)

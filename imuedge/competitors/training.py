@@ -24,7 +24,7 @@ from imuedge.competitors.deblurgan_v2 import (
 from imuedge.competitors.fdn import FDN, negative_psnr
 from imuedge.competitors.ircnn import IRCNNDeblur
 from imuedge.deconv.fft import batch_weight
-from imuedge.lit import DeblurModule
+from imuedge.lit import DeblurModule, adam
 
 
 class FDNModule(DeblurModule):
@@ -306,6 +306,6 @@ class DeblurGANv2Module(DeblurModule):
     def configure_optimizers(self) -> list[torch.optim.Optimizer]:
         settings = {"lr": self.hparams.lr, "weight_decay": self.hparams.weight_decay}
         return [
-            torch.optim.Adam(self.generator.parameters(), **settings),
-            torch.optim.Adam(self.discriminator.parameters(), **settings),
+            adam(self.generator.parameters(), **settings),
+            adam(self.discriminator.parameters(), **settings),
         ]

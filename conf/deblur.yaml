@@ -18,6 +18,7 @@ method: tls                # tls (the shipped small model) | wiener | hl | check
 checkpoint: null           # an imuedge-train .ckpt, for method=checkpoint
 chroma_nsr: 0.01           # the method deblurs the luminance; the colour differences get a Wiener filter
 fast_fft: false            # false: every tile solved on its exact grid (the per-tile frames) | true: padded to a fast FFT size, ~1.25 x faster, frames differ near tile borders (max 0.035)
+threads: auto              # torch threads: auto = the cores other processes leave free, counted again before every frame (imuedge.threads) | N
 options:                   # per-method settings
   wiener: {nsr: 0.01}
   hl: {}

@@ -39,6 +39,7 @@ from result_files import current_commit
 import imuedge.real.capture as capture_module
 from imuedge.deconv import timed_fft_layouts
 from imuedge.io import atomic_path, markdown_table
+from imuedge.threads import check_threads
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = Path(__file__).parent / "results"
@@ -106,12 +107,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--real", type=Path, default=ROOT.parent / "shared" / "real")
     parser.add_argument("--capture", choices=sorted(CAPTURES), default="deepgyro_shield")
-    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--threads", default="2", help="torch threads, or auto (imuedge-deblur's default)")
     parser.add_argument("settings", nargs="*", help="extra imuedge-deblur settings, e.g. scale=1.0")
     args = parser.parse_args()
     if not (args.real / CAPTURES[args.capture][0]).is_dir():
         parser.error(f"--real {args.real}: no {CAPTURES[args.capture][0]}/ capture there (../shared/real)")
-    torch.set_num_threads(args.threads)
+    # None for auto: the command's own policy (the free cores, counted before every frame).
+    threads = check_threads(args.threads if args.threads == "auto" else int(args.threads))
+    if threads is not None:
+        torch.set_num_threads(threads)
     load_before = os.getloadavg()
     rows, reports = [], {}
     paths = {"reference": ["fast_fft=false"], "today, exact grids": ["fast_fft=false"],
@@ -119,7 +123,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as scratch:
         outs = {name: Path(scratch) / f"path{i}" for i, name in enumerate(paths)}
         for name, settings in paths.items():
-            report, wall = run(args.real, args.capture, outs[name], [*args.settings, *settings], name == "reference")
+            extra = [f"threads={args.threads}", *args.settings, *settings]
+            report, wall = run(args.real, args.capture, outs[name], extra, name == "reference")
             reports[name] = report
             consistency = report["burst_consistency_mean"]["tls"]
             frames = len(report["frames"])

@@ -4,12 +4,13 @@ PyTorch starts one OpenMP thread per core. On a machine whose cores are busy wit
 (another training, a data worker, a neighbour's job), a parallel region waits at every barrier for
 its slowest thread, and a thread that has lost its core stalls the whole step: on 2 cores with
 two busy neighbours a 2-thread training step was measured 1.7 × slower than a 1-thread one, and
-2.3 × with three (``experiments/benchmark_threads.py``). ``threads: auto`` (the default of ``imuedge-train`` and
-``imuedge-eval``) counts the cores that other processes keep busy, from ``/proc/stat``, and uses
-the rest (at least one); during training and evaluation :class:`ThreadFollower` counts again
-every few steps (:class:`imuedge.progress.ThreadPolicy` is its Lightning callback), so a
-neighbour that starts or stops later is followed. ``threads: N`` fixes the count; an
-``OMP_NUM_THREADS`` in the environment is honoured as if it were given.
+2.3 × with three (``experiments/benchmark_threads.py``); with one, ``imuedge-deblur`` took 73 s on the
+SHIELD burst with 2 threads and 35 s with 1. ``threads: auto`` (the default of ``imuedge-train``,
+``imuedge-eval`` and ``imuedge-deblur``) counts the cores that other processes keep busy, from
+``/proc/stat``, and uses the rest (at least one); :class:`ThreadFollower` counts again every few
+training steps (:class:`imuedge.progress.ThreadPolicy` is its Lightning callback), evaluated images or
+deblurred frames, so a neighbour that starts or stops later is followed. ``threads: N`` fixes the
+count; an ``OMP_NUM_THREADS`` in the environment is honoured as if it were given.
 
 The counters are Linux's; elsewhere ``auto`` falls back to the one-minute load average.
 """

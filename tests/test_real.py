@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -329,6 +330,26 @@ def test_deblur_fast_fft_must_be_a_boolean(tmp_path):
     with pytest.raises(ValueError, match=r"^fast_fft must be true or false, got 'sometimes'$"):
         deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "out", "fast_fft=sometimes"))
     assert not (tmp_path / "out").exists()
+    with pytest.raises(ValueError, match=r"^threads must be 'auto' or a whole number >= 1"):
+        deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "out", "threads=0"))
+    assert not (tmp_path / "out").exists()
+
+
+def test_deblur_threads_setting_is_applied_and_reported_per_frame(tmp_path, monkeypatch):
+    # threads=1 fixes the count (and leaves it so afterwards, as imuedge-train does); auto re-counts the
+    # free cores before every frame, each frame's count in the report.
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    previous = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        settings = ("method=blurred", f"time_offset={OFFSET}", "consistency=false")
+        report = deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "one", *settings, "threads=1"))
+        assert [frame["threads"] for frame in report["frames"]] == [1, 1, 1] and torch.get_num_threads() == 1
+        report = deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "auto", *settings))
+        assert all(1 <= frame["threads"] <= os.cpu_count() for frame in report["frames"])
+    finally:
+        torch.set_num_threads(previous)
 
 
 def test_deblur_command_with_a_given_offset_outside_the_log_says_so(tmp_path):

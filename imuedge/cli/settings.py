@@ -113,3 +113,4 @@ def check_deblur(cfg: DictConfig) -> None:
     check_choice("output_size", cfg.output_size, ("native", "working"))
     if not isinstance(cfg.fast_fft, bool):
         raise ValueError(f"fast_fft must be true or false, got {cfg.fast_fft!r}")
+    check_threads(cfg.get("threads", "auto"))

@@ -50,6 +50,7 @@ from imuedge.real.deblur import deblur_frame, fitting_kernel_size, frame_kernels
 from imuedge.real.rolling import tile_centres
 from imuedge.real.settings import DEBLUR_SETTINGS, check_deblur_settings
 from imuedge.real.time_offset import KERNEL_SCALES, estimate_kernel_scale, estimate_time_offset
+from imuedge.threads import ThreadFollower, apply_threads
 
 
 def _write_image(path: Path, image: np.ndarray) -> None:
@@ -177,6 +178,13 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
     if not isinstance(cfg, DictConfig):
         cfg = OmegaConf.create(dict(cfg))
     started = time.perf_counter()
+    # threads: auto (the command's default) uses the cores other processes leave free and counts again
+    # before every frame: with one busy neighbour on 2 cores, 2 threads took 69 s on the SHIELD burst
+    # and 1 thread 37 s. Without the key (a library caller's mapping) torch's setting is left alone.
+    threads = cfg.get("threads")
+    if threads is not None:
+        apply_threads(threads)
+    follower = ThreadFollower(threads if threads is not None else 1, every=1)
     calibration = Calibration.from_yaml(cfg.calibration)
     capture, log_axes = _load_input(cfg, calibration)
     axes = calibration.axes if calibration.axes is not None else (log_axes or "XYZ")
@@ -280,6 +288,7 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
     centres = tile_centres(*size, *grid).numpy()  # where the panel draws each tile's kernel
     outputs, per_frame = {}, []
     for index in track(covered, description=f"deblurring ({cfg.method})"):
+        follower.tick()
         kernels = frame_kernels(log, capture.frames, index, intrinsics, size, grid, kernel_size, offset)
         frame_started = time.perf_counter()
         # float32 throughout: the network computes in it anyway, and float64 doubled the chroma Wiener's
@@ -302,7 +311,8 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
         _write_image(out / f"{stem}_panel.jpg", panel)
         outputs[index] = deblurred
         per_frame.append({"frame": index, "file": capture.images[index].name, "kernel_extent_px":
-                          _kernel_extent(kernels), "deblur_s": round(frame_seconds, 2)})  # fmt: skip
+                          _kernel_extent(kernels), "deblur_s": round(frame_seconds, 2),
+                          "threads": torch.get_num_threads()})  # fmt: skip
 
     consistency = []
     registration = str(cfg.registration)

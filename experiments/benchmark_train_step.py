@@ -3,15 +3,17 @@
 Three things, each in this one run (the machine is shared, so only ratios within a run count):
 
 1. **Steps inside a Lightning Trainer** (what ``imuedge-train`` runs), interleaved round by round:
-   ours (``model=small``) on the *reference* route (every f-step computes its own kernel and
-   filter spectra, contiguous convolution weights: the code before issue 24), ours on the
-   optimised route (one :func:`imuedge.deconv.fstep_plan` per batch shared by the five f-steps,
-   channels-last weights), and FDN's small preset (a joint step through all stages), the
-   reference that issue 24 measures against; and two different networks, each judged on validation
-   apart: ours without batch norm (``+model.overrides.batch_norm=false``) and ours with three stages
-   instead of four (``+model.overrides.num_iters=3``). Batch 4 × 1 × 128²,
-   kernel 33² (the fixed batch of ``benchmark_competitors.py``); ours with learned λ and f-steps
-   padded by 64 px, as issue 24 measures it and every BSDS500 run trains it.
+   ours (``model=small``) on the *reference* route (every f-step computes its own kernel and filter
+   spectra, contiguous convolution weights, the edge loss's blur and Sobel as Kornia's convolutions,
+   Adam's plain loop: the code before issue 24), ours on the optimised route (one
+   :func:`imuedge.deconv.fstep_plan` per batch shared by the five f-steps, channels-last weights,
+   the blur and Sobel from shifted slices, fused Adam), and FDN's small preset (fused Adam too; a
+   joint step through all stages), the reference that issue 24 measures against; and two different
+   networks, each judged on validation apart: ours without batch norm
+   (``+model.overrides.batch_norm=false``) and ours with three stages instead of four
+   (``+model.overrides.num_iters=3``). Batch 4 × 1 × 128², kernel 33² (the fixed batch of
+   ``benchmark_competitors.py``); ours with learned λ and f-steps padded by 64 px, as issue 24
+   measures it and every BSDS500 run trains it.
 2. **By stage**: forward + backward of each part of ours' step on the same batch (the f-steps
    with their plan, the four DnCNNs, the four DP-UNets, the four residual convolutions).
 3. **By operator**: a ``torch.profiler`` table of the optimised step (self CPU time).
@@ -37,12 +39,15 @@ import torch
 from benchmark_competitors import BATCH, KERNEL_SIZE, SIZE, FixedBatches, StepTimer
 from benchmark_physics import median_seconds
 from hydra import compose, initialize_config_module
+from kornia.filters import gaussian_blur2d, spatial_gradient
 from result_files import current_commit
 from rich.console import Console
 from torch.profiler import ProfilerActivity, profile
 from torch.utils.data import DataLoader
 
 import imuedge.deconv.tls as tls_module
+import imuedge.edges as edges_module
+import imuedge.lit as lit_module
 from imuedge.cli.train_job import build_module
 from imuedge.deconv import fft_convolve, fft_deconv, fstep_plan
 from imuedge.io import atomic_path, markdown_table
@@ -69,16 +74,24 @@ def build(family: str) -> L.LightningModule:
         return build_module(compose("train", overrides=OVERRIDES[family]))
 
 
+def _kornia_blurred_sobel(grey, kernel_size, sigma):
+    gradient = spatial_gradient(gaussian_blur2d(grey, kernel_size, sigma), normalized=False)
+    return gradient[:, :, 0], gradient[:, :, 1]
+
+
 @contextmanager
 def reference_route(module: torch.nn.Module):
-    """Ours as before issue 24: no shared plan (each f-step makes its own), contiguous weights."""
-    original = tls_module.fstep_plan
+    """Ours as before issue 24: no shared plan (each f-step makes its own), contiguous weights, the edge
+    head's blur and Sobel as Kornia's convolutions, Adam's plain loop."""
+    originals = (tls_module.fstep_plan, edges_module._blurred_sobel, lit_module.adam)
     tls_module.fstep_plan = lambda *args, **kwargs: None
+    edges_module._blurred_sobel = _kornia_blurred_sobel
+    lit_module.adam = lambda params, **settings: torch.optim.Adam(params, foreach=False, **settings)
     module.to(memory_format=torch.contiguous_format)
     try:
         yield
     finally:
-        tls_module.fstep_plan = original
+        tls_module.fstep_plan, edges_module._blurred_sobel, lit_module.adam = originals
         module.to(memory_format=torch.channels_last)
 
 
@@ -136,11 +149,12 @@ def stage_times(net: torch.nn.Module, batch: dict) -> list[dict]:
 
 
 def operator_table(module: L.LightningModule, batch: dict, top: int = 12) -> list[dict]:
-    optimiser = torch.optim.Adam(module.parameters(), 1e-4)
+    """The training step as the Trainer runs it (its loss, its optimiser), outside the Trainer."""
+    optimiser = module.configure_optimizers()
+    module.log = lambda *args, **kwargs: None  # no Trainer to log to
 
     def step():
-        estimates = module.net(batch["blurred"], batch["kernel"])
-        loss = sum((e - batch["sharp"]).square().mean() for e in estimates)
+        loss = module.training_step(batch, 0)
         optimiser.zero_grad()
         loss.backward()
         optimiser.step()

@@ -8,7 +8,10 @@ is not. The trainable output is therefore
 
 per pixel: close to 1 on a suppressed-magnitude ridge well above ``threshold``, and
 ``sigmoid(−threshold / temperature)`` (small) off the ridges, where ``m = 0``. The binary map, for
-evaluation, is Kornia's own, at the same blur and thresholds.
+evaluation, is Kornia's own, at the same blur and thresholds. The soft output's magnitude is computed
+here, by the same rules (:func:`_blurred_sobel`, :func:`_suppressed_magnitude`): 3 × faster forward and
+backward than Kornia's convolutions on CPU, equal to rounding; where two neighbours tie exactly (an ideal
+step), rounding decides which one is kept, and the two routes can decide differently.
 
 ``soft="gradient"`` uses the magnitude *before* non-maximum suppression instead. The reason is a
 training one: Kornia multiplies the suppressed magnitude by a hard 0/1 ridge mask, so off the
@@ -28,6 +31,7 @@ contrast ≈ 0.135.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import torch
@@ -115,6 +119,27 @@ def _blurred_sobel(
     return gx, gy
 
 
+def _suppressed_magnitude(gx: torch.Tensor, gy: torch.Tensor, eps: float) -> torch.Tensor:
+    """Kornia's non-maximum-suppressed magnitude (:func:`kornia.filters.canny`) of the gradient ``(gx, gy)``.
+
+    The rules are Kornia 0.9's (OpenCV's): the direction is ``atan2(gy, gx)`` rounded to a multiple of 45°;
+    along a horizontal (vertical) gradient a pixel must exceed its left (upper) neighbour and be at least
+    its right (lower) one, along a diagonal exceed both; the border, one pixel beyond the image, has the
+    magnitude ``√eps`` of no gradient, and no pixel at or below it is kept. Kept pixels keep ``√(gx² + gy² + eps)``,
+    the others are 0. Written here to run on :func:`_blurred_sobel`'s gradient (Kornia's canny computes its
+    own with convolutions); a test compares both routes. An exact tie is decided by rounding, here as there.
+    """
+    padded = torch.sqrt(F.pad(gx, (1, 1, 1, 1)).square() + F.pad(gy, (1, 1, 1, 1)).square() + eps)
+    magnitude = padded[..., 1:-1, 1:-1]
+    sector = (torch.atan2(gy, gx) * (4 / math.pi)).round().remainder(4)
+    across = (magnitude > padded[..., 1:-1, :-2]) & (magnitude >= padded[..., 1:-1, 2:])
+    down = (magnitude > padded[..., :-2, 1:-1]) & (magnitude >= padded[..., 2:, 1:-1])
+    falling = (magnitude > padded[..., :-2, :-2]) & (magnitude > padded[..., 2:, 2:])
+    rising = (magnitude > padded[..., :-2, 2:]) & (magnitude > padded[..., 2:, :-2])
+    kept = torch.where(sector == 0, across, torch.where(sector == 2, down, torch.where(sector == 1, falling, rising)))
+    return magnitude * (kept & (magnitude > padded[..., :1, :1]))
+
+
 def canny_edge_logits(
     image: torch.Tensor,
     threshold: float = 0.35,
@@ -142,13 +167,13 @@ def canny_edge_logits(
     _check_grey_or_rgb(image)
     _check_soft(threshold, temperature)
     kernel_size, sigma = _as_kernel_size(kernel_size), _as_sigma(sigma)
+    # Kornia's canny up to its thresholds: grey, Gaussian blur, unnormalised Sobel, magnitude (suppressed
+    # or not); the thresholds' binary map and its hysteresis are not needed here.
+    grey = rgb_to_grayscale(image) if image.shape[1] == 3 else image
+    gx, gy = _blurred_sobel(grey, kernel_size, sigma)
     if suppress:
-        # The magnitude does not depend on the thresholds; hysteresis=False skips the eager tracking loop.
-        magnitude, _ = canny(image, 1.0, 1.0, kernel_size, sigma, hysteresis=False, eps=eps)
+        magnitude = _suppressed_magnitude(gx, gy, eps).to(image.dtype)
     else:
-        # Kornia's canny up to its suppression: grey, Gaussian blur, unnormalised Sobel, magnitude.
-        grey = rgb_to_grayscale(image) if image.shape[1] == 3 else image
-        gx, gy = _blurred_sobel(grey, kernel_size, sigma)
         magnitude = torch.sqrt(gx.square() + gy.square() + eps)
     return (magnitude - threshold) / temperature
 

@@ -184,3 +184,36 @@ def test_blurred_sobel_equals_kornias_filters_with_the_gradient_in_float64(kerne
     # A per-image sigma tensor goes through Kornia itself, with the same values.
     per_image = torch.tensor([sigma, sigma], dtype=torch.float64)
     torch.testing.assert_close(torch.stack(_blurred_sobel(image, kernel_size, per_image)), fast, rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_suppressed_logits_equal_kornias_canny_pixel_for_pixel_with_the_gradient(dtype):
+    # Two routes to the NMS magnitude: the soft head's (shifted-slice gradient, its own suppression) and
+    # kornia.filters.canny. Piecewise-constant dead leaves have exact ties across their edges; the kept
+    # pixels must be the same ones, in float32 too, and in float64 the gradients equal.
+    import numpy as np
+
+    from imuedge.data.deadleaves import dead_leaves
+
+    rng = np.random.default_rng(0)
+    leaves = torch.stack([torch.from_numpy(dead_leaves(64, rng)[0]).float()[None] for _ in range(3)])
+    images = torch.cat((leaves, textured_image(64, seed=2), torch.rand(1, 1, 64, 64))).to(dtype).requires_grad_()
+    ours = canny_edge_logits(images, threshold=0.0, temperature=1.0)
+    kornias, _ = canny(images, 1.0, 1.0, hysteresis=False)
+    assert torch.equal(ours > 0, kornias > 0) and (kornias > 0).float().mean() > 0.02
+    torch.testing.assert_close(ours, kornias, rtol=0, atol=1e-5 if dtype == torch.float32 else 1e-12)
+    if dtype == torch.float64:
+        weights = torch.randn_like(ours)
+        (ours_gradient,) = torch.autograd.grad((ours * weights).sum(), images)
+        (kornias_gradient,) = torch.autograd.grad((kornias * weights).sum(), images)
+        torch.testing.assert_close(ours_gradient, kornias_gradient, rtol=0, atol=1e-12)
+    # A vertical step: the two columns across it tie exactly, and float rounding decides which one is kept,
+    # in Kornia's convolutions and in our slices alike (they can decide differently). One of the two, once.
+    for low, contrast in ((0.2, 0.6), (0.0, 1.0), (0.25, 0.5)):
+        image = torch.full((1, 1, 32, 32), low, dtype=dtype)
+        image[..., 16:] += contrast
+        ridge = canny_edge_logits(image, threshold=0.0, temperature=1.0)[0, 0]
+        kornias_ridge = canny(image, 1.0, 1.0, hysteresis=False)[0][0, 0]
+        kept = (ridge > 0).sum(dim=1)
+        assert torch.equal(kept, torch.ones(32, dtype=kept.dtype)) and (ridge[:, 14:18] > 0).any(dim=1).all()
+        torch.testing.assert_close(ridge.amax(dim=1), kornias_ridge.amax(dim=1), rtol=0, atol=1e-5)

@@ -17,6 +17,10 @@ Three things, each in this one run (the machine is shared, so only ratios within
 2. **By stage**: forward + backward of each part of ours' step on the same batch (the f-steps
    with their plan, the four DnCNNs, the four DP-UNets, the four residual convolutions).
 3. **By operator**: a ``torch.profiler`` table of the optimised step (self CPU time).
+4. **Step by step**: ours (optimised) and FDN small outside the Trainer, one step of each in turn, at
+   the run's thread count and at one thread. FDN's step is many small operations, which other
+   processes' load slows more than ours; alternating single steps exposes both to the same load,
+   and one thread removes the barrier waits that make two-thread timings swing.
 
 Run with ``python experiments/benchmark_train_step.py [--threads 1] [--rounds 3] [--steps 6]``;
 tables are printed and written to ``experiments/results/train_step_benchmark.{md,json}``.
@@ -170,6 +174,40 @@ def operator_table(module: L.LightningModule, batch: dict, top: int = 12) -> lis
             for e in events[:top]]  # fmt: skip
 
 
+def alternating_steps(batch: dict, steps: int, threads: list[int]) -> list[dict]:
+    """Median step of ours (optimised) and FDN small, one step of each in turn, at each thread count."""
+    modules = {family: build(family) for family in ("ours", "fdn")}
+    optimisers = {}
+    for family, module in modules.items():
+        module.log = lambda *args, **kwargs: None  # no Trainer to log to
+        optimisers[family] = module.configure_optimizers()
+
+    def step(family: str) -> float:
+        start = time.perf_counter()
+        loss = modules[family].training_step(batch, 0)
+        optimisers[family].zero_grad()
+        loss.backward()
+        optimisers[family].step()
+        return time.perf_counter() - start
+
+    rows, previous = [], torch.get_num_threads()
+    try:
+        for count in threads:
+            torch.set_num_threads(count)
+            times: dict[str, list[float]] = {"ours": [], "fdn": []}
+            for index in range(steps + 2):
+                for family in times:
+                    seconds = step(family)
+                    if index >= 2:  # two warm-up steps each
+                        times[family].append(seconds)
+            ours, fdn = (statistics.median(times[f]) for f in ("ours", "fdn"))
+            rows.append({"threads": count, "ours_median_s": round(ours, 3), "fdn_median_s": round(fdn, 3),
+                         "ours_vs_fdn": round(ours / fdn, 2)})  # fmt: skip
+    finally:
+        torch.set_num_threads(previous)
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--threads", type=int, default=1)
@@ -193,18 +231,24 @@ def main() -> None:
     batch = FixedBatches(1).batch
     stages = stage_times(module.net, batch)
     operators = operator_table(module, batch)
+    alternating = alternating_steps(batch, 3 * args.steps, sorted({args.threads, 1}, reverse=True))
     meta = {"threads": args.threads, "rounds": args.rounds, "steps": args.steps, "torch": torch.__version__,
             "cpu": platform.processor(), "cores": os.cpu_count(), "load_average_before": load_before,
             "load_average_after": os.getloadavg(), "commit": current_commit(), "date": time.strftime("%Y-%m-%d"),
             "batch": f"{BATCH} × 1 × {SIZE}²", "kernel": KERNEL_SIZE}  # fmt: skip
     console = Console(width=150)
-    tables = [(list(steps[0]), steps), (list(stages[0]), stages), (list(operators[0]), operators)]
+    tables = [(list(steps[0]), steps), (list(stages[0]), stages), (list(operators[0]), operators),
+              (list(alternating[0]), alternating)]  # fmt: skip
     for columns, rows in tables:
         console.print(*markdown_table(columns, ([r[c] for c in columns] for r in rows)), sep="\n")
     RESULTS.mkdir(parents=True, exist_ok=True)
     with atomic_path(RESULTS / "train_step_benchmark.json") as tmp:
         tmp.write_text(
-            json.dumps({"meta": meta, "steps": steps, "stages": stages, "operators": operators}, indent=2) + "\n"
+            json.dumps(
+                {"meta": meta, "steps": steps, "stages": stages, "operators": operators, "alternating": alternating},
+                indent=2,
+            )
+            + "\n"
         )
     lines = [
         f"# Ours' training step: reference route, optimised route (also without batch norm, with 3 stages), FDN small "
@@ -228,6 +272,10 @@ def main() -> None:
         "## Ours by operator (optimised route, torch.profiler, self CPU time)",
         "",
         *markdown_table(tables[2][0], ([r[c] for c in tables[2][0]] for r in operators)),
+        "",
+        f"## Ours against FDN small, one step of each in turn outside the Trainer ({3 * args.steps} steps each)",
+        "",
+        *markdown_table(tables[3][0], ([r[c] for c in tables[3][0]] for r in alternating)),
     ]
     with atomic_path(RESULTS / "train_step_benchmark.md") as tmp:
         tmp.write_text("\n".join(lines) + "\n")

@@ -2,7 +2,8 @@
 
 Three things, each in this one run (the machine is shared, so only ratios within a run count):
 
-1. **Steps inside a Lightning Trainer** (what ``imuedge-train`` runs), interleaved round by round:
+1. **Steps inside a Lightning Trainer** (what ``imuedge-train`` runs), each route in a fresh process,
+   interleaved round by round:
    ours (``model=small``) on the *reference* route (every f-step computes its own kernel and filter
    spectra, contiguous convolution weights, the edge loss's blur and Sobel as Kornia's convolutions,
    Adam's plain loop: the code before issue 24), ours on the optimised route (one
@@ -17,10 +18,9 @@ Three things, each in this one run (the machine is shared, so only ratios within
 2. **By stage**: forward + backward of each part of ours' step on the same batch (the f-steps
    with their plan, the four DnCNNs, the four DP-UNets, the four residual convolutions).
 3. **By operator**: a ``torch.profiler`` table of the optimised step (self CPU time).
-4. **Step by step**: ours (optimised) and FDN small outside the Trainer, one step of each in turn, at
-   the run's thread count and at one thread. FDN's step is many small operations, which other
-   processes' load slows more than ours; alternating single steps exposes both to the same load,
-   and one thread removes the barrier waits that make two-thread timings swing.
+4. **Step by step in one process**: ours (optimised) and FDN small outside the Trainer, one step of
+   each in turn, at the run's thread count and at one thread: both see the same load, but FDN runs
+   after ours in the same process, which slows it (item 1 runs each alone for that reason).
 
 Run with ``python experiments/benchmark_train_step.py [--threads 1] [--rounds 3] [--steps 6]``;
 tables are printed and written to ``experiments/results/train_step_benchmark.{md,json}``.
@@ -31,10 +31,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import os
 import platform
 import statistics
 import time
+from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -113,6 +115,19 @@ def time_steps(route: str, steps: int) -> list[float]:
     else:
         trainer.fit(module, train_dataloaders=loader)
     return timer.times[2:]
+
+
+def _time_steps_with_threads(route: str, steps: int, threads: int) -> list[float]:
+    torch.set_num_threads(threads)
+    return time_steps(route, steps)
+
+
+def time_steps_alone(route: str, steps: int, threads: int) -> list[float]:
+    """:func:`time_steps` in a fresh process, as a user's training runs: in one process shared with the
+    other routes, FDN's step was up to 1.7 × slower after ours' (the allocator's state: pages returned
+    and faulted in again), which made the ratio swing with the order."""
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        return pool.submit(_time_steps_with_threads, route, steps, threads).result()
 
 
 def stage_times(net: torch.nn.Module, batch: dict) -> list[dict]:
@@ -219,7 +234,7 @@ def main() -> None:
     times: dict[str, list[float]] = {route: [] for route in ROUTES}
     for _ in range(args.rounds):
         for route in ROUTES:
-            times[route] += time_steps(route, args.steps)
+            times[route] += time_steps_alone(route, args.steps, args.threads)
     fdn = statistics.median(times["FDN small"])
     reference = statistics.median(times["ours, reference route"])
     medians = {route: statistics.median(t) for route, t in times.items()}
@@ -256,7 +271,7 @@ def main() -> None:
         "",
         f"`python experiments/benchmark_train_step.py --threads {args.threads} --rounds {args.rounds} "
         f"--steps {args.steps}`; batch {meta['batch']}, kernel {KERNEL_SIZE}², "
-        "`model=small` and `model=fdn` inside a Lightning Trainer, "
+        "`model=small` and `model=fdn` inside a Lightning Trainer, each route in a fresh process, "
         f"{args.rounds} interleaved rounds × {args.steps} steps; {args.threads} thread(s), load average "
         f"{load_before[0]:.2f} before, {meta['load_average_after'][0]:.2f} after "
         "(shared machine: ratios within this run count).",
@@ -273,7 +288,8 @@ def main() -> None:
         "",
         *markdown_table(tables[2][0], ([r[c] for c in tables[2][0]] for r in operators)),
         "",
-        f"## Ours against FDN small, one step of each in turn outside the Trainer ({3 * args.steps} steps each)",
+        f"## Ours against FDN small in one process, one step of each in turn outside the Trainer "
+        f"({3 * args.steps} steps each)",
         "",
         *markdown_table(tables[3][0], ([r[c] for c in tables[3][0]] for r in alternating)),
     ]

@@ -20,7 +20,7 @@ Three things, each in this one run (the machine is shared, so only ratios within
 3. **By operator**: a ``torch.profiler`` table of the optimised step (self CPU time).
 4. **Step by step in one process**: ours (optimised) and FDN small outside the Trainer, one step of
    each in turn, at the run's thread count and at one thread: both see the same load, but FDN runs
-   after ours in the same process, which slows it (item 1 runs each alone for that reason).
+   after ours in the same process (item 1 runs each alone, as a user's training does).
 
 Run with ``python experiments/benchmark_train_step.py [--threads 1] [--rounds 3] [--steps 6]``;
 tables are printed and written to ``experiments/results/train_step_benchmark.{md,json}``.
@@ -124,8 +124,7 @@ def _time_steps_with_threads(route: str, steps: int, threads: int) -> list[float
 
 def time_steps_alone(route: str, steps: int, threads: int) -> list[float]:
     """:func:`time_steps` in a fresh process, as a user's training runs: in one process shared with the
-    other routes, FDN's step was up to 1.7 × slower after ours' (the allocator's state: pages returned
-    and faulted in again), which made the ratio swing with the order."""
+    other routes, FDN's step (sensitive to the allocator's state: page faults) swung 0.21-0.49 s."""
     with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
         return pool.submit(_time_steps_with_threads, route, steps, threads).result()
 

@@ -45,7 +45,6 @@ import torch
 from benchmark_competitors import BATCH, KERNEL_SIZE, SIZE, FixedBatches, StepTimer
 from benchmark_physics import median_seconds
 from hydra import compose, initialize_config_module
-from kornia.filters import gaussian_blur2d, spatial_gradient
 from result_files import current_commit
 from rich.console import Console
 from torch.profiler import ProfilerActivity, profile
@@ -80,18 +79,13 @@ def build(family: str) -> L.LightningModule:
         return build_module(compose("train", overrides=OVERRIDES[family]))
 
 
-def _kornia_blurred_sobel(grey, kernel_size, sigma):
-    gradient = spatial_gradient(gaussian_blur2d(grey, kernel_size, sigma), normalized=False)
-    return gradient[:, :, 0], gradient[:, :, 1]
-
-
 @contextmanager
 def reference_route(module: torch.nn.Module):
     """Ours as before issue 24: no shared plan (each f-step makes its own), contiguous weights, the edge
     head's blur and Sobel as Kornia's convolutions, Adam's plain loop."""
     originals = (tls_module.fstep_plan, edges_module._blurred_sobel, lit_module.adam)
     tls_module.fstep_plan = lambda *args, **kwargs: None
-    edges_module._blurred_sobel = _kornia_blurred_sobel
+    edges_module._blurred_sobel = edges_module.kornia_blurred_sobel
     lit_module.adam = lambda params, **settings: torch.optim.Adam(params, foreach=False, **settings)
     module.to(memory_format=torch.contiguous_format)
     try:
@@ -166,16 +160,23 @@ def stage_times(net: torch.nn.Module, batch: dict) -> list[dict]:
     return rows
 
 
-def operator_table(module: L.LightningModule, batch: dict, top: int = 12) -> list[dict]:
-    """The training step as the Trainer runs it (its loss, its optimiser), outside the Trainer."""
+def trainer_free_step(module: L.LightningModule, batch: dict):
+    """One training step as the Trainer runs it (the module's loss and optimiser), without a Trainer."""
     optimiser = module.configure_optimizers()
     module.log = lambda *args, **kwargs: None  # no Trainer to log to
 
-    def step():
+    def step() -> None:
         loss = module.training_step(batch, 0)
         optimiser.zero_grad()
         loss.backward()
         optimiser.step()
+
+    return step
+
+
+def operator_table(module: L.LightningModule, batch: dict, top: int = 12) -> list[dict]:
+    """A profile of :func:`trainer_free_step`, by operator."""
+    step = trainer_free_step(module, batch)
 
     step()
     with profile(activities=[ProfilerActivity.CPU]) as prof:
@@ -190,18 +191,11 @@ def operator_table(module: L.LightningModule, batch: dict, top: int = 12) -> lis
 
 def alternating_steps(batch: dict, steps: int, threads: list[int]) -> list[dict]:
     """Median step of ours (optimised) and FDN small, one step of each in turn, at each thread count."""
-    modules = {family: build(family) for family in ("ours", "fdn")}
-    optimisers = {}
-    for family, module in modules.items():
-        module.log = lambda *args, **kwargs: None  # no Trainer to log to
-        optimisers[family] = module.configure_optimizers()
+    steps_of = {family: trainer_free_step(build(family), batch) for family in ("ours", "fdn")}
 
     def step(family: str) -> float:
         start = time.perf_counter()
-        loss = modules[family].training_step(batch, 0)
-        optimisers[family].zero_grad()
-        loss.backward()
-        optimisers[family].step()
+        steps_of[family]()
         return time.perf_counter() - start
 
     rows, previous = [], torch.get_num_threads()

@@ -31,6 +31,7 @@ contrast ≈ 0.135.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 
@@ -89,6 +90,21 @@ def _check_soft(threshold: float, temperature: float) -> None:
         raise ValueError(f"temperature must be > 0, got {temperature}")
 
 
+def kornia_blurred_sobel(
+    grey: torch.Tensor, kernel_size: tuple[int, int], sigma: tuple[float, float] | torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(gx, gy)`` of Kornia's own blur and unnormalised Sobel: the reference :func:`_blurred_sobel` equals."""
+    gradient = spatial_gradient(gaussian_blur2d(grey, kernel_size, sigma), normalized=False)
+    return gradient[:, :, 0], gradient[:, :, 1]
+
+
+@functools.lru_cache(maxsize=32)
+def _gaussian_taps(size: int, sigma: float, dtype: torch.dtype, device: torch.device) -> tuple[float, ...]:
+    # Kornia's normalised 1-D Gaussian in the image's dtype, as Python floats: made once per setting, not
+    # at every call of the loss (on CUDA, reading it back would also wait for the device).
+    return tuple(get_gaussian_kernel1d(size, sigma, dtype=dtype, device=device).reshape(-1).tolist())
+
+
 def _blurred_sobel(
     grey: torch.Tensor, kernel_size: tuple[int, int], sigma: tuple[float, float] | torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor]:
@@ -100,13 +116,12 @@ def _blurred_sobel(
     image) or a half-precision image goes through Kornia itself.
     """
     if isinstance(sigma, torch.Tensor) or grey.dtype not in (torch.float32, torch.float64):
-        gradient = spatial_gradient(gaussian_blur2d(grey, kernel_size, sigma), normalized=False)
-        return gradient[:, :, 0], gradient[:, :, 1]
+        return kornia_blurred_sobel(grey, kernel_size, sigma)
     (size_y, size_x), (sigma_y, sigma_x) = kernel_size, sigma
     height, width = grey.shape[-2:]
     blurred = F.pad(grey, (size_x // 2, size_x // 2, size_y // 2, size_y // 2), mode="reflect")
     for size, std, dim, length in ((size_x, sigma_x, -1, width), (size_y, sigma_y, -2, height)):
-        taps = get_gaussian_kernel1d(size, std, dtype=grey.dtype, device=grey.device).reshape(-1).tolist()
+        taps = _gaussian_taps(size, std, grey.dtype, grey.device)
         total = taps[0] * blurred.narrow(dim, 0, length)
         for offset in range(1, size):
             total = total.add(blurred.narrow(dim, offset, length), alpha=taps[offset])
@@ -172,7 +187,7 @@ def canny_edge_logits(
     grey = rgb_to_grayscale(image) if image.shape[1] == 3 else image
     gx, gy = _blurred_sobel(grey, kernel_size, sigma)
     if suppress:
-        magnitude = _suppressed_magnitude(gx, gy, eps).to(image.dtype)
+        magnitude = _suppressed_magnitude(gx, gy, eps)
     else:
         magnitude = torch.sqrt(gx.square() + gy.square() + eps)
     return (magnitude - threshold) / temperature

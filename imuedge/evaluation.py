@@ -102,7 +102,7 @@ def evaluate_method(
     count = len(dataset) if limit is None else min(limit, len(dataset))
     start = time.perf_counter()
     psnrs, shifts, futures, examples = [], [], [], {}
-    follower = ThreadFollower(threads if threads is not None else 1, every=5)
+    follower = ThreadFollower(threads, every=5)
     with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=get_context("spawn")) as pool:
         indices = range(count)
         for index in track(indices, description="deblurring + scoring") if progress else indices:

@@ -111,14 +111,15 @@ def apply_threads(setting: object) -> int:
 class ThreadFollower:
     """Re-count the free cores every ``every`` calls of :meth:`tick` and give torch that many threads.
 
-    Follows only ``threads: auto`` without ``OMP_NUM_THREADS`` (otherwise :meth:`tick` does
-    nothing); ``threads`` is the count it last chose. The interval between two counts is the
+    Follows only ``threads: auto`` without ``OMP_NUM_THREADS`` (otherwise, and for ``setting=None``,
+    which leaves torch's setting to the caller, :meth:`tick` does nothing); ``threads`` is the count it
+    last chose. The interval between two counts is the
     measuring window, so a count costs no waiting.
     """
 
     def __init__(self, setting: object = "auto", every: int = 25):
         self.every = check_int("every", every, 1)
-        self.active = check_threads(setting) is None and _environment_threads() is None
+        self.active = setting is not None and check_threads(setting) is None and _environment_threads() is None
         self.threads: int | None = None
         self._calls = 0
         self._sample: CpuSample | None = None

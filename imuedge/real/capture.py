@@ -184,7 +184,7 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
     threads = cfg.get("threads")
     if threads is not None:
         apply_threads(threads)
-    follower = ThreadFollower(threads if threads is not None else 1, every=1)
+    follower = ThreadFollower(threads, every=1)
     calibration = Calibration.from_yaml(cfg.calibration)
     capture, log_axes = _load_input(cfg, calibration)
     axes = calibration.axes if calibration.axes is not None else (log_axes or "XYZ")

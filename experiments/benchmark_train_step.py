@@ -1,6 +1,6 @@
 """Where ours' training step goes, and what the optimised route saves (issue 24, item 1).
 
-Three things, each in this one run (the machine is shared, so only ratios within a run count):
+Five things, each in this one run (the machine is shared, so only ratios within a run count):
 
 1. **Steps inside a Lightning Trainer** (what ``imuedge-train`` runs), each route in a fresh process,
    interleaved round by round:
@@ -8,8 +8,10 @@ Three things, each in this one run (the machine is shared, so only ratios within
    spectra, contiguous convolution weights, the edge loss's blur and Sobel as Kornia's convolutions,
    Adam's plain loop: the code before issue 24), ours on the optimised route (one
    :func:`imuedge.deconv.fstep_plan` per batch shared by the five f-steps, channels-last weights,
-   the blur and Sobel from shifted slices, fused Adam), and FDN's small preset (fused Adam too; a
-   joint step through all stages), the reference that issue 24 measures against; and two different
+   the blur and Sobel from shifted slices, fused Adam), and FDN's small preset (fused Adam
+   and channels-last weights too, as every method's networks have since 2026-12-20:
+   ``imuedge.nets.init.channels_last``; a joint step through all stages), the reference that issue 24
+   measures against, also with the contiguous weights it was timed with before; and two different
    networks, each judged on validation apart: ours without batch norm
    (``+model.overrides.batch_norm=false``) and ours with three stages instead of four
    (``+model.overrides.num_iters=3``). Batch 4 × 1 × 128², kernel 33² (the fixed batch of
@@ -21,6 +23,8 @@ Three things, each in this one run (the machine is shared, so only ratios within
 4. **Step by step in one process**: ours (optimised) and FDN small outside the Trainer, one step of
    each in turn, at the run's thread count and at one thread: both see the same load, but FDN runs
    after ours in the same process (item 1 runs each alone, as a user's training does).
+5. **Arithmetic**: the floating-point operations of each network's step (convolutions and matrix
+   products, forward and backward, ``torch.utils.flop_counter``) and the rate each route reaches.
 
 Run with ``python experiments/benchmark_train_step.py [--threads 1] [--rounds 3] [--steps 6]``;
 tables are printed and written to ``experiments/results/train_step_benchmark.{md,json}``.
@@ -49,6 +53,7 @@ from result_files import current_commit
 from rich.console import Console
 from torch.profiler import ProfilerActivity, profile
 from torch.utils.data import DataLoader
+from torch.utils.flop_counter import FlopCounterMode
 
 import imuedge.deconv.tls as tls_module
 import imuedge.edges as edges_module
@@ -70,7 +75,8 @@ OVERRIDES["ours_no_bn"] = [*OVERRIDES["ours"], "+model.overrides.batch_norm=fals
 # Another: three stages instead of four (experiments/results/lr_grid/bsds500_val_num_iters).
 OVERRIDES["ours_3_stages"] = [*OVERRIDES["ours"], "+model.overrides.num_iters=3"]
 FAMILY = {"ours, reference route": "ours", "ours, optimised": "ours", "ours, optimised, no batch norm": "ours_no_bn",
-          "ours, optimised, 3 stages": "ours_3_stages", "FDN small": "fdn"}  # fmt: skip
+          "ours, optimised, 3 stages": "ours_3_stages", "FDN small": "fdn",
+          "FDN small, contiguous weights (before)": "fdn"}  # fmt: skip
 ROUTES = tuple(FAMILY)  # timed in this order
 
 
@@ -107,6 +113,8 @@ def time_steps(route: str, steps: int) -> list[float]:
         with reference_route(module):
             trainer.fit(module, train_dataloaders=loader)
     else:
+        if route == "FDN small, contiguous weights (before)":  # FDN as it was timed until 2026-12-20
+            module.to(memory_format=torch.contiguous_format)
         trainer.fit(module, train_dataloaders=loader)
     return timer.times[2:]
 
@@ -189,6 +197,18 @@ def operator_table(module: L.LightningModule, batch: dict, top: int = 12) -> lis
             for e in events[:top]]  # fmt: skip
 
 
+def step_gflop(family: str, batch: dict) -> dict:
+    """The arithmetic of one training step of ``family``: convolutions and matrix products, forward and
+    backward (``torch.utils.flop_counter``; FFTs and elementwise operations are not counted)."""
+    module = build(family)
+    step = trainer_free_step(module, batch)
+    with FlopCounterMode(display=False) as counter:
+        step()
+    by_operator = counter.get_flop_counts()["Global"]
+    convolutions = sum(v for k, v in by_operator.items() if "convolution" in str(k))
+    return {"gflop": counter.get_total_flops() / 1e9, "convolution_gflop": convolutions / 1e9}
+
+
 def alternating_steps(batch: dict, steps: int, threads: list[int]) -> list[dict]:
     """Median step of ours (optimised) and FDN small, one step of each in turn, at each thread count."""
     steps_of = {family: trainer_free_step(build(family), batch) for family in ("ours", "fdn")}
@@ -231,12 +251,19 @@ def main() -> None:
     fdn = statistics.median(times["FDN small"])
     reference = statistics.median(times["ours, reference route"])
     medians = {route: statistics.median(t) for route, t in times.items()}
+    fdn_before = statistics.median(times["FDN small, contiguous weights (before)"])
     steps = [{"route": route, "median_step_s": round(medians[route], 3), "min_step_s": round(min(t), 3),
-              "vs_fdn": round(medians[route] / fdn, 2), "vs_reference": round(medians[route] / reference, 2),
+              "vs_fdn": round(medians[route] / fdn, 2), "vs_fdn_contiguous": round(medians[route] / fdn_before, 2),
+              "vs_reference": round(medians[route] / reference, 2),
               "steps_in_30_min": int(1800 / medians[route])}
              for route, t in times.items()]  # fmt: skip
-    module = build("ours")
     batch = FixedBatches(1).batch
+    flops = {family: step_gflop(family, batch) for family in dict.fromkeys(FAMILY.values())}
+    arithmetic = [{"route": route, "gflop_per_step": round(flops[FAMILY[route]]["gflop"], 2),
+                   "vs_fdn_gflop": round(flops[FAMILY[route]]["gflop"] / flops["fdn"]["gflop"], 2),
+                   "gflop_per_s": round(flops[FAMILY[route]]["gflop"] / medians[route], 1)}
+                  for route in ROUTES]  # fmt: skip
+    module = build("ours")
     stages = stage_times(module.net, batch)
     operators = operator_table(module, batch)
     alternating = alternating_steps(batch, 3 * args.steps, sorted({args.threads, 1}, reverse=True))
@@ -246,20 +273,28 @@ def main() -> None:
             "batch": f"{BATCH} × 1 × {SIZE}²", "kernel": KERNEL_SIZE}  # fmt: skip
     console = Console(width=150)
     tables = [(list(steps[0]), steps), (list(stages[0]), stages), (list(operators[0]), operators),
-              (list(alternating[0]), alternating)]  # fmt: skip
+              (list(alternating[0]), alternating), (list(arithmetic[0]), arithmetic)]  # fmt: skip
     for columns, rows in tables:
         console.print(*markdown_table(columns, ([r[c] for c in columns] for r in rows)), sep="\n")
     RESULTS.mkdir(parents=True, exist_ok=True)
     with atomic_path(RESULTS / "train_step_benchmark.json") as tmp:
         tmp.write_text(
             json.dumps(
-                {"meta": meta, "steps": steps, "stages": stages, "operators": operators, "alternating": alternating},
+                {
+                    "meta": meta,
+                    "steps": steps,
+                    "stages": stages,
+                    "operators": operators,
+                    "alternating": alternating,
+                    "arithmetic": arithmetic,
+                },
                 indent=2,
             )
             + "\n"
         )
     lines = [
         f"# Ours' training step: reference route, optimised route (also without batch norm, with 3 stages), FDN small "
+        "(channels-last, and contiguous as before) "
         f"({meta['date']}, commit {meta['commit']})",
         "",
         f"`python experiments/benchmark_train_step.py --threads {args.threads} --rounds {args.rounds} "
@@ -285,6 +320,10 @@ def main() -> None:
         f"({3 * args.steps} steps each)",
         "",
         *markdown_table(tables[3][0], ([r[c] for c in tables[3][0]] for r in alternating)),
+        "",
+        "## Arithmetic per step (convolutions and matrix products, forward and backward; torch.utils.flop_counter)",
+        "",
+        *markdown_table(tables[4][0], ([r[c] for c in tables[4][0]] for r in arithmetic)),
     ]
     with atomic_path(RESULTS / "train_step_benchmark.md") as tmp:
         tmp.write_text("\n".join(lines) + "\n")

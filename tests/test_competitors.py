@@ -156,3 +156,40 @@ def test_the_competitor_networks_import_without_lightning():
         "assert c.FDNModule.family == 'fdn' and 'lightning' in sys.modules"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def _small_networks():
+    from imuedge.competitors import FDN, DeblurGANv2Generator, DoubleScaleDiscriminator, IRCNNDeblur
+
+    kernel = torch.full((2, 1, 5, 5), 1 / 25)
+    return [
+        ("fdn", lambda: FDN.from_preset("small"), lambda net, x: net(x, kernel.to(x), 0.01)),
+        ("ircnn", lambda: IRCNNDeblur.from_preset("small", num_iters=3), lambda net, x: net(x, kernel.to(x), 0.01)),
+        ("deblurgan_v2", lambda: DeblurGANv2Generator.from_preset("small"), lambda net, x: net(x)),
+        ("discriminator", lambda: DoubleScaleDiscriminator.from_preset("small"), lambda net, x: net(x)),
+    ]
+
+
+@pytest.mark.parametrize("name", [n for n, _, _ in _small_networks()])
+def test_competitor_networks_keep_channels_last_weights_and_compute_the_contiguous_function(name):
+    # Every method's convolutions run channels-last (imuedge.nets.init.channels_last), so that budget
+    # comparisons are not decided by layout; the values and gradients are those of contiguous weights.
+    build, run = next((b, r) for n, b, r in _small_networks() if n == name)
+    torch.manual_seed(0)
+    net = build().double()
+    convolutions = [p for p in net.parameters() if p.dim() == 4]
+    assert convolutions and all(p.is_contiguous(memory_format=torch.channels_last) for p in convolutions)
+    reference = build().double()
+    reference.load_state_dict(net.state_dict())
+    assert all(p.is_contiguous(memory_format=torch.channels_last) for p in reference.parameters() if p.dim() == 4)
+    reference.to(memory_format=torch.contiguous_format)
+    assert not all(p.is_contiguous(memory_format=torch.channels_last) for p in reference.parameters() if p.dim() == 4)
+    x = torch.rand(2, 1, 40, 40, dtype=torch.float64, generator=torch.Generator().manual_seed(1))
+    outputs, expected = run(net, x), run(reference, x)
+    for a, b in zip(outputs, expected, strict=True):
+        torch.testing.assert_close(a, b, atol=1e-10, rtol=0)
+    sum(o.square().sum() for o in outputs).backward()
+    sum(o.square().sum() for o in expected).backward()
+    for (key, a), b in zip(net.named_parameters(), reference.parameters(), strict=True):
+        if a.grad is not None or b.grad is not None:
+            torch.testing.assert_close(a.grad, b.grad, atol=1e-9, rtol=1e-9, msg=key)

@@ -25,7 +25,11 @@ def test_an_old_checkpoint_of_every_family_loads_with_its_outputs(family):
     assert type(module) is module_class(family) and not module.training
     with torch.no_grad():
         output = module(OUTPUTS["blurred"], OUTPUTS["kernel"])[-1]
-    torch.testing.assert_close(output, OUTPUTS[family], rtol=1e-5, atol=1e-6)
+    # float32 rounding: the reference outputs were computed with contiguous weights, today's run
+    # channels-last, whose convolutions sum in another order (IRCNN's 30 iterations: up to 3e-6); the
+    # float64 tests pin the function (tests/test_competitors.py). One convolution's weights 1 % off
+    # move IRCNN's, FDN's and DeblurGAN-v2's output by 8e-4 to 1e-2.
+    torch.testing.assert_close(output, OUTPUTS[family], rtol=1e-5, atol=1e-5)
 
 
 def test_old_hyperparameter_names_reach_todays_arguments():

@@ -50,6 +50,7 @@ from kornia.filters import spatial_gradient
 from torch import nn
 
 from imuedge._checks import check_finite, check_image, check_int, check_number, check_shape, check_tensor
+from imuedge.nets.init import channels_last
 
 #: MobileNetV2 inverted-residual settings ``(expansion t, channels c, repeats n, first stride s)``.
 MOBILENET_V2_SETTINGS: tuple[tuple[int, int, int, int], ...] = (
@@ -274,6 +275,7 @@ class DeblurGANv2Generator(nn.Module):
         self.smooth = _conv_norm_relu(4 * num_filters, num_filters)
         self.smooth2 = _conv_norm_relu(num_filters, num_filters // 2)
         self.final = nn.Conv2d(num_filters // 2, channels, 3, padding=1)
+        channels_last(self)
 
     @classmethod
     def from_preset(cls, name: str, **overrides: Any) -> DeblurGANv2Generator:
@@ -349,6 +351,7 @@ class NLayerDiscriminator(nn.Module):
             previous = channels
         layers.append(nn.Conv2d(channels, 1, 4, 1, 2))
         self.body = nn.Sequential(*layers)
+        channels_last(self)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.body(x)

@@ -45,6 +45,7 @@ from imuedge._checks import (
     check_tensor,
 )
 from imuedge.deconv.fft import batch_weight, edgetaper, fft_convolve, kernel_to_otf, spectral_power
+from imuedge.nets.init import channels_last
 from imuedge.quality import psnr
 
 #: Noise std of the 8-bit images ω_t was defined on, per unit of our [0, 1] intensities.
@@ -222,6 +223,7 @@ class FDNStage(nn.Module):
         # The basis is a constant of the architecture: rebuilt from filter_size, not stored.
         self.register_buffer("basis", basis.flatten(1).T.contiguous(), persistent=False)  # (h w, J)
         self.filter_weights = nn.Parameter(torch.eye(basis.shape[0]))
+        channels_last(self)
 
     def filters(self) -> torch.Tensor:
         """The stage's linear filters ``f_i = Σ_j basis_j W_ji``, ``(J, h, w)``."""

@@ -40,7 +40,7 @@ from torch import nn
 from imuedge._checks import check_choice, check_image, check_int, check_kernel, check_number, check_shape, check_tensor
 from imuedge.baselines.wiener import wiener_deconv
 from imuedge.deconv.fft import BOUNDARIES, batch_weight
-from imuedge.nets.init import orthogonal_init
+from imuedge.nets.init import channels_last, orthogonal_init
 
 #: Dilations of the seven 3 × 3 convolutions of the IRCNN denoiser.
 DILATIONS: tuple[int, ...] = (1, 2, 3, 4, 3, 2, 1)
@@ -106,6 +106,7 @@ class IRCNNDenoiser(nn.Module):
                 layers.append(nn.ReLU(inplace=True))
         self.body = nn.Sequential(*layers)
         orthogonal_init(self)
+        channels_last(self)
 
     @property
     def receptive_field(self) -> int:

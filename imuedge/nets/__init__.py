@@ -3,5 +3,6 @@
 from imuedge.nets.dncnn import DnCNN
 from imuedge.nets.dpunet import DualPathUNet
 from imuedge.nets.fusion import fuse_batch_norm
+from imuedge.nets.init import channels_last
 
-__all__ = ["DnCNN", "DualPathUNet", "fuse_batch_norm"]
+__all__ = ["DnCNN", "DualPathUNet", "channels_last", "fuse_batch_norm"]

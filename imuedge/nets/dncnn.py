@@ -6,7 +6,7 @@ import torch
 from torch import nn
 
 from imuedge._checks import check_int, check_shape, check_tensor
-from imuedge.nets.init import orthogonal_init, zero_init
+from imuedge.nets.init import channels_last, orthogonal_init, zero_init
 
 
 class DnCNN(nn.Module):
@@ -70,9 +70,7 @@ class DnCNN(nn.Module):
         orthogonal_init(self)
         if zero_last:
             zero_init(self.body[-1])
-        # Channels-last weights: the same function; oneDNN's convolutions were faster with them at one
-        # thread (small TLS step 1.50 -> 1.21 s), no measurable change at two (docs/performance.md).
-        self.to(memory_format=torch.channels_last)
+        channels_last(self)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         check_tensor("x", x)

@@ -24,7 +24,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from imuedge._checks import check_int, check_same_device_dtype, check_shape, check_tensor
-from imuedge.nets.init import orthogonal_init, zero_init
+from imuedge.nets.init import channels_last, orthogonal_init, zero_init
 
 
 def _double_conv(in_channels: int, out_channels: int, batch_norm: bool) -> nn.Sequential:
@@ -106,9 +106,7 @@ class DualPathUNet(nn.Module):
         orthogonal_init(self)
         if zero_last:
             zero_init(self.out)
-        # Channels-last weights: the same function; oneDNN's convolutions were faster with them at one
-        # thread (small TLS step 1.50 -> 1.21 s), no measurable change at two (docs/performance.md).
-        self.to(memory_format=torch.channels_last)
+        channels_last(self)
 
     def forward(self, residual: torch.Tensor, image: torch.Tensor) -> torch.Tensor:
         check_tensor("residual", residual)

@@ -1,7 +1,8 @@
-"""Weight initialisation shared by the denoisers of the TLS stages and of IRCNN."""
+"""Weight set-up shared by the networks of ours and of the competitors: initialisation and layout."""
 
 from __future__ import annotations
 
+import torch
 from torch import nn
 
 
@@ -23,3 +24,16 @@ def zero_init(layer: nn.Conv2d) -> None:
     nn.init.zeros_(layer.weight)
     if layer.bias is not None:
         nn.init.zeros_(layer.bias)
+
+
+def channels_last(module: nn.Module) -> nn.Module:
+    """Store ``module``'s convolution weights channels-last (in place; returned for chaining).
+
+    The function is the same; oneDNN's CPU convolutions then run channels-last, which at this
+    project's widths (1–64 channels) made every method's training step faster on 2 cores: ours
+    0.71 → 0.52 s, FDN small 0.26 → 0.18 s, IRCNN small 0.23 → 0.12 s, DeblurGAN-v2 small
+    0.16 → 0.14 s (``experiments/benchmark_train_step.py``, docs/performance.md). Every method gets it,
+    so that comparisons under the same wall-clock budget are not won by layout. Only 4-D tensors
+    change; a later ``.to(device)`` and ``load_state_dict`` keep the layout.
+    """
+    return module.to(memory_format=torch.channels_last)

@@ -22,7 +22,8 @@ def test_gpu_check_dry_run_on_the_cpu_writes_its_tables(tmp_path):
     subprocess.run(["bash", str(SCRIPT)], cwd=ROOT, env=environment, check=True, capture_output=True, timeout=600)
     out = tmp_path / "out"
     throughput = json.loads((out / "throughput.json").read_text())
-    assert [row["images_per_s"] > 0 for row in throughput["rows"]] == [True, True]
+    assert [row["images_per_s"] > 0 for row in throughput["rows"]] == [True, True, True]
+    assert "contiguous weights" in throughput["rows"][1]["case"]
     assert "images / s" in (out / "throughput.md").read_text()
     assert (tmp_path / "run" / "checkpoints" / "last.ckpt").is_file()
     row = json.loads((out / "eval" / "paper_03min.json").read_text())["row"]

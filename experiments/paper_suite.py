@@ -46,6 +46,9 @@ FIG7_ROWS = {"blurred": "blurred", "wiener": "Wiener", "hl": "HL", "deblurgan_v2
 FIG4_VALUES = (2, 3, 4, 6)  # the paper: 2…6
 FIG6_LABELS = {"sharp": "sharp", **FIG7_ROWS, "ours_none": "ours, shipped small"}
 LABELS = {**FIG7_ROWS, "ours_none_lr3e-4": "ours (loss=none)", "ours_all": "ours (loss=all)"}
+#: Table 2's two best learned rows rerun on 2026-12-20 with issue 24's faster code (twice the steps in 30 min).
+RERUN = "bsds500_calibrated_2026-12-20"
+RERUN_ROWS = ("ours_none_lr3e-4_12-20", "fdn_12-20")
 
 
 def _rows(folder: Path) -> dict[str, dict]:
@@ -359,6 +362,7 @@ def render(inputs: tuple | None = None) -> str:
         "## What is reproduced and what is not",
         "",
         *_verdict(table2),
+        *_rerun_verdict(_rows(EVAL / RERUN)),
         *_suite_verdict(stages, levels),
         "",
         "## Table 2: every method (BSDS500 test split)",
@@ -415,6 +419,18 @@ def _verdict(table2: dict[str, dict]) -> list[str]:
         "short training both limit it. A plain deconvolution with the *true* kernel closes 74 % of the gap, "
         "yet our network trained 300 steps *with* the true kernel closes only 41 %, and with the estimated "
         "kernel 38 %; 30 CPU minutes are ~0.1 % of the paper's ~1.2 M steps.",
+    ]
+
+
+def _rerun_verdict(rerun: dict[str, dict]) -> list[str]:
+    if not set(RERUN_ROWS) <= set(rerun):
+        return []
+    ours, fdn = (rerun[name]["row"]["ODS"] for name in RERUN_ROWS)
+    order = "ours ahead" if ours > fdn else "FDN level or ahead"
+    return [
+        f"* **Rerun with twice the steps** (2026-12-20: the same 30 minutes with the faster code of issue 24, "
+        f"`experiments/results/eval/{RERUN}/`): ours (loss=none) {ours:.4f} and FDN {fdn:.4f} ODS, {order}; "
+        "one seed each, so ours' lead in Table 2 counts only beside Table 1's seed spread."
     ]
 
 

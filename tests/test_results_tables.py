@@ -142,6 +142,16 @@ def test_fig7_findings_on_made_up_rows():
     assert "×3: 1 of 3 methods not scored yet." in text
 
 
+def test_rerun_verdict_on_made_up_rows():
+    suite = _script("paper_suite")
+    assert suite._rerun_verdict({"fdn_12-20": _row("fdn_12-20", 0.52)}) == []  # incomplete: no line
+    rows = {"ours_none_lr3e-4_12-20": _row("ours", 0.53), "fdn_12-20": _row("fdn", 0.52)}
+    [line] = suite._rerun_verdict(rows)
+    assert "ours (loss=none) 0.5300 and FDN 0.5200 ODS, ours ahead;" in line
+    rows["fdn_12-20"] = _row("fdn", 0.53)
+    assert "FDN level or ahead" in suite._rerun_verdict(rows)[0]
+
+
 def test_suite_verdict_on_made_up_rows():
     suite = _script("paper_suite")
     stages = {n: _row(f"stages_n{n}", ods) for n, ods in ((2, 0.50), (4, 0.52))}

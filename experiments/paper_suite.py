@@ -423,14 +423,18 @@ def _verdict(table2: dict[str, dict]) -> list[str]:
 
 
 def _rerun_verdict(rerun: dict[str, dict]) -> list[str]:
-    if not set(RERUN_ROWS) <= set(rerun):
+    # Seed 0 is RERUN_ROWS' name, other seeds add "_s<seed>".
+    scores = {prefix: [row["row"]["ODS"] for name, row in rerun.items() if name == prefix or
+                       name.startswith(prefix + "_s")] for prefix in RERUN_ROWS}  # fmt: skip
+    if not all(scores.values()):
         return []
-    ours, fdn = (rerun[name]["row"]["ODS"] for name in RERUN_ROWS)
+    ours, fdn = (sum(scores[prefix]) / len(scores[prefix]) for prefix in RERUN_ROWS)
+    seeds = min(len(values) for values in scores.values())
     order = "ours ahead" if ours > fdn else "FDN level or ahead"
     return [
         f"* **Rerun with twice the steps** (2026-12-20: the same 30 minutes with the faster code of issue 24, "
-        f"`experiments/results/eval/{RERUN}/`): ours (loss=none) {ours:.4f} and FDN {fdn:.4f} ODS, {order}; "
-        "one seed each, so ours' lead in Table 2 counts only beside Table 1's seed spread."
+        f"`experiments/results/eval/{RERUN}/`): mean ODS over {seeds} seed(s) ours (loss=none) {ours:.4f}, "
+        f"FDN {fdn:.4f}, {order} by {abs(ours - fdn):.4f}; Table 1 gives ours' seed spread."
     ]
 
 

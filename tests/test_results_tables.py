@@ -147,9 +147,9 @@ def test_rerun_verdict_on_made_up_rows():
     assert suite._rerun_verdict({"fdn_12-20": _row("fdn_12-20", 0.52)}) == []  # incomplete: no line
     rows = {"ours_none_lr3e-4_12-20": _row("ours", 0.53), "fdn_12-20": _row("fdn", 0.52)}
     [line] = suite._rerun_verdict(rows)
-    assert "ours (loss=none) 0.5300 and FDN 0.5200 ODS, ours ahead;" in line
-    rows["fdn_12-20"] = _row("fdn", 0.53)
-    assert "FDN level or ahead" in suite._rerun_verdict(rows)[0]
+    assert "mean ODS over 1 seed(s) ours (loss=none) 0.5300, FDN 0.5200, ours ahead by 0.0100;" in line
+    rows["fdn_12-20_s1"] = _row("fdn", 0.54)  # FDN's mean 0.53; ours has one seed only
+    assert "over 1 seed(s) ours (loss=none) 0.5300, FDN 0.5300, FDN level or ahead" in suite._rerun_verdict(rows)[0]
 
 
 def test_suite_verdict_on_made_up_rows():

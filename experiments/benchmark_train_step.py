@@ -41,7 +41,7 @@ import platform
 import statistics
 import time
 from concurrent.futures import ProcessPoolExecutor
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
 import lightning as L
@@ -61,6 +61,7 @@ import imuedge.lit as lit_module
 from imuedge.cli.train_job import build_module
 from imuedge.deconv import fft_convolve, fft_deconv, fstep_plan
 from imuedge.io import atomic_path, markdown_table
+from imuedge.nets import channels_last
 
 RESULTS = Path(__file__).parent / "results"
 # Ours as issue 24 measures it and every BSDS500 run trains it: learned λ, f-steps padded by 64 px
@@ -86,6 +87,16 @@ def build(family: str) -> L.LightningModule:
 
 
 @contextmanager
+def contiguous_weights(module: torch.nn.Module):
+    """The module's convolution weights contiguous, as every network had them before issue 24."""
+    module.to(memory_format=torch.contiguous_format)
+    try:
+        yield
+    finally:
+        channels_last(module)
+
+
+@contextmanager
 def reference_route(module: torch.nn.Module):
     """Ours as before issue 24: no shared plan (each f-step makes its own), contiguous weights, the edge
     head's blur and Sobel as Kornia's convolutions, Adam's plain loop."""
@@ -93,12 +104,15 @@ def reference_route(module: torch.nn.Module):
     tls_module.fstep_plan = lambda *args, **kwargs: None
     edges_module._blurred_sobel = edges_module.kornia_blurred_sobel
     lit_module.adam = lambda params, **settings: torch.optim.Adam(params, foreach=False, **settings)
-    module.to(memory_format=torch.contiguous_format)
     try:
-        yield
+        with contiguous_weights(module):
+            yield
     finally:
         tls_module.fstep_plan, edges_module._blurred_sobel, lit_module.adam = originals
-        module.to(memory_format=torch.channels_last)
+
+
+#: Routes timed as they were before issue 24; every other route runs the code as it is.
+BEFORE = {"ours, reference route": reference_route, "FDN small, contiguous weights (before)": contiguous_weights}
 
 
 def time_steps(route: str, steps: int) -> list[float]:
@@ -109,12 +123,7 @@ def time_steps(route: str, steps: int) -> list[float]:
                         enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False,
                         callbacks=[timer], num_sanity_val_steps=0)  # fmt: skip
     loader = DataLoader(FixedBatches(steps + 2), batch_size=None)
-    if route == "ours, reference route":
-        with reference_route(module):
-            trainer.fit(module, train_dataloaders=loader)
-    else:
-        if route == "FDN small, contiguous weights (before)":  # FDN as it was timed until 2026-12-20
-            module.to(memory_format=torch.contiguous_format)
+    with BEFORE.get(route, nullcontext)(module):
         trainer.fit(module, train_dataloaders=loader)
     return timer.times[2:]
 
@@ -197,16 +206,13 @@ def operator_table(module: L.LightningModule, batch: dict, top: int = 12) -> lis
             for e in events[:top]]  # fmt: skip
 
 
-def step_gflop(family: str, batch: dict) -> dict:
-    """The arithmetic of one training step of ``family``: convolutions and matrix products, forward and
-    backward (``torch.utils.flop_counter``; FFTs and elementwise operations are not counted)."""
-    module = build(family)
-    step = trainer_free_step(module, batch)
+def step_gflop(family: str, batch: dict) -> float:
+    """The arithmetic of one training step of ``family`` in GFLOP: convolutions and matrix products, forward
+    and backward (``torch.utils.flop_counter``; FFTs and elementwise operations are not counted)."""
+    step = trainer_free_step(build(family), batch)
     with FlopCounterMode(display=False) as counter:
         step()
-    by_operator = counter.get_flop_counts()["Global"]
-    convolutions = sum(v for k, v in by_operator.items() if "convolution" in str(k))
-    return {"gflop": counter.get_total_flops() / 1e9, "convolution_gflop": convolutions / 1e9}
+    return counter.get_total_flops() / 1e9
 
 
 def alternating_steps(batch: dict, steps: int, threads: list[int]) -> list[dict]:
@@ -259,9 +265,9 @@ def main() -> None:
              for route, t in times.items()]  # fmt: skip
     batch = FixedBatches(1).batch
     flops = {family: step_gflop(family, batch) for family in dict.fromkeys(FAMILY.values())}
-    arithmetic = [{"route": route, "gflop_per_step": round(flops[FAMILY[route]]["gflop"], 2),
-                   "vs_fdn_gflop": round(flops[FAMILY[route]]["gflop"] / flops["fdn"]["gflop"], 2),
-                   "gflop_per_s": round(flops[FAMILY[route]]["gflop"] / medians[route], 1)}
+    arithmetic = [{"route": route, "gflop_per_step": round(flops[FAMILY[route]], 2),
+                   "vs_fdn_gflop": round(flops[FAMILY[route]] / flops["fdn"], 2),
+                   "gflop_per_s": round(flops[FAMILY[route]] / medians[route], 1)}
                   for route in ROUTES]  # fmt: skip
     module = build("ours")
     stages = stage_times(module.net, batch)

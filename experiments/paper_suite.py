@@ -326,8 +326,8 @@ def _fig5_part() -> list[str]:
     return lines
 
 
-def _inputs() -> tuple[dict, dict, dict, dict, dict]:
-    """Every committed row the page reads: Table 2, Table 1, the training records, Fig. 4, Fig. 7."""
+def _inputs() -> tuple[dict, dict, dict, dict, dict, dict]:
+    """Every committed row the page reads: Table 2, Table 1, the training records, Fig. 4, Fig. 7, the rerun."""
     table2 = _rows(EVAL / "bsds500_calibrated")
     table1 = table1_summary.load_records()
     training = table1_summary.load_training()
@@ -338,12 +338,12 @@ def _inputs() -> tuple[dict, dict, dict, dict, dict]:
         rows = _rows(EVAL / f"bsds500_calibrated_level{level}")
         if rows:
             levels[level] = rows
-    return table2, table1, training, stages, levels
+    return table2, table1, training, stages, levels, _rows(EVAL / RERUN)
 
 
 def render(inputs: tuple | None = None) -> str:
     """The text of ``docs/paper-suite.md`` (``inputs``: what :func:`_inputs` read, read here if not given)."""
-    table2, table1, training, stages, levels = inputs or _inputs()
+    table2, table1, training, stages, levels, rerun = inputs or _inputs()
     provenance = _provenance()
     lines = [
         "# The paper's experiments at CPU scale",
@@ -362,7 +362,7 @@ def render(inputs: tuple | None = None) -> str:
         "## What is reproduced and what is not",
         "",
         *_verdict(table2),
-        *_rerun_verdict(_rows(EVAL / RERUN)),
+        *_rerun_verdict(rerun),
         *_suite_verdict(stages, levels),
         "",
         "## Table 2: every method (BSDS500 test split)",
@@ -475,7 +475,7 @@ def main() -> None:
         rows += committed(sorted((EVAL / "bsds500_stages").glob("stages_n*.json")))
         table1_summary.collect_logs(args.collect_logs, rows)
     inputs = _inputs()
-    table2, table1, training, stages, levels = inputs
+    table2, table1, training, stages, levels, _ = inputs
     SUITE.mkdir(parents=True, exist_ok=True)
     if table2:
         fig6(table2, SUITE / "fig6_pr_curves.png")

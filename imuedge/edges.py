@@ -134,6 +134,11 @@ def _blurred_sobel(
     return gx, gy
 
 
+def _magnitude(gx: torch.Tensor, gy: torch.Tensor, eps: float) -> torch.Tensor:
+    # Kornia's canny: √(gx² + gy² + eps), so that no gradient has magnitude √eps, not 0.
+    return torch.sqrt(gx.square() + gy.square() + eps)
+
+
 def _suppressed_magnitude(gx: torch.Tensor, gy: torch.Tensor, eps: float) -> torch.Tensor:
     """Kornia's non-maximum-suppressed magnitude (:func:`kornia.filters.canny`) of the gradient ``(gx, gy)``.
 
@@ -144,7 +149,7 @@ def _suppressed_magnitude(gx: torch.Tensor, gy: torch.Tensor, eps: float) -> tor
     the others are 0. Written here to run on :func:`_blurred_sobel`'s gradient (Kornia's canny computes its
     own with convolutions); a test compares both routes. An exact tie is decided by rounding, here as there.
     """
-    padded = torch.sqrt(F.pad(gx, (1, 1, 1, 1)).square() + F.pad(gy, (1, 1, 1, 1)).square() + eps)
+    padded = _magnitude(F.pad(gx, (1, 1, 1, 1)), F.pad(gy, (1, 1, 1, 1)), eps)
     magnitude = padded[..., 1:-1, 1:-1]
     sector = (torch.atan2(gy, gx) * (4 / math.pi)).round().remainder(4)
     across = (magnitude > padded[..., 1:-1, :-2]) & (magnitude >= padded[..., 1:-1, 2:])
@@ -189,7 +194,7 @@ def canny_edge_logits(
     if suppress:
         magnitude = _suppressed_magnitude(gx, gy, eps)
     else:
-        magnitude = torch.sqrt(gx.square() + gy.square() + eps)
+        magnitude = _magnitude(gx, gy, eps)
     return (magnitude - threshold) / temperature
 
 

@@ -25,6 +25,7 @@ from omegaconf import open_dict
 from imuedge.cli.evaluate import run as evaluate
 from imuedge.cli.predict import predict_folder
 from imuedge.cli.train_job import build_module, train
+from imuedge.competitors import FDN, DeblurGANv2Generator, DoubleScaleDiscriminator, IRCNNDeblur
 from imuedge.lit import MODULE_FAMILIES, DeblurModule, load_module, module_class
 
 COMPETITORS = ["ircnn", "fdn", "deblurgan_v2"]
@@ -158,23 +159,21 @@ def test_the_competitor_networks_import_without_lightning():
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
-def _small_networks():
-    from imuedge.competitors import FDN, DeblurGANv2Generator, DoubleScaleDiscriminator, IRCNNDeblur
-
-    kernel = torch.full((2, 1, 5, 5), 1 / 25)
-    return [
-        ("fdn", lambda: FDN.from_preset("small"), lambda net, x: net(x, kernel.to(x), 0.01)),
-        ("ircnn", lambda: IRCNNDeblur.from_preset("small", num_iters=3), lambda net, x: net(x, kernel.to(x), 0.01)),
-        ("deblurgan_v2", lambda: DeblurGANv2Generator.from_preset("small"), lambda net, x: net(x)),
-        ("discriminator", lambda: DoubleScaleDiscriminator.from_preset("small"), lambda net, x: net(x)),
-    ]
+_KERNEL = torch.full((2, 1, 5, 5), 1 / 25)
+#: Each competitor network's small preset and a call of it on an image batch.
+SMALL_NETWORKS = {
+    "fdn": (lambda: FDN.from_preset("small"), lambda net, x: net(x, _KERNEL.to(x), 0.01)),
+    "ircnn": (lambda: IRCNNDeblur.from_preset("small", num_iters=3), lambda net, x: net(x, _KERNEL.to(x), 0.01)),
+    "deblurgan_v2": (lambda: DeblurGANv2Generator.from_preset("small"), lambda net, x: net(x)),
+    "discriminator": (lambda: DoubleScaleDiscriminator.from_preset("small"), lambda net, x: net(x)),
+}
 
 
-@pytest.mark.parametrize("name", [n for n, _, _ in _small_networks()])
+@pytest.mark.parametrize("name", list(SMALL_NETWORKS))
 def test_competitor_networks_keep_channels_last_weights_and_compute_the_contiguous_function(name):
     # Every method's convolutions run channels-last (imuedge.nets.init.channels_last), so that budget
     # comparisons are not decided by layout; the values and gradients are those of contiguous weights.
-    build, run = next((b, r) for n, b, r in _small_networks() if n == name)
+    build, run = SMALL_NETWORKS[name]
     torch.manual_seed(0)
     net = build().double()
     convolutions = [p for p in net.parameters() if p.dim() == 4]

@@ -14,7 +14,7 @@ calibration: ???           # device YAML (imuedge.real.Calibration): image_size,
 out: ???                   # output folder
 time_offset: auto          # auto: estimated from the frames | seconds, camera_time = imu_time + time_offset
 gyro_scale: null           # null: the calibration file's (default 1) | auto: measured by registering consecutive frames | a number
-method: tls                # tls (the shipped small model) | wiener | hl | checkpoint | blurred
+method: tls                # tls (the shipped small model) | wiener | hl | fstep (training-free f⁰) | checkpoint | blurred
 checkpoint: null           # an imuedge-train .ckpt, for method=checkpoint
 chroma_nsr: 0.01           # the method deblurs the luminance; the colour differences get a Wiener filter
 fast_fft: false            # false: every tile solved on its exact grid (the per-tile frames) | true: padded to a fast FFT size, ~1.25 x faster, frames differ near tile borders (max 0.035)
@@ -22,6 +22,7 @@ threads: auto              # torch threads: auto = the cores other processes lea
 options:                   # per-method settings
   wiener: {nsr: 0.01}
   hl: {}
+  fstep: {lam: 0.5}         # the TLS network's f⁰ alone (fft_deconv's arguments)
 # Null: the calibration file's `deblur:` section, else imuedge.real.DEBLUR_SETTINGS (in brackets).
 scale: null                # working scale of the frames, intrinsics follow [0.5]
 kernel_size: null          # odd kernel support at the working scale, or auto: the largest blur the log predicts [auto]

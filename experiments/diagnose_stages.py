@@ -4,7 +4,10 @@ The unrolled network returns ``[f⁰, f¹, …, f^N]``; this scores each ``f^t``
 (align, Canny, BSDS benchmark: :func:`imuedge.evaluation.evaluate_method`) and writes one row per
 stage (``<name>_f<t>``) with :func:`imuedge.evaluation.write_row`. ``--checkpoint untrained``
 scores the untrained network of ``--overrides`` (the zero-initialised preset: what training starts
-from). One forward pass per image serves every stage.
+from). One forward pass per image serves every stage and every detector scale (``--sigmas 1 2``:
+rows ``<name>_f<t>`` at σ = 1, the protocol, and ``<name>_f<t>_s2`` at σ = 2). Recovered delays are
+read from the data's delay cache (``--delay-cache``), so a second network on the same split
+searches none.
 
     python experiments/diagnose_stages.py --checkpoint logs/table2_bsds_cpu/NAME/checkpoints/last.ckpt \\
         --name NAME --kernel-source recovered --limit 30 \\
@@ -68,22 +71,27 @@ def main() -> None:
     parser.add_argument("--stages", type=int, nargs="*", default=None, help="stage indices (default: all)")
     parser.add_argument("--cache", default=None, help="dataset cache folder (shared by runs)")
     parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--sigmas", type=float, nargs="*", default=[1.0], help="Canny σ of the edge maps (1: the protocol)")
+    parser.add_argument("--delay-cache", default=".cache/imuedge/delays", help="recovered delays, shared by runs ('' : none)")
     parser.add_argument("--out", type=Path, default=Path("experiments/results/diagnostics/bsds500_val30_recovered"))
     args = parser.parse_args()
     network = load_network(args.checkpoint, json.loads(args.overrides))
     num_stages = len(network(torch.rand(1, 1, 64, 64), torch.full((1, 1, 5, 5), 1 / 25)))
     dataset = SyntheticBlurDataset(source="bsds500", split=args.split, imu="handshake", kernel_size=args.kernel_size,
-                                   kernel_source=args.kernel_source, cache_dir=args.cache)  # fmt: skip
+                                   kernel_source=args.kernel_source, cache_dir=args.cache,
+                                   delay_cache_dir=args.delay_cache or None)  # fmt: skip
     cache = StageCache(network)
     # One scoring pass per stage; the network runs in the first pass only (items are regenerated
     # in each pass, or read from --cache).
-    for index in args.stages if args.stages is not None else range(num_stages):
-        summary, extra = evaluate_method(dataset, cache.stage(index), args.limit, workers=args.workers, progress=False)
-        name = f"{args.name}_f{index}"
-        row = result_row(name, "diagnostic", dataset, summary, extra, kernel=dataset.kernel_source,
-                         checkpoint=args.checkpoint)  # fmt: skip
-        write_row(args.out, row, summary)
-        print(" ".join(f"{k}={v}" for k, v in row.items()), flush=True)
+    for sigma in args.sigmas:
+        for index in args.stages if args.stages is not None else range(num_stages):
+            summary, extra = evaluate_method(dataset, cache.stage(index), args.limit, workers=args.workers,
+                                             progress=False, edge_sigma=sigma)  # fmt: skip
+            name = f"{args.name}_f{index}" + ("" if sigma == 1 else f"_s{sigma:g}")
+            row = result_row(name, "diagnostic", dataset, summary, extra, kernel=dataset.kernel_source,
+                             checkpoint=args.checkpoint)  # fmt: skip
+            write_row(args.out, row, summary)
+            print(" ".join(f"{k}={v}" for k, v in row.items()), flush=True)
 
 
 if __name__ == "__main__":

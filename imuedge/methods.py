@@ -31,6 +31,15 @@ def _wiener(options: dict, fast_fft: bool = False, **_: Any) -> Restorer:
     return lambda blurred, kernel: wiener_deconv(blurred, kernel, **options)
 
 
+def _fstep(options: dict, fast_fft: bool = False, **_: Any) -> Restorer:
+    # The TLS network's own first step with no network: eq. (9) with z = u = 0 (f⁰ of TLSDeblur).
+    from imuedge.deconv import fft_deconv
+
+    options = {"lam": 0.5, **options}
+    options.setdefault("fast_fft", fast_fft)
+    return lambda blurred, kernel: fft_deconv(blurred, kernel, **options)
+
+
 def _hyper_laplacian(options: dict, **_: Any) -> Restorer:
     from imuedge.baselines import hyper_laplacian_deconv
 
@@ -86,6 +95,7 @@ RESTORERS: dict[str, Callable[..., Restorer]] = {
     "blurred": _blurred,
     "wiener": _wiener,
     "hl": _hyper_laplacian,
+    "fstep": _fstep,  # training-free: the regularised FFT deconvolution of TLSDeblur's f⁰
     "tls": _shipped,  # the shipped small model (imuedge.pretrained)
     "checkpoint": _trained,  # any imuedge-train checkpoint, or a shipped model's name
 }
@@ -107,9 +117,12 @@ def make_restorer(
     """``restore(blurred (B, 1, h, w), kernel (B, 1, k, k)) → (B, 1, h, w)`` for a method of :data:`RESTORERS`.
 
     Args:
-        method: ``blurred`` (the input), ``wiener``, ``hl`` (hyper-Laplacian), ``tls`` (the
-            shipped small model, :func:`imuedge.pretrained`) or ``checkpoint``.
-        options: keyword arguments of the baseline (``wiener_deconv``, ``hyper_laplacian_deconv``).
+        method: ``blurred`` (the input), ``wiener``, ``hl`` (hyper-Laplacian), ``fstep`` (the
+            training-free regularised FFT deconvolution that starts the TLS network, λ 0.5 unless
+            ``options`` say), ``tls`` (the shipped small model, :func:`imuedge.pretrained`) or
+            ``checkpoint``.
+        options: keyword arguments of the baseline (``wiener_deconv``, ``hyper_laplacian_deconv``,
+            :func:`imuedge.deconv.fft_deconv` for ``fstep``, e.g. ``{"lam": 0.5}``).
         checkpoint: for ``checkpoint``: any ``imuedge-train`` checkpoint, or a shipped model's name.
         checkpoint_overrides: stored hyperparameters to replace (:func:`imuedge.lit.load_module`),
             e.g. ``{"final_sigma": 10}`` for IRCNN.

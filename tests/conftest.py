@@ -31,3 +31,10 @@ def one_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(previous)
+
+
+@pytest.fixture(autouse=True)
+def _private_delay_cache(tmp_path_factory, monkeypatch):
+    """Configs store recovered delays under $IMUEDGE_CACHE (default .cache/imuedge in the working
+    folder): each test gets its own, so no test reads a delay another one stored."""
+    monkeypatch.setenv("IMUEDGE_CACHE", str(tmp_path_factory.mktemp("imuedge_cache")))

@@ -302,3 +302,57 @@ def test_the_measured_log_changes_no_blurred_image_and_no_estimated_kernel(split
         # products; issue 24) up to 8.5e-6, so the two differ by up to 3.4e-5. A change of the data
         # moves them far more.
         assert [float(v) for v in got[2:]] == pytest.approx(expected[2:], rel=5e-5)
+
+
+_CACHED = {"source": "deadleaves", "split": "train", "image_size": 64, "length": 3, "kernel_size": 41,
+           "imu": "handshake_mild", "kernel_source": "recovered"}  # fmt: skip
+
+
+def test_a_cached_recovered_delay_gives_the_same_item_without_a_second_search(tmp_path, monkeypatch):
+    import imuedge.delay
+
+    searched = SyntheticBlurDataset(**_CACHED)
+    cached = SyntheticBlurDataset(**_CACHED, delay_cache_dir=tmp_path)
+    assert cached.fill_delay_cache([0, 2], progress=False) == 2
+    assert cached.fill_delay_cache([0, 1, 2], progress=False) == 1  # resumable: only the missing one
+    stored = sorted(p.name for p in cached.delay_cache_dir.iterdir())
+    assert stored == ["000000.json", "000001.json", "000002.json", "manifest.json"]
+
+    def no_search(*args, **kwargs):
+        raise AssertionError("a stored delay was searched again")
+
+    again = SyntheticBlurDataset(**_CACHED, delay_cache_dir=tmp_path)  # a later run reads the same folder
+    for index in range(3):
+        reference = searched[index]
+        with monkeypatch.context() as patch:
+            patch.setattr(imuedge.delay, "estimate_delay", no_search)
+            item = again[index]
+        for key, value in reference.items():
+            if isinstance(value, torch.Tensor):
+                torch.testing.assert_close(item[key], value, rtol=0, atol=0, msg=f"{key} of item {index}")
+            else:
+                assert item[key] == value, key
+
+
+def test_the_delay_cache_is_keyed_by_the_settings_a_delay_depends_on(tmp_path):
+    base = SyntheticBlurDataset(**_CACHED, delay_cache_dir=tmp_path)
+    # The training crop and the kernel re-centring act after the search: they share the delays.
+    cropped = SyntheticBlurDataset(**_CACHED, delay_cache_dir=tmp_path, crop_size=48, recenter_kernel=True)
+    assert cropped.delay_cache_dir == base.delay_cache_dir
+    for change in ({"seed": 1}, {"noise_std": 0.02}, {"delay_estimator": {"step": 0.01}}, {"error_level": 2.0}):
+        other = SyntheticBlurDataset(**{**_CACHED, **change}, delay_cache_dir=tmp_path)
+        assert other.delay_cache_dir != base.delay_cache_dir, change
+    # Sources that need no search ignore the setting; an unreadable entry is searched again.
+    assert SyntheticBlurDataset(**{**_CACHED, "kernel_source": "estimated"}, delay_cache_dir=tmp_path).delay_cache_dir is None
+    base[0]
+    (base.delay_cache_dir / "000000.json").write_text('{"delay": ')
+    torch.testing.assert_close(base[0]["kernel"], SyntheticBlurDataset(**_CACHED)[0]["kernel"], rtol=0, atol=0)
+    assert json_delay(base.delay_cache_dir / "000000.json") == float(base[0]["delay_recovered"])
+    with pytest.raises(ValueError, match="fill_delay_cache needs"):
+        SyntheticBlurDataset(**_CACHED).fill_delay_cache()
+
+
+def json_delay(path) -> float:
+    import json
+
+    return json.loads(path.read_text())["delay"]

@@ -104,3 +104,30 @@ def test_predict_takes_the_shipped_model_by_name(tmp_path, capsys):
     )
     assert "wrote 1 deblurred images" in capsys.readouterr().out
     assert any((tmp_path / "out").iterdir())
+
+
+def test_predict_runs_the_training_free_fstep_and_names_bad_options(tmp_path, capsys):
+    import cv2
+    import numpy as np
+    import torch
+
+    from imuedge.cli.predict import main as predict_main
+    from imuedge.deconv import fft_deconv
+
+    images, kernels, out = tmp_path / "images", tmp_path / "kernels", tmp_path / "out"
+    images.mkdir()
+    kernels.mkdir()
+    cv2.imwrite(str(images / "shot.png"), (np.random.default_rng(0).random((40, 48)) * 255).astype(np.uint8))
+    np.save(kernels / "shot.npy", np.full((5, 5), 1 / 25, dtype=np.float32))
+    common = ["--images", str(images), "--kernels", str(kernels), "--out", str(out)]
+    predict_main(["--method", "fstep", "--options", '{"lam": 2.0}', *common])
+    blurred = torch.from_numpy(cv2.imread(str(images / "shot.png"), 0).astype(np.float32) / 255)[None, None]
+    expected = fft_deconv(blurred, torch.full((1, 1, 5, 5), 1 / 25), lam=2.0).clamp(0, 1)[0, 0].numpy() * 255
+    written = cv2.imread(str(out / "shot_deblurred.png"), 0).astype(np.float32)
+    assert np.abs(written - expected.round()).max() <= 1
+    assert set(np.unique(cv2.imread(str(out / "shot_edges.png"), 0))) <= {0, 255}
+    for bad, message in (('{"lam": ', "--options: not JSON"), ("[1]", "must be a JSON object"),
+                         ('{"lamb": 1}', "lamb")):  # fmt: skip
+        with pytest.raises(SystemExit):
+            predict_main(["--method", "fstep", "--options", bad, *common])
+        assert message in capsys.readouterr().err

@@ -22,3 +22,6 @@ crop_size: null          # training split: a random crop of this size after blur
 recenter_kernel: false   # training split: move the estimated kernel's centroid onto the true one's
 kernel_source: estimated  # the network's kernel: estimated (erroneous IMU) | recovered (delay found in the image) | oracles: mean_delay, oracle_delay, exact
 delay_estimator: {}       # kernel_source=recovered: options of imuedge.delay.estimate_delay, e.g. {criterion: likelihood}
+# kernel_source=recovered: each item's recovered delay is searched once and stored here (one small JSON
+# a item, in a folder keyed by every data setting), then read back by every later run; null: search every time
+delay_cache_dir: ${oc.env:IMUEDGE_CACHE,.cache/imuedge}/delays

@@ -51,8 +51,9 @@ def run(cfg: DictConfig) -> dict:
     )
     method = make_method(cfg.method, options, cfg.checkpoint, overrides)
     summary, extra = evaluate_method(dataset, method, cfg.limit, cfg.nthresh, cfg.workers,
-                                     OmegaConf.to_container(cfg.align), cfg.edge_scale,
-                                     threads=cfg.get("threads", "auto"))  # fmt: skip
+                                     OmegaConf.to_container(cfg.align), cfg.get("edge_scale"),
+                                     threads=cfg.get("threads", "auto"), edge_sigma=cfg.get("edge_sigma", 1.0),
+                                     edge_kernel_size=cfg.get("edge_kernel_size"))  # fmt: skip
     row = result_row(cfg.name, cfg.method, dataset, summary, extra, checkpoint_overrides=overrides)
     results = Path(cfg.results_dir)
     write_row(results, row, summary)

@@ -2,6 +2,7 @@
 
     imuedge-predict --ckpt run/checkpoints/last.ckpt --images DIR --kernels DIR --out DIR
     imuedge-predict --images DIR --kernels DIR --out DIR        # the shipped pretrained("small")
+    imuedge-predict --method fstep --options '{"lam": 0.5}' --images DIR --kernels DIR --out DIR   # training-free
 
 Each image ``<name>.png|jpg`` in ``--images`` needs a kernel ``<name>.npy`` (a 2-D float array,
 odd size; it is normalised to sum 1) in ``--kernels``. Colour images are converted to luminance.
@@ -12,6 +13,7 @@ output) and ``<name>_edge_probability.png`` into ``--out``, atomically. The kern
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from imuedge.cli.errors import OneLineParser
@@ -20,6 +22,8 @@ from imuedge.io import read_gray, read_kernel
 __all__ = ["check_inputs", "main", "predict_folder", "read_gray", "read_kernel"]
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
+#: ``checkpoint`` and the training-free restorers of :data:`imuedge.methods.RESTORERS`.
+PREDICT_METHODS = ("checkpoint", "fstep", "wiener", "hl", "blurred")
 
 
 def check_inputs(images: Path, kernels: Path) -> list[Path]:
@@ -41,7 +45,10 @@ def check_inputs(images: Path, kernels: Path) -> list[Path]:
     return files
 
 
-def predict_folder(ckpt: Path, images: Path, kernels: Path, out: Path, device: str = "cpu") -> list[Path]:
+def predict_folder(
+    ckpt: Path | None, images: Path, kernels: Path, out: Path, device: str = "cpu", method: str = "checkpoint",
+    options: dict | None = None,
+) -> list[Path]:  # fmt: skip
     """Deblur every image of ``images`` with its kernel; returns the written deblurred paths.
 
     Every image and kernel is read and checked (:func:`check_inputs`) before torch and the model
@@ -50,7 +57,7 @@ def predict_folder(ckpt: Path, images: Path, kernels: Path, out: Path, device: s
     files = check_inputs(images, kernels)
     from imuedge.cli.predict_job import predict_files
 
-    return predict_files(ckpt, files, kernels, out, device)
+    return predict_files(ckpt, files, kernels, out, device, method, options)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -61,6 +68,13 @@ def main(argv: list[str] | None = None) -> None:
         default="small",
         help="an imuedge-train checkpoint (.ckpt), any method, or a shipped model by name (default: small)",
     )
+    parser.add_argument(
+        "--method",
+        default="checkpoint",
+        choices=PREDICT_METHODS,
+        help="checkpoint (--ckpt, default) or a training-free method: fstep (the TLS network's first step), wiener, hl, blurred",
+    )
+    parser.add_argument("--options", default="{}", help="the training-free method's settings as JSON, e.g. '{\"lam\": 0.5}'")
     parser.add_argument("--images", type=Path, required=True, help="folder of blurred images")
     parser.add_argument("--kernels", type=Path, required=True, help="folder of <name>.npy kernels")
     parser.add_argument("--out", type=Path, required=True, help="output folder")
@@ -70,11 +84,17 @@ def main(argv: list[str] | None = None) -> None:
     from imuedge.paths import resolve_checkpoint
 
     args.ckpt = resolve_checkpoint(args.ckpt)
-    if not args.ckpt.is_file():
+    if args.method == "checkpoint" and not args.ckpt.is_file():
         parser.error(f"argument --ckpt: {args.ckpt} does not exist")
     try:
-        written = predict_folder(args.ckpt, args.images, args.kernels, args.out, args.device)
-    except (FileNotFoundError, ValueError) as error:
+        options = json.loads(args.options)
+    except ValueError as error:
+        parser.error(f"argument --options: not JSON ({error})")
+    if not isinstance(options, dict):
+        parser.error(f"argument --options: must be a JSON object, got {args.options!r}")
+    try:
+        written = predict_folder(args.ckpt, args.images, args.kernels, args.out, args.device, args.method, options)
+    except (FileNotFoundError, ValueError, TypeError) as error:
         parser.error(str(error))
     print(f"wrote {len(written)} deblurred images with edges to {args.out}")
 

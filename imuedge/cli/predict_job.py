@@ -18,15 +18,37 @@ def _write(path: Path, image: torch.Tensor) -> None:
         cv2.imwrite(str(tmp), (image.clamp(0, 1)[0, 0].cpu().numpy() * 255).round().astype(np.uint8))
 
 
-def predict_files(ckpt: Path, files: list[Path], kernels: Path, out: Path, device: str = "cpu") -> list[Path]:
-    """Deblur the checked image ``files`` (:func:`imuedge.cli.predict.check_inputs`); returns the deblurred paths."""
-    module = load_module(ckpt, map_location=device)
+def _restorer_step(method: str, options: dict | None, device: str):
+    # A training-free method of the registry, with the default edge head of a trained module.
+    from imuedge.edges import CannyEdgeHead
+    from imuedge.methods import make_restorer
+
+    restore, head = make_restorer(method, options), CannyEdgeHead().to(device)
+
+    def step(batch: dict, batch_idx: int = 0) -> dict:
+        output = restore(batch["blurred"], batch["kernel"]).clamp(0, 1)
+        return {"deblurred": output, "edges": head.binary(output), "edge_probability": head(output)}
+
+    return step
+
+
+def predict_files(
+    ckpt: Path | None, files: list[Path], kernels: Path, out: Path, device: str = "cpu", method: str = "checkpoint",
+    options: dict | None = None,
+) -> list[Path]:  # fmt: skip
+    """Deblur the checked image ``files`` (:func:`imuedge.cli.predict.check_inputs`); returns the deblurred paths.
+
+    ``method="checkpoint"`` runs the module of ``ckpt``; any other method of
+    :data:`imuedge.methods.RESTORERS` (``fstep``, ``wiener``, ``hl``, ``blurred``) runs with ``options``.
+    """
+    step = load_module(ckpt, map_location=device).predict_step if method == "checkpoint" else None
+    step = step or _restorer_step(method, options, device)
     written = []
     for path in track(files, description="deblurring"):
         blurred = torch.from_numpy(read_gray(path))[None, None].to(device)
         kernel = torch.from_numpy(read_kernel(kernels / f"{path.stem}.npy"))[None, None].to(device)
         with torch.no_grad():
-            result = module.predict_step({"blurred": blurred, "kernel": kernel}, 0)
+            result = step({"blurred": blurred, "kernel": kernel}, 0)
         _write(out / f"{path.stem}_deblurred.png", result["deblurred"])
         _write(out / f"{path.stem}_edges.png", result["edges"])
         _write(out / f"{path.stem}_edge_probability.png", result["edge_probability"])

@@ -84,6 +84,11 @@ def check_eval(cfg: DictConfig) -> None:
         check_int("limit", cfg.limit, 1)
     check_int("nthresh", cfg.nthresh, 2)
     check_int("workers", cfg.workers, 1)
+    check_number("edge_sigma", cfg.get("edge_sigma", 1.0))
+    if cfg.get("edge_kernel_size") is not None:
+        check_odd_size("edge_kernel_size", cfg.edge_kernel_size)
+    if cfg.get("edge_scale") is not None:
+        check_number("edge_scale", cfg.edge_scale)
     check_threads(cfg.get("threads", "auto"))
     check_data(cfg.data)
 

@@ -47,7 +47,7 @@ class BlurEdgeDataModule(L.LightningDataModule):
     Args:
         source: and ``root``, ``imu``, ``error_level``, ``seed``, ``kernel_size``, ``num_poses``,
             ``noise_std``, ``channels``, ``edge_rule``, ``image_size``, ``cache_dir``, ``crop_size``,
-            ``recenter_kernel``, ``kernel_source``, ``delay_estimator``: as in :class:`SyntheticBlurDataset`
+            ``recenter_kernel``, ``kernel_source``, ``delay_estimator``, ``delay_cache_dir``: as in :class:`SyntheticBlurDataset`
             (``crop_size`` and ``recenter_kernel`` change the training split only).
         lengths: dead-leaves items per split, e.g. ``{"train": 512, "val": 16, "test": 16}``.
         batch_size: training batch (paper: 4). eval_batch_size: validation/test batch.
@@ -78,6 +78,7 @@ class BlurEdgeDataModule(L.LightningDataModule):
         recenter_kernel: bool = False,
         kernel_source: str = "estimated",
         delay_estimator: Mapping | None = None,
+        delay_cache_dir: str | None = None,
     ):
         super().__init__()
         if isinstance(imu, IMUConfig):
@@ -108,6 +109,7 @@ class BlurEdgeDataModule(L.LightningDataModule):
                 recenter_kernel=h.get("recenter_kernel", False),
                 kernel_source=h.get("kernel_source", "estimated"),
                 delay_estimator=h.get("delay_estimator"),
+                delay_cache_dir=h.get("delay_cache_dir"),
             )
         return self.datasets[split]
 

@@ -59,6 +59,7 @@ KERNEL_SOURCES = ("estimated", "recovered", "mean_delay", "oracle_delay", "exact
 _SPLIT_CODES = {"train": 0, "val": 1, "test": 2}
 DEADLEAVES_LENGTHS = {"train": 4096, "val": 32, "test": 64}
 CACHE_VERSION = 2  # bump when the generation of an item changes (2: the measured log)
+DELAY_CACHE_VERSION = 1  # bump when imuedge.delay.estimate_delay's answer for the same options changes
 
 
 def _as_imu_config(imu: IMUConfig | Mapping | str) -> IMUConfig:
@@ -118,6 +119,12 @@ class SyntheticBlurDataset(Dataset):
         delay_estimator: options of :func:`imuedge.delay.estimate_delay` for
             ``kernel_source="recovered"`` (default ``search`` ``±delay_search_radius``, the
             widest delay the simulator draws, symmetric about zero).
+        delay_cache_dir: ``kernel_source="recovered"`` only: each item's recovered delay is stored
+            there once (a small JSON file per item, in a folder keyed by every setting an item
+            depends on) and read back afterwards, so that the delay search (≈ 0.3 s of a BSDS500
+            training patch's 0.35 s) runs once per item across runs, not at every epoch and run;
+            the kernel is re-rendered at the stored delay (the same kernel, bit for bit).
+            :meth:`fill_delay_cache` computes a set of items ahead.
 
     Items (dicts of tensors unless said): ``sharp``, ``blurred`` ``(C, H, W)``; ``kernel``,
     ``kernel_true`` ``(1, k, k)``; ``edges`` ``(1, H, W)`` in [0, 1]; the exact and measured
@@ -153,6 +160,7 @@ class SyntheticBlurDataset(Dataset):
         recenter_kernel: bool = False,
         kernel_source: str = "estimated",
         delay_estimator: Mapping | None = None,
+        delay_cache_dir: str | Path | None = None,
     ):
         check_choice("source", source, SOURCES)
         check_choice("kernel_source", kernel_source, KERNEL_SOURCES)
@@ -205,6 +213,9 @@ class SyntheticBlurDataset(Dataset):
         if length is not None and source == "bsds500":
             raise ValueError("length applies to source='deadleaves' only; BSDS500 splits have fixed sizes")
         self.cache_dir = self._prepare_cache(cache_dir) if cache_dir is not None else None
+        # Only a recovered kernel needs the search; the other sources ignore the setting.
+        use_delay_cache = delay_cache_dir is not None and kernel_source == "recovered"
+        self.delay_cache_dir = self._prepare_cache(delay_cache_dir, "delays") if use_delay_cache else None
 
     # ----------------------------------------------------------------------------- identity
     def config(self) -> dict:
@@ -352,7 +363,7 @@ class SyntheticBlurDataset(Dataset):
         }
         recovered = None
         if self.kernel_source == "recovered":
-            recovered = self._recover(blurred, log, intrinsics, centre)
+            recovered = self._recover(index, blurred, log, intrinsics, centre)
             kernel = recovered.kernel[0].float()
         elif self.kernel_source in ("mean_delay", "oracle_delay"):
             known = self.error_level * self.imu.delay_mean if self.kernel_source == "mean_delay" else trace["delay"]
@@ -401,8 +412,25 @@ class SyntheticBlurDataset(Dataset):
                               kernel_size=self.kernel_size, depth=self.imu.depth, num_poses=self.num_poses)  # fmt: skip
         return kernel[0].float()
 
-    def _recover(self, blurred: torch.Tensor, log: dict, intrinsics: torch.Tensor, centre: torch.Tensor):
-        """:func:`imuedge.delay.estimate_delay` on the whole blurred image, its kernel at ``centre``."""
+    def _recover(self, index: int, blurred: torch.Tensor, log: dict, intrinsics: torch.Tensor, centre: torch.Tensor):
+        """:func:`imuedge.delay.estimate_delay` on the whole blurred image, its kernel at ``centre``.
+
+        With a delay cache, a stored delay is read instead of searched, and a new one is stored.
+        """
+        stored = self._stored_delay(index)
+        if stored is not None:
+            kernel = self._kernel_at_delay(log, intrinsics, centre, stored["delay"])
+            return SimpleNamespace(kernel=kernel[None], delay=stored["delay"], interval=tuple(stored["interval"]),
+                                   observable=stored["observable"])  # fmt: skip
+        recovered = self._search_delay(blurred, log, intrinsics, centre)
+        if self.delay_cache_dir is not None:
+            record = {"delay": float(recovered.delay), "interval": [float(v) for v in recovered.interval],
+                      "observable": bool(recovered.observable)}  # fmt: skip
+            with atomic_path(self._delay_path(index)) as tmp:
+                tmp.write_text(json.dumps(record))
+        return recovered
+
+    def _search_delay(self, blurred: torch.Tensor, log: dict, intrinsics: torch.Tensor, centre: torch.Tensor):
         from imuedge.delay import estimate_delay
 
         grey = blurred if blurred.shape[0] == 1 else blurred.mean(0, keepdim=True)
@@ -415,11 +443,38 @@ class SyntheticBlurDataset(Dataset):
             search = self.delay_estimator["search"]
             return SimpleNamespace(kernel=kernel[None], delay=0.0, interval=search, observable=False)
 
+    def _delay_path(self, index: int) -> Path:
+        return self.delay_cache_dir / f"{index:06d}.json"
+
+    def _stored_delay(self, index: int) -> dict | None:
+        """The cached recovered delay of item ``index``, or ``None`` (no cache, not stored yet, unreadable)."""
+        if self.delay_cache_dir is None:
+            return None
+        path = self._delay_path(index)
+        if not path.is_file():
+            return None
+        try:
+            record = json.loads(path.read_text())
+            return {"delay": float(record["delay"]), "interval": [float(v) for v in record["interval"]],
+                    "observable": bool(record["observable"])}  # fmt: skip
+        except (OSError, ValueError, KeyError, TypeError):  # an unreadable entry is searched again, never trusted
+            path.unlink(missing_ok=True)
+            return None
+
     # ----------------------------------------------------------------------------- cache
-    def _prepare_cache(self, cache_dir: str | Path) -> Path:
-        folder = Path(cache_dir) / f"{self.source}-{self.split}-{self.config_hash()}"
+    def delay_config(self) -> dict:
+        """What a recovered delay depends on (the delay cache's key): :meth:`config` without the
+        training crop and the kernel re-centring, which act after the search on the whole image."""
+        config = {k: v for k, v in self.config().items() if k not in ("crop_size", "recenter_kernel")}
+        return {**config, "delay_version": DELAY_CACHE_VERSION}
+
+    def _prepare_cache(self, cache_dir: str | Path, kind: str = "items") -> Path:
+        # Items and delays live apart: a delay cache holds no images, and crop settings share it.
+        config = self.config() if kind == "items" else self.delay_config()
+        digest = hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:16]
+        prefix = "" if kind == "items" else f"{kind}-"
+        folder = Path(cache_dir) / f"{prefix}{self.source}-{self.split}-{digest}"
         manifest = folder / "manifest.json"
-        config = self.config()
         if manifest.is_file():
             stored = json.loads(manifest.read_text())
             if stored.get("config") != json.loads(json.dumps(config)):
@@ -427,7 +482,7 @@ class SyntheticBlurDataset(Dataset):
         else:
             folder.mkdir(parents=True, exist_ok=True)
             with atomic_path(manifest) as tmp:
-                tmp.write_text(json.dumps({"hash": self.config_hash(), "config": config}, indent=1, sort_keys=True))
+                tmp.write_text(json.dumps({"hash": digest, "config": config}, indent=1, sort_keys=True))
         return folder
 
     def fill_cache(self, progress: bool = True) -> int:
@@ -443,4 +498,24 @@ class SyntheticBlurDataset(Dataset):
             iterator = missing
         for index in iterator:
             self[index]
+        return len(missing)
+
+    def fill_delay_cache(self, indices=None, progress: bool = True) -> int:
+        """Recover and store the delay of every item of ``indices`` (default: all) not stored yet.
+
+        Resumable and safe to run in several processes on disjoint (or even overlapping) index
+        sets: each delay is written atomically. Returns how many were searched.
+        """
+        if self.delay_cache_dir is None:
+            raise ValueError("fill_delay_cache needs a dataset built with kernel_source='recovered' and delay_cache_dir")
+        indices = range(self._length) if indices is None else [int(i) for i in indices]
+        missing = [i for i in indices if not self._delay_path(i).is_file()]
+        if progress:
+            from rich.progress import track
+
+            missing_iter = track(missing, description=f"recovering delays {self.source}/{self.split}")
+        else:
+            missing_iter = missing
+        for index in missing_iter:
+            self.generate(index)
         return len(missing)

@@ -55,10 +55,10 @@ def rows() -> dict:
         net = TLSDeblur.from_preset("small", zero_init=zero_init).eval()
         return lambda blurred, kernel, sharp: net(blurred, kernel)[-1]
 
-    def z_sharp(oracle_u):
+    def z_sharp(oracle_u, lam=0.5):
         def method(blurred, kernel, sharp):
             u = blurred - fft_convolve(sharp, kernel, "replicate") if oracle_u else None
-            return fft_deconv(blurred, kernel, u, sharp, 0.5)
+            return fft_deconv(blurred, kernel, u, sharp, lam)
 
         return method
 
@@ -67,6 +67,7 @@ def rows() -> dict:
         table[f"f0_lam{lam:g}"] = f0(lam)
     table["fstep_z_sharp"] = z_sharp(False)
     table["fstep_z_sharp_u_oracle"] = z_sharp(True)
+    table["fstep_z_sharp_lam8"] = z_sharp(False, 8.0)  # a perfect prior pulled harder: kernel error left in u
     table["untrained_orthogonal"] = untrained(False)
     table["untrained_zero_init"] = untrained(True)
     return table
@@ -88,9 +89,12 @@ def main() -> None:
         help="the kernel of the rows that are not true-kernel oracles (estimated, recovered, …)",
     )
     parser.add_argument("--out", type=Path, default=Path("experiments/results/diagnostics/bsds500_val"))
+    parser.add_argument("--sigmas", type=float, nargs="*", default=[1.0], help="Canny σ of the edge maps (1: the protocol)")
+    parser.add_argument("--delay-cache", default=".cache/imuedge/delays", help="recovered delays, shared by runs ('' : none)")
     args = parser.parse_args()
     common = {"source": "bsds500", "split": args.split, "imu": scaled_preset(args.imu, args.gyro_scale),
-              "kernel_size": args.kernel_size, "cache_dir": args.cache}  # fmt: skip
+              "kernel_size": args.kernel_size, "cache_dir": args.cache,
+              "delay_cache_dir": args.delay_cache or None}  # fmt: skip
     estimated = SyntheticBlurDataset(**common, kernel_source=args.kernel_source)
     exact = SyntheticBlurDataset(**common, kernel_source="exact")
     table = rows()
@@ -100,11 +104,13 @@ def main() -> None:
     for name, dataset, method in jobs:
         if args.only and name not in args.only:
             continue
-        summary, extra = evaluate_method(dataset, method, args.limit, workers=args.workers, progress=False)
-        row = result_row(name, "diagnostic", dataset, summary, extra, imu=args.imu, gyro_scale=args.gyro_scale,
-                         kernel=dataset.kernel_source)  # fmt: skip
-        write_row(args.out, row, summary)
-        print(" ".join(f"{k}={v}" for k, v in row.items()), flush=True)
+        for sigma in args.sigmas:
+            summary, extra = evaluate_method(dataset, method, args.limit, workers=args.workers, progress=False,
+                                             edge_sigma=sigma)  # fmt: skip
+            row = result_row(name + ("" if sigma == 1 else f"_s{sigma:g}"), "diagnostic", dataset, summary, extra,
+                             imu=args.imu, gyro_scale=args.gyro_scale, kernel=dataset.kernel_source)  # fmt: skip
+            write_row(args.out, row, summary)
+            print(" ".join(f"{k}={v}" for k, v in row.items()), flush=True)
 
 
 if __name__ == "__main__":

@@ -324,3 +324,26 @@ def test_f_step_with_the_oracle_correction_recovers_the_image():
     assert (near - sharp).abs().max() < 1e-3
     without = fft_deconv(blurred, wrong, None, sharp, lam=0.5, boundary="circular")
     assert (without - sharp).abs().max() > 0.05
+
+
+def test_keep_estimate_makes_every_untrained_stage_return_its_input():
+    generator = torch.Generator().manual_seed(0)
+    blurred = torch.rand(2, 1, 48, 56, generator=generator, dtype=torch.float64)
+    kernel = torch.rand(2, 1, 9, 9, generator=generator, dtype=torch.float64)
+    kernel = kernel / kernel.sum(dim=(-2, -1), keepdim=True)
+    for lam in (0.05, 0.5, 8.0):
+        kept = TLSDeblur.from_preset("small", num_iters=3, lambdas=(0.5, lam), keep_estimate=True,
+                                     boundary="circular").double()  # fmt: skip
+        plain = TLSDeblur.from_preset("small", num_iters=3, lambdas=(0.5, lam), boundary="circular").double()
+        with torch.no_grad():
+            estimates, moved = kept(blurred, kernel), plain(blurred, kernel)
+        for estimate in estimates[1:]:
+            torch.testing.assert_close(estimate, estimates[0], rtol=0, atol=1e-10)
+        # Without it an untrained stage is a further, less regularised f-step.
+        assert (moved[1] - moved[0]).abs().max() > 1e-3
+    # Its networks still get gradients: training can move the estimate.
+    kept = TLSDeblur.from_preset("small", num_iters=1, lambdas=(0.5, 0.5), keep_estimate=True).double()
+    kept(blurred, kernel)[-1].square().mean().backward()
+    last = [p for name, p in kept.named_parameters() if "corrector" in name and p.grad is not None]
+    assert last and any(float(p.grad.abs().max()) > 0 for p in last)
+    assert "keep_estimate=True" in repr(kept)

@@ -86,6 +86,11 @@ class TLSStage(nn.Module):
         lam: ``λ⁽ᵗ⁾`` of the f-step (0.5 in the paper).
         boundary, padding, num_tapers: boundary handling of :func:`imuedge.deconv.fft_deconv`.
         learn_lambda: learn ``λ⁽ᵗ⁾`` (as ``exp(ρ)``, starting at ``lam``; :class:`LearnableLambda`).
+        keep_estimate: add the whole residual ``g − k̂ ⊛ f`` to the corrector's ``u``. The f-step
+            then fits ``k̂ ⊛ f`` with prior ``z``, so a stage whose networks output ``z = f`` and
+            ``u = 0`` (the zero-initialised ones) returns its input ``f`` at any ``λ`` (exactly
+            with circular boundaries, to the border handling otherwise): training starts at the
+            previous estimate and can only add to it.
 
     Shape:
         ``forward(blurred (B, 1, H, W), kernel (B, 1, k, k), estimate (B, 1, H, W), plan=None)`` →
@@ -109,10 +114,12 @@ class TLSStage(nn.Module):
         padding: int | None = None,
         num_tapers: int = 3,
         learn_lambda: bool = False,
+        keep_estimate: bool = False,
     ):
         super().__init__()
         check_choice("boundary", boundary, BOUNDARIES)
         check_int("num_tapers", num_tapers, 0)
+        self.keep_estimate = bool(keep_estimate)
         self.denoiser = denoiser
         self.corrector = corrector
         self.lam = check_number("lam", lam)
@@ -132,11 +139,13 @@ class TLSStage(nn.Module):
         z = self.denoiser(estimate)
         residual = blurred - fft_convolve(estimate, kernel, _residual_border(self.boundary))
         u = self.corrector(residual, estimate)
+        if self.keep_estimate:
+            u = u + residual
         lam = self.lam_weight()
         return fft_deconv(blurred, kernel, u, z, lam, None, self.boundary, self.padding, self.num_tapers, plan)
 
     def extra_repr(self) -> str:
-        return f"lam={self.lam}, boundary={self.boundary!r}"
+        return f"lam={self.lam}, boundary={self.boundary!r}" + (", keep_estimate=True" if self.keep_estimate else "")
 
 
 class TLSDeblur(nn.Module):
@@ -156,6 +165,9 @@ class TLSDeblur(nn.Module):
             stage is a plain f-step with ``z = f`` and ``u = 0`` (it cannot make the estimate
             worse); ``False`` is the orthogonal initialisation of Nan & Ji everywhere.
         learn_lambdas: learn every ``λ`` (as ``exp(ρ)``, starting at ``lambdas``; :class:`LearnableLambda`).
+        keep_estimate: every stage adds the residual to its ``u`` (:class:`TLSStage`): with
+            ``zero_init`` the untrained network returns ``f⁰`` from every stage, so training starts at
+            the training-free deconvolution and each stage can only add to it.
         fast_fft: pad every f-step's grid further, below and to the right, to a fast FFT size
             (:func:`imuedge.deconv.fstep_plan`): 2–3 × faster FFTs on sizes such as 321 × 481, a
             slightly different solution near the borders. Training crops of 128² padded by 64
@@ -188,6 +200,7 @@ class TLSDeblur(nn.Module):
         zero_init: bool = True,
         learn_lambdas: bool = False,
         fast_fft: bool = False,
+        keep_estimate: bool = False,
     ):
         super().__init__()
         check_int("num_iters", num_iters, 0)
@@ -206,6 +219,7 @@ class TLSDeblur(nn.Module):
         self.zero_init = bool(zero_init)
         self.learn_lambdas = bool(learn_lambdas)
         self.fast_fft = bool(fast_fft)
+        self.keep_estimate = bool(keep_estimate)
         self.initial_lambda = LearnableLambda(self.lambdas[0], learn_lambdas)
         self.stages = nn.ModuleList(
             TLSStage(
@@ -222,6 +236,7 @@ class TLSDeblur(nn.Module):
                 padding=padding,
                 num_tapers=num_tapers,
                 learn_lambda=learn_lambdas,
+                keep_estimate=keep_estimate,
             )
             for lam in self.lambdas[1:]
         )
@@ -249,6 +264,7 @@ class TLSDeblur(nn.Module):
         return (
             f"num_iters={self.num_iters}, lambdas={self.lambdas}, boundary={self.boundary!r}, "
             f"zero_init={self.zero_init}, learn_lambdas={self.learn_lambdas}"
+            + (", keep_estimate=True" if self.keep_estimate else "")
         )
 
     def current_lambdas(self) -> list[float]:

@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Issue 36: learned stages that start at f⁰ (λ⁽⁰⁾ = 0.5; stages at λ = 8 so that an untrained stage
+# nearly keeps f⁰, or `keep`: u starts as the residual, so it keeps it at λ = 0.5) trained 30 minutes
+# on recovered kernels, one variant per name. Every variant shares the recipe of the committed
+# `ours_all_rec_l8` row (experiments/results/delay/README.md) and changes one thing; the delays of
+# the run's patches come from the delay cache (experiments/precompute_delays.py).
+#
+#   experiments/issue36_variants.sh VARIANT [MINUTES]
+#
+# Then score every stage on 30 validation images at σ = 1 and 2:
+#   python experiments/diagnose_stages.py --checkpoint logs/table2_bsds_cpu/i36_VARIANT/checkpoints/last.ckpt \
+#     --name i36_VARIANT --sigmas 1 2 --out experiments/results/diagnostics/bsds500_val30_sigma
+set -euo pipefail
+variant=$1 minutes=${2:-30}
+base=('~callbacks.progress' threads=1 model.lr=3e-4 +model.overrides.learn_lambdas=true
+      +model.overrides.padding=64 data.recenter_kernel=true)
+# σ = 2 edge head: Kornia's thresholds are absolute, so they follow the unit step (2.59 → 1.50).
+sigma2=(loss.edge_head.sigma=2.0 loss.edge_head.kernel_size=13 loss.edge_head.low_threshold=0.116
+        loss.edge_head.high_threshold=0.29 loss.edge_head.temperature=0.058)
+loss=loss=tolerant lambdas='+model.overrides.lambdas=[0.5,8.0]'
+case "$variant" in
+  all_l8) extra=() ;;                                               # the committed recipe, 3 × its steps
+  all_l8_1stage) extra=(+model.overrides.num_iters=1) ;;            # greedy: stage 1 alone
+  all_l8_s2) extra=("${sigma2[@]}") ;;                              # the edge loss at σ = 2
+  all_l8_ew10) extra=(loss.image_weight=10.0) ;;                    # the edge term dominant
+  none_l8) extra=() loss=loss=none ;;                               # eq. (12) alone
+  keep) extra=(+model.overrides.keep_estimate=true) lambdas='+model.overrides.lambdas=[0.5,0.5]' ;;  # u starts as the residual: every untrained stage returns f⁰, at the stages' own λ
+  *) echo "unknown variant $variant" >&2; exit 2 ;;
+esac
+EVAL=none experiments/train_recovered.sh "i36_$variant" "$minutes" "${base[@]}" "$lambdas" "$loss" "${extra[@]}"

@@ -71,12 +71,15 @@ def main() -> None:
     parser.add_argument("--stages", type=int, nargs="*", default=None, help="stage indices (default: all)")
     parser.add_argument("--cache", default=None, help="dataset cache folder (shared by runs)")
     parser.add_argument("--workers", type=int, default=1)
-    parser.add_argument("--sigmas", type=float, nargs="*", default=[1.0], help="Canny σ of the edge maps (1: the protocol)")
-    parser.add_argument("--delay-cache", default=".cache/imuedge/delays", help="recovered delays, shared by runs ('' : none)")
+    parser.add_argument("--sigmas", type=float, nargs="*", default=[1.0], help="Canny σ of the edge maps (1: protocol)")
+    parser.add_argument("--delay-cache", default=".cache/imuedge/delays", help="recovered delays ('': none)")
     parser.add_argument("--out", type=Path, default=Path("experiments/results/diagnostics/bsds500_val30_recovered"))
     args = parser.parse_args()
     network = load_network(args.checkpoint, json.loads(args.overrides))
     num_stages = len(network(torch.rand(1, 1, 64, 64), torch.full((1, 1, 5, 5), 1 / 25)))
+    tls = getattr(network, "net", network)
+    if hasattr(tls, "current_lambdas"):  # what training did to the f-steps' weights
+        print("lambdas", [round(value, 4) for value in tls.current_lambdas()], flush=True)
     dataset = SyntheticBlurDataset(source="bsds500", split=args.split, imu="handshake", kernel_size=args.kernel_size,
                                    kernel_source=args.kernel_source, cache_dir=args.cache,
                                    delay_cache_dir=args.delay_cache or None)  # fmt: skip

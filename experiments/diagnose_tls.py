@@ -89,8 +89,8 @@ def main() -> None:
         help="the kernel of the rows that are not true-kernel oracles (estimated, recovered, …)",
     )
     parser.add_argument("--out", type=Path, default=Path("experiments/results/diagnostics/bsds500_val"))
-    parser.add_argument("--sigmas", type=float, nargs="*", default=[1.0], help="Canny σ of the edge maps (1: the protocol)")
-    parser.add_argument("--delay-cache", default=".cache/imuedge/delays", help="recovered delays, shared by runs ('' : none)")
+    parser.add_argument("--sigmas", type=float, nargs="*", default=[1.0], help="Canny σ of the edge maps (1: protocol)")
+    parser.add_argument("--delay-cache", default=".cache/imuedge/delays", help="recovered delays ('': none)")
     args = parser.parse_args()
     common = {"source": "bsds500", "split": args.split, "imu": scaled_preset(args.imu, args.gyro_scale),
               "kernel_size": args.kernel_size, "cache_dir": args.cache,

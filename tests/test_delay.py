@@ -343,7 +343,8 @@ def test_the_delay_cache_is_keyed_by_the_settings_a_delay_depends_on(tmp_path):
         other = SyntheticBlurDataset(**{**_CACHED, **change}, delay_cache_dir=tmp_path)
         assert other.delay_cache_dir != base.delay_cache_dir, change
     # Sources that need no search ignore the setting; an unreadable entry is searched again.
-    assert SyntheticBlurDataset(**{**_CACHED, "kernel_source": "estimated"}, delay_cache_dir=tmp_path).delay_cache_dir is None
+    estimated = SyntheticBlurDataset(**{**_CACHED, "kernel_source": "estimated"}, delay_cache_dir=tmp_path)
+    assert estimated.delay_cache_dir is None
     base[0]
     (base.delay_cache_dir / "000000.json").write_text('{"delay": ')
     torch.testing.assert_close(base[0]["kernel"], SyntheticBlurDataset(**_CACHED)[0]["kernel"], rtol=0, atol=0)

@@ -92,7 +92,7 @@ def test_the_fstep_method_is_the_tls_networks_first_step():
 
 
 def test_the_detector_scale_is_a_setting_and_every_row_records_it():
-    from imuedge.evaluation import detector_kernel_size, detector_scale, edge_map, unit_step_magnitude, result_row
+    from imuedge.evaluation import detector_kernel_size, detector_scale, edge_map, result_row, unit_step_magnitude
 
     assert detector_kernel_size(1.0) == 5 and detector_kernel_size(2.0) == 13 and detector_kernel_size(1.5) == 11
     # A Gaussian-smoothed unit step's steepest slope is 1 / (σ √(2π)); Kornia's Sobel reads 8 × slope.
@@ -107,7 +107,9 @@ def test_the_detector_scale_is_a_setting_and_every_row_records_it():
     texture = torch.rand(1, 1, 64, 64, generator=torch.Generator().manual_seed(1))
     assert edge_map(texture, edge_sigma=2.0).mean() < edge_map(texture, edge_sigma=1.0).mean()
     dataset = _tiny()
-    summary, extra = evaluate_method(dataset, make_method("blurred"), nthresh=5, workers=1, progress=False, edge_sigma=2)
+    summary, extra = evaluate_method(
+        dataset, make_method("blurred"), nthresh=5, workers=1, progress=False, edge_sigma=2
+    )
     row = result_row("blurred", "blurred", dataset, summary, extra)
     assert (row["edge_sigma"], row["edge_kernel_size"], row["kernel_source"]) == (2.0, 13, "estimated")
     with pytest.raises(ValueError, match="edge_sigma must be a finite number > 0"):

@@ -72,9 +72,9 @@ def main(argv: list[str] | None = None) -> None:
         "--method",
         default="checkpoint",
         choices=PREDICT_METHODS,
-        help="checkpoint (--ckpt, default) or a training-free method: fstep (the TLS network's first step), wiener, hl, blurred",
+        help="checkpoint (--ckpt, default) or a training-free method: fstep (TLS f0), wiener, hl, blurred",
     )
-    parser.add_argument("--options", default="{}", help="the training-free method's settings as JSON, e.g. '{\"lam\": 0.5}'")
+    parser.add_argument("--options", default="{}", help="the training-free method's settings, JSON: '{\"lam\": 0.5}'")
     parser.add_argument("--images", type=Path, required=True, help="folder of blurred images")
     parser.add_argument("--kernels", type=Path, required=True, help="folder of <name>.npy kernels")
     parser.add_argument("--out", type=Path, required=True, help="output folder")

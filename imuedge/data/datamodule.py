@@ -47,7 +47,8 @@ class BlurEdgeDataModule(L.LightningDataModule):
     Args:
         source: and ``root``, ``imu``, ``error_level``, ``seed``, ``kernel_size``, ``num_poses``,
             ``noise_std``, ``channels``, ``edge_rule``, ``image_size``, ``cache_dir``, ``crop_size``,
-            ``recenter_kernel``, ``kernel_source``, ``delay_estimator``, ``delay_cache_dir``: as in :class:`SyntheticBlurDataset`
+            ``recenter_kernel``, ``kernel_source``, ``delay_estimator``, ``delay_cache_dir``: as in
+            :class:`SyntheticBlurDataset`
             (``crop_size`` and ``recenter_kernel`` change the training split only).
         lengths: dead-leaves items per split, e.g. ``{"train": 512, "val": 16, "test": 16}``.
         batch_size: training batch (paper: 4). eval_batch_size: validation/test batch.

@@ -507,7 +507,7 @@ class SyntheticBlurDataset(Dataset):
         sets: each delay is written atomically. Returns how many were searched.
         """
         if self.delay_cache_dir is None:
-            raise ValueError("fill_delay_cache needs a dataset built with kernel_source='recovered' and delay_cache_dir")
+            raise ValueError("fill_delay_cache needs a dataset with kernel_source='recovered' and a delay_cache_dir")
         indices = range(self._length) if indices is None else [int(i) for i in indices]
         missing = [i for i in indices if not self._delay_path(i).is_file()]
         if progress:

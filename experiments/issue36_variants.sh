@@ -17,14 +17,20 @@ base=('~callbacks.progress' threads=1 model.lr=3e-4 +model.overrides.learn_lambd
 # σ = 2 edge head: Kornia's thresholds are absolute, so they follow the unit step (2.59 → 1.50).
 sigma2=(loss.edge_head.sigma=2.0 loss.edge_head.kernel_size=13 loss.edge_head.low_threshold=0.116
         loss.edge_head.high_threshold=0.29 loss.edge_head.temperature=0.058)
-loss=loss=tolerant lambdas='+model.overrides.lambdas=[0.5,8.0]'
-case "$variant" in
-  all_l8) extra=() ;;                                               # the committed recipe, 3 × its steps
-  all_l8_1stage) extra=(+model.overrides.num_iters=1) ;;            # greedy: stage 1 alone
-  all_l8_s2) extra=("${sigma2[@]}") ;;                              # the edge loss at σ = 2
-  all_l8_ew10) extra=(loss.image_weight=10.0) ;;                    # the edge term dominant
-  none_l8) extra=() loss=loss=none ;;                               # eq. (12) alone
-  keep) extra=(+model.overrides.keep_estimate=true) lambdas='+model.overrides.lambdas=[0.5,0.5]' ;;  # u starts as the residual: every untrained stage returns f⁰, at the stages' own λ
-  *) echo "unknown variant $variant" >&2; exit 2 ;;
-esac
-EVAL=none experiments/train_recovered.sh "i36_$variant" "$minutes" "${base[@]}" "$lambdas" "$loss" "${extra[@]}"
+loss=loss=tolerant lambdas='+model.overrides.lambdas=[0.5,8.0]' extra=()
+# VARIANT is one or more changes joined by "+", e.g. keep+ew10.
+IFS=+ read -ra changes <<< "$variant"
+for change in "${changes[@]}"; do
+  case "$change" in
+    all_l8) ;;                                                        # the committed recipe, 3 × its steps
+    1stage) extra+=(+model.overrides.num_iters=1) ;;                  # greedy: stage 1 alone
+    s2) extra+=("${sigma2[@]}") ;;                                    # the edge loss at σ = 2
+    ew10) extra+=(loss.image_weight=10.0) ;;                          # the edge term dominant
+    ew0) extra+=(loss.image_weight=0.0) ;;                            # the edge loss alone (no eq. 12)
+    unbal) extra+=(loss.balance=false) ;;                             # texture edges (negatives) weigh as much as boundaries
+    none) loss=loss=none ;;                                           # eq. (12) alone
+    keep) extra+=(+model.overrides.keep_estimate=true) lambdas='+model.overrides.lambdas=[0.5,0.5]' ;;  # u starts as the residual: every untrained stage returns f⁰, at the stages' own λ
+    *) echo "unknown change $change in $variant" >&2; exit 2 ;;
+  esac
+done
+EVAL=none experiments/train_recovered.sh "i36_${variant//+/_}" "$minutes" "${base[@]}" "$lambdas" "$loss" "${extra[@]}"

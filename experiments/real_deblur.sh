@@ -27,7 +27,7 @@ run_capture() {  # name input calibration settings...
     "hydra.run.dir=outputs/real/$name/tls/run" "$@"
   cp "outputs/real/$name/tls/report.json" "$results/$name/tls.json"
   offset=$(python -c "import json; print(json.load(open('$results/$name/tls.json'))['time_offset_s'])")
-  for method in wiener hl; do
+  for method in wiener hl fstep; do
     imuedge-deblur "input=$input" "calibration=$calibration" "method=$method" "time_offset=$offset" \
       "out=outputs/real/$name/$method" "hydra.run.dir=outputs/real/$name/$method/run" "$@"
     cp "outputs/real/$name/$method/report.json" "$results/$name/$method.json"

@@ -14,12 +14,17 @@
 defaults:
   - override /imu: handshake_mild
   - override /model: ours_cpu
+# The network's kernel is the measured log at the delay recovered from each blurred scene
+# (issue 36: +5.6 dB test PSNR over the paper's estimated kernel, whose clock delay is not
+# corrected); each delay is searched once and kept in data.delay_cache_dir, so only the first run
+# on a machine pays for it. `data.kernel_source=estimated` is the paper's kernel.
 data:
   kernel_size: 65
   lengths: {train: 256, val: 16, test: 32}
   batch_size: 4
   eval_batch_size: 4
   recenter_kernel: true
+  kernel_source: recovered
 loss:                    # loss=tolerant's settings, as fields so that `-m loss=none,output,all` sweeps keep them
   balance: true
   tolerance: 2

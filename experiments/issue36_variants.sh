@@ -33,4 +33,11 @@ for change in "${changes[@]}"; do
     *) echo "unknown change $change in $variant" >&2; exit 2 ;;
   esac
 done
+# EVERY=N also keeps a checkpoint every N steps (checkpoints/epoch=0-step=N.ckpt), to score a stage along training.
+if [ -n "${EVERY:-}" ]; then
+  extra+=(+callbacks.periodic._target_=lightning.pytorch.callbacks.ModelCheckpoint
+          '+callbacks.periodic.dirpath=${paths.output_dir}/checkpoints'
+          "+callbacks.periodic.every_n_train_steps=$EVERY"
+          +callbacks.periodic.save_top_k=-1)
+fi
 EVAL=none experiments/train_recovered.sh "i36_${variant//+/_}" "$minutes" "${base[@]}" "$lambdas" "$loss" "${extra[@]}"

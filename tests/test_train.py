@@ -314,3 +314,19 @@ def test_adam_is_fused_on_cpu_and_steps_as_the_plain_loop():
         plain.step()
     for w, c in zip(weights, copies, strict=True):
         torch.testing.assert_close(w, c, rtol=0, atol=1e-12)
+
+
+def test_the_edge_heads_detector_scale_is_a_loss_setting():
+    from imuedge.evaluation import unit_step_magnitude
+
+    with initialize_config_module(config_module="imuedge.conf", version_base="1.3"):
+        default = build_module(compose("train", overrides=["experiment=bsds_cpu"]))
+        coarse = build_module(compose("train", overrides=["experiment=bsds_cpu", "loss.edge_head.sigma=2.0",
+                                                          "loss.edge_head.kernel_size=13"]))  # fmt: skip
+    assert (default.edge_head.sigma, default.edge_head.kernel_size) == ((1.0, 1.0), (5, 5))  # Kornia's, the protocol
+    assert (coarse.edge_head.sigma, coarse.edge_head.kernel_size) == ((2.0, 2.0), (13, 13))
+    # The loss's head and the evaluation's detector read a unit step alike at σ = 2.
+    step = torch.zeros(1, 1, 64, 64)
+    step[..., 32:] = 1
+    magnitude, _ = coarse.edge_head._canny(step)
+    assert float(magnitude.max()) == pytest.approx(unit_step_magnitude(2.0), rel=1e-4)

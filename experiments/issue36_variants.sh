@@ -33,10 +33,12 @@ for change in "${changes[@]}"; do
     *) echo "unknown change $change in $variant" >&2; exit 2 ;;
   esac
 done
-# EVERY=N also keeps a checkpoint every N steps (checkpoints/epoch=0-step=N.ckpt), to score a stage along training.
+# EVERY=N also keeps a checkpoint every N steps, to score a stage along training
+# (checkpoints/stepNNNNNN.ckpt: Lightning's default name holds '=', which a Hydra override cannot take).
 if [ -n "${EVERY:-}" ]; then
   extra+=(+callbacks.periodic._target_=lightning.pytorch.callbacks.ModelCheckpoint
-          '+callbacks.periodic.dirpath=${paths.output_dir}/checkpoints'
+          '+callbacks.periodic.dirpath=${paths.output_dir}/checkpoints' "+callbacks.periodic.filename='step{step:06d}'"
+          +callbacks.periodic.auto_insert_metric_name=false
           "+callbacks.periodic.every_n_train_steps=$EVERY"
           +callbacks.periodic.save_top_k=-1)
 fi

@@ -25,6 +25,7 @@ import torch
 from imuedge.data.synthetic import SyntheticBlurDataset
 from imuedge.deconv import TLSDeblur
 from imuedge.evaluation import evaluate_method, result_row, write_row
+from imuedge.paths import delay_cache_dir
 
 
 def load_network(checkpoint: str, overrides: dict) -> torch.nn.Module:
@@ -72,7 +73,7 @@ def main() -> None:
     parser.add_argument("--cache", default=None, help="dataset cache folder (shared by runs)")
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--sigmas", type=float, nargs="*", default=[1.0], help="Canny σ of the edge maps (1: protocol)")
-    parser.add_argument("--delay-cache", default=".cache/imuedge/delays", help="recovered delays ('': none)")
+    parser.add_argument("--delay-cache", default=str(delay_cache_dir()), help="recovered delays ('': none)")
     parser.add_argument("--out", type=Path, default=Path("experiments/results/diagnostics/bsds500_val30_recovered"))
     args = parser.parse_args()
     network = load_network(args.checkpoint, json.loads(args.overrides))

@@ -35,6 +35,7 @@ from imuedge.data.synthetic import SyntheticBlurDataset
 from imuedge.deconv import TLSDeblur, fft_convolve, fft_deconv
 from imuedge.evaluation import evaluate_method, result_row, write_row
 from imuedge.imu.presets import load_preset
+from imuedge.paths import delay_cache_dir
 
 
 def scaled_preset(name: str, gyro_scale: float):
@@ -90,7 +91,7 @@ def main() -> None:
     )
     parser.add_argument("--out", type=Path, default=Path("experiments/results/diagnostics/bsds500_val"))
     parser.add_argument("--sigmas", type=float, nargs="*", default=[1.0], help="Canny σ of the edge maps (1: protocol)")
-    parser.add_argument("--delay-cache", default=".cache/imuedge/delays", help="recovered delays ('': none)")
+    parser.add_argument("--delay-cache", default=str(delay_cache_dir()), help="recovered delays ('': none)")
     args = parser.parse_args()
     common = {"source": "bsds500", "split": args.split, "imu": scaled_preset(args.imu, args.gyro_scale),
               "kernel_size": args.kernel_size, "cache_dir": args.cache,

@@ -220,9 +220,8 @@ def result_row(name: str, method: str, dataset: SyntheticBlurDataset, summary: B
                **fields) -> dict:  # fmt: skip
     """One results-table row (``ROW_COLUMNS``, the detector's settings and the run's seconds) of
     :func:`evaluate_method`'s output; ``fields`` add columns (e.g. the checkpoint overrides)."""
-    detector = extra.get("detector") or {"edge_sigma": EDGE_SIGMA, "edge_kernel_size": EDGE_KERNEL_SIZE}
     row = {"name": name, "method": method, **fields, "source": dataset.source, "split": dataset.split,
-           "error_level": dataset.error_level, "kernel_source": dataset.kernel_source, **detector,
+           "error_level": dataset.error_level, "kernel_source": dataset.kernel_source, **extra["detector"],
            "images": len(summary.names),
            "ODS": round(summary.ods_f, 4), "OIS": round(summary.ois_f, 4), "AP": round(summary.ap, 4),
            "R50": round(summary.r50, 4), "PSNR": round(extra["psnr"], 2), "seconds": extra["seconds"]}  # fmt: skip
@@ -251,14 +250,7 @@ def _stored_rows(results_dir: Path) -> list[dict]:
     return records
 
 
-def _csv_cell(row: dict, column: str) -> object:
-    return row.get(column, EDGE_SIGMA if column == "edge_sigma" else "")
-
-
 def _cell(column: str, value: object) -> object:
-    # Rows written before the detector was a setting were all scored at the protocol's σ = 1.
-    if column == "edge_sigma" and value == "":
-        return EDGE_SIGMA
     # The sharp row's PSNR is infinite (stored as 100 dB, the 1e-10 MSE floor): "–" in the table.
     return "–" if column == "PSNR" and isinstance(value, int | float) and value >= 100 else value
 
@@ -268,12 +260,13 @@ def write_row(results_dir: Path, row: dict, summary: BenchmarkSummary) -> Path:
     path = Path(results_dir) / f"{row['name']}.json"
     with atomic_path(path) as tmp:
         tmp.write_text(json.dumps({"row": row, "summary": summary_to_dict(summary)}, indent=1))
-    rows = [record["row"] for record in _stored_rows(results_dir)]
+    # Rows written before the detector was a setting were all scored at the protocol's σ = 1.
+    rows = [{"edge_sigma": EDGE_SIGMA, **record["row"]} for record in _stored_rows(results_dir)]
     lines = markdown_table(ROW_COLUMNS, ([_cell(c, r.get(c, "")) for c in ROW_COLUMNS] for r in rows))
     with atomic_path(Path(results_dir) / "results.md") as tmp:
         tmp.write_text("\n".join(lines) + "\n")
     with atomic_path(Path(results_dir) / "results.csv") as tmp:
-        tmp.write_text("\n".join([",".join(ROW_COLUMNS)] + [",".join(str(_csv_cell(r, c)) for c in ROW_COLUMNS)
+        tmp.write_text("\n".join([",".join(ROW_COLUMNS)] + [",".join(str(r.get(c, "")) for c in ROW_COLUMNS)
                                                             for r in rows]) + "\n")  # fmt: skip
     return path
 

@@ -103,6 +103,8 @@ RESTORERS: dict[str, Callable[..., Restorer]] = {
 EVAL_METHODS = ("sharp", *RESTORERS)
 #: Methods of ``imuedge-deblur``.
 REAL_METHODS = tuple(RESTORERS)
+#: The restorers that need no trained weights (``imuedge-predict --method``).
+TRAINING_FREE_METHODS = tuple(name for name in RESTORERS if name not in ("tls", "checkpoint"))
 
 
 def make_restorer(

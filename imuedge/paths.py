@@ -8,6 +8,9 @@ Each path can be overridden by an environment variable, so an installed copy wor
   ``$IMUEDGE_SHARED/BSDS500``);
 * ``IMUEDGE_BSDS_BENCH``: the BSDS benchmark example with expected outputs (default
   ``$IMUEDGE_SHARED/bsds-bench``).
+
+Written, not read-only: ``IMUEDGE_CACHE``, where recovered delays are kept (default
+``.cache/imuedge`` in the working folder; the data configs' ``delay_cache_dir``).
 """
 
 from __future__ import annotations
@@ -32,6 +35,12 @@ def bsds500_root() -> Path:
 def bsds_bench_dir() -> Path:
     """The benchmark example: ``$IMUEDGE_BSDS_BENCH`` or ``<shared>/bsds-bench``."""
     return Path(os.environ.get("IMUEDGE_BSDS_BENCH", shared_dir() / "bsds-bench"))
+
+
+def delay_cache_dir() -> Path:
+    """The recovered-delay cache of the data configs (``data.delay_cache_dir``): ``$IMUEDGE_CACHE/delays``
+    or ``.cache/imuedge/delays`` in the working folder."""
+    return Path(os.environ.get("IMUEDGE_CACHE", ".cache/imuedge")) / "delays"
 
 
 def resolve_bsds500_root(root: str | os.PathLike | None = None) -> Path:

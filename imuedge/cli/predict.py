@@ -18,12 +18,13 @@ from pathlib import Path
 
 from imuedge.cli.errors import OneLineParser
 from imuedge.io import read_gray, read_kernel
+from imuedge.methods import TRAINING_FREE_METHODS
 
 __all__ = ["check_inputs", "main", "predict_folder", "read_gray", "read_kernel"]
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 #: ``checkpoint`` and the training-free restorers of :data:`imuedge.methods.RESTORERS`.
-PREDICT_METHODS = ("checkpoint", "fstep", "wiener", "hl", "blurred")
+PREDICT_METHODS = ("checkpoint", *TRAINING_FREE_METHODS)
 
 
 def check_inputs(images: Path, kernels: Path) -> list[Path]:

@@ -41,8 +41,10 @@ def predict_files(
     ``method="checkpoint"`` runs the module of ``ckpt``; any other method of
     :data:`imuedge.methods.RESTORERS` (``fstep``, ``wiener``, ``hl``, ``blurred``) runs with ``options``.
     """
-    step = load_module(ckpt, map_location=device).predict_step if method == "checkpoint" else None
-    step = step or _restorer_step(method, options, device)
+    if method == "checkpoint":
+        step = load_module(ckpt, map_location=device).predict_step
+    else:
+        step = _restorer_step(method, options, device)
     written = []
     for path in track(files, description="deblurring"):
         blurred = torch.from_numpy(read_gray(path))[None, None].to(device)

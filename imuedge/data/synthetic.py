@@ -62,6 +62,30 @@ CACHE_VERSION = 2  # bump when the generation of an item changes (2: the measure
 DELAY_CACHE_VERSION = 1  # bump when imuedge.delay.estimate_delay's answer for the same options changes
 
 
+def _digest(config: dict) -> str:
+    # A cache folder's key: the settings an entry depends on, in a stable order.
+    return hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _delay_record(recovered: object) -> dict:
+    # What the delay cache keeps of a recovery, as plain floats (the same on writing and on reading).
+    return {"delay": float(recovered.delay), "interval": [float(v) for v in recovered.interval],
+            "observable": bool(recovered.observable)}  # fmt: skip
+
+
+def _fill(missing: list[int], make, description: str, progress: bool) -> int:
+    # Make every missing entry of a cache, with a progress bar; returns how many were made.
+    if progress:
+        from rich.progress import track
+
+        missing_iter = track(missing, description=description)
+    else:
+        missing_iter = missing
+    for index in missing_iter:
+        make(index)
+    return len(missing)
+
+
 def _as_imu_config(imu: IMUConfig | Mapping | str) -> IMUConfig:
     if isinstance(imu, IMUConfig):
         return imu
@@ -242,7 +266,7 @@ class SyntheticBlurDataset(Dataset):
         }
 
     def config_hash(self) -> str:
-        return hashlib.sha256(json.dumps(self.config(), sort_keys=True).encode()).hexdigest()[:16]
+        return _digest(self.config())
 
     def __len__(self) -> int:
         return self._length
@@ -419,15 +443,13 @@ class SyntheticBlurDataset(Dataset):
         """
         stored = self._stored_delay(index)
         if stored is not None:
-            kernel = self._kernel_at_delay(log, intrinsics, centre, stored["delay"])
-            return SimpleNamespace(kernel=kernel[None], delay=stored["delay"], interval=tuple(stored["interval"]),
-                                   observable=stored["observable"])  # fmt: skip
+            kernel = self._kernel_at_delay(log, intrinsics, centre, stored.delay)
+            return SimpleNamespace(kernel=kernel[None], delay=stored.delay, interval=stored.interval,
+                                   observable=stored.observable)  # fmt: skip
         recovered = self._search_delay(blurred, log, intrinsics, centre)
         if self.delay_cache_dir is not None:
-            record = {"delay": float(recovered.delay), "interval": [float(v) for v in recovered.interval],
-                      "observable": bool(recovered.observable)}  # fmt: skip
             with atomic_path(self._delay_path(index)) as tmp:
-                tmp.write_text(json.dumps(record))
+                tmp.write_text(json.dumps(_delay_record(recovered)))
         return recovered
 
     def _search_delay(self, blurred: torch.Tensor, log: dict, intrinsics: torch.Tensor, centre: torch.Tensor):
@@ -446,7 +468,7 @@ class SyntheticBlurDataset(Dataset):
     def _delay_path(self, index: int) -> Path:
         return self.delay_cache_dir / f"{index:06d}.json"
 
-    def _stored_delay(self, index: int) -> dict | None:
+    def _stored_delay(self, index: int) -> SimpleNamespace | None:
         """The cached recovered delay of item ``index``, or ``None`` (no cache, not stored yet, unreadable)."""
         if self.delay_cache_dir is None:
             return None
@@ -454,10 +476,9 @@ class SyntheticBlurDataset(Dataset):
         if not path.is_file():
             return None
         try:
-            record = json.loads(path.read_text())
-            return {"delay": float(record["delay"]), "interval": [float(v) for v in record["interval"]],
-                    "observable": bool(record["observable"])}  # fmt: skip
-        except (OSError, ValueError, KeyError, TypeError):  # an unreadable entry is searched again, never trusted
+            record = _delay_record(SimpleNamespace(**json.loads(path.read_text())))
+            return SimpleNamespace(**{**record, "interval": tuple(record["interval"])})
+        except (OSError, ValueError, AttributeError, TypeError):  # an unreadable entry is searched again, never trusted
             path.unlink(missing_ok=True)
             return None
 
@@ -471,7 +492,7 @@ class SyntheticBlurDataset(Dataset):
     def _prepare_cache(self, cache_dir: str | Path, kind: str = "items") -> Path:
         # Items and delays live apart: a delay cache holds no images, and crop settings share it.
         config = self.config() if kind == "items" else self.delay_config()
-        digest = hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:16]
+        digest = _digest(config)
         prefix = "" if kind == "items" else f"{kind}-"
         folder = Path(cache_dir) / f"{prefix}{self.source}-{self.split}-{digest}"
         manifest = folder / "manifest.json"
@@ -490,15 +511,7 @@ class SyntheticBlurDataset(Dataset):
         if self.cache_dir is None:
             raise ValueError("fill_cache needs a dataset built with cache_dir")
         missing = [i for i in range(self._length) if not (self.cache_dir / f"{i:06d}.pt").is_file()]
-        if progress:
-            from rich.progress import track
-
-            iterator = track(missing, description=f"caching {self.source}/{self.split}")
-        else:
-            iterator = missing
-        for index in iterator:
-            self[index]
-        return len(missing)
+        return _fill(missing, self.__getitem__, f"caching {self.source}/{self.split}", progress)
 
     def fill_delay_cache(self, indices=None, progress: bool = True) -> int:
         """Recover and store the delay of every item of ``indices`` (default: all) not stored yet.
@@ -510,12 +523,4 @@ class SyntheticBlurDataset(Dataset):
             raise ValueError("fill_delay_cache needs a dataset with kernel_source='recovered' and a delay_cache_dir")
         indices = range(self._length) if indices is None else [int(i) for i in indices]
         missing = [i for i in indices if not self._delay_path(i).is_file()]
-        if progress:
-            from rich.progress import track
-
-            missing_iter = track(missing, description=f"recovering delays {self.source}/{self.split}")
-        else:
-            missing_iter = missing
-        for index in missing_iter:
-            self.generate(index)
-        return len(missing)
+        return _fill(missing, self.generate, f"recovering delays {self.source}/{self.split}", progress)

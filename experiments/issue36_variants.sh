@@ -12,7 +12,8 @@
 #     --name i36_VARIANT --sigmas 1 2 --out experiments/results/diagnostics/bsds500_val30_sigma
 set -euo pipefail
 variant=$1 minutes=${2:-30}
-base=('~callbacks.progress' threads=1 model.lr=3e-4 +model.overrides.learn_lambdas=true
+lr=3e-4
+base=('~callbacks.progress' threads=1 +model.overrides.learn_lambdas=true
       +model.overrides.padding=64 data.recenter_kernel=true)
 # σ = 2 edge head: Kornia's thresholds are absolute, so they follow the unit step (2.59 → 1.50).
 sigma2=(loss.edge_head.sigma=2.0 loss.edge_head.kernel_size=13 loss.edge_head.low_threshold=0.116
@@ -29,6 +30,8 @@ for change in "${changes[@]}"; do
     ew0) extra+=(loss.image_weight=0.0) ;;                            # the edge loss alone (no eq. 12)
     unbal) extra+=(loss.balance=false) ;;                             # texture edges (negatives) weigh as much as boundaries
     none) loss=loss=none ;;                                           # eq. (12) alone
+    lr*) lr=${change#lr} ;;                                            # another learning rate, e.g. lr1e-3 (item 4e)
+    c256) extra+=(data.crop_size=256) ;;                              # the paper's 256² training crops (item 4d)
     keep) extra+=(+model.overrides.keep_estimate=true) lambdas='+model.overrides.lambdas=[0.5,0.5]' ;;  # u starts as the residual: every untrained stage returns f⁰, at the stages' own λ
     *) echo "unknown change $change in $variant" >&2; exit 2 ;;
   esac
@@ -42,4 +45,4 @@ if [ -n "${EVERY:-}" ]; then
           "+callbacks.periodic.every_n_train_steps=$EVERY"
           +callbacks.periodic.save_top_k=-1)
 fi
-EVAL=none experiments/train_recovered.sh "i36_${variant//+/_}" "$minutes" "${base[@]}" "$lambdas" "$loss" "${extra[@]}"
+EVAL=none experiments/train_recovered.sh "i36_${variant//+/_}" "$minutes" "${base[@]}" "model.lr=$lr" "$lambdas" "$loss" "${extra[@]}"

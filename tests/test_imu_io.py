@@ -27,8 +27,9 @@ from imuedge.imu.io import (
     remap_axes,
 )
 from imuedge.kernels import kernel_centroid
+from imuedge.paths import shared_dir
 
-REAL = Path(__file__).resolve().parents[2] / "shared" / "real"
+REAL = shared_dir() / "real"  # $IMUEDGE_SHARED/real, else ../shared/real
 
 
 def _write(path: Path, text: str) -> Path:

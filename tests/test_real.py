@@ -19,10 +19,11 @@ from imuedge.baselines import wiener_deconv
 from imuedge.cli import deblur as deblur_cli
 from imuedge.data.deadleaves import dead_leaves
 from imuedge.imu.io import FrameTimes, IMULog
+from imuedge.paths import shared_dir
 from imuedge.real import Calibration, burst_consistency, compare_with_blurred, make_restorer, register_frames
 from imuedge.real.rolling import RotationTrack, frame_span, reference_time, rolling_shutter_blur, row_homographies
 
-REAL = Path(__file__).resolve().parents[2] / "shared" / "real"
+REAL = shared_dir() / "real"  # $IMUEDGE_SHARED/real, else ../shared/real
 SHIELD_CALIBRATION = Path(__file__).resolve().parents[1] / "experiments" / "real" / "deepgyro_shield.yaml"
 
 
@@ -295,6 +296,14 @@ def test_deblur_command_takes_its_settings_from_the_calibration_file_and_writes_
     assert report["kernel_size"] % 2 == 1 and report["kernel_size"] >= extent
     assert report["output_size"] == [HEIGHT, WIDTH]
     assert cv2.imread(str(tmp_path / "out" / "0001_deblurred.png")).shape[:2] == (HEIGHT, WIDTH)
+    # The edge maps are the working scale's (the panel's), at the output size: not empty, and each
+    # working pixel a 2 × 2 block (Canny on the native-size output found no edge on the SHIELD burst).
+    for stem in ("0001", "0002", "0003"):
+        edges = cv2.imread(str(tmp_path / "out" / f"{stem}_edges.png"), cv2.IMREAD_GRAYSCALE)
+        assert edges.shape == (HEIGHT, WIDTH) and set(np.unique(edges)) == {0, 255}
+        assert (edges > 0).mean() > 0.01
+        blocks = edges.reshape(HEIGHT // 2, 2, WIDTH // 2, 2)
+        assert (blocks == blocks[:, :1, :, :1]).all()
     calibration.write_text(calibration.read_text().replace("scale: 0.5", "scales: 0.5"))
     with pytest.raises(ValueError, match="unknown deblur setting"):
         Calibration.from_yaml(calibration)
@@ -357,6 +366,20 @@ def test_deblur_command_with_a_given_offset_outside_the_log_says_so(tmp_path):
     with pytest.raises(ValueError, match="no frame of .* lies inside the IMU log at time_offset=5.0000 s"):
         deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "out", "method=blurred", "time_offset=5.0"))
     assert not (tmp_path / "out" / "report.json").exists()
+
+
+def test_deblur_command_reports_each_skipped_frame_with_its_reason(tmp_path, capsys):
+    # At this offset the first frame's exposure starts before the log: it is skipped, and said so.
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    cfg = _deblur_cfg(capture, calibration, tmp_path / "out", "method=blurred", "time_offset=0.16", "consistency=false")
+    report = deblur_cli.run(cfg)
+    assert [frame["frame"] for frame in report["frames"]] == [1, 2]
+    (skipped,) = report["skipped_frames"]
+    assert skipped["frame"] == 0 and skipped["file"] == "0001.png" and "lies outside the IMU log" in skipped["reason"]
+    assert json.loads((tmp_path / "out" / "report.json").read_text())["skipped_frames"] == [skipped]
+    printed = capsys.readouterr().out
+    assert "skipped frame 0 (0001.png): exposure [" in printed
+    assert "deblurred 2 frame(s) with blurred" in printed and "skipped 1 (0001.png" in printed
 
 
 @pytest.mark.slow

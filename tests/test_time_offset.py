@@ -11,6 +11,7 @@ import torch
 from imuedge import pinhole_intrinsics
 from imuedge.data.deadleaves import dead_leaves
 from imuedge.imu.io import FrameTimes, IMULog
+from imuedge.paths import shared_dir
 from imuedge.real.rolling import (
     RotationTrack,
     frame_span,
@@ -141,7 +142,7 @@ def test_bad_searches_and_uncovered_frames():
         blur_consistency(torch.zeros(1, 1, 16, 16), torch.zeros(1, 1, 17, 17))
 
 
-REAL = Path(__file__).resolve().parents[2] / "shared" / "real"
+REAL = shared_dir() / "real"  # $IMUEDGE_SHARED/real, else ../shared/real
 CALIBRATIONS = Path(__file__).resolve().parents[1] / "experiments" / "real"
 
 

@@ -17,7 +17,9 @@ def print_summary(report: dict, out: Path) -> None:
     consistency = report["burst_consistency"]
     total = report["timing_s"]["total"]
     print(f"gyro scale {report['gyro_scale']:.3f}; time offset {describe_offset(report)}")
-    print(f"deblurred {len(report['frames'])} frame(s) with {report['method']} in {total:.0f} s")
+    skipped = report.get("skipped_frames", [])
+    note = f"; skipped {len(skipped)} ({', '.join(r['file'] for r in skipped)}: see skipped_frames)" if skipped else ""
+    print(f"deblurred {len(report['frames'])} frame(s) with {report['method']} in {total:.0f} s{note}")
     if consistency:
         for name, values in report["burst_consistency_mean"].items():
             print(f"burst consistency {name}: NCC {values['ncc']:.4f}, edge F {values['edge_f']:.4f}")

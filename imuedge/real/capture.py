@@ -150,6 +150,13 @@ def at_native_size(deblurred: torch.Tensor, blurred: torch.Tensor, native: torch
     return (native.float() + correction).clamp(0, 1)
 
 
+def at_output_size(edge_map: torch.Tensor, output: torch.Tensor) -> torch.Tensor:
+    """A working-scale edge map ``(B, 1, h, w)`` at the output's size (nearest: edges stay 0 or 1)."""
+    if edge_map.shape[-2:] == output.shape[-2:]:
+        return edge_map
+    return F.interpolate(edge_map.float(), size=output.shape[-2:], mode="nearest")
+
+
 def describe_offset(report: dict) -> str:
     """The time offset of a report in words: its interval, or why it is not observable."""
     text = f"{report['time_offset_s'] * 1000:.1f} ms"
@@ -274,13 +281,14 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
     log = scale_rates(sensor_log, gyro_scale)
     registration_log = scale_rates(sensor_log, registration_estimate.gyro_scale) if registration_estimate else log
 
-    covered = []
+    covered, skipped = [], []
     for index in frames_wanted:
         try:
             check_coverage(log, exposure_window(capture.frames, index, None, capture.frames.lines(size), offset))
             covered.append(index)
-        except ValueError:
-            pass
+        except ValueError as error:
+            skipped.append({"frame": index, "file": capture.images[index].name, "reason": str(error)})
+            print(f"skipped frame {index} ({capture.images[index].name}): {error}")
     if not covered:
         raise ValueError(f"no frame of {cfg.input} lies inside the IMU log at time_offset={offset:.4f} s")
 
@@ -300,11 +308,12 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
         if str(cfg.output_size) == "native" and scale != 1:
             native = calibration.undistort(read_frame(capture.images[index], 1))
             written = at_native_size(deblurred, images[index], native)
-        probability, edges = head.detect(luminance(written))
+        # The edges of the working-scale frame (the panel's), brought to the output size: Canny on the
+        # native-size output finds almost nothing, as the correction there is a working-scale one.
+        probability, working_edges = head.detect(luminance(deblurred))
         _write_image(out / f"{stem}_deblurred.png", _rgb(written))
-        _write_image(out / f"{stem}_edges.png", edges[0, 0].numpy())
-        _write_image(out / f"{stem}_edge_probability.png", probability[0, 0].numpy())
-        working_edges = head.detect(luminance(deblurred))[1] if written is not deblurred else edges
+        _write_image(out / f"{stem}_edges.png", at_output_size(working_edges, written)[0, 0].numpy())
+        _write_image(out / f"{stem}_edge_probability.png", at_output_size(probability, written)[0, 0].numpy())
         panel = _panel([("blurred", _rgb(images[index])), ("kernels", kernels_on_photo(_rgb(images[index]),
                         kernels[:, :, 0].float(), centres)), (f"deblurred ({cfg.method})", _rgb(deblurred)),
                         ("edges", working_edges[0, 0].numpy())])  # fmt: skip
@@ -371,6 +380,7 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
         "readout_direction": capture.frames.direction,
         "undistorted": calibration.distortion is not None,
         "frames": per_frame,
+        "skipped_frames": skipped,
         "burst_consistency": consistency,
         "registration": registration,
         "timing_s": {

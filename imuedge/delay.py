@@ -11,7 +11,7 @@ it explains the blur of a grid of square tiles of the image, each tile with the 
 centre (roll and perspective make the blur vary over the frame). Two criteria:
 
 * ``"consistency"`` (default): the correlation of the tiles' ring-whitened log power spectra with
-  their kernels' (:func:`imuedge.real.time_offset.spectra_consistency`, the same score as the real-photo
+  their kernels' (:func:`imuedge.blur_spectra.spectra_consistency`, the same score as the real-photo
   time offset): a blur's stripes and spectral zeros must sit where the kernel puts them;
 * ``"likelihood"``: the Whittle log-likelihood of the tiles' periodograms under a Gaussian image
   whose gradients are white, ``|G|² ~ s |K|² / |D|² + σ²`` (``D`` the finite-difference gradient,
@@ -43,11 +43,10 @@ import torch
 from torch import nn
 
 from imuedge._checks import check_choice, check_image, check_int, check_odd_size, check_tensor
+from imuedge.blur_spectra import kernel_power, spectra_consistency, square_tiles, tile_centres, tile_spectra
 from imuedge.deconv.fft import spectral_power
 from imuedge.geometry import imu_to_homographies, project_points
 from imuedge.kernels import kernel_from_homographies
-from imuedge.real.rolling import tile_centres
-from imuedge.real.time_offset import kernel_power, spectra_consistency, square_tiles, tile_spectra
 from imuedge.score_curve import parabola_peak, read_score_curve
 
 CRITERIA = ("consistency", "likelihood")

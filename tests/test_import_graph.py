@@ -108,3 +108,19 @@ def test_a_circle_is_found():
 
 def test_no_import_circle_in_the_package():
     assert _cycles(import_graph()) == []
+
+
+def test_the_real_photo_package_is_the_top_application_layer():
+    # imuedge.real stands on the core (the blur score of imuedge.blur_spectra, the IMU readers, the
+    # methods); nothing below it imports it: only the command-line package (and real itself) may.
+    graph = import_graph()
+    users = {
+        name
+        for name, targets in graph.items()
+        if any(t == "imuedge.real" or t.startswith("imuedge.real.") for t in targets)
+    }
+    below = sorted(name for name in users if not name.startswith(("imuedge.real", "imuedge.cli")))
+    assert below == []
+    assert (
+        "imuedge.blur_spectra" in graph["imuedge.delay"] and "imuedge.blur_spectra" in graph["imuedge.real.time_offset"]
+    )

@@ -257,6 +257,15 @@ def test_deblur_command_on_a_synthetic_capture_writes_every_output_and_a_report(
     low, high = report["time_offset_interval_s"]
     assert low <= OFFSET <= high and report["time_offset_reason"] == ""
     assert [frame["frame"] for frame in report["frames"]] == [0, 1, 2]
+    # Residual blur of the gyro kernels, per frame: Wiener with the right kernels removes most of it
+    # (measured 0.52 → 0.09, 0.70 → 0.27, 0.74 → 0.40 at the true offset).
+    for frame in report["frames"]:
+        assert (
+            frame["residual_blur"]["blurred"] > 0.4
+            and frame["residual_blur"]["wiener"] < frame["residual_blur"]["blurred"] - 0.2
+        )
+    assert report["residual_blur_below_blurred"] == 3
+    assert set(report["residual_blur_mean"]) == {"blurred", "wiener"}
     for stem in ("0001", "0002", "0003"):
         for suffix in ("_deblurred.png", "_edges.png", "_edge_probability.png", "_panel.jpg"):
             assert (out / f"{stem}{suffix}").is_file()

@@ -10,6 +10,7 @@ import torch
 from kornia.filters import gaussian_blur2d
 
 from imuedge import homography_blur, imu_to_homographies, kernel_blur, pinhole_intrinsics
+from imuedge.blur_spectra import tile_centres
 from imuedge.imu.io import FrameTimes, IMULog, imu_trace
 from imuedge.kernels import kernel_centroid
 from imuedge.real.rolling import (
@@ -19,7 +20,6 @@ from imuedge.real.rolling import (
     reference_time,
     rolling_shutter_blur,
     row_homographies,
-    tile_centres,
     tile_kernels,
 )
 

@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from imuedge import pinhole_intrinsics
+from imuedge.blur_spectra import blur_consistency
 from imuedge.data.deadleaves import dead_leaves
 from imuedge.imu.io import FrameTimes, IMULog
 from imuedge.paths import shared_dir
@@ -20,7 +21,7 @@ from imuedge.real.rolling import (
     row_homographies,
     tile_kernels,
 )
-from imuedge.real.time_offset import blur_consistency, estimate_time_offset
+from imuedge.real.time_offset import estimate_time_offset
 
 SIZE, FOCAL, EXPOSURE, READOUT = 256, 400.0, 0.03, 0.02
 

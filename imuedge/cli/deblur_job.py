@@ -20,6 +20,11 @@ def print_summary(report: dict, out: Path) -> None:
     skipped = report.get("skipped_frames", [])
     note = f"; skipped {len(skipped)} ({', '.join(r['file'] for r in skipped)}: see skipped_frames)" if skipped else ""
     print(f"deblurred {len(report['frames'])} frame(s) with {report['method']} in {total:.0f} s{note}")
+    residual = report.get("residual_blur_mean")
+    if residual and report["method"] != "blurred":
+        print(f"residual blur of the gyro kernels (0: none left): blurred {residual['blurred']:.3f}, "
+              f"{report['method']} {residual[report['method']]:.3f}; lower on {report['residual_blur_below_blurred']} "
+              f"of {len(report['frames'])} frame(s)")  # fmt: skip
     if consistency:
         for name, values in report["burst_consistency_mean"].items():
             print(f"burst consistency {name}: NCC {values['ncc']:.4f}, edge F {values['edge_f']:.4f}")

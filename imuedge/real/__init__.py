@@ -39,7 +39,8 @@ _EXPORTS = {
     "imuedge.real.consistency": ["frame_homography", "register_frames", "compare_with_blurred", "burst_consistency",
                                  "ScaleEstimate", "estimate_gyro_scale", "reference_times"],
     "imuedge.real.time_offset": ["estimate_time_offset", "estimate_kernel_scale", "OffsetEstimate",
-                                 "KernelScaleEstimate", "blur_consistency"],
+                                 "KernelScaleEstimate"],
+    "imuedge.blur_spectra": ["blur_consistency", "residual_blur"],  # the core's blur score, on frames
     "imuedge.real.capture": ["deblur_capture", "describe_offset"],
     "imuedge.imu.io": ["scale_rates"],  # a log transform, used by every step here
 }  # fmt: skip

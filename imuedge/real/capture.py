@@ -22,6 +22,7 @@ from rich.progress import track
 from torch.nn import functional as F
 
 from imuedge._checks import check_int
+from imuedge.blur_spectra import residual_blur, tile_centres
 from imuedge.deconv import timed_fft_layouts
 from imuedge.edges import CannyEdgeHead
 from imuedge.imu.io import (
@@ -47,7 +48,6 @@ from imuedge.real.consistency import (
     register_frames,
 )
 from imuedge.real.deblur import deblur_frame, fitting_kernel_size, frame_kernels
-from imuedge.real.rolling import tile_centres
 from imuedge.real.settings import DEBLUR_SETTINGS, check_deblur_settings
 from imuedge.real.time_offset import KERNEL_SCALES, estimate_kernel_scale, estimate_time_offset
 from imuedge.threads import ThreadFollower, apply_threads
@@ -293,6 +293,7 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
         raise ValueError(f"no frame of {cfg.input} lies inside the IMU log at time_offset={offset:.4f} s")
 
     head = CannyEdgeHead()
+    tile_size = min(int(settings["offset_tile_size"]), *size)
     centres = tile_centres(*size, *grid).numpy()  # where the panel draws each tile's kernel
     outputs, per_frame = {}, []
     for index in track(covered, description=f"deblurring ({cfg.method})"):
@@ -319,9 +320,12 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
                         ("edges", working_edges[0, 0].numpy())])  # fmt: skip
         _write_image(out / f"{stem}_panel.jpg", panel)
         outputs[index] = deblurred
+        # How much of the gyro kernels' signature each frame still holds (0: none), at the working scale.
+        residual = {name: float(residual_blur(luminance(image).double(), kernels, tile_size).mean())
+                    for name, image in (("blurred", images[index]), (cfg.method, deblurred))}  # fmt: skip
         per_frame.append({"frame": index, "file": capture.images[index].name, "kernel_extent_px":
                           _kernel_extent(kernels), "deblur_s": round(frame_seconds, 2),
-                          "threads": torch.get_num_threads()})  # fmt: skip
+                          "threads": torch.get_num_threads(), "residual_blur": residual})  # fmt: skip
 
     consistency = []
     registration = str(cfg.registration)
@@ -389,6 +393,12 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
             "total": round(time.perf_counter() - started, 2),
         },
     }
+    report["residual_blur_mean"] = {
+        name: float(np.mean([frame["residual_blur"][name] for frame in per_frame])) for name in ("blurred", cfg.method)
+    }
+    report["residual_blur_below_blurred"] = sum(
+        frame["residual_blur"][cfg.method] < frame["residual_blur"]["blurred"] for frame in per_frame
+    )
     if consistency:
         report["burst_consistency_mean"] = {
             name: {key: float(np.mean([row[name][key] for row in consistency])) for key in ("ncc", "edge_f")}

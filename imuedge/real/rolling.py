@@ -15,7 +15,7 @@ at ``t_ref``: neighbouring tiles agree (no seam where the blend hands over), and
 skew is undone along with the blur. The kernels are off-centre by the motion between ``t_ref``
 and the row's exposure, so their support must cover the blur plus that shift.
 
-Tiles. :func:`tile_centres` lays ``rows × cols`` tile centres on the frame; each tile's kernel
+Tiles. :func:`imuedge.blur_spectra.tile_centres` lays ``rows × cols`` tile centres on the frame; each tile's kernel
 is the kernel of its centre pixel. :func:`blend_tiles` deconvolves each tile (with a margin of
 context) and blends the results with bilinear weights between neighbouring centres, a partition
 of unity, so the output is continuous where the kernels change.
@@ -30,6 +30,7 @@ import torch
 import torch.nn.functional as F
 
 from imuedge._checks import check_image, check_int, check_shape, check_tensor
+from imuedge.blur_spectra import tile_centres
 from imuedge.geometry import imu_to_poses
 from imuedge.imu.io import FrameTimes, IMULog, exposure_window, imu_trace
 from imuedge.kernels import kernel_from_homographies
@@ -116,16 +117,6 @@ def row_homographies(
     relative = track.rotation(times) @ track.rotation(t_ref).transpose(-1, -2)  # R_t R_refᵀ
     k = intrinsics.to(torch.float64)
     return k @ relative @ torch.linalg.inv(k)
-
-
-def tile_centres(height: int, width: int, rows: int, cols: int) -> torch.Tensor:
-    """``(rows, cols, 2)`` pixel centres ``(x, y)`` of a regular ``rows × cols`` tiling."""
-    check_int("rows", rows, 1)
-    check_int("cols", cols, 1)
-    ys = (torch.arange(rows, dtype=torch.float64) + 0.5) * height / rows - 0.5
-    xs = (torch.arange(cols, dtype=torch.float64) + 0.5) * width / cols - 0.5
-    grid_y, grid_x = torch.meshgrid(ys, xs, indexing="ij")
-    return torch.stack((grid_x, grid_y), dim=-1)
 
 
 def tile_kernels(
@@ -236,7 +227,7 @@ def blend_tiles(
 ) -> torch.Tensor:
     """Apply ``operation`` (a deblur, or a blur) tile by tile, each with its kernel; blend without seams.
 
-    Tile ``(i, j)`` owns the pixels between its neighbours' centres (:func:`tile_centres`); it
+    Tile ``(i, j)`` owns the pixels between its neighbours' centres (:func:`imuedge.blur_spectra.tile_centres`); it
     is deconvolved on that region plus ``margin`` pixels of context on each side, and the
     results are blended with bilinear weights that sum to 1 (module docstring).
 

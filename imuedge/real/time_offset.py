@@ -4,12 +4,7 @@ Convention: ``camera_time = imu_time + time_offset`` (:mod:`imuedge.imu.io`). A 
 integrates the wrong stretch of the gyroscope log, so the kernels it predicts have the wrong
 shape: the offset is observable wherever the shake changes within a few exposures.
 
-Score. A blurred tile's power spectrum is the sharp tile's times the kernel's,
-``|G|² = |F|² |K|²``, and natural images have spectra that depend (on average) on the radius
-only. So after removing the mean over each frequency ring, ``log |G|²`` keeps the anisotropic
-part of ``log |K|²``: the stripes and zeros of a motion blur. :func:`blur_consistency` is the
-correlation of the two ring-whitened log spectra over a mid-frequency band (Hann-windowed tiles),
-near 0 for an unrelated kernel and larger the better the kernel explains the blur.
+Score: :func:`imuedge.blur_spectra.blur_consistency`, how well a kernel explains the blur of a tile.
 :func:`estimate_time_offset` scores every tile of every frame of a capture at each offset of a
 coarse grid, reads the curve, refines around the best offset on a grid five times finer and fits
 a parabola through the best three points.
@@ -34,89 +29,19 @@ from collections.abc import Sequence
 
 import numpy as np
 import torch
-from torch.nn import functional as F
 
 from imuedge._checks import check_image, check_int
-from imuedge.deconv.fft import spectral_power
+from imuedge.blur_spectra import (
+    TileSpectra,
+    spectra_consistency,
+    square_tiles,
+    tile_centres,
+    tile_spectra,
+)
 from imuedge.imu.io import FrameTimes, IMULog, exposure_window, scale_rates
 from imuedge.kernels import KernelSupportError
-from imuedge.real.rolling import RotationTrack, tile_centres, tile_kernels
+from imuedge.real.rolling import RotationTrack, tile_kernels
 from imuedge.score_curve import parabola_peak, read_score_curve
-
-
-def _ring_whiten(values: torch.Tensor, rings: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-    # Subtract the mean of each frequency ring (over the masked band), per item: (N, R) → (N, M).
-    selected, ring = values[:, mask], rings[mask]
-    count = torch.bincount(ring).clamp_min(1).to(values.dtype)
-    sums = torch.zeros(values.shape[0], count.numel(), dtype=values.dtype).index_add_(1, ring, selected)
-    return selected - (sums / count)[:, ring]
-
-
-@dataclasses.dataclass(frozen=True)
-class TileSpectra:
-    """Ring-whitened log power spectra of blurred tiles, over a frequency band (see :func:`tile_spectra`).
-
-    They do not depend on the kernels, so a search over kernels computes them once.
-    """
-
-    whitened: torch.Tensor  # (N, M): the band's frequencies
-    size: int
-    rings: torch.Tensor
-    mask: torch.Tensor
-
-
-def tile_spectra(tiles: torch.Tensor, band: tuple[float, float] = (0.04, 0.3)) -> TileSpectra:
-    """The Hann-windowed, ring-whitened log power spectra of grey tiles ``(N, 1, S, S)`` in ``band``."""
-    check_image("tiles", tiles)
-    size = tiles.shape[-1]
-    if tiles.shape[-2] != size or tiles.shape[1] != 1:
-        raise ValueError(f"tiles must be square grey (N, 1, S, S), got {tuple(tiles.shape)}")
-    dtype = torch.float64
-    window = torch.hann_window(size, periodic=False, dtype=dtype)
-    centred = tiles.to(dtype) - tiles.to(dtype).mean(dim=(-2, -1), keepdim=True)
-    power = spectral_power(torch.fft.rfft2(centred * (window[:, None] * window[None, :])))
-    log_g = (power + 1e-6 * power.mean(dim=(-2, -1), keepdim=True)).log().flatten(1)
-    fy = torch.fft.fftfreq(size, dtype=dtype)[:, None]
-    fx = torch.fft.rfftfreq(size, dtype=dtype)[None, :]
-    radius = (fy.square() + fx.square()).sqrt().flatten()
-    mask = (radius >= band[0]) & (radius <= band[1])
-    rings = torch.round(radius * size).long()
-    return TileSpectra(_ring_whiten(log_g, rings, mask), size, rings, mask)
-
-
-def kernel_power(kernels: torch.Tensor, size: int) -> torch.Tensor:
-    """``|K|²`` of kernels ``(..., k, k)`` on an ``size × size`` grid (half spectrum, float64).
-
-    The power does not depend on where the kernel sits on the grid, so no centring roll is needed.
-    """
-    return spectral_power(torch.fft.rfft2(kernels.to(torch.float64), s=(size, size)))
-
-
-def spectra_consistency(spectra: TileSpectra, kernels: torch.Tensor, eps: float = 1e-3) -> torch.Tensor:
-    """:func:`blur_consistency` of tiles whose spectra are already computed."""
-    if kernels.shape[-1] > spectra.size:
-        raise ValueError(f"kernels ({kernels.shape[-1]} px) must not be larger than the tiles ({spectra.size} px)")
-    log_k = (kernel_power(kernels, spectra.size) + eps).log().flatten(1)
-    a, b = spectra.whitened, _ring_whiten(log_k, spectra.rings, spectra.mask)
-    return F.cosine_similarity(a - a.mean(1, keepdim=True), b - b.mean(1, keepdim=True), dim=1)
-
-
-def blur_consistency(
-    tiles: torch.Tensor, kernels: torch.Tensor, band: tuple[float, float] = (0.04, 0.3), eps: float = 1e-3
-) -> torch.Tensor:
-    """How well each kernel explains the blur of its tile: correlation of ring-whitened log spectra.
-
-    Args:
-        tiles: ``(N, 1, S, S)`` grey blurred tiles.
-        kernels: ``(N, 1, k, k)``, ``k ≤ S``.
-        band: frequency band in cycles per pixel (radius), where blur stripes are visible and
-            noise does not yet dominate.
-        eps: floor of ``|K|²`` (its zeros would dominate the log).
-
-    Returns:
-        ``(N,)`` correlations in [−1, 1].
-    """
-    return spectra_consistency(tile_spectra(tiles, band), kernels, eps)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -145,22 +70,6 @@ class OffsetEstimate:
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
-
-
-def square_tiles(image: torch.Tensor, centres: torch.Tensor, size: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """Square crops of side ``size`` around each centre ``(..., 2)`` (x, y), shifted inside the frame.
-
-    Returns the tiles ``(N, C, size, size)`` of ``image (1, C, H, W)`` and the pixel centres
-    ``(N, 2)`` they actually have (a tile moved inside the frame has its own centre).
-    """
-    height, width = image.shape[-2:]
-    crops, actual = [], []
-    for x, y in centres.reshape(-1, 2).tolist():
-        top = int(min(max(round(y) - size // 2, 0), height - size))
-        left = int(min(max(round(x) - size // 2, 0), width - size))
-        crops.append(image[..., top : top + size, left : left + size])
-        actual.append((left + (size - 1) / 2, top + (size - 1) / 2))
-    return torch.cat(crops, dim=0), torch.tensor(actual, dtype=torch.float64)
 
 
 def _offset_range(log: IMULog, frames: FrameTimes, index: int, lines: int) -> tuple[float, float]:

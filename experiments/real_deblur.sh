@@ -5,7 +5,8 @@
 #   experiments/real_deblur.sh [REAL_DIR] [CAPTURE...]   # default ../shared/real, every capture
 #
 # CAPTURE: deepgyro_shield (its calibration file's settings: scale 0.25), deepgyro_shield_scale0.5
-# (the source's own 0.5, kept to show the effect of the scale) or mars_logger. Every run is the
+# (the source's own 0.5, kept to show the effect of the scale), mars_logger, or deepgyro_shield_linear /
+# mars_logger_linear (response=linear: the encoded values deblurred, no linear light). Every run is the
 # README's generic command, `imuedge-deblur input=<capture> calibration=<file> out=<folder>`: the
 # settings of each capture are in its calibration file (experiments/real/*.yaml, `deblur:`).
 # The shipped model (tls) runs first with time_offset=auto; the other methods reuse its offset, so
@@ -39,6 +40,11 @@ for capture in "${captures[@]}"; do
     deepgyro_shield_scale0.5) run_capture deepgyro_shield_scale0.5 "$real/deepgyro-shield" \
       experiments/real/deepgyro_shield.yaml scale=0.5 ;;
     mars_logger) run_capture mars_logger "$real/mars-logger" experiments/real/mars_logger.yaml ;;
+    # Issue 37: without linear light (the encoded values deblurred, as before response= existed).
+    deepgyro_shield_linear) run_capture deepgyro_shield_linear "$real/deepgyro-shield" \
+      experiments/real/deepgyro_shield.yaml response=linear ;;
+    mars_logger_linear) run_capture mars_logger_linear "$real/mars-logger" experiments/real/mars_logger.yaml \
+      response=linear ;;
     *) echo "real_deblur.sh: unknown capture '$capture'" >&2; exit 2 ;;
   esac
 done

@@ -28,7 +28,10 @@ def table(results: Path) -> str:
         "onto the other (the registration of each report; `images`: ECC on the blurred frames, the same for",
         "every method); higher is more consistent. Gain: mean over the pairs of method − blurred, with a",
         '95 % bootstrap interval over the pairs; the verdict is "above" or "below" blurred only where',
-        "the interval excludes 0.",
+        "the interval excludes 0. Residual blur: how much of the gyro kernels' spectral signature each",
+        "output frame still holds (`imuedge.blur_spectra.residual_blur`, mean over the frames; about 0.5–0.8",
+        "blurred, 0 once the blur is gone, below 0 where a deconvolution lifts the kernel's weak frequencies, noise,",
+        "past the rest), and on how many frames the method's is nearer 0 than the blurred frame's.",
         "",
     ]
     for capture in sorted(p for p in results.iterdir() if p.is_dir()):
@@ -47,7 +50,9 @@ def table(results: Path) -> str:
             "",
         ]
         blurred = first["burst_consistency_mean"]["blurred"]
-        rows = [["blurred", round(blurred["ncc"], 4), round(blurred["edge_f"], 4), "", "", "", ""]]
+        residual = first.get("residual_blur_mean", {}).get("blurred")
+        rows = [["blurred", round(blurred["ncc"], 4), round(blurred["edge_f"], 4), "", "",
+                 "" if residual is None else round(residual, 3), "", "", ""]]  # fmt: skip
         for method in sorted(reports, key=lambda m: ORDER.index(m) if m in ORDER else len(ORDER)):
             report = reports[method]
             mean = report["burst_consistency_mean"][report["method"]]
@@ -60,10 +65,13 @@ def table(results: Path) -> str:
                     continue
                 spread = "" if gain["interval"] is None else " [{:+.4f}, {:+.4f}]".format(*gain["interval"])
                 gains.append(f"{gain['mean']:+.4f}{spread} {gain['verdict']}")
-            rows.append([method, round(mean["ncc"], 4), round(mean["edge_f"], 4), *gains, round(seconds, 1),
+            residual = report.get("residual_blur_mean", {}).get(report["method"])
+            lower = "" if residual is None else f"{report['residual_blur_smaller']} / {len(report['frames'])}"
+            rows.append([method, round(mean["ncc"], 4), round(mean["edge_f"], 4), *gains,
+                         "" if residual is None else round(residual, 3), lower, round(seconds, 1),
                          round(report["timing_s"]["total"], 1)])  # fmt: skip
-        header = ["method", "NCC", "edge F", "NCC gain over blurred", "edge F gain over blurred",
-                  "deblur s / frame", "run s"]  # fmt: skip
+        header = ["method", "NCC", "edge F", "NCC gain over blurred", "edge F gain over blurred", "residual blur",
+                  "frames with residual blur nearer 0", "deblur s / frame", "run s"]  # fmt: skip
         lines += markdown_table(header, rows) + [""]
     return "\n".join(lines)
 

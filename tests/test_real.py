@@ -21,6 +21,7 @@ from imuedge.data.deadleaves import dead_leaves
 from imuedge.imu.io import FrameTimes, IMULog
 from imuedge.paths import shared_dir
 from imuedge.real import Calibration, burst_consistency, compare_with_blurred, make_restorer, register_frames
+from imuedge.real.response import decode, encode
 from imuedge.real.rolling import RotationTrack, frame_span, reference_time, rolling_shutter_blur, row_homographies
 
 REAL = shared_dir() / "real"  # $IMUEDGE_SHARED/real, else ../shared/real
@@ -213,8 +214,12 @@ def test_one_registry_serves_eval_and_real_photos_with_their_own_settings():
 FOCAL, WIDTH, HEIGHT, EXPOSURE, READOUT, OFFSET = 150.0, 160, 120, 0.03, 0.02, 0.004
 
 
-def _synthetic_capture(root: Path) -> tuple[Path, Path]:
-    """A DeepGyro-layout folder: 3 rolling-shutter-blurred frames (PNG), their timing, a 200 Hz log."""
+def _synthetic_capture(root: Path, response: str = "srgb") -> tuple[Path, Path]:
+    """A DeepGyro-layout folder: 3 rolling-shutter-blurred frames (PNG), their timing, a 200 Hz log.
+
+    The scenes are light, blurred in light and stored through the ``response`` curve (sRGB, as a
+    phone's frames); ``sharp/<frame>.npy`` holds each scene through the same curve (the truth).
+    """
     time = np.arange(0.0, 0.6, 0.005)
     rates = np.stack((0.4 * np.sin(2 * np.pi * 5 * time), 1.2 + 0.8 * np.sin(2 * np.pi * 9 * time), 0.2 + 0 * time), 1)
     log = IMULog(time, rates)
@@ -230,14 +235,20 @@ def _synthetic_capture(root: Path) -> tuple[Path, Path]:
         rows = frames.start[index] - OFFSET + torch.arange(HEIGHT, dtype=torch.float64) * READOUT / HEIGHT
         t_ref = reference_time(frames, index, HEIGHT, OFFSET)
         blurred = rolling_shutter_blur(scene, row_homographies(track, k, rows, EXPOSURE, t_ref, 32))
-        rgb = (blurred[0, 0].numpy()[..., None] * np.array([0.9, 1.0, 0.8]) * 255).round().astype(np.uint8)
-        cv2.imwrite(str(root / "images" / f"{index + 1:04d}.png"), rgb)
+        tint = torch.tensor([0.9, 1.0, 0.8], dtype=torch.float64)[None, :, None, None]
+        stored = encode(blurred * tint, response)[0].permute(1, 2, 0).numpy()
+        bgr = cv2.cvtColor((stored * 255).round().astype(np.uint8), cv2.COLOR_RGB2BGR)
+        cv2.imwrite(str(root / "images" / f"{index + 1:04d}.png"), bgr)
+        (root / "sharp").mkdir(exist_ok=True)
+        np.save(root / "sharp" / f"{index + 1:04d}.npy", encode(scene * tint, response)[0].numpy())
     lines = [f"{round(t * 1e9)} {round(EXPOSURE * 1e9)}" for t in frames.start]
     (root / "images" / "images.txt").write_text("\n".join(lines) + "\n")
     (root / "imu").mkdir()
     events = [f"4 {round(t * 1e9)} {w[0]:.6f} {w[1]:.6f} {w[2]:.6f}" for t, w in zip(time, rates, strict=True)]
     (root / "imu" / "imu.txt").write_text("\n".join(events) + "\n")
     calibration_file = root / "device.yaml"
+    if response != "srgb":  # the default
+        calibration["deblur"] = {"response": response}
     calibration_file.write_text("\n".join(f"{key}: {value}" for key, value in calibration.items()) + "\n")
     return root, calibration_file
 
@@ -264,7 +275,7 @@ def test_deblur_command_on_a_synthetic_capture_writes_every_output_and_a_report(
             frame["residual_blur"]["blurred"] > 0.4
             and frame["residual_blur"]["wiener"] < frame["residual_blur"]["blurred"] - 0.2
         )
-    assert report["residual_blur_below_blurred"] == 3
+    assert report["residual_blur_smaller"] == 3
     assert set(report["residual_blur_mean"]) == {"blurred", "wiener"}
     for stem in ("0001", "0002", "0003"):
         for suffix in ("_deblurred.png", "_edges.png", "_edge_probability.png", "_panel.jpg"):
@@ -375,6 +386,41 @@ def test_deblur_command_with_a_given_offset_outside_the_log_says_so(tmp_path):
     with pytest.raises(ValueError, match="no frame of .* lies inside the IMU log at time_offset=5.0000 s"):
         deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "out", "method=blurred", "time_offset=5.0"))
     assert not (tmp_path / "out" / "report.json").exists()
+
+
+def _psnr_to_sharp(capture: Path, out: Path, stem: str, margin: int = 8) -> float:
+    written = cv2.cvtColor(cv2.imread(str(out / f"{stem}_deblurred.png")), cv2.COLOR_BGR2RGB) / 255.0
+    sharp = np.load(capture / "sharp" / f"{stem}.npy").transpose(1, 2, 0)
+    error = (written - sharp)[margin:-margin, margin:-margin]
+    return float(10 * np.log10(1 / np.mean(error**2)))
+
+
+def test_deblurring_in_linear_light_restores_an_srgb_capture_better(tmp_path):
+    # The frames were blurred in light and stored as sRGB: undoing the curve first (the default,
+    # response=srgb) inverts the blur that happened; deblurring the encoded values (response=linear)
+    # does not. Wiener at the true offset, measured 32.8 / 35.0 / 34.3 dB against 31.9 / 33.7 / 33.5.
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    settings = ("method=wiener", f"time_offset={OFFSET}", "consistency=false")
+    psnr = {}
+    for response in ("srgb", "linear"):
+        out = tmp_path / response
+        report = deblur_cli.run(_deblur_cfg(capture, calibration, out, *settings, f"response={response}"))
+        assert report["settings"]["response"] == response
+        psnr[response] = [_psnr_to_sharp(capture, out, stem) for stem in ("0001", "0002", "0003")]
+    assert all(good > bad + 0.4 for good, bad in zip(psnr["srgb"], psnr["linear"], strict=True)), psnr
+
+
+def test_response_curves_invert_and_bad_ones_are_named():
+    image = torch.rand(1, 3, 8, 8)
+    for response in ("srgb", "linear", 2.2):
+        assert torch.allclose(encode(decode(image, response), response), image, atol=1e-6)
+    assert torch.allclose(decode(torch.tensor([[[[0.5]]]]), 2.0), torch.tensor(0.25))
+    assert decode(torch.full((1, 3, 1, 1), 0.5), "srgb").max().item() == pytest.approx(
+        0.2140, abs=1e-4
+    )  # IEC 61966-2-1
+    for bad in ("gamma", 0, -1.0):
+        with pytest.raises(ValueError, match="response must be srgb, linear or a gamma > 0"):
+            decode(image, bad)
 
 
 def test_deblur_command_reports_each_skipped_frame_with_its_reason(tmp_path, capsys):

@@ -23,7 +23,7 @@ def print_summary(report: dict, out: Path) -> None:
     residual = report.get("residual_blur_mean")
     if residual and report["method"] != "blurred":
         print(f"residual blur of the gyro kernels (0: none left): blurred {residual['blurred']:.3f}, "
-              f"{report['method']} {residual[report['method']]:.3f}; lower on {report['residual_blur_below_blurred']} "
+              f"{report['method']} {residual[report['method']]:.3f}; nearer 0 on {report['residual_blur_smaller']} "
               f"of {len(report['frames'])} frame(s)")  # fmt: skip
     if consistency:
         for name, values in report["burst_consistency_mean"].items():

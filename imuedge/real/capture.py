@@ -48,9 +48,13 @@ from imuedge.real.consistency import (
     register_frames,
 )
 from imuedge.real.deblur import deblur_frame, fitting_kernel_size, frame_kernels
+from imuedge.real.response import decode, encode
 from imuedge.real.settings import DEBLUR_SETTINGS, check_deblur_settings
 from imuedge.real.time_offset import KERNEL_SCALES, estimate_kernel_scale, estimate_time_offset
 from imuedge.threads import ThreadFollower, apply_threads
+
+#: An 8-bit value at or above this is taken as clipped (its light is unknown): counted per frame.
+CLIPPED = 254.5 / 255
 
 
 def _write_image(path: Path, image: np.ndarray) -> None:
@@ -293,6 +297,7 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
         raise ValueError(f"no frame of {cfg.input} lies inside the IMU log at time_offset={offset:.4f} s")
 
     head = CannyEdgeHead()
+    response = settings["response"]
     tile_size = min(int(settings["offset_tile_size"]), *size)
     centres = tile_centres(*size, *grid).numpy()  # where the panel draws each tile's kernel
     outputs, per_frame = {}, []
@@ -302,7 +307,8 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
         frame_started = time.perf_counter()
         # float32 throughout: the network computes in it anyway, and float64 doubled the chroma Wiener's
         # FFTs (the frames move by float32 rounding, under an 8-bit step).
-        deblurred = deblur_frame(images[index].float(), kernels, restore, chroma)
+        # In linear light (the blur adds light), encoded again for the outputs and every score.
+        deblurred = encode(deblur_frame(decode(images[index].float(), response), kernels, restore, chroma), response)
         frame_seconds = time.perf_counter() - frame_started
         stem = capture.images[index].stem
         written = deblurred
@@ -323,9 +329,11 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
         # How much of the gyro kernels' signature each frame still holds (0: none), at the working scale.
         residual = {name: float(residual_blur(luminance(image).double(), kernels, tile_size).mean())
                     for name, image in (("blurred", images[index]), (cfg.method, deblurred))}  # fmt: skip
+        clipped = round(float((images[index] >= CLIPPED).any(1).float().mean()), 4)
         per_frame.append({"frame": index, "file": capture.images[index].name, "kernel_extent_px":
                           _kernel_extent(kernels), "deblur_s": round(frame_seconds, 2),
-                          "threads": torch.get_num_threads(), "residual_blur": residual})  # fmt: skip
+                          "threads": torch.get_num_threads(), "residual_blur": residual,
+                          "clipped_fraction": clipped})  # fmt: skip
 
     consistency = []
     registration = str(cfg.registration)
@@ -396,8 +404,9 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
     report["residual_blur_mean"] = {
         name: float(np.mean([frame["residual_blur"][name] for frame in per_frame])) for name in ("blurred", cfg.method)
     }
-    report["residual_blur_below_blurred"] = sum(
-        frame["residual_blur"][cfg.method] < frame["residual_blur"]["blurred"] for frame in per_frame
+    # Below 0 is not sharper: the deconvolution lifts the kernel's weak frequencies (noise) past the rest.
+    report["residual_blur_smaller"] = sum(
+        abs(frame["residual_blur"][cfg.method]) < abs(frame["residual_blur"]["blurred"]) for frame in per_frame
     )
     if consistency:
         report["burst_consistency_mean"] = {

@@ -9,7 +9,8 @@ from imuedge._checks import check_int, check_number, check_odd_size
 #: ``imuedge-deblur`` settings that a calibration file may set for its captures (its ``deblur:``
 #: section), with the defaults used when neither it nor the command line sets them. ``auto``
 #: kernel support: the largest blur the log predicts (:func:`fitting_kernel_size`); ``auto``
-#: offset tiles: the kernel support rounded up to a multiple of 32, at least 128.
+#: offset tiles: the kernel support rounded up to a multiple of 32, at least 128. ``response``: the
+#: frames' transfer curve, undone before deblurring (the blur adds light) and applied again after.
 DEBLUR_SETTINGS: dict[str, object] = {
     "scale": 0.5,
     "kernel_size": "auto",
@@ -17,7 +18,11 @@ DEBLUR_SETTINGS: dict[str, object] = {
     "offset_search": [-0.02, 0.07],
     "offset_step": 0.002,
     "offset_tile_size": "auto",
+    "response": "srgb",
 }
+
+#: Transfer curves of stored frames (:mod:`imuedge.real.response`); a number is a pure gamma.
+RESPONSES = ("srgb", "linear")
 
 
 def check_deblur_settings(settings: Mapping, source: str = "imuedge-deblur") -> None:
@@ -30,6 +35,14 @@ def check_deblur_settings(settings: Mapping, source: str = "imuedge-deblur") -> 
         check_number("scale", settings["scale"])
     if settings.get("offset_step") is not None:
         check_number("offset_step", settings["offset_step"])
+    response = settings.get("response")
+    if response is not None and response not in RESPONSES:
+        try:
+            gamma = float(response)
+        except (TypeError, ValueError):
+            gamma = float("nan")
+        if not (isinstance(response, (int, float)) and gamma > 0):
+            raise ValueError(f"response must be srgb, linear or a gamma > 0, got {response!r} ({source})")
     grid = settings.get("grid")
     if grid is not None:
         if len(grid) != 2:

@@ -16,6 +16,7 @@ from imuedge.kernels import kernel_centroid
 from imuedge.real.rolling import (
     RotationTrack,
     blend_tiles,
+    frame_blur,
     frame_span,
     reference_time,
     rolling_shutter_blur,
@@ -185,3 +186,28 @@ def test_readout_direction_counts_lines_and_is_checked():
     assert frames.line_of(points, (60, 90)).tolist() == [89.0, 0.0]
     with pytest.raises(ValueError, match="readout direction must be one of top_to_bottom"):
         FrameTimes([0.0], 0.01, 0.02, "sideways")
+
+
+def test_frame_blur_of_a_top_to_bottom_frame_is_the_per_row_blur():
+    log, frames, image = _shake_log(), FrameTimes([0.1], 0.04, 0.03), _sharp()
+    exact = rolling_shutter_blur(image, _row_homographies(log, frames))
+    torch.testing.assert_close(frame_blur(image, log, frames, 0, _intrinsics()), exact, atol=1e-12, rtol=0)
+
+
+@pytest.mark.parametrize("direction", ["top_to_bottom", "bottom_to_top", "left_to_right", "right_to_left"])
+def test_frame_blur_follows_the_readout_direction_as_the_tile_kernels_do(direction):
+    # Two routes to a frame read in any direction: the exact per-line blur, and the 4 × 4 tile
+    # kernels (which time each tile by its readout line) blended; they agree as closely as for rows
+    # (test above: within 5 % of the blur), and a frame read the other way is further off.
+    log, image = _shake_log(), _sharp()
+    frames = FrameTimes([0.1], 0.04, 0.03, direction)
+    exact = frame_blur(image, log, frames, 0, _intrinsics())
+    kernels = tile_kernels(log, frames, 0, _intrinsics(), (SIZE, SIZE), (4, 4), kernel_size=41, num_poses=48)
+    tiled = blend_tiles(image, kernels, kernel_blur)
+    error = float((tiled - exact)[..., 16:-16, 16:-16].abs().mean())
+    blur = float((exact - image)[..., 16:-16, 16:-16].abs().mean())
+    assert error < 0.05 * blur
+    opposite = {"top_to_bottom": "bottom_to_top", "bottom_to_top": "top_to_bottom",
+                "left_to_right": "right_to_left", "right_to_left": "left_to_right"}[direction]  # fmt: skip
+    wrong = frame_blur(image, log, frames.with_readout(direction=opposite), 0, _intrinsics())
+    assert float((tiled - wrong)[..., 16:-16, 16:-16].abs().mean()) > 2 * error

@@ -119,6 +119,72 @@ def row_homographies(
     return k @ relative @ torch.linalg.inv(k)
 
 
+def _line_map(direction: str, height: int, width: int) -> torch.Tensor:
+    # Pixel (x, y) of a frame read in `direction` → (column, line) of the same frame turned or mirrored
+    # so that it is read top to bottom: line = the readout line of FrameTimes.line_of.
+    return torch.tensor({
+        "top_to_bottom": [[1, 0, 0], [0, 1, 0], [0, 0, 1]],
+        "bottom_to_top": [[1, 0, 0], [0, -1, height - 1], [0, 0, 1]],
+        "left_to_right": [[0, 1, 0], [1, 0, 0], [0, 0, 1]],
+        "right_to_left": [[0, 1, 0], [-1, 0, width - 1], [0, 0, 1]],
+    }[direction], dtype=torch.float64)  # fmt: skip
+
+
+def _to_lines(image: torch.Tensor, direction: str) -> torch.Tensor:
+    # The image indexed as _line_map's frame: rows are readout lines, first line on top.
+    return {"top_to_bottom": lambda i: i, "bottom_to_top": lambda i: i.flip(-2),
+            "left_to_right": lambda i: i.transpose(-1, -2),
+            "right_to_left": lambda i: i.transpose(-1, -2).flip(-2)}[direction](image)  # fmt: skip
+
+
+def _from_lines(image: torch.Tensor, direction: str) -> torch.Tensor:
+    return {"top_to_bottom": lambda i: i, "bottom_to_top": lambda i: i.flip(-2),
+            "left_to_right": lambda i: i.transpose(-1, -2),
+            "right_to_left": lambda i: i.flip(-2).transpose(-1, -2)}[direction](image)  # fmt: skip
+
+
+def frame_blur(
+    sharp: torch.Tensor,
+    log: IMULog,
+    frames: FrameTimes,
+    index: int,
+    intrinsics: torch.Tensor,
+    time_offset: float = 0.0,
+    num_poses: int = 32,
+) -> torch.Tensor:
+    """Frame ``index`` of a capture as a sharp image would have come out: its exact rolling-shutter blur.
+
+    Every readout line (a row, or a column for a turned frame: ``frames.direction``) is the mean of
+    the sharp image over that line's own poses, taken from ``log`` over its exposure, relative to
+    the frame's reference time (:func:`reference_time`), the pose its deblurred frame is seen at.
+    Synthetic twins of real captures: the log, timing and intrinsics of the capture, a known truth.
+
+    Args:
+        sharp: ``(1, C, H, W)`` sharp frame, linear light.
+        log: gyroscope log in the camera frame.
+        frames: the capture's frame timing (camera clock), with its readout and direction.
+        index: which frame.
+        intrinsics: ``(3, 3)`` float64 at the size of ``sharp``.
+        time_offset: ``camera_time = imu_time + time_offset``.
+        num_poses: poses per line.
+
+    Returns:
+        ``(1, C, H, W)``, the dtype of ``sharp``.
+    """
+    check_image("sharp", sharp)
+    height, width = sharp.shape[-2:]
+    lines = frames.lines((height, width))
+    track = RotationTrack(log, frame_span(frames, index, lines, time_offset))
+    opened = (
+        frames.start[index] - time_offset + torch.arange(lines, dtype=torch.float64) * frames.readout[index] / lines
+    )
+    t_ref = reference_time(frames, index, lines, time_offset)
+    per_line = row_homographies(track, intrinsics, opened, float(frames.exposure[index]), t_ref, num_poses)
+    to_lines = _line_map(frames.direction, height, width)
+    turned = to_lines @ per_line @ torch.linalg.inv(to_lines)  # the same motion, in the turned frame's pixels
+    return _from_lines(rolling_shutter_blur(_to_lines(sharp, frames.direction), turned), frames.direction)
+
+
 def tile_kernels(
     log: IMULog,
     frames: FrameTimes,

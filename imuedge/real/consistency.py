@@ -116,11 +116,19 @@ def burst_consistency(
     head = CannyEdgeHead()
     edges_a = head.binary(warped)[0, 0].numpy().astype(bool) & mask
     edges_b = head.binary(target)[0, 0].numpy().astype(bool) & mask
-    matched_a, matched_b = correspond_pixels(edges_a, edges_b)
-    precision = matched_a.sum() / max(edges_a.sum(), 1)
-    recall = matched_b.sum() / max(edges_b.sum(), 1)
-    f = 0.0 if precision + recall == 0 else float(2 * precision * recall / (precision + recall))
-    return {"ncc": ncc, "edge_f": f, "overlap": float(mask.mean())}
+    return {"ncc": ncc, "edge_f": edge_agreement(edges_a, edges_b), "overlap": float(mask.mean())}
+
+
+def edge_agreement(edges: np.ndarray, reference: np.ndarray) -> float:
+    """F-measure of binary ``edges`` against ``reference`` ``(H, W)``, matched as the boundary benchmark does.
+
+    Precision: the share of ``edges`` matched to a reference pixel within the benchmark's tolerance
+    (0.75 % of the diagonal); recall: the share of ``reference`` matched; 0 when neither has any.
+    """
+    matched_a, matched_b = correspond_pixels(edges, reference)
+    precision = matched_a.sum() / max(edges.sum(), 1)
+    recall = matched_b.sum() / max(reference.sum(), 1)
+    return 0.0 if precision + recall == 0 else float(2 * precision * recall / (precision + recall))
 
 
 @dataclasses.dataclass(frozen=True)

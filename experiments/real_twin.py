@@ -2,7 +2,7 @@
 
     python experiments/real_twin.py deepgyro_shield [--methods tls hl wiener fstep blurred] [--offset auto]
 
-Each frame of the capture that its IMU log covers gets a sharp BSDS500 test image (in file order,
+Each frame of the capture that its IMU log covers gets a sharp BSDS500 validation image (file order,
 of the frame's orientation), fitted to the capture's working size (the calibration file's default
 scale) and treated as sRGB: decoded to light, blurred with the capture's exact rolling-shutter
 blur (``imuedge.real.rolling.frame_blur``: the gyro log remapped to the camera and scaled by the
@@ -75,10 +75,10 @@ def noise_level(grey: np.ndarray) -> float:
 
 
 def _sharp_images(size: tuple[int, int], count: int) -> list[tuple[str, np.ndarray]]:
-    # BSDS500 test images of the frame's orientation, in file order, RGB in [0, 1].
+    # BSDS500 validation images (settings are chosen on twins) of the frame's orientation, in file order, RGB in [0, 1].
     portrait = size[0] > size[1]
     chosen = []
-    for path in sorted((resolve_bsds500_root() / "data" / "images" / "test").glob("*.jpg")):
+    for path in sorted((resolve_bsds500_root() / "data" / "images" / "val").glob("*.jpg")):
         image = cv2.cvtColor(cv2.imread(str(path)), cv2.COLOR_BGR2RGB).astype(np.float32) / 255
         if (image.shape[0] > image.shape[1]) == portrait:
             chosen.append((path.stem, np.clip(_fit(image, size), 0, 1)))
@@ -161,10 +161,10 @@ def _heads() -> dict[str, CannyEdgeHead]:
     return heads
 
 
-def score(out: Path, sharp: dict) -> list[dict]:
+def score(out: Path, sharp: dict, suffix: str = "_deblurred.png") -> list[dict]:
     rows, heads = [], _heads()
     for stem, (bsds, image) in sharp.items():
-        written = cv2.cvtColor(cv2.imread(str(out / f"{stem}_deblurred.png")), cv2.COLOR_BGR2RGB) / 255.0
+        written = cv2.cvtColor(cv2.imread(str(out / f"{stem}{suffix}")), cv2.COLOR_BGR2RGB) / 255.0
         inner = (slice(BORDER, -BORDER), slice(BORDER, -BORDER))
         psnr = 10 * math.log10(1 / float(np.mean((written[inner] - image[inner]) ** 2)))
         row = {"frame": stem, "bsds": bsds, "psnr": psnr}
@@ -179,8 +179,9 @@ def score(out: Path, sharp: dict) -> list[dict]:
     return rows
 
 
-def run_method(folder: Path, method: str, offset: str, out: Path) -> dict:
+def run_method(folder: Path, method: str, offset: str, out: Path, extra: list[str]) -> dict:
     overrides = [
+        *extra,
         f"input={folder}",
         f"calibration={folder / 'device.yaml'}",
         f"out={out}",
@@ -244,6 +245,9 @@ def main() -> None:
     parser.add_argument("--twins", type=Path, default=Path("outputs/twins"))
     parser.add_argument("--results", type=Path, default=ROOT / "experiments/results/real_twins")
     parser.add_argument("--name", default=None, help="result name (default: the capture)")
+    parser.add_argument(
+        "--set", nargs="*", default=[], help="imuedge-deblur overrides of every run, e.g. options.hl.lam=1000"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
     truth = args.truth_offset
@@ -262,7 +266,7 @@ def main() -> None:
     methods = {}
     for method in args.methods:
         began = time.perf_counter()
-        report = run_method(folder, method, args.offset, folder / "out" / method)
+        report = run_method(folder, method, args.offset, folder / "out" / method, args.set)
         frames = score(folder / "out" / method, twin["sharp"])
         key = "blurred" if method == "blurred" else method
         methods[method] = {
@@ -281,18 +285,19 @@ def main() -> None:
     commit = subprocess.run(
         ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT
     ).stdout.strip()
-    blurred = methods.get("blurred")
+    blurred = {"frames": score(folder / "images", twin["sharp"], ".png")}  # the twin's own frames
     setting = (
         f"{len(twin['frames'])} frames ({', '.join(r['bsds'] for r in next(iter(methods.values()))['frames'])}) "
         f"at the working size {twin['working_size']} (scale {twin['scale']} of {args.capture}), noise σ "
         f"{twin['noise_sigma']:.4f} (8-bit), gyro scale {twin['gyro_scale']}, true offset {1000 * truth:.1f} ms, "
-        f"runs with time_offset={args.offset}; commit {commit}, {time.perf_counter() - started:.0f} s."
+        f"runs with time_offset={args.offset} {' '.join(args.set)}; "
+        f"commit {commit}, {time.perf_counter() - started:.0f} s."
     )
     result = {
         "capture": args.capture,
         "setting": setting,
         "twin": {k: v for k, v in twin.items() if k != "sharp"},
-        "blurred_psnr": float(np.mean([f["psnr"] for f in blurred["frames"]])) if blurred else float("nan"),
+        "blurred_psnr": float(np.mean([f["psnr"] for f in blurred["frames"]])),
         "methods": methods,
         "commit": commit,
     }

@@ -18,6 +18,8 @@ from imuedge.real.rolling import (
     blend_tiles,
     frame_blur,
     frame_span,
+    line_poses,
+    rectify_lines,
     reference_time,
     rolling_shutter_blur,
     row_homographies,
@@ -211,3 +213,45 @@ def test_frame_blur_follows_the_readout_direction_as_the_tile_kernels_do(directi
                 "left_to_right": "right_to_left", "right_to_left": "left_to_right"}[direction]  # fmt: skip
     wrong = frame_blur(image, log, frames.with_readout(direction=opposite), 0, _intrinsics())
     assert float((tiled - wrong)[..., 16:-16, 16:-16].abs().mean()) > 2 * error
+
+
+def _rectified_case(direction: str, readout: float):
+    log, image = _shake_log(), _sharp()
+    frames = FrameTimes([0.1], 0.04, readout, direction)
+    exact = frame_blur(image, log, frames, 0, _intrinsics())
+    poses = line_poses(RotationTrack(log, frame_span(frames, 0, SIZE)), _intrinsics(), frames, 0, SIZE)
+    return log, image, frames, exact, poses
+
+
+def test_rectifying_a_global_shutter_frame_changes_nothing():
+    # Zero readout: every line's mid-exposure is the reference time, so every pose is the identity.
+    _, _, frames, exact, poses = _rectified_case("top_to_bottom", 0.0)
+    torch.testing.assert_close(poses, torch.eye(3, dtype=torch.float64).expand_as(poses), atol=1e-9, rtol=0)
+    torch.testing.assert_close(rectify_lines(exact, poses, frames), exact, atol=1e-9, rtol=0)
+
+
+@pytest.mark.parametrize("direction", ["top_to_bottom", "right_to_left"])
+def test_rectified_tile_kernels_hold_across_tiles_where_the_plain_ones_drift(direction):
+    # Two routes to the rectified frame: the exact blur rectified line by line, and the rectified
+    # tile kernels blended over the sharp frame. With few tiles and a long readout the plain kernels
+    # drift with the skew inside each tile; the rectified ones hold. Measured (readout 0.08 s, MAE):
+    # 1 × 1 tile 0.0183 → 0.0053, 2 × 2 0.0101 → 0.0047 (top to bottom); 0.0190 → 0.0067 and
+    # 0.0103 → 0.0070 (right to left).
+    log, image, frames, exact, poses = _rectified_case(direction, 0.08)
+    rectified = rectify_lines(exact, poses, frames)
+    inner = (..., slice(16, -16), slice(16, -16))
+    for grid in ((1, 1), (2, 2)):
+        plain = tile_kernels(log, frames, 0, _intrinsics(), (SIZE, SIZE), grid, 41, num_poses=48)
+        kernels = tile_kernels(log, frames, 0, _intrinsics(), (SIZE, SIZE), grid, 41, num_poses=48, rectified=True)
+        error_plain = float((blend_tiles(image, plain, kernel_blur) - exact)[inner].abs().mean())
+        error_rectified = float((blend_tiles(image, kernels, kernel_blur) - rectified)[inner].abs().mean())
+        assert error_rectified < 0.7 * error_plain, (grid, error_rectified, error_plain)
+    # The rectified kernels are each line's blur about its own mid-exposure: nearly centred, where
+    # the plain ones drift along the readout (4 tiles along it).
+    along = (4, 1) if direction == "top_to_bottom" else (1, 4)
+    rectified_kernels = tile_kernels(log, frames, 0, _intrinsics(), (SIZE, SIZE), along, 41, rectified=True)
+    centroid = kernel_centroid(rectified_kernels.reshape(4, 41, 41)) - 20.0
+    drift = (
+        kernel_centroid(tile_kernels(log, frames, 0, _intrinsics(), (SIZE, SIZE), along, 41).reshape(4, 41, 41)) - 20.0
+    )
+    assert float(centroid.abs().max()) < 0.25 * float(drift.abs().max())

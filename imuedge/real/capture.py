@@ -47,7 +47,7 @@ from imuedge.real.consistency import (
     reference_times,
     register_frames,
 )
-from imuedge.real.deblur import deblur_frame, fitting_kernel_size, frame_kernels
+from imuedge.real.deblur import deblur_frame, fitting_kernel_size, frame_kernels, rectified_frame
 from imuedge.real.response import decode, encode
 from imuedge.real.settings import DEBLUR_SETTINGS, check_deblur_settings
 from imuedge.real.time_offset import KERNEL_SCALES, estimate_kernel_scale, estimate_time_offset
@@ -297,24 +297,32 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
         raise ValueError(f"no frame of {cfg.input} lies inside the IMU log at time_offset={offset:.4f} s")
 
     head = CannyEdgeHead()
-    response = settings["response"]
+    response, rectify = settings["response"], bool(settings["rectify"])
     tile_size = min(int(settings["offset_tile_size"]), *size)
     centres = tile_centres(*size, *grid).numpy()  # where the panel draws each tile's kernel
     outputs, per_frame = {}, []
     for index in track(covered, description=f"deblurring ({cfg.method})"):
         follower.tick()
-        kernels = frame_kernels(log, capture.frames, index, intrinsics, size, grid, kernel_size, offset)
+        kernels = frame_kernels(log, capture.frames, index, intrinsics, size, grid, kernel_size, offset, rectify)
         frame_started = time.perf_counter()
+        # rectify: the rolling shutter's skew undone line by line first, so each tile's kernel holds
+        # across the tile (it drifts with the skew otherwise) and tiles blend without ghosts.
+        source = (
+            rectified_frame(images[index], log, capture.frames, index, intrinsics, offset) if rectify else images[index]
+        )
         # float32 throughout: the network computes in it anyway, and float64 doubled the chroma Wiener's
         # FFTs (the frames move by float32 rounding, under an 8-bit step).
         # In linear light (the blur adds light), encoded again for the outputs and every score.
-        deblurred = encode(deblur_frame(decode(images[index].float(), response), kernels, restore, chroma), response)
+        deblurred = encode(deblur_frame(decode(source.float(), response), kernels, restore, chroma), response)
         frame_seconds = time.perf_counter() - frame_started
         stem = capture.images[index].stem
         written = deblurred
         if str(cfg.output_size) == "native" and scale != 1:
             native = calibration.undistort(read_frame(capture.images[index], 1))
-            written = at_native_size(deblurred, images[index], native)
+            if rectify:
+                native_k = calibration.intrinsics(tuple(native.shape[-2:]))
+                native = rectified_frame(native, log, capture.frames, index, native_k, offset)
+            written = at_native_size(deblurred, source, native)
         # The edges of the working-scale frame (the panel's), brought to the output size: Canny on the
         # native-size output finds almost nothing, as the correction there is a working-scale one.
         probability, working_edges = head.detect(luminance(deblurred))
@@ -328,7 +336,7 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
         outputs[index] = deblurred
         # How much of the gyro kernels' signature each frame still holds (0: none), at the working scale.
         residual = {name: float(residual_blur(luminance(image).double(), kernels, tile_size).mean())
-                    for name, image in (("blurred", images[index]), (cfg.method, deblurred))}  # fmt: skip
+                    for name, image in (("blurred", source), (cfg.method, deblurred))}  # fmt: skip
         clipped = round(float((images[index] >= CLIPPED).any(1).float().mean()), 4)
         per_frame.append({"frame": index, "file": capture.images[index].name, "kernel_extent_px":
                           _kernel_extent(kernels), "deblur_s": round(frame_seconds, 2),

@@ -10,7 +10,7 @@ from kornia.color import rgb_to_ycbcr, ycbcr_to_rgb
 
 from imuedge.imu.io import IMULog
 from imuedge.kernels import KernelSupportError
-from imuedge.real.rolling import blend_tiles, tile_kernels
+from imuedge.real.rolling import RotationTrack, blend_tiles, frame_span, line_poses, rectify_lines, tile_kernels
 
 
 def deblur_frame(
@@ -63,15 +63,28 @@ def frame_kernels(
     grid: tuple[int, int],
     kernel_size: int,
     time_offset: float,
+    rectified: bool = False,
 ) -> torch.Tensor:
     """:func:`imuedge.real.rolling.tile_kernels`, with a message that says what to change when they do not fit."""
     try:
-        return tile_kernels(log, capture_frames, index, intrinsics, size, grid, kernel_size, time_offset)
+        return tile_kernels(log, capture_frames, index, intrinsics, size, grid, kernel_size, time_offset,
+                            rectified=rectified)  # fmt: skip
     except KernelSupportError as error:
         raise ValueError(
             f"frame {index}: the blur does not fit kernel_size={kernel_size} at this working scale "
             f"({error}); use a smaller scale= or a larger odd kernel_size="
         ) from None
+
+
+def rectified_frame(
+    image: torch.Tensor, log: IMULog, capture_frames, index: int, intrinsics: torch.Tensor, time_offset: float
+) -> torch.Tensor:
+    """Frame ``index`` moved line by line to its reference time (:func:`imuedge.real.rolling.rectify_lines`),
+    at the size of ``image`` with ``intrinsics`` for that size."""
+    lines = capture_frames.lines(tuple(image.shape[-2:]))
+    track = RotationTrack(log, frame_span(capture_frames, index, lines, time_offset))
+    poses = line_poses(track, intrinsics, capture_frames, index, lines, time_offset)
+    return rectify_lines(image, poses, capture_frames)
 
 
 def fitting_kernel_size(

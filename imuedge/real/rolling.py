@@ -185,6 +185,58 @@ def frame_blur(
     return _from_lines(rolling_shutter_blur(_to_lines(sharp, frames.direction), turned), frames.direction)
 
 
+def line_poses(
+    track: RotationTrack,
+    intrinsics: torch.Tensor,
+    frames: FrameTimes,
+    index: int,
+    lines: int,
+    time_offset: float = 0.0,
+) -> torch.Tensor:
+    """``(L, 3, 3)`` homographies from the frame at its reference time to each line's mid-exposure.
+
+    ``M_l = K R(t_l) R(t_ref)ᵀ K⁻¹`` with ``t_l`` the middle of line ``l``'s exposure: where the
+    rolling shutter sees the scene of the reference frame on that line, the skew that
+    :func:`rectify_lines` undoes.
+    """
+    line_time = frames.readout[index] / lines
+    middle = frames.start[index] - time_offset + 0.5 * frames.exposure[index]
+    times = middle + torch.arange(lines, dtype=torch.float64) * line_time
+    t_ref = reference_time(frames, index, lines, time_offset)
+    relative = track.rotation(times) @ track.rotation(t_ref).transpose(-1, -2)
+    k = intrinsics.to(torch.float64)
+    return k @ relative @ torch.linalg.inv(k)
+
+
+def rectify_lines(image: torch.Tensor, poses: torch.Tensor, frames: FrameTimes) -> torch.Tensor:
+    """A rolling-shutter frame moved line by line to its reference time: ``b(q) = g(M_{l(q)} q)``.
+
+    Each pixel ``q`` is sampled (bilinearly, edges repeated) where its line's mid-exposure pose
+    ``M_l`` (:func:`line_poses`) saw it, taking the line of ``q`` itself for that of its source (the
+    motion along the readout within one exposure is a few lines). What is left is each line's blur
+    about its own mid-exposure, which changes slowly down the frame, so the tiles' kernels
+    (``tile_kernels(..., rectified=True)``) hold across each tile.
+
+    Args:
+        image: ``(1, C, H, W)`` blurred frame.
+        poses: ``(L, 3, 3)`` from :func:`line_poses`, ``L`` = ``frames.lines((H, W))``.
+        frames: the capture's frame timing (its readout direction).
+    """
+    check_image("image", image)
+    height, width = image.shape[-2:]
+    lines = frames.lines((height, width))
+    check_shape("poses", poses, (lines, 3, 3))
+    ys, xs = torch.meshgrid(torch.arange(height, dtype=torch.float64), torch.arange(width, dtype=torch.float64),
+                            indexing="ij")  # fmt: skip
+    points = torch.stack((xs, ys, torch.ones_like(xs)), dim=-1)  # (H, W, 3)
+    line = frames.line_of(points[..., :2], (height, width)).round().long().clamp(0, lines - 1)
+    mapped = torch.einsum("hwij,hwj->hwi", poses[line], points)
+    source = mapped[..., :2] / mapped[..., 2:]
+    scale = torch.tensor([2.0 / max(width - 1, 1), 2.0 / max(height - 1, 1)], dtype=torch.float64)
+    grid = (source * scale - 1.0).to(image.dtype)[None]
+    return F.grid_sample(image, grid, mode="bilinear", padding_mode="border", align_corners=True)
+
+
 def tile_kernels(
     log: IMULog,
     frames: FrameTimes,
@@ -196,6 +248,7 @@ def tile_kernels(
     time_offset: float = 0.0,
     num_poses: int = 32,
     track: RotationTrack | None = None,
+    rectified: bool = False,
 ) -> torch.Tensor:
     """Kernels of the tile centres of frame ``index``, relative to its reference time.
 
@@ -209,6 +262,10 @@ def tile_kernels(
         time_offset: ``camera_time = imu_time + time_offset``.
         num_poses: poses over each row's exposure.
         track: a precomputed :class:`RotationTrack` covering the frame (else built here).
+        rectified: the kernels of the frame after :func:`rectify_lines`: each tile's blur about
+            its own line's mid-exposure, ``M⁻¹ H_t`` (``M``: :func:`line_poses` of that line), so
+            they are nearly centred and alike down the frame, where the plain ones drift with the
+            skew (by 14 px over a third of a SHIELD frame at scale 0.25).
 
     Returns:
         ``(rows, cols, 1, k, k)`` float64 kernels, each summing to 1.
@@ -223,6 +280,9 @@ def tile_kernels(
     line_time = frames.readout[index] / lines
     tile_open = frames.start[index] - time_offset + frames.line_of(centres, image_size).reshape(-1) * line_time
     homographies = row_homographies(track, intrinsics, tile_open, float(frames.exposure[index]), t_ref, num_poses)
+    if rectified:
+        middle = row_homographies(track, intrinsics, tile_open + 0.5 * float(frames.exposure[index]), 0.0, t_ref, 2)
+        homographies = torch.linalg.inv(middle[:, :1]) @ homographies
     kernels = kernel_from_homographies(homographies, centres.reshape(-1, 2), kernel_size=kernel_size)
     return kernels.view(rows, cols, 1, kernel_size, kernel_size)
 

@@ -19,6 +19,7 @@ DEBLUR_SETTINGS: dict[str, object] = {
     "offset_step": 0.002,
     "offset_tile_size": "auto",
     "response": "srgb",
+    "rectify": False,
 }
 
 #: Transfer curves of stored frames (:mod:`imuedge.real.response`); a number is a pure gamma.
@@ -35,6 +36,8 @@ def check_deblur_settings(settings: Mapping, source: str = "imuedge-deblur") -> 
         check_number("scale", settings["scale"])
     if settings.get("offset_step") is not None:
         check_number("offset_step", settings["offset_step"])
+    if settings.get("rectify") not in (None, True, False):
+        raise ValueError(f"rectify must be true or false, got {settings['rectify']!r} ({source})")
     response = settings.get("response")
     if response is not None and response not in RESPONSES:
         try:

@@ -31,7 +31,7 @@ frames: null               # frame indices to use (null: all; those outside the 
 offset_search: null        # seconds searched first by time_offset=auto; it widens where the optimum sits at an end [[-0.02, 0.07]]
 offset_step: null          # coarse step, refined on a 5x finer grid [0.002]
 offset_tile_size: null     # side of the tiles scored by the offset and scale searches (>= kernel_size), or auto [auto]
-rectify: null              # undo the rolling shutter's skew line by line before deblurring (kernels about each line's mid-exposure) [false]
+rectify: null              # undo the rolling shutter's skew line by line before deblurring (kernels about each line's mid-exposure) [true]
 response: null             # the frames' transfer curve, undone before deblurring and applied again after: srgb | linear | a gamma [srgb]
 output_size: native        # native: the deblurred photo at the input's size (the working scale's correction added) | working
 consistency: true          # burst consistency of consecutive frames in report.json

@@ -19,7 +19,7 @@ DEBLUR_SETTINGS: dict[str, object] = {
     "offset_step": 0.002,
     "offset_tile_size": "auto",
     "response": "srgb",
-    "rectify": False,
+    "rectify": True,
 }
 
 #: Transfer curves of stored frames (:mod:`imuedge.real.response`); a number is a pure gamma.

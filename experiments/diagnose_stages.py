@@ -28,11 +28,15 @@ from imuedge.evaluation import evaluate_method, result_row, write_row
 from imuedge.paths import delay_cache_dir
 
 
-def load_network(checkpoint: str, overrides: dict) -> torch.nn.Module:
-    """The TLS network of a checkpoint (or the shipped ``small``), or an untrained preset."""
+def load_network(checkpoint: str, overrides: dict, weights: Path | None = None) -> torch.nn.Module:
+    """The TLS network of a checkpoint (or the shipped ``small``), or an untrained preset (with ``weights``:
+    a saved state dict of it, e.g. a pretrained prior of ``pretrain_prior.py``)."""
     if checkpoint == "untrained":
         torch.manual_seed(0)
-        return TLSDeblur.from_preset("small", **overrides).eval()
+        network = TLSDeblur.from_preset("small", **overrides).eval()
+        if weights is not None:
+            network.load_state_dict(torch.load(weights, map_location="cpu", weights_only=True))
+        return network
     from imuedge.lit import load_module
     from imuedge.paths import existing_checkpoint
 
@@ -65,6 +69,7 @@ def main() -> None:
     parser.add_argument("--checkpoint", required=True, help="a checkpoint, 'small', or 'untrained'")
     parser.add_argument("--name", required=True, help="row name prefix")
     parser.add_argument("--overrides", default="{}", help="TLSDeblur arguments for 'untrained' (JSON)")
+    parser.add_argument("--weights", type=Path, default=None, help="a TLSDeblur state dict for 'untrained'")
     parser.add_argument("--split", default="val")
     parser.add_argument("--limit", type=int, default=30)
     parser.add_argument("--kernel-source", default="recovered")
@@ -76,7 +81,7 @@ def main() -> None:
     parser.add_argument("--delay-cache", default=str(delay_cache_dir()), help="recovered delays ('': none)")
     parser.add_argument("--out", type=Path, default=Path("experiments/results/diagnostics/bsds500_val30_recovered"))
     args = parser.parse_args()
-    network = load_network(args.checkpoint, json.loads(args.overrides))
+    network = load_network(args.checkpoint, json.loads(args.overrides), args.weights)
     num_stages = len(network(torch.rand(1, 1, 64, 64), torch.full((1, 1, 5, 5), 1 / 25)))
     tls = getattr(network, "net", network)
     if hasattr(tls, "current_lambdas"):  # what training did to the f-steps' weights

@@ -273,6 +273,30 @@ class DeblurModule(L.LightningModule):
             experiment.add_image("val/panel", torch.from_numpy(panel)[None], self.global_step)
 
 
+def network_weights(path: str | Path) -> dict[str, torch.Tensor]:
+    """A ``TLSDeblur`` state dict from ``path``: an imuedge checkpoint's ``net.`` weights, or a saved state dict."""
+    from imuedge.checkpoints import read_checkpoint
+
+    source = Path(path)
+    if not source.is_file():
+        raise FileNotFoundError(f"init_weights must name an existing weights file, got {str(path)!r}")
+    if source.suffix == ".ckpt":
+        stored = read_checkpoint(source)["state_dict"]
+        weights = {name[len("net.") :]: value for name, value in stored.items() if name.startswith("net.")}
+        if not weights:
+            raise ValueError(
+                f"init_weights={source}: its state_dict holds no 'net.' weights (not ours)"
+            )
+        return weights
+    try:
+        weights = torch.load(source, map_location="cpu", weights_only=True)
+    except Exception as error:  # a truncated or foreign file
+        raise ValueError(f"init_weights={source} is not a readable weights file ({type(error).__name__})") from None
+    if not isinstance(weights, dict) or not all(isinstance(v, torch.Tensor) for v in weights.values()):
+        raise ValueError(f"init_weights={source} holds no state dict of tensors")
+    return weights
+
+
 class DeblurEdgeModule(DeblurModule):
     """The paper's method as a LightningModule.
 
@@ -289,6 +313,10 @@ class DeblurEdgeModule(DeblurModule):
         lambda_lr: learning rate of learned f-step weights (``overrides.learn_lambdas``,
             log-parametrised); ``None`` = ``lr``. Each Adam step moves ``log λ`` by about this much.
         panel_every: write an example panel every this many validation epochs (0: never).
+        init_weights: start training from these network weights instead of the initialisation: an
+            imuedge checkpoint of ours (its ``net.`` weights) or a saved ``TLSDeblur`` state dict of
+            the same shape (e.g. a pretrained prior, ``experiments/pretrain_prior.py``). Read when a
+            fit starts afresh (no ``ckpt_path``), so a resumed run and a reloaded checkpoint do not need the file.
 
     Shape:
         ``forward(blurred (B, 1, H, W), kernel (B, 1, k, k))`` → list of ``N + 1`` estimates.
@@ -312,6 +340,7 @@ class DeblurEdgeModule(DeblurModule):
         image_weight: float = 0.0,
         tolerance: int = 0,
         lambda_lr: float | None = None,
+        init_weights: str | None = None,
     ):
         super().__init__(edge_head)
         if loss not in LOSS_MODES:
@@ -324,6 +353,11 @@ class DeblurEdgeModule(DeblurModule):
 
     def forward(self, blurred: torch.Tensor, kernel: torch.Tensor) -> list[torch.Tensor]:
         return self.net(blurred, kernel)
+
+    def on_fit_start(self) -> None:
+        # Only a fresh fit reads them: a resumed one (ckpt_path) has its own weights.
+        if self.hparams.get("init_weights") and self.trainer.ckpt_path is None:
+            self.net.load_state_dict(network_weights(self.hparams["init_weights"]))
 
     def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
         estimates = self(batch["blurred"], batch["kernel"])

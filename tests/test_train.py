@@ -330,3 +330,33 @@ def test_the_edge_heads_detector_scale_is_a_loss_setting():
     step[..., 32:] = 1
     magnitude, _ = coarse.edge_head._canny(step)
     assert float(magnitude.max()) == pytest.approx(unit_step_magnitude(2.0), rel=1e-4)
+
+
+def test_training_can_start_from_saved_network_weights(tmp_path):
+    # model.init_weights: a fit from a checkpoint of ours, or from a TLSDeblur state dict, starts at
+    # those weights (lr 0: Adam moves nothing, so the parameters it ends with are the ones it read);
+    # a resumed run does not read the file again, and a missing file is named.
+    train(_compose(tmp_path / "source", *TINY, "trainer.max_epochs=1", "test=false"))
+    source = tmp_path / "source" / "checkpoints" / "last.ckpt"
+    stored = torch.load(source, weights_only=True)["state_dict"]
+    network = {name[len("net.") :]: value for name, value in stored.items() if name.startswith("net.")}
+    torch.save(network, tmp_path / "network.pt")
+    fresh = {name: value for name, value in build_module(_compose(tmp_path / "x", *TINY)).net.named_parameters()}
+    assert any(not torch.equal(fresh[name], network[name]) for name in fresh)  # a fresh start differs
+    for label, weights in (("ckpt", source), ("pt", tmp_path / "network.pt")):
+        run = tmp_path / label
+        train(
+            _compose(run, *TINY, "trainer.max_epochs=1", "test=false", "model.lr=0.0", f"model.init_weights={weights}")
+        )
+        ended = torch.load(run / "checkpoints" / "last.ckpt", weights_only=True)["state_dict"]
+        for name in fresh:  # the parameters; batch norm's running statistics move even at lr 0
+            torch.testing.assert_close(ended[f"net.{name}"], network[name], rtol=0, atol=0, msg=f"{label}: {name}")
+    (tmp_path / "network.pt").unlink()
+    last = tmp_path / "pt" / "checkpoints" / "last.ckpt"
+    resumed = _compose(tmp_path / "pt", *TINY, "trainer.max_epochs=2", "test=false", "model.lr=0.0",
+                       f"model.init_weights={tmp_path / 'network.pt'}", f"ckpt_path={last}")  # fmt: skip
+    train(resumed)
+    assert torch.load(last, weights_only=True)["global_step"] > 2
+    missing = _compose(tmp_path / "missing", *TINY, "test=false", f"model.init_weights={tmp_path / 'network.pt'}")
+    with pytest.raises(FileNotFoundError, match="init_weights must name an existing weights file"):
+        train(missing)

@@ -15,3 +15,4 @@ balance: ${loss.balance}
 image_weight: ${loss.image_weight}
 tolerance: ${loss.tolerance}
 lambda_lr: null          # learning rate of learned λ (overrides.learn_lambdas=true); null = lr
+init_weights: null       # start from these network weights (a checkpoint of ours or a TLSDeblur state dict), e.g. a pretrained prior

@@ -284,9 +284,7 @@ def network_weights(path: str | Path) -> dict[str, torch.Tensor]:
         stored = read_checkpoint(source)["state_dict"]
         weights = {name[len("net.") :]: value for name, value in stored.items() if name.startswith("net.")}
         if not weights:
-            raise ValueError(
-                f"init_weights={source}: its state_dict holds no 'net.' weights (not ours)"
-            )
+            raise ValueError(f"init_weights={source}: its state_dict holds no 'net.' weights (not ours)")
         return weights
     try:
         weights = torch.load(source, map_location="cpu", weights_only=True)

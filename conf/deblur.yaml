@@ -14,7 +14,7 @@ calibration: ???           # device YAML (imuedge.real.Calibration): image_size,
 out: ???                   # output folder
 time_offset: auto          # auto: estimated from the frames | seconds, camera_time = imu_time + time_offset
 gyro_scale: null           # null: the calibration file's (default 1) | auto: measured by registering consecutive frames | a number
-method: tls                # tls (the shipped small model) | wiener | hl | fstep (training-free f⁰) | checkpoint | blurred
+method: hl                 # hl (hyper-Laplacian; the twins: +3.3 / +2.4 dB) | tls (the shipped small model) | wiener | fstep (training-free f⁰) | checkpoint | blurred
 checkpoint: null           # an imuedge-train .ckpt, for method=checkpoint
 chroma_nsr: 0.01           # the method deblurs the luminance; the colour differences get a Wiener filter
 fast_fft: false            # false: every tile solved on its exact grid (the per-tile frames) | true: padded to a fast FFT size, ~1.25 x faster, frames differ near tile borders (max 0.035)

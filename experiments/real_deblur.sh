@@ -5,8 +5,8 @@
 #   experiments/real_deblur.sh [REAL_DIR] [CAPTURE...]   # default ../shared/real, every capture
 #
 # CAPTURE: deepgyro_shield (its calibration file's settings: scale 0.25), deepgyro_shield_scale0.5
-# (the source's own 0.5, kept to show the effect of the scale), mars_logger, or deepgyro_shield_linear /
-# mars_logger_linear (response=linear: the encoded values deblurred, no linear light). Every run is the
+# (the source's own 0.5, kept to show the effect of the scale), mars_logger, or the issue-37 rows without
+# a fix: deepgyro_shield_norectify / mars_logger_norectify, deepgyro_shield_linear / mars_logger_linear. Every run is the
 # README's generic command, `imuedge-deblur input=<capture> calibration=<file> out=<folder>`: the
 # settings of each capture are in its calibration file (experiments/real/*.yaml, `deblur:`).
 # The shipped model (tls) runs first with time_offset=auto; the other methods reuse its offset, so
@@ -28,7 +28,7 @@ run_capture() {  # name input calibration settings...
     "hydra.run.dir=outputs/real/$name/tls/run" "$@"
   cp "outputs/real/$name/tls/report.json" "$results/$name/tls.json"
   offset=$(python -c "import json; print(json.load(open('$results/$name/tls.json'))['time_offset_s'])")
-  for method in wiener hl fstep; do
+  for method in wiener hl fstep blurred; do
     imuedge-deblur "input=$input" "calibration=$calibration" "method=$method" "time_offset=$offset" \
       "out=outputs/real/$name/$method" "hydra.run.dir=outputs/real/$name/$method/run" "$@"
     cp "outputs/real/$name/$method/report.json" "$results/$name/$method.json"
@@ -40,11 +40,16 @@ for capture in "${captures[@]}"; do
     deepgyro_shield_scale0.5) run_capture deepgyro_shield_scale0.5 "$real/deepgyro-shield" \
       experiments/real/deepgyro_shield.yaml scale=0.5 ;;
     mars_logger) run_capture mars_logger "$real/mars-logger" experiments/real/mars_logger.yaml ;;
-    # Issue 37: without linear light (the encoded values deblurred, as before response= existed).
+    # Issue 37, one fix at a time: without rectification (rectify=false), and without it and linear
+    # light (response=linear: the encoded values deblurred, as before either existed).
+    deepgyro_shield_norectify) run_capture deepgyro_shield_norectify "$real/deepgyro-shield" \
+      experiments/real/deepgyro_shield.yaml rectify=false ;;
+    mars_logger_norectify) run_capture mars_logger_norectify "$real/mars-logger" experiments/real/mars_logger.yaml \
+      rectify=false ;;
     deepgyro_shield_linear) run_capture deepgyro_shield_linear "$real/deepgyro-shield" \
-      experiments/real/deepgyro_shield.yaml response=linear ;;
+      experiments/real/deepgyro_shield.yaml response=linear rectify=false ;;
     mars_logger_linear) run_capture mars_logger_linear "$real/mars-logger" experiments/real/mars_logger.yaml \
-      response=linear ;;
+      response=linear rectify=false ;;
     *) echo "real_deblur.sh: unknown capture '$capture'" >&2; exit 2 ;;
   esac
 done

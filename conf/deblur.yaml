@@ -32,7 +32,7 @@ offset_search: null        # seconds searched first by time_offset=auto; it wide
 offset_step: null          # coarse step, refined on a 5x finer grid [0.002]
 offset_tile_size: null     # side of the tiles scored by the offset and scale searches (>= kernel_size), or auto [auto]
 rectify: null              # undo the rolling shutter's skew line by line before deblurring (kernels about each line's mid-exposure) [true]
-response: null             # the frames' transfer curve, undone before deblurring and applied again after: srgb | linear | a gamma | auto: srgb for training-free methods, linear for learned ones [auto]
+response: null             # the frames' transfer curve, undone before deblurring and applied again after: linear (deblur the stored values) | srgb | a gamma [linear]
 output_size: native        # native: the deblurred photo at the input's size (the working scale's correction added) | working
 consistency: true          # burst consistency of consecutive frames in report.json
 registration: images       # how consecutive frames are overlaid for it: images (ECC on the blurred frames, the same for every method) | gyro

@@ -32,6 +32,7 @@ for change in "${changes[@]}"; do
     none) loss=loss=none ;;                                           # eq. (12) alone
     lr*) lr=${change#lr} ;;                                            # another learning rate, e.g. lr1e-3 (item 4e)
     c256) extra+=(data.crop_size=256) ;;                              # the paper's 256² training crops (item 4d)
+    prior) extra+=("model.init_weights=${PRIOR:-logs/priors/prior_keep1.pt}") ;;  # from a pretrained z-prior (item 4b: experiments/pretrain_prior.py)
     keep) extra+=(+model.overrides.keep_estimate=true) lambdas='+model.overrides.lambdas=[0.5,0.5]' ;;  # u starts as the residual: every untrained stage returns f⁰, at the stages' own λ
     *) echo "unknown change $change in $variant" >&2; exit 2 ;;
   esac

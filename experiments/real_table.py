@@ -17,7 +17,7 @@ from pathlib import Path
 from imuedge.io import atomic_path, markdown_table
 from imuedge.real.capture import describe_offset
 
-ORDER = ("tls", "wiener", "hl", "checkpoint")
+ORDER = ("blurred", "tls", "wiener", "hl", "fstep", "checkpoint")
 
 
 def table(results: Path) -> str:
@@ -67,7 +67,10 @@ def table(results: Path) -> str:
                 gains.append(f"{gain['mean']:+.4f}{spread} {gain['verdict']}")
             residual = report.get("residual_blur_mean", {}).get(report["method"])
             lower = "" if residual is None else f"{report['residual_blur_smaller']} / {len(report['frames'])}"
-            rows.append([method, round(mean["ncc"], 4), round(mean["edge_f"], 4), *gains,
+            label = method
+            if method == "blurred":  # the blurred frames through the run's steps: rectified when it rectifies
+                label = "blurred, rectified (no deblur)" if report["settings"].get("rectify") else "blurred (output)"
+            rows.append([label, round(mean["ncc"], 4), round(mean["edge_f"], 4), *gains,
                          "" if residual is None else round(residual, 3), lower, round(seconds, 1),
                          round(report["timing_s"]["total"], 1)])  # fmt: skip
         header = ["method", "NCC", "edge F", "NCC gain over blurred", "edge F gain over blurred", "residual blur",

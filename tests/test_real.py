@@ -21,7 +21,7 @@ from imuedge.data.deadleaves import dead_leaves
 from imuedge.imu.io import FrameTimes, IMULog
 from imuedge.paths import shared_dir
 from imuedge.real import Calibration, burst_consistency, compare_with_blurred, make_restorer, register_frames
-from imuedge.real.response import decode, encode, resolve_response
+from imuedge.real.response import decode, encode
 from imuedge.real.rolling import RotationTrack, frame_span, reference_time, rolling_shutter_blur, row_homographies
 
 REAL = shared_dir() / "real"  # $IMUEDGE_SHARED/real, else ../shared/real
@@ -408,8 +408,8 @@ def test_deblurring_in_linear_light_restores_an_srgb_capture_better(tmp_path):
         assert report["settings"]["response"] == response
         psnr[response] = [_psnr_to_sharp(capture, out, stem) for stem in ("0001", "0002", "0003")]
     assert all(good > bad + 0.4 for good, bad in zip(psnr["srgb"], psnr["linear"], strict=True)), psnr
-    auto = deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "auto", *settings))  # Wiener: training-free
-    assert auto["settings"]["response"] == "srgb"
+    default = deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "default", *settings))
+    assert default["settings"]["response"] == "linear"  # measured on the twins: see DEBLUR_SETTINGS
 
 
 def test_response_curves_invert_and_bad_ones_are_named():
@@ -421,12 +421,8 @@ def test_response_curves_invert_and_bad_ones_are_named():
         0.2140, abs=1e-4
     )  # IEC 61966-2-1
     for bad in ("gamma", 0, -1.0):
-        with pytest.raises(ValueError, match="response must be auto, srgb, linear or a gamma > 0"):
+        with pytest.raises(ValueError, match="response must be srgb, linear or a gamma > 0"):
             decode(image, bad)
-    # auto: a training-free method deblurs in light, a learned one in the stored values it was trained on.
-    assert [resolve_response("auto", m) for m in ("hl", "wiener", "fstep", "tls", "checkpoint")] == [
-        "srgb", "srgb", "srgb", "linear", "linear"]  # fmt: skip
-    assert resolve_response(2.2, "tls") == 2.2
 
 
 def test_deblur_command_reports_each_skipped_frame_with_its_reason(tmp_path, capsys):

@@ -48,7 +48,7 @@ from imuedge.real.consistency import (
     register_frames,
 )
 from imuedge.real.deblur import deblur_frame, fitting_kernel_size, frame_kernels, rectified_frame
-from imuedge.real.response import decode, encode, resolve_response
+from imuedge.real.response import decode, encode
 from imuedge.real.settings import DEBLUR_SETTINGS, check_deblur_settings
 from imuedge.real.time_offset import KERNEL_SCALES, estimate_kernel_scale, estimate_time_offset
 from imuedge.threads import ThreadFollower, apply_threads
@@ -297,7 +297,6 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
         raise ValueError(f"no frame of {cfg.input} lies inside the IMU log at time_offset={offset:.4f} s")
 
     head = CannyEdgeHead()
-    settings["response"] = resolve_response(settings["response"], str(cfg.method))
     response, rectify = settings["response"], bool(settings["rectify"])
     tile_size = min(int(settings["offset_tile_size"]), *size)
     centres = tile_centres(*size, *grid).numpy()  # where the panel draws each tile's kernel

@@ -18,20 +18,8 @@ from imuedge.real.settings import check_deblur_settings
 
 
 def _gamma(response: str | float) -> float | None:
-    if response == "auto":
-        raise ValueError("response 'auto' must be resolved first (resolve_response)")
     check_deblur_settings({"response": response}, "response")
     return None if isinstance(response, str) else float(response)
-
-
-def resolve_response(response: str | float, method: str) -> str | float:
-    """``auto`` → ``srgb`` for a training-free method, ``linear`` for a learned one (its training data
-    were blurred in stored values, so that is the domain it deblurs in); any other value as it is."""
-    if response != "auto":
-        return response
-    from imuedge.methods import TRAINING_FREE_METHODS
-
-    return "srgb" if method in TRAINING_FREE_METHODS else "linear"
 
 
 def decode(image: torch.Tensor, response: str | float) -> torch.Tensor:

@@ -11,8 +11,9 @@ from imuedge._checks import check_int, check_number, check_odd_size
 #: kernel support: the largest blur the log predicts (:func:`fitting_kernel_size`); ``auto``
 #: offset tiles: the kernel support rounded up to a multiple of 32, at least 128. ``response``: the
 #: frames' transfer curve, undone before deblurring (the blur adds light) and applied again after;
-#: ``auto``: ``srgb`` for the training-free methods, ``linear`` (the stored values) for a learned
-#: network, whose training data were blurred in stored values (BSDS500 JPEGs, dead leaves).
+#: ``linear`` (deblur the stored values) by default: on the twins of both captures, decoding sRGB
+#: first cost HL 0.4 and 1.8 dB (docs/real-photos.md), and the learned network was trained on blur
+#: of stored values.
 DEBLUR_SETTINGS: dict[str, object] = {
     "scale": 0.5,
     "kernel_size": "auto",
@@ -20,7 +21,7 @@ DEBLUR_SETTINGS: dict[str, object] = {
     "offset_search": [-0.02, 0.07],
     "offset_step": 0.002,
     "offset_tile_size": "auto",
-    "response": "auto",
+    "response": "linear",
     "rectify": True,
 }
 
@@ -41,13 +42,13 @@ def check_deblur_settings(settings: Mapping, source: str = "imuedge-deblur") -> 
     if settings.get("rectify") not in (None, True, False):
         raise ValueError(f"rectify must be true or false, got {settings['rectify']!r} ({source})")
     response = settings.get("response")
-    if response is not None and response != "auto" and response not in RESPONSES:
+    if response is not None and response not in RESPONSES:
         try:
             gamma = float(response)
         except (TypeError, ValueError):
             gamma = float("nan")
         if not (isinstance(response, (int, float)) and gamma > 0):
-            raise ValueError(f"response must be auto, srgb, linear or a gamma > 0, got {response!r} ({source})")
+            raise ValueError(f"response must be srgb, linear or a gamma > 0, got {response!r} ({source})")
     grid = settings.get("grid")
     if grid is not None:
         if len(grid) != 2:

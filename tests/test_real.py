@@ -561,3 +561,16 @@ def test_ours_restores_without_importing_lightning():
         "assert 'lightning' not in sys.modules, 'lightning was imported'\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=300)
+
+
+def test_twin_noise_level_reads_gaussian_noise_and_ignores_smooth_content():
+    # Immerkær's estimate (the twins' noise level): σ of white noise, and ~0 for a smooth ramp
+    # (its mask cancels every quadratic), so the blur of a real frame does not count as noise.
+    from real_twin import noise_level
+
+    rng = np.random.default_rng(0)
+    ys, xs = np.mgrid[0:200, 0:300] / 300.0
+    ramp = 0.2 + 0.5 * xs + 0.2 * ys**2
+    assert noise_level(ramp) < 1e-6
+    for sigma in (0.002, 0.02):
+        assert noise_level(ramp + rng.normal(0, sigma, ramp.shape)) == pytest.approx(sigma, rel=0.05)

@@ -60,8 +60,11 @@ def main() -> None:
         cfg = compose("train", overrides=[*data, *args.data])
     datamodule = instantiate(cfg.data, _convert_="all")
     datamodule.setup("fit")
-    network = TLSDeblur.from_preset("small", **json.loads(args.overrides))
+    overrides = json.loads(args.overrides)
+    network = TLSDeblur.from_preset("small", **overrides)
     denoiser = network.stages[0].denoiser
+    # f⁰ alone: the same first f-step without the stages, whose forward pass would be wasted here.
+    first_step = TLSDeblur.from_preset("small", **{**overrides, "num_iters": 0})
     optimizer = torch.optim.Adam(denoiser.parameters(), lr=args.lr)
     filters = framelet_filters(dtype=torch.float32)
     weights = framelet_weights(filters)
@@ -69,7 +72,7 @@ def main() -> None:
     while time.perf_counter() - started < 60 * args.minutes:
         for batch in datamodule.train_dataloader():
             with torch.no_grad():
-                first = network(batch["blurred"], batch["kernel"])[0]
+                (first,) = first_step(batch["blurred"], batch["kernel"])
             loss = high_pass_error(denoiser(first), batch["sharp"], filters, weights)
             optimizer.zero_grad()
             loss.backward()

@@ -38,11 +38,11 @@ from hydra import compose, initialize_config_module
 
 from imuedge.edges import CannyEdgeHead
 from imuedge.evaluation import detector_kernel_size, detector_scale
-from imuedge.imu.io import check_coverage, exposure_window, load_capture, remap_axes, scale_rates
+from imuedge.imu.io import load_capture, remap_axes, scale_rates
 from imuedge.io import atomic_path, markdown_table, read_yaml_mapping
 from imuedge.paths import resolve_bsds500_root, shared_dir
 from imuedge.real.calibration import Calibration, luminance, read_frame
-from imuedge.real.capture import deblur_capture
+from imuedge.real.capture import deblur_capture, frames_in_log
 from imuedge.real.consistency import edge_agreement
 from imuedge.real.response import decode, encode
 from imuedge.real.rolling import frame_blur
@@ -103,14 +103,7 @@ def make_twin(name: str, folder: Path, offset: float, seed: int = 0) -> dict:
     real = [calibration.undistort(read_frame(path, scale)) for path in capture.images]
     size = tuple(real[0].shape[-2:])
     intrinsics = calibration.intrinsics(size)
-    lines = capture.frames.lines(size)
-    covered = []
-    for index in range(len(capture.frames)):
-        try:
-            check_coverage(log, exposure_window(capture.frames, index, None, lines, offset))
-            covered.append(index)
-        except ValueError:
-            pass
+    covered, _ = frames_in_log(capture, log, range(len(capture.frames)), size, offset)
     noise = float(np.mean([noise_level(luminance(real[i])[0, 0].numpy()) for i in covered]))
     rng = np.random.default_rng(seed)
     (folder / "images").mkdir(parents=True, exist_ok=True)

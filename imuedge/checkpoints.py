@@ -66,6 +66,11 @@ def tls_hparams(stored: dict[str, Any], **overrides: Any) -> dict[str, Any]:
     return rename_hparams({**stored.get("hyper_parameters", {}), **overrides}, TLS_RENAMED_HPARAMS)
 
 
+def network_state(stored: dict[str, Any]) -> dict[str, Any]:
+    """The ``TLSDeblur`` weights of ours' checkpoint dictionary: its ``net.`` entries, without the prefix."""
+    return {name[len("net.") :]: value for name, value in stored["state_dict"].items() if name.startswith("net.")}
+
+
 def tls_network(stored: dict[str, Any], **overrides: Any) -> torch.nn.Module:
     """Ours' ``TLSDeblur`` from a checkpoint dictionary, with its weights, in eval mode.
 
@@ -79,6 +84,5 @@ def tls_network(stored: dict[str, Any], **overrides: Any) -> torch.nn.Module:
         raise ValueError(f"checkpoint holds family {checkpoint_family(stored)!r}, not ours (tls)")
     hparams = tls_hparams(stored, **overrides)
     network = TLSDeblur.from_preset(hparams.get("preset", "small"), **(hparams.get("overrides") or {}))
-    weights = {name[len("net.") :]: value for name, value in stored["state_dict"].items() if name.startswith("net.")}
-    network.load_state_dict(weights)
+    network.load_state_dict(network_state(stored))
     return network.eval()

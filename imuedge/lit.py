@@ -275,14 +275,13 @@ class DeblurModule(L.LightningModule):
 
 def network_weights(path: str | Path) -> dict[str, torch.Tensor]:
     """A ``TLSDeblur`` state dict from ``path``: an imuedge checkpoint's ``net.`` weights, or a saved state dict."""
-    from imuedge.checkpoints import read_checkpoint
+    from imuedge.checkpoints import network_state, read_checkpoint
 
     source = Path(path)
     if not source.is_file():
         raise FileNotFoundError(f"init_weights must name an existing weights file, got {str(path)!r}")
     if source.suffix == ".ckpt":
-        stored = read_checkpoint(source)["state_dict"]
-        weights = {name[len("net.") :]: value for name, value in stored.items() if name.startswith("net.")}
+        weights = network_state(read_checkpoint(source))
         if not weights:
             raise ValueError(f"init_weights={source}: its state_dict holds no 'net.' weights (not ours)")
         return weights

@@ -161,6 +161,21 @@ def at_output_size(edge_map: torch.Tensor, output: torch.Tensor) -> torch.Tensor
     return F.interpolate(edge_map.float(), size=output.shape[-2:], mode="nearest")
 
 
+def frames_in_log(
+    capture: Capture, log, indices, size: tuple[int, int], time_offset: float
+) -> tuple[list[int], list[dict]]:
+    """Which of ``indices`` the IMU log covers at ``time_offset`` (frames of ``size``), and the others
+    as ``{"frame", "file", "reason"}``."""
+    covered, skipped = [], []
+    for index in indices:
+        try:
+            check_coverage(log, exposure_window(capture.frames, index, None, capture.frames.lines(size), time_offset))
+            covered.append(index)
+        except ValueError as error:
+            skipped.append({"frame": index, "file": capture.images[index].name, "reason": str(error)})
+    return covered, skipped
+
+
 def describe_offset(report: dict) -> str:
     """The time offset of a report in words: its interval, or why it is not observable."""
     text = f"{report['time_offset_s'] * 1000:.1f} ms"
@@ -285,14 +300,9 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
     log = scale_rates(sensor_log, gyro_scale)
     registration_log = scale_rates(sensor_log, registration_estimate.gyro_scale) if registration_estimate else log
 
-    covered, skipped = [], []
-    for index in frames_wanted:
-        try:
-            check_coverage(log, exposure_window(capture.frames, index, None, capture.frames.lines(size), offset))
-            covered.append(index)
-        except ValueError as error:
-            skipped.append({"frame": index, "file": capture.images[index].name, "reason": str(error)})
-            print(f"skipped frame {index} ({capture.images[index].name}): {error}")
+    covered, skipped = frames_in_log(capture, log, frames_wanted, size, offset)
+    for entry in skipped:
+        print(f"skipped frame {entry['frame']} ({entry['file']}): {entry['reason']}")
     if not covered:
         raise ValueError(f"no frame of {cfg.input} lies inside the IMU log at time_offset={offset:.4f} s")
 
@@ -311,8 +321,8 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
             rectified_frame(images[index], log, capture.frames, index, intrinsics, offset) if rectify else images[index]
         )
         # float32 throughout: the network computes in it anyway, and float64 doubled the chroma Wiener's
-        # FFTs (the frames move by float32 rounding, under an 8-bit step).
-        # In linear light (the blur adds light), encoded again for the outputs and every score.
+        # FFTs (the frames move by float32 rounding, under an 8-bit step). Through `response`'s curve
+        # (default linear: the stored values), the outputs and every score on encoded values.
         deblurred = encode(deblur_frame(decode(source.float(), response), kernels, restore, chroma), response)
         frame_seconds = time.perf_counter() - frame_started
         stem = capture.images[index].stem

@@ -175,10 +175,8 @@ def frame_blur(
     height, width = sharp.shape[-2:]
     lines = frames.lines((height, width))
     track = RotationTrack(log, frame_span(frames, index, lines, time_offset))
-    opened = (
-        frames.start[index] - time_offset + torch.arange(lines, dtype=torch.float64) * frames.readout[index] / lines
-    )
     t_ref = reference_time(frames, index, lines, time_offset)
+    opened = _line_open(frames, index, torch.arange(lines, dtype=torch.float64), lines, time_offset)
     per_line = row_homographies(track, intrinsics, opened, float(frames.exposure[index]), t_ref, num_poses)
     to_lines = _line_map(frames.direction, height, width)
     turned = to_lines @ per_line @ torch.linalg.inv(to_lines)  # the same motion, in the turned frame's pixels
@@ -199,13 +197,21 @@ def line_poses(
     rolling shutter sees the scene of the reference frame on that line, the skew that
     :func:`rectify_lines` undoes.
     """
-    line_time = frames.readout[index] / lines
-    middle = frames.start[index] - time_offset + 0.5 * frames.exposure[index]
-    times = middle + torch.arange(lines, dtype=torch.float64) * line_time
-    t_ref = reference_time(frames, index, lines, time_offset)
-    relative = track.rotation(times) @ track.rotation(t_ref).transpose(-1, -2)
-    k = intrinsics.to(torch.float64)
-    return k @ relative @ torch.linalg.inv(k)
+    opened = _line_open(frames, index, torch.arange(lines, dtype=torch.float64), lines, time_offset)
+    return _mid_exposure_poses(
+        track, intrinsics, frames, index, opened, reference_time(frames, index, lines, time_offset)
+    )
+
+
+def _line_open(frames: FrameTimes, index: int, line: torch.Tensor, lines: int, time_offset: float) -> torch.Tensor:
+    # When (fractional) readout lines of frame `index` open, on the IMU clock (exposure_window's rule).
+    return frames.start[index] - time_offset + line * (frames.readout[index] / lines)
+
+
+def _mid_exposure_poses(track, intrinsics, frames: FrameTimes, index: int, opened: torch.Tensor, t_ref: float):
+    # One pose per line, at the middle of its exposure, relative to t_ref: (N, 3, 3).
+    middle = opened + 0.5 * float(frames.exposure[index])
+    return row_homographies(track, intrinsics, middle, 0.0, t_ref, 2)[:, 0]
 
 
 def rectify_lines(image: torch.Tensor, poses: torch.Tensor, frames: FrameTimes) -> torch.Tensor:
@@ -277,12 +283,11 @@ def tile_kernels(
     t_ref = reference_time(frames, index, lines, time_offset)
     if track is None:
         track = RotationTrack(log, frame_span(frames, index, lines, time_offset))
-    line_time = frames.readout[index] / lines
-    tile_open = frames.start[index] - time_offset + frames.line_of(centres, image_size).reshape(-1) * line_time
+    tile_open = _line_open(frames, index, frames.line_of(centres, image_size).reshape(-1), lines, time_offset)
     homographies = row_homographies(track, intrinsics, tile_open, float(frames.exposure[index]), t_ref, num_poses)
     if rectified:
-        middle = row_homographies(track, intrinsics, tile_open + 0.5 * float(frames.exposure[index]), 0.0, t_ref, 2)
-        homographies = torch.linalg.inv(middle[:, :1]) @ homographies
+        middle = _mid_exposure_poses(track, intrinsics, frames, index, tile_open, t_ref)
+        homographies = torch.linalg.inv(middle[:, None]) @ homographies
     kernels = kernel_from_homographies(homographies, centres.reshape(-1, 2), kernel_size=kernel_size)
     return kernels.view(rows, cols, 1, kernel_size, kernel_size)
 

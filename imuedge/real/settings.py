@@ -42,13 +42,9 @@ def check_deblur_settings(settings: Mapping, source: str = "imuedge-deblur") -> 
     if settings.get("rectify") not in (None, True, False):
         raise ValueError(f"rectify must be true or false, got {settings['rectify']!r} ({source})")
     response = settings.get("response")
-    if response is not None and response not in RESPONSES:
-        try:
-            gamma = float(response)
-        except (TypeError, ValueError):
-            gamma = float("nan")
-        if not (isinstance(response, (int, float)) and gamma > 0):
-            raise ValueError(f"response must be srgb, linear or a gamma > 0, got {response!r} ({source})")
+    gamma = isinstance(response, (int, float)) and not isinstance(response, bool) and response > 0
+    if response is not None and response not in RESPONSES and not gamma:
+        raise ValueError(f"response must be srgb, linear or a gamma > 0, got {response!r} ({source})")
     grid = settings.get("grid")
     if grid is not None:
         if len(grid) != 2:

@@ -38,7 +38,7 @@ from hydra import compose, initialize_config_module
 
 from imuedge.edges import CannyEdgeHead
 from imuedge.evaluation import detector_kernel_size, detector_scale
-from imuedge.imu.io import load_capture, remap_axes, scale_rates
+from imuedge.imu.io import axis_matrix, load_capture, remap_axes, scale_rates
 from imuedge.io import atomic_path, markdown_table, read_yaml_mapping
 from imuedge.paths import resolve_bsds500_root, shared_dir
 from imuedge.real.calibration import Calibration, luminance, read_frame
@@ -93,8 +93,14 @@ def _to_png(path: Path, rgb: np.ndarray) -> None:
             raise OSError(f"could not write {path}")
 
 
-def make_twin(name: str, folder: Path, offset: float, seed: int = 0) -> dict:
-    """Write the twin capture of ``name`` into ``folder``; returns its facts and the sharp frames."""
+def make_twin(name: str, folder: Path, offset: float, seed: int = 0, errors: dict | None = None) -> dict:
+    """Write the twin capture of ``name`` into ``folder``; returns its facts and the sharp frames.
+
+    ``errors`` (``scale``, ``exposure``: factors; ``bias``: rad/s on the camera axes) are put into
+    what the twin tells a run, not into its blur: the calibration's gyro scale × ``scale``, the
+    frames' exposures × ``exposure``, the log's rates + ``bias``. The truth stays the capture's.
+    """
+    errors = {"scale": 1.0, "exposure": 1.0, "bias": (0.0, 0.0, 0.0), **(errors or {})}
     source, calibration_file = CAPTURES[name]
     calibration = Calibration.from_yaml(calibration_file)
     capture = load_capture(shared_dir() / "real" / source, calibration.readout_s, calibration.readout_direction)
@@ -117,17 +123,20 @@ def make_twin(name: str, folder: Path, offset: float, seed: int = 0) -> dict:
         _to_png(folder / "images" / f"{number:04d}.png", np.clip(frame, 0, 1))
         sharp[f"{number:04d}"] = (stem, image)
         start, exposure = capture.frames.start[index], capture.frames.exposure[index]
-        timing.append(f"{round(start * 1e9)} {round(exposure * 1e9)}")
+        timing.append(f"{round(start * 1e9)} {round(exposure * errors['exposure'] * 1e9)}")
     (folder / "images" / "images.txt").write_text("\n".join(timing) + "\n")
+    # A bias on the camera axes, written on the sensor's: camera = M sensor, M orthogonal.
+    sensor_bias = axis_matrix(calibration.axes or "XYZ").T @ np.asarray(errors["bias"], dtype=float)
     events = [
         f"4 {round(t * 1e9)} {w[0]:.9f} {w[1]:.9f} {w[2]:.9f}"
-        for t, w in zip(capture.imu.time, capture.imu.gyro, strict=True)
+        for t, w in zip(capture.imu.time, capture.imu.gyro + sensor_bias, strict=True)
     ]
     (folder / "imu" / "imu.txt").write_text("\n".join(events) + "\n")
     values = read_yaml_mapping(calibration_file, "calibration file")
     values.pop("distortion", None)  # the twin is made in pinhole geometry
     values["readout_s"] = float(np.mean(capture.frames.readout[covered]))
     values["deblur"] = {**values.get("deblur", {}), "scale": 1.0}
+    values["gyro_scale"] = calibration.gyro_scale * errors["scale"]
     (folder / "device.yaml").write_text(json.dumps(values) + "\n")  # JSON is YAML
     return {
         "frames": covered,
@@ -138,7 +147,17 @@ def make_twin(name: str, folder: Path, offset: float, seed: int = 0) -> dict:
         "gyro_scale": calibration.gyro_scale,
         "scale": scale,
         "calibration": str(calibration_file.relative_to(ROOT)),
+        "errors": {**errors, "bias": list(errors["bias"])},
     }
+
+
+def describe_errors(errors: dict, offset_error: float | None) -> str:
+    """The errors a twin tells its runs, in words ("none" when there are none)."""
+    parts = [f"offset {1000 * offset_error:+.1f} ms"] if offset_error else []
+    parts += [f"{name} x {errors[name]:g}" for name in ("scale", "exposure") if errors[name] != 1.0]
+    if any(errors["bias"]):
+        parts.append("bias {} rad/s".format(list(errors["bias"])))
+    return ", ".join(parts) or "none"
 
 
 def _heads() -> dict[str, CannyEdgeHead]:
@@ -235,6 +254,25 @@ def main() -> None:
         default=None,
         help="the twin's time offset, s (default: the capture's tls report in experiments/results/real)",
     )
+    parser.add_argument(
+        "--offset-error",
+        type=float,
+        default=None,
+        help="the runs get time_offset = the truth + this, s (instead of --offset)",
+    )
+    parser.add_argument(
+        "--scale-error", type=float, default=1.0, help="factor on the gyro scale the twin's calibration gives"
+    )
+    parser.add_argument(
+        "--exposure-error", type=float, default=1.0, help="factor on the exposures the twin's frames give"
+    )
+    parser.add_argument(
+        "--bias-error",
+        type=float,
+        nargs=3,
+        default=[0.0, 0.0, 0.0],
+        help="rad/s added to the twin's rates, camera axes x y z",
+    )
     parser.add_argument("--twins", type=Path, default=Path("outputs/twins"))
     parser.add_argument("--results", type=Path, default=ROOT / "experiments/results/real_twins")
     parser.add_argument("--name", default=None, help="result name (default: the capture)")
@@ -250,7 +288,10 @@ def main() -> None:
     name = args.name or args.capture
     folder = args.twins / name
     started = time.perf_counter()
-    twin = make_twin(args.capture, folder, truth)
+    errors = {"scale": args.scale_error, "exposure": args.exposure_error, "bias": tuple(args.bias_error)}
+    twin = make_twin(args.capture, folder, truth, errors=errors)
+    if args.offset_error is not None:
+        args.offset = f"{truth + args.offset_error:.6f}"
     print(
         f"twin of {args.capture}: {len(twin['frames'])} frames {twin['working_size']}, "
         f"noise σ {twin['noise_sigma']:.4f}, "
@@ -268,6 +309,7 @@ def main() -> None:
             "time_offset_s": report["time_offset_s"],
             "seconds": time.perf_counter() - began,
             "settings": report["settings"],
+            "motion_refinement": report.get("motion_refinement"),
         }
         print(
             f"{method}: PSNR {np.mean([f['psnr'] for f in frames]):.2f} dB, edge F σ1 "
@@ -284,6 +326,7 @@ def main() -> None:
         f"at the working size {twin['working_size']} (scale {twin['scale']} of {args.capture}), noise σ "
         f"{twin['noise_sigma']:.4f} (8-bit), gyro scale {twin['gyro_scale']}, true offset {1000 * truth:.1f} ms, "
         f"runs with time_offset={args.offset} {' '.join(args.set)}; "
+        f"errors told to the runs: {describe_errors(errors, args.offset_error)}; "
         f"commit {commit}, {time.perf_counter() - started:.0f} s."
     )
     result = {

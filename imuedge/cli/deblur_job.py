@@ -10,6 +10,7 @@ from pathlib import Path
 from omegaconf import DictConfig
 
 from imuedge.real.capture import deblur_capture, describe_offset
+from imuedge.real.refine import describe_refinement
 
 
 def print_summary(report: dict, out: Path) -> None:
@@ -17,6 +18,8 @@ def print_summary(report: dict, out: Path) -> None:
     consistency = report["burst_consistency"]
     total = report["timing_s"]["total"]
     print(f"gyro scale {report['gyro_scale']:.3f}; time offset {describe_offset(report)}")
+    if report.get("motion_refinement"):
+        print(describe_refinement(report["motion_refinement"]))
     skipped = report.get("skipped_frames", [])
     note = f"; skipped {len(skipped)} ({', '.join(r['file'] for r in skipped)}: see skipped_frames)" if skipped else ""
     print(f"deblurred {len(report['frames'])} frame(s) with {report['method']} in {total:.0f} s{note}")

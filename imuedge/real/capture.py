@@ -48,6 +48,7 @@ from imuedge.real.consistency import (
     register_frames,
 )
 from imuedge.real.deblur import deblur_frame, fitting_kernel_size, frame_kernels, rectified_frame
+from imuedge.real.refine import MotionCorrection, needed, refine_burst
 from imuedge.real.response import decode, encode
 from imuedge.real.settings import DEBLUR_SETTINGS, check_deblur_settings
 from imuedge.real.time_offset import KERNEL_SCALES, estimate_kernel_scale, estimate_time_offset
@@ -306,6 +307,18 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
     if not covered:
         raise ValueError(f"no frame of {cfg.input} lies inside the IMU log at time_offset={offset:.4f} s")
 
+    # refine: the offset, gyro scale, bias and exposure checked against the frames' blur (imuedge.real.refine).
+    refine_started = time.perf_counter()
+    corrections, refinement_report = {index: MotionCorrection() for index in covered}, None
+    if settings["refine"] != "none":
+        chosen = [greys[frames_wanted.index(index)] for index in covered]
+        burst, own = refine_burst(chosen, log, capture.frames, intrinsics, offset, covered,
+                                  per_frame=settings["refine"] == "frame", **offset_settings)  # fmt: skip
+        corrections = {index: own[index].correction if index in own else burst.correction for index in covered}
+        refinement_report = {"mode": settings["refine"], "burst": burst.as_dict(), "needed": needed(burst),
+                             "per_frame": [own[index].as_dict() for index in covered if index in own]}  # fmt: skip
+    refine_seconds = time.perf_counter() - refine_started
+
     head = CannyEdgeHead()
     response, rectify = settings["response"], bool(settings["rectify"])
     tile_size = min(int(settings["offset_tile_size"]), *size)
@@ -313,12 +326,18 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
     outputs, per_frame = {}, []
     for index in track(covered, description=f"deblurring ({cfg.method})"):
         follower.tick()
-        kernels = frame_kernels(log, capture.frames, index, intrinsics, size, grid, kernel_size, offset, rectify)
+        frame_log, frame_times = corrections[index].apply(log, capture.frames)
+        frame_offset = offset + corrections[index].offset
+        kernels = frame_kernels(
+            frame_log, frame_times, index, intrinsics, size, grid, kernel_size, frame_offset, rectify
+        )
         frame_started = time.perf_counter()
         # rectify: the rolling shutter's skew undone line by line first, so each tile's kernel holds
         # across the tile (it drifts with the skew otherwise) and tiles blend without ghosts.
         source = (
-            rectified_frame(images[index], log, capture.frames, index, intrinsics, offset) if rectify else images[index]
+            rectified_frame(images[index], frame_log, frame_times, index, intrinsics, frame_offset)
+            if rectify
+            else images[index]
         )
         # float32 throughout: the network computes in it anyway, and float64 doubled the chroma Wiener's
         # FFTs (the frames move by float32 rounding, under an 8-bit step). Through `response`'s curve
@@ -331,7 +350,7 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
             native = calibration.undistort(read_frame(capture.images[index], 1))
             if rectify:
                 native_k = calibration.intrinsics(tuple(native.shape[-2:]))
-                native = rectified_frame(native, log, capture.frames, index, native_k, offset)
+                native = rectified_frame(native, frame_log, frame_times, index, native_k, frame_offset)
             written = at_native_size(deblurred, source, native)
         # The edges of the working-scale frame (the panel's), brought to the output size: Canny on the
         # native-size output finds almost nothing, as the correction there is a working-scale one.
@@ -398,6 +417,7 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
         "gyro_scale_registration_curve": None
         if registration_estimate is None
         else {"scales": list(registration_estimate.scales), "ncc": list(registration_estimate.ncc)},
+        "motion_refinement": refinement_report,
         "scale": scale,
         "output_size": list(written.shape[-2:]),
         "settings": {key: list(v) if isinstance(v, (list, tuple)) else v for key, v in settings.items()},
@@ -416,6 +436,7 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
         "timing_s": {
             "gyro_scale": round(scale_seconds, 2),
             "time_offset": round(offset_seconds, 2),
+            "refine": round(refine_seconds, 2),
             "total": round(time.perf_counter() - started, 2),
         },
     }

@@ -23,6 +23,7 @@ DEBLUR_SETTINGS: dict[str, object] = {
     "offset_tile_size": "auto",
     "response": "linear",
     "rectify": True,
+    "refine": "none",
 }
 
 #: Transfer curves of stored frames (:mod:`imuedge.real.response`); a number is a pure gamma.
@@ -41,6 +42,8 @@ def check_deblur_settings(settings: Mapping, source: str = "imuedge-deblur") -> 
         check_number("offset_step", settings["offset_step"])
     if settings.get("rectify") not in (None, True, False):
         raise ValueError(f"rectify must be true or false, got {settings['rectify']!r} ({source})")
+    if settings.get("refine") not in (None, "none", "burst", "frame"):
+        raise ValueError(f"refine must be none, burst or frame, got {settings['refine']!r} ({source})")
     response = settings.get("response")
     gamma = isinstance(response, (int, float)) and not isinstance(response, bool) and response > 0
     if response is not None and response not in RESPONSES and not gamma:

@@ -6,7 +6,8 @@
 #
 # CAPTURE: deepgyro_shield (its calibration file's settings: scale 0.25), deepgyro_shield_scale0.5
 # (the source's own 0.5, kept to show the effect of the scale), mars_logger, or the issue-37 rows without
-# a fix: deepgyro_shield_norectify / mars_logger_norectify, deepgyro_shield_linear / mars_logger_linear. Every run is the
+# a fix: deepgyro_shield_norectify / mars_logger_norectify, deepgyro_shield_linear / mars_logger_linear, and with the motion refined (refine=burst)
+# deepgyro_shield_refine / mars_logger_refine. Every run is the
 # README's generic command, `imuedge-deblur input=<capture> calibration=<file> out=<folder>`: the
 # settings of each capture are in its calibration file (experiments/real/*.yaml, `deblur:`).
 # The shipped model (tls) runs first with time_offset=auto; the other methods reuse its offset, so
@@ -50,6 +51,11 @@ for capture in "${captures[@]}"; do
       experiments/real/deepgyro_shield.yaml response=linear rectify=false ;;
     mars_logger_linear) run_capture mars_logger_linear "$real/mars-logger" experiments/real/mars_logger.yaml \
       response=linear rectify=false ;;
+    # Issue 37 item 4: the motion model refined against the frames' blur (refine=burst).
+    deepgyro_shield_refine) run_capture deepgyro_shield_refine "$real/deepgyro-shield" \
+      experiments/real/deepgyro_shield.yaml refine=burst ;;
+    mars_logger_refine) run_capture mars_logger_refine "$real/mars-logger" experiments/real/mars_logger.yaml \
+      refine=burst ;;
     *) echo "real_deblur.sh: unknown capture '$capture'" >&2; exit 2 ;;
   esac
 done

@@ -32,6 +32,12 @@ def table(results: Path) -> str:
         "output frame still holds (`imuedge.blur_spectra.residual_blur`, mean over the frames; about 0.5–0.8",
         "blurred, 0 once the blur is gone, below 0 where a deconvolution lifts the kernel's weak frequencies, noise,",
         "past the rest), and on how many frames the method's is nearer 0 than the blurred frame's.",
+        "Next-frame prediction (reports from 2026-12-24 on; `imuedge.real.consistency.cross_frame_prediction`):",
+        "each frame's output warped onto the next frame, blurred with that frame's own gyro kernels and",
+        "compared with it as recorded (NCC of the detail band, a difference of Gaussians at 1 and 2 px);",
+        "gain over the blurred frame put through the same steps. On a still-scene twin, where the truth is",
+        "known, it ranks the methods as their edge F against the sharp frames does, where the burst",
+        "consistency calls every deconvolution below blurred (docs/real-photos.md).",
         "",
     ]
     for capture in sorted(p for p in results.iterdir() if p.is_dir()):
@@ -51,7 +57,7 @@ def table(results: Path) -> str:
         ]
         blurred = first["burst_consistency_mean"]["blurred"]
         residual = first.get("residual_blur_mean", {}).get("blurred")
-        rows = [["blurred", round(blurred["ncc"], 4), round(blurred["edge_f"], 4), "", "",
+        rows = [["blurred", round(blurred["ncc"], 4), round(blurred["edge_f"], 4), "", "", "",
                  "" if residual is None else round(residual, 3), "", "", ""]]  # fmt: skip
         for method in sorted(reports, key=lambda m: ORDER.index(m) if m in ORDER else len(ORDER)):
             report = reports[method]
@@ -65,6 +71,12 @@ def table(results: Path) -> str:
                     continue
                 spread = "" if gain["interval"] is None else " [{:+.4f}, {:+.4f}]".format(*gain["interval"])
                 gains.append(f"{gain['mean']:+.4f}{spread} {gain['verdict']}")
+            gain = report.get("prediction_gain", {}).get("detail")
+            if gain is None:
+                gains.append("")
+            else:
+                spread = "" if gain["interval"] is None else " [{:+.4f}, {:+.4f}]".format(*gain["interval"])
+                gains.append(f"{gain['mean']:+.4f}{spread} {gain['verdict']}")
             residual = report.get("residual_blur_mean", {}).get(report["method"])
             lower = "" if residual is None else f"{report['residual_blur_smaller']} / {len(report['frames'])}"
             label = method
@@ -73,8 +85,9 @@ def table(results: Path) -> str:
             rows.append([label, round(mean["ncc"], 4), round(mean["edge_f"], 4), *gains,
                          "" if residual is None else round(residual, 3), lower, round(seconds, 1),
                          round(report["timing_s"]["total"], 1)])  # fmt: skip
-        header = ["method", "NCC", "edge F", "NCC gain over blurred", "edge F gain over blurred", "residual blur",
-                  "frames with residual blur nearer 0", "deblur s / frame", "run s"]  # fmt: skip
+        header = ["method", "NCC", "edge F", "NCC gain over blurred", "edge F gain over blurred",
+                  "next-frame prediction detail gain", "residual blur", "frames with residual blur nearer 0",
+                  "deblur s / frame", "run s"]  # fmt: skip
         lines += markdown_table(header, rows) + [""]
     return "\n".join(lines)
 

@@ -35,6 +35,7 @@ import cv2
 import numpy as np
 import torch
 from hydra import compose, initialize_config_module
+from kornia.geometry.transform import warp_perspective
 
 from imuedge.edges import CannyEdgeHead
 from imuedge.evaluation import detector_kernel_size, detector_scale
@@ -45,7 +46,7 @@ from imuedge.real.calibration import Calibration, luminance, read_frame
 from imuedge.real.capture import deblur_capture, frames_in_log
 from imuedge.real.consistency import edge_agreement
 from imuedge.real.response import decode, encode
-from imuedge.real.rolling import frame_blur
+from imuedge.real.rolling import RotationTrack, frame_blur, reference_time
 from imuedge.real.settings import DEBLUR_SETTINGS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -87,18 +88,40 @@ def _sharp_images(size: tuple[int, int], count: int) -> list[tuple[str, np.ndarr
     return chosen
 
 
+def _seen_from(image: np.ndarray, log, frames, first: int, index: int, intrinsics, offset: float) -> np.ndarray:
+    """``image`` (frame ``first``'s view at its reference time) as frame ``index`` sees it at its own.
+
+    A still scene under a rotation: ``H = K R(t_index) R(t_first)ᵀ K⁻¹`` moves frame ``first``'s
+    pixels to frame ``index``'s (:mod:`imuedge.real.rolling`'s convention); the border is reflected.
+    """
+    height, width = image.shape[:2]
+    lines = frames.lines((height, width))
+    times = [reference_time(frames, i, lines, offset) for i in (first, index)]
+    track = RotationTrack(log, (min(times) - 1e-3, max(times) + 1e-3))
+    rotation = track.rotation(times[1]) @ track.rotation(times[0]).T
+    homography = intrinsics @ rotation @ torch.linalg.inv(intrinsics)
+    source = torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1)[None].double()
+    warped = warp_perspective(source, homography[None], (height, width), padding_mode="reflection")
+    return warped[0].permute(1, 2, 0).clamp(0, 1).float().numpy()
+
+
 def _to_png(path: Path, rgb: np.ndarray) -> None:
     with atomic_path(path) as tmp:
         if not cv2.imwrite(str(tmp), cv2.cvtColor((rgb * 255).round().astype(np.uint8), cv2.COLOR_RGB2BGR)):
             raise OSError(f"could not write {path}")
 
 
-def make_twin(name: str, folder: Path, offset: float, seed: int = 0, errors: dict | None = None) -> dict:
+def make_twin(
+    name: str, folder: Path, offset: float, seed: int = 0, errors: dict | None = None, static: bool = False
+) -> dict:
     """Write the twin capture of ``name`` into ``folder``; returns its facts and the sharp frames.
 
     ``errors`` (``scale``, ``exposure``: factors; ``bias``: rad/s on the camera axes) are put into
     what the twin tells a run, not into its blur: the calibration's gyro scale × ``scale``, the
     frames' exposures × ``exposure``, the log's rates + ``bias``. The truth stays the capture's.
+    ``static``: one scene for every frame, seen from each frame's own orientation (a burst of a
+    still scene, as the real captures are), so that the burst consistency can be checked against
+    the truth.
     """
     errors = {"scale": 1.0, "exposure": 1.0, "bias": (0.0, 0.0, 0.0), **(errors or {})}
     source, calibration_file = CAPTURES[name]
@@ -115,7 +138,11 @@ def make_twin(name: str, folder: Path, offset: float, seed: int = 0, errors: dic
     (folder / "images").mkdir(parents=True, exist_ok=True)
     (folder / "imu").mkdir(exist_ok=True)
     sharp, timing = {}, []
-    for (stem, image), index in zip(_sharp_images(size, len(covered)), covered, strict=True):
+    scenes = _sharp_images(size, 1 if static else len(covered))
+    if static:
+        scenes = [(scenes[0][0], _seen_from(scenes[0][1], log, capture.frames, covered[0], index, intrinsics, offset))
+                  for index in covered]  # fmt: skip
+    for (stem, image), index in zip(scenes, covered, strict=True):
         light = decode(torch.from_numpy(image).permute(2, 0, 1)[None].double(), "srgb")
         blurred = encode(frame_blur(light, log, capture.frames, index, intrinsics, offset).clamp(0, 1), "srgb")
         frame = blurred[0].permute(1, 2, 0).numpy() + rng.normal(0, noise, blurred.shape[1:]).transpose(1, 2, 0)
@@ -191,7 +218,7 @@ def score(out: Path, sharp: dict, suffix: str = "_deblurred.png") -> list[dict]:
     return rows
 
 
-def run_method(folder: Path, method: str, offset: str, out: Path, extra: list[str]) -> dict:
+def run_method(folder: Path, method: str, offset: str, out: Path, extra: list[str], consistency: bool = False) -> dict:
     overrides = [
         *extra,
         f"input={folder}",
@@ -199,13 +226,22 @@ def run_method(folder: Path, method: str, offset: str, out: Path, extra: list[st
         f"out={out}",
         f"method={method}",
         f"time_offset={offset}",
-        "consistency=false",
+        f"consistency={str(consistency).lower()}",
         "threads=1",
     ]
     with initialize_config_module(version_base="1.3", config_module="imuedge.conf"):
         cfg = compose("deblur", overrides=overrides)
     with contextlib.redirect_stdout(io.StringIO()):
         return deblur_capture(cfg)
+
+
+def _burst_gain(entry: dict) -> str:
+    # The burst consistency's edge-F verdict of a still-scene twin's run (blank for other twins).
+    gain = (entry.get("burst_consistency_gain") or {}).get("edge_f")
+    if gain is None:
+        return ""
+    spread = "" if gain["interval"] is None else " [{:+.4f}, {:+.4f}]".format(*gain["interval"])
+    return f"{gain['mean']:+.4f}{spread} {gain['verdict']}"
 
 
 def table(results: Path) -> str:
@@ -236,9 +272,11 @@ def table(results: Path) -> str:
                     round(entry["residual_blur"], 3),
                     f"{1000 * entry['time_offset_s']:.1f}",
                     round(entry["seconds"], 1),
+                    _burst_gain(entry),
                 ]
             )
-        header = ["method", "PSNR", "gain", "edge F σ=1", "edge F σ=2", "residual blur", "offset found (ms)", "run s"]
+        header = ["method", "PSNR", "gain", "edge F σ=1", "edge F σ=2", "residual blur", "offset found (ms)", "run s",
+                  "burst edge F gain (still scene)"]  # fmt: skip
         lines += markdown_table(header, rows) + [""]
     return "\n".join(lines)
 
@@ -273,6 +311,9 @@ def main() -> None:
         default=[0.0, 0.0, 0.0],
         help="rad/s added to the twin's rates, camera axes x y z",
     )
+    parser.add_argument(
+        "--static", action="store_true", help="one still scene for every frame, and the burst consistency of every run"
+    )
     parser.add_argument("--twins", type=Path, default=Path("outputs/twins"))
     parser.add_argument("--results", type=Path, default=ROOT / "experiments/results/real_twins")
     parser.add_argument("--name", default=None, help="result name (default: the capture)")
@@ -289,7 +330,7 @@ def main() -> None:
     folder = args.twins / name
     started = time.perf_counter()
     errors = {"scale": args.scale_error, "exposure": args.exposure_error, "bias": tuple(args.bias_error)}
-    twin = make_twin(args.capture, folder, truth, errors=errors)
+    twin = make_twin(args.capture, folder, truth, errors=errors, static=args.static)
     if args.offset_error is not None:
         args.offset = f"{truth + args.offset_error:.6f}"
     print(
@@ -300,7 +341,7 @@ def main() -> None:
     methods = {}
     for method in args.methods:
         began = time.perf_counter()
-        report = run_method(folder, method, args.offset, folder / "out" / method, args.set)
+        report = run_method(folder, method, args.offset, folder / "out" / method, args.set, args.static)
         frames = score(folder / "out" / method, twin["sharp"])
         key = "blurred" if method == "blurred" else method
         methods[method] = {
@@ -310,6 +351,11 @@ def main() -> None:
             "seconds": time.perf_counter() - began,
             "settings": report["settings"],
             "motion_refinement": report.get("motion_refinement"),
+            "burst_consistency_mean": report.get("burst_consistency_mean"),
+            "burst_consistency_gain": report.get("burst_consistency_gain"),
+            "prediction_mean": report.get("prediction_mean"),
+            "prediction_gain": report.get("prediction_gain"),
+            "residual_blur_per_frame": [frame["residual_blur"] for frame in report["frames"]],
         }
         print(
             f"{method}: PSNR {np.mean([f['psnr'] for f in frames]):.2f} dB, edge F σ1 "

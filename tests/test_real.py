@@ -142,6 +142,40 @@ def test_burst_consistency_is_perfect_for_identical_frames_and_rewards_a_correct
     assert restored["edge_f"] > blurred["edge_f"] + 0.1
 
 
+def test_the_next_frame_is_predicted_best_by_the_sharp_scene_and_worst_by_a_smoothed_one():
+    # A still scene seen by two rolling-shutter frames of a shaking camera: the sharp scene, warped
+    # to frame 1's view and blurred as frame 1 was, predicts frame 1 (noise apart) exactly; frame 0
+    # as recorded predicts it less well, and frame 0 smoothed further less well still. Where the
+    # burst consistency rewards frames for agreeing (blurred frames agree), this rewards the scene.
+    from imuedge.real.consistency import cross_frame_prediction, frame_homography, reference_times
+    from imuedge.real.rolling import frame_blur
+
+    time = np.arange(0.0, 0.5, 0.005)
+    log = IMULog(time, np.stack((0.6 * np.sin(2 * np.pi * 7 * time), 1.0 + 0.8 * np.sin(2 * np.pi * 11 * time),
+                                 0.1 + 0 * time), 1))  # fmt: skip
+    frames = FrameTimes([0.1, 0.2], 0.03, 0.02)
+    k = Calibration.from_mapping({"image_size": [128, 160], "fx": 150.0, "fy": 150.0, "cx": 79.5, "cy": 63.5,
+                                  "axes": "XYZ"}).intrinsics((128, 160))  # fmt: skip
+    scene = torch.from_numpy(dead_leaves(160, np.random.default_rng(4))[0][:128]).double()[None, None]
+    times = reference_times(frames, [0, 1], (128, 160), 0.0)
+    homography = frame_homography(log, times[0], times[1], k)
+    from kornia.geometry.transform import warp_perspective
+
+    seen = warp_perspective(scene, homography[None], (128, 160), align_corners=True, padding_mode="reflection")
+    noise = torch.Generator().manual_seed(0)
+    blurred = [frame_blur(view, log, frames, i, k) for i, view in enumerate((scene, seen))]
+    observed = blurred[1] + 0.003 * torch.randn(blurred[1].shape, generator=noise, dtype=torch.float64)
+    score = {
+        name: cross_frame_prediction(estimate.float(), observed.float(), homography, log, frames, 1, k, 0.0, margin=20)
+        for name, estimate in (("sharp", scene), ("blurred", blurred[0]),
+                               ("smoothed", kernel_blur(blurred[0], torch.full((1, 1, 5, 5), 1 / 25.0).double())))
+    }  # fmt: skip
+    assert score["sharp"]["ncc"] > 0.995 and score["sharp"]["detail"] > 0.9, score
+    # Measured: detail 0.999, 0.909, 0.851.
+    assert score["sharp"]["detail"] > score["blurred"]["detail"] + 0.05 > score["smoothed"]["detail"] + 0.05, score
+    assert score["sharp"]["ncc"] > score["blurred"]["ncc"] > score["smoothed"]["ncc"], score
+
+
 def test_registration_from_the_images_recovers_a_known_homography():
     # A blurred scene moved by a rotation, a shift and a little perspective: ECC (started from
     # phase correlation) finds the homography; a pair that shares no structure is refused.
@@ -288,6 +322,9 @@ def test_deblur_command_on_a_synthetic_capture_writes_every_output_and_a_report(
     assert [row["registration"] for row in written["burst_consistency"]] == ["gyro", "gyro"]
     assert set(written["burst_consistency_gain"]) == {"ncc", "edge_f"}
     assert set(written["burst_consistency_mean"]) == {"blurred", "wiener"}
+    # Frame a's estimate, blurred as frame b was, against frame b: the deblurred one predicts it better.
+    assert set(written["prediction_gain"]) == {"ncc", "detail"}
+    assert written["prediction_mean"]["wiener"]["detail"] > written["prediction_mean"]["blurred"]["detail"]
     assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no temporary file left
 
 

@@ -35,6 +35,11 @@ def print_summary(report: dict, out: Path) -> None:
             spread = "" if gain["interval"] is None else " [{:+.4f}, {:+.4f}]".format(*gain["interval"])
             pairs = f"{gain['pairs']} pairs"
             print(f"  {measure} gain over blurred {gain['mean']:+.4f}{spread} ({pairs}): {gain['verdict']}")
+        for name, values in report.get("prediction_mean", {}).items():
+            print(f"next frame predicted by {name}: NCC {values['ncc']:.4f}, detail NCC {values['detail']:.4f}")
+        for measure, gain in report.get("prediction_gain", {}).items():
+            spread = "" if gain["interval"] is None else " [{:+.4f}, {:+.4f}]".format(*gain["interval"])
+            print(f"  prediction {measure} gain over blurred {gain['mean']:+.4f}{spread}: {gain['verdict']}")
     print(f"wrote {out / 'report.json'}")
 
 

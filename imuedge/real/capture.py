@@ -42,18 +42,21 @@ from imuedge.real.calibration import Calibration, luminance, read_frame
 from imuedge.real.consistency import (
     burst_consistency,
     compare_with_blurred,
+    cross_frame_prediction,
     estimate_gyro_scale,
     frame_homography,
     reference_times,
     register_frames,
 )
 from imuedge.real.deblur import deblur_frame, fitting_kernel_size, frame_kernels, rectified_frame
-from imuedge.real.refine import MotionCorrection, needed, refine_burst
+from imuedge.real.refine import MotionCorrection, needed, refine_burst, search_support
 from imuedge.real.response import decode, encode
 from imuedge.real.settings import DEBLUR_SETTINGS, check_deblur_settings
 from imuedge.real.time_offset import KERNEL_SCALES, estimate_kernel_scale, estimate_time_offset
 from imuedge.threads import ThreadFollower, apply_threads
 
+#: What :func:`imuedge.real.consistency.cross_frame_prediction` measures, per pair of frames.
+PREDICTION_MEASURES = ("ncc", "detail")
 #: An 8-bit value at or above this is taken as clipped (its light is unknown): counted per frame.
 CLIPPED = 254.5 / 255
 
@@ -312,9 +315,33 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
     corrections, refinement_report = {index: MotionCorrection() for index in covered}, None
     if settings["refine"] != "none":
         chosen = [greys[frames_wanted.index(index)] for index in covered]
-        burst, own = refine_burst(chosen, log, capture.frames, intrinsics, offset, covered,
-                                  per_frame=settings["refine"] == "frame", **offset_settings)  # fmt: skip
+        support, tile = search_support(kernel_size, int(settings["offset_tile_size"]), size)
+        per_frame = settings["refine"] == "frame"
+        burst, own = refine_burst(
+            chosen,
+            log,
+            capture.frames,
+            intrinsics,
+            offset,
+            covered,
+            per_frame,
+            grid=grid,
+            kernel_size=support,
+            tile_size=tile,
+        )
         corrections = {index: own[index].correction if index in own else burst.correction for index in covered}
+        # A correction that lengthens the blur needs a larger support (and a restorer padded for it).
+        needed_size = max(fitting_kernel_size(*corrections[index].apply(log, capture.frames), [index], intrinsics,
+                                              size, grid, [offset + corrections[index].offset])
+                          for index in covered)  # fmt: skip
+        if needed_size > kernel_size:
+            kernel_size = settings["kernel_size"] = needed_size
+            settings["offset_tile_size"] = max(int(settings["offset_tile_size"]), 32 * math.ceil(kernel_size / 32))
+            options = OmegaConf.to_container(cfg.options, resolve=True).get(cfg.method, {})
+            restore = make_restorer(
+                cfg.method, options, cfg.checkpoint, max_kernel=kernel_size, fast_fft=fast_fft, fuse_batch_norm=True
+            )
+            chroma = restore if cfg.method == "blurred" else chroma
         refinement_report = {"mode": settings["refine"], "burst": burst.as_dict(), "needed": needed(burst),
                              "per_frame": [own[index].as_dict() for index in covered if index in own]}  # fmt: skip
     refine_seconds = time.perf_counter() - refine_started
@@ -323,7 +350,7 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
     response, rectify = settings["response"], bool(settings["rectify"])
     tile_size = min(int(settings["offset_tile_size"]), *size)
     centres = tile_centres(*size, *grid).numpy()  # where the panel draws each tile's kernel
-    outputs, per_frame = {}, []
+    outputs, sources, per_frame = {}, {}, []
     for index in track(covered, description=f"deblurring ({cfg.method})"):
         follower.tick()
         frame_log, frame_times = corrections[index].apply(log, capture.frames)
@@ -362,7 +389,7 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
                         kernels[:, :, 0].float(), centres)), (f"deblurred ({cfg.method})", _rgb(deblurred)),
                         ("edges", working_edges[0, 0].numpy())])  # fmt: skip
         _write_image(out / f"{stem}_panel.jpg", panel)
-        outputs[index] = deblurred
+        outputs[index], sources[index] = deblurred, source
         # How much of the gyro kernels' signature each frame still holds (0: none), at the working scale.
         residual = {name: float(residual_blur(luminance(image).double(), kernels, tile_size).mean())
                     for name, image in (("blurred", source), (cfg.method, deblurred))}  # fmt: skip
@@ -393,6 +420,14 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
             row = {"frames": [a, b], "registration": used}
             row["blurred"] = burst_consistency(images[a], images[b], homography)
             row[cfg.method] = burst_consistency(outputs[a], outputs[b], homography)
+            # Frame a's estimate of the scene, blurred as frame b was, against frame b as recorded.
+            b_log, b_times = corrections[b].apply(log, capture.frames)
+            predict = {"log": b_log, "frames": b_times, "index": b, "intrinsics": intrinsics,
+                       "time_offset": offset + corrections[b].offset, "margin": kernel_size // 2 + 8}  # fmt: skip
+            row["prediction"] = {
+                name: cross_frame_prediction(estimate, images[b], homography, **predict)
+                for name, estimate in (("blurred", sources[a]), (cfg.method, outputs[a]))
+            }
             consistency.append(row)
 
     report = {
@@ -452,8 +487,14 @@ def _deblur_capture(cfg: DictConfig | Mapping) -> dict:
             name: {key: float(np.mean([row[name][key] for row in consistency])) for key in ("ncc", "edge_f")}
             for name in ("blurred", cfg.method)
         }
+        predictions = [row["prediction"] for row in consistency]
+        report["prediction_mean"] = {
+            name: {key: float(np.mean([row[name][key] for row in predictions])) for key in PREDICTION_MEASURES}
+            for name in ("blurred", cfg.method)
+        }
         if cfg.method != "blurred":
             report["burst_consistency_gain"] = compare_with_blurred(consistency, cfg.method)
+            report["prediction_gain"] = compare_with_blurred(predictions, cfg.method, measures=PREDICTION_MEASURES)
     with atomic_path(out / "report.json") as tmp:
         tmp.write_text(json.dumps(report, indent=1) + "\n")
     return report

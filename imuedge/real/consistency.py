@@ -11,6 +11,7 @@ from collections.abc import Mapping
 import cv2
 import numpy as np
 import torch
+from kornia.filters import gaussian_blur2d
 from kornia.geometry.transform import warp_perspective
 
 from imuedge.edges import CannyEdgeHead
@@ -18,7 +19,7 @@ from imuedge.imu.io import IMULog, check_coverage, scale_rates
 from imuedge.metrics.align import ncc as correlation
 from imuedge.metrics.matching import correspond_pixels
 from imuedge.real.calibration import luminance
-from imuedge.real.rolling import RotationTrack, reference_time
+from imuedge.real.rolling import RotationTrack, frame_blur, reference_time
 from imuedge.score_curve import parabola_peak
 
 
@@ -56,17 +57,20 @@ def register_frames(
     return torch.from_numpy(np.linalg.inv(warp.astype(np.float64)))
 
 
-def compare_with_blurred(rows: list[dict], name: str, resamples: int = 2000, level: float = 0.95) -> dict:
+def compare_with_blurred(
+    rows: list[dict], name: str, resamples: int = 2000, level: float = 0.95, measures=("ncc", "edge_f")
+) -> dict:
     """Mean gain of ``name`` over ``"blurred"`` across pairs of frames, with a bootstrap interval.
 
     ``rows`` are per-pair ``{"blurred": {...}, name: {...}}`` of :func:`burst_consistency`. For each
-    measure (``ncc``, ``edge_f``): ``mean`` of ``name − blurred``, ``interval`` (percentile bootstrap
-    over the pairs at ``level``), and ``verdict``: ``"above blurred"`` or ``"below blurred"`` only
-    when the interval excludes 0, else ``"within the spread"`` (also for fewer than 2 pairs).
+    of ``measures`` (by default ``ncc``, ``edge_f``): ``mean`` of ``name − blurred``, ``interval``
+    (percentile bootstrap over the pairs at ``level``), and ``verdict``: ``"above blurred"`` or
+    ``"below blurred"`` only when the interval excludes 0, else ``"within the spread"`` (also for
+    fewer than 2 pairs).
     """
     rng = np.random.default_rng(0)
     result = {}
-    for measure in ("ncc", "edge_f"):
+    for measure in measures:
         gains = np.array([row[name][measure] - row["blurred"][measure] for row in rows])
         if gains.size < 2:
             result[measure] = {"mean": float(gains.mean()) if gains.size else float("nan"), "interval": None,
@@ -117,6 +121,55 @@ def burst_consistency(
     edges_a = head.binary(warped)[0, 0].numpy().astype(bool) & mask
     edges_b = head.binary(target)[0, 0].numpy().astype(bool) & mask
     return {"ncc": ncc, "edge_f": edge_agreement(edges_a, edges_b), "overlap": float(mask.mean())}
+
+
+def _detail(image: torch.Tensor) -> torch.Tensor:
+    # The band that a blur removes first: a difference of Gaussians (σ 1 and 2 px) of the grey frame.
+    fine = gaussian_blur2d(image, (7, 7), (1.0, 1.0), border_type="reflect")
+    coarse = gaussian_blur2d(image, (13, 13), (2.0, 2.0), border_type="reflect")
+    return fine - coarse
+
+
+def cross_frame_prediction(
+    estimate: torch.Tensor,
+    observed: torch.Tensor,
+    homography: torch.Tensor,
+    log: IMULog,
+    frames,
+    index: int,
+    intrinsics: torch.Tensor,
+    time_offset: float,
+    margin: int = 16,
+) -> dict[str, float]:
+    """How well one frame's estimate of the sharp scene predicts *another* blurred frame of the burst.
+
+    ``estimate`` (frame a deblurred, or the blurred frame itself, as seen at its reference time) is
+    warped onto frame ``index``'s view with ``homography``, blurred there with that frame's own
+    rolling-shutter blur (:func:`imuedge.real.rolling.frame_blur`: the kernels of ``log`` and
+    ``frames`` at ``time_offset``) and compared with ``observed``, that frame as recorded. A better
+    estimate of the scene predicts a frame it was not made from better, and the two frames' noise
+    is independent, so a deblur cannot score by keeping its own frame's noise; the blurred frame
+    itself, blurred once more with the other frame's kernels, is the baseline of doing nothing.
+
+    Args:
+        estimate, observed: ``(1, C, H, W)`` frames in [0, 1] at the working scale of ``intrinsics``.
+        homography: ``(3, 3)`` mapping the estimate's pixels to ``observed``'s.
+        log, frames, index, intrinsics, time_offset: frame ``index``'s blur, as the run models it.
+        margin: pixels left out at the overlap's edge (at least half the kernel support: the blur
+            there reaches outside the warped estimate).
+
+    Returns:
+        ``{"ncc": …, "detail": …}``: normalised cross-correlation of the prediction and the
+        observed frame over the overlap, of the grey images and of their detail band (a difference
+        of Gaussians at 1 and 2 px, what a blur removes first).
+    """
+    warped, mask = _warp_onto(luminance(estimate).float(), homography, margin)
+    if mask.sum() < 100:
+        raise ValueError("the two frames barely overlap after warping; check the axes and the time offset")
+    prediction = frame_blur(warped.double(), log, frames, index, intrinsics, time_offset).float()
+    target = luminance(observed).float()
+    pairs = {"ncc": (prediction, target), "detail": (_detail(prediction), _detail(target))}
+    return {name: correlation(a[0, 0].numpy()[mask], b[0, 0].numpy()[mask]) for name, (a, b) in pairs.items()}
 
 
 def edge_agreement(edges: np.ndarray, reference: np.ndarray) -> float:

@@ -8,8 +8,9 @@ error), a small constant bias per axis, and the exposure time the camera reporte
 one frame or of a whole burst, and says for each how well the frames determine it.
 
 Corrections (:class:`MotionCorrection`), relative to what the run had: the rates become
-``scale · ω − bias`` (camera axes, rad/s), the exposure ``exposure_scale · exposure`` and the
-offset ``time_offset + offset``.
+``scale · ω − bias`` (camera axes, rad/s), the exposure ``exposure_scale · exposure``, the
+rolling shutter's readout ``readout_scale · readout`` (a calibration value too) and the offset
+``time_offset + offset``.
 
 Search. Coordinate-wise profiles: each parameter in turn is scored on a grid around its current
 value with the others held, read like the offset curve (:func:`imuedge.score_curve.read_score_curve`:
@@ -25,6 +26,7 @@ another (exposure against scale, for a blur along a straight line) reads as wide
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -42,6 +44,7 @@ PROFILES: dict[str, tuple[float, float]] = {
     "offset": (0.008, 0.001),  # s
     "scale": (0.3, 0.05),  # factor
     "exposure_scale": (0.4, 0.05),  # factor
+    "readout_scale": (0.5, 0.1),  # factor on the rolling shutter's readout time
     "bias_x": (0.2, 0.04),  # rad/s, camera axes
     "bias_y": (0.2, 0.04),
     "bias_z": (0.2, 0.04),
@@ -63,6 +66,7 @@ class MotionCorrection:
     offset: float = 0.0
     scale: float = 1.0
     exposure_scale: float = 1.0
+    readout_scale: float = 1.0
     bias_x: float = 0.0
     bias_y: float = 0.0
     bias_z: float = 0.0
@@ -71,7 +75,9 @@ class MotionCorrection:
         """The log with corrected rates and the frames with corrected exposures (the offset is added by the caller)."""
         bias = np.array([self.bias_x, self.bias_y, self.bias_z])
         corrected = IMULog(log.time, self.scale * log.gyro - bias, log.accel, log.source)
-        timing = FrameTimes(frames.start, frames.exposure * self.exposure_scale, frames.readout, frames.direction)
+        timing = FrameTimes(
+            frames.start, frames.exposure * self.exposure_scale, frames.readout * self.readout_scale, frames.direction
+        )
         return corrected, timing
 
     def replace(self, **values: float) -> MotionCorrection:
@@ -151,7 +157,7 @@ def _profile(scorer: _FrameScorer, current: MotionCorrection, name: str, z: floa
     centre = getattr(current, name)
     for _ in range(widen + 1):
         candidates = centre + step * np.arange(-round(half / step), round(half / step) + 1)
-        if name in ("scale", "exposure_scale"):
+        if name.endswith("scale"):
             candidates = candidates[candidates > 0]
         columns = [scorer.scores(current.replace(**{name: float(value)})) for value in candidates]
         valid = np.array([column is not None for column in columns])
@@ -253,6 +259,16 @@ def needed(refinement: MotionRefinement) -> dict[str, bool]:
         name: bool(r.observable and not r.interval[0] <= NEUTRAL[name] <= r.interval[1])
         for name, r in refinement.readings.items()
     }
+
+
+def search_support(kernel_size: int, tile_size: int, image_size: tuple[int, int], room: float = 1.5) -> tuple[int, int]:
+    """Kernel support and tile side for the profiles: ``room`` × the run's support, so that the longer
+    blurs a profile tries still fit (a candidate whose blur leaves the support is not scored, and a
+    best value at the last scored candidate is not observable), tiles a multiple of 32 that hold it,
+    within the frame."""
+    tile = min(max(tile_size, 32 * math.ceil(kernel_size * room / 32)), *image_size)
+    kernel = min(math.ceil(kernel_size * room), tile)
+    return kernel - 1 + kernel % 2, tile
 
 
 def refine_burst(

@@ -29,6 +29,7 @@ def capture():
         ("bias_x", "rates + 0.15 rad/s on x", 0.15),
         ("bias_y", "rates - 0.1 rad/s on y", -0.1),
         ("scale", "rates x 0.9", 1 / 0.9),
+        ("readout_scale", "readout reported as 1.5 of the true one", 1 / 1.5),
     ],
 )
 def test_each_error_told_to_a_run_is_recovered_within_its_interval(capture, name, told, truth):
@@ -38,13 +39,17 @@ def test_each_error_told_to_a_run_is_recovered_within_its_interval(capture, name
         frames = FrameTimes(frames.start + 0.004, EXPOSURE, READOUT)
     elif name == "exposure_scale":
         frames = FrameTimes(frames.start, EXPOSURE * 0.8, READOUT)
+    elif name == "readout_scale":
+        frames = FrameTimes(frames.start, EXPOSURE, READOUT * 1.5)
     elif name == "scale":
         log = IMULog(log.time, log.gyro * 0.9)
     else:
         log = IMULog(
             log.time, log.gyro + np.array([truth if name == "bias_x" else 0, truth if name == "bias_y" else 0, 0])
         )
-    found = refine_motion(images, log, frames, _intrinsics(), 0.0, parameters=[name], **TILES)
+    # The readout shows in how the kernels change down the frame: more rows of tiles (measured 0.665 [0.51, 0.81]).
+    tiles = {"grid": (3, 3), "tile_size": 96, "kernel_size": 41} if name == "readout_scale" else TILES
+    found = refine_motion(images, log, frames, _intrinsics(), 0.0, parameters=[name], **tiles)
     reading = found.readings[name]
     assert reading.observable, (told, reading)
     assert reading.interval[0] <= truth <= reading.interval[1], (told, reading)

@@ -328,6 +328,49 @@ def test_deblur_command_on_a_synthetic_capture_writes_every_output_and_a_report(
     assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no temporary file left
 
 
+def test_the_run_step_by_step_is_the_command_s_run(tmp_path):
+    # Each step of imuedge-deblur as a library call, with its typed result; together they give the
+    # report deblur_capture writes (timings apart).
+    from imuedge.real.capture import (
+        DeblurRequest,
+        deblur_capture,
+        deblur_frames,
+        estimate_motion,
+        load_frames,
+        make_report,
+        score_burst,
+    )
+
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    # One thread for both runs: FFTs on other thread counts differ in the last bits.
+    common = ("method=wiener", "offset_search=[-0.01,0.02]", "threads=1")
+    cfg = _deblur_cfg(capture, calibration, tmp_path / "steps", *common)
+    request = DeblurRequest.from_config(cfg)
+    torch.set_num_threads(1)
+    assert request.method == "wiener" and request.time_offset is None and request.options == {"nsr": 0.01}
+    loaded = load_frames(request)
+    assert loaded.size == (HEIGHT, WIDTH) and sorted(loaded.images) == [0, 1, 2] and loaded.settings["grid"] == [2, 2]
+    motion = estimate_motion(loaded, request)
+    assert motion.covered == [0, 1, 2] and not motion.skipped and abs(motion.time_offset - OFFSET) < 0.002
+    assert motion.kernel_size == 41 and motion.offset.observable and motion.refinement is None
+    frames = deblur_frames(loaded, motion, request)
+    assert sorted(frames.outputs) == [0, 1, 2] and frames.output_size == [HEIGHT, WIDTH]
+    assert (tmp_path / "steps" / "0002_panel.jpg").is_file() and len(frames.per_frame) == 3
+    pairs = score_burst(loaded, motion, frames, request)
+    assert [row["frames"] for row in pairs] == [[0, 1], [1, 2]] and all("prediction" in row for row in pairs)
+    report = make_report(loaded, motion, frames, pairs, request, 1.0)
+    whole = deblur_capture(_deblur_cfg(capture, calibration, tmp_path / "whole", *common))
+
+    def untimed(value: dict) -> dict:
+        value = json.loads(json.dumps(value))
+        value.pop("timing_s")
+        for frame in value["frames"]:
+            frame.pop("deblur_s"), frame.pop("threads")  # threads=auto follows the free cores
+        return value
+
+    assert untimed(report) == untimed(whole)
+
+
 def test_deblur_command_measures_the_kernel_gyro_scale_apart_from_the_registration_one(tmp_path):
     # The synthetic capture is blurred with the rates as logged: the kernel scale is 1.
     capture, calibration = _synthetic_capture(tmp_path / "capture")

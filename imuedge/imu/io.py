@@ -1,4 +1,7 @@
-"""Real IMU logs and frame timings: readers, axis mapping and exposure windows.
+"""Real IMU logs and frame timings: the readers, and the IMU → camera axis mapping.
+
+The types they return live in :mod:`imuedge.imu.log` (:class:`IMULog`) and :mod:`imuedge.imu.timing`
+(:class:`FrameTimes`, :class:`Capture`, exposure windows); they are importable from here too.
 
 Every reader returns the same two objects, so the rest of the library never sees a file format:
 
@@ -49,6 +52,16 @@ from pathlib import Path
 import numpy as np
 import torch
 
+# The log and frame-timing types live in their own modules; importable from here too.
+from imuedge.imu.log import IMULog as IMULog
+from imuedge.imu.log import scale_rates as scale_rates
+from imuedge.imu.timing import MIN_SAMPLES_PER_EXPOSURE as MIN_SAMPLES_PER_EXPOSURE
+from imuedge.imu.timing import READOUT_DIRECTIONS as READOUT_DIRECTIONS
+from imuedge.imu.timing import Capture as Capture
+from imuedge.imu.timing import FrameTimes as FrameTimes
+from imuedge.imu.timing import check_coverage as check_coverage
+from imuedge.imu.timing import exposure_window as exposure_window
+
 #: Seconds per unit of the time units the readers accept.
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 #: rad/s per unit of the angular-rate units.
@@ -57,139 +70,6 @@ GYRO_UNITS = {"rad/s": 1.0, "deg/s": np.pi / 180.0}
 ACCEL_UNITS = {"m/s^2": 1.0, "g": 9.80665}
 #: Folder layouts :func:`load_capture` recognises.
 LAYOUTS = ("deepgyro", "mars")
-#: Directions a rolling-shutter readout can run in the stored frame: the first line read is the
-#: top row, the bottom row, the left column or the right column.
-READOUT_DIRECTIONS = ("top_to_bottom", "bottom_to_top", "left_to_right", "right_to_left")
-#: Fewest gyroscope samples that must fall inside (or bracket) an exposure window.
-MIN_SAMPLES_PER_EXPOSURE = 2
-
-
-@dataclasses.dataclass(frozen=True)
-class IMULog:
-    """A gyroscope log (and optional accelerometer) on one clock.
-
-    Attributes:
-        time: ``(T,)`` float64 seconds, strictly increasing.
-        gyro: ``(T, 3)`` rad/s.
-        accel: ``(T, 3)`` m/s² at the same times, or ``None``; gravity included when the sensor
-            includes it (phones do).
-        source: the file it was read from (for messages).
-    """
-
-    time: np.ndarray
-    gyro: np.ndarray
-    accel: np.ndarray | None = None
-    source: str = "<memory>"
-
-    def __post_init__(self) -> None:
-        time = np.asarray(self.time, dtype=np.float64)
-        gyro = np.asarray(self.gyro, dtype=np.float64)
-        if time.ndim != 1 or time.size < 2:
-            raise ValueError(f"{self.source}: an IMU log needs at least 2 gyroscope samples, got {time.size}")
-        if gyro.shape != (time.size, 3):
-            raise ValueError(f"{self.source}: gyro must have shape ({time.size}, 3), got {gyro.shape}")
-        if not (np.isfinite(time).all() and np.isfinite(gyro).all()):
-            raise ValueError(f"{self.source}: the gyroscope samples contain NaN or Inf")
-        steps = np.diff(time)
-        if not (steps > 0).all():
-            first = int(np.flatnonzero(steps <= 0)[0])
-            raise ValueError(
-                f"{self.source}: gyroscope times must be strictly increasing; sample {first + 1} "
-                f"({float(time[first + 1]):.6f} s) is not after sample {first} ({float(time[first]):.6f} s)"
-            )
-        object.__setattr__(self, "time", time)
-        object.__setattr__(self, "gyro", gyro)
-        if self.accel is not None:
-            accel = np.asarray(self.accel, dtype=np.float64)
-            if accel.shape != (time.size, 3):
-                raise ValueError(f"{self.source}: accel must have shape ({time.size}, 3), got {accel.shape}")
-            if not np.isfinite(accel).all():
-                raise ValueError(f"{self.source}: the accelerometer samples contain NaN or Inf")
-            object.__setattr__(self, "accel", accel)
-
-    @property
-    def rate_hz(self) -> float:
-        """Median gyroscope sample rate."""
-        return float(1.0 / np.median(np.diff(self.time)))
-
-
-@dataclasses.dataclass(frozen=True)
-class FrameTimes:
-    """Exposure timing of a sequence of frames, camera clock, seconds.
-
-    Attributes:
-        start: ``(F,)`` exposure start of the first line.
-        exposure: ``(F,)`` exposure time of each line.
-        readout: ``(F,)`` rolling-shutter readout, first line to last line (0 = global shutter).
-        direction: how the readout runs in the stored frame, one of :data:`READOUT_DIRECTIONS`
-            (module docstring).
-    """
-
-    start: np.ndarray
-    exposure: np.ndarray
-    readout: np.ndarray
-    direction: str = "top_to_bottom"
-
-    def __post_init__(self) -> None:
-        start = np.asarray(self.start, dtype=np.float64).reshape(-1)
-        count = start.size
-        for name in ("exposure", "readout"):
-            value = np.broadcast_to(np.asarray(getattr(self, name), dtype=np.float64).reshape(-1), (count,)).copy()
-            object.__setattr__(self, name, value)
-        object.__setattr__(self, "start", start)
-        if count == 0:
-            raise ValueError("frame times must describe at least one frame")
-        for name in ("start", "exposure", "readout"):
-            if not np.isfinite(getattr(self, name)).all():
-                raise ValueError(f"frame {name} times contain NaN or Inf")
-        if not (self.exposure > 0).all():
-            frame = int(np.flatnonzero(self.exposure <= 0)[0])
-            raise ValueError(f"exposure of frame {frame} must be > 0 s, got {self.exposure[frame]}")
-        if not (self.readout >= 0).all():
-            frame = int(np.flatnonzero(self.readout < 0)[0])
-            raise ValueError(f"readout of frame {frame} must be >= 0 s, got {self.readout[frame]}")
-        if self.direction not in READOUT_DIRECTIONS:
-            choices = ", ".join(READOUT_DIRECTIONS)
-            raise ValueError(f"readout direction must be one of {choices}, got {self.direction!r}")
-
-    def __len__(self) -> int:
-        return int(self.start.size)
-
-    def with_readout(self, readout: float | None = None, direction: str | None = None) -> FrameTimes:
-        """The same frames with another readout time and/or direction (``None`` keeps the current one)."""
-        return FrameTimes(
-            self.start,
-            self.exposure,
-            self.readout if readout is None else readout,
-            self.direction if direction is None else direction,
-        )
-
-    def lines(self, image_size: tuple[int, int]) -> int:
-        """How many lines the readout runs over in a frame of ``image_size = (H, W)``: H or W."""
-        return int(image_size[0] if self.direction in ("top_to_bottom", "bottom_to_top") else image_size[1])
-
-    def line_of(self, points: torch.Tensor, image_size: tuple[int, int]) -> torch.Tensor:
-        """The (fractional) readout line of pixels ``points = (..., 2)`` ``(x, y)``: 0 is read first."""
-        height, width = image_size
-        x, y = points[..., 0], points[..., 1]
-        return {"top_to_bottom": y, "bottom_to_top": height - 1 - y,
-                "left_to_right": x, "right_to_left": width - 1 - x}[self.direction]  # fmt: skip
-
-
-@dataclasses.dataclass(frozen=True)
-class Capture:
-    """Frames with their timing and the IMU log that covers them."""
-
-    images: tuple[Path, ...]
-    frames: FrameTimes
-    imu: IMULog
-    layout: str
-
-    def __post_init__(self) -> None:
-        if len(self.images) != len(self.frames):
-            raise ValueError(
-                f"{self.layout} capture: {len(self.images)} image file(s) but timing for {len(self.frames)} frame(s)"
-            )
 
 
 def _path(path: str | os.PathLike, what: str) -> Path:
@@ -427,11 +307,6 @@ def remap_axes(log: IMULog, matrix: str | Sequence[Sequence[float]] | np.ndarray
     return IMULog(log.time, log.gyro @ m.T, accel, log.source)
 
 
-def scale_rates(log: IMULog, scale: float) -> IMULog:
-    """The log with its angular rates multiplied by ``scale`` (a gyroscope gain, or a focal error)."""
-    return IMULog(log.time, log.gyro * scale, log.accel, log.source)
-
-
 def read_deepgyro_frames(path: str | os.PathLike, readout: float) -> FrameTimes:
     """``images.txt`` of the DeepGyro layout: one ``t_ns exposure_ns`` line per image, in file order.
 
@@ -515,18 +390,60 @@ def load_capture(folder: str | os.PathLike, readout: float | None = None, direct
     return Capture(images, frames.with_readout(readout, direction), imu, layout)
 
 
-def read_log(path: str | os.PathLike, time_unit: str = "s", gyro_unit: str = "rad/s",
-             accel_unit: str = "m/s^2") -> IMULog:  # fmt: skip
-    """Any single log file by its suffix: ``.gcsv`` (Gyroflow), ``.txt`` (Android events), else CSV.
+@dataclasses.dataclass(frozen=True)
+class LogFacts:
+    """What a single log file says about its camera beyond the samples (``None``: it does not say).
 
-    The units apply to the plain CSV only (the other formats carry their own).
+    ``axes``: an orientation string for :func:`axis_matrix` (a ``.gcsv`` header's ``orientation``);
+    ``readout_s``: the rolling-shutter readout in seconds (a ``.gcsv``'s ``frame_readout_time``).
+    """
+
+    axes: str | None = None
+    readout_s: float | None = None
+
+
+def _gcsv_entry(path: Path, units: dict) -> tuple[IMULog, LogFacts]:
+    log, header = read_gcsv(path)
+    readout = header.get("frame_readout_time")
+    return log, LogFacts(header.get("orientation") or None, float(readout) * 1e-3 if readout else None)  # ms
+
+
+def _android_entry(path: Path, units: dict) -> tuple[IMULog, LogFacts]:
+    return read_android_events(path), LogFacts()
+
+
+def _csv_entry(path: Path, units: dict) -> tuple[IMULog, LogFacts]:
+    return read_imu_csv(path, units["time"], units["gyro"], units["accel"]), LogFacts()
+
+
+#: Single-log formats by file suffix, each a reader ``(path, units) -> (IMULog, LogFacts)``; any
+#: other suffix is read as a plain CSV (:func:`read_imu_csv`, the only one that takes ``units``).
+#: A new format is one reader and one entry here.
+LOG_FORMATS = {".gcsv": _gcsv_entry, ".txt": _android_entry}
+#: The units of a plain CSV log unless told otherwise.
+DEFAULT_UNITS = {"time": "s", "gyro": "rad/s", "accel": "m/s^2"}
+
+
+def read_log_file(path: str | os.PathLike, units: dict | None = None) -> tuple[IMULog, LogFacts]:
+    r"""Any single log file by its suffix (:data:`LOG_FORMATS`), with what it says about the camera.
+
+    Examples:
+        >>> import tempfile, pathlib
+        >>> log_file = pathlib.Path(tempfile.mkdtemp()) / "log.csv"
+        >>> _ = log_file.write_text("t,gx,gy,gz\n0,1,0,0\n10,1,0,0\n")
+        >>> log, facts = read_log_file(log_file, {"time": "ms", "gyro": "deg/s"})
+        >>> log.time.tolist(), round(float(log.gyro[0, 0]), 4), facts
+        ([0.0, 0.01], 0.0175, LogFacts(axes=None, readout_s=None))
     """
     path = _path(path, "IMU log")
-    if path.suffix.lower() == ".gcsv":
-        return read_gcsv(path)[0]
-    if path.suffix.lower() == ".txt":
-        return read_android_events(path)
-    return read_imu_csv(path, time_unit, gyro_unit, accel_unit)
+    return LOG_FORMATS.get(path.suffix.lower(), _csv_entry)(path, {**DEFAULT_UNITS, **(units or {})})
+
+
+def read_log(
+    path: str | os.PathLike, time_unit: str = "s", gyro_unit: str = "rad/s", accel_unit: str = "m/s^2"
+) -> IMULog:
+    """The samples of :func:`read_log_file` (the units apply to a plain CSV only)."""
+    return read_log_file(path, {"time": time_unit, "gyro": gyro_unit, "accel": accel_unit})[0]
 
 
 def load_photo(
@@ -551,40 +468,6 @@ def load_photo(
     if photo.suffix.lower() not in (".jpg", ".jpeg", ".png"):
         raise ValueError(f"photo {photo} must be a .jpg/.jpeg/.png image")
     return Capture((photo,), FrameTimes([frame_start], exposure, readout, direction), log, "photo")
-
-
-def exposure_window(
-    frames: FrameTimes, index: int, rows: tuple[float, float] | None = None, height: int = 1, time_offset: float = 0.0
-) -> tuple[float, float]:
-    """``(open, close)`` on the IMU clock of frame ``index``'s lines ``rows`` (the whole frame by default).
-
-    Line ``r`` of ``height`` lines opens at ``start + r · readout / height − time_offset`` and stays
-    open ``exposure`` seconds; a band of lines ``(r0, r1)`` spans from ``r0``'s open to ``r1``'s
-    close. ``rows=None`` is ``(0, height − 1)``, the window that every line's exposure lies in.
-    ``height`` is the number of readout lines, :meth:`FrameTimes.lines` (the frame's height for a
-    vertical readout, its width for a horizontal one).
-    """
-    if not 0 <= index < len(frames):
-        raise IndexError(f"frame index {index} out of range for {len(frames)} frame(s)")
-    first, last = (0.0, height - 1.0) if rows is None else rows
-    line_time = frames.readout[index] / max(height, 1)
-    opened = frames.start[index] + first * line_time - time_offset
-    closed = frames.start[index] + last * line_time + frames.exposure[index] - time_offset
-    return float(opened), float(closed)
-
-
-def check_coverage(log: IMULog, window: tuple[float, float], what: str = "exposure") -> None:
-    """Raise ``ValueError`` unless the log spans ``window`` with enough samples to integrate it."""
-    opened, closed = window
-    if opened < log.time[0] or closed > log.time[-1]:
-        raise ValueError(
-            f"{what} [{opened:.6f}, {closed:.6f}] s (IMU clock) lies outside the IMU log {log.source}, which spans "
-            f"[{log.time[0]:.6f}, {log.time[-1]:.6f}] s; check time_offset or drop the frame"
-        )
-    # Samples inside the window plus the two that bracket it.
-    inside = int(((log.time > opened) & (log.time < closed)).sum()) + 2
-    if inside < MIN_SAMPLES_PER_EXPOSURE:
-        raise ValueError(f"{what} [{opened:.6f}, {closed:.6f}] s has only {inside} IMU sample(s) around it")
 
 
 def imu_trace(

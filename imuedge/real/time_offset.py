@@ -117,8 +117,17 @@ class _Scorer:
                 key = (row, round(float(offset), 9))
                 if key not in self.cache:
                     try:
-                        kernels = tile_kernels(self.log, self.frames, index, self.intrinsics, size, self.grid,
-                                               self.kernel_size, float(offset), track=self.tracks[row])  # fmt: skip
+                        kernels = tile_kernels(
+                            self.log,
+                            self.frames,
+                            index,
+                            self.intrinsics,
+                            size,
+                            self.grid,
+                            self.kernel_size,
+                            float(offset),
+                            track=self.tracks[row],
+                        )
                     except KernelSupportError:
                         self.cache[key] = None  # this frame's blur leaves the support here: not scored
                     else:
@@ -152,6 +161,83 @@ def _tile_means(scores: np.ndarray, valid: np.ndarray) -> np.ndarray:
 def _curve(scores: np.ndarray, valid: np.ndarray) -> np.ndarray:
     counts = valid.sum(0)
     return np.where(counts > 0, np.where(valid, scores, 0.0).sum(0) / np.maximum(counts, 1), -np.inf)
+
+
+def _check_search(images, log, frames, indices, search, step, tile_size, kernel_size, widen):
+    # The offsets at which each frame lies inside the log, and their union; a search none reaches
+    # is an error that says which offsets the log allows.
+    low, high = search
+    if not high > low or not step > 0:
+        raise ValueError(f"search must be (low, high) with low < high and step > 0, got {search}, step {step}")
+    check_int("tile_size", tile_size, kernel_size)
+    check_int("widen", widen, 0)
+    for image in images:
+        check_image("images", image)
+    limits = [
+        _offset_range(log, frames, index, frames.lines(tuple(image.shape[-2:])))
+        for image, index in zip(images, indices, strict=True)
+    ]
+    allowed = (min(lo for lo, _ in limits), max(hi for _, hi in limits))
+    if not any(lo <= high and hi >= low for lo, hi in limits):
+        raise ValueError(
+            f"no frame lies inside the IMU log {log.source} at any offset in {tuple(search)} s; "
+            f"the log allows offsets in [{allowed[0]:.4f}, {allowed[1]:.4f}] s"
+        )
+    return limits, allowed
+
+
+def _fine_estimate(scorer: _Scorer, best: float, step: float, search, means, interval):
+    # A grid five times finer over ±1 step around the best, centred with the coarse tile means (so
+    # the two grids share one curve), and the parabola's vertex on it, kept inside the interval.
+    fine = np.unique(np.clip(np.arange(best - step, best + step + 1e-12, step / 5), *search))
+    fine_raw, fine_valid = scorer.scores(fine)
+    fine_scores = np.where(fine_valid, fine_raw - means, 0.0)
+    estimate = float(np.clip(parabola_peak(fine, _curve(fine_scores, fine_valid)), *interval))
+    return fine, fine_scores, fine_valid, estimate
+
+
+def _widening_search(scorer: _Scorer, search: tuple[float, float], step: float, reach, z, max_interval, resolution):
+    # The coarse curve over `search`, widened by its first width on a side where the optimum
+    # touches it while the log (and `widen`, through `reach`) leave room. Returns the grid, the raw
+    # per-tile scores, their validity, the curve's reading and the range finally searched.
+    low, high = search
+    width = high - low
+    while True:
+        coarse = np.arange(low, high + 1e-12, step)
+        raw, valid = scorer.scores(coarse)
+        scores = np.where(valid, raw - _tile_means(raw, valid), 0.0)
+        reading = read_score_curve(scores, valid, z, max_interval, resolution)
+        scored = np.flatnonzero(valid.any(0))
+        at_low, at_high = reading.first <= scored[0], reading.last >= scored[-1]
+        grow_low = bool(reading.reason) and at_low and low > reach[0] + 1e-12
+        grow_high = bool(reading.reason) and at_high and high < reach[1] - 1e-12
+        if not (grow_low or grow_high):
+            return coarse, raw, valid, reading, (low, high)
+        low = max(low - width, reach[0]) if grow_low else low
+        high = min(high + width, reach[1]) if grow_high else high
+
+
+def _per_frame_readings(scores, valid, coarse, step, indices, tiles, z, max_interval, resolution) -> list[dict]:
+    # Each frame's own reading of its tiles' coarse curve, refined by its parabola (the fine grid
+    # follows the burst's best), for offsets that may drift over a burst.
+    per_frame = []
+    for row, index in enumerate(indices):
+        rows = slice(row * tiles, (row + 1) * tiles)
+        if not valid[rows].any():
+            continue
+        own = read_score_curve(scores[rows], valid[rows], z, max_interval, resolution)
+        own_interval = _span(coarse, own, step)
+        own_best = float(np.clip(parabola_peak(coarse, _curve(scores[rows], valid[rows])), *own_interval))
+        per_frame.append(
+            {
+                "frame": index,
+                "time_offset": own_best,
+                "interval": own_interval,
+                "observable": not own.reason,
+                "reason": own.reason,
+            }
+        )
+    return per_frame
 
 
 def estimate_time_offset(
@@ -194,69 +280,28 @@ def estimate_time_offset(
     """
     indices = _frame_indices(images, indices)
     low, high = float(search[0]), float(search[1])
-    if not high > low or not step > 0:
-        raise ValueError(f"search must be (low, high) with low < high and step > 0, got {search}, step {step}")
-    check_int("tile_size", tile_size, kernel_size)
-    check_int("widen", widen, 0)
-    for image in images:
-        check_image("images", image)
-    limits = [_offset_range(log, frames, index, frames.lines(tuple(image.shape[-2:])))
-              for image, index in zip(images, indices, strict=True)]  # fmt: skip
-    allowed = (min(lo for lo, _ in limits), max(hi for _, hi in limits))
-    if not any(lo <= high and hi >= low for lo, hi in limits):
-        raise ValueError(
-            f"no frame lies inside the IMU log {log.source} at any offset in {tuple(search)} s; "
-            f"the log allows offsets in [{allowed[0]:.4f}, {allowed[1]:.4f}] s"
-        )
+    limits, allowed = _check_search(images, log, frames, indices, (low, high), step, tile_size, kernel_size, widen)
     width = high - low
     reach = (max(low - widen * width, allowed[0]), min(high + widen * width, allowed[1]))
     sizes = [tuple(image.shape[-2:]) for image in images]
     spectra = _frame_spectra(images, grid, tile_size)
     scorer = _Scorer(spectra, sizes, log, frames, indices, intrinsics, grid, kernel_size, limits, reach)
-    while True:
-        coarse = np.arange(low, high + 1e-12, step)
-        raw, valid = scorer.scores(coarse)
-        means = _tile_means(raw, valid)
-        scores = np.where(valid, raw - means, 0.0)
-        reading = read_score_curve(scores, valid, z, max_interval, resolution)
-        scored = np.flatnonzero(valid.any(0))
-        at_low, at_high = reading.first <= scored[0], reading.last >= scored[-1]
-        # Widen a side only where the optimum touches it and the log (and `widen`) leave room.
-        grow_low = bool(reading.reason) and at_low and low > reach[0] + 1e-12
-        grow_high = bool(reading.reason) and at_high and high < reach[1] - 1e-12
-        if not (grow_low or grow_high):
-            break
-        low = max(low - width, reach[0]) if grow_low else low
-        high = min(high + width, reach[1]) if grow_high else high
-    best = float(coarse[reading.best])
-    interval = _span(coarse, reading, step)
-    reason = reading.reason
+    coarse, raw, valid, reading, (low, high) = _widening_search(
+        scorer, (low, high), step, reach, z, max_interval, resolution
+    )
+    means = _tile_means(raw, valid)
+    scores = np.where(valid, raw - means, 0.0)
+    scored = np.flatnonzero(valid.any(0))
+    at_low, at_high = reading.first <= scored[0], reading.last >= scored[-1]
+    best, interval, reason = float(coarse[reading.best]), _span(coarse, reading, step), reading.reason
     scored_at_best = int(valid[:, reading.best].sum())
     if not reason and scored_at_best < 3:  # too few tiles for a paired spread
         reason = f"only {scored_at_best} tile(s) scored at the best offset (too few frames inside the log there)"
     if reason and (at_low or at_high):
         reason += f"; searched [{low * 1000:.1f}, {high * 1000:.1f}] ms, as wide as the IMU log and widen={widen} allow"
-    # Refinement: a grid five times finer over ±1 step around the best, the parabola's vertex.
-    fine_step = step / 5
-    fine = np.unique(np.clip(np.arange(best - step, best + step + 1e-12, fine_step), low, high))
-    fine_raw, fine_valid = scorer.scores(fine)
-    # Centre the fine scores with the coarse means, so that the two grids share one curve.
-    fine_scores = np.where(fine_valid, fine_raw - means, 0.0)
-    estimate = parabola_peak(fine, _curve(fine_scores, fine_valid))
-    estimate = float(np.clip(estimate, *interval))
+    fine, fine_scores, fine_valid, estimate = _fine_estimate(scorer, best, step, (low, high), means, interval)
     tiles = grid[0] * grid[1]
-    per_frame = []
-    for row, index in enumerate(indices):
-        rows = slice(row * tiles, (row + 1) * tiles)
-        if not valid[rows].any():
-            continue
-        own = read_score_curve(scores[rows], valid[rows], z, max_interval, resolution)
-        own_interval = _span(coarse, own, step)
-        # The frame's own coarse curve, refined by its parabola (the fine grid follows the burst's best).
-        own_best = float(np.clip(parabola_peak(coarse, _curve(scores[rows], valid[rows])), *own_interval))
-        own_reason = own.reason
-        per_frame.append({"frame": index, "time_offset": own_best, "interval": own_interval,
-                          "observable": not own_reason, "reason": own_reason})  # fmt: skip
+    per_frame = _per_frame_readings(scores, valid, coarse, step, indices, tiles, z, max_interval, resolution)
     offsets = np.concatenate((coarse, fine))
     every = np.concatenate((scores, fine_scores), axis=1)
     every_valid = np.concatenate((valid, fine_valid), axis=1)
@@ -330,11 +375,9 @@ def estimate_kernel_scale(
     if candidates.size < 3 or not (np.diff(candidates) > 0).all() or not (candidates > 0).all():
         raise ValueError(f"scales must be ≥ 3 increasing positive factors, got {list(candidates)}")
     offset = np.array([float(time_offset)])
-    kept = []
-    for image, index in zip(images, indices, strict=True):
-        low, high = _offset_range(log, frames, index, frames.lines(tuple(image.shape[-2:])))
-        if low <= offset[0] <= high:
-            kept.append((image, index))
+    pairs = list(zip(images, indices, strict=True))
+    ranges = [_offset_range(log, frames, i, frames.lines(tuple(im.shape[-2:]))) for im, i in pairs]
+    kept = [pair for pair, (low, high) in zip(pairs, ranges, strict=True) if low <= offset[0] <= high]
     if not kept:
         raise ValueError(f"no frame lies inside the IMU log {log.source} at time_offset={time_offset:.4f} s")
     images, indices = [image for image, _ in kept], [index for _, index in kept]
@@ -342,8 +385,18 @@ def estimate_kernel_scale(
     at_offset = [(offset[0], offset[0])] * len(kept)
     columns, scored = [], []
     for scale in candidates:  # the rotation tracks change with the scale, the tiles' spectra do not
-        scorer = _Scorer(spectra, sizes, scale_rates(log, float(scale)), frames, indices, intrinsics, grid,
-                         kernel_size, at_offset, at_offset[0])  # fmt: skip
+        scorer = _Scorer(
+            spectra,
+            sizes,
+            scale_rates(log, float(scale)),
+            frames,
+            indices,
+            intrinsics,
+            grid,
+            kernel_size,
+            at_offset,
+            at_offset[0],
+        )
         column, valid_column = scorer.scores(offset)
         columns.append(column[:, 0])
         scored.append(valid_column[:, 0])

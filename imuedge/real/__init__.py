@@ -23,10 +23,16 @@ name importable from here (on first use: importing the package stays cheap):
    then ECC), so every method of a capture is scored under one registration that none of its
    settings changes; :func:`compare_with_blurred` gives each method's gain over the pairs with a
    bootstrap interval.
-6. :mod:`imuedge.real.capture`: :func:`deblur_capture`, the whole run of ``imuedge-deblur`` on a
-   capture folder or a photo with its log, as a library call that returns the report.
+6. :mod:`imuedge.real.refine`: the offset, gyro scale, bias, exposure and readout checked against
+   the frames' blur, each with an interval or "not observable" (``refine=burst`` / ``frame``).
+7. :mod:`imuedge.real.capture`: :func:`deblur_capture`, the whole run of ``imuedge-deblur`` on a
+   capture folder or a photo with its log, as library steps with typed results
+   (:class:`~imuedge.real.capture.DeblurRequest`, ``load_frames``, ``estimate_motion``,
+   ``deblur_frames``, ``score_burst``, ``make_report``); what each frame writes is
+   :mod:`imuedge.real.outputs`.
 
-The log readers (DeepGyro, MARS logger, Gyroflow ``.gcsv``, CSV) are in :mod:`imuedge.imu.io`.
+The log readers (DeepGyro, MARS logger, Gyroflow ``.gcsv``, CSV) are in :mod:`imuedge.imu.io`, frame timing in
+:mod:`imuedge.imu.timing`.
 """
 
 from imuedge._lazy import lazy_exports
@@ -41,7 +47,9 @@ _EXPORTS = {
     "imuedge.real.time_offset": ["estimate_time_offset", "estimate_kernel_scale", "OffsetEstimate",
                                  "KernelScaleEstimate"],
     "imuedge.blur_spectra": ["blur_consistency", "residual_blur"],  # the core's blur score, on frames
-    "imuedge.real.capture": ["deblur_capture", "describe_offset"],
+    "imuedge.real.capture": ["deblur_capture", "describe_offset", "DeblurRequest", "load_frames", "estimate_motion",
+                             "deblur_frames", "score_burst", "make_report"],
+    "imuedge.real.refine": ["refine_motion", "refine_burst", "MotionCorrection"],
     "imuedge.imu.io": ["scale_rates"],  # a log transform, used by every step here
 }  # fmt: skip
 __getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

@@ -316,6 +316,7 @@ def test_deblur_command_on_a_synthetic_capture_writes_every_output_and_a_report(
             assert (out / f"{stem}{suffix}").is_file()
     deblurred = cv2.imread(str(out / "0001_deblurred.png"))
     assert deblurred.shape == (HEIGHT, WIDTH, 3)
+    assert report["detail_resolution"] == {"working_size": [HEIGHT, WIDTH], "scale": 1.0}
     written = json.loads((out / "report.json").read_text())
     assert written["method"] == "wiener" and len(written["burst_consistency"]) == 2
     # Three different scenes: ECC cannot register them, so each pair falls back to the gyro, and says so.
@@ -382,7 +383,7 @@ def test_deblur_command_measures_the_kernel_gyro_scale_apart_from_the_registrati
     assert report["gyro_scale_registration"] is not None and report["gyro_scale_curve"]["scales"]
 
 
-def test_deblur_command_takes_its_settings_from_the_calibration_file_and_writes_native_size(tmp_path):
+def test_deblur_command_takes_its_settings_from_the_calibration_file_and_writes_native_size(tmp_path, capsys):
     # No scale, kernel_size or grid on the command line: the calibration's deblur section and the
     # defaults (kernel_size=auto) fill them in; the deblurred photo comes out at the input's size.
     capture, calibration = _synthetic_capture(tmp_path / "capture")
@@ -392,6 +393,7 @@ def test_deblur_command_takes_its_settings_from_the_calibration_file_and_writes_
                                            "method=wiener", f"time_offset={OFFSET}"])  # fmt: skip
     report = deblur_cli.run(cfg)
     assert report["scale"] == 0.5 and report["grid"] == [2, 2] and report["working_size"] == [HEIGHT // 2, WIDTH // 2]
+    assert capsys.readouterr().out.count(f"made at {WIDTH // 2} x {HEIGHT // 2} (scale 0.5) and added to the {WIDTH} x")
     extent = max(frame["kernel_extent_px"] for frame in report["frames"])
     assert report["kernel_size"] % 2 == 1 and report["kernel_size"] >= extent
     assert report["output_size"] == [HEIGHT, WIDTH]

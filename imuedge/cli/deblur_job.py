@@ -23,6 +23,11 @@ def print_summary(report: dict, out: Path) -> None:
     skipped = report.get("skipped_frames", [])
     note = f"; skipped {len(skipped)} ({', '.join(r['file'] for r in skipped)}: see skipped_frames)" if skipped else ""
     print(f"deblurred {len(report['frames'])} frame(s) with {report['method']} in {total:.0f} s{note}")
+    detail, size = report.get("detail_resolution"), report.get("output_size")
+    if detail and size != detail["working_size"]:
+        (h, w), (height, width) = detail["working_size"], size
+        scale = detail["scale"]
+        print(f"the sharpening is made at {w} x {h} (scale {scale:g}) and added to the {width} x {height} frames")
     residual = report.get("residual_blur_mean")
     if residual and report["method"] != "blurred":
         print(f"residual blur of the gyro kernels (0: none left): blurred {residual['blurred']:.3f}, "

@@ -681,6 +681,8 @@ def make_report(
         {
             "scale": float(settings["scale"]),
             "output_size": frames.output_size,
+            # The deblurred detail is the working scale's, whatever size the output is written at.
+            "detail_resolution": {"working_size": list(loaded.size), "scale": float(settings["scale"])},
             "settings": {key: list(v) if isinstance(v, (list, tuple)) else v for key, v in settings.items()},
             "working_size": list(loaded.size),
             "grid": list(settings["grid"]),

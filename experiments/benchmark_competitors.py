@@ -46,10 +46,12 @@ class FixedBatches(Dataset):
     def __init__(self, steps: int):
         gen = torch.Generator().manual_seed(0)
         kernel = torch.rand(BATCH, 1, KERNEL_SIZE, KERNEL_SIZE, generator=gen)
-        self.batch = {"blurred": torch.rand(BATCH, 1, SIZE, SIZE, generator=gen),
-                      "sharp": torch.rand(BATCH, 1, SIZE, SIZE, generator=gen),
-                      "edges": (torch.rand(BATCH, 1, SIZE, SIZE, generator=gen) > 0.9).float(),
-                      "kernel": kernel / kernel.sum(dim=(-2, -1), keepdim=True)}  # fmt: skip
+        self.batch = {
+            "blurred": torch.rand(BATCH, 1, SIZE, SIZE, generator=gen),
+            "sharp": torch.rand(BATCH, 1, SIZE, SIZE, generator=gen),
+            "edges": (torch.rand(BATCH, 1, SIZE, SIZE, generator=gen) > 0.9).float(),
+            "kernel": kernel / kernel.sum(dim=(-2, -1), keepdim=True),
+        }
         self.steps = steps
 
     def __len__(self) -> int:
@@ -84,9 +86,17 @@ def measure(family: str, steps: int) -> dict:
     sizes = {p: sum(t.numel() for t in build(FAMILIES[family], p).parameters()) for p in ("small", "paper")}
     timer = StepTimer()
     # One epoch of steps + 2 batches (not max_steps: DeblurGAN-v2's D and G steps count 2 per batch).
-    trainer = L.Trainer(accelerator="cpu", max_epochs=1, limit_val_batches=0, logger=False,
-                        enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False,
-                        callbacks=[timer], num_sanity_val_steps=0)  # fmt: skip
+    trainer = L.Trainer(
+        accelerator="cpu",
+        max_epochs=1,
+        limit_val_batches=0,
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        callbacks=[timer],
+        num_sanity_val_steps=0,
+    )
     loader = DataLoader(FixedBatches(steps + 2), batch_size=None)
     trainer.fit(module, train_dataloaders=loader)
     step = statistics.median(timer.times[2:])
@@ -97,8 +107,14 @@ def measure(family: str, steps: int) -> dict:
         start = time.perf_counter()
         module(image, kernel)
         inference = time.perf_counter() - start
-    return {"family": family, "params_small": sizes["small"], "params_paper": sizes["paper"], "step_s": round(step, 3),
-            "patches_per_s": round(BATCH / step, 1), "inference_s": round(inference, 2)}  # fmt: skip
+    return {
+        "family": family,
+        "params_small": sizes["small"],
+        "params_paper": sizes["paper"],
+        "step_s": round(step, 3),
+        "patches_per_s": round(BATCH / step, 1),
+        "inference_s": round(inference, 2),
+    }
 
 
 def main() -> None:
@@ -118,15 +134,24 @@ def main() -> None:
     for row in rows:
         table.add_row(*(f"{row[c]:,}" if isinstance(row[c], int) else str(row[c]) for c in columns))
     Console(width=150).print(table)
-    meta = {"threads": args.threads, "steps": args.steps, "torch": torch.__version__, "cpu": platform.processor(),
-            "cores": os.cpu_count(), "load_average": os.getloadavg()}  # fmt: skip
+    meta = {
+        "threads": args.threads,
+        "steps": args.steps,
+        "torch": torch.__version__,
+        "cpu": platform.processor(),
+        "cores": os.cpu_count(),
+        "load_average": os.getloadavg(),
+    }
     RESULTS.mkdir(parents=True, exist_ok=True)
     with atomic_path(RESULTS / "competitors_benchmark.json") as tmp:
         tmp.write_text(json.dumps({"meta": meta, "rows": rows}, indent=2) + "\n")
-    lines = [f"Training step of each method's small preset inside a Lightning Trainer (batch {BATCH} × 1 × "
-             f"{SIZE}², kernel {KERNEL_SIZE}², median of {args.steps} steps after 2 warm-up), {args.threads} "
-             f"threads, load average {meta['load_average'][0]:.2f}; inference of one 321 × 481 image.", "",
-             *markdown_table(columns, ([r[c] for c in columns] for r in rows))]  # fmt: skip
+    lines = [
+        f"Training step of each method's small preset inside a Lightning Trainer (batch {BATCH} × 1 × "
+        f"{SIZE}², kernel {KERNEL_SIZE}², median of {args.steps} steps after 2 warm-up), {args.threads} "
+        f"threads, load average {meta['load_average'][0]:.2f}; inference of one 321 × 481 image.",
+        "",
+        *markdown_table(columns, ([r[c] for c in columns] for r in rows)),
+    ]
     with atomic_path(RESULTS / "competitors_benchmark.md") as tmp:
         tmp.write_text("\n".join(lines) + "\n")
 

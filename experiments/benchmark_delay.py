@@ -45,8 +45,9 @@ def run(images: int) -> list[dict[str, object]]:
 
     def estimate(item, **options):
         log = (item["log_timestamps"], item["log_gyro"], item["log_accel"], item["intrinsics"])
-        return estimate_delay(item["blurred"][None], *log, item["exposure_measured"], search=search, depth=2.0,
-                              **options)  # fmt: skip
+        return estimate_delay(
+            item["blurred"][None], *log, item["exposure_measured"], search=search, depth=2.0, **options
+        )
 
     estimate(items[0])  # warm-up
     reference = statistics.median(
@@ -66,8 +67,15 @@ def run(images: int) -> list[dict[str, object]]:
                 "meets_target": seconds <= TARGET_S,
             }
         )
-    rows.append({"variant": "HL deconvolution (reference)", "s_per_image": round(reference, 3), "max_s": None,
-                 "vs_hl": 1.0, "meets_target": None})  # fmt: skip
+    rows.append(
+        {
+            "variant": "HL deconvolution (reference)",
+            "s_per_image": round(reference, 3),
+            "max_s": None,
+            "vs_hl": 1.0,
+            "meets_target": None,
+        }
+    )
     return rows
 
 

@@ -55,8 +55,9 @@ def _peak_memory_mib(device: torch.device) -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: KiB
 
 
-def measure(device: str, preset: str, batch: int, size: int, kernel: int, infer: tuple[int, int], steps: int,
-            warmup: int) -> dict:  # fmt: skip
+def measure(
+    device: str, preset: str, batch: int, size: int, kernel: int, infer: tuple[int, int], steps: int, warmup: int
+) -> dict:
     """One row per measurement: seconds (median), images per second, peak memory."""
     target = torch.device(device)
     torch.manual_seed(0)
@@ -114,7 +115,7 @@ def measure(device: str, preset: str, batch: int, size: int, kernel: int, infer:
                 "images_per_s": 1 / infer_time,
                 "peak_memory_mib": _peak_memory_mib(target),
             },
-        ],  # fmt: skip
+        ],
         "settings": {"steps": steps, "warmup": warmup, "torch": torch.__version__},
     }
 
@@ -133,15 +134,22 @@ def main() -> None:
     args = parser.parse_args()
     if args.device.startswith("cuda") and not torch.cuda.is_available():
         parser.error("--device cuda: no CUDA device here (use --device cpu for a dry run)")
-    result = measure(args.device, args.preset, args.batch, args.size, args.kernel, tuple(args.infer), args.steps,
-                     args.warmup)  # fmt: skip
-    rows = [[row["case"], f"{row['seconds']:.4f}", f"{row['images_per_s']:.1f}", f"{row['peak_memory_mib']:.0f}"]
-            for row in result["rows"]]  # fmt: skip
-    lines = [f"# TLS network throughput: {result['device']}, preset {result['preset']}", "",
-             f"`python experiments/benchmark_gpu.py --device {args.device} --preset {args.preset} --batch "
-             f"{args.batch} --size {args.size} --kernel {args.kernel}`; medians of {args.steps} after "
-             f"{args.warmup} warm-up steps, torch {torch.__version__}.", "",
-             *markdown_table(["case", "s (median)", "images / s", "peak memory (MiB)"], rows)]  # fmt: skip
+    result = measure(
+        args.device, args.preset, args.batch, args.size, args.kernel, tuple(args.infer), args.steps, args.warmup
+    )
+    rows = [
+        [row["case"], f"{row['seconds']:.4f}", f"{row['images_per_s']:.1f}", f"{row['peak_memory_mib']:.0f}"]
+        for row in result["rows"]
+    ]
+    lines = [
+        f"# TLS network throughput: {result['device']}, preset {result['preset']}",
+        "",
+        f"`python experiments/benchmark_gpu.py --device {args.device} --preset {args.preset} --batch "
+        f"{args.batch} --size {args.size} --kernel {args.kernel}`; medians of {args.steps} after "
+        f"{args.warmup} warm-up steps, torch {torch.__version__}.",
+        "",
+        *markdown_table(["case", "s (median)", "images / s", "peak memory (MiB)"], rows),
+    ]
     text = "\n".join(lines) + "\n"
     args.out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(args.out.with_suffix(".md")) as tmp:

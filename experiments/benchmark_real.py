@@ -118,8 +118,11 @@ def main() -> None:
         torch.set_num_threads(threads)
     load_before = os.getloadavg()
     rows, reports = [], {}
-    paths = {"reference": ["fast_fft=false"], "today, exact grids": ["fast_fft=false"],
-             "today, fast grids": ["fast_fft=true"]}  # fmt: skip
+    paths = {
+        "reference": ["fast_fft=false"],
+        "today, exact grids": ["fast_fft=false"],
+        "today, fast grids": ["fast_fft=true"],
+    }
     with tempfile.TemporaryDirectory() as scratch:
         outs = {name: Path(scratch) / f"path{i}" for i, name in enumerate(paths)}
         for name, settings in paths.items():
@@ -128,10 +131,17 @@ def main() -> None:
             reports[name] = report
             consistency = report["burst_consistency_mean"]["tls"]
             frames = len(report["frames"])
-            rows.append({"path": name, "wall_s": round(wall, 1), "offset_search_s": report["timing_s"]["time_offset"],
-                         "frames": frames, "s_per_frame": round(wall / frames, 1),
-                         "burst_ncc": round(consistency["ncc"], 4),
-                         "burst_edge_f": round(consistency["edge_f"], 4)})  # fmt: skip
+            rows.append(
+                {
+                    "path": name,
+                    "wall_s": round(wall, 1),
+                    "offset_search_s": report["timing_s"]["time_offset"],
+                    "frames": frames,
+                    "s_per_frame": round(wall / frames, 1),
+                    "burst_ncc": round(consistency["ncc"], 4),
+                    "burst_edge_f": round(consistency["edge_f"], 4),
+                }
+            )
         for row in rows:
             row["vs_reference"] = round(row["wall_s"] / rows[0]["wall_s"], 2)
             mean, largest = frame_difference(outs[row["path"]], outs["reference"])
@@ -141,13 +151,23 @@ def main() -> None:
     columns = list(rows[0])
     lines = markdown_table(columns, ([r.get(c) for c in columns] for r in rows))
     print("\n".join(lines))
-    meta = {"capture": args.capture, "settings": args.settings, "threads": args.threads, "cores": os.cpu_count(),
-            "working_size": reports[DEFAULT_PATH]["working_size"], "output_size": reports[DEFAULT_PATH]["output_size"],
-            "kernel_size": reports[DEFAULT_PATH]["kernel_size"], "grid": reports[DEFAULT_PATH]["grid"],
-            "load_average_before": load_before, "load_average_after": os.getloadavg(),
-            "date": time.strftime("%Y-%m-%d"),
-            "commit": current_commit(), "default_path": DEFAULT_PATH, "mean_abs_diff": mean_diff,
-            "max_abs_diff": max_diff}  # fmt: skip
+    meta = {
+        "capture": args.capture,
+        "settings": args.settings,
+        "threads": args.threads,
+        "cores": os.cpu_count(),
+        "working_size": reports[DEFAULT_PATH]["working_size"],
+        "output_size": reports[DEFAULT_PATH]["output_size"],
+        "kernel_size": reports[DEFAULT_PATH]["kernel_size"],
+        "grid": reports[DEFAULT_PATH]["grid"],
+        "load_average_before": load_before,
+        "load_average_after": os.getloadavg(),
+        "date": time.strftime("%Y-%m-%d"),
+        "commit": current_commit(),
+        "default_path": DEFAULT_PATH,
+        "mean_abs_diff": mean_diff,
+        "max_abs_diff": max_diff,
+    }
     RESULTS.mkdir(parents=True, exist_ok=True)
     stem = (
         "real_benchmark"
@@ -168,10 +188,13 @@ def main() -> None:
         "burst consistency); imports excluded.",
         "",
     ]
-    footer = ["", "Differences: the deblurred frames of each path against the reference's (8-bit frames, "
-              "[0, 1] units; one 8-bit step is 0.0039). The exact grids compute what the reference does "
-              "(batching, the folded batch norm, float32 frames and transposed grids change only rounding); "
-              "the fast FFT grids change the solution slightly near each tile's border."]  # fmt: skip
+    footer = [
+        "",
+        "Differences: the deblurred frames of each path against the reference's (8-bit frames, "
+        "[0, 1] units; one 8-bit step is 0.0039). The exact grids compute what the reference does "
+        "(batching, the folded batch norm, float32 frames and transposed grids change only rounding); "
+        "the fast FFT grids change the solution slightly near each tile's border.",
+    ]
     with atomic_path(RESULTS / f"{stem}.md") as tmp:
         tmp.write_text("\n".join(header + lines + footer) + "\n")
 

@@ -33,8 +33,14 @@ from imuedge.io import atomic_path, markdown_table
 
 RESULTS = Path(__file__).parent / "results"
 TARGET_STEPS = 1800
-DATA = {"source": "bsds500", "split": "train", "imu": "handshake", "kernel_size": 129, "crop_size": 128,
-        "recenter_kernel": True}  # fmt: skip
+DATA = {
+    "source": "bsds500",
+    "split": "train",
+    "imu": "handshake",
+    "kernel_size": 129,
+    "crop_size": 128,
+    "recenter_kernel": True,
+}
 
 
 def item_rows(count: int) -> list[dict]:
@@ -46,7 +52,7 @@ def item_rows(count: int) -> list[dict]:
             "recovered, searched (no cache)": SyntheticBlurDataset(**DATA, kernel_source="recovered"),
             "recovered, from the delay cache": SyntheticBlurDataset(
                 **DATA, kernel_source="recovered", delay_cache_dir=cache
-            ),  # fmt: skip
+            ),
         }
         routes["recovered, from the delay cache"].fill_delay_cache(indices, progress=False)
         SyntheticBlurDataset(**DATA)[0]  # warm-up
@@ -57,9 +63,15 @@ def item_rows(count: int) -> list[dict]:
                 dataset[index]
                 times[name].append(time.perf_counter() - start)
     reference = statistics.median(times["estimated kernel (reference)"])
-    return [{"route": name, "items": count, "s_per_item": round(statistics.median(values), 4),
-             "x_reference": round(statistics.median(values) / reference, 2)}
-            for name, values in times.items()]  # fmt: skip
+    return [
+        {
+            "route": name,
+            "items": count,
+            "s_per_item": round(statistics.median(values), 4),
+            "x_reference": round(statistics.median(values) / reference, 2),
+        }
+        for name, values in times.items()
+    ]
 
 
 def run_rows(folders: list[Path]) -> list[dict]:
@@ -69,10 +81,17 @@ def run_rows(folders: list[Path]) -> list[dict]:
         overrides = yaml.safe_load((folder / ".hydra" / "overrides.yaml").read_text())
         setting = {key: value for key, _, value in (o.partition("=") for o in overrides)}
         minutes = float(metrics["wall_time_s"]) / 60
-        rows.append({"run": folder.name, "kernel_source": setting.get("data.kernel_source", "estimated"),
-                     "loss": setting.get("loss", "all"), "steps": int(metrics["global_step"]),
-                     "wall_min": round(minutes, 1), "steps_per_30_min": round(metrics["global_step"] * 30 / minutes),
-                     "target_met": metrics["global_step"] * 30 / minutes >= TARGET_STEPS})  # fmt: skip
+        rows.append(
+            {
+                "run": folder.name,
+                "kernel_source": setting.get("data.kernel_source", "estimated"),
+                "loss": setting.get("loss", "all"),
+                "steps": int(metrics["global_step"]),
+                "wall_min": round(minutes, 1),
+                "steps_per_30_min": round(metrics["global_step"] * 30 / minutes),
+                "target_met": metrics["global_step"] * 30 / minutes >= TARGET_STEPS,
+            }
+        )
     return rows
 
 
@@ -84,12 +103,20 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     items, runs = item_rows(args.items), run_rows(args.runs)
-    lines = [f"# Training throughput with recovered kernels ({platform.node()}, {args.threads} thread(s))", "",
-             "Seconds per BSDS500 training item, the same items in every row, interleaved:", "",
-             *markdown_table(tuple(items[0]), ([row[c] for c in items[0]] for row in items))]  # fmt: skip
+    lines = [
+        f"# Training throughput with recovered kernels ({platform.node()}, {args.threads} thread(s))",
+        "",
+        "Seconds per BSDS500 training item, the same items in every row, interleaved:",
+        "",
+        *markdown_table(tuple(items[0]), ([row[c] for c in items[0]] for row in items)),
+    ]
     if runs:
-        lines += ["", f"Finished runs (issue 36's target: ≥ {TARGET_STEPS} steps in 30 minutes):", "",
-                  *markdown_table(tuple(runs[0]), ([row[c] for c in runs[0]] for row in runs))]  # fmt: skip
+        lines += [
+            "",
+            f"Finished runs (issue 36's target: ≥ {TARGET_STEPS} steps in 30 minutes):",
+            "",
+            *markdown_table(tuple(runs[0]), ([row[c] for c in runs[0]] for row in runs)),
+        ]
     text = "\n".join(lines) + "\n"
     print(text)
     with atomic_path(RESULTS / "recovered_steps_benchmark.md") as tmp:

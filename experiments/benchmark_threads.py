@@ -75,8 +75,15 @@ def main() -> None:
             for setting in SETTINGS:
                 times, threads = step_times(setting, args.steps)
                 median, slowest = round(statistics.median(times), 3), round(max(times), 3)
-                rows.append({"neighbours": neighbours, "setting": setting, "threads_used": threads,
-                             "median_step_s": median, "max_step_s": slowest})  # fmt: skip
+                rows.append(
+                    {
+                        "neighbours": neighbours,
+                        "setting": setting,
+                        "threads_used": threads,
+                        "median_step_s": median,
+                        "max_step_s": slowest,
+                    }
+                )
         finally:
             for burner in burners:
                 burner.kill()
@@ -87,9 +94,15 @@ def main() -> None:
     columns = list(rows[0])
     lines = markdown_table(columns, ([r[c] for c in columns] for r in rows))
     print("\n".join(lines))
-    meta = {"cores": os.cpu_count(), "torch": torch.__version__, "steps": args.steps, "date": time.strftime("%Y-%m-%d"),
-            "commit": current_commit(),
-            "load_average_before": load_before, "load_average_after": os.getloadavg()}  # fmt: skip
+    meta = {
+        "cores": os.cpu_count(),
+        "torch": torch.__version__,
+        "steps": args.steps,
+        "date": time.strftime("%Y-%m-%d"),
+        "commit": current_commit(),
+        "load_average_before": load_before,
+        "load_average_after": os.getloadavg(),
+    }
     RESULTS.mkdir(parents=True, exist_ok=True)
     with atomic_path(RESULTS / "threads_benchmark.json") as tmp:
         tmp.write_text(json.dumps({"meta": meta, "rows": rows}, indent=2) + "\n")

@@ -75,9 +75,14 @@ OVERRIDES = {
 OVERRIDES["ours_no_bn"] = [*OVERRIDES["ours"], "+model.overrides.batch_norm=false"]
 # Another: three stages instead of four (experiments/results/lr_grid/bsds500_val_num_iters).
 OVERRIDES["ours_3_stages"] = [*OVERRIDES["ours"], "+model.overrides.num_iters=3"]
-FAMILY = {"ours, reference route": "ours", "ours, optimised": "ours", "ours, optimised, no batch norm": "ours_no_bn",
-          "ours, optimised, 3 stages": "ours_3_stages", "FDN small": "fdn",
-          "FDN small, contiguous weights (before)": "fdn"}  # fmt: skip
+FAMILY = {
+    "ours, reference route": "ours",
+    "ours, optimised": "ours",
+    "ours, optimised, no batch norm": "ours_no_bn",
+    "ours, optimised, 3 stages": "ours_3_stages",
+    "FDN small": "fdn",
+    "FDN small, contiguous weights (before)": "fdn",
+}
 ROUTES = tuple(FAMILY)  # timed in this order
 
 
@@ -119,9 +124,17 @@ def time_steps(route: str, steps: int) -> list[float]:
     torch.manual_seed(0)
     module = build(FAMILY[route])
     timer = StepTimer()
-    trainer = L.Trainer(accelerator="cpu", max_epochs=1, limit_val_batches=0, logger=False,
-                        enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False,
-                        callbacks=[timer], num_sanity_val_steps=0)  # fmt: skip
+    trainer = L.Trainer(
+        accelerator="cpu",
+        max_epochs=1,
+        limit_val_batches=0,
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        callbacks=[timer],
+        num_sanity_val_steps=0,
+    )
     loader = DataLoader(FixedBatches(steps + 2), batch_size=None)
     with BEFORE.get(route, nullcontext)(module):
         trainer.fit(module, train_dataloaders=loader)
@@ -168,8 +181,12 @@ def stage_times(net: torch.nn.Module, batch: dict) -> list[dict]:
     def residuals():
         backward([blurred - fft_convolve(x, kernel, "replicate") for x in inputs])
 
-    parts = {"f-steps (5 solves, one plan)": f_steps, "DnCNN z-steps (4)": denoisers,
-             "DP-UNet u-steps (4)": correctors, "residual convolutions (4)": residuals}  # fmt: skip
+    parts = {
+        "f-steps (5 solves, one plan)": f_steps,
+        "DnCNN z-steps (4)": denoisers,
+        "DP-UNet u-steps (4)": correctors,
+        "residual convolutions (4)": residuals,
+    }
     rows = [{"part": name, "fwd_bwd_s": round(median_seconds(fn, 5), 4)} for name, fn in parts.items()]
     total = sum(r["fwd_bwd_s"] for r in rows)
     for row in rows:
@@ -201,9 +218,15 @@ def operator_table(module: L.LightningModule, batch: dict, top: int = 12) -> lis
             step()
     events = sorted(prof.key_averages(), key=lambda e: e.self_cpu_time_total, reverse=True)
     total = sum(e.self_cpu_time_total for e in events)
-    return [{"operator": e.key, "self_cpu_ms_per_step": round(e.self_cpu_time_total / 3e3, 1),
-             "share": f"{100 * e.self_cpu_time_total / total:.1f} %", "calls_per_step": e.count // 3}
-            for e in events[:top]]  # fmt: skip
+    return [
+        {
+            "operator": e.key,
+            "self_cpu_ms_per_step": round(e.self_cpu_time_total / 3e3, 1),
+            "share": f"{100 * e.self_cpu_time_total / total:.1f} %",
+            "calls_per_step": e.count // 3,
+        }
+        for e in events[:top]
+    ]
 
 
 def step_gflop(family: str, batch: dict) -> float:
@@ -235,8 +258,14 @@ def alternating_steps(batch: dict, steps: int, threads: list[int]) -> list[dict]
                     if index >= 2:  # two warm-up steps each
                         times[family].append(seconds)
             ours, fdn = (statistics.median(times[f]) for f in ("ours", "fdn"))
-            rows.append({"threads": count, "ours_median_s": round(ours, 3), "fdn_median_s": round(fdn, 3),
-                         "ours_vs_fdn": round(ours / fdn, 2)})  # fmt: skip
+            rows.append(
+                {
+                    "threads": count,
+                    "ours_median_s": round(ours, 3),
+                    "fdn_median_s": round(fdn, 3),
+                    "ours_vs_fdn": round(ours / fdn, 2),
+                }
+            )
     finally:
         torch.set_num_threads(previous)
     return rows
@@ -258,28 +287,55 @@ def main() -> None:
     reference = statistics.median(times["ours, reference route"])
     medians = {route: statistics.median(t) for route, t in times.items()}
     fdn_before = statistics.median(times["FDN small, contiguous weights (before)"])
-    steps = [{"route": route, "median_step_s": round(medians[route], 3), "min_step_s": round(min(t), 3),
-              "vs_fdn": round(medians[route] / fdn, 2), "vs_fdn_contiguous": round(medians[route] / fdn_before, 2),
-              "vs_reference": round(medians[route] / reference, 2),
-              "steps_in_30_min": int(1800 / medians[route])}
-             for route, t in times.items()]  # fmt: skip
+    steps = [
+        {
+            "route": route,
+            "median_step_s": round(medians[route], 3),
+            "min_step_s": round(min(t), 3),
+            "vs_fdn": round(medians[route] / fdn, 2),
+            "vs_fdn_contiguous": round(medians[route] / fdn_before, 2),
+            "vs_reference": round(medians[route] / reference, 2),
+            "steps_in_30_min": int(1800 / medians[route]),
+        }
+        for route, t in times.items()
+    ]
     batch = FixedBatches(1).batch
     flops = {family: step_gflop(family, batch) for family in dict.fromkeys(FAMILY.values())}
-    arithmetic = [{"route": route, "gflop_per_step": round(flops[FAMILY[route]], 2),
-                   "vs_fdn_gflop": round(flops[FAMILY[route]] / flops["fdn"], 2),
-                   "gflop_per_s": round(flops[FAMILY[route]] / medians[route], 1)}
-                  for route in ROUTES]  # fmt: skip
+    arithmetic = [
+        {
+            "route": route,
+            "gflop_per_step": round(flops[FAMILY[route]], 2),
+            "vs_fdn_gflop": round(flops[FAMILY[route]] / flops["fdn"], 2),
+            "gflop_per_s": round(flops[FAMILY[route]] / medians[route], 1),
+        }
+        for route in ROUTES
+    ]
     module = build("ours")
     stages = stage_times(module.net, batch)
     operators = operator_table(module, batch)
     alternating = alternating_steps(batch, 3 * args.steps, sorted({args.threads, 1}, reverse=True))
-    meta = {"threads": args.threads, "rounds": args.rounds, "steps": args.steps, "torch": torch.__version__,
-            "cpu": platform.processor(), "cores": os.cpu_count(), "load_average_before": load_before,
-            "load_average_after": os.getloadavg(), "commit": current_commit(), "date": time.strftime("%Y-%m-%d"),
-            "batch": f"{BATCH} × 1 × {SIZE}²", "kernel": KERNEL_SIZE}  # fmt: skip
+    meta = {
+        "threads": args.threads,
+        "rounds": args.rounds,
+        "steps": args.steps,
+        "torch": torch.__version__,
+        "cpu": platform.processor(),
+        "cores": os.cpu_count(),
+        "load_average_before": load_before,
+        "load_average_after": os.getloadavg(),
+        "commit": current_commit(),
+        "date": time.strftime("%Y-%m-%d"),
+        "batch": f"{BATCH} × 1 × {SIZE}²",
+        "kernel": KERNEL_SIZE,
+    }
     console = Console(width=150)
-    tables = [(list(steps[0]), steps), (list(stages[0]), stages), (list(operators[0]), operators),
-              (list(alternating[0]), alternating), (list(arithmetic[0]), arithmetic)]  # fmt: skip
+    tables = [
+        (list(steps[0]), steps),
+        (list(stages[0]), stages),
+        (list(operators[0]), operators),
+        (list(alternating[0]), alternating),
+        (list(arithmetic[0]), arithmetic),
+    ]
     for columns, rows in tables:
         console.print(*markdown_table(columns, ([r[c] for c in columns] for r in rows)), sep="\n")
     RESULTS.mkdir(parents=True, exist_ok=True)

@@ -43,9 +43,16 @@ def _kernel_at(item: dict, delay: float, kernel_size: int, depth: float) -> torc
     height, width = item["blurred"].shape[-2:]
     centre = torch.tensor([[(width - 1) / 2, (height - 1) / 2]], dtype=torch.float64)
     kernels, fits = delay_kernels(
-        item["log_timestamps"], item["log_gyro"], item["log_accel"], item["intrinsics"], item["exposure_measured"],
-        torch.tensor([delay], dtype=torch.float64), centre, kernel_size, depth=depth,
-    )  # fmt: skip
+        item["log_timestamps"],
+        item["log_gyro"],
+        item["log_accel"],
+        item["intrinsics"],
+        item["exposure_measured"],
+        torch.tensor([delay], dtype=torch.float64),
+        centre,
+        kernel_size,
+        depth=depth,
+    )
     return kernels[0] if bool(fits.all()) else torch.zeros_like(item["kernel_true"])
 
 
@@ -62,10 +69,19 @@ def measure_item(dataset: SyntheticBlurDataset, index: int, variants: list[str],
         criterion, refine = variant.split("+")
         start = time.perf_counter()
         estimate = estimate_delay(
-            item["blurred"][None], item["log_timestamps"], item["log_gyro"], item["log_accel"], item["intrinsics"],
-            item["exposure_measured"], search=dataset.delay_estimator["search"], depth=depth,
-            criterion=criterion, refine=refine, kernel_size=dataset.kernel_size, tile_size=tile_size,
-        )  # fmt: skip
+            item["blurred"][None],
+            item["log_timestamps"],
+            item["log_gyro"],
+            item["log_accel"],
+            item["intrinsics"],
+            item["exposure_measured"],
+            search=dataset.delay_estimator["search"],
+            depth=depth,
+            criterion=criterion,
+            refine=refine,
+            kernel_size=dataset.kernel_size,
+            tile_size=tile_size,
+        )
         seconds = time.perf_counter() - start
         record["rows"][variant] = {
             "delay": estimate.delay,
@@ -142,14 +158,20 @@ def main() -> None:
     records = sorted((r for r in records if r["index"] < count), key=lambda r: r["index"])
     rows = summarize(records)
     meta = {
-        "command": "python experiments/delay_estimators.py " + " ".join(
-            f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items()),
-        "data": {"source": "bsds500", "split": args.split, "imu": "handshake", "error_level": args.level,
-                 "kernel_size": args.kernel_size, "tile_size": args.tile_size,
-                 "search": [round(v, 4) for v in dataset.delay_estimator["search"]]},
+        "command": "python experiments/delay_estimators.py "
+        + " ".join(f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items()),
+        "data": {
+            "source": "bsds500",
+            "split": args.split,
+            "imu": "handshake",
+            "error_level": args.level,
+            "kernel_size": args.kernel_size,
+            "tile_size": args.tile_size,
+            "search": [round(v, 4) for v in dataset.delay_estimator["search"]],
+        },
         "seconds_this_run": round(time.perf_counter() - start, 1),
         "torch_threads": 1,
-    }  # fmt: skip
+    }
     with atomic_path(out / f"{stem}.json") as tmp:
         tmp.write_text(json.dumps({"meta": meta, "rows": rows}, indent=1))
     header = list(dict.fromkeys(key for row in rows for key in row))

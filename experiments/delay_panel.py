@@ -82,12 +82,15 @@ def main() -> None:
         columns = [
             ("blurred", item["blurred"][0].numpy()),
             ("shipped, estimated kernel (today)", today),
-            (f"shipped, recovered (delay {float(item_recovered['delay_recovered']) * 1e3:.0f} ms, "
-             f"true {float(item['delay']) * 1e3:.0f})", ours),
+            (
+                f"shipped, recovered (delay {float(item_recovered['delay_recovered']) * 1e3:.0f} ms, "
+                f"true {float(item['delay']) * 1e3:.0f})",
+                ours,
+            ),
             *([] if retrained is None else [(f"{args.label}, recovered kernel", retrained.clamp(0, 1)[0, 0].numpy())]),
             ("HL, recovered kernel", hl),
             ("sharp", sharp),
-        ]  # fmt: skip
+        ]
         for column, (title, image) in enumerate(columns):
             aligned, value = _aligned(image, sharp)
             height, width = aligned.shape

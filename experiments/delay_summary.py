@@ -32,35 +32,64 @@ ROWS = [
     ("bsds500_delay_test", "hl_mean_delay", "HL", "oracle: calibrated mean offset"),
     ("bsds500_delay_test", "hl_recovered", "HL", "**recovered** (delay from the image)"),
     ("bsds500_delay_test", "hl_oracle_delay", "HL", "oracle: true delay"),
-    ("bsds500_delay_test", "f0_lam0.5", "regularised FFT deconvolution (TLS f⁰ step alone, λ⁽⁰⁾ = 0.5), no training",
-     "**recovered**"),
+    (
+        "bsds500_delay_test",
+        "f0_lam0.5",
+        "regularised FFT deconvolution (TLS f⁰ step alone, λ⁽⁰⁾ = 0.5), no training",
+        "**recovered**",
+    ),
     ("bsds500_calibrated", "deblurgan_v2", "DeblurGAN-v2 (blind), lr 1e-3", "none"),
     ("bsds500_calibrated", "fdn", "FDN, lr 1e-3, trained on estimated", "estimated"),
     ("bsds500_calibrated", "ircnn", "IRCNN, lr 3e-4, trained on estimated", "estimated"),
     ("bsds500_calibrated", "ours_none_lr3e-4", "ours `loss=none`, lr 3e-4, trained on estimated", "estimated"),
-    ("bsds500_calibrated", "ours_none", "ours, shipped `pretrained(\"small\")` (lr 1e-3, trained on estimated)",
-     "estimated"),
+    (
+        "bsds500_calibrated",
+        "ours_none",
+        'ours, shipped `pretrained("small")` (lr 1e-3, trained on estimated)',
+        "estimated",
+    ),
     ("bsds500_delay_test", "fdn_recovered", "FDN, lr 1e-3, **trained on recovered**", "**recovered**"),
     ("bsds500_delay_test", "ircnn_recovered", "IRCNN, lr 3e-4, **trained on recovered**", "**recovered**"),
-    ("bsds500_delay_test", "shipped_small_recovered", "ours, shipped `pretrained(\"small\")`, the same weights",
-     "**recovered**"),
-    ("bsds500_delay_test", "ours_none_recovered", "ours `loss=none`, lr 3e-4, λ⁽⁰⁾ = 2, **trained on recovered**",
-     "**recovered**"),
-    ("bsds500_delay_test", "ours_none_recovered_lam0.5",
-     "ours `loss=none`, lr 3e-4, λ⁽⁰⁾ = 0.5 (chosen on validation), **trained on recovered**", "**recovered**"),
-    ("bsds500_delay_test", "ours_none_rec_l8",
-     "ours `loss=none`, lr 3e-4, λ = (0.5, 8) (untrained stages keep f⁰), **trained on recovered**",
-     "**recovered**"),
-    ("bsds500_delay_test", "ours_all_rec_l8",
-     "ours `loss=all` (tolerant edge loss + 1000 × eq. 12), lr 3e-4, λ = (0.5, 8), **trained on recovered**",
-     "**recovered**"),
-]  # fmt: skip
+    (
+        "bsds500_delay_test",
+        "shipped_small_recovered",
+        'ours, shipped `pretrained("small")`, the same weights',
+        "**recovered**",
+    ),
+    (
+        "bsds500_delay_test",
+        "ours_none_recovered",
+        "ours `loss=none`, lr 3e-4, λ⁽⁰⁾ = 2, **trained on recovered**",
+        "**recovered**",
+    ),
+    (
+        "bsds500_delay_test",
+        "ours_none_recovered_lam0.5",
+        "ours `loss=none`, lr 3e-4, λ⁽⁰⁾ = 0.5 (chosen on validation), **trained on recovered**",
+        "**recovered**",
+    ),
+    (
+        "bsds500_delay_test",
+        "ours_none_rec_l8",
+        "ours `loss=none`, lr 3e-4, λ = (0.5, 8) (untrained stages keep f⁰), **trained on recovered**",
+        "**recovered**",
+    ),
+    (
+        "bsds500_delay_test",
+        "ours_all_rec_l8",
+        "ours `loss=all` (tolerant edge loss + 1000 × eq. 12), lr 3e-4, λ = (0.5, 8), **trained on recovered**",
+        "**recovered**",
+    ),
+]
 
 
 def load(evaluations: Path = EVAL) -> dict[tuple[str, str], dict]:
     """The committed rows of every folder :data:`ROWS` names, by ``(folder, row file)``."""
-    return {(folder, name): row for folder in {f for f, *_ in ROWS}
-            for name, row in table2_summary.load(evaluations / folder).items()}  # fmt: skip
+    return {
+        (folder, name): row
+        for folder in {f for f, *_ in ROWS}
+        for name, row in table2_summary.load(evaluations / folder).items()
+    }
 
 
 def table(records: dict[tuple[str, str], dict]) -> list[str]:
@@ -89,13 +118,22 @@ def verdicts(records: dict[tuple[str, str], dict]) -> list[str]:
             f"(issue 22 asks ≥ 75 %): {ods['hl_recovered']:.4f}."
         )
     gap = ods["sharp"] - ods["blurred"]
-    learned = ("fdn_recovered", "ircnn_recovered", "shipped_small_recovered", "ours_none_recovered",
-               "ours_none_recovered_lam0.5", "ours_none_rec_l8", "ours_all_rec_l8")  # fmt: skip
+    learned = (
+        "fdn_recovered",
+        "ircnn_recovered",
+        "shipped_small_recovered",
+        "ours_none_recovered",
+        "ours_none_recovered_lam0.5",
+        "ours_none_rec_l8",
+        "ours_all_rec_l8",
+    )
     for name in (*learned, "f0_lam0.5"):
         if name in ods:
             share = (ods[name] - ods["blurred"]) / gap
-            lines.append(f"* `{name}` closes {100 * share:.0f} % of the sharp − blurred gap (issue 22 asks "
-                         "≥ 80 % of ours; the paper's ours 94 %).")  # fmt: skip
+            lines.append(
+                f"* `{name}` closes {100 * share:.0f} % of the sharp − blurred gap (issue 22 asks "
+                "≥ 80 % of ours; the paper's ours 94 %)."
+            )
     missing = [name for _, name, _, _ in ROWS if name not in ods]
     if missing:
         lines.append("* Not scored yet: " + ", ".join(f"`{name}`" for name in missing) + ".")
@@ -103,11 +141,17 @@ def verdicts(records: dict[tuple[str, str], dict]) -> list[str]:
 
 
 def text(records: dict[tuple[str, str], dict]) -> str:
-    lines = ["# Table 2 with the delay recovered from the image (BSDS500 test split, calibrated blur)", "",
-             "Built by `python experiments/delay_summary.py` from the committed rows of "
-             "`experiments/results/eval/bsds500_calibrated/` (the estimated-kernel half, Table 2 as it was) and "
-             "`experiments/results/eval/bsds500_delay_test/`; the same 200 blurred test images in every row.", "",
-             *table(records), "", *verdicts(records)]  # fmt: skip
+    lines = [
+        "# Table 2 with the delay recovered from the image (BSDS500 test split, calibrated blur)",
+        "",
+        "Built by `python experiments/delay_summary.py` from the committed rows of "
+        "`experiments/results/eval/bsds500_calibrated/` (the estimated-kernel half, Table 2 as it was) and "
+        "`experiments/results/eval/bsds500_delay_test/`; the same 200 blurred test images in every row.",
+        "",
+        *table(records),
+        "",
+        *verdicts(records),
+    ]
     return "\n".join(lines) + "\n"
 
 

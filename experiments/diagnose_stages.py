@@ -86,19 +86,27 @@ def main() -> None:
     tls = getattr(network, "net", network)
     if hasattr(tls, "current_lambdas"):  # what training did to the f-steps' weights
         print("lambdas", [round(value, 4) for value in tls.current_lambdas()], flush=True)
-    dataset = SyntheticBlurDataset(source="bsds500", split=args.split, imu="handshake", kernel_size=args.kernel_size,
-                                   kernel_source=args.kernel_source, cache_dir=args.cache,
-                                   delay_cache_dir=args.delay_cache or None)  # fmt: skip
+    dataset = SyntheticBlurDataset(
+        source="bsds500",
+        split=args.split,
+        imu="handshake",
+        kernel_size=args.kernel_size,
+        kernel_source=args.kernel_source,
+        cache_dir=args.cache,
+        delay_cache_dir=args.delay_cache or None,
+    )
     cache = StageCache(network)
     # One scoring pass per stage; the network runs in the first pass only (items are regenerated
     # in each pass, or read from --cache).
     for sigma in args.sigmas:
         for index in args.stages if args.stages is not None else range(num_stages):
-            summary, extra = evaluate_method(dataset, cache.stage(index), args.limit, workers=args.workers,
-                                             progress=False, edge_sigma=sigma)  # fmt: skip
+            summary, extra = evaluate_method(
+                dataset, cache.stage(index), args.limit, workers=args.workers, progress=False, edge_sigma=sigma
+            )
             name = f"{args.name}_f{index}" + ("" if sigma == 1 else f"_s{sigma:g}")
-            row = result_row(name, "diagnostic", dataset, summary, extra, kernel=dataset.kernel_source,
-                             checkpoint=args.checkpoint)  # fmt: skip
+            row = result_row(
+                name, "diagnostic", dataset, summary, extra, kernel=dataset.kernel_source, checkpoint=args.checkpoint
+            )
             write_row(args.out, row, summary)
             print(" ".join(f"{k}={v}" for k, v in row.items()), flush=True)
 

@@ -93,9 +93,14 @@ def main() -> None:
     parser.add_argument("--sigmas", type=float, nargs="*", default=[1.0], help="Canny σ of the edge maps (1: protocol)")
     parser.add_argument("--delay-cache", default=str(delay_cache_dir()), help="recovered delays ('': none)")
     args = parser.parse_args()
-    common = {"source": "bsds500", "split": args.split, "imu": scaled_preset(args.imu, args.gyro_scale),
-              "kernel_size": args.kernel_size, "cache_dir": args.cache,
-              "delay_cache_dir": args.delay_cache or None}  # fmt: skip
+    common = {
+        "source": "bsds500",
+        "split": args.split,
+        "imu": scaled_preset(args.imu, args.gyro_scale),
+        "kernel_size": args.kernel_size,
+        "cache_dir": args.cache,
+        "delay_cache_dir": args.delay_cache or None,
+    }
     estimated = SyntheticBlurDataset(**common, kernel_source=args.kernel_source)
     exact = SyntheticBlurDataset(**common, kernel_source="exact")
     table = rows()
@@ -106,10 +111,19 @@ def main() -> None:
         if args.only and name not in args.only:
             continue
         for sigma in args.sigmas:
-            summary, extra = evaluate_method(dataset, method, args.limit, workers=args.workers, progress=False,
-                                             edge_sigma=sigma)  # fmt: skip
-            row = result_row(name + ("" if sigma == 1 else f"_s{sigma:g}"), "diagnostic", dataset, summary, extra,
-                             imu=args.imu, gyro_scale=args.gyro_scale, kernel=dataset.kernel_source)  # fmt: skip
+            summary, extra = evaluate_method(
+                dataset, method, args.limit, workers=args.workers, progress=False, edge_sigma=sigma
+            )
+            row = result_row(
+                name + ("" if sigma == 1 else f"_s{sigma:g}"),
+                "diagnostic",
+                dataset,
+                summary,
+                extra,
+                imu=args.imu,
+                gyro_scale=args.gyro_scale,
+                kernel=dataset.kernel_source,
+            )
             write_row(args.out, row, summary)
             print(" ".join(f"{k}={v}" for k, v in row.items()), flush=True)
 

@@ -30,10 +30,17 @@ from imuedge.lit import column_labels
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = ROOT / "logs" / "table2_bsds_cpu"
 #: (column label, method, Table 2 run folder or None)
-COLUMNS = [("blurred", "blurred", None), ("Wiener", "wiener", None), ("HL", "hl", None),
-           ("DeblurGAN-v2", "checkpoint", "deblurgan_v2"), ("FDN", "checkpoint", "fdn"),
-           ("IRCNN", "checkpoint", "ircnn"), ("ours none", "checkpoint", "ours_none_lr3e-4"),
-           ("ours all", "checkpoint", "ours_all"), ("sharp", "sharp", None)]  # fmt: skip
+COLUMNS = [
+    ("blurred", "blurred", None),
+    ("Wiener", "wiener", None),
+    ("HL", "hl", None),
+    ("DeblurGAN-v2", "checkpoint", "deblurgan_v2"),
+    ("FDN", "checkpoint", "fdn"),
+    ("IRCNN", "checkpoint", "ircnn"),
+    ("ours none", "checkpoint", "ours_none_lr3e-4"),
+    ("ours all", "checkpoint", "ours_all"),
+    ("sharp", "sharp", None),
+]
 
 
 def methods(runs: Path) -> list[tuple[str, object]]:
@@ -58,8 +65,10 @@ def figure(dataset, chosen: list[tuple[str, object]], count: int, tile: int) -> 
             images.append(estimate[0, 0].clamp(0, 1).numpy())
             edges.append(1.0 - edge_map(estimate))  # dark edges on white
         for row in (images, edges):
-            scaled = [cv2.resize(image, (tile, round(tile * image.shape[0] / image.shape[1])),
-                                 interpolation=cv2.INTER_AREA) for image in row]  # fmt: skip
+            scaled = [
+                cv2.resize(image, (tile, round(tile * image.shape[0] / image.shape[1])), interpolation=cv2.INTER_AREA)
+                for image in row
+            ]
             rows.append(np.concatenate(scaled, axis=1))
     labels = column_labels([label for label, _ in chosen], tile)
     return np.concatenate([labels, *rows], axis=0)
@@ -73,8 +82,11 @@ def main() -> None:
     parser.add_argument("--out", type=Path, help="output PNG (default by --source, see above)")
     parser.add_argument("--runs", type=Path, default=RUNS, help="Table 2 run folders")
     args = parser.parse_args()
-    default = (ROOT / "experiments" / "results" / "paper_suite" / "fig5_deadleaves.png" if args.source == "deadleaves"
-               else ROOT / "outputs" / "fig5_bsds500.png")  # fmt: skip
+    default = (
+        ROOT / "experiments" / "results" / "paper_suite" / "fig5_deadleaves.png"
+        if args.source == "deadleaves"
+        else ROOT / "outputs" / "fig5_bsds500.png"
+    )
     out = args.out or default
     with initialize_config_module(version_base="1.3", config_module="imuedge.conf"):
         cfg = compose("eval", overrides=[f"data={args.source}"])

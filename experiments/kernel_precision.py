@@ -56,9 +56,16 @@ def main() -> None:
                 for name, key, before in (("estimated", "kernel", stored[2]), ("true", "kernel_true", stored[3])):
                     exact = float(rendered[name].square().sum())
                     today = float(item[key].double().square().sum())
-                    rows.append({"split": split, "item": index, "kernel": name, "float64": f"{exact:.8g}",
-                                 "stored_rel_error": f"{(before - exact) / exact:+.1e}",
-                                 "today_rel_error": f"{(today - exact) / exact:+.1e}"})  # fmt: skip
+                    rows.append(
+                        {
+                            "split": split,
+                            "item": index,
+                            "kernel": name,
+                            "float64": f"{exact:.8g}",
+                            "stored_rel_error": f"{(before - exact) / exact:+.1e}",
+                            "today_rel_error": f"{(today - exact) / exact:+.1e}",
+                        }
+                    )
     finally:
         synthetic.SyntheticBlurDataset._kernels = original
     worst = {k: max(abs(float(r[k])) for r in rows) for k in ("stored_rel_error", "today_rel_error")}

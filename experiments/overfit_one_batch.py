@@ -51,8 +51,13 @@ def main() -> None:
         if step % 20 == 0 or step == 1:
             curve.append({"step": step, "psnr_last_stage": psnr(estimates[-1].detach(), sharp).item()})
             print(curve[-1], flush=True)
-    record = {"reference": reference, "curve": curve, "lr": args.lr, "batch": args.batch,
-              "seconds": round(time.perf_counter() - start, 1)}  # fmt: skip
+    record = {
+        "reference": reference,
+        "curve": curve,
+        "lr": args.lr,
+        "batch": args.batch,
+        "seconds": round(time.perf_counter() - start, 1),
+    }
     with atomic_path(args.out) as tmp:
         tmp.write_text(json.dumps(record, indent=1) + "\n")
     print(reference, f"wrote {args.out}")

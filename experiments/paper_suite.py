@@ -41,8 +41,16 @@ EVAL = ROOT / "experiments" / "results" / "eval"
 SUITE = ROOT / "experiments" / "results" / "paper_suite"
 PAGE = ROOT / "docs" / "paper-suite.md"
 #: Table 2's methods in Fig. 7 (row file → label); sharp is the same at every level.
-FIG7_ROWS = {"blurred": "blurred", "wiener": "Wiener", "hl": "HL", "deblurgan_v2": "DeblurGAN-v2", "fdn": "FDN",
-             "ircnn": "IRCNN", "ours_none_lr3e-4": "ours, loss=none", "ours_all": "ours, loss=all"}  # fmt: skip
+FIG7_ROWS = {
+    "blurred": "blurred",
+    "wiener": "Wiener",
+    "hl": "HL",
+    "deblurgan_v2": "DeblurGAN-v2",
+    "fdn": "FDN",
+    "ircnn": "IRCNN",
+    "ours_none_lr3e-4": "ours, loss=none",
+    "ours_all": "ours, loss=all",
+}
 FIG4_VALUES = (2, 3, 4, 6)  # the paper: 2…6
 FIG6_LABELS = {"sharp": "sharp", **FIG7_ROWS, "ours_none": "ours, shipped small"}
 LABELS = {**FIG7_ROWS, "ours_none_lr3e-4": "ours (loss=none)", "ours_all": "ours (loss=all)"}
@@ -84,8 +92,9 @@ def fig6(table2: dict[str, dict], path: Path) -> None:
     names = [name for name, _, _ in table2_summary.ROWS if name in table2]
     labels = [FIG6_LABELS.get(name, name) for name in names]
     summaries = [summary_from_dict(table2[name]["summary"]) for name in names]
-    plot_pr_curves(summaries, path, labels, title="Fig. 6 at CPU scale: BSDS500 test, calibrated blur",
-                   legend_loc="upper right")  # fmt: skip
+    plot_pr_curves(
+        summaries, path, labels, title="Fig. 6 at CPU scale: BSDS500 test, calibrated blur", legend_loc="upper right"
+    )
 
 
 def _plt():
@@ -149,8 +158,12 @@ def fig7(levels: dict[int, dict[str, dict]], path: Path) -> None:
             points = [(level, rows[name]["row"]["ODS"]) for level, rows in sorted(levels.items()) if name in rows]
             if points:
                 ax.plot(*zip(*points, strict=True), "o-", label=label)
-        ax.set(xlabel="error level (× delay, noise, exposure)", ylabel="ODS", xticks=sorted(levels),
-               title="Fig. 7 at CPU scale: robustness")  # fmt: skip
+        ax.set(
+            xlabel="error level (× delay, noise, exposure)",
+            ylabel="ODS",
+            xticks=sorted(levels),
+            title="Fig. 7 at CPU scale: robustness",
+        )
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
         fig.tight_layout()
@@ -167,8 +180,9 @@ def _table2_part(table2: dict[str, dict], provenance: dict) -> list[str]:
     if "sharp" not in table2 or "blurred" not in table2:
         return ["Not measured yet: `experiments/table2_bsds_cpu.sh` (commands: `experiments/table2_from_grid.py`).", ""]
     body = table2_summary.text(table2).splitlines()[4:]  # without its title
-    seconds = [f"{name} {table2[name]['row']['seconds'] / 60:.0f}" for name, _, _ in table2_summary.ROWS
-               if name in table2]  # fmt: skip
+    seconds = [
+        f"{name} {table2[name]['row']['seconds'] / 60:.0f}" for name, _, _ in table2_summary.ROWS if name in table2
+    ]
     return [
         "Every learned row: 30 minutes of training (`trainer.max_time`, one torch thread, two runs",
         "sharing the 2 cores), the learning rate chosen on the validation split from {1e-4, 3e-4, 1e-3}",
@@ -213,47 +227,75 @@ def _table1_part(table1: dict, training: dict, provenance: dict) -> list[str]:
     text = table1_summary.text(table1, training).splitlines()[2:]
     lines = [*_provenance_line(provenance, "table1"), *text, ""]
     if _table1_training(table1, training):
-        lines += ["Learning curves of these runs (the in-training check: 8 validation images every 200 steps,",
-                  "a fixed-threshold Canny F, not the benchmark):", "",
-                  f"![learning curves]({_figure('learning_curves.png')})", ""]  # fmt: skip
+        lines += [
+            "Learning curves of these runs (the in-training check: 8 validation images every 200 steps,",
+            "a fixed-threshold Canny F, not the benchmark):",
+            "",
+            f"![learning curves]({_figure('learning_curves.png')})",
+            "",
+        ]
     return lines
 
 
 def _fig4_part(stages: dict[int, dict], training: dict, provenance: dict, spread: float | None) -> list[str]:
-    paper = ["The paper (its Fig. 4) plots the final stage's cross-entropy on its test set for N = 2…6: the",
-             "gain becomes marginal past N = 4, so it uses N = 4 (our `TLSDeblur` default)."]  # fmt: skip
+    paper = [
+        "The paper (its Fig. 4) plots the final stage's cross-entropy on its test set for N = 2…6: the",
+        "gain becomes marginal past N = 4, so it uses N = 4 (our `TLSDeblur` default).",
+    ]
     if len(stages) < 2:
-        return [*paper, "", "Not measured yet: `experiments/fig4_stages.sh N` for N in "
-                + ", ".join(str(n) for n in FIG4_VALUES) + " (ours, `loss=all`, the Table 2 recipe with",
-                "N stages, 10-minute budget each, scored on the test split), then this script.", ""]  # fmt: skip
+        return [
+            *paper,
+            "",
+            "Not measured yet: `experiments/fig4_stages.sh N` for N in "
+            + ", ".join(str(n) for n in FIG4_VALUES)
+            + " (ours, `loss=all`, the Table 2 recipe with",
+            "N stages, 10-minute budget each, scored on the test split), then this script.",
+            "",
+        ]
     values = sorted(stages)
     ods = {n: stages[n]["row"]["ODS"] for n in values}
     rows = []
     for n in values:
         run = training.get(stages[n]["row"]["name"], {})
-        rows.append([str(n), f"{ods[n]:.4f}", f"{stages[n]['row']['OIS']:.4f}", f"{stages[n]['row']['AP']:.4f}",
-                     str(stages[n]["row"]["PSNR"]), str(run.get("steps", "")),
-                     f"{stages[n]['row']['seconds'] / 60:.0f}"])  # fmt: skip
+        rows.append(
+            [
+                str(n),
+                f"{ods[n]:.4f}",
+                f"{stages[n]['row']['OIS']:.4f}",
+                f"{stages[n]['row']['AP']:.4f}",
+                str(stages[n]["row"]["PSNR"]),
+                str(run.get("steps", "")),
+                f"{stages[n]['row']['seconds'] / 60:.0f}",
+            ]
+        )
     best = max(values, key=ods.get)
     findings = [f"Best N here: {best} (ODS {ods[best]:.4f})."]
     if 4 in ods and max(values) > 4:
-        findings.append(f"From N = 4 to N = {max(values)}: {ods[max(values)] - ods[4]:+.4f} ODS"
-                        + (f"; from N = {min(values)} to N = 4: {ods[4] - ods[min(values)]:+.4f}." if min(values) < 4
-                           else "."))  # fmt: skip
+        findings.append(
+            f"From N = 4 to N = {max(values)}: {ods[max(values)] - ods[4]:+.4f} ODS"
+            + (f"; from N = {min(values)} to N = 4: {ods[4] - ods[min(values)]:+.4f}." if min(values) < 4 else ".")
+        )
     if spread is not None:
         spread_text = (
             f"Yardstick: the seed standard deviation of ODS in Table 1 is up to {spread:.4f} "
             "(30-minute runs), so differences below about twice that are not resolved."
         )
         findings.append(spread_text)
-    return [*paper, "",
-            "Here: ODS on the 200 BSDS500 test images, every N trained with `experiments/fig4_stages.sh N` "
-            "for the same 10 minutes (one torch thread, two runs sharing the 2 cores), so a larger N takes "
-            "fewer steps; one seed per N.", "",
-            *_provenance_line(provenance, "fig4"),
-            *markdown_table(["N", "ODS", "OIS", "AP", "PSNR (dB)", "steps in 10 min", "scoring min"], rows), "",
-            " ".join(findings), "",
-            f"![Fig. 4]({_figure('fig4_stages.png')})", ""]  # fmt: skip
+    return [
+        *paper,
+        "",
+        "Here: ODS on the 200 BSDS500 test images, every N trained with `experiments/fig4_stages.sh N` "
+        "for the same 10 minutes (one torch thread, two runs sharing the 2 cores), so a larger N takes "
+        "fewer steps; one seed per N.",
+        "",
+        *_provenance_line(provenance, "fig4"),
+        *markdown_table(["N", "ODS", "OIS", "AP", "PSNR (dB)", "steps in 10 min", "scoring min"], rows),
+        "",
+        " ".join(findings),
+        "",
+        f"![Fig. 4]({_figure('fig4_stages.png')})",
+        "",
+    ]
 
 
 def _fig7_ods(levels: dict[int, dict[str, dict]]) -> dict[str, dict[int, float]]:
@@ -267,12 +309,19 @@ def _fig7_ods(levels: dict[int, dict[str, dict]]) -> dict[str, dict[int, float]]
 
 
 def _fig7_part(levels: dict[int, dict[str, dict]], provenance: dict) -> list[str]:
-    paper = ["The paper (its Fig. 7) re-makes its test images with the sensor errors and the exposure × 2 and",
-             "× 3 and finds that its method's accuracy \"decreases less as the error level increases\"."]  # fmt: skip
+    paper = [
+        "The paper (its Fig. 7) re-makes its test images with the sensor errors and the exposure × 2 and",
+        '× 3 and finds that its method\'s accuracy "decreases less as the error level increases".',
+    ]
     if len(levels) < 2:
-        return [*paper, "", "Not measured yet: `experiments/fig7_robustness.sh LEVEL` for LEVEL 2 and 3 (every Table 2",
-                "method, the same checkpoints, test images made with the delay, the noise and the exposure ×",
-                "LEVEL and a 257-pixel kernel support), then this script.", ""]  # fmt: skip
+        return [
+            *paper,
+            "",
+            "Not measured yet: `experiments/fig7_robustness.sh LEVEL` for LEVEL 2 and 3 (every Table 2",
+            "method, the same checkpoints, test images made with the delay, the noise and the exposure ×",
+            "LEVEL and a 257-pixel kernel support), then this script.",
+            "",
+        ]
     rows, ods = [], _fig7_ods(levels)
     drops = [level for level in sorted(levels) if level > 1]
     for name, values in ods.items():
@@ -289,36 +338,62 @@ def _fig7_part(levels: dict[int, dict[str, dict]], provenance: dict) -> list[str
         top = max(scored, key=lambda name: scored[name][level])
         deblurred = [name for name in scored if name != "blurred"]
         least = max(deblurred, key=lambda name: scored[name][level] - scored[name][1])
-        leader = (f"the blurred input itself ({scored[top][level]:.4f})" if top == "blurred" else
-                  f"{FIG7_ROWS[top]} ({scored[top][level]:.4f}, blurred {scored['blurred'][level]:.4f})")  # fmt: skip
-        findings.append(f"×{level}: highest ODS {leader}; smallest drop among the deblurring methods "
-                        f"{FIG7_ROWS[least]} ({scored[least][level] - scored[least][1]:+.4f}).")  # fmt: skip
-    minutes = [f"×{level}: " + ", ".join(f"{name} {levels[level][name]['row']['seconds'] / 60:.0f}"
-                                         for name in FIG7_ROWS if name in levels[level])
-               for level in drops]  # fmt: skip
-    sharp = (f"; the sharp images, {levels[1]['sharp']['row']['ODS']:.4f} ODS, do not depend on the level"
-             if "sharp" in levels.get(1, {}) else "")  # fmt: skip
-    return [*paper, "",
-            "Here: every Table 2 method with the same checkpoints, on the 200 BSDS500 test images made at "
-            "each level, kernels on a 257-pixel support (`experiments/fig7_robustness.sh LEVEL`; level 1 is "
-            "Table 2" + sharp + "). Scoring minutes per row (the first row of a level also made its test images), "
-            + "; ".join(minutes) + ".", "",
-            *_provenance_line(provenance, "fig7"),
-            *markdown_table(header, rows), "",
-            *[f"- {line}" for line in findings], "",
-            "What the levels do to the kernel ([Results](results.md) §1, `imuedge-data-stats`): the estimated",
-            "kernel's median NCC with the true one falls from 0.12 (×1) to 0.08 (×2) and 0.07 (×3) and its",
-            "centroid error grows from 6 to 13 and 18 px, while every learned row was trained at ×1 only (as in",
-            "the paper).", "",
-            f"![Fig. 7]({_figure('fig7_robustness.png')})", ""]  # fmt: skip
+        leader = (
+            f"the blurred input itself ({scored[top][level]:.4f})"
+            if top == "blurred"
+            else f"{FIG7_ROWS[top]} ({scored[top][level]:.4f}, blurred {scored['blurred'][level]:.4f})"
+        )
+        findings.append(
+            f"×{level}: highest ODS {leader}; smallest drop among the deblurring methods "
+            f"{FIG7_ROWS[least]} ({scored[least][level] - scored[least][1]:+.4f})."
+        )
+    minutes = [
+        f"×{level}: "
+        + ", ".join(
+            f"{name} {levels[level][name]['row']['seconds'] / 60:.0f}" for name in FIG7_ROWS if name in levels[level]
+        )
+        for level in drops
+    ]
+    sharp = (
+        f"; the sharp images, {levels[1]['sharp']['row']['ODS']:.4f} ODS, do not depend on the level"
+        if "sharp" in levels.get(1, {})
+        else ""
+    )
+    return [
+        *paper,
+        "",
+        "Here: every Table 2 method with the same checkpoints, on the 200 BSDS500 test images made at "
+        "each level, kernels on a 257-pixel support (`experiments/fig7_robustness.sh LEVEL`; level 1 is "
+        "Table 2"
+        + sharp
+        + "). Scoring minutes per row (the first row of a level also made its test images), "
+        + "; ".join(minutes)
+        + ".",
+        "",
+        *_provenance_line(provenance, "fig7"),
+        *markdown_table(header, rows),
+        "",
+        *[f"- {line}" for line in findings],
+        "",
+        "What the levels do to the kernel ([Results](results.md) §1, `imuedge-data-stats`): the estimated",
+        "kernel's median NCC with the true one falls from 0.12 (×1) to 0.08 (×2) and 0.07 (×3) and its",
+        "centroid error grows from 6 to 13 and 18 px, while every learned row was trained at ×1 only (as in",
+        "the paper).",
+        "",
+        f"![Fig. 7]({_figure('fig7_robustness.png')})",
+        "",
+    ]
 
 
 def _fig5_part() -> list[str]:
-    lines = ["`python experiments/fig5_panels.py`: the first three dead-leaves test images (128², the",
-             "calibrated `handshake` blur, estimated kernels) through every Table 2 method, each estimate",
-             "above its edge map (Canny NMS magnitude, the benchmark's input; dark = strong); the models",
-             "are Table 2's, trained on BSDS500 patches. `--source bsds500` makes the same figure of",
-             "BSDS500 test images in `outputs/` (research licence: never committed).", ""]  # fmt: skip
+    lines = [
+        "`python experiments/fig5_panels.py`: the first three dead-leaves test images (128², the",
+        "calibrated `handshake` blur, estimated kernels) through every Table 2 method, each estimate",
+        "above its edge map (Canny NMS magnitude, the benchmark's input; dark = strong); the models",
+        "are Table 2's, trained on BSDS500 patches. `--source bsds500` makes the same figure of",
+        "BSDS500 test images in `outputs/` (research licence: never committed).",
+        "",
+    ]
     if (SUITE / "fig5_deadleaves.png").is_file():
         lines += [f"![Fig. 5]({_figure('fig5_deadleaves.png')})", ""]
     else:
@@ -331,8 +406,11 @@ def _inputs() -> tuple[dict, dict, dict, dict, dict, dict]:
     table2 = _rows(EVAL / "bsds500_calibrated")
     table1 = table1_summary.load_records()
     training = table1_summary.load_training()
-    stages = {int(name[len("stages_n") :]): row for name, row in _rows(EVAL / "bsds500_stages").items()
-              if name.startswith("stages_n")}  # fmt: skip
+    stages = {
+        int(name[len("stages_n") :]): row
+        for name, row in _rows(EVAL / "bsds500_stages").items()
+        if name.startswith("stages_n")
+    }
     levels = {1: table2} if table2 else {}
     for level in (2, 3):
         rows = _rows(EVAL / f"bsds500_calibrated_level{level}")
@@ -394,8 +472,11 @@ def _verdict(table2: dict[str, dict]) -> list[str]:
     if not {"sharp", "blurred", "ours_all", "ours_none_lr3e-4"} <= set(table2):
         return ["Table 2 is not complete yet."]
     sharp, blurred = table2["sharp"]["row"]["ODS"], table2["blurred"]["row"]["ODS"]
-    learned = {name: table2[name]["row"]["ODS"] for name in ("deblurgan_v2", "fdn", "ircnn", "ours_none_lr3e-4",
-               "ours_all") if name in table2}  # fmt: skip
+    learned = {
+        name: table2[name]["row"]["ODS"]
+        for name in ("deblurgan_v2", "fdn", "ircnn", "ours_none_lr3e-4", "ours_all")
+        if name in table2
+    }
     best = max(learned, key=learned.get)
     gap = lambda name: 100 * (table2[name]["row"]["ODS"] - blurred) / (sharp - blurred)  # noqa: E731
     below = [name for name in learned if learned[name] < blurred]
@@ -424,8 +505,10 @@ def _verdict(table2: dict[str, dict]) -> list[str]:
 
 def _rerun_verdict(rerun: dict[str, dict]) -> list[str]:
     # Seed 0 is RERUN_ROWS' name, other seeds add "_s<seed>".
-    scores = {prefix: [row["row"]["ODS"] for name, row in rerun.items() if name == prefix or
-                       name.startswith(prefix + "_s")] for prefix in RERUN_ROWS}  # fmt: skip
+    scores = {
+        prefix: [row["row"]["ODS"] for name, row in rerun.items() if name == prefix or name.startswith(prefix + "_s")]
+        for prefix in RERUN_ROWS
+    }
     if not all(scores.values()):
         return []
     ours, fdn = (sum(scores[prefix]) / len(scores[prefix]) for prefix in RERUN_ROWS)
@@ -444,14 +527,19 @@ def _suite_verdict(stages: dict[int, dict], levels: dict[int, dict[str, dict]]) 
     if len(stages) >= 2:
         ods = {n: stages[n]["row"]["ODS"] for n in stages}
         best = max(ods, key=ods.get)
-        lines.append(f"* **Fig. 4:** under one 10-minute budget the best N is {best} (ODS {ods[best]:.4f}; "
-                     + ", ".join(f"N = {n}: {ods[n]:.4f}" for n in sorted(ods) if n != best)
-                     + "); the paper finds gains marginal past N = 4 after full training.")  # fmt: skip
+        lines.append(
+            f"* **Fig. 4:** under one 10-minute budget the best N is {best} (ODS {ods[best]:.4f}; "
+            + ", ".join(f"N = {n}: {ods[n]:.4f}" for n in sorted(ods) if n != best)
+            + "); the paper finds gains marginal past N = 4 after full training."
+        )
     top = max(levels, default=1)
     rows = levels.get(top, {})
     if top > 1 and "blurred" in rows:
-        above = [FIG7_ROWS[name] for name in FIG7_ROWS if name in rows and name != "blurred"
-                 and rows[name]["row"]["ODS"] > rows["blurred"]["row"]["ODS"]]  # fmt: skip
+        above = [
+            FIG7_ROWS[name]
+            for name in FIG7_ROWS
+            if name in rows and name != "blurred" and rows[name]["row"]["ODS"] > rows["blurred"]["row"]["ODS"]
+        ]
         drops = {name: values[top] - values[1] for name, values in _fig7_ods(levels).items() if top in values}
         ours = [name for name in ("ours_none_lr3e-4", "ours_all") if name in drops]
         others = [drops[name] for name in drops if name not in ours and name != "blurred"]

@@ -47,8 +47,10 @@ def main() -> None:
     order = order[: args.count][shard::shards]
     start = time.perf_counter()
     searched = dataset.fill_delay_cache(order)
-    print(f"{dataset.delay_cache_dir}: {searched} searched, {len(order) - searched} already stored, "
-          f"{time.perf_counter() - start:.0f} s")  # fmt: skip
+    print(
+        f"{dataset.delay_cache_dir}: {searched} searched, {len(order) - searched} already stored, "
+        f"{time.perf_counter() - start:.0f} s"
+    )
 
 
 if __name__ == "__main__":

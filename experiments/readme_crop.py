@@ -60,8 +60,15 @@ def write_capture(folder: Path, seed: int = 3) -> dict[str, np.ndarray]:
     rng = np.random.default_rng(seed)
     log = shake()
     frames = FrameTimes(0.12 + np.arange(FRAMES) * 0.12, EXPOSURE, READOUT)
-    calibration = {"image_size": [HEIGHT, WIDTH], "fx": FOCAL, "fy": FOCAL, "cx": (WIDTH - 1) / 2,
-                   "cy": (HEIGHT - 1) / 2, "axes": "XYZ", "readout_s": READOUT}  # fmt: skip
+    calibration = {
+        "image_size": [HEIGHT, WIDTH],
+        "fx": FOCAL,
+        "fy": FOCAL,
+        "cx": (WIDTH - 1) / 2,
+        "cy": (HEIGHT - 1) / 2,
+        "axes": "XYZ",
+        "readout_s": READOUT,
+    }
     intrinsics = Calibration.from_mapping(calibration).intrinsics((HEIGHT, WIDTH))
     (folder / "images").mkdir(parents=True, exist_ok=True)
     (folder / "imu").mkdir(exist_ok=True)
@@ -112,8 +119,9 @@ def panel(columns: list[tuple[str, np.ndarray]], corner: tuple[int, int]) -> np.
     tiles = []
     for title, image in columns:
         crop = image[top : top + CROP[0], left : left + CROP[1]]
-        tile = cv2.resize((np.clip(crop, 0, 1) * 255).round().astype(np.uint8), None, fx=2, fy=2,
-                          interpolation=cv2.INTER_NEAREST)  # fmt: skip
+        tile = cv2.resize(
+            (np.clip(crop, 0, 1) * 255).round().astype(np.uint8), None, fx=2, fy=2, interpolation=cv2.INTER_NEAREST
+        )
         tile = cv2.cvtColor(tile, cv2.COLOR_GRAY2BGR)
         cv2.rectangle(tile, (0, 0), (tile.shape[1], 26), (0, 0, 0), -1)
         cv2.putText(tile, title, (6, 19), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (255, 255, 255), 1, cv2.LINE_AA)
@@ -130,8 +138,12 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     sharp = write_capture(args.work / "capture")
-    overrides = [f"input={args.work / 'capture'}", f"calibration={args.work / 'capture' / 'device.yaml'}",
-                 f"out={args.work / 'out'}", "threads=1"]  # fmt: skip
+    overrides = [
+        f"input={args.work / 'capture'}",
+        f"calibration={args.work / 'capture' / 'device.yaml'}",
+        f"out={args.work / 'out'}",
+        "threads=1",
+    ]
     with initialize_config_module(version_base="1.3", config_module="imuedge.conf"):
         report = deblur_capture(compose("deblur", overrides=overrides))
     rows = []
@@ -144,12 +156,14 @@ def main() -> None:
     picture = panel(
         [
             (f"blurred {rows[0]['blurred_psnr']:.1f} dB", _grey(args.work / "capture" / "images" / f"{shown}.png")),
-            (f"imuedge-deblur ({report['method']}) {rows[0]['deblurred_psnr']:.1f} dB",
-             _grey(args.work / "out" / f"{shown}_deblurred.png")),
+            (
+                f"imuedge-deblur ({report['method']}) {rows[0]['deblurred_psnr']:.1f} dB",
+                _grey(args.work / "out" / f"{shown}_deblurred.png"),
+            ),
             ("sharp", sharp[shown]),
         ],
         corner,
-    )  # fmt: skip
+    )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(args.out) as tmp:
         if not cv2.imwrite(str(tmp), picture):

@@ -57,8 +57,20 @@ def table(results: Path) -> str:
         ]
         blurred = first["burst_consistency_mean"]["blurred"]
         residual = first.get("residual_blur_mean", {}).get("blurred")
-        rows = [["blurred", round(blurred["ncc"], 4), round(blurred["edge_f"], 4), "", "", "",
-                 "" if residual is None else round(residual, 3), "", "", ""]]  # fmt: skip
+        rows = [
+            [
+                "blurred",
+                round(blurred["ncc"], 4),
+                round(blurred["edge_f"], 4),
+                "",
+                "",
+                "",
+                "" if residual is None else round(residual, 3),
+                "",
+                "",
+                "",
+            ]
+        ]
         for method in sorted(reports, key=lambda m: ORDER.index(m) if m in ORDER else len(ORDER)):
             report = reports[method]
             mean = report["burst_consistency_mean"][report["method"]]
@@ -82,12 +94,30 @@ def table(results: Path) -> str:
             label = method
             if method == "blurred":  # the blurred frames through the run's steps: rectified when it rectifies
                 label = "blurred, rectified (no deblur)" if report["settings"].get("rectify") else "blurred (output)"
-            rows.append([label, round(mean["ncc"], 4), round(mean["edge_f"], 4), *gains,
-                         "" if residual is None else round(residual, 3), lower, round(seconds, 1),
-                         round(report["timing_s"]["total"], 1)])  # fmt: skip
-        header = ["method", "NCC", "edge F", "NCC gain over blurred", "edge F gain over blurred",
-                  "next-frame prediction detail gain", "residual blur", "frames with residual blur nearer 0",
-                  "deblur s / frame", "run s"]  # fmt: skip
+            rows.append(
+                [
+                    label,
+                    round(mean["ncc"], 4),
+                    round(mean["edge_f"], 4),
+                    *gains,
+                    "" if residual is None else round(residual, 3),
+                    lower,
+                    round(seconds, 1),
+                    round(report["timing_s"]["total"], 1),
+                ]
+            )
+        header = [
+            "method",
+            "NCC",
+            "edge F",
+            "NCC gain over blurred",
+            "edge F gain over blurred",
+            "next-frame prediction detail gain",
+            "residual blur",
+            "frames with residual blur nearer 0",
+            "deblur s / frame",
+            "run s",
+        ]
         lines += markdown_table(header, rows) + [""]
     return "\n".join(lines)
 

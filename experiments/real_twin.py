@@ -140,8 +140,10 @@ def make_twin(
     sharp, timing = {}, []
     scenes = _sharp_images(size, 1 if static else len(covered))
     if static:
-        scenes = [(scenes[0][0], _seen_from(scenes[0][1], log, capture.frames, covered[0], index, intrinsics, offset))
-                  for index in covered]  # fmt: skip
+        scenes = [
+            (scenes[0][0], _seen_from(scenes[0][1], log, capture.frames, covered[0], index, intrinsics, offset))
+            for index in covered
+        ]
     for (stem, image), index in zip(scenes, covered, strict=True):
         light = decode(torch.from_numpy(image).permute(2, 0, 1)[None].double(), "srgb")
         blurred = encode(frame_blur(light, log, capture.frames, index, intrinsics, offset).clamp(0, 1), "srgb")
@@ -275,8 +277,17 @@ def table(results: Path) -> str:
                     _burst_gain(entry),
                 ]
             )
-        header = ["method", "PSNR", "gain", "edge F σ=1", "edge F σ=2", "residual blur", "offset found (ms)", "run s",
-                  "burst edge F gain (still scene)"]  # fmt: skip
+        header = [
+            "method",
+            "PSNR",
+            "gain",
+            "edge F σ=1",
+            "edge F σ=2",
+            "residual blur",
+            "offset found (ms)",
+            "run s",
+            "burst edge F gain (still scene)",
+        ]
         lines += markdown_table(header, rows) + [""]
     return "\n".join(lines)
 

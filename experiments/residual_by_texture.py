@@ -59,8 +59,13 @@ def summary(name: str, scores: np.ndarray, textures: np.ndarray) -> list:
     low, high = order[:third], order[-third:]
     correlation = float(np.corrcoef(scores, textures)[0, 1])
     thirds = [float(values[part].mean()) for part in (low, high) for values in (scores, textures)]
-    return [name, len(scores), *np.percentile(scores, [10, 50, 90]).round(3), round(correlation, 2),
-            *(round(value, 3 if i % 2 == 0 else 4) for i, value in enumerate(thirds))]  # fmt: skip
+    return [
+        name,
+        len(scores),
+        *np.percentile(scores, [10, 50, 90]).round(3),
+        round(correlation, 2),
+        *(round(value, 3 if i % 2 == 0 else 4) for i, value in enumerate(thirds)),
+    ]
 
 
 def main() -> None:
@@ -76,13 +81,27 @@ def main() -> None:
     twin_folder = Path("outputs/twins") / args.capture
     twin = Calibration.from_yaml(twin_folder / "device.yaml")
     rows = [
-        summary("real frames", *tile_scores(real, shared_dir() / "real" / SOURCES[args.capture], report["scale"],
-                                            frames, offset, kernel_size, grid)),
+        summary(
+            "real frames",
+            *tile_scores(
+                real, shared_dir() / "real" / SOURCES[args.capture], report["scale"], frames, offset, kernel_size, grid
+            ),
+        ),
         summary("synthetic twin", *tile_scores(twin, twin_folder, 1.0, range(len(frames)), offset, kernel_size, grid)),
-    ]  # fmt: skip
+    ]
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT)
-    header = ["frames", "tiles", "p10", "median", "p90", "corr. with texture", "flattest third: score",
-              "texture", "most textured third: score", "texture"]  # fmt: skip
+    header = [
+        "frames",
+        "tiles",
+        "p10",
+        "median",
+        "p90",
+        "corr. with texture",
+        "flattest third: score",
+        "texture",
+        "most textured third: score",
+        "texture",
+    ]
     lines = [
         f"# Residual blur of the blurred {args.capture} frames, tile by tile, against texture",
         "",

@@ -18,8 +18,9 @@ def committed(paths: list[Path]) -> list[Path]:
         return []
     folder = paths[0].parent
     try:
-        listing = subprocess.run(["git", "ls-files", "-z", "--", "."], cwd=folder, capture_output=True, text=True,
-                                 check=True).stdout  # fmt: skip
+        listing = subprocess.run(
+            ["git", "ls-files", "-z", "--", "."], cwd=folder, capture_output=True, text=True, check=True
+        ).stdout
     except (OSError, subprocess.CalledProcessError):
         return list(paths)
     tracked = {(folder / name).resolve() for name in listing.split("\0") if name}
@@ -29,7 +30,8 @@ def committed(paths: list[Path]) -> list[Path]:
 def current_commit() -> str:
     """The short hash of the checked-out commit, for a result's record; ``"unknown"`` outside git."""
     try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                              check=True).stdout.strip()  # fmt: skip
+        return subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True
+        ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"

@@ -44,8 +44,16 @@ def jobs(multirun: Path) -> dict[str, Path]:
 
 
 def eval_command(name: str, checkpoint: Path, results: Path, extra: list[str]) -> list[str]:
-    return ["imuedge-eval", "data=bsds500", "split=test", "method=checkpoint", f"checkpoint={checkpoint}",
-            f"name={name}", f"results_dir={results}", *extra]  # fmt: skip
+    return [
+        "imuedge-eval",
+        "data=bsds500",
+        "split=test",
+        "method=checkpoint",
+        f"checkpoint={checkpoint}",
+        f"name={name}",
+        f"results_dir={results}",
+        *extra,
+    ]
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -65,9 +73,12 @@ def main(argv: list[str] | None = None) -> None:
             subprocess.run(command, check=True)
     if args.dry_run:
         return
-    intro = ["# Table 1 with seeds (BSDS500 test split)", "",
-             f"Built by `python experiments/score_table1_multirun.py {args.multirun}`: every job of that",
-             "multirun scored by `imuedge-eval` on the BSDS500 test split. Mean ± std over the seeds."]  # fmt: skip
+    intro = [
+        "# Table 1 with seeds (BSDS500 test split)",
+        "",
+        f"Built by `python experiments/score_table1_multirun.py {args.multirun}`: every job of that",
+        "multirun scored by `imuedge-eval` on the BSDS500 test split. Mean ± std over the seeds.",
+    ]
     # Every seed of every loss is a row of this multirun (no Table 2 rows), and its rows are not committed.
     text = table1_summary.text(table1_summary.load_records(results, None, committed_only=False), {}, intro)
     with atomic_path(results / "table1.md") as tmp:

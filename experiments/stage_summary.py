@@ -34,12 +34,20 @@ def render(folder: Path) -> str:
         match = re.fullmatch(r"(.+)_f(\d+)", name)
         if match:
             variants[match[1]] = max(variants.get(match[1], 0), int(match[2]))
-    lines = ["# Every stage of each variant, BSDS500 val (first 30 images), recovered kernels", "",
-             "Built by `python experiments/stage_summary.py` from the rows of this folder (README: commands).",
-             "ODS at σ = 1 (the protocol) / σ = 2 (the BSDS benchmark's Canny scale); PSNR in dB.", "",
-             "Training-free references:", ""]  # fmt: skip
-    reference = [[name, rows[f"{name}_s1"]["ODS"], rows[f"{name}_s2"]["ODS"], rows[f"{name}_s1"]["PSNR"]]
-                 for name in REFERENCES if f"{name}_s1" in rows and f"{name}_s2" in rows]  # fmt: skip
+    lines = [
+        "# Every stage of each variant, BSDS500 val (first 30 images), recovered kernels",
+        "",
+        "Built by `python experiments/stage_summary.py` from the rows of this folder (README: commands).",
+        "ODS at σ = 1 (the protocol) / σ = 2 (the BSDS benchmark's Canny scale); PSNR in dB.",
+        "",
+        "Training-free references:",
+        "",
+    ]
+    reference = [
+        [name, rows[f"{name}_s1"]["ODS"], rows[f"{name}_s2"]["ODS"], rows[f"{name}_s1"]["PSNR"]]
+        for name in REFERENCES
+        if f"{name}_s1" in rows and f"{name}_s2" in rows
+    ]
     lines += markdown_table(("row", "ODS σ=1", "ODS σ=2", "PSNR"), reference)
     lines += ["", "Stages (f⁰ is each network's own first f-step, with its learned λ⁽⁰⁾):", ""]
     table = []

@@ -98,8 +98,11 @@ def table(records: dict[tuple[str, int], dict], training: dict[str, dict]) -> li
         cells = [label, ", ".join(str(s) for s in seeds)]
         for metric in METRICS:
             cells.append(_mean_std([records[(loss, s)]["row"][metric] for s in seeds], 2 if metric == "PSNR" else 4))
-        steps = [training[records[(loss, s)]["row"]["name"]]["steps"] for s in seeds
-                 if records[(loss, s)]["row"]["name"] in training]  # fmt: skip
+        steps = [
+            training[records[(loss, s)]["row"]["name"]]["steps"]
+            for s in seeds
+            if records[(loss, s)]["row"]["name"] in training
+        ]
         cells.append("" if not steps else str(steps[0]) if len(steps) == 1 else f"{min(steps)}–{max(steps)}")
         cells.append(f"{paper[0]:.3f} / {paper[1]:.3f}")
         rows.append(cells)
@@ -109,8 +112,15 @@ def table(records: dict[tuple[str, int], dict], training: dict[str, dict]) -> li
 
 def per_seed(records: dict[tuple[str, int], dict]) -> list[str]:
     keys = [(loss, seed) for loss in LOSSES for seed in sorted(s for (n, s) in records if n == loss)]
-    rows = [[loss, str(seed), records[(loss, seed)]["row"]["name"], *(str(records[(loss, seed)]["row"][m])
-             for m in METRICS)] for loss, seed in keys]  # fmt: skip
+    rows = [
+        [
+            loss,
+            str(seed),
+            records[(loss, seed)]["row"]["name"],
+            *(str(records[(loss, seed)]["row"][m]) for m in METRICS),
+        ]
+        for loss, seed in keys
+    ]
     return markdown_table(["loss", "seed", "row", *METRICS], rows)
 
 
@@ -161,11 +171,18 @@ def order_verdict(records: dict[tuple[str, int], dict], differences: dict[tuple[
     ordered = mean["none"] < mean["output"] < mean["all"]
     resolved = ordered and all(mean[a] - mean[b] > 2 * spread and tests[(a, b)] < 0.05 for a, b in PAIRS)
     largest = max(mean.values()) - min(mean.values())
-    verdict = ("holds beyond the seed spread" if resolved else
-               "holds in the means but not beyond the seed spread" if ordered else "does not hold")  # fmt: skip
-    return [f"The paper's order none < output < all {verdict}: the ODS means order as {order}, "
-            f"{largest:.4f} apart at most against a seed standard deviation of up to {spread:.4f}; "
-            f"the smallest paired p is {min(tests.values()):.3g}."]  # fmt: skip
+    verdict = (
+        "holds beyond the seed spread"
+        if resolved
+        else "holds in the means but not beyond the seed spread"
+        if ordered
+        else "does not hold"
+    )
+    return [
+        f"The paper's order none < output < all {verdict}: the ODS means order as {order}, "
+        f"{largest:.4f} apart at most against a seed standard deviation of up to {spread:.4f}; "
+        f"the smallest paired p is {min(tests.values()):.3g}."
+    ]
 
 
 CPU_INTRO = [
@@ -221,10 +238,14 @@ def collect_logs(logs: Path, row_files: list[Path] | None = None, training_file:
             with csv_file.open() as handle:
                 for row in csv.DictReader(handle):
                     if row.get("val/psnr"):
-                        curve.append([int(row["step"]), round(float(row["val/psnr"]), 3),
-                                      round(float(row["val/edge_f"]), 4)])  # fmt: skip
-        training[name] = {"steps": int(metrics["global_step"]), "wall_time_s": round(metrics["wall_time_s"], 1),
-                          "val_curve_step_psnr_edge_f": curve}  # fmt: skip
+                        curve.append(
+                            [int(row["step"]), round(float(row["val/psnr"]), 3), round(float(row["val/edge_f"]), 4)]
+                        )
+        training[name] = {
+            "steps": int(metrics["global_step"]),
+            "wall_time_s": round(metrics["wall_time_s"], 1),
+            "val_curve_step_psnr_edge_f": curve,
+        }
     with atomic_path(training_file) as tmp:
         tmp.write_text(json.dumps(dict(sorted(training.items())), indent=1) + "\n")
     return training

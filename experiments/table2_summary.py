@@ -83,9 +83,15 @@ def render(folder: Path) -> str:
 
 def text(records: dict[str, dict]) -> str:
     """The text of ``table2.md`` for rows already loaded (:func:`load`)."""
-    lines = ["# Table 2 at CPU scale (BSDS500 test split, calibrated blur)", "",
-             "Built by `python experiments/table2_summary.py` from the rows beside this file.", "",
-             *table(records), "", *paired(records)]  # fmt: skip
+    lines = [
+        "# Table 2 at CPU scale (BSDS500 test split, calibrated blur)",
+        "",
+        "Built by `python experiments/table2_summary.py` from the rows beside this file.",
+        "",
+        *table(records),
+        "",
+        *paired(records),
+    ]
     return "\n".join(lines) + "\n"
 
 

@@ -17,18 +17,33 @@ from imuedge._lazy import lazy_exports
 __version__ = "0.1.0"
 
 _EXPORTS = {
-    "imuedge.geometry": ["imu_to_homographies", "imu_to_poses", "pinhole_intrinsics", "poses_to_homographies",
-                         "project_points"],
+    "imuedge.geometry": [
+        "imu_to_homographies",
+        "imu_to_poses",
+        "pinhole_intrinsics",
+        "poses_to_homographies",
+        "project_points",
+    ],
     "imuedge.kernels": ["IMUToKernel", "imu_to_kernel", "kernel_from_homographies"],
     "imuedge.delay": ["DelayEstimator", "estimate_delay", "delay_kernels"],
     "imuedge.blur": ["HomographyBlur", "homography_blur", "kernel_blur"],
-    "imuedge.deconv": ["TLSDeblur", "TLSStage", "TLS_PRESETS", "FFTDeconv", "fft_deconv", "fft_convolve", "edgetaper",
-                       "kernel_to_otf", "framelet_filters", "framelet_weights"],
+    "imuedge.deconv": [
+        "TLSDeblur",
+        "TLSStage",
+        "TLS_PRESETS",
+        "FFTDeconv",
+        "fft_deconv",
+        "fft_convolve",
+        "edgetaper",
+        "kernel_to_otf",
+        "framelet_filters",
+        "framelet_weights",
+    ],
     "imuedge.nets": ["DnCNN", "DualPathUNet"],
     "imuedge.edges": ["CannyEdgeHead", "canny_edge_probability", "canny_edge_logits"],
     "imuedge.losses": ["DeblurLoss", "ImageLoss", "EdgeLoss"],
     "imuedge.lit": ["DeblurEdgeModule", "DeblurModule", "load_module"],
     "imuedge.competitors": ["IRCNNDeblur", "FDN", "DeblurGANv2Generator"],
     "imuedge.zoo": ["pretrained"],
-}  # fmt: skip
+}
 __getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

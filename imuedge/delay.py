@@ -162,9 +162,17 @@ def delay_kernel(
     """
     wide = kernel_size + 2 * margin
     kernels, fits = delay_kernels(
-        timestamps, gyro, accel, intrinsics, exposure, torch.tensor([float(delay)], dtype=torch.float64),
-        center.reshape(1, 2).double(), wide, depth=depth, num_poses=num_poses,
-    )  # fmt: skip
+        timestamps,
+        gyro,
+        accel,
+        intrinsics,
+        exposure,
+        torch.tensor([float(delay)], dtype=torch.float64),
+        center.reshape(1, 2).double(),
+        wide,
+        depth=depth,
+        num_poses=num_poses,
+    )
     if not bool(fits.all()):
         raise ValueError(
             f"the kernel at delay {float(delay):.4f} s leaves kernel_size={kernel_size} by over {margin} px"
@@ -329,8 +337,9 @@ def estimate_delay(
         delay = _refine_by_gradient(tiles, log, common, criterion, grid_delay, step)
     centre = torch.tensor([[(width - 1) / 2, (height - 1) / 2]], dtype=torch.float64) if center is None else center
     with torch.no_grad():
-        kernel = delay_kernel(**log, delay=delay, center=centre, kernel_size=kernel_size, depth=depth,
-                              num_poses=num_poses)  # fmt: skip
+        kernel = delay_kernel(
+            **log, delay=delay, center=centre, kernel_size=kernel_size, depth=depth, num_poses=num_poses
+        )
     return DelayEstimate(
         delay=float(delay),
         delays=delays,
@@ -424,7 +433,7 @@ class DelayEstimator(nn.Module):
                 exposure[i],
                 depth=float(depth if not torch.is_tensor(depth) or depth.dim() == 0 else depth[i]),
                 **self.options,
-            )  # fmt: skip
+            )
             for i in range(blurred.shape[0])
         ]
         return {

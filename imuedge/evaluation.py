@@ -127,8 +127,13 @@ def edge_map(
     """
     size = detector_kernel_size(edge_sigma, edge_kernel_size)
     scale = detector_scale(edge_sigma, size) if edge_scale is None else edge_scale
-    magnitude, _ = canny(image.clamp(0, 1).float(), low_threshold=0.1, high_threshold=0.2, kernel_size=(size, size),
-                         sigma=(edge_sigma, edge_sigma))  # fmt: skip
+    magnitude, _ = canny(
+        image.clamp(0, 1).float(),
+        low_threshold=0.1,
+        high_threshold=0.2,
+        kernel_size=(size, size),
+        sigma=(edge_sigma, edge_sigma),
+    )
     return np.clip(magnitude[0, 0].numpy() / scale, 0, 1)
 
 
@@ -187,17 +192,27 @@ def evaluate_method(
             aligned, reference, alignment = align_images(estimate[0, 0].numpy(), sharp, **align)
             edges = apply_alignment(edge_map(estimate, scale, edge_sigma, size), alignment, order=1)
             # The ground truth is in the sharp image's frame: it is cropped, not shifted.
-            truths = [crop_border(t, alignment.crop) for t in _ground_truth(dataset, index, item)]  # fmt: skip
+            truths = [crop_border(t, alignment.crop) for t in _ground_truth(dataset, index, item)]
             psnrs.append(float(psnr(torch.from_numpy(aligned)[None], torch.from_numpy(reference)[None])))
             shifts.append(list(alignment.shift))
             futures.append(pool.submit(evaluate_image, edges, truths, nthresh, name=str(item["image_id"])))
             if index == 0:
-                examples = {"blurred": item["blurred"][0].numpy(), "estimate": estimate[0, 0].clamp(0, 1).numpy(),
-                            "edges": edges, "truth": truths[0]}  # fmt: skip
+                examples = {
+                    "blurred": item["blurred"][0].numpy(),
+                    "estimate": estimate[0, 0].clamp(0, 1).numpy(),
+                    "edges": edges,
+                    "truth": truths[0],
+                }
         counts = [future.result() for future in futures]
     summary = summarize(counts)
-    extra = {"psnr": float(np.mean(psnrs)), "psnr_per_image": psnrs, "shifts": shifts,
-             "seconds": round(time.perf_counter() - start, 1), "examples": examples, "detector": detector}  # fmt: skip
+    extra = {
+        "psnr": float(np.mean(psnrs)),
+        "psnr_per_image": psnrs,
+        "shifts": shifts,
+        "seconds": round(time.perf_counter() - start, 1),
+        "examples": examples,
+        "detector": detector,
+    }
     return summary, extra
 
 
@@ -212,19 +227,44 @@ def summary_from_dict(values: Mapping) -> BenchmarkSummary:
     return BenchmarkSummary(**{k: np.asarray(v) if k in arrays else v for k, v in values.items() if k in fields})
 
 
-ROW_COLUMNS = ("name", "method", "source", "split", "error_level", "edge_sigma", "images", "ODS", "OIS", "AP", "R50",
-               "PSNR")  # fmt: skip
+ROW_COLUMNS = (
+    "name",
+    "method",
+    "source",
+    "split",
+    "error_level",
+    "edge_sigma",
+    "images",
+    "ODS",
+    "OIS",
+    "AP",
+    "R50",
+    "PSNR",
+)
 
 
-def result_row(name: str, method: str, dataset: SyntheticBlurDataset, summary: BenchmarkSummary, extra: dict,
-               **fields) -> dict:  # fmt: skip
+def result_row(
+    name: str, method: str, dataset: SyntheticBlurDataset, summary: BenchmarkSummary, extra: dict, **fields
+) -> dict:
     """One results-table row (``ROW_COLUMNS``, the detector's settings and the run's seconds) of
     :func:`evaluate_method`'s output; ``fields`` add columns (e.g. the checkpoint overrides)."""
-    row = {"name": name, "method": method, **fields, "source": dataset.source, "split": dataset.split,
-           "error_level": dataset.error_level, "kernel_source": dataset.kernel_source, **extra["detector"],
-           "images": len(summary.names),
-           "ODS": round(summary.ods_f, 4), "OIS": round(summary.ois_f, 4), "AP": round(summary.ap, 4),
-           "R50": round(summary.r50, 4), "PSNR": round(extra["psnr"], 2), "seconds": extra["seconds"]}  # fmt: skip
+    row = {
+        "name": name,
+        "method": method,
+        **fields,
+        "source": dataset.source,
+        "split": dataset.split,
+        "error_level": dataset.error_level,
+        "kernel_source": dataset.kernel_source,
+        **extra["detector"],
+        "images": len(summary.names),
+        "ODS": round(summary.ods_f, 4),
+        "OIS": round(summary.ois_f, 4),
+        "AP": round(summary.ap, 4),
+        "R50": round(summary.r50, 4),
+        "PSNR": round(extra["psnr"], 2),
+        "seconds": extra["seconds"],
+    }
     return row
 
 
@@ -245,8 +285,9 @@ def _stored_rows(results_dir: Path) -> list[dict]:
         if isinstance(record, dict) and {"row", "summary"} <= set(record):
             records.append(record)
         else:
-            warnings.warn(f"{path}: not an imuedge-eval row (no 'row' and 'summary'); left out of the table",
-                          stacklevel=2)  # fmt: skip
+            warnings.warn(
+                f"{path}: not an imuedge-eval row (no 'row' and 'summary'); left out of the table", stacklevel=2
+            )
     return records
 
 
@@ -266,8 +307,9 @@ def write_row(results_dir: Path, row: dict, summary: BenchmarkSummary) -> Path:
     with atomic_path(Path(results_dir) / "results.md") as tmp:
         tmp.write_text("\n".join(lines) + "\n")
     with atomic_path(Path(results_dir) / "results.csv") as tmp:
-        tmp.write_text("\n".join([",".join(ROW_COLUMNS)] + [",".join(str(r.get(c, "")) for c in ROW_COLUMNS)
-                                                            for r in rows]) + "\n")  # fmt: skip
+        tmp.write_text(
+            "\n".join([",".join(ROW_COLUMNS)] + [",".join(str(r.get(c, "")) for c in ROW_COLUMNS) for r in rows]) + "\n"
+        )
     return path
 
 

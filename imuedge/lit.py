@@ -261,8 +261,14 @@ class DeblurModule(L.LightningModule):
             rows.append(torch.cat([t[:1] for t in tiles], dim=-1))
         panel = torch.cat(rows, dim=-2)[0].float().cpu().numpy()
         count = len(estimates)
-        labels = ["blurred", *(f"stage {n + 1}" for n in range(count - 1)), "output", "sharp", "edges (output)",
-                  "edges (truth)"]  # fmt: skip
+        labels = [
+            "blurred",
+            *(f"stage {n + 1}" for n in range(count - 1)),
+            "output",
+            "sharp",
+            "edges (output)",
+            "edges (truth)",
+        ]
         panel = np.concatenate([column_labels(labels, batch["blurred"].shape[-1]), panel], axis=0)
         # Not trainer.log_dir: under DDP it is a collective, and only rank 0 gets here.
         folder = Path(self.trainer.default_root_dir) / "panels"
@@ -373,6 +379,8 @@ class DeblurEdgeModule(DeblurModule):
         others, lambdas = [], []
         for name, parameter in self.named_parameters():
             (lambdas if name.endswith("log_value") else others).append(parameter)
-        groups = [{"params": others, "weight_decay": self.hparams.weight_decay},
-                  {"params": lambdas, "lr": lambda_lr, "weight_decay": 0.0}]  # fmt: skip
+        groups = [
+            {"params": others, "weight_decay": self.hparams.weight_decay},
+            {"params": lambdas, "lr": lambda_lr, "weight_decay": 0.0},
+        ]
         return adam(groups, lr=self.hparams.lr)

@@ -47,9 +47,14 @@ def _hyper_laplacian(options: dict, **_: Any) -> Restorer:
 
 
 def _trained(
-    options: dict, checkpoint: str | None = None, checkpoint_overrides: Mapping | None = None,
-    max_kernel: int | None = None, fast_fft: bool = False, fuse_batch_norm: bool = False, **_: Any,
-) -> Restorer:  # fmt: skip
+    options: dict,
+    checkpoint: str | None = None,
+    checkpoint_overrides: Mapping | None = None,
+    max_kernel: int | None = None,
+    fast_fft: bool = False,
+    fuse_batch_norm: bool = False,
+    **_: Any,
+) -> Restorer:
     import torch
 
     from imuedge.checkpoints import is_tls, read_checkpoint, tls_hparams, tls_network
@@ -145,6 +150,11 @@ def make_restorer(
         torch.Size([2, 1, 32, 32])
     """
     check_choice("method", method, list(RESTORERS))
-    settings = {"checkpoint": checkpoint, "checkpoint_overrides": checkpoint_overrides, "max_kernel": max_kernel,
-                "fast_fft": fast_fft, "fuse_batch_norm": fuse_batch_norm}  # fmt: skip
+    settings = {
+        "checkpoint": checkpoint,
+        "checkpoint_overrides": checkpoint_overrides,
+        "max_kernel": max_kernel,
+        "fast_fft": fast_fft,
+        "fuse_batch_norm": fuse_batch_norm,
+    }
     return RESTORERS[method](dict(options or {}), **settings)

@@ -52,8 +52,11 @@ class ProgressLines(ProgressBar):
 
     def _line(self, text: str) -> None:
         if self._enabled and self.trainer.is_global_zero:
-            print(f"[{_format_seconds(time.perf_counter() - self._start)}] {text}", file=self.stream or sys.stdout,
-                  flush=True)  # fmt: skip
+            print(
+                f"[{_format_seconds(time.perf_counter() - self._start)}] {text}",
+                file=self.stream or sys.stdout,
+                flush=True,
+            )
 
     def on_train_start(self, trainer, pl_module) -> None:
         self._start = time.perf_counter()
@@ -65,8 +68,10 @@ class ProgressLines(ProgressBar):
             metrics = self.get_metrics(trainer, pl_module)
             loss = metrics.get("train/loss", metrics.get("train/loss_step"))
             shown = f" train/loss {float(loss):.4g}" if loss is not None else ""
-            self._line(f"epoch {trainer.current_epoch} step {batch_idx + 1}/{self.total_train_batches} "
-                       f"(global {trainer.global_step}){shown}")  # fmt: skip
+            self._line(
+                f"epoch {trainer.current_epoch} step {batch_idx + 1}/{self.total_train_batches} "
+                f"(global {trainer.global_step}){shown}"
+            )
 
     def on_validation_end(self, trainer, pl_module) -> None:
         if trainer.sanity_checking:

@@ -50,6 +50,12 @@ def yaw_length(focal: float, rate: float, duration: float) -> float:
 
 def quiet_trainer(root, **overrides) -> L.Trainer:
     """A CPU Lightning ``Trainer`` without logger, checkpoints, progress bar or summary, under ``root``."""
-    settings = {"accelerator": "cpu", "logger": False, "enable_checkpointing": False, "enable_progress_bar": False,
-                "enable_model_summary": False, "default_root_dir": root}  # fmt: skip
+    settings = {
+        "accelerator": "cpu",
+        "logger": False,
+        "enable_checkpointing": False,
+        "enable_progress_bar": False,
+        "enable_model_summary": False,
+        "default_root_dir": root,
+    }
     return L.Trainer(**{**settings, **overrides})

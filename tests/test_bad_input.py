@@ -32,10 +32,14 @@ def inputs(tmp_path: Path) -> Path:
     (tmp_path / "notimage").mkdir()
     (tmp_path / "notimage" / "a.png").write_text("not an image")
     kernels = {
-        "good": np.ones((3, 3)), "nan": np.full((5, 5), np.nan), "inf": np.full((5, 5), np.inf),
-        "negative": -np.ones((3, 3)), "even": np.ones((4, 4)), "oversize": np.ones((41, 41)),
+        "good": np.ones((3, 3)),
+        "nan": np.full((5, 5), np.nan),
+        "inf": np.full((5, 5), np.inf),
+        "negative": -np.ones((3, 3)),
+        "even": np.ones((4, 4)),
+        "oversize": np.ones((41, 41)),
         "shape": np.ones((3, 3, 3)),
-    }  # fmt: skip
+    }
     for name, kernel in kernels.items():
         (tmp_path / f"k_{name}").mkdir()
         np.save(tmp_path / f"k_{name}" / "a.npy", kernel)
@@ -75,31 +79,63 @@ CASES = [
     ("imuedge-train", "misspelt key", ["trainer.max_epoch=3", RUN], ["trainer.max_epoch", "max_epochs"]),
     ("imuedge-train", "zero threads", ["threads=0", RUN], ["threads", "'auto' or a whole number"]),
     # imuedge-eval
-    ("imuedge-eval", "missing path", ["method=checkpoint", "checkpoint={t}/missing.ckpt", "results_dir={t}/out/r", RUN],
-     ["checkpoint", "missing.ckpt"]),
-    ("imuedge-eval", "empty folder", ["data=bsds500", "data.root={t}/empty", "results_dir={t}/out/r", RUN],
-     ["BSDS500 not found", "empty"]),
-    ("imuedge-eval", "wrong file type", ["method=checkpoint", "checkpoint={t}/images/a.png", "results_dir={t}/out/r",
-                                         RUN], ["a.png", "not a readable"]),
-    ("imuedge-eval", "corrupted file", ["method=checkpoint", "checkpoint={t}/bad.ckpt", "results_dir={t}/out/r", RUN],
-     ["bad.ckpt", "not a readable"]),
+    (
+        "imuedge-eval",
+        "missing path",
+        ["method=checkpoint", "checkpoint={t}/missing.ckpt", "results_dir={t}/out/r", RUN],
+        ["checkpoint", "missing.ckpt"],
+    ),
+    (
+        "imuedge-eval",
+        "empty folder",
+        ["data=bsds500", "data.root={t}/empty", "results_dir={t}/out/r", RUN],
+        ["BSDS500 not found", "empty"],
+    ),
+    (
+        "imuedge-eval",
+        "wrong file type",
+        ["method=checkpoint", "checkpoint={t}/images/a.png", "results_dir={t}/out/r", RUN],
+        ["a.png", "not a readable"],
+    ),
+    (
+        "imuedge-eval",
+        "corrupted file",
+        ["method=checkpoint", "checkpoint={t}/bad.ckpt", "results_dir={t}/out/r", RUN],
+        ["bad.ckpt", "not a readable"],
+    ),
     ("imuedge-eval", "wrong type", ["limit=abc", "results_dir={t}/out/r", RUN], ["limit", "int"]),
     ("imuedge-eval", "NaN", ["data.noise_std=nan", "results_dir={t}/out/r", RUN], ["data.noise_std", "finite"]),
     ("imuedge-eval", "negative", ["limit=-1", "results_dir={t}/out/r", RUN], ["limit", ">= 1"]),
     ("imuedge-eval", "even size", ["data.kernel_size=64", "results_dir={t}/out/r", RUN], ["data.kernel_size", "odd"]),
     ("imuedge-eval", "unknown option", ["method=foo", "results_dir={t}/out/r", RUN], ["method", "wiener"]),
     ("imuedge-eval", "misspelt key", ["methd=wiener", "results_dir={t}/out/r", RUN], ["methd", "method"]),
-    ("imuedge-eval", "threads word", ["threads=many", "results_dir={t}/out/r", RUN],
-     ["threads", "'auto' or a whole number"]),
+    (
+        "imuedge-eval",
+        "threads word",
+        ["threads=many", "results_dir={t}/out/r", RUN],
+        ["threads", "'auto' or a whole number"],
+    ),
     # imuedge-predict
     ("imuedge-predict", "missing path", [*PREDICT, "--kernels", "{t}/missing"], ["--kernels", "missing"]),
-    ("imuedge-predict", "empty folder", ["--ckpt", SMALL, "--images", "{t}/empty", "--kernels", "{t}/k_good", "--out",
-                                         "{t}/out"], ["--images", "empty", "holds no"]),
-    ("imuedge-predict", "wrong file type", ["--ckpt", SMALL, "--images", "{t}/notimage", "--kernels", "{t}/k_good",
-                                            "--out", "{t}/out"], ["a.png", "could not be decoded"]),
+    (
+        "imuedge-predict",
+        "empty folder",
+        ["--ckpt", SMALL, "--images", "{t}/empty", "--kernels", "{t}/k_good", "--out", "{t}/out"],
+        ["--images", "empty", "holds no"],
+    ),
+    (
+        "imuedge-predict",
+        "wrong file type",
+        ["--ckpt", SMALL, "--images", "{t}/notimage", "--kernels", "{t}/k_good", "--out", "{t}/out"],
+        ["a.png", "could not be decoded"],
+    ),
     ("imuedge-predict", "corrupted file", [*PREDICT, "--kernels", "{t}/k_corrupted"], ["a.npy", "not a readable"]),
-    ("imuedge-predict", "corrupted checkpoint", ["--ckpt", "{t}/bad.ckpt", "--images", "{t}/images", "--kernels",
-                                                 "{t}/k_good", "--out", "{t}/out"], ["bad.ckpt", "not a readable"]),
+    (
+        "imuedge-predict",
+        "corrupted checkpoint",
+        ["--ckpt", "{t}/bad.ckpt", "--images", "{t}/images", "--kernels", "{t}/k_good", "--out", "{t}/out"],
+        ["bad.ckpt", "not a readable"],
+    ),
     ("imuedge-predict", "NaN", [*PREDICT, "--kernels", "{t}/k_nan"], ["a.npy", "NaN/Inf"]),
     ("imuedge-predict", "Inf", [*PREDICT, "--kernels", "{t}/k_inf"], ["a.npy", "NaN/Inf"]),
     ("imuedge-predict", "negative", [*PREDICT, "--kernels", "{t}/k_negative"], ["a.npy", "non-negative"]),
@@ -107,15 +143,27 @@ CASES = [
     ("imuedge-predict", "even size", [*PREDICT, "--kernels", "{t}/k_even"], ["a.npy", "odd size"]),
     ("imuedge-predict", "oversize kernel", [*PREDICT, "--kernels", "{t}/k_oversize"], ["a.npy", "larger than"]),
     ("imuedge-predict", "unknown option", [*PREDICT, "--kernels", "{t}/k_good", "--sharpen"], ["--sharpen"]),
-    ("imuedge-predict", "misspelt key", ["--ckpt", SMALL, "--imgs", "{t}/images", "--kernels", "{t}/k_good", "--out",
-                                         "{t}/out"], ["--imgs"]),
+    (
+        "imuedge-predict",
+        "misspelt key",
+        ["--ckpt", SMALL, "--imgs", "{t}/images", "--kernels", "{t}/k_good", "--out", "{t}/out"],
+        ["--imgs"],
+    ),
     # imuedge-bsds
     ("imuedge-bsds", "missing path", ["--pred", "{t}/missing", "--gt", "{t}/empty", *BSDS], ["--pred", "missing"]),
     ("imuedge-bsds", "empty folder", ["--pred", "{t}/images", "--gt", "{t}/empty", *BSDS], ["--gt", "empty"]),
-    ("imuedge-bsds", "wrong type", ["--pred", "{t}/images", "--gt", "{t}/empty", "--nthresh", "abc", *BSDS],
-     ["--nthresh", "abc"]),
-    ("imuedge-bsds", "negative", ["--pred", "{t}/images", "--gt", "{t}/empty", "--nthresh", "-5", *BSDS],
-     ["--nthresh"]),
+    (
+        "imuedge-bsds",
+        "wrong type",
+        ["--pred", "{t}/images", "--gt", "{t}/empty", "--nthresh", "abc", *BSDS],
+        ["--nthresh", "abc"],
+    ),
+    (
+        "imuedge-bsds",
+        "negative",
+        ["--pred", "{t}/images", "--gt", "{t}/empty", "--nthresh", "-5", *BSDS],
+        ["--nthresh"],
+    ),
     ("imuedge-bsds", "unknown option", ["--pred", "{t}/images", "--gt", "{t}/empty", "--fast", *BSDS], ["--fast"]),
     # imuedge-demo
     ("imuedge-demo", "wrong type", ["kernel_size=abc", RUN], ["kernel_size", "int"]),
@@ -134,20 +182,48 @@ CASES = [
     ("imuedge-data-stats", "unknown option", ["imu=shaky", RUN], ["imu=shaky", "paper"]),
     ("imuedge-data-stats", "misspelt key", ["num_trace=10", RUN], ["num_trace", "num_traces"]),
     # imuedge-deblur
-    ("imuedge-deblur", "missing path", ["input={t}/missing", "calibration={t}/calibration.yaml", "out={t}/out", RUN],
-     ["input=", "missing"]),
-    ("imuedge-deblur", "empty folder", ["input={t}/empty", "calibration={t}/calibration.yaml", "out={t}/out", RUN],
-     ["empty", "unknown layout"]),
-    ("imuedge-deblur", "corrupted file", ["input={t}/images/a.png", "calibration={t}/bad.yaml", "out={t}/out", RUN],
-     ["bad.yaml", "not valid YAML"]),
-    ("imuedge-deblur", "wrong file type", ["input={t}/images/a.png", "calibration={t}/list.yaml", "out={t}/out", RUN],
-     ["list.yaml", "mapping"]),
-    ("imuedge-deblur", "corrupted IMU log", [*DEBLUR, "imu_log={t}/garbage.csv", "frame_start_s=0.1",
-                                             "exposure_s=0.05"], ["garbage.csv", "unknown column"]),
-    ("imuedge-deblur", "NaN IMU log", [*DEBLUR, "imu_log={t}/nan.csv", "frame_start_s=0.1", "exposure_s=0.05"],
-     ["nan.csv", "NaN or Inf"]),
-    ("imuedge-deblur", "IMU log out of order", [*DEBLUR, "imu_log={t}/backwards.csv", "frame_start_s=0.1",
-                                                "exposure_s=0.05"], ["backwards.csv", "strictly increasing"]),
+    (
+        "imuedge-deblur",
+        "missing path",
+        ["input={t}/missing", "calibration={t}/calibration.yaml", "out={t}/out", RUN],
+        ["input=", "missing"],
+    ),
+    (
+        "imuedge-deblur",
+        "empty folder",
+        ["input={t}/empty", "calibration={t}/calibration.yaml", "out={t}/out", RUN],
+        ["empty", "unknown layout"],
+    ),
+    (
+        "imuedge-deblur",
+        "corrupted file",
+        ["input={t}/images/a.png", "calibration={t}/bad.yaml", "out={t}/out", RUN],
+        ["bad.yaml", "not valid YAML"],
+    ),
+    (
+        "imuedge-deblur",
+        "wrong file type",
+        ["input={t}/images/a.png", "calibration={t}/list.yaml", "out={t}/out", RUN],
+        ["list.yaml", "mapping"],
+    ),
+    (
+        "imuedge-deblur",
+        "corrupted IMU log",
+        [*DEBLUR, "imu_log={t}/garbage.csv", "frame_start_s=0.1", "exposure_s=0.05"],
+        ["garbage.csv", "unknown column"],
+    ),
+    (
+        "imuedge-deblur",
+        "NaN IMU log",
+        [*DEBLUR, "imu_log={t}/nan.csv", "frame_start_s=0.1", "exposure_s=0.05"],
+        ["nan.csv", "NaN or Inf"],
+    ),
+    (
+        "imuedge-deblur",
+        "IMU log out of order",
+        [*DEBLUR, "imu_log={t}/backwards.csv", "frame_start_s=0.1", "exposure_s=0.05"],
+        ["backwards.csv", "strictly increasing"],
+    ),
     ("imuedge-deblur", "wrong type", [*DEBLUR, "time_offset=soon"], ["time_offset", "number"]),
     ("imuedge-deblur", "NaN", [*DEBLUR, "scale=nan"], ["scale", "finite"]),
     ("imuedge-deblur", "negative", [*DEBLUR, "scale=-0.5"], ["scale", "> 0"]),
@@ -156,11 +232,14 @@ CASES = [
     ("imuedge-deblur", "unknown option", [*DEBLUR, "method=sharpen"], ["method", "tls"]),
     ("imuedge-deblur", "misspelt key", [*DEBLUR, "exposure=0.01"], ["exposure", "exposure_s"]),
     ("imuedge-deblur", "missing value", [RUN], ["input is required", "input=<value>"]),
-    ("imuedge-deblur", "missing value", ["input={t}/images/a.png", "out={t}/out", RUN],
-     ["calibration is required"]),
-    ("imuedge-deblur", "missing value", ["input={t}/images/a.png", "calibration={t}/calibration.yaml", RUN],
-     ["out is required"]),
-]  # fmt: skip
+    ("imuedge-deblur", "missing value", ["input={t}/images/a.png", "out={t}/out", RUN], ["calibration is required"]),
+    (
+        "imuedge-deblur",
+        "missing value",
+        ["input={t}/images/a.png", "calibration={t}/calibration.yaml", RUN],
+        ["out is required"],
+    ),
+]
 
 
 @pytest.mark.parametrize(("command", "case", "arguments", "words"), CASES, ids=[f"{c[0]}-{c[1]}" for c in CASES])
@@ -182,12 +261,31 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(inputs, command, case, 
 
 
 def test_every_command_and_kind_of_bad_input_is_covered():
-    commands = {"imuedge-train", "imuedge-eval", "imuedge-predict", "imuedge-bsds", "imuedge-demo",
-                "imuedge-data-stats", "imuedge-deblur"}  # fmt: skip
+    commands = {
+        "imuedge-train",
+        "imuedge-eval",
+        "imuedge-predict",
+        "imuedge-bsds",
+        "imuedge-demo",
+        "imuedge-data-stats",
+        "imuedge-deblur",
+    }
     assert {case[0] for case in CASES} == commands
-    kinds = {"missing path", "empty folder", "wrong file type", "corrupted file", "NaN", "negative", "wrong shape",
-             "even size", "oversize kernel", "unknown option", "misspelt key", "wrong type",
-             "missing value"}  # fmt: skip
+    kinds = {
+        "missing path",
+        "empty folder",
+        "wrong file type",
+        "corrupted file",
+        "NaN",
+        "negative",
+        "wrong shape",
+        "even size",
+        "oversize kernel",
+        "unknown option",
+        "misspelt key",
+        "wrong type",
+        "missing value",
+    }
     assert kinds <= {case[1] for case in CASES}
 
 

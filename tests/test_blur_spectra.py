@@ -32,8 +32,7 @@ def frames():
 
 def test_residual_blur_separates_blurred_from_exactly_deblurred_frames(frames):
     sharp, kernels, kernel, blurred = frames
-    score = {name: residual_blur(image, kernels, 96) for name, image in
-             (("sharp", sharp), ("blurred", blurred))}  # fmt: skip
+    score = {name: residual_blur(image, kernels, 96) for name, image in (("sharp", sharp), ("blurred", blurred))}
     # Exact deblur: the circular blur inverted with a tiny noise-to-signal ratio.
     exact = wiener_deconv(blurred, kernel, nsr=1e-8, boundary="circular")
     assert torch.allclose(exact, sharp, atol=1e-3)

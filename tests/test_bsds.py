@@ -390,8 +390,18 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
 
 def test_cli_end_to_end_on_the_example(bench, tmp_path):
     out = tmp_path / "out"
-    done = _cli("--pred", str(bench / "png"), "--gt", str(bench / "groundTruth"), "--out", str(out), "--nthresh", "5",
-                "--workers", "2")  # fmt: skip
+    done = _cli(
+        "--pred",
+        str(bench / "png"),
+        "--gt",
+        str(bench / "groundTruth"),
+        "--out",
+        str(out),
+        "--nthresh",
+        "5",
+        "--workers",
+        "2",
+    )
     assert done.returncode == 0, done.stderr
     for name in ("eval_bdry.txt", "eval_bdry_img.txt", "eval_bdry_thr.txt", "eval_bdry.json", "pr_curve.png"):
         assert (out / name).is_file(), name

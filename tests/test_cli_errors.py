@@ -51,8 +51,9 @@ def test_corrupted_checkpoint_is_named_in_one_line(tmp_path, predict_inputs):
     bad.write_text("not a checkpoint")
     with pytest.raises(ValueError, match="bad.ckpt' is not a readable PyTorch checkpoint"):
         read_checkpoint(bad)
-    result = _run("imuedge-predict", "--ckpt", str(bad), "--images", str(images), "--kernels", str(kernels),
-                  "--out", str(out))  # fmt: skip
+    result = _run(
+        "imuedge-predict", "--ckpt", str(bad), "--images", str(images), "--kernels", str(kernels), "--out", str(out)
+    )
     _assert_usage_error(result, "bad.ckpt", "not a readable PyTorch checkpoint")
     result = _run("imuedge-eval", "method=checkpoint", f"checkpoint={bad}", "limit=1", f"results_dir={tmp_path / 'r'}")
     _assert_usage_error(result, "bad.ckpt")
@@ -62,12 +63,20 @@ def test_corrupted_checkpoint_is_named_in_one_line(tmp_path, predict_inputs):
 def test_eval_and_deblur_missing_paths(tmp_path):
     result = _run("imuedge-eval", "method=checkpoint", f"checkpoint={tmp_path / 'none.ckpt'}", "limit=1")
     _assert_usage_error(result, "none.ckpt")
-    result = _run("imuedge-deblur", f"input={tmp_path / 'nothing'}", f"calibration={tmp_path / 'c.yaml'}",
-                  f"out={tmp_path / 'out'}")  # fmt: skip
+    result = _run(
+        "imuedge-deblur",
+        f"input={tmp_path / 'nothing'}",
+        f"calibration={tmp_path / 'c.yaml'}",
+        f"out={tmp_path / 'out'}",
+    )
     _assert_usage_error(result, "input=", "nothing", "no such capture folder")
     (tmp_path / "capture").mkdir()
-    result = _run("imuedge-deblur", f"input={tmp_path / 'capture'}", f"calibration={tmp_path / 'c.yaml'}",
-                  f"out={tmp_path / 'out'}")  # fmt: skip
+    result = _run(
+        "imuedge-deblur",
+        f"input={tmp_path / 'capture'}",
+        f"calibration={tmp_path / 'c.yaml'}",
+        f"out={tmp_path / 'out'}",
+    )
     _assert_usage_error(result, "calibration file", "c.yaml")
     assert not (tmp_path / "out").exists()
 

@@ -100,8 +100,17 @@ def test_fast_dev_run_through_imuedge_train(tmp_path, family):
 @pytest.mark.parametrize("family", COMPETITORS)
 def test_checkpoint_reloads_and_runs_through_imuedge_eval(tmp_path, family):
     run = tmp_path / "run"
-    cfg = _compose("train", f"model={family}", *TINY, *CHEAP[family], "trainer.max_epochs=1", "+trainer.max_steps=2",
-                   "+trainer.limit_val_batches=1", "test=false", output=run)  # fmt: skip
+    cfg = _compose(
+        "train",
+        f"model={family}",
+        *TINY,
+        *CHEAP[family],
+        "trainer.max_epochs=1",
+        "+trainer.max_steps=2",
+        "+trainer.limit_val_batches=1",
+        "test=false",
+        output=run,
+    )
     train(cfg)
     checkpoint = run / "checkpoints" / "last.ckpt"
     module = load_module(checkpoint)
@@ -117,9 +126,19 @@ def test_checkpoint_reloads_and_runs_through_imuedge_eval(tmp_path, family):
             assert a.shape == blurred.shape
             torch.testing.assert_close(a, b, rtol=0, atol=0)
     results = tmp_path / "results"
-    eval_cfg = _compose("eval", "method=checkpoint", f"checkpoint={checkpoint}", f"name={family}",
-                        f"results_dir={results}", "data.image_size=64", "data.kernel_size=33",
-                        "imu=handshake_mild", "data.lengths.test=2", "nthresh=5", "workers=1")  # fmt: skip
+    eval_cfg = _compose(
+        "eval",
+        "method=checkpoint",
+        f"checkpoint={checkpoint}",
+        f"name={family}",
+        f"results_dir={results}",
+        "data.image_size=64",
+        "data.kernel_size=33",
+        "imu=handshake_mild",
+        "data.lengths.test=2",
+        "nthresh=5",
+        "workers=1",
+    )
     row = evaluate(eval_cfg)
     assert row["name"] == family and row["images"] == 2 and 0 <= row["ODS"] <= 1 and row["PSNR"] > 5
     assert f"| {family} | checkpoint | deadleaves |" in (results / "results.md").read_text()
@@ -137,15 +156,36 @@ def test_checkpoint_reloads_and_runs_through_imuedge_eval(tmp_path, family):
 def test_eval_can_replace_a_stored_inference_setting(tmp_path):
     """IRCNN's last denoiser level only acts at inference: imuedge-eval tunes it without retraining."""
     run = tmp_path / "run"
-    train(_compose("train", "model=ircnn", *TINY, *CHEAP["ircnn"], "trainer.max_epochs=1", "+trainer.max_steps=1",
-                   "+trainer.limit_val_batches=1", "test=false", output=run))  # fmt: skip
+    train(
+        _compose(
+            "train",
+            "model=ircnn",
+            *TINY,
+            *CHEAP["ircnn"],
+            "trainer.max_epochs=1",
+            "+trainer.max_steps=1",
+            "+trainer.limit_val_batches=1",
+            "test=false",
+            output=run,
+        )
+    )
     checkpoint = run / "checkpoints" / "last.ckpt"
     assert load_module(checkpoint).net.schedule()[0][-1].item() == pytest.approx(2.55)
     assert load_module(checkpoint, final_sigma=10.0).net.schedule()[0][-1].item() == pytest.approx(10.0)
-    eval_cfg = _compose("eval", "method=checkpoint", f"checkpoint={checkpoint}", "name=ircnn_s10",
-                        f"results_dir={tmp_path / 'results'}", "data.image_size=64", "data.kernel_size=33",
-                        "imu=handshake_mild", "data.lengths.test=1", "nthresh=5", "workers=1",
-                        "+checkpoint_overrides.final_sigma=10")  # fmt: skip
+    eval_cfg = _compose(
+        "eval",
+        "method=checkpoint",
+        f"checkpoint={checkpoint}",
+        "name=ircnn_s10",
+        f"results_dir={tmp_path / 'results'}",
+        "data.image_size=64",
+        "data.kernel_size=33",
+        "imu=handshake_mild",
+        "data.lengths.test=1",
+        "nthresh=5",
+        "workers=1",
+        "+checkpoint_overrides.final_sigma=10",
+    )
     assert evaluate(eval_cfg)["checkpoint_overrides"] == {"final_sigma": 10}
 
 

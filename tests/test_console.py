@@ -26,8 +26,10 @@ def test_advertisement_and_pytree_deprecation_are_dropped_but_nothing_else(caplo
 
 
 def test_training_summary_shows_model_and_blurred_rows():
-    result = {"fit": {"val/psnr": 21.234, "val/psnr_blurred": 20.0, "val/edge_f": 0.5, "val/edge_f_blurred": 0.4},
-              "test": {"test/psnr": 22.0, "test/psnr_blurred": 20.5}}  # fmt: skip
+    result = {
+        "fit": {"val/psnr": 21.234, "val/psnr_blurred": 20.0, "val/edge_f": 0.5, "val/edge_f_blurred": 0.4},
+        "test": {"test/psnr": 22.0, "test/psnr_blurred": 20.5},
+    }
     console = Console(record=True, width=100)
     console.print(training_summary(result))
     text = console.export_text()

@@ -279,9 +279,15 @@ def test_crop_is_a_window_of_the_whole_blurred_item_with_the_windows_kernels():
         # Blurred first, cropped after: the window is exactly the whole item's (true borders).
         for name in ("sharp", "blurred", "edges"):
             torch.testing.assert_close(item[name], full[name][:, window[0], window[1]], rtol=0, atol=0)
-        h = imu_to_homographies(item["timestamps"][None], item["gyro"][None], item["accel"][None],
-                                item["intrinsics"][None], item["exposure"][None],
-                                depth=float(item["depth"]), num_poses=30)  # fmt: skip
+        h = imu_to_homographies(
+            item["timestamps"][None],
+            item["gyro"][None],
+            item["accel"][None],
+            item["intrinsics"][None],
+            item["exposure"][None],
+            depth=float(item["depth"]),
+            num_poses=30,
+        )
         centre = torch.tensor([[col + 11.5, row + 11.5]])
         torch.testing.assert_close(item["kernel_true"], kernel_from_homographies(h, centre, 41)[0])
     assert _small(split="val", crop_size=24)[0]["blurred"].shape == (1, 48, 48)  # training split only

@@ -72,8 +72,22 @@ def test_backbone_taps_channels_and_strides_at_width_one(one_thread):
     assert sum(isinstance(m, nn.Conv2d) for m in encoder.features[1].modules()) == 2
     # Skip connections exactly where stride 1 keeps the channels.
     assert [block.use_skip for block in encoder.features[1:]] == [
-        False, False, True, False, True, True, False, True, True, True, False, True, True, False, True,
-    ]  # fmt: skip
+        False,
+        False,
+        True,
+        False,
+        True,
+        True,
+        False,
+        True,
+        True,
+        True,
+        False,
+        True,
+        True,
+        False,
+        True,
+    ]
 
 
 def test_backbone_width_multiplier_scales_taps(one_thread):

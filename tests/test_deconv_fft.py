@@ -285,8 +285,12 @@ def test_fast_fft_pads_to_a_fast_size_and_changes_little():
     assert (fast - exact).abs().max() > 0  # 75 = 3 × 5², 97 is prime: it did pad
     # A grid that is already a fast size (128 + 2 × 64 = 256) is solved exactly as before.
     g = torch.rand(1, 1, 128, 128, dtype=torch.float64)
-    torch.testing.assert_close(fft_deconv(g, kernel, lam=0.1, padding=64, fast_fft=True),
-                               fft_deconv(g, kernel, lam=0.1, padding=64), atol=0, rtol=0)  # fmt: skip
+    torch.testing.assert_close(
+        fft_deconv(g, kernel, lam=0.1, padding=64, fast_fft=True),
+        fft_deconv(g, kernel, lam=0.1, padding=64),
+        atol=0,
+        rtol=0,
+    )
 
 
 @pytest.mark.parametrize("fast_fft", [False, True])
@@ -317,8 +321,12 @@ def test_the_transposed_grid_gives_the_same_solve_and_blur_in_float64(monkeypatc
 def test_a_one_pixel_kernel_scales_the_image():
     image = torch.rand(2, 1, 9, 13, dtype=torch.float64)
     for border in ("replicate", "reflect", "circular"):
-        torch.testing.assert_close(fft_convolve(image, torch.full((1, 1, 1, 1), 0.5, dtype=torch.float64), border),
-                                   0.5 * image, atol=1e-15, rtol=0)  # fmt: skip
+        torch.testing.assert_close(
+            fft_convolve(image, torch.full((1, 1, 1, 1), 0.5, dtype=torch.float64), border),
+            0.5 * image,
+            atol=1e-15,
+            rtol=0,
+        )
 
 
 def test_the_layout_is_timed_once_for_non_square_cpu_grids_and_only_when_asked():

@@ -40,8 +40,9 @@ def _centre_kernel(log: dict, intrinsics: torch.Tensor, exposure: torch.Tensor) 
     """The log's 65 × 65 kernel of the image centre over ``exposure``, ``(1, 1, 65, 65)``."""
     centre = torch.tensor([[(SIZE - 1) / 2, (SIZE - 1) / 2]], dtype=torch.float64)
     zero = torch.zeros(1, dtype=torch.float64)
-    kernel, _ = delay_kernels(**log, intrinsics=intrinsics, exposure=exposure, delays=zero, centers=centre,
-                              kernel_size=65)  # fmt: skip
+    kernel, _ = delay_kernels(
+        **log, intrinsics=intrinsics, exposure=exposure, delays=zero, centers=centre, kernel_size=65
+    )
     return kernel
 
 
@@ -60,8 +61,17 @@ def _blurred(log: dict, delay: float, noise: float = 0.005, seed: int = 0):
 
 def _estimate(blurred, log, intrinsics, reported, **options):
     # The search of these synthetic 192² images: ±75 ms, 2 × 2 tiles of 128², 65-px kernels.
-    return estimate_delay(blurred, **log, intrinsics=intrinsics, exposure=reported, search=(-0.075, 0.075),
-                          grid=(2, 2), tile_size=128, kernel_size=65, **options)  # fmt: skip
+    return estimate_delay(
+        blurred,
+        **log,
+        intrinsics=intrinsics,
+        exposure=reported,
+        search=(-0.075, 0.075),
+        grid=(2, 2),
+        tile_size=128,
+        kernel_size=65,
+        **options,
+    )
 
 
 def _ncc(a: torch.Tensor, b: torch.Tensor) -> float:
@@ -106,8 +116,9 @@ def test_the_kernel_is_differentiable_in_the_delay():
 
     def kernels(d):
         exposure = torch.tensor([0.0, 0.03], dtype=torch.float64)
-        kernel, fits = delay_kernels(**log, intrinsics=intrinsics, exposure=exposure, delays=d, centers=centre,
-                                     kernel_size=41, num_poses=6)  # fmt: skip
+        kernel, fits = delay_kernels(
+            **log, intrinsics=intrinsics, exposure=exposure, delays=d, centers=centre, kernel_size=41, num_poses=6
+        )
         assert bool(fits.all())
         return kernel
 
@@ -247,9 +258,14 @@ def test_the_training_free_methods_evaluate_with_recovered_kernels(method):
     from imuedge.evaluation import evaluate_method, make_method
 
     dataset = SyntheticBlurDataset(
-        source="deadleaves", split="test", image_size=64, length=2, kernel_size=41, imu="handshake_mild",
+        source="deadleaves",
+        split="test",
+        image_size=64,
+        length=2,
+        kernel_size=41,
+        imu="handshake_mild",
         kernel_source="recovered",
-    )  # fmt: skip
+    )
     summary, extra = evaluate_method(dataset, make_method(method), nthresh=9, workers=1, progress=False)
     assert 0 < summary.ods_f <= 1 and len(extra["psnr_per_image"]) == 2
 
@@ -282,11 +298,17 @@ def test_the_parabola_vertex_ignores_a_neighbour_that_was_not_scored():
 # Made by the data set before the measured log existed (commit ae6be83): per item, the sum and the
 # sum of squares of the blurred image, and the sums of squares of the estimated and the true kernel.
 _BEFORE_THE_LOG = {
-    "train": [(7611.3541, 3628.8942, 0.0357639, 0.03776651), (6057.2268, 2930.6936, 0.06601169, 0.04713106),
-              (11325.3126, 8108.6972, 0.02044416, 0.02036848)],
-    "test": [(4065.3554, 1076.6014, 0.0181111, 0.01682776), (9420.1037, 5502.8177, 0.01549056, 0.01504398),
-             (12727.4835, 10150.666, 0.04681585, 0.03590502)],
-}  # fmt: skip
+    "train": [
+        (7611.3541, 3628.8942, 0.0357639, 0.03776651),
+        (6057.2268, 2930.6936, 0.06601169, 0.04713106),
+        (11325.3126, 8108.6972, 0.02044416, 0.02036848),
+    ],
+    "test": [
+        (4065.3554, 1076.6014, 0.0181111, 0.01682776),
+        (9420.1037, 5502.8177, 0.01549056, 0.01504398),
+        (12727.4835, 10150.666, 0.04681585, 0.03590502),
+    ],
+}
 
 
 @pytest.mark.parametrize("split", ["train", "test"])
@@ -304,8 +326,15 @@ def test_the_measured_log_changes_no_blurred_image_and_no_estimated_kernel(split
         assert [float(v) for v in got[2:]] == pytest.approx(expected[2:], rel=5e-5)
 
 
-_CACHED = {"source": "deadleaves", "split": "train", "image_size": 64, "length": 3, "kernel_size": 41,
-           "imu": "handshake_mild", "kernel_source": "recovered"}  # fmt: skip
+_CACHED = {
+    "source": "deadleaves",
+    "split": "train",
+    "image_size": 64,
+    "length": 3,
+    "kernel_size": 41,
+    "imu": "handshake_mild",
+    "kernel_source": "recovered",
+}
 
 
 def test_a_cached_recovered_delay_gives_the_same_item_without_a_second_search(tmp_path, monkeypatch):

@@ -15,8 +15,9 @@ from imuedge.evaluation import edge_map, evaluate_method, make_method
 
 
 def _tiny(**kwargs) -> SyntheticBlurDataset:
-    return SyntheticBlurDataset(source="deadleaves", split="test", image_size=64, length=3, kernel_size=41,
-                                imu="handshake_mild", **kwargs)  # fmt: skip
+    return SyntheticBlurDataset(
+        source="deadleaves", split="test", image_size=64, length=3, kernel_size=41, imu="handshake_mild", **kwargs
+    )
 
 
 def test_edge_map_reads_the_contrast_of_a_step():
@@ -46,8 +47,15 @@ def test_bad_method_and_checkpoint_are_named(tmp_path):
 
 
 def test_cli_rows_accumulate_in_one_results_folder(tmp_path):
-    common = [f"results_dir={tmp_path}", "data.image_size=64", "data.kernel_size=41", "data.lengths.test=2",
-              "nthresh=5", "workers=1", "imu=handshake_mild"]  # fmt: skip
+    common = [
+        f"results_dir={tmp_path}",
+        "data.image_size=64",
+        "data.kernel_size=41",
+        "data.lengths.test=2",
+        "nthresh=5",
+        "workers=1",
+        "imu=handshake_mild",
+    ]
     with initialize_config_module(config_module="imuedge.conf", version_base="1.3"):
         for method in ("sharp", "blurred"):
             run(compose("eval", overrides=[*common, f"method={method}"]))

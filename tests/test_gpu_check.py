@@ -17,8 +17,14 @@ def test_gpu_check_parses():
 
 
 def test_gpu_check_dry_run_on_the_cpu_writes_its_tables(tmp_path):
-    environment = {**os.environ, "DRY_RUN": "1", "OUT": str(tmp_path / "out"), "RUN_DIR": str(tmp_path / "run"),
-                   "OMP_NUM_THREADS": "1", "PATH": f"{Path(sys.executable).parent}:{os.environ['PATH']}"}  # fmt: skip
+    environment = {
+        **os.environ,
+        "DRY_RUN": "1",
+        "OUT": str(tmp_path / "out"),
+        "RUN_DIR": str(tmp_path / "run"),
+        "OMP_NUM_THREADS": "1",
+        "PATH": f"{Path(sys.executable).parent}:{os.environ['PATH']}",
+    }
     subprocess.run(["bash", str(SCRIPT)], cwd=ROOT, env=environment, check=True, capture_output=True, timeout=600)
     out = tmp_path / "out"
     throughput = json.loads((out / "throughput.json").read_text())

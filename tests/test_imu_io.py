@@ -202,8 +202,9 @@ def test_imu_trace_of_a_constant_pan_gives_the_analytic_blur_length():
     trace = imu_trace(log, window)
     assert trace["timestamps"].dtype == torch.float64 and float(trace["accel"].abs().max()) == 0.0  # gyro only
     assert float(trace["timestamps"][0, 0]) <= 0.0 <= 0.04 <= float(trace["timestamps"][0, -1])
-    kernel = imu_to_kernel(**trace, intrinsics=pinhole_intrinsics(800.0, (101, 101), dtype=torch.float64),
-                           kernel_size=41, num_poses=64)  # fmt: skip
+    kernel = imu_to_kernel(
+        **trace, intrinsics=pinhole_intrinsics(800.0, (101, 101), dtype=torch.float64), kernel_size=41, num_poses=64
+    )
     centroid = kernel_centroid(kernel)[0, 0] - 20.0  # relative to the kernel's centre
     length = 800.0 * math.tan(0.5 * 0.04)
     assert float(centroid[0]) == pytest.approx(-length / 2, abs=0.3)

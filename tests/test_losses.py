@@ -198,8 +198,10 @@ def test_tolerant_bce_matches_hand_computed_terms():
     torch.testing.assert_close(got, expected)
     head = CannyEdgeHead(soft="gradient")
     image = torch.rand(1, 1, 9, 9)
-    torch.testing.assert_close(EdgeLoss("output", head, tolerance=2)([image], truth),
-                               tolerant_edge_bce(head.logits(image), truth, 2, balance=False))  # fmt: skip
+    torch.testing.assert_close(
+        EdgeLoss("output", head, tolerance=2)([image], truth),
+        tolerant_edge_bce(head.logits(image), truth, 2, balance=False),
+    )
     with pytest.raises(ValueError, match="tolerance"):
         EdgeLoss("output", head, tolerance=-1)
     with pytest.raises(TypeError, match="logits"):
@@ -216,6 +218,8 @@ def test_balanced_gradient_loss_prefers_the_sharp_edge_to_the_blurred_one_and_to
     truth = torch.zeros(1, 1, 32, 32)
     truth[..., 15] = 1.0
     loss = EdgeLoss("output", CannyEdgeHead(soft="gradient"), balance=True, tolerance=2)
-    values = [loss([image], truth).item() for image in (sharp, gaussian_blur2d(sharp, (15, 15), (3.0, 3.0)),
-                                                         torch.full_like(sharp, 0.3))]  # fmt: skip
+    values = [
+        loss([image], truth).item()
+        for image in (sharp, gaussian_blur2d(sharp, (15, 15), (3.0, 3.0)), torch.full_like(sharp, 0.3))
+    ]
     assert values[0] < values[1] < values[2]

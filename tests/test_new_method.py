@@ -66,8 +66,9 @@ SMALL_DATA = ["data.image_size=64", "data.kernel_size=33", "imu=handshake_mild"]
 
 def _run(command: str, *args: str, cwd: Path) -> subprocess.CompletedProcess:
     environment = {**os.environ, "PYTHONPATH": str(cwd), "OMP_NUM_THREADS": "1"}
-    result = subprocess.run([str(BIN / command), *args], cwd=cwd, env=environment, capture_output=True, text=True,
-                            timeout=600)  # fmt: skip
+    result = subprocess.run(
+        [str(BIN / command), *args], cwd=cwd, env=environment, capture_output=True, text=True, timeout=600
+    )
     assert result.returncode == 0, f"{command} failed:\n{result.stdout[-3000:]}\n{result.stderr[-3000:]}"
     return result
 
@@ -79,9 +80,19 @@ def test_a_toy_method_from_one_module_and_one_yaml_trains_scores_and_predicts(tm
     (config / "model" / "toy.yaml").write_text(TOY_YAML)
     run = tmp_path / "run"
 
-    _run("imuedge-train", f"hydra.searchpath=[file://{config}]", "model=toy", *SMALL_DATA,
-         "data.lengths={train: 8, val: 4, test: 4}", "trainer.max_epochs=2", "threads=1",
-         f"hydra.run.dir={run}", "~callbacks.progress", "+trainer.enable_progress_bar=false", cwd=tmp_path)  # fmt: skip
+    _run(
+        "imuedge-train",
+        f"hydra.searchpath=[file://{config}]",
+        "model=toy",
+        *SMALL_DATA,
+        "data.lengths={train: 8, val: 4, test: 4}",
+        "trainer.max_epochs=2",
+        "threads=1",
+        f"hydra.run.dir={run}",
+        "~callbacks.progress",
+        "+trainer.enable_progress_bar=false",
+        cwd=tmp_path,
+    )
     metrics = json.loads((run / "metrics.json").read_text())
     assert metrics["config"]["model"]["_target_"] == "toy_method.ToyWiener" and metrics["global_step"] == 4
     checkpoint = run / "checkpoints" / "last.ckpt"
@@ -91,9 +102,19 @@ def test_a_toy_method_from_one_module_and_one_yaml_trains_scores_and_predicts(tm
     assert learned != 0.1  # four Adam steps moved it
 
     results = tmp_path / "results"
-    _run("imuedge-eval", "method=checkpoint", f"checkpoint={checkpoint}", "name=toy", f"results_dir={results}",
-         *SMALL_DATA, "data.lengths.test=2", "nthresh=5", "workers=1", f"hydra.run.dir={tmp_path / 'eval'}",
-         cwd=tmp_path)  # fmt: skip
+    _run(
+        "imuedge-eval",
+        "method=checkpoint",
+        f"checkpoint={checkpoint}",
+        "name=toy",
+        f"results_dir={results}",
+        *SMALL_DATA,
+        "data.lengths.test=2",
+        "nthresh=5",
+        "workers=1",
+        f"hydra.run.dir={tmp_path / 'eval'}",
+        cwd=tmp_path,
+    )
     assert "| toy | checkpoint | deadleaves |" in (results / "results.md").read_text()
 
     images, kernels, out = tmp_path / "images", tmp_path / "kernels", tmp_path / "out"
@@ -105,8 +126,18 @@ def test_a_toy_method_from_one_module_and_one_yaml_trains_scores_and_predicts(tm
     kernel /= kernel.sum()
     cv2.imwrite(str(images / "shot.png"), (blurred.numpy() * 255).round().astype(np.uint8))
     np.save(kernels / "shot.npy", kernel.numpy())
-    _run("imuedge-predict", "--ckpt", str(checkpoint), "--images", str(images), "--kernels", str(kernels),
-         "--out", str(out), cwd=tmp_path)  # fmt: skip
+    _run(
+        "imuedge-predict",
+        "--ckpt",
+        str(checkpoint),
+        "--images",
+        str(images),
+        "--kernels",
+        str(kernels),
+        "--out",
+        str(out),
+        cwd=tmp_path,
+    )
     deblurred = cv2.imread(str(out / "shot_deblurred.png"), cv2.IMREAD_UNCHANGED)
     # The written image is the toy method's own output: a Wiener filter at the learned ratio.
     from imuedge.baselines import wiener_deconv

@@ -32,8 +32,23 @@ def test_the_built_wheel_holds_every_subpackage_the_configs_and_the_shipped_weig
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
     for folder in ("imuedge", "conf"):
         shutil.copytree(ROOT / folder, source / folder, ignore=ignore)
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",
-                    str(tmp_path), str(source)], check=True, capture_output=True, cwd=tmp_path)  # fmt: skip
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--no-deps",
+            "--no-build-isolation",
+            "-q",
+            "-w",
+            str(tmp_path),
+            str(source),
+        ],
+        check=True,
+        capture_output=True,
+        cwd=tmp_path,
+    )
     (wheel,) = tmp_path.glob("imuedge-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
     packages = {init.parent.relative_to(ROOT).as_posix() for init in (ROOT / "imuedge").rglob("__init__.py")}

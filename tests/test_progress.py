@@ -34,8 +34,14 @@ class _Line(L.LightningModule):
 def test_progress_lines_report_steps_and_validation_to_a_file():
     data = TensorDataset(torch.rand(20, 1), torch.rand(20, 1))
     stream = io.StringIO()
-    trainer = L.Trainer(max_epochs=2, callbacks=[ProgressLines(every_n_steps=4, stream=stream)], logger=False,
-                        enable_checkpointing=False, enable_model_summary=False, num_sanity_val_steps=0)  # fmt: skip
+    trainer = L.Trainer(
+        max_epochs=2,
+        callbacks=[ProgressLines(every_n_steps=4, stream=stream)],
+        logger=False,
+        enable_checkpointing=False,
+        enable_model_summary=False,
+        num_sanity_val_steps=0,
+    )
     trainer.fit(_Line(), DataLoader(data, batch_size=2), DataLoader(data, batch_size=10))
     lines = stream.getvalue().splitlines()
     assert lines[0].endswith("training: 10 steps per epoch, max_epochs=2")

@@ -81,8 +81,9 @@ def test_undistort_puts_each_point_where_the_pinhole_projects_it():
     # points must come out of undistort() at their pinhole projections (the intrinsics() of the
     # frame), within 0.25 px, although the lens moved them by up to several pixels.
     coefficients = (0.25, -0.1, 0.002, -0.003, 0.05)
-    calibration = Calibration.from_mapping({"image_size": [240, 320], "fx": 200.0, "fy": 205.0, "cx": 165.0,
-                                            "cy": 117.0, "distortion": list(coefficients)})  # fmt: skip
+    calibration = Calibration.from_mapping(
+        {"image_size": [240, 320], "fx": 200.0, "fy": 205.0, "cx": 165.0, "cy": 117.0, "distortion": list(coefficients)}
+    )
     size = (120, 160)
     k = calibration.intrinsics(size).numpy()
     xs, ys = np.meshgrid(np.linspace(-0.6, 0.6, 3), np.linspace(-0.45, 0.45, 3))
@@ -135,9 +136,10 @@ def test_burst_consistency_is_perfect_for_identical_frames_and_rewards_a_correct
     a, b = kernel_blur(scene, horizontal), kernel_blur(scene, vertical)
     blurred = burst_consistency(a.float(), b.float(), identity)
     restored = burst_consistency(
-        wiener_deconv(a, horizontal, 1e-3).clamp(0, 1).float(), wiener_deconv(b, vertical, 1e-3).clamp(0, 1).float(),
+        wiener_deconv(a, horizontal, 1e-3).clamp(0, 1).float(),
+        wiener_deconv(b, vertical, 1e-3).clamp(0, 1).float(),
         identity,
-    )  # fmt: skip
+    )
     assert restored["ncc"] > blurred["ncc"] + 0.02
     assert restored["edge_f"] > blurred["edge_f"] + 0.1
 
@@ -151,11 +153,14 @@ def test_the_next_frame_is_predicted_best_by_the_sharp_scene_and_worst_by_a_smoo
     from imuedge.real.rolling import frame_blur
 
     time = np.arange(0.0, 0.5, 0.005)
-    log = IMULog(time, np.stack((0.6 * np.sin(2 * np.pi * 7 * time), 1.0 + 0.8 * np.sin(2 * np.pi * 11 * time),
-                                 0.1 + 0 * time), 1))  # fmt: skip
+    log = IMULog(
+        time,
+        np.stack((0.6 * np.sin(2 * np.pi * 7 * time), 1.0 + 0.8 * np.sin(2 * np.pi * 11 * time), 0.1 + 0 * time), 1),
+    )
     frames = FrameTimes([0.1, 0.2], 0.03, 0.02)
-    k = Calibration.from_mapping({"image_size": [128, 160], "fx": 150.0, "fy": 150.0, "cx": 79.5, "cy": 63.5,
-                                  "axes": "XYZ"}).intrinsics((128, 160))  # fmt: skip
+    k = Calibration.from_mapping(
+        {"image_size": [128, 160], "fx": 150.0, "fy": 150.0, "cx": 79.5, "cy": 63.5, "axes": "XYZ"}
+    ).intrinsics((128, 160))
     scene = torch.from_numpy(dead_leaves(160, np.random.default_rng(4))[0][:128]).double()[None, None]
     times = reference_times(frames, [0, 1], (128, 160), 0.0)
     homography = frame_homography(log, times[0], times[1], k)
@@ -167,9 +172,12 @@ def test_the_next_frame_is_predicted_best_by_the_sharp_scene_and_worst_by_a_smoo
     observed = blurred[1] + 0.003 * torch.randn(blurred[1].shape, generator=noise, dtype=torch.float64)
     score = {
         name: cross_frame_prediction(estimate.float(), observed.float(), homography, log, frames, 1, k, 0.0, margin=20)
-        for name, estimate in (("sharp", scene), ("blurred", blurred[0]),
-                               ("smoothed", kernel_blur(blurred[0], torch.full((1, 1, 5, 5), 1 / 25.0).double())))
-    }  # fmt: skip
+        for name, estimate in (
+            ("sharp", scene),
+            ("blurred", blurred[0]),
+            ("smoothed", kernel_blur(blurred[0], torch.full((1, 1, 5, 5), 1 / 25.0).double())),
+        )
+    }
     assert score["sharp"]["ncc"] > 0.995 and score["sharp"]["detail"] > 0.9, score
     # Measured: detail 0.999, 0.909, 0.851.
     assert score["sharp"]["detail"] > score["blurred"]["detail"] + 0.05 > score["smoothed"]["detail"] + 0.05, score
@@ -183,8 +191,10 @@ def test_registration_from_the_images_recovers_a_known_homography():
 
     scene = kernel_blur(_scene(192, seed=3), torch.full((1, 1, 5, 5), 1 / 25, dtype=torch.float64))
     angle = 0.03
-    truth = torch.tensor([[np.cos(angle), -np.sin(angle), 6.5], [np.sin(angle), np.cos(angle), -4.0],
-                          [2e-5, -1e-5, 1.0]], dtype=torch.float64)  # fmt: skip
+    truth = torch.tensor(
+        [[np.cos(angle), -np.sin(angle), 6.5], [np.sin(angle), np.cos(angle), -4.0], [2e-5, -1e-5, 1.0]],
+        dtype=torch.float64,
+    )
     moved = warp_perspective(scene, truth[None], (192, 192), align_corners=True)
     found = register_frames(scene.float(), moved.float())
     points = torch.tensor([[40.0, 40.0, 1.0], [150.0, 60.0, 1.0], [96.0, 150.0, 1.0]], dtype=torch.float64).T
@@ -232,16 +242,20 @@ def test_one_registry_serves_eval_and_real_photos_with_their_own_settings():
     stored = load_module(checkpoint_path("small"))
     with torch.no_grad():
         plain = stored(blurred, kernel)[-1]
-        wide = load_module(checkpoint_path("small"), overrides={**stored.hparams.overrides, "padding": 129,
-                                                                "fast_fft": True})(blurred, kernel)[-1]  # fmt: skip
+        wide = load_module(
+            checkpoint_path("small"), overrides={**stored.hparams.overrides, "padding": 129, "fast_fft": True}
+        )(blurred, kernel)[-1]
     torch.testing.assert_close(make_method("tls")(blurred, kernel, None), plain, rtol=0, atol=0)
     torch.testing.assert_close(make_restorer("checkpoint", checkpoint="small")(blurred, kernel), plain, rtol=0, atol=0)
     real = make_restorer("tls", max_kernel=257, fast_fft=True)(blurred, kernel)
     torch.testing.assert_close(real, wide, rtol=0, atol=0)
     assert not torch.equal(real, plain)  # other FFT sizes: equal to rounding (a 9 × 9 kernel needs no more padding)
     # An old checkpoint's hyperparameter names as overrides (the scripts of earlier rows pass them).
-    renamed = make_restorer("checkpoint", checkpoint="small", checkpoint_overrides={"model_overrides": {
-        **stored.hparams.overrides, "padding": 129, "fast_fft": True}})(blurred, kernel)  # fmt: skip
+    renamed = make_restorer(
+        "checkpoint",
+        checkpoint="small",
+        checkpoint_overrides={"model_overrides": {**stored.hparams.overrides, "padding": 129, "fast_fft": True}},
+    )(blurred, kernel)
     torch.testing.assert_close(renamed, wide, rtol=0, atol=0)
 
 
@@ -258,8 +272,15 @@ def _synthetic_capture(root: Path, response: str = "srgb") -> tuple[Path, Path]:
     rates = np.stack((0.4 * np.sin(2 * np.pi * 5 * time), 1.2 + 0.8 * np.sin(2 * np.pi * 9 * time), 0.2 + 0 * time), 1)
     log = IMULog(time, rates)
     frames = FrameTimes(0.15 + OFFSET + np.arange(3) * 0.1, EXPOSURE, READOUT)
-    calibration = {"image_size": [HEIGHT, WIDTH], "fx": FOCAL, "fy": FOCAL, "cx": (WIDTH - 1) / 2,
-                   "cy": (HEIGHT - 1) / 2, "axes": "XYZ", "readout_s": READOUT}  # fmt: skip
+    calibration = {
+        "image_size": [HEIGHT, WIDTH],
+        "fx": FOCAL,
+        "fy": FOCAL,
+        "cx": (WIDTH - 1) / 2,
+        "cy": (HEIGHT - 1) / 2,
+        "axes": "XYZ",
+        "readout_s": READOUT,
+    }
     k = Calibration.from_mapping(calibration).intrinsics((HEIGHT, WIDTH))
     (root / "images").mkdir(parents=True)
     rng = np.random.default_rng(1)
@@ -289,8 +310,19 @@ def _synthetic_capture(root: Path, response: str = "srgb") -> tuple[Path, Path]:
 
 def _deblur_cfg(capture: Path, calibration: Path, out: Path, *overrides: str):
     with initialize_config_module(version_base="1.3", config_module="imuedge.conf"):
-        return compose("deblur", overrides=[f"input={capture}", f"calibration={calibration}", f"out={out}",
-                       "scale=1.0", "kernel_size=41", "grid=[2,2]", "offset_tile_size=64", *overrides])  # fmt: skip
+        return compose(
+            "deblur",
+            overrides=[
+                f"input={capture}",
+                f"calibration={calibration}",
+                f"out={out}",
+                "scale=1.0",
+                "kernel_size=41",
+                "grid=[2,2]",
+                "offset_tile_size=64",
+                *overrides,
+            ],
+        )
 
 
 def test_deblur_command_on_a_synthetic_capture_writes_every_output_and_a_report(tmp_path):
@@ -375,8 +407,15 @@ def test_the_run_step_by_step_is_the_command_s_run(tmp_path):
 def test_deblur_command_measures_the_kernel_gyro_scale_apart_from_the_registration_one(tmp_path):
     # The synthetic capture is blurred with the rates as logged: the kernel scale is 1.
     capture, calibration = _synthetic_capture(tmp_path / "capture")
-    cfg = _deblur_cfg(capture, calibration, tmp_path / "out", "method=blurred", f"time_offset={OFFSET}",
-                      "gyro_scale=auto", "consistency=false")  # fmt: skip
+    cfg = _deblur_cfg(
+        capture,
+        calibration,
+        tmp_path / "out",
+        "method=blurred",
+        f"time_offset={OFFSET}",
+        "gyro_scale=auto",
+        "consistency=false",
+    )
     report = deblur_cli.run(cfg)
     low, high = report["gyro_scale_interval"]
     assert report["gyro_scale_source"] == "estimated" and low <= 1.0 <= high and abs(report["gyro_scale"] - 1) < 0.1
@@ -389,8 +428,16 @@ def test_deblur_command_takes_its_settings_from_the_calibration_file_and_writes_
     capture, calibration = _synthetic_capture(tmp_path / "capture")
     calibration.write_text(calibration.read_text() + "deblur: {scale: 0.5, grid: [2, 2]}\n")
     with initialize_config_module(version_base="1.3", config_module="imuedge.conf"):
-        cfg = compose("deblur", overrides=[f"input={capture}", f"calibration={calibration}", f"out={tmp_path / 'out'}",
-                                           "method=wiener", f"time_offset={OFFSET}"])  # fmt: skip
+        cfg = compose(
+            "deblur",
+            overrides=[
+                f"input={capture}",
+                f"calibration={calibration}",
+                f"out={tmp_path / 'out'}",
+                "method=wiener",
+                f"time_offset={OFFSET}",
+            ],
+        )
     report = deblur_cli.run(cfg)
     assert report["scale"] == 0.5 and report["grid"] == [2, 2] and report["working_size"] == [HEIGHT // 2, WIDTH // 2]
     assert capsys.readouterr().out.count(f"made at {WIDTH // 2} x {HEIGHT // 2} (scale 0.5) and added to the {WIDTH} x")
@@ -528,8 +575,10 @@ def test_deblur_command_on_the_shared_deepgyro_burst(tmp_path):
     # calibration file): the offset of this constant-rotation burst is reported as not observable
     # with a wide interval, every pair is registered from the images, outputs are full size.
     with initialize_config_module(version_base="1.3", config_module="imuedge.conf"):
-        cfg = compose("deblur", overrides=[f"input={REAL / 'deepgyro-shield'}", f"calibration={SHIELD_CALIBRATION}",
-                                           f"out={tmp_path}"])  # fmt: skip
+        cfg = compose(
+            "deblur",
+            overrides=[f"input={REAL / 'deepgyro-shield'}", f"calibration={SHIELD_CALIBRATION}", f"out={tmp_path}"],
+        )
     report = deblur_cli.run(cfg)
     low, high = report["time_offset_interval_s"]
     assert not report["time_offset_observable"] and high - low > 0.1 and report["time_offset_reason"]
@@ -551,8 +600,9 @@ def test_gyro_scale_of_a_synthetic_burst_is_recovered():
     rates = np.stack((0.3 * np.sin(2 * np.pi * 3 * time), 0.9 + 0 * time, 0.1 + 0 * time), 1)
     log = IMULog(time, rates)
     frames = FrameTimes(0.1 + np.arange(3) * 0.08, 0.01, 0.0)
-    k = Calibration.from_mapping({"image_size": [HEIGHT, WIDTH], "fx": FOCAL, "fy": FOCAL, "cx": (WIDTH - 1) / 2,
-                                  "cy": (HEIGHT - 1) / 2}).intrinsics((HEIGHT, WIDTH))  # fmt: skip
+    k = Calibration.from_mapping(
+        {"image_size": [HEIGHT, WIDTH], "fx": FOCAL, "fy": FOCAL, "cx": (WIDTH - 1) / 2, "cy": (HEIGHT - 1) / 2}
+    ).intrinsics((HEIGHT, WIDTH))
     scene = torch.from_numpy(dead_leaves(WIDTH, np.random.default_rng(3))[0][:HEIGHT]).float()[None, None]
     times = reference_times(frames, [0, 1, 2], (HEIGHT, WIDTH), 0.0)
     images = {}
@@ -587,7 +637,7 @@ def test_deblur_command_on_one_photo_with_a_csv_log(tmp_path):
             f"frame_start_s={start}",
             f"exposure_s={EXPOSURE}",
             f"time_offset={OFFSET}",
-        )  # fmt: skip
+        )
     )
     assert [frame["file"] for frame in report["frames"]] == ["0001.png"] and report["burst_consistency"] == []
     assert (out / "0001_deblurred.png").is_file()
@@ -602,16 +652,27 @@ def test_deblur_command_takes_axes_and_readout_from_a_gcsv_header(tmp_path):
     capture, calibration = _synthetic_capture(tmp_path / "capture")
     events = [line.split() for line in (capture / "imu" / "imu.txt").read_text().splitlines()]
     # orientation "YXz": camera = (sensor_y, sensor_x, -sensor_z), so sensor = (cam_y, cam_x, -cam_z)
-    gcsv = ["GYROFLOW IMU LOG", "version,1.3", "id,test", "orientation,YXz",
-            f"frame_readout_time,{READOUT * 1e3}", "tscale,1e-9", "gscale,1", "t,gx,gy,gz"]  # fmt: skip
+    gcsv = [
+        "GYROFLOW IMU LOG",
+        "version,1.3",
+        "id,test",
+        "orientation,YXz",
+        f"frame_readout_time,{READOUT * 1e3}",
+        "tscale,1e-9",
+        "gscale,1",
+        "t,gx,gy,gz",
+    ]
     gcsv += [f"{e[1]},{e[3]},{e[2]},{-float(e[4]):.6f}" for e in events]
     log = tmp_path / "log.gcsv"
     log.write_text("\n".join(gcsv) + "\n")
     csv_log = tmp_path / "log.csv"
     csv_log.write_text("\n".join(["t,gx,gy,gz"] + [f"{int(e[1]) * 1e-9:.9f},{e[2]},{e[3]},{e[4]}" for e in events]))
     bare = tmp_path / "bare.yaml"
-    bare.write_text("".join(line + "\n" for line in calibration.read_text().splitlines()
-                            if not line.startswith(("axes", "readout_s"))))  # fmt: skip
+    bare.write_text(
+        "".join(
+            line + "\n" for line in calibration.read_text().splitlines() if not line.startswith(("axes", "readout_s"))
+        )
+    )
     start = int((capture / "images" / "images.txt").read_text().split()[0]) * 1e-9
     photo = capture / "images" / "0001.png"
     common = ("method=wiener", f"frame_start_s={start}", f"exposure_s={EXPOSURE}", f"time_offset={OFFSET}")

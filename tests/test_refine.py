@@ -70,8 +70,9 @@ def test_a_gain_and_an_exposure_error_together_are_traded_but_their_product_is_f
     # Both lengthen the blur along the same path: the profiles find how long it is, not how it splits.
     images, log, frames = capture
     told = FrameTimes(frames.start, EXPOSURE / 1.25, READOUT)
-    burst, own = refine_burst(images, IMULog(log.time, log.gyro / 1.2), told, _intrinsics(), 0.0, [0, 1, 2],
-                              per_frame=True, **TILES)  # fmt: skip
+    burst, own = refine_burst(
+        images, IMULog(log.time, log.gyro / 1.2), told, _intrinsics(), 0.0, [0, 1, 2], per_frame=True, **TILES
+    )
     product = burst.correction.scale * burst.correction.exposure_scale
     assert abs(product - 1.5) < 0.12, burst.correction
     assert set(own) == {0, 1, 2} and all(r.frames == (i,) for i, r in own.items())

@@ -93,8 +93,12 @@ def test_table1_order_verdict_on_made_up_rows(tmp_path):
     base = [0.50, 0.51, 0.52, 0.53, 0.54, 0.55]
     for offset, loss in enumerate(("none", "output", "all")):
         for seed, jitter in enumerate((0.0, 0.001, 0.002)):
-            _write_row(table1, f"t1_{loss}_s{seed}", 0.50 + 0.05 * offset + jitter,
-                       [v + 0.05 * offset + 0.001 * i for i, v in enumerate(base)])  # fmt: skip
+            _write_row(
+                table1,
+                f"t1_{loss}_s{seed}",
+                0.50 + 0.05 * offset + jitter,
+                [v + 0.05 * offset + 0.001 * i for i, v in enumerate(base)],
+            )
     text = _script("table1_summary").render(table1, tmp_path / "no_table2", tmp_path / "no_training.json")
     assert (
         "order none < output < all holds beyond the seed spread: the ODS means order as none < output < all, "
@@ -172,8 +176,9 @@ def test_suite_verdict_on_made_up_rows():
 def test_table1_multirun_scoring_finds_jobs_resumes_and_builds_the_table(tmp_path, capsys):
     score = _script("score_table1_multirun")
     multirun = tmp_path / "multirun"
-    for job, (loss, seed, finished) in enumerate([("none", 0, True), ("all", 0, True), ("none", 1, True),
-                                                  ("all", 1, True), ("output", 0, False)]):  # fmt: skip
+    for job, (loss, seed, finished) in enumerate(
+        [("none", 0, True), ("all", 0, True), ("none", 1, True), ("all", 1, True), ("output", 0, False)]
+    ):
         (multirun / str(job) / ".hydra").mkdir(parents=True)
         (multirun / str(job) / ".hydra" / "overrides.yaml").write_text(f"- loss={loss}\n- seed={seed}\n")
         if finished:

@@ -209,8 +209,12 @@ def test_frame_blur_follows_the_readout_direction_as_the_tile_kernels_do(directi
     error = float((tiled - exact)[..., 16:-16, 16:-16].abs().mean())
     blur = float((exact - image)[..., 16:-16, 16:-16].abs().mean())
     assert error < 0.05 * blur
-    opposite = {"top_to_bottom": "bottom_to_top", "bottom_to_top": "top_to_bottom",
-                "left_to_right": "right_to_left", "right_to_left": "left_to_right"}[direction]  # fmt: skip
+    opposite = {
+        "top_to_bottom": "bottom_to_top",
+        "bottom_to_top": "top_to_bottom",
+        "left_to_right": "right_to_left",
+        "right_to_left": "left_to_right",
+    }[direction]
     wrong = frame_blur(image, log, frames.with_readout(direction=opposite), 0, _intrinsics())
     assert float((tiled - wrong)[..., 16:-16, 16:-16].abs().mean()) > 2 * error
 

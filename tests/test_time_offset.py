@@ -103,9 +103,17 @@ def test_frames_near_the_end_of_the_log_count_where_they_can():
     # The first frame leaves the log for offsets above ~0.06 s; it is scored below that, not dropped.
     images, log, frames = _capture(0.0, first=0.065)
     estimate = estimate_time_offset(
-        images, log, frames, _intrinsics(), search=(-0.03, 0.09), step=0.004, grid=(2, 2), tile_size=128,
-        kernel_size=41, widen=0,
-    )  # fmt: skip
+        images,
+        log,
+        frames,
+        _intrinsics(),
+        search=(-0.03, 0.09),
+        step=0.004,
+        grid=(2, 2),
+        tile_size=128,
+        kernel_size=41,
+        widen=0,
+    )
     assert 0 in estimate.frames and min(estimate.frame_counts) < max(estimate.frame_counts) == 3
     assert abs(estimate.time_offset) < 0.003 and estimate.observable
 
@@ -168,8 +176,12 @@ def _real_motion_capture(folder: str, calibration: str, true_offset: float, size
             kept.append(index)
         except ValueError:
             continue
-    frames = FrameTimes(np.asarray(source.start)[kept], np.asarray(source.exposure)[kept],
-                        np.asarray(source.readout)[kept], direction=source.direction)  # fmt: skip
+    frames = FrameTimes(
+        np.asarray(source.start)[kept],
+        np.asarray(source.exposure)[kept],
+        np.asarray(source.readout)[kept],
+        direction=source.direction,
+    )
     intrinsics = pinhole_intrinsics(focal, (size, size), dtype=torch.float64)[0]
     return _blurred_frames(log, frames, intrinsics, true_offset, size), log, frames, intrinsics
 
@@ -190,8 +202,9 @@ def test_offsets_made_with_real_motion_are_recovered_or_reported_unsure(
     # Issue 23: the real captures' own motion, a known offset. Where the curve pins the offset down
     # the estimate is within 10 ms; either way the interval holds the truth.
     images, log, frames, intrinsics = _real_motion_capture(folder, calibration, true_offset)
-    estimate = estimate_time_offset(images, log, frames, intrinsics, search=search, step=0.003, grid=(2, 2),
-                                    tile_size=128, kernel_size=kernel_size)  # fmt: skip
+    estimate = estimate_time_offset(
+        images, log, frames, intrinsics, search=search, step=0.003, grid=(2, 2), tile_size=128, kernel_size=kernel_size
+    )
     assert estimate.interval[0] <= true_offset <= estimate.interval[1], estimate
     if estimate.observable:  # weakly: these intervals are 40-60 ms wide, errors 4-8 ms (thread count moves them)
         assert abs(estimate.time_offset - true_offset) < 0.010, estimate
@@ -206,8 +219,9 @@ def test_kernel_scale_of_a_synthetic_capture_is_recovered_even_at_a_constant_rat
         frames = FrameTimes(0.1 + np.arange(3) * 0.1, EXPOSURE, READOUT)
         faster = IMULog(log.time, log.gyro * 1.25)
         images = _blurred_frames(faster, frames, _intrinsics(), 0.0)
-        estimate = estimate_kernel_scale(images, log, frames, _intrinsics(), 0.0, grid=(2, 2), tile_size=128,
-                                         kernel_size=41)  # fmt: skip
+        estimate = estimate_kernel_scale(
+            images, log, frames, _intrinsics(), 0.0, grid=(2, 2), tile_size=128, kernel_size=41
+        )
         assert estimate.observable, estimate.reason
         assert abs(estimate.gyro_scale - 1.25) < 0.05 and estimate.interval[0] <= 1.25 <= estimate.interval[1]
     with pytest.raises(ValueError, match="increasing positive"):

@@ -332,8 +332,9 @@ def test_keep_estimate_makes_every_untrained_stage_return_its_input():
     kernel = torch.rand(2, 1, 9, 9, generator=generator, dtype=torch.float64)
     kernel = kernel / kernel.sum(dim=(-2, -1), keepdim=True)
     for lam in (0.05, 0.5, 8.0):
-        kept = TLSDeblur.from_preset("small", num_iters=3, lambdas=(0.5, lam), keep_estimate=True,
-                                     boundary="circular").double()  # fmt: skip
+        kept = TLSDeblur.from_preset(
+            "small", num_iters=3, lambdas=(0.5, lam), keep_estimate=True, boundary="circular"
+        ).double()
         plain = TLSDeblur.from_preset("small", num_iters=3, lambdas=(0.5, lam), boundary="circular").double()
         with torch.no_grad():
             estimates, moved = kept(blurred, kernel), plain(blurred, kernel)

@@ -131,8 +131,16 @@ def test_fast_dev_run_trains_every_loss(tmp_path, loss):
 
 
 def test_multirun_over_the_three_losses(tmp_path):
-    command = [sys.executable, "-m", "imuedge.cli.train", "-m", "loss=none,output,all", *TINY,
-               "+trainer.fast_dev_run=true", f"hydra.sweep.dir={tmp_path}"]  # fmt: skip
+    command = [
+        sys.executable,
+        "-m",
+        "imuedge.cli.train",
+        "-m",
+        "loss=none,output,all",
+        *TINY,
+        "+trainer.fast_dev_run=true",
+        f"hydra.sweep.dir={tmp_path}",
+    ]
     done = subprocess.run(command, capture_output=True, text=True, timeout=600, check=False)
     assert done.returncode == 0, done.stderr[-3000:]
     rows = collect(tmp_path)
@@ -141,8 +149,9 @@ def test_multirun_over_the_three_losses(tmp_path):
 
 
 def test_ddp_sim_completes_a_tiny_fit(tmp_path):
-    cfg = _compose(tmp_path, *TINY, "trainer=ddp_sim", "+trainer.max_steps=1",
-                   "test=false", "+trainer.limit_val_batches=1")  # fmt: skip
+    cfg = _compose(
+        tmp_path, *TINY, "trainer=ddp_sim", "+trainer.max_steps=1", "test=false", "+trainer.limit_val_batches=1"
+    )
     train(cfg)
     assert (tmp_path / "checkpoints" / "last.ckpt").is_file()
 
@@ -179,7 +188,11 @@ def test_checkpoint_reloads_with_defaults_and_same_outputs(tmp_path):
             torch.testing.assert_close(a, b, rtol=0, atol=0)
     # The main job's model=ours_cpu, with TINY's stage count added.
     assert reloaded.hparams.loss == "all" and reloaded.hparams.overrides == {
-        "learn_lambdas": True, "padding": 64, "lambdas": [2.0, 0.5], "num_iters": 2}  # fmt: skip
+        "learn_lambdas": True,
+        "padding": 64,
+        "lambdas": [2.0, 0.5],
+        "num_iters": 2,
+    }
 
 
 def test_resumed_run_ends_with_the_weights_of_an_uninterrupted_one(tmp_path):
@@ -240,16 +253,36 @@ def test_predict_writes_deblurred_images_and_edges(tmp_path):
     blurred, kernel = _fixed_input()
     cv2.imwrite(str(images / "shot.png"), (blurred[0, 0].numpy() * 255).astype(np.uint8))
     np.save(kernels / "shot.npy", kernel[0, 0].numpy())
-    predict_main(["--ckpt", str(tmp_path / "run" / "checkpoints" / "last.ckpt"), "--images", str(images),
-                  "--kernels", str(kernels), "--out", str(out)])  # fmt: skip
+    predict_main(
+        [
+            "--ckpt",
+            str(tmp_path / "run" / "checkpoints" / "last.ckpt"),
+            "--images",
+            str(images),
+            "--kernels",
+            str(kernels),
+            "--out",
+            str(out),
+        ]
+    )
     for suffix in ("deblurred", "edges", "edge_probability"):
         written = cv2.imread(str(out / f"shot_{suffix}.png"), cv2.IMREAD_UNCHANGED)
         assert written.shape == (48, 48)
     assert set(np.unique(cv2.imread(str(out / "shot_edges.png"), 0))) <= {0, 255}
     (kernels / "shot.npy").unlink()
     with pytest.raises(SystemExit):
-        predict_main(["--ckpt", str(tmp_path / "run" / "checkpoints" / "last.ckpt"), "--images", str(images),
-                      "--kernels", str(kernels), "--out", str(out)])  # fmt: skip
+        predict_main(
+            [
+                "--ckpt",
+                str(tmp_path / "run" / "checkpoints" / "last.ckpt"),
+                "--images",
+                str(images),
+                "--kernels",
+                str(kernels),
+                "--out",
+                str(out),
+            ]
+        )
 
 
 def test_loss_groups_share_one_base_and_tolerant_is_the_spelled_out_recipe():
@@ -257,11 +290,17 @@ def test_loss_groups_share_one_base_and_tolerant_is_the_spelled_out_recipe():
 
     long_form = ["loss.edge_head.soft=gradient", "loss.balance=true", "loss.tolerance=2", "loss.image_weight=1000.0"]
     with initialize_config_module(config_module="imuedge.conf", version_base="1.3"):
-        loss = {name: OmegaConf.to_container(compose("train", overrides=["experiment=bsds_cpu", f"loss={name}"]).loss)
-                for name in ("none", "output", "all", "tolerant")}  # fmt: skip
+        loss = {
+            name: OmegaConf.to_container(compose("train", overrides=["experiment=bsds_cpu", f"loss={name}"]).loss)
+            for name in ("none", "output", "all", "tolerant")
+        }
         spelled = compose("train", overrides=["experiment=bsds_cpu", "loss=all", *long_form]).loss
     assert {name: value.pop("mode") for name, value in loss.items()} == {
-        "none": "none", "output": "output", "all": "all", "tolerant": "all"}  # fmt: skip
+        "none": "none",
+        "output": "output",
+        "all": "all",
+        "tolerant": "all",
+    }
     assert loss["none"] == loss["output"] == loss["all"] != loss["tolerant"]
     assert {**loss["tolerant"], "mode": "all"} == OmegaConf.to_container(spelled)
 
@@ -273,8 +312,11 @@ def test_a_missing_extra_is_named_with_its_install_command(monkeypatch):
     from imuedge.cli.errors import describe_override_error
 
     # What Hydra raises for hydra/launcher=joblib when the plugin is not installed.
-    error = MissingConfigException("Could not find 'hydra/launcher/joblib'\n\nAvailable options:\n\tbasic",
-                                   "hydra/launcher/joblib", options=["basic"])  # fmt: skip
+    error = MissingConfigException(
+        "Could not find 'hydra/launcher/joblib'\n\nAvailable options:\n\tbasic",
+        "hydra/launcher/joblib",
+        options=["basic"],
+    )
     assert describe_override_error(error, "train") == (
         "hydra/launcher=joblib needs the launcher plugins: pip install 'imuedge[launchers]'"
     )
@@ -321,8 +363,11 @@ def test_the_edge_heads_detector_scale_is_a_loss_setting():
 
     with initialize_config_module(config_module="imuedge.conf", version_base="1.3"):
         default = build_module(compose("train", overrides=["experiment=bsds_cpu"]))
-        coarse = build_module(compose("train", overrides=["experiment=bsds_cpu", "loss.edge_head.sigma=2.0",
-                                                          "loss.edge_head.kernel_size=13"]))  # fmt: skip
+        coarse = build_module(
+            compose(
+                "train", overrides=["experiment=bsds_cpu", "loss.edge_head.sigma=2.0", "loss.edge_head.kernel_size=13"]
+            )
+        )
     assert (default.edge_head.sigma, default.edge_head.kernel_size) == ((1.0, 1.0), (5, 5))  # Kornia's, the protocol
     assert (coarse.edge_head.sigma, coarse.edge_head.kernel_size) == ((2.0, 2.0), (13, 13))
     # The loss's head and the evaluation's detector read a unit step alike at σ = 2.
@@ -353,8 +398,15 @@ def test_training_can_start_from_saved_network_weights(tmp_path):
             torch.testing.assert_close(ended[f"net.{name}"], network[name], rtol=0, atol=0, msg=f"{label}: {name}")
     (tmp_path / "network.pt").unlink()
     last = tmp_path / "pt" / "checkpoints" / "last.ckpt"
-    resumed = _compose(tmp_path / "pt", *TINY, "trainer.max_epochs=2", "test=false", "model.lr=0.0",
-                       f"model.init_weights={tmp_path / 'network.pt'}", f"ckpt_path={last}")  # fmt: skip
+    resumed = _compose(
+        tmp_path / "pt",
+        *TINY,
+        "trainer.max_epochs=2",
+        "test=false",
+        "model.lr=0.0",
+        f"model.init_weights={tmp_path / 'network.pt'}",
+        f"ckpt_path={last}",
+    )
     train(resumed)
     assert torch.load(last, weights_only=True)["global_step"] > 2
     missing = _compose(tmp_path / "missing", *TINY, "test=false", f"model.init_weights={tmp_path / 'network.pt'}")

@@ -126,8 +126,11 @@ def test_predict_runs_the_training_free_fstep_and_names_bad_options(tmp_path, ca
     written = cv2.imread(str(out / "shot_deblurred.png"), 0).astype(np.float32)
     assert np.abs(written - expected.round()).max() <= 1
     assert set(np.unique(cv2.imread(str(out / "shot_edges.png"), 0))) <= {0, 255}
-    for bad, message in (('{"lam": ', "--options: not JSON"), ("[1]", "must be a JSON object"),
-                         ('{"lamb": 1}', "lamb")):  # fmt: skip
+    for bad, message in (
+        ('{"lam": ', "--options: not JSON"),
+        ("[1]", "must be a JSON object"),
+        ('{"lamb": 1}', "lamb"),
+    ):
         with pytest.raises(SystemExit):
             predict_main(["--method", "fstep", "--options", bad, *common])
         assert message in capsys.readouterr().err

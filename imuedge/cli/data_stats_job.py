@@ -105,8 +105,9 @@ def summarise(stats: dict[str, np.ndarray]) -> dict[str, dict[str, float]]:
     data set's ``kernel_size`` (the distribution its items have: it redraws the others)."""
     summary = {}
     fits = stats["fits"]
-    columns = [(name, stats[name]) for name in ("extent_px", "length_px", "ncc", "centroid_error_px", "delay_s",
-                                                "exposure_s")]  # fmt: skip
+    columns = [
+        (name, stats[name]) for name in ("extent_px", "length_px", "ncc", "centroid_error_px", "delay_s", "exposure_s")
+    ]
     columns += [(f"{name}_in_support", stats[name][fits]) for name in ("extent_px", "ncc", "centroid_error_px")]
     for name, values in columns:
         v = values[np.isfinite(values)]

@@ -30,9 +30,11 @@ def print_summary(report: dict, out: Path) -> None:
         print(f"the sharpening is made at {w} x {h} (scale {scale:g}) and added to the {width} x {height} frames")
     residual = report.get("residual_blur_mean")
     if residual and report["method"] != "blurred":
-        print(f"residual blur of the gyro kernels (0: none left): blurred {residual['blurred']:.3f}, "
-              f"{report['method']} {residual[report['method']]:.3f}; nearer 0 on {report['residual_blur_smaller']} "
-              f"of {len(report['frames'])} frame(s)")  # fmt: skip
+        print(
+            f"residual blur of the gyro kernels (0: none left): blurred {residual['blurred']:.3f}, "
+            f"{report['method']} {residual[report['method']]:.3f}; nearer 0 on {report['residual_blur_smaller']} "
+            f"of {len(report['frames'])} frame(s)"
+        )
     if consistency:
         for name, values in report["burst_consistency_mean"].items():
             print(f"burst consistency {name}: NCC {values['ncc']:.4f}, edge F {values['edge_f']:.4f}")

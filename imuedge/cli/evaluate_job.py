@@ -29,9 +29,12 @@ def build_dataset(cfg: DictConfig) -> SyntheticBlurDataset:
 
 def _example_panel(path: Path, examples: dict, name: str, threshold: float) -> None:
     fig, axes = plt.subplots(1, 4, figsize=(14, 3.8))
-    panels = [("input (blurred)", examples["blurred"]), (f"output: {name}", examples["estimate"]),
-              (f"{name}: edges ≥ ODS threshold {threshold:.2f}", examples["edges"] >= threshold),
-              ("ground truth (annotator 1)", examples["truth"])]  # fmt: skip
+    panels = [
+        ("input (blurred)", examples["blurred"]),
+        (f"output: {name}", examples["estimate"]),
+        (f"{name}: edges ≥ ODS threshold {threshold:.2f}", examples["edges"] >= threshold),
+        ("ground truth (annotator 1)", examples["truth"]),
+    ]
     for ax, (title, image) in zip(axes, panels, strict=True):
         ax.imshow(np.asarray(image, dtype=np.float32), cmap="gray", vmin=0, vmax=1)
         ax.set_title(title, fontsize=9)
@@ -50,16 +53,25 @@ def run(cfg: DictConfig) -> dict:
         OmegaConf.to_container(cfg.checkpoint_overrides, resolve=True) if cfg.get("checkpoint_overrides") else {}
     )
     method = make_method(cfg.method, options, cfg.checkpoint, overrides)
-    summary, extra = evaluate_method(dataset, method, cfg.limit, cfg.nthresh, cfg.workers,
-                                     OmegaConf.to_container(cfg.align), cfg.get("edge_scale"),
-                                     threads=cfg.get("threads", "auto"), edge_sigma=cfg.get("edge_sigma", 1.0),
-                                     edge_kernel_size=cfg.get("edge_kernel_size"))  # fmt: skip
+    summary, extra = evaluate_method(
+        dataset,
+        method,
+        cfg.limit,
+        cfg.nthresh,
+        cfg.workers,
+        OmegaConf.to_container(cfg.align),
+        cfg.get("edge_scale"),
+        threads=cfg.get("threads", "auto"),
+        edge_sigma=cfg.get("edge_sigma", 1.0),
+        edge_kernel_size=cfg.get("edge_kernel_size"),
+    )
     row = result_row(cfg.name, cfg.method, dataset, summary, extra, checkpoint_overrides=overrides)
     results = Path(cfg.results_dir)
     write_row(results, row, summary)
     summaries, names = load_summaries(results)
-    plot_pr_curves(summaries, results / "pr_curves.png", labels=names, title=f"{dataset.source}, error level "
-                   f"{dataset.error_level}")  # fmt: skip
+    plot_pr_curves(
+        summaries, results / "pr_curves.png", labels=names, title=f"{dataset.source}, error level {dataset.error_level}"
+    )
     _example_panel(results / f"{cfg.name}_example.png", extra["examples"], cfg.name, summary.ods_threshold)
     print(" ".join(f"{k}={v}" for k, v in row.items()))
     print(f"wrote {results / 'results.md'}, {results / 'pr_curves.png'}")

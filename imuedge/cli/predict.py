@@ -47,9 +47,14 @@ def check_inputs(images: Path, kernels: Path) -> list[Path]:
 
 
 def predict_folder(
-    ckpt: Path | None, images: Path, kernels: Path, out: Path, device: str = "cpu", method: str = "checkpoint",
+    ckpt: Path | None,
+    images: Path,
+    kernels: Path,
+    out: Path,
+    device: str = "cpu",
+    method: str = "checkpoint",
     options: dict | None = None,
-) -> list[Path]:  # fmt: skip
+) -> list[Path]:
     """Deblur every image of ``images`` with its kernel; returns the written deblurred paths.
 
     Every image and kernel is read and checked (:func:`check_inputs`) before torch and the model

@@ -33,9 +33,14 @@ def _restorer_step(method: str, options: dict | None, device: str):
 
 
 def predict_files(
-    ckpt: Path | None, files: list[Path], kernels: Path, out: Path, device: str = "cpu", method: str = "checkpoint",
+    ckpt: Path | None,
+    files: list[Path],
+    kernels: Path,
+    out: Path,
+    device: str = "cpu",
+    method: str = "checkpoint",
     options: dict | None = None,
-) -> list[Path]:  # fmt: skip
+) -> list[Path]:
     """Deblur the checked image ``files`` (:func:`imuedge.cli.predict.check_inputs`); returns the deblurred paths.
 
     ``method="checkpoint"`` runs the module of ``ckpt``; any other method of

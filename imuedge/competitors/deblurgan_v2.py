@@ -499,8 +499,9 @@ class ContentLoss(nn.Module):
         check_image("estimate", estimate)
         check_image("sharp", sharp)
         if estimate.shape != sharp.shape:
-            raise ValueError(f"estimate and sharp must have the same shape, got {tuple(estimate.shape)} and "
-                             f"{tuple(sharp.shape)}")  # fmt: skip
+            raise ValueError(
+                f"estimate and sharp must have the same shape, got {tuple(estimate.shape)} and {tuple(sharp.shape)}"
+            )
         loss = self.pixel_weight * F.mse_loss(estimate, sharp)
         if self.gradient_weight:
             difference = spatial_gradient(estimate, normalized=True) - spatial_gradient(sharp, normalized=True)

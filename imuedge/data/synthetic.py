@@ -69,8 +69,11 @@ def _digest(config: dict) -> str:
 
 def _delay_record(recovered: object) -> dict:
     # What the delay cache keeps of a recovery, as plain floats (the same on writing and on reading).
-    return {"delay": float(recovered.delay), "interval": [float(v) for v in recovered.interval],
-            "observable": bool(recovered.observable)}  # fmt: skip
+    return {
+        "delay": float(recovered.delay),
+        "interval": [float(v) for v in recovered.interval],
+        "observable": bool(recovered.observable),
+    }
 
 
 def _fill(missing: list[int], make, description: str, progress: bool) -> int:
@@ -432,8 +435,15 @@ class SyntheticBlurDataset(Dataset):
         """The measured log's kernel of ``centre`` over ``exposure_measured - delay``, ``(1, k, k)``."""
         from imuedge.delay import delay_kernel
 
-        kernel = delay_kernel(**log, intrinsics=intrinsics[0], delay=delay, center=centre[0],
-                              kernel_size=self.kernel_size, depth=self.imu.depth, num_poses=self.num_poses)  # fmt: skip
+        kernel = delay_kernel(
+            **log,
+            intrinsics=intrinsics[0],
+            delay=delay,
+            center=centre[0],
+            kernel_size=self.kernel_size,
+            depth=self.imu.depth,
+            num_poses=self.num_poses,
+        )
         return kernel[0].float()
 
     def _recover(self, index: int, blurred: torch.Tensor, log: dict, intrinsics: torch.Tensor, centre: torch.Tensor):
@@ -444,8 +454,9 @@ class SyntheticBlurDataset(Dataset):
         stored = self._stored_delay(index)
         if stored is not None:
             kernel = self._kernel_at_delay(log, intrinsics, centre, stored.delay)
-            return SimpleNamespace(kernel=kernel[None], delay=stored.delay, interval=stored.interval,
-                                   observable=stored.observable)  # fmt: skip
+            return SimpleNamespace(
+                kernel=kernel[None], delay=stored.delay, interval=stored.interval, observable=stored.observable
+            )
         recovered = self._search_delay(blurred, log, intrinsics, centre)
         if self.delay_cache_dir is not None:
             with atomic_path(self._delay_path(index)) as tmp:
@@ -457,9 +468,16 @@ class SyntheticBlurDataset(Dataset):
 
         grey = blurred if blurred.shape[0] == 1 else blurred.mean(0, keepdim=True)
         try:
-            return estimate_delay(grey[None], **log, intrinsics=intrinsics[0], depth=self.imu.depth,
-                                  kernel_size=self.kernel_size, num_poses=self.num_poses, center=centre[0].double(),
-                                  **self.delay_estimator)  # fmt: skip
+            return estimate_delay(
+                grey[None],
+                **log,
+                intrinsics=intrinsics[0],
+                depth=self.imu.depth,
+                kernel_size=self.kernel_size,
+                num_poses=self.num_poses,
+                center=centre[0].double(),
+                **self.delay_estimator,
+            )
         except ValueError:  # no candidate's kernel fits the support: keep the measured window, unobservable
             kernel = self._kernel_at_delay(log, intrinsics, centre, 0.0)
             search = self.delay_estimator["search"]

@@ -327,8 +327,11 @@ def read_mars_frames(path: str | os.PathLike) -> FrameTimes:
     path = _path(path, "frame metadata")
     header, rows = _csv_rows(path)
     names = [_column_name(label) for label in header]
-    wanted = {"timestamp": "Timestamp[nanosec]", "exposure time": "Exposure time[nanosec]",
-              "frame readout time": "Frame readout time[nanosec]"}  # fmt: skip
+    wanted = {
+        "timestamp": "Timestamp[nanosec]",
+        "exposure time": "Exposure time[nanosec]",
+        "frame readout time": "Frame readout time[nanosec]",
+    }
     missing = [label for name, label in wanted.items() if name not in names]
     if missing:
         raise ValueError(f"{path}: missing column(s) {missing}")

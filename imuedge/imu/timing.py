@@ -83,8 +83,12 @@ class FrameTimes:
         """The (fractional) readout line of pixels ``points = (..., 2)`` ``(x, y)``: 0 is read first."""
         height, width = image_size
         x, y = points[..., 0], points[..., 1]
-        return {"top_to_bottom": y, "bottom_to_top": height - 1 - y,
-                "left_to_right": x, "right_to_left": width - 1 - x}[self.direction]  # fmt: skip
+        return {
+            "top_to_bottom": y,
+            "bottom_to_top": height - 1 - y,
+            "left_to_right": x,
+            "right_to_left": width - 1 - x,
+        }[self.direction]
 
 
 @dataclasses.dataclass(frozen=True)

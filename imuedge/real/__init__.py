@@ -42,14 +42,33 @@ _EXPORTS = {
     "imuedge.real.calibration": ["Calibration", "read_frame", "luminance"],
     "imuedge.methods": ["REAL_METHODS", "make_restorer"],  # the one registry of methods, shared with imuedge-eval
     "imuedge.real.deblur": ["deblur_frame", "frame_kernels", "fitting_kernel_size"],
-    "imuedge.real.consistency": ["frame_homography", "register_frames", "compare_with_blurred", "burst_consistency",
-                                 "ScaleEstimate", "estimate_gyro_scale", "reference_times"],
-    "imuedge.real.time_offset": ["estimate_time_offset", "estimate_kernel_scale", "OffsetEstimate",
-                                 "KernelScaleEstimate"],
+    "imuedge.real.consistency": [
+        "frame_homography",
+        "register_frames",
+        "compare_with_blurred",
+        "burst_consistency",
+        "ScaleEstimate",
+        "estimate_gyro_scale",
+        "reference_times",
+    ],
+    "imuedge.real.time_offset": [
+        "estimate_time_offset",
+        "estimate_kernel_scale",
+        "OffsetEstimate",
+        "KernelScaleEstimate",
+    ],
     "imuedge.blur_spectra": ["blur_consistency", "residual_blur"],  # the core's blur score, on frames
-    "imuedge.real.capture": ["deblur_capture", "describe_offset", "DeblurRequest", "load_frames", "estimate_motion",
-                             "deblur_frames", "score_burst", "make_report"],
+    "imuedge.real.capture": [
+        "deblur_capture",
+        "describe_offset",
+        "DeblurRequest",
+        "load_frames",
+        "estimate_motion",
+        "deblur_frames",
+        "score_burst",
+        "make_report",
+    ],
     "imuedge.real.refine": ["refine_motion", "refine_burst", "MotionCorrection"],
     "imuedge.imu.io": ["scale_rates"],  # a log transform, used by every step here
-}  # fmt: skip
+}
 __getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

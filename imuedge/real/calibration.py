@@ -108,9 +108,17 @@ class Calibration:
         unknown = sorted(set(deblur) - set(DEBLUR_SETTINGS))
         if unknown:
             raise ValueError(f"{source}: unknown deblur setting(s) {unknown}; allowed: {sorted(DEBLUR_SETTINGS)}")
-        return cls(size, axes=axes, readout_s=readout, crop=crop, gyro_scale=gyro_scale,
-                   readout_direction=direction, distortion=distortion, deblur=deblur,
-                   **numbers)  # type: ignore[arg-type]  # fmt: skip
+        return cls(
+            size,
+            axes=axes,
+            readout_s=readout,
+            crop=crop,
+            gyro_scale=gyro_scale,
+            readout_direction=direction,
+            distortion=distortion,
+            deblur=deblur,
+            **numbers,
+        )  # type: ignore[arg-type]
 
     @classmethod
     def from_yaml(cls, path: str | os.PathLike) -> Calibration:

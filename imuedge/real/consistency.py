@@ -73,14 +73,22 @@ def compare_with_blurred(
     for measure in measures:
         gains = np.array([row[name][measure] - row["blurred"][measure] for row in rows])
         if gains.size < 2:
-            result[measure] = {"mean": float(gains.mean()) if gains.size else float("nan"), "interval": None,
-                               "verdict": "within the spread", "pairs": int(gains.size)}  # fmt: skip
+            result[measure] = {
+                "mean": float(gains.mean()) if gains.size else float("nan"),
+                "interval": None,
+                "verdict": "within the spread",
+                "pairs": int(gains.size),
+            }
             continue
         means = gains[rng.integers(0, gains.size, (resamples, gains.size))].mean(1)
         low, high = np.quantile(means, [(1 - level) / 2, (1 + level) / 2])
         verdict = "above blurred" if low > 0 else "below blurred" if high < 0 else "within the spread"
-        result[measure] = {"mean": float(gains.mean()), "interval": [float(low), float(high)], "verdict": verdict,
-                           "pairs": int(gains.size)}  # fmt: skip
+        result[measure] = {
+            "mean": float(gains.mean()),
+            "interval": [float(low), float(high)],
+            "verdict": verdict,
+            "pairs": int(gains.size),
+        }
     return result
 
 
@@ -258,8 +266,14 @@ def estimate_gyro_scale(
     ncc = curve(scales)
     per_pair = [parabola_peak(scales, ncc[row]) for row in range(len(pairs))]
     spread = float(np.std(per_pair, ddof=1) / np.sqrt(len(pairs))) if len(pairs) > 1 else 0.01
-    return ScaleEstimate(parabola_peak(scales, ncc.mean(0)), max(spread, 0.005), tuple(pairs), tuple(per_pair),
-                         tuple(float(v) for v in scales), tuple(float(v) for v in ncc.mean(0)))  # fmt: skip
+    return ScaleEstimate(
+        parabola_peak(scales, ncc.mean(0)),
+        max(spread, 0.005),
+        tuple(pairs),
+        tuple(per_pair),
+        tuple(float(v) for v in scales),
+        tuple(float(v) for v in ncc.mean(0)),
+    )
 
 
 def reference_times(capture_frames, indices, image_size: tuple[int, int], time_offset: float) -> dict[int, float]:

@@ -67,8 +67,9 @@ def frame_kernels(
 ) -> torch.Tensor:
     """:func:`imuedge.real.rolling.tile_kernels`, with a message that says what to change when they do not fit."""
     try:
-        return tile_kernels(log, capture_frames, index, intrinsics, size, grid, kernel_size, time_offset,
-                            rectified=rectified)  # fmt: skip
+        return tile_kernels(
+            log, capture_frames, index, intrinsics, size, grid, kernel_size, time_offset, rectified=rectified
+        )
     except KernelSupportError as error:
         raise ValueError(
             f"frame {index}: the blur does not fit kernel_size={kernel_size} at this working scale "

@@ -118,7 +118,7 @@ class MotionRefinement:
                     "scores": list(r.scores),
                 }
                 for name, r in self.readings.items()
-            },  # fmt: skip
+            },
             "score_before": self.score_before,
             "score_after": self.score_after,
         }
@@ -175,8 +175,14 @@ def _profile(scorer: _FrameScorer, current: MotionCorrection, name: str, z: floa
     value = (
         float(np.clip(parabola_peak(candidates, curve), *interval)) if reading.observable else getattr(current, name)
     )
-    return ParameterReading(value, interval, reading.observable, reading.reason,
-                            tuple(float(v) for v in candidates), tuple(float(v) for v in curve))  # fmt: skip
+    return ParameterReading(
+        value,
+        interval,
+        reading.observable,
+        reading.reason,
+        tuple(float(v) for v in candidates),
+        tuple(float(v) for v in curve),
+    )
 
 
 def refine_motion(
@@ -295,8 +301,9 @@ def refine_burst(
     own = {}
     if per_frame:
         for image, index in zip(images, indices, strict=True):
-            own[index] = refine_motion([image], log, frames, intrinsics, time_offset, [index],
-                                       start=burst.correction, **frame_settings)  # fmt: skip
+            own[index] = refine_motion(
+                [image], log, frames, intrinsics, time_offset, [index], start=burst.correction, **frame_settings
+            )
     return burst, own
 
 

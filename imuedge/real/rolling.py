@@ -122,25 +122,34 @@ def row_homographies(
 def _line_map(direction: str, height: int, width: int) -> torch.Tensor:
     # Pixel (x, y) of a frame read in `direction` → (column, line) of the same frame turned or mirrored
     # so that it is read top to bottom: line = the readout line of FrameTimes.line_of.
-    return torch.tensor({
-        "top_to_bottom": [[1, 0, 0], [0, 1, 0], [0, 0, 1]],
-        "bottom_to_top": [[1, 0, 0], [0, -1, height - 1], [0, 0, 1]],
-        "left_to_right": [[0, 1, 0], [1, 0, 0], [0, 0, 1]],
-        "right_to_left": [[0, 1, 0], [-1, 0, width - 1], [0, 0, 1]],
-    }[direction], dtype=torch.float64)  # fmt: skip
+    return torch.tensor(
+        {
+            "top_to_bottom": [[1, 0, 0], [0, 1, 0], [0, 0, 1]],
+            "bottom_to_top": [[1, 0, 0], [0, -1, height - 1], [0, 0, 1]],
+            "left_to_right": [[0, 1, 0], [1, 0, 0], [0, 0, 1]],
+            "right_to_left": [[0, 1, 0], [-1, 0, width - 1], [0, 0, 1]],
+        }[direction],
+        dtype=torch.float64,
+    )
 
 
 def _to_lines(image: torch.Tensor, direction: str) -> torch.Tensor:
     # The image indexed as _line_map's frame: rows are readout lines, first line on top.
-    return {"top_to_bottom": lambda i: i, "bottom_to_top": lambda i: i.flip(-2),
-            "left_to_right": lambda i: i.transpose(-1, -2),
-            "right_to_left": lambda i: i.transpose(-1, -2).flip(-2)}[direction](image)  # fmt: skip
+    return {
+        "top_to_bottom": lambda i: i,
+        "bottom_to_top": lambda i: i.flip(-2),
+        "left_to_right": lambda i: i.transpose(-1, -2),
+        "right_to_left": lambda i: i.transpose(-1, -2).flip(-2),
+    }[direction](image)
 
 
 def _from_lines(image: torch.Tensor, direction: str) -> torch.Tensor:
-    return {"top_to_bottom": lambda i: i, "bottom_to_top": lambda i: i.flip(-2),
-            "left_to_right": lambda i: i.transpose(-1, -2),
-            "right_to_left": lambda i: i.flip(-2).transpose(-1, -2)}[direction](image)  # fmt: skip
+    return {
+        "top_to_bottom": lambda i: i,
+        "bottom_to_top": lambda i: i.flip(-2),
+        "left_to_right": lambda i: i.transpose(-1, -2),
+        "right_to_left": lambda i: i.flip(-2).transpose(-1, -2),
+    }[direction](image)
 
 
 def frame_blur(
@@ -232,8 +241,9 @@ def rectify_lines(image: torch.Tensor, poses: torch.Tensor, frames: FrameTimes) 
     height, width = image.shape[-2:]
     lines = frames.lines((height, width))
     check_shape("poses", poses, (lines, 3, 3))
-    ys, xs = torch.meshgrid(torch.arange(height, dtype=torch.float64), torch.arange(width, dtype=torch.float64),
-                            indexing="ij")  # fmt: skip
+    ys, xs = torch.meshgrid(
+        torch.arange(height, dtype=torch.float64), torch.arange(width, dtype=torch.float64), indexing="ij"
+    )
     points = torch.stack((xs, ys, torch.ones_like(xs)), dim=-1)  # (H, W, 3)
     line = frames.line_of(points[..., :2], (height, width)).round().long().clamp(0, lines - 1)
     mapped = torch.einsum("hwij,hwj->hwi", poses[line], points)
@@ -318,16 +328,21 @@ def rolling_shutter_blur(
     inverse = torch.linalg.inv(homographies.to(torch.float64))  # destination → source
     xs = torch.arange(width, dtype=torch.float64)
     ys = torch.arange(height, dtype=torch.float64)
-    points = torch.stack((xs.expand(height, width), ys[:, None].expand(height, width), torch.ones(height, width,
-                         dtype=torch.float64)), dim=-1)  # fmt: skip
+    points = torch.stack(
+        (xs.expand(height, width), ys[:, None].expand(height, width), torch.ones(height, width, dtype=torch.float64)),
+        dim=-1,
+    )
     mapped = torch.einsum("rpij,rwj->prwi", inverse, points)
     source = mapped[..., :2] / mapped[..., 2:]
     scale = torch.tensor([2.0 / max(width - 1, 1), 2.0 / max(height - 1, 1)], dtype=torch.float64)
     grid = (source * scale - 1.0).to(image.dtype)  # (P, H, W, 2)
     warped = F.grid_sample(
-        image.expand(poses, channels, height, width), grid, mode="bilinear", padding_mode=padding_mode,
+        image.expand(poses, channels, height, width),
+        grid,
+        mode="bilinear",
+        padding_mode=padding_mode,
         align_corners=True,
-    )  # fmt: skip
+    )
     return warped.mean(0, keepdim=True)
 
 

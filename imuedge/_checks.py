@@ -83,7 +83,7 @@ def check_choice(name: str, value: object, choices: Sequence[str]) -> None:
 def check_int(name: str, value: object, minimum: int) -> int:
     """Return ``value`` as an int, raising unless it is an integer ≥ ``minimum``."""
     if isinstance(value, bool) or not isinstance(value, int):
-        raise TypeError(f"{name} must be an int, got {type(value).__name__}")
+        raise TypeError(f"{name} must be an int, got {value!r} ({type(value).__name__})")
     if value < minimum:
         raise ValueError(f"{name} must be >= {minimum}, got {value}")
     return value

@@ -77,5 +77,8 @@ def existing_checkpoint(value: str | os.PathLike | None) -> Path:
     """:func:`resolve_checkpoint`, raising the one-line ``FileNotFoundError`` when no such file exists."""
     path = resolve_checkpoint(value)
     if path is None or not path.is_file():
-        raise FileNotFoundError(f"checkpoint must name an existing imuedge-train .ckpt file, got {value!r}")
+        shipped = ", ".join(shipped_models())
+        raise FileNotFoundError(
+            f"checkpoint must name an existing imuedge-train .ckpt file or a shipped model ({shipped}), got {value!r}"
+        )
     return path

@@ -123,3 +123,28 @@ def test_usage_errors_come_back_fast(argv):
     baseline = _best_wall_time([sys.executable, "-c", "pass"])
     elapsed = _best_wall_time([str(BIN / argv[0]), *argv[1:]])
     assert elapsed - baseline < 1.5, f"{argv[0]} took {elapsed:.2f} s (python -c pass: {baseline:.2f} s)"
+
+
+def test_ctrl_c_is_one_line_that_says_what_was_left(capsys):
+    # Issue 38 item 8: Ctrl-C during imuedge-eval printed a KeyboardInterrupt traceback.
+    from imuedge.cli.errors import exit_on_usage_error
+
+    def interrupted_task():
+        raise KeyboardInterrupt
+
+    with pytest.raises(SystemExit) as stopped:
+        exit_on_usage_error("imuedge-eval", "nothing was written")(interrupted_task)()
+    assert stopped.value.code == 130
+    assert capsys.readouterr().err == "imuedge-eval: stopped (Ctrl-C); nothing was written\n"
+    with pytest.raises(KeyboardInterrupt):  # a command that says nothing about it keeps Python's behaviour
+        exit_on_usage_error("imuedge-train")(interrupted_task)()
+
+
+def test_a_wrong_kind_of_value_is_echoed_and_a_misspelt_checkpoint_names_the_shipped_ones():
+    from imuedge._checks import check_int
+    from imuedge.paths import existing_checkpoint
+
+    with pytest.raises(TypeError, match=r"^limit must be an int, got '5' \(str\)$"):
+        check_int("limit", "5", 1)
+    with pytest.raises(FileNotFoundError, match=r"or a shipped model \(small\), got 'smal'"):
+        existing_checkpoint("smal")

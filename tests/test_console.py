@@ -35,3 +35,16 @@ def test_training_summary_shows_model_and_blurred_rows():
     text = console.export_text()
     assert "21.23" in text and "20.00" in text and "0.500" in text and "22.00" in text
     assert "–" in text  # test edge F missing
+
+
+def test_the_run_s_paths_are_printed_whole_whatever_the_terminal_width(capsys, monkeypatch):
+    # Issue 38 item 8: the checkpoint path came out wrapped across two lines, mid-name.
+    from imuedge.cli.console import print_training_summary
+
+    monkeypatch.setenv("COLUMNS", "40")
+    folder = "logs/train/runs/2026-12-24_19-07-12_[a-long-experiment-name]/with/more/parts"
+    checkpoint = f"{folder}/checkpoints/epoch=2-step=96-val_loss=0.123.ckpt"
+    print_training_summary({"fit": {"val/psnr": 29.1}}, folder, checkpoint)
+    lines = capsys.readouterr().out.splitlines()
+    assert f"checkpoint: {checkpoint}" in lines and f"run folder: {folder}" in lines
+    assert f"metrics: {folder}/metrics.json" in lines

@@ -58,4 +58,5 @@ def training_summary(result: Mapping) -> Table:
 def print_training_summary(result: Mapping, output: object, checkpoint: str) -> None:
     console = Console()
     console.print(training_summary(result))
-    console.print(f"run folder: {output}\nmetrics: {output}/metrics.json\ncheckpoint: {checkpoint or 'none'}")
+    # Plain prints: rich wraps a long path across lines (mid-name) and reads [..] in it as markup.
+    print(f"run folder: {output}\nmetrics: {output}/metrics.json\ncheckpoint: {checkpoint or 'none'}")

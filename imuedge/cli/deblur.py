@@ -37,7 +37,12 @@ def run(cfg: DictConfig) -> dict:
     return run_job(cfg)
 
 
-@hydra_command("imuedge-deblur", "deblur", check=check_deblur)
+@hydra_command(
+    "imuedge-deblur",
+    "deblur",
+    check=check_deblur,
+    interrupted="the frames written so far are complete; report.json was not written",
+)
 def main(cfg: DictConfig) -> None:
     from imuedge.cli.deblur_job import run as run_job  # the settings are checked: hydra_command
 

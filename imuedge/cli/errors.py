@@ -47,14 +47,23 @@ def usage_error(prog: str, error: BaseException | str) -> NoReturn:
     raise SystemExit(2)
 
 
-def exit_on_usage_error(prog: str) -> Callable[[Callable[..., T]], Callable[..., T]]:
-    """Decorator for a command's task function (below ``@hydra.main``): usage errors exit cleanly."""
+def exit_on_usage_error(prog: str, interrupted: str | None = None) -> Callable[[Callable[..., T]], Callable[..., T]]:
+    """Decorator for a command's task function (below ``@hydra.main``): usage errors exit cleanly.
+
+    With ``interrupted``, Ctrl-C is that one line (what the stopped run left behind) and exit
+    status 130 instead of a ``KeyboardInterrupt`` traceback.
+    """
 
     def decorate(function: Callable[..., T]) -> Callable[..., T]:
         @functools.wraps(function)
         def wrapper(*args, **kwargs) -> T:
             try:
                 return function(*args, **kwargs)
+            except KeyboardInterrupt:
+                if interrupted is None or debug_requested():
+                    raise
+                print(f"{prog}: stopped (Ctrl-C); {interrupted}", file=sys.stderr)
+                raise SystemExit(130) from None
             except Exception as error:
                 if not (isinstance(error, USAGE_ERRORS) or _is_missing_value(error)) or debug_requested():
                     raise
@@ -168,14 +177,14 @@ def check_overrides(
 
 
 def hydra_command(
-    prog: str, config_name: str, check: Callable[[Any], None] | None = None
+    prog: str, config_name: str, check: Callable[[Any], None] | None = None, interrupted: str | None = None
 ) -> Callable[[Callable[..., T]], Callable[[], T]]:
     """``@hydra.main`` over ``conf/<config_name>.yaml`` with this module's error style.
 
     The command line's overrides are composed and vetted by ``check`` first (:func:`check_overrides`);
     where that cannot run (flags such as ``-m``: one check per job of the sweep), the task checks its
     configuration before it starts. Usage errors of the task are one line with exit status 2
-    (:func:`exit_on_usage_error`).
+    (:func:`exit_on_usage_error`; ``interrupted``: its line for Ctrl-C).
     """
 
     def decorate(task: Callable[..., T]) -> Callable[[], T]:
@@ -190,7 +199,7 @@ def hydra_command(
             return task(cfg)
 
         hydra_main = hydra.main(version_base="1.3", config_path=f"pkg://{CONFIG_MODULE}", config_name=config_name)(
-            exit_on_usage_error(prog)(checked_task)
+            exit_on_usage_error(prog, interrupted)(checked_task)
         )
 
         @functools.wraps(task)

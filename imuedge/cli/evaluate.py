@@ -21,7 +21,12 @@ def run(cfg: DictConfig) -> dict:
     return run_job(cfg)
 
 
-@hydra_command("imuedge-eval", "eval", check=check_eval)
+@hydra_command(
+    "imuedge-eval",
+    "eval",
+    check=check_eval,
+    interrupted="nothing was written (the row is added only when it is complete)",
+)
 def main(cfg: DictConfig) -> None:
     from imuedge.cli.evaluate_job import run as run_job  # the settings are checked: hydra_command
 

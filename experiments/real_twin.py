@@ -112,7 +112,13 @@ def _to_png(path: Path, rgb: np.ndarray) -> None:
 
 
 def make_twin(
-    name: str, folder: Path, offset: float, seed: int = 0, errors: dict | None = None, static: bool = False
+    name: str,
+    folder: Path,
+    offset: float,
+    seed: int = 0,
+    errors: dict | None = None,
+    static: bool = False,
+    gain: float = 1.0,
 ) -> dict:
     """Write the twin capture of ``name`` into ``folder``; returns its facts and the sharp frames.
 
@@ -121,7 +127,8 @@ def make_twin(
     frames' exposures × ``exposure``, the log's rates + ``bias``. The truth stays the capture's.
     ``static``: one scene for every frame, seen from each frame's own orientation (a burst of a
     still scene, as the real captures are), so that the burst consistency can be checked against
-    the truth.
+    the truth. ``gain``: the light × this before it is blurred and stored, so that highlights clip
+    (the truth: the sharp frame stored at the same exposure).
     """
     errors = {"scale": 1.0, "exposure": 1.0, "bias": (0.0, 0.0, 0.0), **(errors or {})}
     source, calibration_file = CAPTURES[name]
@@ -145,8 +152,10 @@ def make_twin(
             for index in covered
         ]
     for (stem, image), index in zip(scenes, covered, strict=True):
-        light = decode(torch.from_numpy(image).permute(2, 0, 1)[None].double(), "srgb")
+        light = gain * decode(torch.from_numpy(image).permute(2, 0, 1)[None].double(), "srgb")
         blurred = encode(frame_blur(light, log, capture.frames, index, intrinsics, offset).clamp(0, 1), "srgb")
+        if gain != 1.0:  # the truth is the sharp frame as this exposure would have stored it (clipped)
+            image = encode(light.clamp(0, 1), "srgb")[0].permute(1, 2, 0).float().numpy()
         frame = blurred[0].permute(1, 2, 0).numpy() + rng.normal(0, noise, blurred.shape[1:]).transpose(1, 2, 0)
         number = len(timing) + 1
         _to_png(folder / "images" / f"{number:04d}.png", np.clip(frame, 0, 1))
@@ -325,6 +334,7 @@ def main() -> None:
     parser.add_argument(
         "--static", action="store_true", help="one still scene for every frame, and the burst consistency of every run"
     )
+    parser.add_argument("--gain", type=float, default=1.0, help="light x this before the blur: highlights clip")
     parser.add_argument("--twins", type=Path, default=Path("outputs/twins"))
     parser.add_argument("--results", type=Path, default=ROOT / "experiments/results/real_twins")
     parser.add_argument("--name", default=None, help="result name (default: the capture)")
@@ -341,7 +351,7 @@ def main() -> None:
     folder = args.twins / name
     started = time.perf_counter()
     errors = {"scale": args.scale_error, "exposure": args.exposure_error, "bias": tuple(args.bias_error)}
-    twin = make_twin(args.capture, folder, truth, errors=errors, static=args.static)
+    twin = make_twin(args.capture, folder, truth, errors=errors, static=args.static, gain=args.gain)
     if args.offset_error is not None:
         args.offset = f"{truth + args.offset_error:.6f}"
     print(
@@ -383,7 +393,7 @@ def main() -> None:
         f"at the working size {twin['working_size']} (scale {twin['scale']} of {args.capture}), noise σ "
         f"{twin['noise_sigma']:.4f} (8-bit), gyro scale {twin['gyro_scale']}, true offset {1000 * truth:.1f} ms, "
         f"runs with time_offset={args.offset} {' '.join(args.set)}; "
-        f"errors told to the runs: {describe_errors(errors, args.offset_error)}; "
+        f"errors told to the runs: {describe_errors(errors, args.offset_error)}; light x {args.gain:g}; "
         f"commit {commit}, {time.perf_counter() - started:.0f} s."
     )
     result = {

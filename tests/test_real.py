@@ -524,6 +524,25 @@ def _psnr_to_sharp(capture: Path, out: Path, stem: str, margin: int = 8) -> floa
     return float(10 * np.log10(1 / np.mean(error**2)))
 
 
+def test_clipped_reach_keeps_the_blurred_frame_near_clipped_pixels_only(tmp_path):
+    # A saturated block in one frame: with clipped_reach=4 the output there is the (rectified)
+    # blurred frame, feathered; far from it the output is the plain run's, bit for bit.
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    frame = cv2.imread(str(capture / "images" / "0002.png"))
+    frame[60:66, 80:86] = 255
+    cv2.imwrite(str(capture / "images" / "0002.png"), frame)
+    common = ("method=wiener", f"time_offset={OFFSET}", "consistency=false", "frames=[1]", "rectify=false")
+    plain = deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "plain", *common))
+    kept = deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "kept", *common, "clipped_reach=4"))
+    assert plain["settings"]["clipped_reach"] == 0 and kept["settings"]["clipped_reach"] == 4
+    a, b = (cv2.imread(str(tmp_path / name / "0002_deblurred.png")).astype(int) for name in ("plain", "kept"))
+    assert (a[:50] == b[:50]).all() and (a[:, :65] == b[:, :65]).all()  # > reach + feathering away
+    assert np.abs(b[58:68, 78:88] - frame[58:68, 78:88]).max() <= 1  # the stored frame kept around the block
+    assert np.abs(a[58:68, 78:88] - frame[58:68, 78:88]).max() > 10
+    with pytest.raises(ValueError, match="clipped_reach must be >= 0"):
+        deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "bad", *common, "clipped_reach=-1"))
+
+
 def test_deblurring_in_linear_light_restores_an_srgb_capture_better(tmp_path):
     # The frames were blurred in light and stored as sRGB: undoing the curve first (the default,
     # response=srgb) inverts the blur that happened; deblurring the encoded values (response=linear)

@@ -44,6 +44,7 @@ from imuedge.imu.io import (
 from imuedge.io import atomic_path
 from imuedge.methods import make_restorer
 from imuedge.real.calibration import Calibration, luminance, read_frame
+from imuedge.real.clipping import CLIPPED, keep_clipped
 from imuedge.real.consistency import (
     ScaleEstimate,
     burst_consistency,
@@ -78,8 +79,6 @@ from imuedge.threads import ThreadFollower, apply_threads
 
 #: What :func:`imuedge.real.consistency.cross_frame_prediction` measures, per pair of frames.
 PREDICTION_MEASURES = ("ncc", "detail")
-#: An 8-bit value at or above this is taken as clipped (its light is unknown): counted per frame.
-CLIPPED = 254.5 / 255
 
 
 @dataclasses.dataclass(frozen=True)
@@ -481,6 +480,7 @@ def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurReq
     # FFTs (the frames move by float32 rounding, under an 8-bit step). Through `response`'s curve
     # (default linear: the stored values), the outputs and every score on encoded values.
     deblurred = encode(deblur_frame(decode(source.float(), response), kernels, *restorers), response)
+    deblurred = keep_clipped(deblurred, source.float(), int(settings["clipped_reach"]))
     seconds = time.perf_counter() - started
     written = deblurred
     if request.output_size == "native" and float(settings["scale"]) != 1:

@@ -24,6 +24,7 @@ DEBLUR_SETTINGS: dict[str, object] = {
     "response": "linear",
     "rectify": True,
     "refine": "none",
+    "clipped_reach": 0,
 }
 
 #: Transfer curves of stored frames (:mod:`imuedge.real.response`); a number is a pure gamma.
@@ -42,6 +43,8 @@ def check_deblur_settings(settings: Mapping, source: str = "imuedge-deblur") -> 
         check_number("offset_step", settings["offset_step"])
     if settings.get("rectify") not in (None, True, False):
         raise ValueError(f"rectify must be true or false, got {settings['rectify']!r} ({source})")
+    if settings.get("clipped_reach") is not None:
+        check_int("clipped_reach", settings["clipped_reach"], 0)
     if settings.get("refine") not in (None, "none", "burst", "frame"):
         raise ValueError(f"refine must be none, burst or frame, got {settings['refine']!r} ({source})")
     response = settings.get("response")

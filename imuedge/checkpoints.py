@@ -86,3 +86,11 @@ def tls_network(stored: dict[str, Any], **overrides: Any) -> torch.nn.Module:
     network = TLSDeblur.from_preset(hparams.get("preset", "small"), **(hparams.get("overrides") or {}))
     network.load_state_dict(network_state(stored))
     return network.eval()
+
+
+def edge_head_settings(stored: dict[str, Any]) -> dict[str, Any]:
+    """The ``CannyEdgeHead`` arguments a checkpoint's module was trained with (``{}``: the defaults).
+
+    The head has no weights: its thresholds and scale are hyperparameters, so its edges need no Lightning.
+    """
+    return dict(stored.get("hyper_parameters", {}).get("edge_head") or {})

@@ -53,6 +53,7 @@ def _trained(
     max_kernel: int | None = None,
     fast_fft: bool = False,
     fuse_batch_norm: bool = False,
+    device: str = "cpu",
     **_: Any,
 ) -> Restorer:
     import torch
@@ -82,6 +83,7 @@ def _trained(
         from imuedge.nets import fuse_batch_norm as fuse
 
         fuse(module)
+    module = module.to(device)
 
     def restore(blurred: torch.Tensor, kernel: torch.Tensor) -> torch.Tensor:
         with torch.no_grad():
@@ -120,6 +122,7 @@ def make_restorer(
     max_kernel: int | None = None,
     fast_fft: bool = False,
     fuse_batch_norm: bool = False,
+    device: str = "cpu",
 ) -> Restorer:
     """``restore(blurred (B, 1, h, w), kernel (B, 1, k, k)) → (B, 1, h, w)`` for a method of :data:`RESTORERS`.
 
@@ -142,6 +145,7 @@ def make_restorer(
         fuse_batch_norm: fold a trained network's batch norms into its convolutions
             (:func:`imuedge.nets.fuse_batch_norm`; the same outputs up to float rounding, about a
             tenth faster). Off for the benchmark rows, on for real photos.
+        device: where a trained network runs (the training-free methods run where their inputs are).
 
     Examples:
         >>> import torch
@@ -156,5 +160,6 @@ def make_restorer(
         "max_kernel": max_kernel,
         "fast_fft": fast_fft,
         "fuse_batch_norm": fuse_batch_norm,
+        "device": device,
     }
     return RESTORERS[method](dict(options or {}), **settings)

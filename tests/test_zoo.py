@@ -134,3 +134,47 @@ def test_predict_runs_the_training_free_fstep_and_names_bad_options(tmp_path, ca
         with pytest.raises(SystemExit):
             predict_main(["--method", "fstep", "--options", bad, *common])
         assert message in capsys.readouterr().err
+
+
+@pytest.mark.skipif("small" not in available(), reason="no shipped 'small' model")
+def test_predict_runs_every_method_and_the_bare_ones_without_lightning(tmp_path):
+    # Issue 38 item 3: one inference path (imuedge.methods.make_restorer) for every method of
+    # imuedge-predict; the checkpoint route gives the shipped model's own outputs.
+    import subprocess
+    import sys
+
+    import cv2
+    import numpy as np
+
+    from imuedge.cli.predict import PREDICT_METHODS
+    from imuedge.cli.predict import main as predict_main
+
+    assert set(PREDICT_METHODS) >= {"checkpoint", "tls", "fstep", "wiener", "hl", "blurred"}
+    images, kernels = tmp_path / "images", tmp_path / "kernels"
+    images.mkdir()
+    kernels.mkdir()
+    blurred = (np.random.default_rng(1).random((40, 48)) * 255).astype(np.uint8)
+    cv2.imwrite(str(images / "shot.png"), blurred)
+    np.save(kernels / "shot.npy", np.full((5, 5), 1 / 25))
+    written = {}
+    for method in ("checkpoint", "tls", "fstep", "wiener", "hl", "blurred"):
+        out = tmp_path / method
+        predict_main(["--method", method, "--images", str(images), "--kernels", str(kernels), "--out", str(out)])
+        written[method] = cv2.imread(str(out / "shot_deblurred.png"), cv2.IMREAD_GRAYSCALE).astype(int)
+        assert cv2.imread(str(out / "shot_edges.png"), cv2.IMREAD_GRAYSCALE).shape == (40, 48)
+    assert (written["checkpoint"] == written["tls"]).all()  # --ckpt small is the shipped model
+    with torch.no_grad():
+        expected = imuedge.pretrained("small")(
+            torch.from_numpy(blurred / 255.0).float()[None, None], torch.full((1, 1, 5, 5), 1 / 25)
+        )[-1].clamp(0, 1)
+    assert np.abs(written["tls"] - (expected[0, 0].numpy() * 255).round()).max() <= 1
+    assert np.abs(written["blurred"] - blurred).max() <= 1 and (written["hl"] != written["wiener"]).any()
+    code = (
+        "import sys\n"
+        "from imuedge.cli.predict import main\n"
+        f"for m in ('hl', 'wiener', 'fstep', 'tls'):\n"
+        f"    main(['--method', m, '--images', {str(images)!r}, '--kernels', {str(kernels)!r}, "
+        f"'--out', {str(tmp_path / 'bare')!r}])\n"
+        "assert 'lightning' not in sys.modules, 'lightning was imported'\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=300)

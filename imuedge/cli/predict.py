@@ -3,6 +3,7 @@
     imuedge-predict --ckpt run/checkpoints/last.ckpt --images DIR --kernels DIR --out DIR
     imuedge-predict --images DIR --kernels DIR --out DIR        # the shipped pretrained("small")
     imuedge-predict --method fstep --options '{"lam": 0.5}' --images DIR --kernels DIR --out DIR   # training-free
+    imuedge-predict --method hl --images DIR --kernels DIR --out DIR   # hl, wiener, fstep, blurred: no Lightning
 
 Each image ``<name>.png|jpg`` in ``--images`` needs a kernel ``<name>.npy`` (a 2-D float array,
 odd size; it is normalised to sum 1) in ``--kernels``. Colour images are converted to luminance.
@@ -18,13 +19,13 @@ from pathlib import Path
 
 from imuedge.cli.errors import OneLineParser
 from imuedge.io import read_gray, read_kernel
-from imuedge.methods import TRAINING_FREE_METHODS
+from imuedge.methods import RESTORERS
 
 __all__ = ["check_inputs", "main", "predict_folder", "read_gray", "read_kernel"]
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
-#: ``checkpoint`` and the training-free restorers of :data:`imuedge.methods.RESTORERS`.
-PREDICT_METHODS = ("checkpoint", *TRAINING_FREE_METHODS)
+#: Every restorer of :data:`imuedge.methods.RESTORERS`, ``checkpoint`` first (the default).
+PREDICT_METHODS = ("checkpoint", *(name for name in RESTORERS if name != "checkpoint"))
 
 
 def check_inputs(images: Path, kernels: Path) -> list[Path]:
@@ -78,7 +79,8 @@ def main(argv: list[str] | None = None) -> None:
         "--method",
         default="checkpoint",
         choices=PREDICT_METHODS,
-        help="checkpoint (--ckpt, default) or a training-free method: fstep (TLS f0), wiener, hl, blurred",
+        help="checkpoint (--ckpt, default), tls (the shipped model) or a training-free method: fstep (TLS f0), "
+        "wiener, hl, blurred",
     )
     parser.add_argument("--options", default="{}", help="the training-free method's settings, JSON: '{\"lam\": 0.5}'")
     parser.add_argument("--images", type=Path, required=True, help="folder of blurred images")

@@ -145,3 +145,48 @@ def test_a_toy_method_from_one_module_and_one_yaml_trains_scores_and_predicts(tm
     image = torch.from_numpy(cv2.imread(str(images / "shot.png"), cv2.IMREAD_UNCHANGED) / 255.0).float()
     expected = wiener_deconv(image[None, None], kernel[None, None], nsr=torch.tensor(learned)).clamp(0, 1)
     assert np.abs(deblurred.astype(float) - expected[0, 0].numpy() * 255).max() <= 1.0
+
+
+LOSS_YAML = """
+# A user's own loss setting: the shared keys of loss/base.yaml, changed in one file.
+defaults:
+  - base
+  - _self_
+mode: output
+balance: true
+image_weight: 0.5
+tolerance: 1
+edge_head:
+  low_threshold: 0.15
+"""
+
+
+def test_a_new_loss_setting_is_one_yaml(tmp_path):
+    # Issue 38 acceptance: loss/<mine>.yaml in the user's own config folder, nothing in imuedge
+    # changes; the model trains with exactly those settings.
+    config = tmp_path / "my_conf"
+    (config / "loss").mkdir(parents=True)
+    (config / "loss" / "mine.yaml").write_text(LOSS_YAML)
+    run = tmp_path / "run"
+    _run(
+        "imuedge-train",
+        f"hydra.searchpath=[file://{config}]",
+        "loss=mine",
+        "model=small",
+        "~experiment",  # the main job's experiment sets loss fields of its own (its recipe), over any loss option
+        *SMALL_DATA,
+        "data.lengths={train: 8, val: 4, test: 4}",
+        "trainer.max_epochs=1",
+        "test=false",
+        "threads=1",
+        f"hydra.run.dir={run}",
+        "~callbacks.progress",
+        "+trainer.enable_progress_bar=false",
+        cwd=tmp_path,
+    )
+    metrics = json.loads((run / "metrics.json").read_text())
+    model = metrics["config"]["model"]
+    assert (model["loss"], model["balance"], model["image_weight"], model["tolerance"]) == ("output", True, 0.5, 1)
+    assert model["edge_head"]["low_threshold"] == 0.15 and metrics["global_step"] == 2
+    stored = torch.load(run / "checkpoints" / "last.ckpt", weights_only=True)
+    assert stored["hyper_parameters"]["loss"] == "output" and stored["hyper_parameters"]["image_weight"] == 0.5

@@ -10,13 +10,19 @@ from rich.console import Console
 from imuedge.cli.console import quiet_third_party, training_summary
 
 
-def test_advertisement_and_pytree_deprecation_are_dropped_but_nothing_else(caplog):
+def test_advertisement_absent_accelerators_and_pytree_deprecation_are_dropped_but_nothing_else(caplog):
     quiet_third_party()
     logger = logging.getLogger("lightning.pytorch.utilities.rank_zero")
     with caplog.at_level(logging.INFO, logger=logger.name):
         logger.info("💡 Tip: For seamless cloud logging, try installing litlogger")
-        logger.info("GPU available: False, used: False")
-    assert [r.getMessage() for r in caplog.records] == ["GPU available: False, used: False"]
+        logger.info("GPU available: False, used: False")  # absent: nothing to act on (issue 38 item 8)
+        logger.info("TPU available: False, using: 0 TPU cores")
+        logger.info("GPU available: True (cuda), used: False")  # there and unused: worth a line
+        logger.info("Restoring states from the checkpoint path at x.ckpt")
+    assert [r.getMessage() for r in caplog.records] == [
+        "GPU available: True (cuda), used: False",
+        "Restoring states from the checkpoint path at x.ckpt",
+    ]
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("default")
         quiet_third_party()  # after simplefilter: the filter is inserted in front again

@@ -1,9 +1,9 @@
 """What the commands print: a short summary table, and no third-party noise.
 
-Lightning prints an advertisement for its cloud logger on every ``Trainer``, and the PyTorch it
-runs on warns about a deprecated pytree class that Lightning still uses. Neither concerns an
-imuedge user; :func:`quiet_third_party` drops exactly those two (nothing else), in the commands
-only, so library users keep every warning.
+Lightning prints an advertisement for its cloud logger on every ``Trainer`` and a line for each
+accelerator it did not find, and the PyTorch it runs on warns about a deprecated pytree class that
+Lightning still uses. None concerns an imuedge user; :func:`quiet_third_party` drops exactly those
+(nothing else), in the commands only, so library users keep every warning.
 """
 
 from __future__ import annotations
@@ -19,13 +19,19 @@ _ADVERTISEMENT = "💡 Tip:"
 _DEPRECATED_PYTREE = r".*LeafSpec.* is deprecated"
 
 
+#: Lightning's accelerator lines that say only what is absent (nothing a user can act on); a GPU
+#: that is there but unused is still reported.
+_ABSENT_ACCELERATORS = ("GPU available: False", "TPU available: False", "HPU available: False")
+
+
 class _DropAdvertisement(logging.Filter):
     def filter(self, record: logging.LogRecord) -> bool:
-        return not str(record.getMessage()).startswith(_ADVERTISEMENT)
+        message = str(record.getMessage())
+        return not (message.startswith(_ADVERTISEMENT) or message.startswith(_ABSENT_ACCELERATORS))
 
 
 def quiet_third_party() -> None:
-    """Silence Lightning's logger advertisement and the pytree deprecation warning (idempotent)."""
+    """Silence Lightning's advertisement, its absent-accelerator lines and the pytree deprecation (idempotent)."""
     warnings.filterwarnings("ignore", message=_DEPRECATED_PYTREE)
     # Lightning gives its loggers console handlers of their own when it is imported; under Hydra,
     # whose root logger already prints (and writes the run's log file), every line came twice.

@@ -79,7 +79,9 @@ def train(cfg: DictConfig) -> dict:
     job_keys = [key for key in cfg if key != "hydra"]  # composed in tests with return_hydra_config
     result: dict = {}
     if cfg.train:
-        trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.ckpt_path)
+        trainer.fit(
+            module, datamodule=datamodule, ckpt_path=cfg.ckpt_path, weights_only=True
+        )  # tensors and plain data only
         result["fit"] = _scalars(trainer.callback_metrics)
         result["global_step"] = int(trainer.global_step)
         if trainer.checkpoint_callback is not None and not trainer.fast_dev_run:
@@ -87,7 +89,7 @@ def train(cfg: DictConfig) -> dict:
     checkpoint = trainer.checkpoint_callback
     best = checkpoint.best_model_path if checkpoint is not None else ""
     if cfg.test:
-        tested = trainer.test(module, datamodule=datamodule, ckpt_path=best or None, verbose=False)
+        tested = trainer.test(module, datamodule=datamodule, ckpt_path=best or None, verbose=False, weights_only=True)
         result["test"] = _scalars(tested[0]) if tested else {}
     result["best_checkpoint"] = best
     result["last_checkpoint"] = str(Path(checkpoint.dirpath) / "last.ckpt") if checkpoint is not None else ""

@@ -354,5 +354,21 @@ class DeblurLoss(nn.Module):
             total = total + self.image_weight * self.image_loss(estimates, sharp)
         return total
 
+    def describe(self) -> str:
+        """What the loss sums, in words (the training progress says it beside train/loss).
+
+        Examples:
+            >>> DeblurLoss("all", image_weight=1000.0, tolerance=2, balance=True).describe()
+            'edge BCE of every stage (mu 0.8, balanced, 2-px tolerance) + 1000 x image loss (eq. 12)'
+        """
+        if self.edge_loss is None:
+            return "image loss (eq. 12)"
+        stages = "every stage" if self.mode == "all" else "the output"
+        details = [f"mu {self.edge_loss.mu:g}"] if self.mode == "all" else []
+        details += ["balanced"] if self.edge_loss.balance else []
+        details += [f"{self.edge_loss.tolerance}-px tolerance"] if self.edge_loss.tolerance else []
+        text = f"edge BCE of {stages}" + (f" ({', '.join(details)})" if details else "")
+        return text + (f" + {self.image_weight:g} x image loss (eq. 12)" if self.image_weight else "")
+
     def extra_repr(self) -> str:
         return f"mode={self.mode!r}, image_weight={self.image_weight}"

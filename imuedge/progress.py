@@ -43,6 +43,7 @@ class ProgressLines(ProgressBar):
         self.stream = stream
         self._enabled = True
         self._start = time.perf_counter()
+        self._sum, self._count = 0.0, 0
 
     def disable(self) -> None:
         self._enabled = False
@@ -60,14 +61,28 @@ class ProgressLines(ProgressBar):
 
     def on_train_start(self, trainer, pl_module) -> None:
         self._start = time.perf_counter()
-        self._line(f"training: {self.total_train_batches} steps per epoch, max_epochs={trainer.max_epochs}")
+        # What train/loss holds, where the module says (DeblurLoss.describe): its scale is the recipe's.
+        describe = getattr(getattr(pl_module, "criterion", None), "describe", None)
+        holds = f"; train/loss = {describe()}" if callable(describe) else ""
+        self._line(f"training: {self.total_train_batches} steps per epoch, max_epochs={trainer.max_epochs}{holds}")
+
+    def on_train_epoch_start(self, trainer, pl_module) -> None:
+        self._sum, self._count = 0.0, 0
 
     def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx) -> None:
+        # The epoch's running mean: one step's loss swings several-fold with its batch's blur
+        # (2 to 20 in the main job while every validation number improves).
+        loss = outputs.get("loss") if isinstance(outputs, dict) else outputs
+        if loss is not None:
+            self._sum, self._count = self._sum + float(loss), self._count + 1
         last = batch_idx + 1 == self.total_train_batches
         if (batch_idx + 1) % self.every_n_steps == 0 or last:
-            metrics = self.get_metrics(trainer, pl_module)
-            loss = metrics.get("train/loss", metrics.get("train/loss_step"))
-            shown = f" train/loss {float(loss):.4g}" if loss is not None else ""
+            if self._count:
+                shown = f" train/loss {self._sum / self._count:.4g} (mean of the epoch's {self._count} steps)"
+            else:  # a module that returns no loss (manual optimisation): the last logged value
+                metrics = self.get_metrics(trainer, pl_module)
+                value = metrics.get("train/loss", metrics.get("train/loss_step"))
+                shown = f" train/loss {float(value):.4g}" if value is not None else ""
             self._line(
                 f"epoch {trainer.current_epoch} step {batch_idx + 1}/{self.total_train_batches} "
                 f"(global {trainer.global_step}){shown}"

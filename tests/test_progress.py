@@ -49,6 +49,8 @@ def test_progress_lines_report_steps_and_validation_to_a_file():
     # Steps 4, 8 and the epoch's last (10) of each of the two epochs, each with the running loss.
     assert [line.split(" step ")[1].split(" ")[0] for line in steps] == ["4/10", "8/10", "10/10"] * 2
     assert all("train/loss" in line for line in steps)
+    # The epoch's running mean, not one step's value (issue 38 item 8): its count says how many.
+    assert [line.split("mean of the epoch's ")[1] for line in steps] == ["4 steps)", "8 steps)", "10 steps)"] * 2
     assert sum("validation after epoch" in line and "val/loss" in line for line in lines) == 2
     assert all(line.startswith("[0:") for line in lines)  # elapsed time first
 

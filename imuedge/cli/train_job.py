@@ -54,7 +54,7 @@ def save_final_checkpoint(trainer: L.Trainer, dirpath: str | Path) -> Path:
     """
     final = Path(dirpath) / "last.ckpt"
     partial = final.with_name(".last.ckpt.partial")
-    trainer.save_checkpoint(partial)
+    trainer.save_checkpoint(partial, weights_only=False)  # the whole state: a run resumes from it
     if trainer.is_global_zero:
         os.replace(partial, final)
     trainer.strategy.barrier("save_final_checkpoint")

@@ -32,8 +32,8 @@ from rich.console import Console
 from rich.table import Table
 from torch.utils.data import DataLoader, Dataset
 
-from imuedge.cli.train_job import build_module
 from imuedge.io import atomic_path, markdown_table
+from imuedge.lit import build_module
 
 RESULTS = Path(__file__).parent / "results"
 FAMILIES = {"tls": "small", "ircnn": "ircnn", "fdn": "fdn", "deblurgan_v2": "deblurgan_v2"}  # family → conf/model

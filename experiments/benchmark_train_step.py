@@ -58,9 +58,9 @@ from torch.utils.flop_counter import FlopCounterMode
 import imuedge.deconv.tls as tls_module
 import imuedge.edges as edges_module
 import imuedge.lit as lit_module
-from imuedge.cli.train_job import build_module
 from imuedge.deconv import fft_convolve, fft_deconv, fstep_plan
 from imuedge.io import atomic_path, markdown_table
+from imuedge.lit import build_module
 from imuedge.nets import channels_last
 
 RESULTS = Path(__file__).parent / "results"

@@ -30,10 +30,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from imuedge.cli.data_stats_job import _ncc
 from imuedge.data.synthetic import SyntheticBlurDataset
 from imuedge.delay import delay_kernels, estimate_delay
 from imuedge.io import atomic_path, markdown_table
+from imuedge.kernels import kernel_ncc
 
 VARIANTS = ("consistency+grid", "consistency+gradient", "likelihood+grid")
 ORACLES = {"estimated (today)": "zero", "calibrated mean offset (oracle)": "mean", "true delay (oracle)": "true"}
@@ -64,7 +64,10 @@ def measure_item(dataset: SyntheticBlurDataset, index: int, variants: list[str],
     known = {"zero": 0.0, "mean": dataset.error_level * dataset.imu.delay_mean, "true": truth}
     for name, which in ORACLES.items():
         kernel = _kernel_at(item, known[which], dataset.kernel_size, depth)
-        record["rows"][name] = {"delay": known[which], "ncc": float(_ncc(kernel[None], item["kernel_true"][None]))}
+        record["rows"][name] = {
+            "delay": known[which],
+            "ncc": float(kernel_ncc(kernel[None], item["kernel_true"][None])),
+        }
     for variant in variants:
         criterion, refine = variant.split("+")
         start = time.perf_counter()
@@ -85,7 +88,7 @@ def measure_item(dataset: SyntheticBlurDataset, index: int, variants: list[str],
         seconds = time.perf_counter() - start
         record["rows"][variant] = {
             "delay": estimate.delay,
-            "ncc": float(_ncc(estimate.kernel[0], item["kernel_true"][None])),
+            "ncc": float(kernel_ncc(estimate.kernel[0], item["kernel_true"][None])),
             "interval": list(estimate.interval),
             "observable": estimate.observable,
             "seconds": seconds,

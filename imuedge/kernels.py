@@ -153,6 +153,19 @@ def kernel_centroid(kernel: torch.Tensor) -> torch.Tensor:
     return torch.stack((x, y), dim=-1)
 
 
+def kernel_ncc(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Normalised cross-correlation of two batches of kernels ``(B, ...)``, per item (1: the same shape).
+
+    Examples:
+        >>> k = torch.rand(2, 1, 5, 5)
+        >>> torch.allclose(kernel_ncc(k, 3 * k), torch.ones(2))
+        True
+    """
+    a = a.flatten(1) - a.flatten(1).mean(1, keepdim=True)
+    b = b.flatten(1) - b.flatten(1).mean(1, keepdim=True)
+    return (a * b).sum(1) / (a.norm(dim=1) * b.norm(dim=1)).clamp_min(1e-12)
+
+
 def kernel_from_homographies(
     homographies: torch.Tensor,
     center: torch.Tensor,

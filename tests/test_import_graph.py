@@ -124,3 +124,33 @@ def test_the_real_photo_package_is_the_top_application_layer():
     assert (
         "imuedge.blur_spectra" in graph["imuedge.delay"] and "imuedge.blur_spectra" in graph["imuedge.real.time_offset"]
     )
+
+
+def _imported_modules(path: Path) -> set[str]:
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            names.add(node.module)
+    return names
+
+
+def test_no_experiment_imports_the_command_line_package():
+    # Issue 38 item 5: the experiments stand on the library, not on the commands' internals.
+    offenders = {
+        str(path.relative_to(ROOT)): sorted(n for n in _imported_modules(path) if n.startswith("imuedge.cli"))
+        for path in sorted((ROOT / "experiments").rglob("*.py"))
+    }
+    assert not {path: names for path, names in offenders.items() if names}
+
+
+def test_no_function_of_the_real_photo_package_is_longer_than_80_lines():
+    # Issue 38 item 2: the real-photo run reads as steps.
+    long = [
+        f"{path.name}:{node.name} ({node.end_lineno - node.lineno + 1} lines)"
+        for path in sorted((ROOT / "imuedge" / "real").glob("*.py"))
+        for node in ast.walk(ast.parse(path.read_text()))
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef) and node.end_lineno - node.lineno + 1 > 80
+    ]
+    assert not long

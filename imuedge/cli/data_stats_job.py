@@ -23,18 +23,12 @@ from rich.table import Table
 from imuedge.geometry import imu_to_homographies, pinhole_intrinsics, project_points
 from imuedge.imu.simulator import IMUConfig, simulate_trace
 from imuedge.io import atomic_path
-from imuedge.kernels import kernel_centroid, kernel_from_homographies
+from imuedge.kernels import kernel_centroid, kernel_from_homographies, kernel_ncc
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 CHUNK = 256
-
-
-def _ncc(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    a = a.flatten(1) - a.flatten(1).mean(1, keepdim=True)
-    b = b.flatten(1) - b.flatten(1).mean(1, keepdim=True)
-    return (a * b).sum(1) / (a.norm(dim=1) * b.norm(dim=1)).clamp_min(1e-12)
 
 
 def measure(
@@ -89,7 +83,7 @@ def measure(
         if bool(measurable.any()):
             true = kernel_from_homographies(exact[measurable], centres[measurable], measure_kernel_size)
             estimate = kernel_from_homographies(measured[measurable], centres[measurable], measure_kernel_size)
-            ncc[measurable] = _ncc(true, estimate).double()
+            ncc[measurable] = kernel_ncc(true, estimate).double()
             offset = kernel_centroid(true[:, 0]) - kernel_centroid(estimate[:, 0])
             centroid_error[measurable] = offset.norm(dim=1).double()
         out["ncc"].append(ncc)

@@ -2,6 +2,7 @@
 #   imuedge-deblur input=../shared/real/deepgyro-shield calibration=experiments/real/deepgyro_shield.yaml out=outputs/shield
 #   imuedge-deblur input=... calibration=... time_offset=0.0078 method=wiener out=...
 defaults:
+  - options: default          # each method's settings (conf/options/default.yaml), shared with imuedge-eval
   - _self_
   - override hydra/job_logging: imuedge
 
@@ -19,10 +20,6 @@ checkpoint: null           # an imuedge-train .ckpt, for method=checkpoint
 chroma_nsr: 0.01           # the method deblurs the luminance; the colour differences get a Wiener filter
 fast_fft: false            # false: every tile solved on its exact grid (the per-tile frames) | true: padded to a fast FFT size, ~1.25 x faster, frames differ near tile borders (max 0.035)
 threads: auto              # torch threads: auto = the cores other processes leave free, counted again before every frame (imuedge.threads) | N
-options:                   # per-method settings
-  wiener: {nsr: 0.01}
-  hl: {}
-  fstep: {lam: 0.5}         # the TLS network's f⁰ alone (fft_deconv's arguments)
 # Null: the calibration file's `deblur:` section, else imuedge.real.DEBLUR_SETTINGS (in brackets).
 scale: null                # working scale of the frames, intrinsics follow [0.5]
 kernel_size: null          # odd kernel support at the working scale, or auto: the largest blur the log predicts [auto]

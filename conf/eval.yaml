@@ -10,6 +10,7 @@
 defaults:
   - data: deadleaves
   - imu: handshake
+  - options: default          # each method's settings (conf/options/default.yaml), shared with imuedge-deblur
   - _self_
   - override hydra/job_logging: imuedge
 
@@ -29,10 +30,6 @@ align:
   max_shift: 10
   subpixel: true
   border: 15
-options:                      # per-method settings
-  wiener: {nsr: 0.01}
-  hl: {}
-  fstep: {lam: 0.5}         # the TLS network's f⁰ alone (fft_deconv's arguments)
 results_dir: results/${data.source}_level${data.error_level}
 
 hydra:

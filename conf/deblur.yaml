@@ -30,6 +30,7 @@ offset_step: null          # coarse step, refined on a 5x finer grid [0.002]
 offset_tile_size: null     # side of the tiles scored by the offset and scale searches (>= kernel_size), or auto [auto]
 rectify: null              # undo the rolling shutter's skew line by line before deblurring (kernels about each line's mid-exposure) [true]
 refine: null               # offset, gyro scale, bias and exposure checked against the frames' blur: none | burst (one correction) | frame (then each frame) [none]
+flat_keep: null            # keep the blurred frame where its texture is within this many times its noise's (flat regions: no detail, only amplified noise); 0: off [0]
 clipped_reach: null        # pixels (working scale) around clipped ones where the blurred frame is kept, feathered; 0: off [0]
 response: null             # the frames' transfer curve, undone before deblurring and applied again after: linear (deblur the stored values) | srgb | a gamma [linear]
 output_size: native        # native: the deblurred photo at the input's size (the working scale's correction added) | working

@@ -92,7 +92,7 @@ def check_int(name: str, value: object, minimum: int) -> int:
 def check_number(name: str, value: object, minimum: float = 0.0, inclusive: bool = False) -> float:
     """Return ``value`` as a float, raising unless it is a finite real ``> minimum`` (``>=`` if ``inclusive``)."""
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
+        raise TypeError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
     if not (math.isfinite(value) and (value >= minimum if inclusive else value > minimum)):
         raise ValueError(f"{name} must be a finite number {'>=' if inclusive else '>'} {minimum:g}, got {value!r}")
     return float(value)

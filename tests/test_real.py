@@ -541,6 +541,19 @@ def test_clipped_reach_keeps_the_blurred_frame_near_clipped_pixels_only(tmp_path
     assert np.abs(a[58:68, 78:88] - frame[58:68, 78:88]).max() > 10
     with pytest.raises(ValueError, match="clipped_reach must be >= 0"):
         deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "bad", *common, "clipped_reach=-1"))
+    with pytest.raises(ValueError, match="flat_keep must be a finite number >= 0"):
+        deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "bad", *common, "flat_keep=-1"))
+    # flat_keep: the input kept where its texture is within the factor times its noise's: some of the
+    # frame at 3 (the dead-leaves scenes are flat between their edges; measured 2 %), all of it at 1e6.
+    kept = {}
+    for factor in (3, 1e6):
+        report = deblur_cli.run(
+            _deblur_cfg(capture, calibration, tmp_path / f"f{factor}", *common, f"flat_keep={factor}")
+        )
+        assert report["settings"]["flat_keep"] == factor
+        c = cv2.imread(str(tmp_path / f"f{factor}" / "0002_deblurred.png")).astype(int)
+        kept[factor] = (np.abs(c - frame) <= 1).all(2).mean()
+    assert 0.005 < kept[3] < 0.5 and kept[1e6] > 0.99
 
 
 def test_deblurring_in_linear_light_restores_an_srgb_capture_better(tmp_path):

@@ -56,6 +56,7 @@ from imuedge.real.consistency import (
     register_frames,
 )
 from imuedge.real.deblur import deblur_frame, fitting_kernel_size, frame_kernels, rectified_frame
+from imuedge.real.flat import keep_flat
 from imuedge.real.outputs import (
     at_native_size,
     at_output_size,
@@ -481,6 +482,7 @@ def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurReq
     # (default linear: the stored values), the outputs and every score on encoded values.
     deblurred = encode(deblur_frame(decode(source.float(), response), kernels, *restorers), response)
     deblurred = keep_clipped(deblurred, source.float(), int(settings["clipped_reach"]))
+    deblurred = keep_flat(deblurred, source.float(), float(settings["flat_keep"]))
     seconds = time.perf_counter() - started
     written = deblurred
     if request.output_size == "native" and float(settings["scale"]) != 1:

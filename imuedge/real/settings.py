@@ -25,6 +25,7 @@ DEBLUR_SETTINGS: dict[str, object] = {
     "rectify": True,
     "refine": "none",
     "clipped_reach": 0,
+    "flat_keep": 0,
 }
 
 #: Transfer curves of stored frames (:mod:`imuedge.real.response`); a number is a pure gamma.
@@ -43,6 +44,8 @@ def check_deblur_settings(settings: Mapping, source: str = "imuedge-deblur") -> 
         check_number("offset_step", settings["offset_step"])
     if settings.get("rectify") not in (None, True, False):
         raise ValueError(f"rectify must be true or false, got {settings['rectify']!r} ({source})")
+    if settings.get("flat_keep") is not None:
+        check_number("flat_keep", settings["flat_keep"], inclusive=True)
     if settings.get("clipped_reach") is not None:
         check_int("clipped_reach", settings["clipped_reach"], 0)
     if settings.get("refine") not in (None, "none", "burst", "frame"):

@@ -318,7 +318,7 @@ class DeblurEdgeModule(DeblurModule):
         panel_every: write an example panel every this many validation epochs (0: never).
         init_weights: start training from these network weights instead of the initialisation: an
             imuedge checkpoint of ours (its ``net.`` weights) or a saved ``TLSDeblur`` state dict of
-            the same shape (e.g. a pretrained prior, ``experiments/pretrain_prior.py``). Read when a
+            the same shape (e.g. a pretrained prior, ``experiments/delay/pretrain_prior.py``). Read when a
             fit starts afresh (no ``ckpt_path``), so a resumed run and a reloaded checkpoint do not need the file.
 
     Shape:

@@ -4,7 +4,7 @@ PyTorch starts one OpenMP thread per core. On a machine whose cores are busy wit
 (another training, a data worker, a neighbour's job), a parallel region waits at every barrier for
 its slowest thread, and a thread that has lost its core stalls the whole step: on 2 cores with
 two busy neighbours a 2-thread training step was measured 1.7 × slower than a 1-thread one, and
-2.3 × with three (``experiments/benchmark_threads.py``); with one, ``imuedge-deblur`` took 73 s on the
+2.3 × with three (``experiments/benchmarks/benchmark_threads.py``); with one, ``imuedge-deblur`` took 73 s on the
 SHIELD burst with 2 threads and 35 s with 1. ``threads: auto`` (the default of ``imuedge-train``,
 ``imuedge-eval`` and ``imuedge-deblur``) counts the cores that other processes keep busy, from
 ``/proc/stat``, and uses the rest (at least one); :class:`ThreadFollower` counts again every few

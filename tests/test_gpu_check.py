@@ -1,4 +1,4 @@
-"""experiments/gpu_check.sh, the lent-GPU run of issue 24: it parses, and its CPU dry run writes every table."""
+"""experiments/benchmarks/gpu_check.sh, the lent-GPU run of issue 24: it parses, its CPU dry run writes every table."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-SCRIPT = ROOT / "experiments" / "gpu_check.sh"
+SCRIPT = ROOT / "experiments" / "benchmarks" / "gpu_check.sh"
 
 
 def test_gpu_check_parses():

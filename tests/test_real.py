@@ -462,7 +462,7 @@ def test_exact_grids_give_the_per_tile_reference_frames_and_fast_grids_differ_li
     # Ours on the synthetic capture three ways: the per-tile path before issue 24 (one tile per network
     # call, exact grids, batch norm as its own layer), today's default exact grids (the same frames to
     # 8-bit rounding) and fast grids (fast_fft=true: a small change near tile borders).
-    from benchmark_real import reference_path
+    from benchmarks.benchmark_real import reference_path
 
     capture, calibration = _synthetic_capture(tmp_path / "capture")
     settings = ("method=tls", f"time_offset={OFFSET}", "consistency=false")
@@ -741,7 +741,7 @@ def test_ours_restores_without_importing_lightning():
 def test_twin_noise_level_reads_gaussian_noise_and_ignores_smooth_content():
     # Immerkær's estimate (the twins' noise level): σ of white noise, and ~0 for a smooth ramp
     # (its mask cancels every quadratic), so the blur of a real frame does not count as noise.
-    from real_twin import noise_level
+    from real.real_twin import noise_level
 
     rng = np.random.default_rng(0)
     ys, xs = np.mgrid[0:200, 0:300] / 300.0

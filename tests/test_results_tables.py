@@ -11,8 +11,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _script(name: str):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "experiments" / f"{name}.py")
+def _script(name: str, folder: str = "paper"):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "experiments" / folder / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -41,7 +41,7 @@ def test_table2_gap_and_paired_test_on_made_up_rows(tmp_path):
 
 
 def test_the_recovered_kernel_table_is_rebuilt_from_its_rows():
-    summary = _script("delay_summary")
+    summary = _script("delay_summary", "delay")
     assert summary.text(summary.load()) == summary.OUT.read_text()
 
 
@@ -53,7 +53,7 @@ def test_the_recovered_kernel_table_reads_the_hl_distance_and_the_gap_on_made_up
         _write_row(estimated, name, ods, [ods] * 6)
     for name, ods in (("hl_recovered", 0.47), ("hl_oracle_delay", 0.50), ("ours_none_recovered", 0.58)):
         _write_row(recovered, name, ods, [ods] * 6)
-    summary = _script("delay_summary")
+    summary = _script("delay_summary", "delay")
     text = summary.text(summary.load(tmp_path))
     assert "covers 75 % of the distance" in text  # (0.47 − 0.38) / (0.50 − 0.38)
     assert "`ours_none_recovered` closes 90 % of the sharp − blurred gap" in text  # (0.58 − 0.4) / 0.2

@@ -12,7 +12,6 @@ from pathlib import Path
 import lightning as L
 import pytest
 import torch
-from collect_multirun import collect  # experiments/ is on pytest's pythonpath (pyproject)
 from helpers import TINY_TRAIN
 from hydra import compose, initialize_config_module
 from hydra.core.global_hydra import GlobalHydra
@@ -20,6 +19,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.errors import MissingConfigException
 from hydra.utils import get_class, instantiate
 from omegaconf import open_dict
+from tools.collect_multirun import collect  # experiments/ is on pytest's pythonpath (pyproject)
 
 from imuedge.cli.train_job import build_module, build_trainer, train
 from imuedge.lit import DeblurEdgeModule

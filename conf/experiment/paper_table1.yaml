@@ -4,7 +4,7 @@
 #   imuedge-train experiment=paper_table1
 # Each job is an ordinary run (its own folder under multirun/…/<job>/ with metrics.json and
 # checkpoints); then one command scores every job on the test split and builds the table (mean ±
-# std per loss, paired tests): python experiments/score_table1_multirun.py logs/train/multiruns/<date>
+# std per loss, paired tests): python experiments/paper/score_table1_multirun.py logs/train/multiruns/<date>
 # On a workstation: hydra/launcher=joblib (or basic) instead.
 # Not run on this project's CPU machines (a GPU-scale schedule).
 defaults:

@@ -27,7 +27,7 @@ from imuedge.nets import DnCNN, DualPathUNet
 
 #: Size presets. ``paper``: the sizes of the paper and Nan & Ji (17-layer, 64-channel DnCNN,
 #: DP-UNet widths 64-128-256-256), for a GPU. ``small``: a network that trains on 2 CPU cores
-#: (see ``experiments/benchmark_model.py`` for its measured cost).
+#: (see ``experiments/benchmarks/benchmark_model.py`` for its measured cost).
 TLS_PRESETS: dict[str, dict[str, Any]] = {
     "paper": {"denoiser_depth": 17, "denoiser_width": 64, "unet_widths": (64, 128, 256, 256)},
     "small": {"denoiser_depth": 5, "denoiser_width": 16, "unet_widths": (8, 16, 32, 32)},

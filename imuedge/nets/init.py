@@ -32,7 +32,7 @@ def channels_last(module: nn.Module) -> nn.Module:
     The function is the same; oneDNN's CPU convolutions then run channels-last, which at this
     project's widths (1–64 channels) made every method's training step faster on 2 cores: ours
     0.71 → 0.52 s, FDN small 0.32 → 0.23 s, IRCNN small 0.23 → 0.12–0.16 s, DeblurGAN-v2 small
-    0.155 → 0.144 s (``experiments/benchmark_train_step.py``, docs/performance.md). Every method gets it,
+    0.155 → 0.144 s (``experiments/benchmarks/benchmark_train_step.py``, docs/performance.md). Every method gets it,
     so that comparisons under the same wall-clock budget are not won by layout. Only 4-D tensors
     change; a later ``.to(device)`` and ``load_state_dict`` keep the layout.
     """

@@ -1,4 +1,4 @@
-# Where each part of docs/paper-suite.md was measured (read by experiments/paper_suite.py).
+# Where each part of docs/paper-suite.md was measured (read by experiments/paper/paper_suite.py).
 table2:
   commit: "8d30b58, 87ebc2f, 0c74033"
   note: "measured 2026-12-16 on the 2-core CPU machine (rows trained and scored two at a time)."

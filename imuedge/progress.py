@@ -73,12 +73,12 @@ class ProgressLines(ProgressBar):
         # The epoch's running mean: one step's loss swings several-fold with its batch's blur
         # (2 to 20 in the main job while every validation number improves).
         loss = outputs.get("loss") if isinstance(outputs, dict) else outputs
-        if loss is not None:
-            self._sum, self._count = self._sum + float(loss), self._count + 1
+        if loss is not None:  # summed on the device: a float() every step would wait for a GPU every step
+            self._sum, self._count = self._sum + loss.detach(), self._count + 1
         last = batch_idx + 1 == self.total_train_batches
         if (batch_idx + 1) % self.every_n_steps == 0 or last:
             if self._count:
-                shown = f" train/loss {self._sum / self._count:.4g} (mean of the epoch's {self._count} steps)"
+                shown = f" train/loss {float(self._sum) / self._count:.4g} (mean of the epoch's {self._count} steps)"
             else:  # a module that returns no loss (manual optimisation): the last logged value
                 metrics = self.get_metrics(trainer, pl_module)
                 value = metrics.get("train/loss", metrics.get("train/loss_step"))

@@ -62,6 +62,14 @@ initial_nsr: 0.1
 """
 
 SMALL_DATA = ["data.image_size=64", "data.kernel_size=33", "imu=handshake_mild"]
+#: A few-second imuedge-train run in a user's own config folder (the folder and the run's options added).
+QUICK_TRAIN = [
+    *SMALL_DATA,
+    "data.lengths={train: 8, val: 4, test: 4}",
+    "threads=1",
+    "~callbacks.progress",
+    "+trainer.enable_progress_bar=false",
+]
 
 
 def _run(command: str, *args: str, cwd: Path) -> subprocess.CompletedProcess:
@@ -84,13 +92,9 @@ def test_a_toy_method_from_one_module_and_one_yaml_trains_scores_and_predicts(tm
         "imuedge-train",
         f"hydra.searchpath=[file://{config}]",
         "model=toy",
-        *SMALL_DATA,
-        "data.lengths={train: 8, val: 4, test: 4}",
+        *QUICK_TRAIN,
         "trainer.max_epochs=2",
-        "threads=1",
         f"hydra.run.dir={run}",
-        "~callbacks.progress",
-        "+trainer.enable_progress_bar=false",
         cwd=tmp_path,
     )
     metrics = json.loads((run / "metrics.json").read_text())
@@ -174,14 +178,10 @@ def test_a_new_loss_setting_is_one_yaml(tmp_path):
         "loss=mine",
         "model=small",
         "~experiment",  # the main job's experiment sets loss fields of its own (its recipe), over any loss option
-        *SMALL_DATA,
-        "data.lengths={train: 8, val: 4, test: 4}",
+        *QUICK_TRAIN,
         "trainer.max_epochs=1",
         "test=false",
-        "threads=1",
         f"hydra.run.dir={run}",
-        "~callbacks.progress",
-        "+trainer.enable_progress_bar=false",
         cwd=tmp_path,
     )
     metrics = json.loads((run / "metrics.json").read_text())

@@ -30,10 +30,11 @@ import torch
 from hydra import compose, initialize_config_module
 
 from imuedge.data.deadleaves import dead_leaves
-from imuedge.imu.io import FrameTimes, IMULog
+from imuedge.imu.io import FrameTimes, IMULog, write_deepgyro_timing
 from imuedge.io import atomic_path
 from imuedge.real.calibration import Calibration
 from imuedge.real.capture import deblur_capture
+from imuedge.real.outputs import write_image
 from imuedge.real.rolling import frame_blur
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -70,24 +71,14 @@ def write_capture(folder: Path, seed: int = 3) -> dict[str, np.ndarray]:
         "readout_s": READOUT,
     }
     intrinsics = Calibration.from_mapping(calibration).intrinsics((HEIGHT, WIDTH))
-    (folder / "images").mkdir(parents=True, exist_ok=True)
-    (folder / "imu").mkdir(exist_ok=True)
     sharp = {}
     for index in range(FRAMES):
         scene = dead_leaves(WIDTH, rng)[0][:HEIGHT].astype(np.float64)
         blurred = frame_blur(torch.from_numpy(scene)[None, None], log, frames, index, intrinsics)[0, 0].numpy()
-        stored = np.clip(blurred + rng.normal(0, NOISE, blurred.shape), 0, 1)
         stem = f"{index + 1:04d}"
-        cv2.imwrite(str(folder / "images" / f"{stem}.png"), (stored * 255).round().astype(np.uint8))
+        write_image(folder / "images" / f"{stem}.png", blurred + rng.normal(0, NOISE, blurred.shape))
         sharp[stem] = scene
-    (folder / "images" / "images.txt").write_text(
-        "".join(f"{round(t * 1e9)} {round(EXPOSURE * 1e9)}\n" for t in frames.start)
-    )
-    (folder / "imu" / "imu.txt").write_text(
-        "".join(
-            f"4 {round(t * 1e9)} {w[0]:.9f} {w[1]:.9f} {w[2]:.9f}\n" for t, w in zip(log.time, log.gyro, strict=True)
-        )
-    )
+    write_deepgyro_timing(folder, frames, log)
     (folder / "device.yaml").write_text(json.dumps({**calibration, "deblur": {"scale": 1.0}}) + "\n")
     return sharp
 

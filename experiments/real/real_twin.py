@@ -39,12 +39,14 @@ from kornia.geometry.transform import warp_perspective
 
 from imuedge.edges import CannyEdgeHead
 from imuedge.evaluation import detector_kernel_size, detector_scale
-from imuedge.imu.io import axis_matrix, load_capture, remap_axes, scale_rates
+from imuedge.imu.io import FrameTimes, IMULog, axis_matrix, load_capture, remap_axes, scale_rates, write_deepgyro_timing
 from imuedge.io import atomic_path, markdown_table, read_yaml_mapping
 from imuedge.paths import resolve_bsds500_root, shared_dir
 from imuedge.real.calibration import Calibration, luminance, read_frame
 from imuedge.real.capture import deblur_capture, frames_in_log
 from imuedge.real.consistency import edge_agreement
+from imuedge.real.flat import noise_sigma
+from imuedge.real.outputs import write_image
 from imuedge.real.response import decode, encode
 from imuedge.real.rolling import RotationTrack, frame_blur, reference_time
 from imuedge.real.settings import DEBLUR_SETTINGS
@@ -68,11 +70,8 @@ def _fit(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
 
 
 def noise_level(grey: np.ndarray) -> float:
-    """Immerkær's fast noise estimate of a grey image (``(H, W)``): the mean magnitude of a
-    Laplacian difference that cancels smooth image content, × √(π/2) / 6."""
-    mask = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], dtype=np.float64)
-    response = cv2.filter2D(grey.astype(np.float64), -1, mask)[1:-1, 1:-1]
-    return float(np.sqrt(np.pi / 2) / 6 * np.abs(response).mean())
+    """Immerkær's noise estimate of a grey image ``(H, W)`` (:func:`imuedge.real.flat.noise_sigma`)."""
+    return noise_sigma(torch.from_numpy(np.asarray(grey, dtype=np.float64))[None, None])
 
 
 def _sharp_images(size: tuple[int, int], count: int) -> list[tuple[str, np.ndarray]]:
@@ -103,12 +102,6 @@ def _seen_from(image: np.ndarray, log, frames, first: int, index: int, intrinsic
     source = torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1)[None].double()
     warped = warp_perspective(source, homography[None], (height, width), padding_mode="reflection")
     return warped[0].permute(1, 2, 0).clamp(0, 1).float().numpy()
-
-
-def _to_png(path: Path, rgb: np.ndarray) -> None:
-    with atomic_path(path) as tmp:
-        if not cv2.imwrite(str(tmp), cv2.cvtColor((rgb * 255).round().astype(np.uint8), cv2.COLOR_RGB2BGR)):
-            raise OSError(f"could not write {path}")
 
 
 def make_twin(
@@ -143,33 +136,26 @@ def make_twin(
     noise = float(np.mean([noise_level(luminance(real[i])[0, 0].numpy()) for i in covered]))
     rng = np.random.default_rng(seed)
     (folder / "images").mkdir(parents=True, exist_ok=True)
-    (folder / "imu").mkdir(exist_ok=True)
-    sharp, timing = {}, []
+    sharp = {}
     scenes = _sharp_images(size, 1 if static else len(covered))
     if static:
         scenes = [
             (scenes[0][0], _seen_from(scenes[0][1], log, capture.frames, covered[0], index, intrinsics, offset))
             for index in covered
         ]
-    for (stem, image), index in zip(scenes, covered, strict=True):
+    for number, ((stem, image), index) in enumerate(zip(scenes, covered, strict=True), start=1):
         light = gain * decode(torch.from_numpy(image).permute(2, 0, 1)[None].double(), "srgb")
         blurred = encode(frame_blur(light, log, capture.frames, index, intrinsics, offset).clamp(0, 1), "srgb")
         if gain != 1.0:  # the truth is the sharp frame as this exposure would have stored it (clipped)
             image = encode(light.clamp(0, 1), "srgb")[0].permute(1, 2, 0).float().numpy()
         frame = blurred[0].permute(1, 2, 0).numpy() + rng.normal(0, noise, blurred.shape[1:]).transpose(1, 2, 0)
-        number = len(timing) + 1
-        _to_png(folder / "images" / f"{number:04d}.png", np.clip(frame, 0, 1))
+        write_image(folder / "images" / f"{number:04d}.png", np.clip(frame, 0, 1))
         sharp[f"{number:04d}"] = (stem, image)
-        start, exposure = capture.frames.start[index], capture.frames.exposure[index]
-        timing.append(f"{round(start * 1e9)} {round(exposure * errors['exposure'] * 1e9)}")
-    (folder / "images" / "images.txt").write_text("\n".join(timing) + "\n")
-    # A bias on the camera axes, written on the sensor's: camera = M sensor, M orthogonal.
+    # What the twin tells a run: the covered frames' timing with the exposure error, and the log
+    # with a bias on the camera axes written on the sensor's (camera = M sensor, M orthogonal).
+    told = FrameTimes(capture.frames.start[covered], capture.frames.exposure[covered] * errors["exposure"], 0.0)
     sensor_bias = axis_matrix(calibration.axes or "XYZ").T @ np.asarray(errors["bias"], dtype=float)
-    events = [
-        f"4 {round(t * 1e9)} {w[0]:.9f} {w[1]:.9f} {w[2]:.9f}"
-        for t, w in zip(capture.imu.time, capture.imu.gyro + sensor_bias, strict=True)
-    ]
-    (folder / "imu" / "imu.txt").write_text("\n".join(events) + "\n")
+    write_deepgyro_timing(folder, told, IMULog(capture.imu.time, capture.imu.gyro + sensor_bias))
     values = read_yaml_mapping(calibration_file, "calibration file")
     values.pop("distortion", None)  # the twin is made in pinhole geometry
     values["readout_s"] = float(np.mean(capture.frames.readout[covered]))

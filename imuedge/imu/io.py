@@ -322,6 +322,31 @@ def read_deepgyro_frames(path: str | os.PathLike, readout: float) -> FrameTimes:
     return FrameTimes(table[:, 0], table[:, 1], readout)
 
 
+def write_deepgyro_timing(folder: str | os.PathLike, frames: FrameTimes, log: IMULog) -> None:
+    """The timing files of the DeepGyro layout in ``folder``, what :func:`load_capture` reads back:
+    ``images/images.txt`` (``t_ns exposure_ns`` per frame) and ``imu/imu.txt`` (gyroscope events,
+    9 decimals). The images, in file order, and the calibration (readout, axes) are the caller's.
+
+    Examples:
+        >>> import tempfile
+        >>> folder = Path(tempfile.mkdtemp())
+        >>> log = IMULog(np.array([0.0, 0.1, 0.2]), np.tile([0.1, -0.2, 0.3], (3, 1)))
+        >>> write_deepgyro_timing(folder, FrameTimes([0.05], 0.03, 0.0), log)
+        >>> read_deepgyro_frames(folder / "images" / "images.txt", 0.01).exposure.round(9).tolist()
+        [0.03]
+    """
+    folder = Path(folder)
+    (folder / "images").mkdir(parents=True, exist_ok=True)
+    (folder / "imu").mkdir(parents=True, exist_ok=True)
+    timing = [
+        f"{round(start * 1e9)} {round(exposure * 1e9)}"
+        for start, exposure in zip(frames.start, frames.exposure, strict=True)
+    ]
+    (folder / "images" / "images.txt").write_text("\n".join(timing) + "\n")
+    events = [f"4 {round(t * 1e9)} {w[0]:.9f} {w[1]:.9f} {w[2]:.9f}" for t, w in zip(log.time, log.gyro, strict=True)]
+    (folder / "imu" / "imu.txt").write_text("\n".join(events) + "\n")
+
+
 def read_mars_frames(path: str | os.PathLike) -> FrameTimes:
     """``movie_metadata.csv`` of the MARS logger: timestamp, exposure and readout (ns) per frame."""
     path = _path(path, "frame metadata")

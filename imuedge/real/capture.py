@@ -26,11 +26,12 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from rich.progress import track
 
-from imuedge._checks import check_int
+from imuedge._checks import check_choice, check_int
 from imuedge.blur_spectra import residual_blur, tile_centres
 from imuedge.deconv import timed_fft_layouts
 from imuedge.edges import CannyEdgeHead
 from imuedge.imu.io import (
+    DEFAULT_UNITS,
     Capture,
     IMULog,
     check_coverage,
@@ -42,7 +43,8 @@ from imuedge.imu.io import (
     scale_rates,
 )
 from imuedge.io import atomic_path
-from imuedge.methods import make_restorer
+from imuedge.methods import RESTORERS, make_restorer
+from imuedge.paths import existing_checkpoint
 from imuedge.real.calibration import Calibration, luminance, read_frame
 from imuedge.real.clipping import CLIPPED, keep_clipped
 from imuedge.real.consistency import (
@@ -113,7 +115,7 @@ class DeblurRequest:
     consistency: bool = True
     registration: str = "images"
     imu_log: Path | None = None
-    imu_units: dict = dataclasses.field(default_factory=lambda: {"time": "s", "gyro": "rad/s", "accel": "m/s^2"})
+    imu_units: dict = dataclasses.field(default_factory=lambda: dict(DEFAULT_UNITS))
     frame_start_s: float | None = None
     exposure_s: float | None = None
     tuning: dict = dataclasses.field(default_factory=dict)
@@ -155,9 +157,10 @@ class LoadedFrames:
     images: dict[int, torch.Tensor]
     size: tuple[int, int]
     intrinsics: torch.Tensor
+    greys: dict[int, torch.Tensor] = dataclasses.field(init=False)  # float64 luminance: every search scores these
 
-    def greys(self) -> list[torch.Tensor]:
-        return [luminance(self.images[index]).double() for index in self.indices]
+    def __post_init__(self) -> None:
+        self.greys = {index: luminance(self.images[index]).double() for index in self.indices}
 
 
 @dataclasses.dataclass
@@ -313,7 +316,8 @@ def _scale_and_offset(loaded: LoadedFrames, request: DeblurRequest, kernel_size:
     # kernels explain the blur best drives the kernels and the offset. The two are searched in
     # turn: the kernel scale at the given offset (or the middle of the search), the offset at that
     # scale, then the kernel scale again at the offset found.
-    settings, greys, frames = loaded.settings, loaded.greys(), loaded.capture.frames
+    settings, frames = loaded.settings, loaded.capture.frames
+    greys = [loaded.greys[index] for index in loaded.indices]
     tiles = {
         "grid": tuple(settings["grid"]),
         "tile_size": int(settings["offset_tile_size"]),
@@ -364,10 +368,9 @@ def _refine(loaded: LoadedFrames, log: IMULog, offset: float, covered: list[int]
     corrections = {index: MotionCorrection() for index in covered}
     if settings["refine"] == "none":
         return corrections, None, kernel_size
-    greys = dict(zip(loaded.indices, loaded.greys(), strict=True))
     support, tile = search_support(kernel_size, int(settings["offset_tile_size"]), loaded.size)
     burst, own = refine_burst(
-        [greys[index] for index in covered],
+        [loaded.greys[index] for index in covered],
         log,
         loaded.capture.frames,
         loaded.intrinsics,
@@ -726,7 +729,10 @@ def deblur_capture(cfg: DictConfig | Mapping) -> dict:
         if request.threads is not None:
             apply_threads(request.threads)
         loaded = load_frames(request)
-        make_restorers(request, 3)  # a bad method or checkpoint fails before the searches
+        # A bad method or checkpoint fails before the searches (the restorer itself needs their kernel support).
+        check_choice("method", request.method, list(RESTORERS))
+        if request.method == "checkpoint":
+            existing_checkpoint(request.checkpoint)
         motion = estimate_motion(loaded, request)
         frames = deblur_frames(loaded, motion, request)
         pairs = score_burst(loaded, motion, frames, request)

@@ -37,6 +37,7 @@ from imuedge.blur_spectra import spectra_consistency, square_tiles, tile_centres
 from imuedge.imu.io import FrameTimes, IMULog, check_coverage, exposure_window
 from imuedge.kernels import KernelSupportError
 from imuedge.real.rolling import tile_kernels
+from imuedge.real.time_offset import frame_indices
 from imuedge.score_curve import parabola_peak, read_score_curve
 
 #: Each parameter's search around its current value: (half-width, step), in its own unit.
@@ -134,9 +135,16 @@ class _FrameScorer:
             tile_spectra(square_tiles(image, tile_centres(*size, *grid), tile_size)[0])
             for image, size in zip(images, self.sizes, strict=True)
         ]
+        # Each correction is scored once: a widened grid and the second round meet the same candidates again.
+        self.cache: dict[MotionCorrection, np.ndarray | None] = {}
 
     def scores(self, correction: MotionCorrection) -> np.ndarray | None:
         """``(frames · tiles,)`` scores, or ``None`` where a frame leaves the log or the kernel support."""
+        if correction not in self.cache:
+            self.cache[correction] = self._score(correction)
+        return self.cache[correction]
+
+    def _score(self, correction: MotionCorrection) -> np.ndarray | None:
         log, frames = correction.apply(self.log, self.frames)
         offset = self.time_offset + correction.offset
         values = []
@@ -227,9 +235,7 @@ def refine_motion(
     unknown = [name for name in parameters if name not in PROFILES]
     if unknown:
         raise ValueError(f"parameters must be among {', '.join(PROFILES)}, got {', '.join(unknown)}")
-    indices = list(range(len(images))) if indices is None else list(indices)
-    if len(indices) != len(images) or not images:
-        raise ValueError(f"indices must name one frame per image: {len(images)} image(s), {len(indices)} index(es)")
+    indices = frame_indices(images, indices)
     for image in images:
         check_image("images", image)
     scorer = _FrameScorer(images, log, frames, indices, intrinsics, time_offset, grid, tile_size, kernel_size)

@@ -141,7 +141,8 @@ class _Scorer:
         return values.reshape(-1, offsets.size), valid
 
 
-def _frame_indices(images: Sequence[torch.Tensor], indices: Sequence[int] | None) -> list[int]:
+def frame_indices(images: Sequence[torch.Tensor], indices: Sequence[int] | None) -> list[int]:
+    """Which frame of the capture each image is (``0, 1, …`` by default), checked: one per image."""
     indices = list(range(len(images))) if indices is None else list(indices)
     if len(indices) != len(images) or not images:
         raise ValueError(f"indices must name one frame per image: {len(images)} image(s), {len(indices)} index(es)")
@@ -278,7 +279,7 @@ def estimate_time_offset(
     which offsets the log allows). A frame whose blur leaves ``kernel_size`` at some offset is not
     scored there.
     """
-    indices = _frame_indices(images, indices)
+    indices = frame_indices(images, indices)
     low, high = float(search[0]), float(search[1])
     limits, allowed = _check_search(images, log, frames, indices, (low, high), step, tile_size, kernel_size, widen)
     width = high - low
@@ -370,7 +371,7 @@ def estimate_kernel_scale(
         scales: candidate factors (default :data:`KERNEL_SCALES`).
         z, resolution: the curve's reading (:func:`imuedge.score_curve.read_score_curve`).
     """
-    indices = _frame_indices(images, indices)
+    indices = frame_indices(images, indices)
     candidates = np.asarray(KERNEL_SCALES if scales is None else scales, dtype=float)
     if candidates.size < 3 or not (np.diff(candidates) > 0).all() or not (candidates > 0).all():
         raise ValueError(f"scales must be ≥ 3 increasing positive factors, got {list(candidates)}")

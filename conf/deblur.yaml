@@ -27,9 +27,11 @@ grid: null                 # tiles: rows, columns, each with its own kernel [[3,
 frames: null               # frame indices to use (null: all; those outside the IMU log are skipped)
 offset_search: null        # seconds searched first by time_offset=auto; it widens where the optimum sits at an end [[-0.02, 0.07]]
 offset_step: null          # coarse step, refined on a 5x finer grid [0.002]
+offset_prior: null         # seconds used when the frames do not pin the offset down (0 for a camera and IMU on one clock); null: the search's centre [null]
 offset_tile_size: null     # side of the tiles scored by the offset and scale searches (>= kernel_size), or auto [auto]
 rectify: null              # undo the rolling shutter's skew line by line before deblurring (kernels about each line's mid-exposure) [true]
 refine: null               # offset, gyro scale, bias and exposure checked against the frames' blur: none | burst (one correction) | frame (then each frame) [none]
+passthrough_px: null       # a frame whose predicted blur (pixels at the photo's own size) is under this is written as stored, and the report says so; 0: never [1.0]
 flat_keep: null            # keep the blurred frame where its texture is within this many times its noise's (flat regions: no detail, only amplified noise); 0: off [0]
 clipped_reach: null        # pixels (working scale) around clipped ones where the blurred frame is kept, feathered; 0: off [0]
 response: null             # the frames' transfer curve, undone before deblurring and applied again after: linear (deblur the stored values) | srgb | a gamma [linear]

@@ -600,6 +600,32 @@ def test_deblur_command_reports_each_skipped_frame_with_its_reason(tmp_path, cap
     assert "deblurred 2 frame(s) with blurred" in printed and "skipped 1 (0001.png" in printed
 
 
+def test_a_frame_whose_predicted_blur_is_under_a_pixel_is_passed_through_and_says_so(tmp_path, capsys):
+    # The log's rates x 0.05 predict blurs of 0.1-0.4 px: no blur to remove, so each frame is written
+    # as stored (byte for byte), the report and the console say so, and no frame is scored as deblurred.
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    out = tmp_path / "out"
+    cfg = _deblur_cfg(capture, calibration, out, "time_offset=0.004", "gyro_scale=0.05", "consistency=false")
+    report = deblur_cli.run(cfg)
+    assert report["passed_through"] == [0, 1, 2] and "residual_blur_mean" not in report
+    for frame in report["frames"]:
+        assert frame["passed_through"] and 0 < frame["predicted_blur_px"] < 1.0
+        stem = frame["file"][:-4]
+        stored, written = (
+            cv2.imread(str(path)) for path in (capture / "images" / frame["file"], out / f"{stem}_deblurred.png")
+        )
+        assert np.array_equal(stored, written)
+    assert "predicted blur 0." in capsys.readouterr().out
+    # The same frames at full strength (about 5 px of blur) are deblurred; passthrough_px=0 never passes.
+    for overrides in (("gyro_scale=1.0",), ("gyro_scale=0.05", "passthrough_px=0")):
+        cfg = _deblur_cfg(
+            capture, calibration, tmp_path / "again", "time_offset=0.004", "consistency=false", *overrides
+        )
+        report = deblur_cli.run(cfg)
+        assert report["passed_through"] == [] and not any(frame["passed_through"] for frame in report["frames"])
+    assert max(frame["predicted_blur_px"] for frame in report["frames"]) < 1.0
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(not REAL.is_dir(), reason="the shared real captures (../shared/real) are not on this machine")
 def test_deblur_command_on_the_shared_deepgyro_burst(tmp_path):

@@ -128,6 +128,32 @@ def test_constant_rotation_rate_is_not_observable():
     assert estimate.interval[1] - estimate.interval[0] > 0.03
 
 
+@pytest.mark.parametrize("prior", [None, 0.012])
+def test_an_offset_that_is_not_observable_keeps_its_prior_and_the_search_does_not_widen(prior):
+    # A flat curve holds the prior: it is used (never the flat curve's best), and the search stays
+    # where it was, since nothing speaks against the prior.
+    images, log, frames = _capture(0.004, constant=True)
+    estimate = estimate_time_offset(
+        images, log, frames, _intrinsics(), search=(-0.02, 0.03), grid=(2, 2), tile_size=128, kernel_size=41, prior=prior
+    )
+    expected = 0.005 if prior is None else prior  # None: the search's centre
+    assert not estimate.observable and estimate.source == "prior"
+    assert estimate.time_offset == pytest.approx(expected) and estimate.prior == pytest.approx(expected)
+    assert estimate.search == (-0.02, 0.03) and "not widened" in estimate.reason
+    assert estimate.interval[0] <= estimate.best <= estimate.interval[1]
+
+
+def test_a_prior_the_frames_rule_out_widens_the_search_and_is_not_used():
+    # The true offset (+27 ms) lies beyond the search and its curve excludes the prior: the search
+    # widens on that side and the estimate is used.
+    images, log, frames = _capture(0.027)
+    estimate = estimate_time_offset(
+        images, log, frames, _intrinsics(), search=(-0.01, 0.01), grid=(2, 2), tile_size=128, kernel_size=41, prior=0.0
+    )
+    assert estimate.observable and estimate.source == "estimated" and estimate.search[1] > 0.027
+    assert estimate.time_offset == estimate.best and abs(estimate.best - 0.027) < 0.002
+
+
 def test_consistency_prefers_the_true_kernel_to_a_rotated_one():
     images, log, frames = _capture(0.0, frames_count=1, noise=0.0)
     kernels = tile_kernels(log, frames, 0, _intrinsics(), (SIZE, SIZE), (1, 1), 41).reshape(1, 1, 41, 41)

@@ -20,9 +20,11 @@ readout_s: null            # per frame from movie_metadata.csv (5.6 ms)
 readout_direction: right_to_left
 distortion: [0.14370434, -0.4948425, -0.00087726, 0.00189781, 0.48900564]
 # imuedge-deblur settings for this capture (the command line overrides them). Camera and IMU share
-# one clock here, so the offset is searched near 0; kernel_size: auto.
+# one clock here, so the offset is searched near 0 and is 0 unless the frames pin it elsewhere
+# (offset_prior); kernel_size: auto.
 deblur:
   scale: 0.5
   grid: [4, 2]
   offset_search: [-0.03, 0.03]
   offset_step: 0.003
+  offset_prior: 0.0

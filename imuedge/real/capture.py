@@ -58,6 +58,7 @@ from imuedge.real.consistency import (
     register_frames,
 )
 from imuedge.real.deblur import deblur_frame, fitting_kernel_size, frame_kernels, rectified_frame
+from imuedge.real.rolling import blur_lengths
 from imuedge.real.flat import keep_flat
 from imuedge.real.outputs import (
     at_native_size,
@@ -273,10 +274,14 @@ def describe_offset(report: dict) -> str:
     if report.get("time_offset_interval_s") is None:
         return text + f" ({report['time_offset_source']})"
     low, high = (1000 * value for value in report["time_offset_interval_s"])
-    text += f" (interval [{low:.1f}, {high:.1f}] ms)"
-    if not report["time_offset_observable"]:
-        text = f"not observable, {report['time_offset_reason']}: best {text}"
-    return text
+    interval = f"interval [{low:.1f}, {high:.1f}] ms"
+    if report["time_offset_observable"]:
+        return f"{text} ({interval})"
+    best = 1000 * report["time_offset_best_s"]
+    return (
+        f"not observable, {report['time_offset_reason']}: the prior {text} is used "
+        f"(the flat curve's best {best:.1f} ms, {interval})"
+    )
 
 
 def _kernel_support(loaded: LoadedFrames, request: DeblurRequest) -> int:
@@ -348,6 +353,7 @@ def _scale_and_offset(loaded: LoadedFrames, request: DeblurRequest, kernel_size:
             indices=loaded.indices,
             search=tuple(settings["offset_search"]),
             step=float(settings["offset_step"]),
+            prior=settings["offset_prior"],
             **tiles,
         )
         offset = offset_estimate.time_offset
@@ -463,6 +469,12 @@ def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurReq
     settings, frames = loaded.settings, loaded.capture.frames
     frame_log, frame_times, frame_offset = motion.frame_model(frames, index)
     rectify, response, image = bool(settings["rectify"]), settings["response"], loaded.images[index]
+    grid = tuple(settings["grid"])
+    # The blur the log predicts at the photo's own size: under about a pixel there is none to remove.
+    lengths = blur_lengths(frame_log, frame_times, index, loaded.intrinsics, loaded.size, grid, frame_offset)
+    blur_px = float(lengths.max()) / float(settings["scale"])
+    if blur_px < float(settings["passthrough_px"]):
+        return _pass_through(loaded, request, index, head, blur_px)
     kernels = frame_kernels(
         frame_log,
         frame_times,
@@ -509,8 +521,34 @@ def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurReq
         "threads": torch.get_num_threads(),
         "residual_blur": residual,
         "clipped_fraction": round(float((image >= CLIPPED).any(1).float().mean()), 4),
+        "predicted_blur_px": round(blur_px, 2),
+        "passed_through": False,
     }
     return deblurred, source, row, list(written.shape[-2:])
+
+
+def _pass_through(loaded: LoadedFrames, request: DeblurRequest, index: int, head, blur_px: float):
+    # A frame whose predicted blur is under `passthrough_px`: written as it was stored (no
+    # undistortion, no rectification, no deconvolution), said so in the console and the report.
+    image, name = loaded.images[index], loaded.capture.images[index].name
+    print(
+        f"frame {index} ({name}): predicted blur {blur_px:.2f} px < passthrough_px="
+        f"{loaded.settings['passthrough_px']:g}: passed through"
+    )
+    stored = read_frame(
+        loaded.capture.images[index], 1 if request.output_size == "native" else loaded.settings["scale"]
+    )
+    kernels = torch.zeros(*loaded.settings["grid"], 1, 3, 3, dtype=torch.float64)
+    kernels[..., 1, 1] = 1.0  # the panel draws a point: no blur
+    _write_frame(loaded, request, index, stored, image, kernels, head)
+    row = {
+        "frame": index,
+        "file": name,
+        "predicted_blur_px": round(blur_px, 2),
+        "passed_through": True,
+        "clipped_fraction": round(float((image >= CLIPPED).any(1).float().mean()), 4),
+    }
+    return image, image, row, list(stored.shape[-2:])
 
 
 def _write_frame(loaded: LoadedFrames, request: DeblurRequest, index: int, written, deblurred, kernels, head) -> None:
@@ -600,10 +638,12 @@ def score_burst(
 
 def _motion_report(motion: MotionEstimate, request: DeblurRequest) -> dict:
     estimate, kernel, registration = motion.offset, motion.kernel_scale, motion.registration_scale
-    report = {"time_offset_s": motion.time_offset, "time_offset_source": "estimated" if estimate else "given"}
+    report = {"time_offset_s": motion.time_offset, "time_offset_source": estimate.source if estimate else "given"}
     if estimate is not None:
         report.update(
             {
+                "time_offset_best_s": estimate.best,
+                "time_offset_prior_s": estimate.prior,
                 "time_offset_interval_s": list(estimate.interval),
                 "time_offset_observable": estimate.observable,
                 "time_offset_reason": estimate.reason,
@@ -641,7 +681,10 @@ def _motion_report(motion: MotionEstimate, request: DeblurRequest) -> dict:
 
 def _summaries(report: dict, pairs: list[dict], method: str) -> None:
     # Means over the frames and pairs, and each measure's gain over the blurred frames.
-    frames = report["frames"]
+    frames = [frame for frame in report["frames"] if not frame.get("passed_through")]
+    report["passed_through"] = [frame["frame"] for frame in report["frames"] if frame.get("passed_through")]
+    if not frames:
+        return
     report["residual_blur_mean"] = {
         name: float(np.mean([frame["residual_blur"][name] for frame in frames])) for name in ("blurred", method)
     }

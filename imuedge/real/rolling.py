@@ -286,9 +286,18 @@ def tile_kernels(
     Returns:
         ``(rows, cols, 1, k, k)`` float64 kernels, each summing to 1.
     """
-    height, width = image_size
     rows, cols = grid
-    centres = tile_centres(height, width, rows, cols)
+    centres, homographies = _tile_homographies(
+        log, frames, index, intrinsics, image_size, grid, time_offset, num_poses, track, rectified
+    )
+    kernels = kernel_from_homographies(homographies, centres.reshape(-1, 2), kernel_size=kernel_size)
+    return kernels.view(rows, cols, 1, kernel_size, kernel_size)
+
+
+def _tile_homographies(log, frames, index, intrinsics, image_size, grid, time_offset, num_poses, track, rectified):
+    # The tile centres (rows, cols, 2) and each one's poses over its exposure (tiles, num_poses, 3, 3).
+    height, width = image_size
+    centres = tile_centres(height, width, *grid)
     lines = frames.lines(image_size)
     t_ref = reference_time(frames, index, lines, time_offset)
     if track is None:
@@ -298,8 +307,40 @@ def tile_kernels(
     if rectified:
         middle = _mid_exposure_poses(track, intrinsics, frames, index, tile_open, t_ref)
         homographies = torch.linalg.inv(middle[:, None]) @ homographies
-    kernels = kernel_from_homographies(homographies, centres.reshape(-1, 2), kernel_size=kernel_size)
-    return kernels.view(rows, cols, 1, kernel_size, kernel_size)
+    return centres, homographies
+
+
+def blur_lengths(
+    log: IMULog,
+    frames: FrameTimes,
+    index: int,
+    intrinsics: torch.Tensor,
+    image_size: tuple[int, int],
+    grid: tuple[int, int],
+    time_offset: float = 0.0,
+    num_poses: int = 32,
+) -> torch.Tensor:
+    """How far each tile centre of frame ``index`` travels during its exposure: ``(rows, cols)`` pixels.
+
+    The largest distance between two of its positions over the exposure (the blur path's extent,
+    before any kernel is drawn: a drawn kernel spreads even a still point over two pixels), at the
+    size of ``intrinsics``. A frame whose lengths are all under about a pixel has no blur to remove.
+
+    Examples:
+        >>> from imuedge import pinhole_intrinsics
+        >>> log = IMULog(np.arange(0.0, 0.5, 0.005), np.tile([0.1, 0.0, 0.0], (100, 1)))
+        >>> lengths = blur_lengths(log, FrameTimes([0.1], 0.03, 0.0), 0,
+        ...     pinhole_intrinsics(400.0, (256, 256), dtype=torch.float64)[0], (256, 256), (1, 1))
+        >>> round(lengths.item(), 2)  # 0.1 rad/s x 30 ms x 400 px
+        1.2
+    """
+    centres, homographies = _tile_homographies(
+        log, frames, index, intrinsics, image_size, grid, time_offset, num_poses, None, False
+    )
+    points = torch.cat((centres.reshape(-1, 1, 2), torch.ones_like(centres.reshape(-1, 1, 2)[..., :1])), -1)
+    moved = (homographies @ points.to(homographies.dtype)[..., None])[..., 0]
+    moved = moved[..., :2] / moved[..., 2:]
+    return torch.cdist(moved, moved).amax((-2, -1)).view(*grid)
 
 
 def rolling_shutter_blur(

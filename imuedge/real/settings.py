@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 
 from imuedge._checks import check_int, check_number, check_odd_size
@@ -9,7 +10,10 @@ from imuedge._checks import check_int, check_number, check_odd_size
 #: ``imuedge-deblur`` settings that a calibration file may set for its captures (its ``deblur:``
 #: section), with the defaults used when neither it nor the command line sets them. ``auto``
 #: kernel support: the largest blur the log predicts (:func:`fitting_kernel_size`); ``auto``
-#: offset tiles: the kernel support rounded up to a multiple of 32, at least 128. ``response``: the
+#: offset tiles: the kernel support rounded up to a multiple of 32, at least 128. ``offset_prior``:
+#: the offset used when the frames do not pin it down (``None``: the centre of ``offset_search``).
+#: ``passthrough_px``: a frame whose predicted blur at the photo's size is under this is written as
+#: stored (0: never). ``response``: the
 #: frames' transfer curve, undone before deblurring (the blur adds light) and applied again after;
 #: ``linear`` (deblur the stored values) by default: on the twins of both captures, decoding sRGB
 #: first cost HL 0.4 and 1.8 dB (docs/real-photos.md), and the learned network was trained on blur
@@ -20,12 +24,14 @@ DEBLUR_SETTINGS: dict[str, object] = {
     "grid": [3, 4],
     "offset_search": [-0.02, 0.07],
     "offset_step": 0.002,
+    "offset_prior": None,
     "offset_tile_size": "auto",
     "response": "linear",
     "rectify": True,
     "refine": "none",
     "clipped_reach": 0,
     "flat_keep": 0,
+    "passthrough_px": 1.0,
 }
 
 #: Transfer curves of stored frames (:mod:`imuedge.real.response`); a number is a pure gamma.
@@ -40,12 +46,16 @@ def check_deblur_settings(settings: Mapping, source: str = "imuedge-deblur") -> 
         check_int("offset_tile_size", settings["offset_tile_size"], 16)
     if settings.get("scale") is not None:
         check_number("scale", settings["scale"])
+    if settings.get("offset_prior") is not None:
+        check_number("offset_prior", settings["offset_prior"], -math.inf)
     if settings.get("offset_step") is not None:
         check_number("offset_step", settings["offset_step"])
     if settings.get("rectify") not in (None, True, False):
         raise ValueError(f"rectify must be true or false, got {settings['rectify']!r} ({source})")
     if settings.get("flat_keep") is not None:
         check_number("flat_keep", settings["flat_keep"], inclusive=True)
+    if settings.get("passthrough_px") is not None:
+        check_number("passthrough_px", settings["passthrough_px"], inclusive=True)
     if settings.get("clipped_reach") is not None:
         check_int("clipped_reach", settings["clipped_reach"], 0)
     if settings.get("refine") not in (None, "none", "burst", "frame"):

@@ -17,9 +17,12 @@ at both (:func:`imuedge.score_curve.read_score_curve`).
 Uncertainty. The offset is only observable when the shake *changes*: under a constant rotation
 rate every offset predicts the same kernels and the score is flat. The curve is read like the
 delay of :mod:`imuedge.delay`: the interval holds every offset within two paired standard errors
-(over tiles) of the best. When it reaches an end of the search, the search widens on that side
-(by its first width, ``widen`` times at most, as far as the log allows); an optimum still at an
-end, or an interval over half the search, is reported as **not observable**, with its reason.
+(over tiles) of the best. When it reaches an end of the search *and excludes the prior* (the
+calibration's offset, by default the search's centre), the search widens on that side (by its
+first width, ``widen`` times at most, as far as the log allows): a flat curve that holds the prior
+is no evidence for looking elsewhere. An optimum still at an end, or an interval over half the
+search, is reported as **not observable**, with its reason, and the offset used is then the
+prior, never the best point of a flat curve (``source``: ``prior``).
 """
 
 from __future__ import annotations
@@ -48,9 +51,10 @@ from imuedge.score_curve import parabola_peak, read_score_curve
 class OffsetEstimate:
     """Result of :func:`estimate_time_offset` (seconds).
 
-    ``time_offset`` is the best offset; ``interval`` the offsets as good as it (module docstring);
-    ``observable`` is false, with ``reason``, when the curve does not pin the offset down: then
-    ``time_offset`` is only the best of the search. ``search`` is the range finally scored (after
+    ``time_offset`` is the offset to use: the best one when ``observable``, else ``prior``
+    (``source`` says which, ``best`` is the curve's best either way); ``interval`` the offsets as
+    good as the best (module docstring); ``observable`` is false, with ``reason``, when the curve
+    does not pin the offset down. ``search`` is the range finally scored (after
     widening); ``frames`` the frames scored at one offset at least; ``per_frame`` each frame's own
     reading (``frame``, ``time_offset``, ``interval``, ``observable``, ``reason``), for offsets
     that may drift over a burst; ``offsets`` and ``scores`` the curve (sorted), with
@@ -67,6 +71,9 @@ class OffsetEstimate:
     offsets: tuple[float, ...]
     scores: tuple[float, ...]
     frame_counts: tuple[int, ...]
+    prior: float = 0.0
+    best: float = 0.0
+    source: str = "estimated"
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -197,10 +204,13 @@ def _fine_estimate(scorer: _Scorer, best: float, step: float, search, means, int
     return fine, fine_scores, fine_valid, estimate
 
 
-def _widening_search(scorer: _Scorer, search: tuple[float, float], step: float, reach, z, max_interval, resolution):
+def _widening_search(
+    scorer: _Scorer, search: tuple[float, float], step: float, reach, z, max_interval, resolution, prior: float
+):
     # The coarse curve over `search`, widened by its first width on a side where the optimum
-    # touches it while the log (and `widen`, through `reach`) leave room. Returns the grid, the raw
-    # per-tile scores, their validity, the curve's reading and the range finally searched.
+    # touches it, the interval excludes the prior (evidence against it), and the log (and `widen`,
+    # through `reach`) leave room. Returns the grid, the raw per-tile scores, their validity, the
+    # curve's reading and the range finally searched.
     low, high = search
     width = high - low
     while True:
@@ -210,8 +220,10 @@ def _widening_search(scorer: _Scorer, search: tuple[float, float], step: float, 
         reading = read_score_curve(scores, valid, z, max_interval, resolution)
         scored = np.flatnonzero(valid.any(0))
         at_low, at_high = reading.first <= scored[0], reading.last >= scored[-1]
-        grow_low = bool(reading.reason) and at_low and low > reach[0] + 1e-12
-        grow_high = bool(reading.reason) and at_high and high < reach[1] - 1e-12
+        prior_index = int(np.argmin(np.abs(coarse - prior)))
+        evidence = bool(reading.reason) and not reading.first <= prior_index <= reading.last
+        grow_low = evidence and at_low and low > reach[0] + 1e-12
+        grow_high = evidence and at_high and high < reach[1] - 1e-12
         if not (grow_low or grow_high):
             return coarse, raw, valid, reading, (low, high)
         low = max(low - width, reach[0]) if grow_low else low
@@ -256,6 +268,7 @@ def estimate_time_offset(
     z: float = 2.0,
     max_interval: float = 0.5,
     resolution: float = 1e-3,
+    prior: float | None = None,
 ) -> OffsetEstimate:
     """The camera–IMU time offset that makes the predicted kernels explain the frames' blur best.
 
@@ -274,6 +287,8 @@ def estimate_time_offset(
             sits at the end (0: never).
         z, max_interval, resolution: the curve's reading (:func:`imuedge.score_curve.read_score_curve`;
             consistency differences below ``resolution`` are ties).
+        prior: the offset to use when the curve does not pin it down (the calibration's: 0 for a
+            camera and IMU on one clock); ``None``: the centre of ``search``.
 
     ``ValueError`` when no frame lies inside the IMU log at any offset of ``search`` (it says
     which offsets the log allows). A frame whose blur leaves ``kernel_size`` at some offset is not
@@ -281,14 +296,16 @@ def estimate_time_offset(
     """
     indices = frame_indices(images, indices)
     low, high = float(search[0]), float(search[1])
+    prior = (low + high) / 2 if prior is None else float(prior)
     limits, allowed = _check_search(images, log, frames, indices, (low, high), step, tile_size, kernel_size, widen)
+    prior = float(np.clip(prior, *allowed))  # a prior the log cannot cover at all would leave no frame
     width = high - low
     reach = (max(low - widen * width, allowed[0]), min(high + widen * width, allowed[1]))
     sizes = [tuple(image.shape[-2:]) for image in images]
     spectra = _frame_spectra(images, grid, tile_size)
     scorer = _Scorer(spectra, sizes, log, frames, indices, intrinsics, grid, kernel_size, limits, reach)
     coarse, raw, valid, reading, (low, high) = _widening_search(
-        scorer, (low, high), step, reach, z, max_interval, resolution
+        scorer, (low, high), step, reach, z, max_interval, resolution, prior
     )
     means = _tile_means(raw, valid)
     scores = np.where(valid, raw - means, 0.0)
@@ -298,8 +315,13 @@ def estimate_time_offset(
     scored_at_best = int(valid[:, reading.best].sum())
     if not reason and scored_at_best < 3:  # too few tiles for a paired spread
         reason = f"only {scored_at_best} tile(s) scored at the best offset (too few frames inside the log there)"
+    searched = f"searched [{low * 1000:.1f}, {high * 1000:.1f}] ms"
     if reason and (at_low or at_high):
-        reason += f"; searched [{low * 1000:.1f}, {high * 1000:.1f}] ms, as wide as the IMU log and widen={widen} allow"
+        prior_index = int(np.argmin(np.abs(coarse - prior)))
+        if reading.first <= prior_index <= reading.last:
+            reason += f"; {searched}, not widened: the prior {prior * 1000:.1f} ms is as good as the best"
+        else:
+            reason += f"; {searched}, as wide as the IMU log and widen={widen} allow"
     fine, fine_scores, fine_valid, estimate = _fine_estimate(scorer, best, step, (low, high), means, interval)
     tiles = grid[0] * grid[1]
     per_frame = _per_frame_readings(scores, valid, coarse, step, indices, tiles, z, max_interval, resolution)
@@ -309,7 +331,7 @@ def estimate_time_offset(
     order = np.argsort(offsets, kind="stable")
     counts = every_valid[::tiles].sum(0)  # one row per frame
     return OffsetEstimate(
-        time_offset=estimate,
+        time_offset=prior if reason else estimate,
         interval=interval,
         observable=not reason,
         reason=reason,
@@ -319,6 +341,9 @@ def estimate_time_offset(
         offsets=tuple(float(v) for v in offsets[order]),
         scores=tuple(float(v) for v in _curve(every, every_valid)[order]),
         frame_counts=tuple(int(v) for v in counts[order]),
+        prior=prior,
+        best=estimate,
+        source="prior" if reason else "estimated",
     )
 
 

@@ -134,7 +134,15 @@ def test_an_offset_that_is_not_observable_keeps_its_prior_and_the_search_does_no
     # where it was, since nothing speaks against the prior.
     images, log, frames = _capture(0.004, constant=True)
     estimate = estimate_time_offset(
-        images, log, frames, _intrinsics(), search=(-0.02, 0.03), grid=(2, 2), tile_size=128, kernel_size=41, prior=prior
+        images,
+        log,
+        frames,
+        _intrinsics(),
+        search=(-0.02, 0.03),
+        grid=(2, 2),
+        tile_size=128,
+        kernel_size=41,
+        prior=prior,
     )
     expected = 0.005 if prior is None else prior  # None: the search's centre
     assert not estimate.observable and estimate.source == "prior"

@@ -58,7 +58,6 @@ from imuedge.real.consistency import (
     register_frames,
 )
 from imuedge.real.deblur import deblur_frame, fitting_kernel_size, frame_kernels, rectified_frame
-from imuedge.real.rolling import blur_lengths
 from imuedge.real.flat import keep_flat
 from imuedge.real.outputs import (
     at_native_size,
@@ -71,6 +70,7 @@ from imuedge.real.outputs import (
 )
 from imuedge.real.refine import MotionCorrection, needed, refine_burst, search_support
 from imuedge.real.response import decode, encode
+from imuedge.real.rolling import blur_lengths
 from imuedge.real.settings import DEBLUR_SETTINGS, check_deblur_settings
 from imuedge.real.time_offset import (
     KERNEL_SCALES,

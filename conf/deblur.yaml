@@ -31,6 +31,7 @@ offset_prior: null         # seconds used when the frames do not pin the offset 
 offset_tile_size: null     # side of the tiles scored by the offset and scale searches (>= kernel_size), or auto [auto]
 rectify: null              # undo the rolling shutter's skew line by line before deblurring (kernels about each line's mid-exposure) [true]
 refine: null               # offset, gyro scale, bias and exposure checked against the frames' blur: none | burst (one correction) | frame (then each frame) [none]
+refine_criterion: null     # how refine scores a correction: spectra (the tiles' spectra against the kernels) | echoes (edges repeated in the frames deblurred with them: sees ghosts; the gyro scale only, a deblur per candidate) [spectra]
 passthrough_px: null       # a frame whose predicted blur (pixels at the photo's own size) is under this is written as stored, and the report says so; 0: never [1.0]
 flat_keep: null            # keep the blurred frame where its texture is within this many times its noise's (flat regions: no detail, only amplified noise); 0: off [0]
 clipped_reach: null        # pixels (working scale) around clipped ones where the blurred frame is kept, feathered; 0: off [0]

@@ -775,3 +775,27 @@ def test_twin_noise_level_reads_gaussian_noise_and_ignores_smooth_content():
     assert noise_level(ramp) < 1e-6
     for sigma in (0.002, 0.02):
         assert noise_level(ramp + rng.normal(0, sigma, ramp.shape)) == pytest.approx(sigma, rel=0.05)
+
+
+def test_deblur_command_refines_the_gyro_scale_by_the_echoes_when_asked(tmp_path, capsys):
+    # The synthetic capture told rates x 0.8 (gyro_scale=0.8): refine=burst with the echo criterion
+    # profiles the scale alone, by the frames deblurred at each candidate, and moves it toward 1.25.
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    cfg = _deblur_cfg(
+        capture,
+        calibration,
+        tmp_path / "out",
+        "time_offset=0.004",
+        "gyro_scale=0.8",
+        "consistency=false",
+        "refine=burst",
+        "refine_criterion=echoes",
+        "frames=[0,1]",
+    )
+    report = deblur_cli.run(cfg)
+    refinement = report["motion_refinement"]
+    assert refinement["criterion"] == "echoes" and list(refinement["burst"]["readings"]) == ["scale"]
+    assert refinement["burst"]["correction"]["scale"] > 1.1
+    assert "echoes" in capsys.readouterr().out
+    with pytest.raises(ValueError, match="refine_criterion must be spectra or echoes"):
+        deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "bad", "refine_criterion=look"))

@@ -102,3 +102,32 @@ def test_a_correction_changes_the_rates_and_exposures_it_names():
     same, same_timing = MotionCorrection().apply(log, FrameTimes([0.0], 0.02, 0.01))
     assert np.array_equal(same.gyro, log.gyro) and same_timing.exposure.tolist() == [0.02]
     assert torch.is_tensor(torch.as_tensor(corrected.gyro))
+
+
+@pytest.mark.parametrize("told", [0.8, 1.0])
+def test_the_echo_criterion_finds_a_gyro_gain_error_and_leaves_the_true_one(capture, told):
+    # The frames deblurred (hyper-Laplacian) with kernels of the rates x told, then x each candidate:
+    # the one whose outputs repeat their edges least is the true 1 / told.
+    images, log, frames = capture
+    told_log = IMULog(log.time, log.gyro * told)
+    found = refine_motion(
+        images[:2],
+        told_log,
+        frames,
+        _intrinsics(),
+        0.0,
+        [0, 1],
+        parameters=["scale"],
+        rounds=1,
+        criterion="echoes",
+        **TILES,
+    )
+    # Measured: told 0.8 -> 1.300 [1.275, 1.375] (truth 1.25: the profile reads 4 % long, its interval
+    # one grid step short of the truth); told 1.0 -> its interval holds 1.
+    reading, step = found.readings["scale"], 0.05
+    assert reading.observable, reading
+    assert reading.interval[0] - step <= 1 / told <= reading.interval[1] + step, reading
+    assert abs(reading.value - 1 / told) < 0.06 / told, reading
+    assert found.score_after >= found.score_before
+    with pytest.raises(ValueError, match="criterion"):
+        refine_motion(images[:1], log, frames, _intrinsics(), 0.0, [0], parameters=["scale"], criterion="look")

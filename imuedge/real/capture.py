@@ -386,6 +386,7 @@ def _refine(loaded: LoadedFrames, log: IMULog, offset: float, covered: list[int]
         grid=tuple(settings["grid"]),
         kernel_size=support,
         tile_size=tile,
+        **_criterion_settings(settings["refine_criterion"]),
     )
     corrections = {index: own[index].correction if index in own else burst.correction for index in covered}
     # A correction that lengthens the blur needs a larger support (and tiles that hold it).
@@ -405,11 +406,20 @@ def _refine(loaded: LoadedFrames, log: IMULog, offset: float, covered: list[int]
         settings["offset_tile_size"] = max(int(settings["offset_tile_size"]), 32 * math.ceil(kernel_size / 32))
     report = {
         "mode": settings["refine"],
+        "criterion": settings["refine_criterion"],
         "burst": burst.as_dict(),
         "needed": needed(burst),
         "per_frame": [own[index].as_dict() for index in covered if index in own],
     }
     return corrections, report, kernel_size
+
+
+def _criterion_settings(criterion: str) -> dict:
+    # The echoes deblur every frame at every candidate: only the gyro scale, in one pass (the
+    # exposure trades against it along a straight blur, the offset keeps its prior).
+    if criterion == "echoes":
+        return {"criterion": "echoes", "parameters": ("scale",), "rounds": 1}
+    return {"criterion": criterion}
 
 
 def estimate_motion(loaded: LoadedFrames, request: DeblurRequest) -> MotionEstimate:

@@ -32,7 +32,7 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
-from imuedge._checks import check_image, check_int
+from imuedge._checks import check_choice, check_image, check_int
 from imuedge.blur_spectra import spectra_consistency, square_tiles, tile_centres, tile_spectra
 from imuedge.imu.io import FrameTimes, IMULog, check_coverage, exposure_window
 from imuedge.kernels import KernelSupportError
@@ -158,6 +158,50 @@ class _FrameScorer:
         return torch.cat(values).numpy()
 
 
+class _EchoScorer:
+    # Per-tile echoes (imuedge.real.echoes) of each frame deblurred under a correction, negated so
+    # that higher is better: the kernels whose deblurred frames repeat their edges least.
+    def __init__(self, images, log, frames, indices, intrinsics, time_offset, grid, tile_size, kernel_size):
+        from imuedge.methods import make_restorer  # the default method, regularised (a filter's noise reads as no echo)
+
+        self.images, self.log, self.frames, self.indices = list(images), log, frames, list(indices)
+        self.intrinsics, self.time_offset, self.grid, self.kernel_size = intrinsics, time_offset, grid, kernel_size
+        self.restore = make_restorer("hl", {})
+        self.cache: dict[MotionCorrection, np.ndarray | None] = {}
+
+    def scores(self, correction: MotionCorrection) -> np.ndarray | None:
+        if correction not in self.cache:
+            self.cache[correction] = self._score(correction)
+        return self.cache[correction]
+
+    def _score(self, correction: MotionCorrection) -> np.ndarray | None:
+        from imuedge.real.deblur import rectified_frame
+        from imuedge.real.echoes import tile_echoes
+        from imuedge.real.rolling import blend_tiles
+
+        log, frames = correction.apply(self.log, self.frames)
+        offset = self.time_offset + correction.offset
+        values = []
+        for index, image in zip(self.indices, self.images, strict=True):
+            size = tuple(image.shape[-2:])
+            try:
+                check_coverage(log, exposure_window(frames, index, None, frames.lines(size), offset))
+                kernels = tile_kernels(
+                    log, frames, index, self.intrinsics, size, self.grid, self.kernel_size, offset, rectified=True
+                )
+            except (KernelSupportError, ValueError):
+                return None
+            source = rectified_frame(image.double(), log, frames, index, self.intrinsics, offset).float()
+            deblurred = blend_tiles(source, kernels.float(), self.restore, self.kernel_size // 2 + 16)
+            values.append(-tile_echoes(deblurred.double(), self.kernel_size // 2))
+        return torch.cat(values).numpy()
+
+
+#: How :func:`refine_motion` scores a correction: the tiles' spectra against the kernels (fast), or
+#: the echoes left in the frames deblurred with them (:mod:`imuedge.real.echoes`; a deblur per candidate).
+SCORERS = {"spectra": _FrameScorer, "echoes": _EchoScorer}
+
+
 def _profile(scorer: _FrameScorer, current: MotionCorrection, name: str, z: float, resolution: float, widen: int):
     # Score `name` on its grid around its current value; where the best sits at an end of the grid,
     # move the grid there and score again (`widen` times at most), as the offset search widens.
@@ -209,6 +253,7 @@ def refine_motion(
     kernel_size: int = 65,
     z: float = 2.0,
     resolution: float = 1e-3,
+    criterion: str = "spectra",
 ) -> MotionRefinement:
     """The correction of offset, gyro scale, bias and exposure that best explains the frames' blur (module docstring).
 
@@ -225,6 +270,8 @@ def refine_motion(
         widen: how many times a profile whose best sits at an end of its grid moves the grid there.
         grid, tile_size, kernel_size: the tiles scored, as :func:`imuedge.real.estimate_time_offset`.
         z, resolution: the profiles' reading (:func:`imuedge.score_curve.read_score_curve`).
+        criterion: one of :data:`SCORERS`; ``echoes`` deblurs every frame at every candidate
+            (seconds each at 540 × 960), so refine few parameters with it (the gyro scale).
 
     ``ValueError`` when the frames cannot be scored at the starting correction (outside the log, or a
     blur larger than ``kernel_size``), or for an unknown parameter.
@@ -238,7 +285,8 @@ def refine_motion(
     indices = frame_indices(images, indices)
     for image in images:
         check_image("images", image)
-    scorer = _FrameScorer(images, log, frames, indices, intrinsics, time_offset, grid, tile_size, kernel_size)
+    check_choice("criterion", criterion, list(SCORERS))
+    scorer = SCORERS[criterion](images, log, frames, indices, intrinsics, time_offset, grid, tile_size, kernel_size)
     current = start or MotionCorrection()
     before = scorer.scores(current)
     if before is None:
@@ -324,7 +372,8 @@ def describe_refinement(report: dict) -> str:
         else:
             text += " (not observable)"
         parts.append(text + (" *" if report["needed"].get(name) else ""))
-    return (
-        f"motion refined ({report['mode']}, * = needed): {', '.join(parts)}; "
-        f"consistency {burst['score_before']:.3f} -> {burst['score_after']:.3f}"
-    )
+    if report.get("criterion") == "echoes":  # scored as minus the echoes: lower is fewer
+        score = f"echoes {-burst['score_before']:.1f} -> {-burst['score_after']:.1f}"
+    else:
+        score = f"consistency {burst['score_before']:.3f} -> {burst['score_after']:.3f}"
+    return f"motion refined ({report['mode']}, * = needed): {', '.join(parts)}; {score}"

@@ -29,6 +29,7 @@ DEBLUR_SETTINGS: dict[str, object] = {
     "response": "linear",
     "rectify": True,
     "refine": "none",
+    "refine_criterion": "spectra",
     "clipped_reach": 0,
     "flat_keep": 0,
     "passthrough_px": 1.0,
@@ -60,6 +61,8 @@ def check_deblur_settings(settings: Mapping, source: str = "imuedge-deblur") -> 
         check_int("clipped_reach", settings["clipped_reach"], 0)
     if settings.get("refine") not in (None, "none", "burst", "frame"):
         raise ValueError(f"refine must be none, burst or frame, got {settings['refine']!r} ({source})")
+    if settings.get("refine_criterion") not in (None, "spectra", "echoes"):
+        raise ValueError(f"refine_criterion must be spectra or echoes, got {settings['refine_criterion']!r} ({source})")
     response = settings.get("response")
     gamma = isinstance(response, (int, float)) and not isinstance(response, bool) and response > 0
     if response is not None and response not in RESPONSES and not gamma:

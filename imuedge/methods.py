@@ -40,9 +40,10 @@ def _fstep(options: dict, fast_fft: bool = False, **_: Any) -> Restorer:
     return lambda blurred, kernel: fft_deconv(blurred, kernel, **options)
 
 
-def _hyper_laplacian(options: dict, **_: Any) -> Restorer:
+def _hyper_laplacian(options: dict, fast_fft: bool = False, **_: Any) -> Restorer:
     from imuedge.baselines import hyper_laplacian_deconv
 
+    options.setdefault("fast_fft", fast_fft)
     return lambda blurred, kernel: hyper_laplacian_deconv(blurred, kernel, **options)
 
 

@@ -436,6 +436,7 @@ def test_deblur_command_takes_its_settings_from_the_calibration_file_and_writes_
                 f"out={tmp_path / 'out'}",
                 "method=wiener",
                 f"time_offset={OFFSET}",
+                "deconvolve_at=working",
             ],
         )
     report = deblur_cli.run(cfg)
@@ -456,6 +457,31 @@ def test_deblur_command_takes_its_settings_from_the_calibration_file_and_writes_
     calibration.write_text(calibration.read_text().replace("scale: 0.5", "scales: 0.5"))
     with pytest.raises(ValueError, match="unknown deblur setting"):
         Calibration.from_yaml(calibration)
+
+
+def test_deconvolving_at_the_photo_s_own_size_restores_more_than_the_working_scale_s_correction(tmp_path, capsys):
+    # Searches at scale 0.5, the deconvolution at the photo's size (kernels drawn there): closer to
+    # the sharp frames than the working scale's correction added to the photo, and said so.
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    psnr = {}
+    for where in ("native", "working"):
+        out = tmp_path / where
+        cfg = _deblur_cfg(
+            capture,
+            calibration,
+            out,
+            "method=hl",
+            f"time_offset={OFFSET}",
+            "scale=0.5",
+            "kernel_size=auto",
+            "consistency=false",
+            f"deconvolve_at={where}",
+        )
+        report = deblur_cli.run(cfg)
+        assert report["deconvolved_at"] == where and report["output_size"] == [HEIGHT, WIDTH]
+        psnr[where] = np.mean([_psnr_to_sharp(capture, out, stem) for stem in ("0001", "0002", "0003")])
+    assert psnr["native"] > psnr["working"] + 1.0, psnr
+    assert "deconvolved at the photos' own 160 x 120" in capsys.readouterr().out
 
 
 def test_exact_grids_give_the_per_tile_reference_frames_and_fast_grids_differ_little(tmp_path):

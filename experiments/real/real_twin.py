@@ -37,6 +37,7 @@ import torch
 from hydra import compose, initialize_config_module
 from kornia.geometry.transform import warp_perspective
 
+from imuedge.data.deadleaves import dead_leaves
 from imuedge.edges import CannyEdgeHead
 from imuedge.evaluation import detector_kernel_size, detector_scale
 from imuedge.imu.io import FrameTimes, IMULog, axis_matrix, load_capture, remap_axes, scale_rates, write_deepgyro_timing
@@ -87,6 +88,17 @@ def _sharp_images(size: tuple[int, int], count: int) -> list[tuple[str, np.ndarr
     return chosen
 
 
+def _procedural_images(size: tuple[int, int], count: int, seed: int) -> list[tuple[str, np.ndarray]]:
+    # Dead-leaves scenes at the photo's own size (detail at every scale there, where BSDS500's
+    # 481 x 321 images enlarged would have none), tinted per frame, RGB in [0, 1].
+    rng, chosen = np.random.default_rng(seed), []
+    for number in range(count):
+        grey = dead_leaves(max(size), rng, num_shapes=600)[0][: size[0], : size[1]]
+        tint = rng.uniform(0.7, 1.0, 3).astype(np.float32)
+        chosen.append((f"deadleaves{number}", np.clip(grey[..., None] * tint, 0, 1)))
+    return chosen
+
+
 def _seen_from(image: np.ndarray, log, frames, first: int, index: int, intrinsics, offset: float) -> np.ndarray:
     """``image`` (frame ``first``'s view at its reference time) as frame ``index`` sees it at its own.
 
@@ -112,6 +124,7 @@ def make_twin(
     errors: dict | None = None,
     static: bool = False,
     gain: float = 1.0,
+    full_size: bool = False,
 ) -> dict:
     """Write the twin capture of ``name`` into ``folder``; returns its facts and the sharp frames.
 
@@ -121,7 +134,9 @@ def make_twin(
     ``static``: one scene for every frame, seen from each frame's own orientation (a burst of a
     still scene, as the real captures are), so that the burst consistency can be checked against
     the truth. ``gain``: the light × this before it is blurred and stored, so that highlights clip
-    (the truth: the sharp frame stored at the same exposure).
+    (the truth: the sharp frame stored at the same exposure). ``full_size``: frames at the photo's
+    own size with procedural (dead-leaves) scenes, and the run keeps the capture's working scale
+    for its searches, so that deconvolving at the photo's size is measured where the truth is known.
     """
     errors = {"scale": 1.0, "exposure": 1.0, "bias": (0.0, 0.0, 0.0), **(errors or {})}
     source, calibration_file = CAPTURES[name]
@@ -131,13 +146,20 @@ def make_twin(
     log = scale_rates(remap_axes(capture.imu, calibration.axes or "XYZ"), calibration.gyro_scale)
     real = [calibration.undistort(read_frame(path, scale)) for path in capture.images]
     size = tuple(real[0].shape[-2:])
+    if full_size:  # the noise is read at the working scale as before, then brought to the photo's size
+        size = tuple(read_frame(capture.images[0], 1).shape[-2:])
     intrinsics = calibration.intrinsics(size)
     covered, _ = frames_in_log(capture, log, range(len(capture.frames)), size, offset)
     noise = float(np.mean([noise_level(luminance(real[i])[0, 0].numpy()) for i in covered]))
+    if full_size:  # noise averages down by the scale when a frame is shrunk: the photo's own is larger
+        noise = float(
+            np.mean([noise_level(luminance(read_frame(capture.images[i], 1))[0, 0].numpy()) for i in covered])
+        )
     rng = np.random.default_rng(seed)
     (folder / "images").mkdir(parents=True, exist_ok=True)
     sharp = {}
-    scenes = _sharp_images(size, 1 if static else len(covered))
+    count = 1 if static else len(covered)
+    scenes = _procedural_images(size, count, seed) if full_size else _sharp_images(size, count)
     if static:
         scenes = [
             (scenes[0][0], _seen_from(scenes[0][1], log, capture.frames, covered[0], index, intrinsics, offset))
@@ -159,7 +181,7 @@ def make_twin(
     values = read_yaml_mapping(calibration_file, "calibration file")
     values.pop("distortion", None)  # the twin is made in pinhole geometry
     values["readout_s"] = float(np.mean(capture.frames.readout[covered]))
-    values["deblur"] = {**values.get("deblur", {}), "scale": 1.0}
+    values["deblur"] = {**values.get("deblur", {}), "scale": scale if full_size else 1.0}
     values["gyro_scale"] = calibration.gyro_scale * errors["scale"]
     (folder / "device.yaml").write_text(json.dumps(values) + "\n")  # JSON is YAML
     return {
@@ -321,6 +343,9 @@ def main() -> None:
         "--static", action="store_true", help="one still scene for every frame, and the burst consistency of every run"
     )
     parser.add_argument("--gain", type=float, default=1.0, help="light x this before the blur: highlights clip")
+    parser.add_argument(
+        "--full-size", action="store_true", help="frames at the photo's own size, procedural scenes (dead leaves)"
+    )
     parser.add_argument("--twins", type=Path, default=Path("outputs/twins"))
     parser.add_argument("--results", type=Path, default=ROOT / "experiments/results/real_twins")
     parser.add_argument("--name", default=None, help="result name (default: the capture)")
@@ -337,7 +362,9 @@ def main() -> None:
     folder = args.twins / name
     started = time.perf_counter()
     errors = {"scale": args.scale_error, "exposure": args.exposure_error, "bias": tuple(args.bias_error)}
-    twin = make_twin(args.capture, folder, truth, errors=errors, static=args.static, gain=args.gain)
+    twin = make_twin(
+        args.capture, folder, truth, errors=errors, static=args.static, gain=args.gain, full_size=args.full_size
+    )
     if args.offset_error is not None:
         args.offset = f"{truth + args.offset_error:.6f}"
     print(
@@ -376,7 +403,8 @@ def main() -> None:
     blurred = {"frames": score(folder / "images", twin["sharp"], ".png")}  # the twin's own frames
     setting = (
         f"{len(twin['frames'])} frames ({', '.join(r['bsds'] for r in next(iter(methods.values()))['frames'])}) "
-        f"at the working size {twin['working_size']} (scale {twin['scale']} of {args.capture}), noise σ "
+        f"at {'the photo' if args.full_size else 'the working'} size {twin['working_size']} "
+        f"(working scale {twin['scale']} of {args.capture}), noise σ "
         f"{twin['noise_sigma']:.4f} (8-bit), gyro scale {twin['gyro_scale']}, true offset {1000 * truth:.1f} ms, "
         f"runs with time_offset={args.offset} {' '.join(args.set)}; "
         f"errors told to the runs: {describe_errors(errors, args.offset_error)}; light x {args.gain:g}; "

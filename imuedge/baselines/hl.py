@@ -33,6 +33,7 @@ import math
 
 import torch
 import torch.nn.functional as F
+from scipy.fft import next_fast_len
 from torch import nn
 
 from imuedge._checks import check_choice, check_image, check_int, check_kernel, check_number, check_tensor
@@ -52,6 +53,19 @@ def _check_alpha(alpha: object) -> float:
 
 
 def _prox_two_thirds(v: torch.Tensor, beta: float) -> torch.Tensor:
+    # w = 0 below the threshold |v| = 2 (2 / (3β))^(3/4) (the quartic's root stops beating w = 0
+    # there): most gradients of a photo are, so the quartic is solved only for the others (the same
+    # values to float32 rounding, 2-20 x faster). The 1 % margin leaves the decision to `better`.
+    threshold = 0.99 * 2.0 * (2.0 / (3.0 * beta)) ** 0.75
+    above = v.abs() > threshold
+    if v.numel() < 4096 or bool(above.all()):
+        return _prox_two_thirds_exact(v, beta)
+    w = torch.zeros_like(v)
+    w[above] = _prox_two_thirds_exact(v[above], beta)
+    return w
+
+
+def _prox_two_thirds_exact(v: torch.Tensor, beta: float) -> torch.Tensor:
     # For w > 0 the stationarity condition (2/3) w^(-1/3) = β (v − w) becomes, with s = w^(1/3),
     # the depressed quartic s⁴ − |v| s + c = 0, c = 2 / (3β) (the paper's quartic in w, cubed out).
     # Ferrari: (s² + m)² = 2m s² + |v| s + m² − c is a perfect square when m solves the resolvent
@@ -164,6 +178,7 @@ def hyper_laplacian_deconv(
     beta_max: float = 256.0,
     inner_iters: int = 1,
     boundary: str = "taper",
+    fast_fft: bool = False,
 ) -> torch.Tensor:
     """Krishnan & Fergus hyper-Laplacian deconvolution with the kernel known (module docstring).
 
@@ -178,6 +193,10 @@ def hyper_laplacian_deconv(
             (needs ``beta_init < beta_max`` and ``beta_rate > 1``).
         inner_iters: w/f alternations per ``β``.
         boundary: ``"taper"`` (replicate padding + edgetaper), ``"pad"`` or ``"circular"``.
+        fast_fft: pad further below and to the right (replicating) up to a fast FFT size
+            (``scipy.fft.next_fast_len``), as :func:`imuedge.deconv.fft_deconv` does: a tile of a
+            1080p frame with a 200-px kernel solved 1.5-2 x faster; the solution differs slightly
+            near the borders.
 
     Returns:
         ``(B, C, H, W)`` estimate of the sharp image (not clipped).
@@ -202,7 +221,10 @@ def hyper_laplacian_deconv(
     data, pad = blurred, 0
     if boundary != "circular":
         pad = kernel.shape[-1]  # fft_deconv's default padding
-        data = F.pad(blurred, (pad,) * 4, mode="replicate")
+        extra = [
+            next_fast_len(side + 2 * pad, real=True) - side - 2 * pad if fast_fft else 0 for side in (height, width)
+        ]
+        data = F.pad(blurred, (pad, pad + extra[1], pad, pad + extra[0]), mode="replicate")
         if boundary == "taper":
             data = edgetaper(data, kernel, num_tapers=_NUM_TAPERS)
     size = (data.shape[-2], data.shape[-1])

@@ -24,10 +24,14 @@ def print_summary(report: dict, out: Path) -> None:
     note = f"; skipped {len(skipped)} ({', '.join(r['file'] for r in skipped)}: see skipped_frames)" if skipped else ""
     print(f"deblurred {len(report['frames'])} frame(s) with {report['method']} in {total:.0f} s{note}")
     detail, size = report.get("detail_resolution"), report.get("output_size")
-    if detail and size != detail["working_size"]:
+    if report.get("deconvolved_at") == "native" and detail and size != detail["working_size"]:
+        (h, w), (height, width) = detail["working_size"], size
+        print(f"deconvolved at the photos' own {width} x {height}; the searches and scores at {w} x {h}")
+    elif detail and size != detail["working_size"]:
         (h, w), (height, width) = detail["working_size"], size
         scale = detail["scale"]
         print(f"the sharpening is made at {w} x {h} (scale {scale:g}) and added to the {width} x {height} frames")
+    print_verdict(report)
     residual = report.get("residual_blur_mean")
     if residual and report["method"] != "blurred":
         print(
@@ -48,6 +52,27 @@ def print_summary(report: dict, out: Path) -> None:
             spread = "" if gain["interval"] is None else " [{:+.4f}, {:+.4f}]".format(*gain["interval"])
             print(f"  prediction {measure} gain over blurred {gain['mean']:+.4f}{spread}: {gain['verdict']}")
     print(f"wrote {out / 'report.json'}")
+
+
+def print_verdict(report: dict) -> None:
+    """One line a person can read: frames sharper by the echoes (:mod:`imuedge.real.echoes`), the burst's edge F."""
+    echoes, method = report.get("echoes_mean"), report["method"]
+    if not echoes or method == "blurred":
+        return
+    scored = len(report["frames"]) - len(report.get("passed_through", []))
+    change = 100 * (echoes[method] / max(echoes["blurred"], 1e-9) - 1)
+    line = (
+        f"verdict: sharper on {report['echoes_fewer']} of {scored} frame(s) by the echoes ({change:+.0f} % on average)"
+    )
+    gain = report.get("burst_consistency_gain", {}).get("edge_f")
+    if gain is not None:
+        spread = "" if gain["interval"] is None else " [{:+.2f}, {:+.2f}]".format(*gain["interval"])
+        line += f"; burst edge F {gain['mean']:+.2f}{spread} ({gain['verdict']})"
+    if report.get("worse_than_input"):
+        line += f"; flagged worse: frames {report['worse_than_input']}"
+    if report.get("passed_through"):
+        line += f"; passed through (blur under {report['settings']['passthrough_px']:g} px): {report['passed_through']}"
+    print(line)
 
 
 def run(cfg: DictConfig) -> dict:

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from omegaconf import DictConfig, OmegaConf
 from rich.progress import track
 
@@ -43,7 +44,7 @@ from imuedge.imu.io import (
     scale_rates,
 )
 from imuedge.io import atomic_path
-from imuedge.methods import RESTORERS, make_restorer
+from imuedge.methods import RESTORERS, TRAINING_FREE_METHODS, make_restorer
 from imuedge.paths import existing_checkpoint
 from imuedge.real.calibration import Calibration, luminance, read_frame
 from imuedge.real.clipping import CLIPPED, keep_clipped
@@ -58,6 +59,7 @@ from imuedge.real.consistency import (
     register_frames,
 )
 from imuedge.real.deblur import deblur_frame, fitting_kernel_size, frame_kernels, rectified_frame
+from imuedge.real.echoes import tile_echoes
 from imuedge.real.flat import keep_flat
 from imuedge.real.outputs import (
     at_native_size,
@@ -478,63 +480,109 @@ def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurReq
     # One frame: deblurred at the working scale, its outputs written; returns (output, source, its report row).
     settings, frames = loaded.settings, loaded.capture.frames
     frame_log, frame_times, frame_offset = motion.frame_model(frames, index)
-    rectify, response, image = bool(settings["rectify"]), settings["response"], loaded.images[index]
+    image = loaded.images[index]
     grid = tuple(settings["grid"])
     # The blur the log predicts at the photo's own size: under about a pixel there is none to remove.
     lengths = blur_lengths(frame_log, frame_times, index, loaded.intrinsics, loaded.size, grid, frame_offset)
     blur_px = float(lengths.max()) / float(settings["scale"])
     if blur_px < float(settings["passthrough_px"]):
         return _pass_through(loaded, request, index, head, blur_px)
-    kernels = frame_kernels(
-        frame_log,
-        frame_times,
-        index,
-        loaded.intrinsics,
-        loaded.size,
-        tuple(settings["grid"]),
-        motion.kernel_size,
-        frame_offset,
-        rectify,
-    )
+    model, natively = (frame_log, frame_times, index, frame_offset), deconvolve_natively(request.method, settings)
     started = time.perf_counter()
-    # rectify: the rolling shutter's skew undone line by line first, so each tile's kernel holds
-    # across the tile (it drifts with the skew otherwise) and tiles blend without ghosts.
-    source = (
-        rectified_frame(image, frame_log, frame_times, index, loaded.intrinsics, frame_offset) if rectify else image
+    # The working scale's kernels and source always: the panel draws them and the scores use them.
+    kernels, source, deblurred = _restore(
+        image, loaded.intrinsics, motion.kernel_size, model, settings, restorers, deblur=not natively
     )
-    # float32 throughout: the network computes in it anyway, and float64 doubled the chroma Wiener's
-    # FFTs (the frames move by float32 rounding, under an 8-bit step). Through `response`'s curve
-    # (default linear: the stored values), the outputs and every score on encoded values.
-    deblurred = encode(deblur_frame(decode(source.float(), response), kernels, *restorers), response)
-    deblurred = keep_clipped(deblurred, source.float(), int(settings["clipped_reach"]))
-    deblurred = keep_flat(deblurred, source.float(), float(settings["flat_keep"]))
-    seconds = time.perf_counter() - started
     written = deblurred
-    if request.output_size == "native" and float(settings["scale"]) != 1:
-        native = loaded.calibration.undistort(read_frame(loaded.capture.images[index], 1))
-        if rectify:
-            native_k = loaded.calibration.intrinsics(tuple(native.shape[-2:]))
-            native = rectified_frame(native, frame_log, frame_times, index, native_k, frame_offset)
-        written = at_native_size(deblurred, source, native)
-    _write_frame(loaded, request, index, written, deblurred, kernels, head)
-    # How much of the gyro kernels' signature each frame still holds (0: none), at the working scale.
-    tile_size = min(int(settings["offset_tile_size"]), *loaded.size)
-    residual = {
-        name: float(residual_blur(luminance(frame).double(), kernels, tile_size).mean())
-        for name, frame in (("blurred", source), (request.method, deblurred))
-    }
+    if natively or (request.output_size == "native" and float(settings["scale"]) != 1):
+        written, deblurred = _at_photo_size(loaded, request, model, restorers, source, deblurred, natively)
+    seconds = time.perf_counter() - started
     row = {
         "frame": index,
         "file": loaded.capture.images[index].name,
         "kernel_extent_px": kernel_extent(kernels),
         "deblur_s": round(seconds, 2),
         "threads": torch.get_num_threads(),
-        "residual_blur": residual,
+        **_frame_scores(source, deblurred, kernels, request.method, settings, motion.kernel_size),
         "clipped_fraction": round(float((image >= CLIPPED).any(1).float().mean()), 4),
         "predicted_blur_px": round(blur_px, 2),
         "passed_through": False,
     }
+    if row["worse_than_input"]:
+        print(
+            f"frame {index} ({row['file']}): its output repeats its edges more than the blurred frame "
+            f"(echoes {row['echoes'][request.method]:.0f} > {row['echoes']['blurred']:.0f}): "
+            + ("the blurred frame is kept (fallback=blurred)" if settings["fallback"] == "blurred" else "worse?")
+        )
+        if settings["fallback"] == "blurred":
+            row["fallback"] = "blurred"
+            written = read_frame(loaded.capture.images[index], 1) if request.output_size == "native" else image
+            deblurred = source
+    _write_frame(loaded, request, index, written, deblurred, kernels, head)
     return deblurred, source, row, list(written.shape[-2:])
+
+
+def _at_photo_size(loaded: LoadedFrames, request: DeblurRequest, model, restorers, source, deblurred, natively):
+    # The output at the photo's own size, and the working-scale frame the scores and edges use.
+    # natively: deconvolved there (kernels drawn at that size, every pixel's detail restored), the
+    # working frame the output brought down; else the working scale's correction added to the photo.
+    log, timing, index, offset = model
+    settings = loaded.settings
+    native = loaded.calibration.undistort(read_frame(loaded.capture.images[index], 1))
+    size = tuple(native.shape[-2:])
+    intrinsics = loaded.calibration.intrinsics(size)
+    if natively:
+        support = fitting_kernel_size(log, timing, [index], intrinsics, size, tuple(settings["grid"]), [offset])
+        written = _restore(native, intrinsics, support, model, settings, restorers, 1 / float(settings["scale"]))[2]
+        deblurred = F.interpolate(written, size=loaded.size, mode="area")
+    else:
+        if settings["rectify"]:
+            native = rectified_frame(native, log, timing, index, intrinsics, offset)
+        written = at_native_size(deblurred, source, native)
+    return (written if request.output_size == "native" else deblurred), deblurred
+
+
+def _frame_scores(source, deblurred, kernels, method: str, settings: Mapping, kernel_size: int) -> dict:
+    # At the working scale: how much of the gyro kernels' signature each frame still holds
+    # (residual blur, 0: none), and how much of its edges it repeats (echoes: blur, ghosts and
+    # ringing; lower is sharper, the same reach for both), the output flagged where it has more.
+    tile_size = min(int(settings["offset_tile_size"]), *source.shape[-2:])
+    frames = (("blurred", luminance(source).double()), (method, luminance(deblurred).double()))
+    residual = {name: float(residual_blur(frame, kernels, tile_size).mean()) for name, frame in frames}
+    echoes = {name: round(float(tile_echoes(frame, max(4, kernel_size // 2)).mean()), 1) for name, frame in frames}
+    worse = method != "blurred" and echoes[method] > echoes["blurred"]
+    return {"residual_blur": residual, "echoes": echoes, "worse_than_input": worse}
+
+
+def deconvolve_natively(method: str, settings: Mapping) -> bool:
+    """Whether frames are deconvolved at the photo's own size: ``deconvolve_at`` native, or auto
+    for a training-free method (a network keeps the working scale, where its kernels were trained)."""
+    where = settings["deconvolve_at"]
+    if float(settings["scale"]) == 1 or where == "working":
+        return False
+    return where == "native" or method in TRAINING_FREE_METHODS
+
+
+def _restore(image, intrinsics, kernel_size: int, model, settings: Mapping, restorers, scale: float = 1, deblur=True):
+    # One frame at the size of `image` (intrinsics to match): its tile kernels, the (rectified)
+    # source and the deblurred frame (None without `deblur`), through `response`'s curve, with
+    # clipped / flat regions kept (clipped_reach is in working pixels: x `scale` here).
+    log, timing, index, offset = model
+    rectify, response = bool(settings["rectify"]), settings["response"]
+    size = tuple(image.shape[-2:])
+    kernels = frame_kernels(log, timing, index, intrinsics, size, tuple(settings["grid"]), kernel_size, offset, rectify)
+    # rectify: the rolling shutter's skew undone line by line first, so each tile's kernel holds
+    # across the tile (it drifts with the skew otherwise) and tiles blend without ghosts.
+    source = rectified_frame(image, log, timing, index, intrinsics, offset) if rectify else image
+    if not deblur:
+        return kernels, source, None
+    # float32 throughout: the network computes in it anyway, and float64 doubled the chroma Wiener's
+    # FFTs (the frames move by float32 rounding, under an 8-bit step). Through `response`'s curve
+    # (default linear: the stored values), the outputs and every score on encoded values.
+    deblurred = encode(deblur_frame(decode(source.float(), response), kernels, *restorers), response)
+    deblurred = keep_clipped(deblurred, source.float(), round(int(settings["clipped_reach"]) * scale))
+    deblurred = keep_flat(deblurred, source.float(), float(settings["flat_keep"]))
+    return kernels, source, deblurred
 
 
 def _pass_through(loaded: LoadedFrames, request: DeblurRequest, index: int, head, blur_px: float):
@@ -695,6 +743,11 @@ def _summaries(report: dict, pairs: list[dict], method: str) -> None:
     report["passed_through"] = [frame["frame"] for frame in report["frames"] if frame.get("passed_through")]
     if not frames:
         return
+    report["echoes_mean"] = {
+        name: float(np.mean([frame["echoes"][name] for frame in frames])) for name in ("blurred", method)
+    }
+    report["echoes_fewer"] = sum(frame["echoes"][method] < frame["echoes"]["blurred"] for frame in frames)
+    report["worse_than_input"] = [frame["frame"] for frame in frames if frame["worse_than_input"]]
     report["residual_blur_mean"] = {
         name: float(np.mean([frame["residual_blur"][name] for frame in frames])) for name in ("blurred", method)
     }
@@ -741,6 +794,7 @@ def make_report(
             "output_size": frames.output_size,
             # The deblurred detail is the working scale's, whatever size the output is written at.
             "detail_resolution": {"working_size": list(loaded.size), "scale": float(settings["scale"])},
+            "deconvolved_at": "native" if deconvolve_natively(request.method, settings) else "working",
             "settings": {key: list(v) if isinstance(v, (list, tuple)) else v for key, v in settings.items()},
             "working_size": list(loaded.size),
             "grid": list(settings["grid"]),

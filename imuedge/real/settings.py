@@ -13,7 +13,11 @@ from imuedge._checks import check_int, check_number, check_odd_size
 #: offset tiles: the kernel support rounded up to a multiple of 32, at least 128. ``offset_prior``:
 #: the offset used when the frames do not pin it down (``None``: the centre of ``offset_search``).
 #: ``passthrough_px``: a frame whose predicted blur at the photo's size is under this is written as
-#: stored (0: never). ``response``: the
+#: stored (0: never). ``deconvolve_at``: where the frames are deconvolved once the motion is
+#: known: ``native`` (the photo's own size, kernels drawn there), ``working`` (the working scale's
+#: correction added to the photo), ``auto``: native for the training-free methods. ``fallback``:
+#: ``blurred`` keeps the input for a frame whose output repeats its edges more than the input does
+#: (:mod:`imuedge.real.echoes`); ``none`` flags it only. ``response``: the
 #: frames' transfer curve, undone before deblurring (the blur adds light) and applied again after;
 #: ``linear`` (deblur the stored values) by default: on the twins of both captures, decoding sRGB
 #: first cost HL 0.4 and 1.8 dB (docs/real-photos.md), and the learned network was trained on blur
@@ -33,6 +37,8 @@ DEBLUR_SETTINGS: dict[str, object] = {
     "clipped_reach": 0,
     "flat_keep": 0,
     "passthrough_px": 1.0,
+    "deconvolve_at": "auto",
+    "fallback": "none",
 }
 
 #: Transfer curves of stored frames (:mod:`imuedge.real.response`); a number is a pure gamma.
@@ -61,6 +67,10 @@ def check_deblur_settings(settings: Mapping, source: str = "imuedge-deblur") -> 
         check_int("clipped_reach", settings["clipped_reach"], 0)
     if settings.get("refine") not in (None, "none", "burst", "frame"):
         raise ValueError(f"refine must be none, burst or frame, got {settings['refine']!r} ({source})")
+    if settings.get("deconvolve_at") not in (None, "auto", "native", "working"):
+        raise ValueError(f"deconvolve_at must be auto, native or working, got {settings['deconvolve_at']!r} ({source})")
+    if settings.get("fallback") not in (None, "none", "blurred"):
+        raise ValueError(f"fallback must be none or blurred, got {settings['fallback']!r} ({source})")
     if settings.get("refine_criterion") not in (None, "spectra", "echoes"):
         raise ValueError(f"refine_criterion must be spectra or echoes, got {settings['refine_criterion']!r} ({source})")
     response = settings.get("response")

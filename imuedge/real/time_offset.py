@@ -230,6 +230,23 @@ def _widening_search(
         high = min(high + width, reach[1]) if grow_high else high
 
 
+def _reason(reading, valid: np.ndarray, coarse: np.ndarray, prior: float, searched, widen: int) -> str:
+    # Why the curve does not pin the offset down ("" when it does), and why the search stopped.
+    scored = np.flatnonzero(valid.any(0))
+    at_low, at_high = reading.first <= scored[0], reading.last >= scored[-1]
+    reason, scored_at_best = reading.reason, int(valid[:, reading.best].sum())
+    if not reason and scored_at_best < 3:  # too few tiles for a paired spread
+        reason = f"only {scored_at_best} tile(s) scored at the best offset (too few frames inside the log there)"
+    text = f"searched [{searched[0] * 1000:.1f}, {searched[1] * 1000:.1f}] ms"
+    if reason and (at_low or at_high):
+        prior_index = int(np.argmin(np.abs(coarse - prior)))
+        if reading.first <= prior_index <= reading.last:
+            reason += f"; {text}, not widened (the prior is as good as the best)"
+        else:
+            reason += f"; {text}, as wide as the IMU log and widen={widen} allow"
+    return reason
+
+
 def _per_frame_readings(scores, valid, coarse, step, indices, tiles, z, max_interval, resolution) -> list[dict]:
     # Each frame's own reading of its tiles' coarse curve, refined by its parabola (the fine grid
     # follows the burst's best), for offsets that may drift over a burst.
@@ -287,8 +304,7 @@ def estimate_time_offset(
             sits at the end (0: never).
         z, max_interval, resolution: the curve's reading (:func:`imuedge.score_curve.read_score_curve`;
             consistency differences below ``resolution`` are ties).
-        prior: the offset to use when the curve does not pin it down (the calibration's: 0 for a
-            camera and IMU on one clock); ``None``: the centre of ``search``.
+        prior: the offset used where the curve does not pin it down (``None``: the search's centre).
 
     ``ValueError`` when no frame lies inside the IMU log at any offset of ``search`` (it says
     which offsets the log allows). A frame whose blur leaves ``kernel_size`` at some offset is not
@@ -309,19 +325,8 @@ def estimate_time_offset(
     )
     means = _tile_means(raw, valid)
     scores = np.where(valid, raw - means, 0.0)
-    scored = np.flatnonzero(valid.any(0))
-    at_low, at_high = reading.first <= scored[0], reading.last >= scored[-1]
-    best, interval, reason = float(coarse[reading.best]), _span(coarse, reading, step), reading.reason
-    scored_at_best = int(valid[:, reading.best].sum())
-    if not reason and scored_at_best < 3:  # too few tiles for a paired spread
-        reason = f"only {scored_at_best} tile(s) scored at the best offset (too few frames inside the log there)"
-    searched = f"searched [{low * 1000:.1f}, {high * 1000:.1f}] ms"
-    if reason and (at_low or at_high):
-        prior_index = int(np.argmin(np.abs(coarse - prior)))
-        if reading.first <= prior_index <= reading.last:
-            reason += f"; {searched}, not widened: the prior {prior * 1000:.1f} ms is as good as the best"
-        else:
-            reason += f"; {searched}, as wide as the IMU log and widen={widen} allow"
+    best, interval = float(coarse[reading.best]), _span(coarse, reading, step)
+    reason = _reason(reading, valid, coarse, prior, (low, high), widen)
     fine, fine_scores, fine_valid, estimate = _fine_estimate(scorer, best, step, (low, high), means, interval)
     tiles = grid[0] * grid[1]
     per_frame = _per_frame_readings(scores, valid, coarse, step, indices, tiles, z, max_interval, resolution)

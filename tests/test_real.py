@@ -825,3 +825,24 @@ def test_deblur_command_refines_the_gyro_scale_by_the_echoes_when_asked(tmp_path
     assert "echoes" in capsys.readouterr().out
     with pytest.raises(ValueError, match="refine_criterion must be spectra or echoes"):
         deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "bad", "refine_criterion=look"))
+
+
+def test_a_frame_whose_output_echoes_more_than_its_input_is_flagged_and_kept_with_fallback(tmp_path, capsys):
+    # Rates x 2.5: kernels far too long, so the deblurred frames repeat their edges (reversed copies)
+    # more than the blurred ones; each is flagged, and fallback=blurred writes the stored frame instead.
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    common = ("method=hl", "time_offset=0.004", "gyro_scale=2.5", "consistency=false", "kernel_size=61")
+    report = deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "flag", *common))
+    assert report["worse_than_input"] == [0, 1, 2] and report["echoes_fewer"] == 0
+    assert "verdict: sharper on 0 of 3 frame(s) by the echoes" in capsys.readouterr().out
+    report = deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "kept", *common, "fallback=blurred"))
+    assert all(frame["fallback"] == "blurred" for frame in report["frames"])
+    stored, written = (
+        cv2.imread(str(path)) for path in (capture / "images" / "0002.png", tmp_path / "kept" / "0002_deblurred.png")
+    )
+    assert np.array_equal(stored, written)
+    # With the true rates the output echoes less on every frame: nothing is flagged.
+    report = deblur_cli.run(
+        _deblur_cfg(capture, calibration, tmp_path / "true", "method=hl", "time_offset=0.004", "consistency=false")
+    )
+    assert report["worse_than_input"] == [] and report["echoes_fewer"] == 3

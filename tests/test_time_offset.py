@@ -147,7 +147,7 @@ def test_an_offset_that_is_not_observable_keeps_its_prior_and_the_search_does_no
     expected = 0.005 if prior is None else prior  # None: the search's centre
     assert not estimate.observable and estimate.source == "prior"
     assert estimate.time_offset == pytest.approx(expected) and estimate.prior == pytest.approx(expected)
-    assert estimate.search == (-0.02, 0.03) and "not widened" in estimate.reason
+    assert estimate.search == (-0.02, 0.03) and "no wider: the prior" in estimate.reason
     assert estimate.interval[0] <= estimate.best <= estimate.interval[1]
 
 

@@ -461,11 +461,37 @@ def estimate_motion(loaded: LoadedFrames, request: DeblurRequest) -> MotionEstim
     )
 
 
-def make_restorers(request: DeblurRequest, kernel_size: int):
-    """The method's restorer for kernels up to ``kernel_size``, and the chroma's (a Wiener filter; blurred: none)."""
+#: How each training-free method's weight follows the resolution it deconvolves at: (option, its
+#: default, the power of the working scale it is multiplied by). A frame brought down by ``s``
+#: averages its noise, so at the photo's own size the noise variance per pixel is ``1 / s²`` times
+#: the working scale's, and a weight on the data (HL's ``lam``) goes down by ``s²``, one on the prior
+#: (Wiener's ``nsr``, the f-step's ``lam``) up. Measured on the full-size SHIELD twin (frame 3, exact
+#: kernels, HL at the photo's size): lam 2000 / 500 / 125 / 60 / 30 gave 16.0 / 18.9 / 20.2 / 20.4 /
+#: 20.3 dB against the blurred frame's 17.1; the rule's 125 (2000 × 0.25²) is on the plateau.
+NATIVE_WEIGHTS = {"hl": ("lam", 2e3, 2), "wiener": ("nsr", 1e-2, -2), "fstep": ("lam", 0.5, -2)}
+
+
+def native_options(method: str, options: Mapping, scale: float) -> dict:
+    """``options`` of a training-free method for deconvolving at ``1 / scale`` × the working resolution.
+
+    Examples:
+        >>> native_options("hl", {}, 0.25), native_options("wiener", {"nsr": 0.02}, 0.5)
+        ({'lam': 125.0}, {'nsr': 0.08})
+    """
+    if method not in NATIVE_WEIGHTS:
+        return dict(options)
+    name, default, power = NATIVE_WEIGHTS[method]
+    return {**options, name: float(options.get(name, default)) * scale**power}
+
+
+def make_restorers(request: DeblurRequest, kernel_size: int, scale: float = 1.0):
+    """The method's restorer for kernels up to ``kernel_size``, and the chroma's (a Wiener filter; blurred: none).
+
+    ``scale`` < 1: for deconvolving at ``1 / scale`` × the working resolution (:func:`native_options`).
+    """
     restore = make_restorer(
         request.method,
-        request.options,
+        native_options(request.method, request.options, scale),
         request.checkpoint,
         max_kernel=kernel_size,
         fast_fft=request.fast_fft,
@@ -473,7 +499,8 @@ def make_restorers(request: DeblurRequest, kernel_size: int):
     )
     if request.method == "blurred":
         return restore, restore
-    return restore, make_restorer("wiener", {"nsr": float(request.chroma_nsr)}, fast_fft=request.fast_fft)
+    chroma = native_options("wiener", {"nsr": float(request.chroma_nsr)}, scale)
+    return restore, make_restorer("wiener", chroma, fast_fft=request.fast_fft)
 
 
 def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurRequest, index: int, restorers, head):
@@ -636,7 +663,9 @@ def deblur_frames(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurR
     torch's thread count follows the free cores, counted before every frame (:mod:`imuedge.threads`).
     """
     follower = ThreadFollower(request.threads, every=1)
-    restorers, head = make_restorers(request, motion.kernel_size), CannyEdgeHead()
+    natively = deconvolve_natively(request.method, loaded.settings)
+    restorers = make_restorers(request, motion.kernel_size, float(loaded.settings["scale"]) if natively else 1.0)
+    head = CannyEdgeHead()
     result = DeblurredFrames({}, {}, [], list(loaded.size))
     for index in track(motion.covered, description=f"deblurring ({request.method})"):
         follower.tick()
@@ -795,6 +824,11 @@ def make_report(
             # The deblurred detail is the working scale's, whatever size the output is written at.
             "detail_resolution": {"working_size": list(loaded.size), "scale": float(settings["scale"])},
             "deconvolved_at": "native" if deconvolve_natively(request.method, settings) else "working",
+            "method_options": native_options(
+                request.method,
+                request.options,
+                float(settings["scale"]) if deconvolve_natively(request.method, settings) else 1.0,
+            ),
             "settings": {key: list(v) if isinstance(v, (list, tuple)) else v for key, v in settings.items()},
             "working_size": list(loaded.size),
             "grid": list(settings["grid"]),

@@ -241,7 +241,7 @@ def _reason(reading, valid: np.ndarray, coarse: np.ndarray, prior: float, search
     if reason and (at_low or at_high):
         prior_index = int(np.argmin(np.abs(coarse - prior)))
         if reading.first <= prior_index <= reading.last:
-            reason += f"; {text}, not widened (the prior is as good as the best)"
+            reason += f"; {text}, no wider: the prior is as good as the best"
         else:
             reason += f"; {text}, as wide as the IMU log and widen={widen} allow"
     return reason

@@ -846,3 +846,16 @@ def test_a_frame_whose_output_echoes_more_than_its_input_is_flagged_and_kept_wit
         _deblur_cfg(capture, calibration, tmp_path / "true", "method=hl", "time_offset=0.004", "consistency=false")
     )
     assert report["worse_than_input"] == [] and report["echoes_fewer"] == 3
+
+
+def test_a_frame_s_colour_survives_a_strongly_regularised_chroma_filter():
+    # A flat coloured frame: whatever the Wiener filter's nsr, the colour differences keep their
+    # mean (they are filtered about the neutral 0.5), so no green cast appears.
+    from imuedge.real.deblur import deblur_frame
+
+    frame = torch.tensor([0.55, 0.35, 0.25])[None, :, None, None].expand(1, 3, 96, 128).contiguous()
+    kernels = torch.zeros(2, 2, 1, 9, 9)
+    kernels[..., 4, :] = 1 / 9  # a horizontal blur in every tile
+    for nsr in (0.01, 0.5):
+        restored = deblur_frame(frame, kernels, make_restorer("hl", {}), make_restorer("wiener", {"nsr": nsr}))
+        torch.testing.assert_close(restored, frame, atol=2e-3, rtol=0)

@@ -50,7 +50,14 @@ def deblur_frame(
     chroma = channel_by_channel if chroma_restore is None else chroma_restore
     kernels = kernels.to(image.dtype)
     y = blend_tiles(ycbcr[:, :1], kernels, restore, margin)
-    cbcr = blend_tiles(ycbcr[:, 1:], kernels, chroma, margin)
+
+    def about_mean(crops: torch.Tensor, kernels: torch.Tensor) -> torch.Tensor:
+        # A Wiener filter scales a crop's mean by 1 / (1 + nsr): the colour differences pulled
+        # towards 0, a green cast (all over with the photo-size nsr). Filtered about their mean instead.
+        mean = crops.mean(dim=(-2, -1), keepdim=True)
+        return chroma(crops - mean, kernels) + mean
+
+    cbcr = blend_tiles(ycbcr[:, 1:], kernels, about_mean, margin)
     return ycbcr_to_rgb(torch.cat((y, cbcr), dim=1)).clamp(0, 1)
 
 

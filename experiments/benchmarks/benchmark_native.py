@@ -11,7 +11,8 @@ burst scores), in these layouts, each ``--repeats`` times, alternating:
 It reports the median of each layout's per-frame deblur time (the report's ``deblur_s``: kernels,
 rectification, deconvolution, clipped / flat handling) and of the whole call, with the load
 average before. Needs ``../shared/real``. Run with
-``python experiments/benchmarks/benchmark_native.py [--capture deepgyro_shield] [--frame 3] [--threads 2] [--repeats 3]``;
+``python experiments/benchmarks/benchmark_native.py [--capture deepgyro_shield] [--frame 3] [--threads 2]
+[--repeats 3]``;
 the table is printed and written to ``experiments/results/native_benchmark.{md,json}``.
 """
 
@@ -82,7 +83,9 @@ def main() -> None:
         for repeat in range(args.repeats):
             for name, extra in LAYOUTS.items():
                 out = Path(scratch) / f"{name.replace(', ', '_').replace(' ', '_')}_{repeat}"
-                times[name].append(run_once(args.real, args.capture, args.frame, out, [*extra, f"threads={args.threads}"]))
+                times[name].append(
+                    run_once(args.real, args.capture, args.frame, out, [*extra, f"threads={args.threads}"])
+                )
                 print(f"{name} #{repeat + 1}: deblur {times[name][-1][0]:.1f} s, call {times[name][-1][1]:.1f} s")
     rows = []
     for name, values in times.items():

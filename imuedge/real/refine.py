@@ -203,12 +203,15 @@ SCORERS = {"spectra": _FrameScorer, "echoes": _EchoScorer}
 
 
 def _profile(scorer: _FrameScorer, current: MotionCorrection, name: str, z: float, resolution: float, widen: int):
-    # Score `name` on its grid around its current value; where the best sits at an end of the grid,
-    # move the grid there and score again (`widen` times at most), as the offset search widens.
+    # Score `name` on its grid around its current value; where the candidates as good as the best
+    # reach an end of the grid and exclude the current value (evidence against it, as the offset
+    # search asks), extend the grid on that side by its half-width and score again (`widen` times
+    # at most). A flat curve that holds the current value does not widen: the value is kept.
     half, step = PROFILES[name]
-    centre = getattr(current, name)
+    start = getattr(current, name)
+    low, high = start - half, start + half
     for _ in range(widen + 1):
-        candidates = centre + step * np.arange(-round(half / step), round(half / step) + 1)
+        candidates = start + step * np.arange(round((low - start) / step), round((high - start) / step) + 1)
         if name.endswith("scale"):
             candidates = candidates[candidates > 0]
         columns = [scorer.scores(current.replace(**{name: float(value)})) for value in candidates]
@@ -220,9 +223,12 @@ def _profile(scorer: _FrameScorer, current: MotionCorrection, name: str, z: floa
         reading = read_score_curve(scores, valid, z, 0.5, resolution)
         curve = np.where(valid, scores.mean(0), -np.inf)
         ends = np.flatnonzero(valid)[[0, -1]]
-        if reading.best not in ends:
+        current_index = int(np.argmin(np.abs(candidates - start)))
+        evidence = not reading.first <= current_index <= reading.last
+        grow_low, grow_high = evidence and reading.first <= ends[0], evidence and reading.last >= ends[1]
+        if not (grow_low or grow_high):
             break
-        centre = float(candidates[reading.best])
+        low, high = low - half * grow_low, high + half * grow_high
     interval = (float(candidates[reading.first] - step / 2), float(candidates[reading.last] + step / 2))
     value = (
         float(np.clip(parabola_peak(candidates, curve), *interval)) if reading.observable else getattr(current, name)

@@ -395,7 +395,9 @@ def test_the_run_step_by_step_is_the_command_s_run(tmp_path):
     whole = deblur_capture(_deblur_cfg(capture, calibration, tmp_path / "whole", *common))
 
     def untimed(value: dict) -> dict:
-        value = json.loads(json.dumps(value))
+        # Floats to 5 significant digits: the command times its FFT layouts (transposed where faster),
+        # the steps here run them as they are, and the two differ in the last bits.
+        value = json.loads(json.dumps(value), parse_float=lambda text: float(f"{float(text):.5g}"))
         value.pop("timing_s")
         for frame in value["frames"]:
             frame.pop("deblur_s"), frame.pop("threads")  # threads=auto follows the free cores

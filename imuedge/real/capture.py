@@ -514,7 +514,8 @@ def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurReq
     blur_px = float(lengths.max()) / float(settings["scale"])
     if blur_px < float(settings["passthrough_px"]):
         return _pass_through(loaded, request, index, head, blur_px)
-    model, natively = (frame_log, frame_times, index, frame_offset), deconvolve_natively(request.method, settings)
+    model = (frame_log, frame_times, index, frame_offset)
+    natively = deconvolve_natively(request.method, settings, motion.kernel_size)
     started = time.perf_counter()
     # The working scale's kernels and source always: the panel draws them and the scores use them.
     kernels, source, deblurred = _restore(
@@ -581,13 +582,22 @@ def _frame_scores(source, deblurred, kernels, method: str, settings: Mapping, ke
     return {"residual_blur": residual, "echoes": echoes, "worse_than_input": worse}
 
 
-def deconvolve_natively(method: str, settings: Mapping) -> bool:
-    """Whether frames are deconvolved at the photo's own size: ``deconvolve_at`` native, or auto
-    for a training-free method (a network keeps the working scale, where its kernels were trained)."""
+def deconvolve_natively(method: str, settings: Mapping, kernel_size: int) -> bool:
+    """Whether frames are deconvolved at the photo's own size (``deconvolve_at``).
+
+    ``native`` / ``working`` as said; ``auto``: native for a training-free method whose blur at the
+    photo's size (``kernel_size``, the working support, / ``scale``) fits ``native_max_kernel``. A
+    network keeps the working scale, where its kernels were trained; a longer blur too: on the
+    full-size SHIELD twin (supports of 340 px there) HL at the photo's size stayed below the working
+    scale's correction at every weight tried, on the MARS twin (about 80 px) it gained more.
+    """
     where = settings["deconvolve_at"]
     if float(settings["scale"]) == 1 or where == "working":
         return False
-    return where == "native" or method in TRAINING_FREE_METHODS
+    if where == "native":
+        return True
+    fits = kernel_size / float(settings["scale"]) <= int(settings["native_max_kernel"])
+    return method in TRAINING_FREE_METHODS and fits
 
 
 def _restore(image, intrinsics, kernel_size: int, model, settings: Mapping, restorers, scale: float = 1, deblur=True):
@@ -663,7 +673,7 @@ def deblur_frames(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurR
     torch's thread count follows the free cores, counted before every frame (:mod:`imuedge.threads`).
     """
     follower = ThreadFollower(request.threads, every=1)
-    natively = deconvolve_natively(request.method, loaded.settings)
+    natively = deconvolve_natively(request.method, loaded.settings, motion.kernel_size)
     restorers = make_restorers(request, motion.kernel_size, float(loaded.settings["scale"]) if natively else 1.0)
     head = CannyEdgeHead()
     result = DeblurredFrames({}, {}, [], list(loaded.size))
@@ -810,6 +820,7 @@ def make_report(
 ) -> dict:
     """Step 5: the run's ``report.json`` (what ``docs/real-photos.md`` describes), as a dict."""
     settings, axes = loaded.settings, loaded.axes
+    natively = deconvolve_natively(request.method, settings, motion.kernel_size)
     report = {
         "input": str(request.input),
         "calibration": str(request.calibration),
@@ -823,11 +834,9 @@ def make_report(
             "output_size": frames.output_size,
             # The deblurred detail is the working scale's, whatever size the output is written at.
             "detail_resolution": {"working_size": list(loaded.size), "scale": float(settings["scale"])},
-            "deconvolved_at": "native" if deconvolve_natively(request.method, settings) else "working",
+            "deconvolved_at": "native" if natively else "working",
             "method_options": native_options(
-                request.method,
-                request.options,
-                float(settings["scale"]) if deconvolve_natively(request.method, settings) else 1.0,
+                request.method, request.options, float(settings["scale"]) if natively else 1
             ),
             "settings": {key: list(v) if isinstance(v, (list, tuple)) else v for key, v in settings.items()},
             "working_size": list(loaded.size),

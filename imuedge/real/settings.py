@@ -15,7 +15,8 @@ from imuedge._checks import check_int, check_number, check_odd_size
 #: ``passthrough_px``: a frame whose predicted blur at the photo's size is under this is written as
 #: stored (0: never). ``deconvolve_at``: where the frames are deconvolved once the motion is
 #: known: ``native`` (the photo's own size, kernels drawn there), ``working`` (the working scale's
-#: correction added to the photo), ``auto``: native for the training-free methods. ``fallback``:
+#: correction added to the photo), ``auto``: native for the training-free methods whose blur at the
+#: photo's size fits ``native_max_kernel`` px. ``fallback``:
 #: ``blurred`` keeps the input for a frame whose output repeats its edges more than the input does
 #: (:mod:`imuedge.real.echoes`); ``none`` flags it only. ``response``: the
 #: frames' transfer curve, undone before deblurring (the blur adds light) and applied again after;
@@ -38,6 +39,7 @@ DEBLUR_SETTINGS: dict[str, object] = {
     "flat_keep": 0,
     "passthrough_px": 1.0,
     "deconvolve_at": "auto",
+    "native_max_kernel": 151,
     "fallback": "none",
 }
 
@@ -69,6 +71,8 @@ def check_deblur_settings(settings: Mapping, source: str = "imuedge-deblur") -> 
         raise ValueError(f"refine must be none, burst or frame, got {settings['refine']!r} ({source})")
     if settings.get("deconvolve_at") not in (None, "auto", "native", "working"):
         raise ValueError(f"deconvolve_at must be auto, native or working, got {settings['deconvolve_at']!r} ({source})")
+    if settings.get("native_max_kernel") is not None:
+        check_int("native_max_kernel", settings["native_max_kernel"], 3)
     if settings.get("fallback") not in (None, "none", "blurred"):
         raise ValueError(f"fallback must be none or blurred, got {settings['fallback']!r} ({source})")
     if settings.get("refine_criterion") not in (None, "spectra", "echoes"):

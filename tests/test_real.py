@@ -494,6 +494,7 @@ def test_deconvolving_at_the_photo_s_own_size_restores_more_than_the_working_sca
             "scale=0.5",
             "kernel_size=auto",
             "consistency=false",
+            "deconvolve_at=auto",
             f"native_max_kernel={limit}",
         )
         assert deblur_cli.run(cfg)["deconvolved_at"] == where

@@ -15,7 +15,8 @@ from imuedge._checks import check_int, check_number, check_odd_size
 #: ``passthrough_px``: a frame whose predicted blur at the photo's size is under this is written as
 #: stored (0: never). ``deconvolve_at``: where the frames are deconvolved once the motion is
 #: known: ``native`` (the photo's own size, kernels drawn there), ``working`` (the working scale's
-#: correction added to the photo), ``auto``: native for the training-free methods whose blur at the
+#: correction added to the photo; the default: on the full-size twins of both captures the photo's
+#: size did not beat it on edges), ``auto``: native for the training-free methods whose blur at the
 #: photo's size fits ``native_max_kernel`` px. ``fallback``:
 #: ``blurred`` keeps the input for a frame whose output repeats its edges more than the input does
 #: (:mod:`imuedge.real.echoes`); ``none`` flags it only. ``response``: the
@@ -38,7 +39,7 @@ DEBLUR_SETTINGS: dict[str, object] = {
     "clipped_reach": 0,
     "flat_keep": 0,
     "passthrough_px": 1.0,
-    "deconvolve_at": "auto",
+    "deconvolve_at": "working",
     "native_max_kernel": 151,
     "fallback": "none",
 }

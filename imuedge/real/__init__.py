@@ -24,7 +24,9 @@ name importable from here (on first use: importing the package stays cheap):
    settings changes; :func:`compare_with_blurred` gives each method's gain over the pairs with a
    bootstrap interval.
 6. :mod:`imuedge.real.refine`: the offset, gyro scale, bias, exposure and readout checked against
-   the frames' blur, each with an interval or "not observable" (``refine=burst`` / ``frame``).
+   the frames' blur, each with an interval or "not observable" (``refine=burst`` / ``frame``);
+   :mod:`imuedge.real.echoes` scores a frame's echoes (edges repeated by blur, ghosts or ringing),
+   the verdict of a run and the refinement's second criterion.
 7. :mod:`imuedge.real.capture`: :func:`deblur_capture`, the whole run of ``imuedge-deblur`` on a
    capture folder or a photo with its log, as library steps with typed results
    (:class:`~imuedge.real.capture.DeblurRequest`, ``load_frames``, ``estimate_motion``,
@@ -69,6 +71,7 @@ _EXPORTS = {
         "make_report",
     ],
     "imuedge.real.refine": ["refine_motion", "refine_burst", "MotionCorrection"],
+    "imuedge.real.echoes": ["echo_score", "tile_echoes"],
     "imuedge.imu.io": ["scale_rates"],  # a log transform, used by every step here
 }
 __getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS)

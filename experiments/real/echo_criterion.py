@@ -71,7 +71,7 @@ def main() -> None:
     parser.add_argument("--offset", type=float, default=0.0, help="time_offset, s")
     parser.add_argument("--kernel-size", type=int, default=81, help="kernel support at the working scale (odd)")
     parser.add_argument("--name", required=True)
-    parser.add_argument("--results", type=Path, default=ROOT / "experiments/results/real/echo_criterion")
+    parser.add_argument("--results", type=Path, default=ROOT / "experiments/results/real_echoes")
     args = parser.parse_args()
     torch.set_num_threads(1)
     started = time.perf_counter()

@@ -279,6 +279,8 @@ def describe_offset(report: dict) -> str:
     interval = f"interval [{low:.1f}, {high:.1f}] ms"
     if report["time_offset_observable"]:
         return f"{text} ({interval})"
+    if "time_offset_best_s" not in report:  # a report from before the prior was kept: its offset is the best
+        return f"not observable, {report['time_offset_reason']}: best {text} ({interval})"
     best = 1000 * report["time_offset_best_s"]
     return (
         f"not observable, {report['time_offset_reason']}: the prior {text} is used "

@@ -222,7 +222,10 @@ def _heads() -> dict[str, CannyEdgeHead]:
 def score(out: Path, sharp: dict, suffix: str = "_deblurred.png") -> list[dict]:
     rows, heads = [], _heads()
     for stem, (bsds, image) in sharp.items():
-        written = cv2.cvtColor(cv2.imread(str(out / f"{stem}{suffix}")), cv2.COLOR_BGR2RGB) / 255.0
+        path = out / f"{stem}{suffix}"
+        if not path.is_file():  # a frame the run skipped (e.g. its exposure outside the log at the offset used)
+            continue
+        written = cv2.cvtColor(cv2.imread(str(path)), cv2.COLOR_BGR2RGB) / 255.0
         inner = (slice(BORDER, -BORDER), slice(BORDER, -BORDER))
         psnr = 10 * math.log10(1 / float(np.mean((written[inner] - image[inner]) ** 2)))
         row = {"frame": stem, "bsds": bsds, "psnr": psnr}

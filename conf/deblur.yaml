@@ -14,7 +14,7 @@ exposure_s: null           # input=<photo>: exposure time (s)
 calibration: ???           # device YAML (imuedge.real.Calibration): image_size, fx, fy, cx, cy, axes, readout_s, crop
 out: ???                   # output folder
 time_offset: auto          # auto: estimated from the frames | seconds, camera_time = imu_time + time_offset
-gyro_scale: null           # null: the calibration file's (default 1) | auto: measured by registering consecutive frames | a number
+gyro_scale: auto           # auto: the factor on the rates whose kernels explain the frames' blur (the calibration's where the frames do not pin it down) | null: the calibration file's (default 1) | a number
 method: hl                 # hl (hyper-Laplacian; the twins: +3.3 / +2.4 dB) | tls (the shipped small model) | wiener | fstep (training-free f⁰) | checkpoint | blurred
 checkpoint: null           # an imuedge-train .ckpt, for method=checkpoint
 chroma_nsr: 0.01           # the method deblurs the luminance; the colour differences get a Wiener filter

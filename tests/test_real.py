@@ -424,6 +424,21 @@ def test_deblur_command_measures_the_kernel_gyro_scale_apart_from_the_registrati
     assert report["gyro_scale_registration"] is not None and report["gyro_scale_curve"]["scales"]
 
 
+def test_a_kernel_scale_the_frames_do_not_pin_down_keeps_the_calibration_s(tmp_path, monkeypatch):
+    # As an offset does: the best of a flat curve is no evidence; the report says which was used and why.
+    from imuedge.real import capture as capture_module
+    from imuedge.real.time_offset import KernelScaleEstimate
+
+    flat = KernelScaleEstimate(1.45, (0.9, 1.6), False, "flat curve", (0.9, 1.45, 1.6), (0.0, 0.0, 0.0))
+    monkeypatch.setattr(capture_module, "estimate_kernel_scale", lambda *args, **kwargs: flat)
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    settings = ("method=blurred", f"time_offset={OFFSET}", "gyro_scale=auto", "consistency=false")
+    report = deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "out", *settings))
+    assert report["gyro_scale"] == 1.0 and not report["gyro_scale_observable"]
+    assert report["gyro_scale_source"] == "calibration (the frames' estimate is not observable)"
+    assert report["gyro_scale_reason"] == "flat curve"
+
+
 def test_deblur_command_takes_its_settings_from_the_calibration_file_and_writes_native_size(tmp_path, capsys):
     # No scale, kernel_size or grid on the command line: the calibration's deblur section and the
     # defaults (kernel_size=auto) fill them in; the deblurred photo comes out at the input's size.

@@ -219,16 +219,18 @@ def _heads() -> dict[str, CannyEdgeHead]:
     return heads
 
 
-def score(out: Path, sharp: dict, suffix: str = "_deblurred.png") -> list[dict]:
+def score(out: Path, sharp: dict, suffix: str = "_deblurred.png", skipped_as: Path | None = None) -> list[dict]:
+    # A frame the run skipped (e.g. its exposure outside the log at the offset it used) is scored as
+    # the user gets it: the blurred frame of `skipped_as`, flagged, so a run cannot gain by dropping frames.
     rows, heads = [], _heads()
     for stem, (bsds, image) in sharp.items():
-        path = out / f"{stem}{suffix}"
-        if not path.is_file():  # a frame the run skipped (e.g. its exposure outside the log at the offset used)
-            continue
+        path, skipped = out / f"{stem}{suffix}", False
+        if not path.is_file() and skipped_as is not None:
+            path, skipped = skipped_as / f"{stem}.png", True
         written = cv2.cvtColor(cv2.imread(str(path)), cv2.COLOR_BGR2RGB) / 255.0
         inner = (slice(BORDER, -BORDER), slice(BORDER, -BORDER))
         psnr = 10 * math.log10(1 / float(np.mean((written[inner] - image[inner]) ** 2)))
-        row = {"frame": stem, "bsds": bsds, "psnr": psnr}
+        row = {"frame": stem, "bsds": bsds, "psnr": psnr, "skipped": skipped}
         grey = {
             key: luminance(torch.from_numpy(np.ascontiguousarray(v)).permute(2, 0, 1)[None].float())
             for key, v in (("out", written), ("sharp", image))
@@ -273,7 +275,8 @@ def table(results: Path) -> str:
         "Written by `python experiments/real/real_twin.py CAPTURE` (module docstring: how a twin is made). Each",
         "row: mean over the twin's frames of PSNR against the sharp frame (dB), the edge F of the output's",
         "Canny edges against the sharp frame's at σ = 1 and 2, and the report's residual blur of the",
-        "output (the blurred frames' in the blurred row). Gain: PSNR − the blurred frames'.",
+        "output (the blurred frames' in the blurred row). Gain: PSNR − the blurred frames'. A frame a run",
+        "skipped (its exposure outside the log at the offset it used) is scored as its blurred frame.",
         "",
     ]
     for path in sorted(results.glob("*.json")):
@@ -284,9 +287,10 @@ def table(results: Path) -> str:
             frames = entry["frames"]
             mean = {key: float(np.mean([f[key] for f in frames])) for key in ("psnr", "edge_f_sigma1", "edge_f_sigma2")}
             gain = mean["psnr"] - data["blurred_psnr"]
+            skipped = sum(bool(f.get("skipped")) for f in frames)
             rows.append(
                 [
-                    method,
+                    method if not skipped else f"{method} ({skipped} of {len(frames)} skipped: scored as blurred)",
                     round(mean["psnr"], 2),
                     f"{gain:+.2f}",
                     round(mean["edge_f_sigma1"], 4),
@@ -379,7 +383,7 @@ def main() -> None:
     for method in args.methods:
         began = time.perf_counter()
         report = run_method(folder, method, args.offset, folder / "out" / method, args.set, args.static)
-        frames = score(folder / "out" / method, twin["sharp"])
+        frames = score(folder / "out" / method, twin["sharp"], skipped_as=folder / "images")
         key = "blurred" if method == "blurred" else method
         methods[method] = {
             "frames": frames,

@@ -342,9 +342,12 @@ def _scale_and_offset(loaded: LoadedFrames, request: DeblurRequest, kernel_size:
     started = time.perf_counter()
     gyro_scale, registration, kernel = _given_scale(loaded, request), None, None
     if request.gyro_scale == "auto":
-        registration = estimate_gyro_scale(loaded.images, loaded.sensor_log, frames, loaded.intrinsics, probe)
-        kernel = kernel_scale(probe)
-        gyro_scale = kernel.gyro_scale
+        covered = frames_in_log(loaded.capture, loaded.sensor_log, loaded.indices, loaded.size, probe)[0]
+        if any(index + 1 in covered for index in covered):  # a pair to register
+            registration = estimate_gyro_scale(loaded.images, loaded.sensor_log, frames, loaded.intrinsics, probe)
+        unfit = _kernel_scale_unfit(loaded, covered, tiles["tile_size"])
+        kernel = _not_estimated(loaded, unfit) if unfit else kernel_scale(probe)
+        gyro_scale = _scale_used(kernel, loaded.calibration.gyro_scale)
     seconds["gyro_scale"] = time.perf_counter() - started
     started, offset_estimate = time.perf_counter(), None
     offset = request.time_offset
@@ -362,12 +365,34 @@ def _scale_and_offset(loaded: LoadedFrames, request: DeblurRequest, kernel_size:
         )
         offset = offset_estimate.time_offset
     seconds["time_offset"] = time.perf_counter() - started
-    if kernel is not None and offset_estimate is not None:
+    if kernel is not None and kernel.scales and offset_estimate is not None:
         started = time.perf_counter()
         kernel = kernel_scale(offset)
-        gyro_scale = kernel.gyro_scale
+        gyro_scale = _scale_used(kernel, loaded.calibration.gyro_scale)
         seconds["gyro_scale"] += time.perf_counter() - started
     return offset, offset_estimate, gyro_scale, kernel, registration
+
+
+def _kernel_scale_unfit(loaded: LoadedFrames, covered: list[int], tile_size: int) -> str:
+    # Why the frames cannot measure the kernel scale ("" when they can): gyro_scale=auto is the
+    # default, so a single small photo or a capture outside the log keeps the calibration's.
+    height, width = loaded.size
+    if not covered:
+        return "no frame lies inside the IMU log at the offset searched first"
+    if tile_size > min(height, width):
+        return f"the frames ({height} x {width} px at the working scale) are smaller than its tiles ({tile_size} px)"
+    return ""
+
+
+def _not_estimated(loaded: LoadedFrames, reason: str) -> KernelScaleEstimate:
+    prior = loaded.calibration.gyro_scale
+    return KernelScaleEstimate(prior, (prior, prior), False, f"not measured: {reason}", (), ())
+
+
+def _scale_used(kernel: KernelScaleEstimate, prior: float) -> float:
+    # A scale the curve does not pin down keeps its prior (the calibration's), as the offset does:
+    # on the real MARS burst the best of a flat curve was 1.25 with [0.93, 1.63] as good.
+    return kernel.gyro_scale if kernel.observable else prior
 
 
 def _refine(loaded: LoadedFrames, log: IMULog, offset: float, covered: list[int], kernel_size: int):
@@ -434,7 +459,9 @@ def estimate_motion(loaded: LoadedFrames, request: DeblurRequest) -> MotionEstim
     seconds: dict[str, float] = {}
     kernel_size = _kernel_support(loaded, request)
     offset, offset_estimate, gyro_scale, kernel, registration = _scale_and_offset(loaded, request, kernel_size, seconds)
-    source = "estimated" if kernel else ("given" if request.gyro_scale is not None else "calibration")
+    source = "given" if request.gyro_scale not in (None, "auto") else "calibration"
+    if kernel is not None:
+        source = "estimated" if kernel.observable else "calibration (the frames' estimate is not observable)"
     log = scale_rates(loaded.sensor_log, gyro_scale)
     registration_log = scale_rates(loaded.sensor_log, registration.gyro_scale) if registration else log
     covered, skipped = frames_in_log(loaded.capture, log, loaded.indices, loaded.size, offset)
@@ -762,8 +789,9 @@ def _motion_report(motion: MotionEstimate, request: DeblurRequest) -> dict:
         {
             "gyro_scale": motion.gyro_scale,
             "gyro_scale_source": motion.scale_source,
-            "gyro_scale_interval": None if kernel is None else list(kernel.interval),
+            "gyro_scale_interval": None if kernel is None or not kernel.scales else list(kernel.interval),
             "gyro_scale_observable": None if kernel is None else kernel.observable,
+            "gyro_scale_reason": None if kernel is None else kernel.reason,
             "gyro_scale_curve": None
             if kernel is None
             else {"scales": list(kernel.scales), "scores": list(kernel.scores)},

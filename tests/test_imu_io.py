@@ -19,10 +19,12 @@ from imuedge.imu.io import (
     exposure_window,
     imu_trace,
     load_capture,
+    load_photo,
     read_android_events,
     read_deepgyro_frames,
     read_gcsv,
     read_imu_csv,
+    read_log_file,
     read_mars_frames,
     remap_axes,
 )
@@ -106,11 +108,81 @@ def test_csv_without_header_takes_columns_in_order(tmp_path):
         ("0,1,2,3,4\n", {}, "needs 4 .* or 7 columns"),
         ("0,1,2,3\n1,2,3,4\n", {"time_unit": "min"}, "time_unit must be one of"),
         ("", {}, "holds no rows"),
+        ("t,gx,gy,gz\n", {}, "a header but no data rows"),
+        ("t,gx[rpm],gy[rpm],gz[rpm]\n0,1,2,3\n1,1,2,3\n", {}, "column 'gx\\[rpm\\]': unknown unit 'rpm'"),
+        ("t,gx[deg/s],gy[rad/s],gz\n0,1,2,3\n1,1,2,3\n", {}, r"in different units \['deg/s', 'rad/s'\]"),
+        (
+            "t[ms],gx,gy,gz\n0,1,2,3\n1,1,2,3\n",
+            {"time_unit": "ns"},
+            "the header says the time column.* are in ms but imu_units.time=ns",
+        ),
     ],
 )
 def test_csv_bad_input(tmp_path, text, kwargs, message):
     with pytest.raises(ValueError, match=message):
         read_imu_csv(_write(tmp_path / "log.csv", text), **kwargs)
+
+
+def test_csv_header_units_replace_the_default_ones(tmp_path):
+    # t[ms] and gx[deg/s] with the reader's defaults (s, rad/s): the header's units are the columns'.
+    path = _write(
+        tmp_path / "log.csv", "t[ms],gx[deg/s],gy[deg/s],gz[deg/s],ax[g],ay[g],az[g]\n0,180,0,0,1,0,0\n5,90,0,0,0,1,0\n"
+    )
+    log = read_imu_csv(path)
+    np.testing.assert_allclose(log.time, [0.0, 0.005])
+    np.testing.assert_allclose(log.gyro[:, 0], [math.pi, math.pi / 2])
+    np.testing.assert_allclose(log.accel[1], [0, 9.80665, 0])
+    # The same, read through the command's path (read_log_file with the default units).
+    np.testing.assert_allclose(read_log_file(path, {"gyro": "rad/s"})[0].gyro, log.gyro)
+
+
+def _shake(rows: int = 200, degrees: bool = True) -> np.ndarray:
+    # Hand shake of about 0.3 rad/s, written in deg/s (or rad/s).
+    time = np.arange(rows) * 0.005
+    rates = np.stack((0.3 * np.sin(2 * np.pi * 4 * time), 0.2 + 0.1 * np.cos(2 * np.pi * 7 * time), 0.05 + 0 * time), 1)
+    return np.column_stack((time, np.degrees(rates) if degrees else rates))
+
+
+def _csv_text(table: np.ndarray, header: str) -> str:
+    return header + "\n" + "".join(",".join(f"{v:.6f}" for v in row) + "\n" for row in table)
+
+
+def test_rates_no_camera_makes_are_refused_naming_the_likely_unit(tmp_path):
+    table = _shake()
+    # A CSV in deg/s read as rad/s: the setting to say so.
+    plain = _write(tmp_path / "plain.csv", _csv_text(table, "t,gx,gy,gz"))
+    with pytest.raises(ValueError, match=r"plain.csv: gyroscope rates .* look like deg/s; set imu_units.gyro=deg/s"):
+        read_imu_csv(plain)
+    assert read_imu_csv(plain, gyro_unit="deg/s").gyro.max() < 1  # told: read right
+    # A header that says rad/s over deg/s values: the header is what to fix.
+    said = _write(tmp_path / "said.csv", _csv_text(table, "t,gx[rad/s],gy[rad/s],gz[rad/s]"))
+    with pytest.raises(ValueError, match=r"look like deg/s; write gx\[deg/s\]"):
+        read_imu_csv(said)
+    # Android events are rad/s by definition; a .gcsv's gscale says the unit.
+    events = "".join(f"4 {round(t * 1e9)} {x} {y} {z}\n" for t, x, y, z in table)
+    with pytest.raises(ValueError, match="look like deg/s; Android sensor events are rad/s.*gyro_scale: 0.017453"):
+        read_android_events(_write(tmp_path / "imu.txt", events))
+    gcsv = "GYROFLOW IMU LOG\nversion,1.3\ntscale,1\ngscale,1\n" + _csv_text(table, "t,gx,gy,gz")
+    with pytest.raises(ValueError, match="look like deg/s; the header's gscale"):
+        read_gcsv(_write(tmp_path / "log.gcsv", gcsv))
+    # The same shake in rad/s passes every reader.
+    assert read_imu_csv(_write(tmp_path / "rad.csv", _csv_text(_shake(degrees=False), "t,gx,gy,gz"))).gyro.max() < 1
+
+
+def test_exposures_no_camera_makes_are_refused_naming_the_likely_unit(tmp_path):
+    # 20 ms written as 20 in a file of nanoseconds: 20 ns.
+    with pytest.raises(ValueError, match=r"images.txt: exposure of frame 1 is 20 ns .*: 20 looks like ms \(0.02 s\)"):
+        read_deepgyro_frames(_write(tmp_path / "images.txt", "1000000000 20000000\n1033000000 20\n"), readout=0.0)
+    metadata = "Timestamp[nanosec],Exposure time[nanosec],Frame readout time[nanosec]\n1000000000,33,5000000\n"
+    with pytest.raises(ValueError, match="movie_metadata.csv: exposure of frame 0 is 33 ns .* looks like ms"):
+        read_mars_frames(_write(tmp_path / "movie_metadata.csv", metadata))
+    photo = _write(tmp_path / "a.png", "")
+    log = IMULog(np.arange(3.0), np.zeros((3, 3)))
+    with pytest.raises(ValueError, match=r"exposure_s=20: exposure of frame 0 is 20 s .*: 20 looks like ms"):
+        load_photo(photo, log, 0.5, 20.0)
+    with pytest.raises(ValueError, match=r"exposure_s=2e-08: .*outside what a camera makes \(1e-06 to 4 s\)$"):
+        load_photo(photo, log, 0.5, 2e-8)  # no unit of the setting makes it one
+    assert load_photo(photo, log, 0.5, 1 / 8000).frames.exposure[0] == 1 / 8000
 
 
 def _gcsv(tmp_path: Path, orientation: str = "YxZ") -> Path:

@@ -72,6 +72,57 @@ ACCEL_UNITS = {"m/s^2": 1.0, "g": 9.80665}
 LAYOUTS = ("deepgyro", "mars")
 
 
+#: Angular rates no camera logs, rad/s: a median over the first (1.6 turns per second, sustained), or a
+#: 99th percentile over the second (2000 deg/s, a phone or action camera gyroscope's full scale).
+#: Rates in deg/s read as rad/s are 57.3 x too large and land here (hand shake of 0.1 rad/s: 5.7).
+IMPLAUSIBLE_RATES = (10.0, 35.0)
+#: Exposure times a camera makes, seconds: from 1 µs (the fastest electronic shutter) to 4 s.
+EXPOSURE_RANGE_S = (1e-6, 4.0)
+
+
+def check_rates(log: IMULog, fix: str) -> IMULog:
+    """``log``, or ``ValueError`` when its rates are more than a camera turns (:data:`IMPLAUSIBLE_RATES`).
+
+    ``fix`` ends the message: how the user tells the reader the rates are in deg/s.
+    """
+    norms = np.linalg.norm(log.gyro, axis=1)
+    median, high = float(np.median(norms)), float(np.percentile(norms, 99))
+    if median > IMPLAUSIBLE_RATES[0] or high > IMPLAUSIBLE_RATES[1]:
+        raise ValueError(
+            f"{log.source}: gyroscope rates of {median:.1f} rad/s (median), {high:.1f} rad/s (99th percentile) "
+            f"are more than a camera turns (median over {IMPLAUSIBLE_RATES[0]:g} or over "
+            f"{IMPLAUSIBLE_RATES[1]:g} rad/s = 2000 deg/s): they look like deg/s; {fix}"
+        )
+    return log
+
+
+def check_exposures(exposure: Sequence[float] | np.ndarray, what: str, unit: str = "s") -> None:
+    """``ValueError`` naming ``what`` when an exposure (seconds) lies outside :data:`EXPOSURE_RANGE_S`.
+
+    ``unit`` is the one the file or setting wrote it in; the message names the unit its number looks like.
+
+    Examples:
+        >>> check_exposures([0.02], "exposure_s")
+        >>> check_exposures([2e-8], "images.txt", "ns")  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        ValueError: images.txt: exposure of frame 0 is 20 ns (2e-08 s), outside ...: 20 looks like ms (0.02 s)
+    """
+    exposure = np.asarray(exposure, dtype=np.float64).reshape(-1)
+    low, high = EXPOSURE_RANGE_S
+    bad = np.flatnonzero((exposure < low) | (exposure > high))
+    if bad.size == 0:
+        return
+    frame, value = int(bad[0]), float(exposure[bad[0]])
+    raw = value / TIME_UNITS[unit]
+    likely = [name for name, seconds in TIME_UNITS.items() if name != unit and 1e-4 <= raw * seconds <= 1.0]
+    hint = f": {raw:g} looks like {likely[0]} ({raw * TIME_UNITS[likely[0]]:g} s)" if likely else ""
+    raise ValueError(
+        f"{what}: exposure of frame {frame} is {raw:g} {unit} ({value:g} s), outside what a camera makes "
+        f"({low:g} to {high:g} s){hint}"
+    )
+
+
 def _path(path: str | os.PathLike, what: str) -> Path:
     path = Path(path)
     if not path.is_file():
@@ -129,7 +180,8 @@ def read_android_events(path: str | os.PathLike) -> IMULog:
     if 1 in rows:
         raw = np.array(rows[1], dtype=np.float64)
         accel = _resample(raw[:, 0] * 1e-9, raw[:, 1:], time)
-    return IMULog(time, gyro[:, 1:], accel, str(path))
+    log = IMULog(time, gyro[:, 1:], accel, str(path))
+    return check_rates(log, "Android sensor events are rad/s: convert the log, or set gyro_scale: 0.017453 (pi/180)")
 
 
 def _csv_rows(path: Path) -> tuple[list[str], list[tuple[int, list[str]]]]:
@@ -152,6 +204,48 @@ def _column_name(label: str) -> str:
     return re.sub(r"\[.*?\]|\(.*?\)", "", label).strip().lower()
 
 
+#: Units a CSV header may write in brackets (``gx[deg/s]``, ``Timestamp[nanosec]``, ``t(ms)``), by the
+#: name of :data:`TIME_UNITS`, :data:`GYRO_UNITS` or :data:`ACCEL_UNITS` they mean.
+HEADER_UNITS = {
+    "time": {
+        **dict.fromkeys(("s", "sec", "secs", "second", "seconds"), "s"),
+        **dict.fromkeys(("ms", "msec", "millisec", "millisecond", "milliseconds"), "ms"),
+        **dict.fromkeys(("us", "µs", "μs", "usec", "microsec", "microsecond", "microseconds"), "us"),
+        **dict.fromkeys(("ns", "nsec", "nanosec", "nanosecond", "nanoseconds"), "ns"),
+    },
+    "gyro": {
+        **dict.fromkeys(("rad/s", "rad/sec", "rad s^-1", "rps"), "rad/s"),
+        **dict.fromkeys(("deg/s", "deg/sec", "dps", "°/s", "degrees/s"), "deg/s"),
+    },
+    "accel": {**dict.fromkeys(("m/s^2", "m/s²", "m/s2", "m/s/s", "m s^-2"), "m/s^2"), "g": "g"},
+}
+
+
+def _header_unit(path: Path, labels: Sequence[str], kind: str, given: str, default: str) -> str:
+    # The unit the header writes for these columns (``gx[deg/s]``), else ``given``. A header unit
+    # overrides the default; one that contradicts a unit the caller chose is an error.
+    written = set()
+    for label in labels:
+        match = re.search(r"\[(.*?)\]|\((.*?)\)", label)
+        if match:
+            text = (match.group(1) or match.group(2) or "").strip()
+            if text.lower() not in HEADER_UNITS[kind]:
+                known = ", ".join(sorted(set(HEADER_UNITS[kind].values())))
+                raise ValueError(f"{path}: column {label.strip()!r}: unknown unit {text!r} (expected one of {known})")
+            written.add(HEADER_UNITS[kind][text.lower()])
+    if len(written) > 1:
+        raise ValueError(f"{path}: the {kind} columns {list(labels)} are in different units {sorted(written)}")
+    if not written:
+        return given
+    unit = written.pop()
+    if given != default and given != unit:
+        raise ValueError(
+            f"{path}: the header says the {kind} column(s) are in {unit} but imu_units.{kind}={given}; "
+            f"drop imu_units.{kind} to use the header's unit"
+        )
+    return unit
+
+
 _TIME_COLUMNS = ("t", "time", "timestamp")
 _GYRO_COLUMNS = ("gx", "gy", "gz")
 _ACCEL_COLUMNS = ("ax", "ay", "az")
@@ -169,6 +263,9 @@ def read_imu_csv(
     case and bracketed units such as ``gx[rad/s]`` ignored) and any other column raises; without
     one they are taken in that order (4 or 7 columns).
 
+    A unit the header writes in brackets (``gx[deg/s]``, ``t[ms]``, :data:`HEADER_UNITS`) is the
+    column's unit: it replaces the default one and must agree with one given here.
+
     Args:
         path: the CSV file.
         time_unit: one of :data:`TIME_UNITS`.
@@ -176,10 +273,13 @@ def read_imu_csv(
         accel_unit: ``"m/s^2"`` or ``"g"``.
     """
     path = _path(path, "IMU log")
-    time_scale = _unit("time_unit", time_unit, TIME_UNITS)
-    gyro_scale = _unit("gyro_unit", gyro_unit, GYRO_UNITS)
-    accel_scale = _unit("accel_unit", accel_unit, ACCEL_UNITS)
+    for name, value, table in (("time", time_unit, TIME_UNITS), ("gyro", gyro_unit, GYRO_UNITS)):
+        _unit(f"{name}_unit", value, table)
+    _unit("accel_unit", accel_unit, ACCEL_UNITS)
     header, rows = _csv_rows(path)
+    if not rows:
+        raise ValueError(f"{path}: a header but no data rows (expected t, gx, gy, gz[, ax, ay, az] samples)")
+    labels: dict[str, list[str]] = {"gyro": []}
     if header:
         names = [_column_name(label) for label in header]
         known = set(_TIME_COLUMNS + _GYRO_COLUMNS + _ACCEL_COLUMNS)
@@ -197,6 +297,13 @@ def read_imu_csv(
         if accel_present and len(accel_present) != 3:
             raise ValueError(f"{path}: has {accel_present} but not all of ax, ay, az")
         order = [names.index(time_names[0])] + [names.index(n) for n in _GYRO_COLUMNS + tuple(accel_present)]
+        labels = {
+            kind: [header[names.index(n)] for n in columns]
+            for kind, columns in (("time", time_names), ("gyro", _GYRO_COLUMNS), ("accel", accel_present))
+        }
+        time_unit = _header_unit(path, labels["time"], "time", time_unit, "s")
+        gyro_unit = _header_unit(path, labels["gyro"], "gyro", gyro_unit, "rad/s")
+        accel_unit = _header_unit(path, labels["accel"], "accel", accel_unit, "m/s^2")
     else:
         width = len(rows[0][1])
         if width not in (4, 7):
@@ -209,8 +316,11 @@ def read_imu_csv(
         values = _numbers(path, number, fields)
         data.append([values[i] for i in order])
     table = np.array(data, dtype=np.float64)
-    accel = table[:, 4:7] * accel_scale if table.shape[1] == 7 else None
-    return IMULog(table[:, 0] * time_scale, table[:, 1:4] * gyro_scale, accel, str(path))
+    accel = table[:, 4:7] * ACCEL_UNITS[accel_unit] if table.shape[1] == 7 else None
+    log = IMULog(table[:, 0] * TIME_UNITS[time_unit], table[:, 1:4] * GYRO_UNITS[gyro_unit], accel, str(path))
+    said = header and any("[" in label or "(" in label for label in labels["gyro"])
+    fix = "write gx[deg/s], gy[deg/s], gz[deg/s] in the header" if said else "set imu_units.gyro=deg/s"
+    return check_rates(log, fix) if gyro_unit == "rad/s" else log
 
 
 def read_gcsv(path: str | os.PathLike) -> tuple[IMULog, dict[str, str]]:
@@ -266,7 +376,8 @@ def read_gcsv(path: str | os.PathLike) -> tuple[IMULog, dict[str, str]]:
         raise ValueError(f"{path}: no data rows after the header")
     table = np.array(data, dtype=np.float64)
     accel = table[:, 4:7] * scales["ascale"] * ACCEL_UNITS["g"] if table.shape[1] == 7 else None
-    return IMULog(table[:, 0] * scales["tscale"], table[:, 1:4] * scales["gscale"], accel, str(path)), header
+    log = IMULog(table[:, 0] * scales["tscale"], table[:, 1:4] * scales["gscale"], accel, str(path))
+    return check_rates(log, "the header's gscale is rad/s per unit (0.017453 x the deg/s one)"), header
 
 
 def axis_matrix(spec: str | Sequence[Sequence[float]] | np.ndarray) -> np.ndarray:
@@ -319,6 +430,7 @@ def read_deepgyro_frames(path: str | os.PathLike, readout: float) -> FrameTimes:
     if not rows:
         raise ValueError(f"{path}: no frames listed")
     table = np.array(rows) * 1e-9
+    check_exposures(table[:, 1], str(path), "ns")
     return FrameTimes(table[:, 0], table[:, 1], readout)
 
 
@@ -364,6 +476,7 @@ def read_mars_frames(path: str | os.PathLike) -> FrameTimes:
     table = np.array([_numbers(path, n, [fields[c] for c in columns]) for n, fields in rows]) * 1e-9
     if table.size == 0:
         raise ValueError(f"{path}: no frames listed")
+    check_exposures(table[:, 1], str(path), "ns")
     return FrameTimes(table[:, 0], table[:, 1], table[:, 2])
 
 
@@ -495,6 +608,7 @@ def load_photo(
     photo = _path(photo, "photo")
     if photo.suffix.lower() not in (".jpg", ".jpeg", ".png"):
         raise ValueError(f"photo {photo} must be a .jpg/.jpeg/.png image")
+    check_exposures([exposure], f"photo {photo}: exposure_s={exposure:g}")
     return Capture((photo,), FrameTimes([frame_start], exposure, readout, direction), log, "photo")
 
 

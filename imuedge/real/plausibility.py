@@ -1,0 +1,102 @@
+"""Checks that a capture, its log and its calibration describe a camera, made before any work starts.
+
+A log in the wrong unit reads as a valid log: rates in deg/s read as rad/s predict blurs 57 x too
+long (kernels of hundreds of pixels, an image smeared), frame times in ms on a log in s leave no
+frame inside the log. Each check here names what looks wrong and the unit it looks like.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+
+from imuedge.imu.io import Capture, IMULog, exposure_window
+from imuedge.real.rolling import blur_lengths
+
+#: Factors between two clocks that a unit mix-up gives, nearest first: times in ms, µs or ns read
+#: as s (the frames' x 1e-3 … fit the log), or the log's (the frames' x 1e3 … fit).
+_UNIT_FACTORS = {1e-3: "ms", 1e3: "ms", 1e-6: "us", 1e6: "us", 1e-9: "ns", 1e9: "ns"}
+
+
+def _overlaps(capture: Capture, log: IMULog, indices: Sequence[int], lines: int, reach: tuple[float, float]) -> bool:
+    # Whether a frame's exposure lies inside the log at some offset of `reach` (its window moves by −offset).
+    for index in indices:
+        opened, closed = exposure_window(capture.frames, index, None, lines, 0.0)
+        # Inside at offset o: opened - o >= the log's start and closed - o <= its end.
+        if max(reach[0], closed - log.time[-1]) <= min(reach[1], opened - log.time[0]):
+            return True
+    return False
+
+
+def check_clocks(capture: Capture, log: IMULog, indices: Sequence[int], size: tuple[int, int], reach) -> None:
+    """``ValueError`` when no frame of ``indices`` lies inside the log at any offset of ``reach``.
+
+    The message gives both clocks' spans and, where a factor of 1000ⁿ puts the frames inside the
+    log, the unit the frame times look like in the log's seconds.
+    """
+    lines = capture.frames.lines(size)
+    if _overlaps(capture, log, indices, lines, reach):
+        return
+    starts = capture.frames.start[list(indices)]
+    text = (
+        f"no frame lies inside the IMU log {log.source} at any time offset in [{reach[0]:g}, {reach[1]:g}] s: "
+        f"the frames start at {starts.min():.6g} to {starts.max():.6g} s, the log spans "
+        f"{log.time[0]:.6g} to {log.time[-1]:.6g} s"
+    )
+    if ((starts >= log.time[0]) & (starts <= log.time[-1])).any():
+        raise ValueError(text + "; the frames lie inside it at offset 0: check time_offset or offset_search")
+    for factor, unit in _UNIT_FACTORS.items():
+        scaled = starts * factor
+        if ((scaled >= log.time[0]) & (scaled <= log.time[-1])).any():
+            whose = ("the frame times", "the log's") if factor < 1 else ("the log's times", "the frame times")
+            looks = f"{whose[0]} look like {unit}, {whose[1]} like s"
+            text += f"; x {factor:g} puts the frames inside: {looks} (check imu_units.time or the frame times)"
+            break
+    raise ValueError(text)
+
+
+def _turned(log: IMULog, window: tuple[float, float]) -> float:
+    # The angle the camera turns over `window` (the integral of |rate|), radians.
+    times = np.linspace(*window, 64)
+    rates = np.stack([np.interp(times, log.time, log.gyro[:, axis]) for axis in range(3)], 1)
+    return float(np.trapezoid(np.linalg.norm(rates, axis=1), times))
+
+
+#: A camera turning more than this while exposed (radians, 14 degrees) is rates in deg/s read as rad/s.
+TURN_LIMIT = 0.25
+
+
+def check_predicted_blur(
+    log: IMULog, capture: Capture, indices: Sequence[int], intrinsics: torch.Tensor, size, time_offset: float
+) -> None:
+    """``ValueError`` when the blur the log predicts is longer than half the frame's diagonal (median over frames).
+
+    No photo worth deblurring moves that far while exposed; rates 57 x too large (deg/s read as
+    rad/s) do. The message says which unit the rates then look like.
+    """
+    lengths, angles = [], []
+    lines = capture.frames.lines(size)
+    for index in indices:
+        try:
+            lengths.append(float(blur_lengths(log, capture.frames, index, intrinsics, size, (2, 2), time_offset).max()))
+        except ValueError:
+            continue  # outside the log at this offset: frames_in_log skips it, with its reason
+        angles.append(_turned(log, exposure_window(capture.frames, index, None, lines, time_offset)))
+    if not lengths:
+        return
+    blur, half_diagonal = float(np.median(lengths)), 0.5 * float(np.hypot(*size))
+    if not blur > half_diagonal:
+        return
+    angle = float(np.median(angles))
+    likely = (
+        f"turning {np.degrees(angle):.0f} degrees while exposed, the rates look like deg/s read as rad/s "
+        "(set imu_units.gyro=deg/s for a CSV log, gyro_scale: 0.017453 in the calibration otherwise)"
+        if angle > TURN_LIMIT
+        else "check the gyroscope's unit, the exposure and fx/fy"
+    )
+    raise ValueError(
+        f"the IMU log {log.source} predicts a blur of {blur:.0f} px (median over the frames) in frames of "
+        f"{size[1]}x{size[0]} px, more than half their diagonal: {likely}"
+    )

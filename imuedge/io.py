@@ -79,18 +79,63 @@ def read_yaml_mapping(path: str | os.PathLike, what: str) -> dict:
     return values
 
 
+def _jpeg_is_complete(data: bytes) -> bool:
+    # Walks the markers from SOI: segments by their length, entropy-coded data (where 0xFF is
+    # stuffed as FF 00 and restart markers stand alone) byte by byte to the next marker, until EOI.
+    # A file cut short ends before it; data after EOI (a camera's trailer) is not read.
+    position = 2
+    while True:
+        position = data.find(b"\xff", position)
+        if position < 0 or position + 1 >= len(data):
+            return False
+        marker = data[position + 1]
+        if marker == 0xD9:
+            return True
+        if marker in (0x00, 0x01, 0xFF) or 0xD0 <= marker <= 0xD7:
+            position += 1 if marker == 0xFF else 2
+            continue
+        if position + 4 > len(data):
+            return False
+        position += 2 + int.from_bytes(data[position + 2 : position + 4], "big")
+
+
+def _png_is_complete(data: bytes) -> bool:
+    # Chunks (length, type, data, CRC) from the signature to IEND.
+    position = 8
+    while position + 8 <= len(data):
+        length, kind = int.from_bytes(data[position : position + 4], "big"), data[position + 4 : position + 8]
+        position += 12 + length
+        if kind == b"IEND":
+            return position <= len(data)
+    return False
+
+
+def check_complete_image(path: str | os.PathLike) -> None:
+    """``ValueError`` naming ``path`` when a JPEG or PNG file is cut short (it ends before its end marker).
+
+    OpenCV decodes such a file without an error, the rows past the cut grey; other formats pass.
+    """
+    data = Path(path).read_bytes()
+    if data[:2] == b"\xff\xd8" and not _jpeg_is_complete(data):
+        raise ValueError(f"image file {path} is truncated: its JPEG data end before the end-of-image marker")
+    if data[:8] == b"\x89PNG\r\n\x1a\n" and not _png_is_complete(data):
+        raise ValueError(f"image file {path} is truncated: its PNG chunks end before IEND")
+
+
 def decode_image(path: str | os.PathLike, flags: int | None = None) -> np.ndarray:
     """The pixels of an image file as OpenCV decodes them (``flags``: ``cv2.IMREAD_*``, default unchanged).
 
     The one reader of the package's image files (photos, BSDS500 images, images to deblur): a
     missing file is a ``FileNotFoundError`` and an undecodable one a ``ValueError``, both naming
-    the file, where ``cv2.imread`` would return ``None``.
+    the file, where ``cv2.imread`` would return ``None``; so is a JPEG or PNG cut short
+    (:func:`check_complete_image`), which OpenCV would decode grey past the cut.
     """
     import cv2
 
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"image file {path} does not exist")
+    check_complete_image(path)
     image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED if flags is None else flags)
     if image is None:
         raise ValueError(f"image file {path} could not be decoded")

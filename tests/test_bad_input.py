@@ -53,6 +53,19 @@ def inputs(tmp_path: Path) -> Path:
     times = np.arange(100) * 0.005
     (tmp_path / "nan.csv").write_text("t,gx,gy,gz\n" + "".join(f"{t},nan,0,0\n" for t in times))
     (tmp_path / "backwards.csv").write_text("t,gx,gy,gz\n" + "".join(f"{t},0.1,0,0\n" for t in times[::-1]))
+    shake = np.stack((0.3 * np.sin(2 * np.pi * 4 * times), 0.2 + 0 * times, 0.05 + 0 * times), 1)
+    rows = lambda rates: "".join(f"{t},{x},{y},{z}\n" for t, (x, y, z) in zip(times, rates, strict=True))  # noqa: E731
+    (tmp_path / "good.csv").write_text("t,gx,gy,gz\n" + rows(shake))
+    (tmp_path / "degrees.csv").write_text("t,gx,gy,gz\n" + rows(np.degrees(shake)))
+    (tmp_path / "header_only.csv").write_text("t,gx,gy,gz\n")
+    jpeg = cv2.imencode(".jpg", np.random.default_rng(0).integers(0, 255, (64, 64, 3), dtype=np.uint8))[1].tobytes()
+    (tmp_path / "truncated.jpg").write_bytes(jpeg[: len(jpeg) // 2])
+    calibration = (tmp_path / "calibration.yaml").read_text()
+    for name, old, new in (("inf", "fx: 3064.88728", "fx: .inf"), ("nan", "cx: 1527.35538", "cx: .nan")):
+        (tmp_path / f"calibration_{name}.yaml").write_text(calibration.replace(old, new))
+    (tmp_path / "calibration_crop.yaml").write_text(
+        calibration.replace("crop: [0, 378, 4032, 2268]", "crop: [0, 900, 4032, 2268]")
+    )
     (tmp_path / "out").mkdir()
     (tmp_path / "out" / "earlier.txt").write_text(SENTINEL)
     return tmp_path
@@ -223,6 +236,54 @@ CASES = [
         "IMU log out of order",
         [*DEBLUR, "imu_log={t}/backwards.csv", "frame_start_s=0.1", "exposure_s=0.05"],
         ["backwards.csv", "strictly increasing"],
+    ),
+    (
+        "imuedge-deblur",
+        "gyro in deg/s",
+        [*DEBLUR, "imu_log={t}/degrees.csv", "frame_start_s=0.1", "exposure_s=0.05"],
+        ["degrees.csv", "look like deg/s; set imu_units.gyro=deg/s"],
+    ),
+    (
+        "imuedge-deblur",
+        "gyro in deg/s, gyro_scale=auto",
+        [*DEBLUR, "imu_log={t}/degrees.csv", "frame_start_s=0.1", "exposure_s=0.05", "gyro_scale=auto"],
+        ["degrees.csv", "look like deg/s; set imu_units.gyro=deg/s"],
+    ),
+    (
+        "imuedge-deblur",
+        "header-only IMU log",
+        [*DEBLUR, "imu_log={t}/header_only.csv", "frame_start_s=0.1", "exposure_s=0.05"],
+        ["header_only.csv", "a header but no data rows"],
+    ),
+    (
+        "imuedge-deblur",
+        "exposure in ms",
+        [*DEBLUR, "imu_log={t}/good.csv", "frame_start_s=0.1", "exposure_s=20"],
+        ["exposure_s=20", "20 looks like ms"],
+    ),
+    (
+        "imuedge-deblur",
+        "truncated photo",
+        ["input={t}/truncated.jpg", *DEBLUR[1:], "imu_log={t}/good.csv", "frame_start_s=0.1", "exposure_s=0.02"],
+        ["truncated.jpg", "is truncated"],
+    ),
+    (
+        "imuedge-deblur",
+        "Inf in the calibration",
+        ["input={t}/images/a.png", "calibration={t}/calibration_inf.yaml", "out={t}/out", RUN],
+        ["calibration_inf.yaml", "fx must be a finite number, got inf"],
+    ),
+    (
+        "imuedge-deblur",
+        "NaN in the calibration",
+        ["input={t}/images/a.png", "calibration={t}/calibration_nan.yaml", "out={t}/out", RUN],
+        ["calibration_nan.yaml", "cx must be a finite number, got nan"],
+    ),
+    (
+        "imuedge-deblur",
+        "crop outside the image",
+        ["input={t}/images/a.png", "calibration={t}/calibration_crop.yaml", "out={t}/out", RUN],
+        ["calibration_crop.yaml", "crop [0, 900, 4032, 2268]", "must lie inside image_size [4032, 3024]"],
     ),
     ("imuedge-deblur", "wrong type", [*DEBLUR, "time_offset=soon"], ["time_offset", "number"]),
     ("imuedge-deblur", "NaN", [*DEBLUR, "scale=nan"], ["scale", "finite"]),

@@ -49,3 +49,30 @@ def test_the_one_image_decoder_names_a_missing_or_undecodable_file(tmp_path):
     assert decode_image(tmp_path / "red.png").shape == (4, 5, 3)
     assert read_image(tmp_path / "red.png")[0, 0].tolist() == [200, 0, 0]  # RGB
     assert read_frame(tmp_path / "red.png", 1.0)[0, :, 0, 0].tolist() == pytest.approx([200 / 255, 0, 0])
+
+
+@pytest.mark.parametrize("suffix", [".jpg", ".png"])
+def test_an_image_file_cut_short_is_refused_by_name(tmp_path, suffix):
+    # OpenCV decodes a truncated JPEG or PNG (grey, or nothing, past the cut) without an error.
+    import cv2
+    import numpy as np
+
+    from imuedge.io import check_complete_image, decode_image
+
+    image = (np.random.default_rng(0).random((48, 64, 3)) * 255).astype(np.uint8)
+    variants = {
+        "plain": [],
+        "progressive": [cv2.IMWRITE_JPEG_PROGRESSIVE, 1],
+        "restarts": [cv2.IMWRITE_JPEG_RST_INTERVAL, 1],
+    }
+    for name, parameters in variants.items() if suffix == ".jpg" else {"plain": []}.items():
+        data = cv2.imencode(suffix, image, parameters)[1].tobytes()
+        whole = tmp_path / f"{name}{suffix}"
+        whole.write_bytes(data + b"a camera's trailer after the end marker")
+        check_complete_image(whole)
+        assert decode_image(whole).shape == (48, 64, 3)
+        for cut in (len(data) // 2, len(data) - 1):
+            cut_short = tmp_path / f"{name}_{cut}{suffix}"
+            cut_short.write_bytes(data[:cut])
+            with pytest.raises(ValueError, match=rf"^image file .*{cut_short.name} is truncated: its (JPEG|PNG)"):
+                decode_image(cut_short)

@@ -48,7 +48,7 @@ def test_calibration_rescales_and_crops_intrinsics():
         ({"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "focal": 3}, r"unknown key\(s\) \['focal'\]"),
         ({"image_size": [2, 2], "fx": -1, "fy": 1, "cx": 0, "cy": 0}, "fx and fy must be > 0"),
         ({"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "axes": "XXZ"}, "orientation must be"),
-        ({"image_size": [2, 2], "fx": "a", "fy": 1, "cx": 0, "cy": 0}, "must be numbers"),
+        ({"image_size": [2, 2], "fx": "a", "fy": 1, "cx": 0, "cy": 0}, "must be finite numbers"),
         ({"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "gyro_scale": 0}, "gyro_scale must be > 0"),
         (
             {"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "readout_direction": "up"},
@@ -62,6 +62,19 @@ def test_calibration_rescales_and_crops_intrinsics():
             {"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "distortion": "barrel"},
             "distortion must be a list of numbers",
         ),
+        ({"image_size": [2, 2], "fx": float("inf"), "fy": 1, "cx": 0, "cy": 0}, "fx must be a finite number, got inf"),
+        ({"image_size": [2, 2], "fx": 1, "fy": 1, "cx": float("nan"), "cy": 0}, "cx must be a finite number, got nan"),
+        ({"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "readout_s": float("inf")}, "readout_s must be a"),
+        ({"image_size": [float("inf"), 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0}, "must be finite numbers"),
+        (
+            {"image_size": [40, 30], "fx": 1, "fy": 1, "cx": 10, "cy": 10, "crop": [10, 0, 40, 30]},
+            r"crop \[10, 0, 40, 30\] \(top, left, height, width\) must lie inside image_size \[40, 30\]",
+        ),
+        (
+            {"image_size": [40, 30], "fx": 1, "fy": 1, "cx": 10, "cy": 10, "crop": [0, -2, 40, 20]},
+            "must lie inside image_size",
+        ),
+        ({"image_size": [40, 30], "fx": 1, "fy": 1, "cx": 300, "cy": 10}, "cx = 300 lies outside the 30x40 px image"),
     ],
 )
 def test_calibration_bad_values(values, message):
@@ -555,7 +568,8 @@ def test_deblur_threads_setting_is_applied_and_reported_per_frame(tmp_path, monk
 
 def test_deblur_command_with_a_given_offset_outside_the_log_says_so(tmp_path):
     capture, calibration = _synthetic_capture(tmp_path / "capture")
-    with pytest.raises(ValueError, match="no frame of .* lies inside the IMU log at time_offset=5.0000 s"):
+    message = r"no frame lies inside the IMU log .* at any time offset in \[5, 5\] s: .*check time_offset"
+    with pytest.raises(ValueError, match=message):
         deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "out", "method=blurred", "time_offset=5.0"))
     assert not (tmp_path / "out" / "report.json").exists()
 
@@ -876,3 +890,74 @@ def test_a_frame_s_colour_survives_a_strongly_regularised_chroma_filter():
     for nsr in (0.01, 0.5):
         restored = deblur_frame(frame, kernels, make_restorer("hl", {}), make_restorer("wiener", {"nsr": nsr}))
         torch.testing.assert_close(restored, frame, atol=2e-3, rtol=0)
+
+
+def test_a_truncated_or_odd_sized_frame_is_refused_by_name_before_any_work(tmp_path):
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    out, frame = tmp_path / "out", capture / "images" / "0002.png"
+    whole = frame.read_bytes()
+    frame.write_bytes(whole[: len(whole) // 2])
+    with pytest.raises(ValueError, match=r"^image file .*0002.png is truncated"):
+        deblur_cli.run(_deblur_cfg(capture, calibration, out, "method=blurred"))
+    # The run without it is the run of the others.
+    report = deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "others", "method=blurred", "frames=[0,2]"))
+    assert [row["frame"] for row in report["frames"]] == [0, 2]
+    image = cv2.imdecode(np.frombuffer(whole, np.uint8), cv2.IMREAD_COLOR)
+    cv2.imwrite(str(frame), cv2.resize(image, (WIDTH // 2, HEIGHT // 2)))
+    message = r"^frame .*0002.png is 80x60 px, 0001.png \(the first\) 160x120 px: frames of one resolution per run"
+    with pytest.raises(ValueError, match=message):
+        deblur_cli.run(_deblur_cfg(capture, calibration, out, "method=blurred"))
+    assert not out.exists()
+
+
+def _photo_log(capture: Path, path: Path, header: str = "t,gx,gy,gz", time_factor: float = 1.0, rate_factor=1.0):
+    # The synthetic capture's log as a CSV, its clock 10 s later (a log's clock seldom starts at 0),
+    # its times x time_factor and rates x rate_factor.
+    rows = [line.split() for line in (capture / "imu" / "imu.txt").read_text().splitlines()]
+    lines = [
+        f"{(int(t) * 1e-9 + 10) * time_factor:.9f}," + ",".join(f"{float(v) * rate_factor:.6f}" for v in values)
+        for _, t, *values in rows
+    ]
+    path.write_text(header + "\n" + "\n".join(lines) + "\n")
+    return path
+
+
+def _photo_overrides(capture: Path, log: Path, *more: str) -> tuple[str, ...]:
+    start = int((capture / "images" / "images.txt").read_text().split()[0]) * 1e-9 + 10
+    return (f"imu_log={log}", f"frame_start_s={start}", f"exposure_s={EXPOSURE}", "method=blurred", *more)
+
+
+def test_a_log_in_deg_s_is_refused_before_any_work_naming_the_unit(tmp_path):
+    # The rates in deg/s read as rad/s: the header's unit honoured, without one the setting named;
+    # gyro_scale=auto says the same, not a tiles error; x 57.3 through the calibration's gyro_scale
+    # (rates the reader cannot tell) is seen by the blur it predicts.
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    photo, out = capture / "images" / "0001.png", tmp_path / "out"
+    plain = _photo_log(capture, tmp_path / "plain.csv", rate_factor=180 / np.pi)
+    for extra in ((), ("gyro_scale=auto",)):
+        with pytest.raises(ValueError, match="look like deg/s; set imu_units.gyro=deg/s"):
+            deblur_cli.run(_deblur_cfg(photo, calibration, out, *_photo_overrides(capture, plain, *extra)))
+    said = _photo_log(capture, tmp_path / "said.csv", "t,gx[deg/s],gy[deg/s],gz[deg/s]", rate_factor=180 / np.pi)
+    right = deblur_cli.run(
+        _deblur_cfg(photo, calibration, tmp_path / "said", *_photo_overrides(capture, said, f"time_offset={OFFSET}"))
+    )
+    assert 3 < right["frames"][0]["predicted_blur_px"] < 20  # the capture's own blur, about 5 px
+    with pytest.raises(ValueError, match=r"predicts a blur of \d+ px .* 160x120 px.*look like deg/s read as rad/s"):
+        deblur_cli.run(_deblur_cfg(capture, calibration, out, "method=blurred", "gyro_scale=57.3"))
+    assert not out.exists()
+
+
+def test_frame_times_in_another_unit_than_the_log_s_are_refused_naming_the_units(tmp_path):
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    photo, out = capture / "images" / "0001.png", tmp_path / "out"
+    in_ms = _photo_log(capture, tmp_path / "ms.csv", time_factor=1000.0)
+    message = r"no frame lies inside the IMU log .*ms.csv .*x 1000 puts the frames inside: the log's times look like ms"
+    with pytest.raises(ValueError, match=message):
+        deblur_cli.run(_deblur_cfg(photo, calibration, out, *_photo_overrides(capture, in_ms)))
+    # Told so (the header's t[ms], or imu_units.time=ms), the same log covers the photo.
+    told = _photo_log(capture, tmp_path / "told.csv", "t[ms],gx,gy,gz", time_factor=1000.0)
+    report = deblur_cli.run(
+        _deblur_cfg(photo, calibration, tmp_path / "told", *_photo_overrides(capture, told, f"time_offset={OFFSET}"))
+    )
+    assert [frame["frame"] for frame in report["frames"]] == [0]
+    assert not out.exists()

@@ -73,12 +73,14 @@ class Calibration:
             numbers = {name: float(values[name]) for name in ("fx", "fy", "cx", "cy")}
             readout = None if values.get("readout_s") is None else float(values["readout_s"])
             gyro_scale = float(values.get("gyro_scale", 1.0))
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):  # int(.inf) overflows, int(.nan) is a ValueError
             raise ValueError(
-                f"{source}: image_size, crop and fx/fy/cx/cy/readout_s/gyro_scale must be numbers"
+                f"{source}: image_size, crop and fx/fy/cx/cy/readout_s/gyro_scale must be finite numbers"
             ) from None
         if len(size) != 2 or min(size) < 1 or (crop is not None and len(crop) != 4):
             raise ValueError(f"{source}: image_size must be [H, W] and crop [top, left, height, width]")
+        _check_finite(source, {**numbers, "readout_s": readout, "gyro_scale": gyro_scale})
+        _check_inside(source, size, crop, numbers)
         if not (numbers["fx"] > 0 and numbers["fy"] > 0):
             raise ValueError(f"{source}: fx and fy must be > 0, got {numbers['fx']}, {numbers['fy']}")
         axes = values.get("axes")
@@ -166,6 +168,36 @@ class Calibration:
         return torch.from_numpy(flat).permute(2, 0, 1)[None].to(image.dtype)
 
 
+def _check_finite(source: str, values: Mapping[str, float | None]) -> None:
+    # .inf and .nan parse as numbers: black frames and a traceback later.
+    for name, value in values.items():
+        if value is not None and not np.isfinite(value):
+            raise ValueError(f"{source}: {name} must be a finite number, got {value}")
+
+
+def _check_inside(source: str, size: tuple[int, int], crop, numbers: Mapping[str, float]) -> None:
+    # The crop is a window of the calibrated image, and its principal point lies in that image.
+    height, width = size
+    if crop is not None:
+        top, left, crop_height, crop_width = crop
+        if (
+            top < 0
+            or left < 0
+            or crop_height < 1
+            or crop_width < 1
+            or top + crop_height > height
+            or left + crop_width > width
+        ):
+            raise ValueError(
+                f"{source}: crop {list(crop)} (top, left, height, width) must lie inside image_size {list(size)}"
+            )
+    for name, limit in (("cx", width), ("cy", height)):
+        if not 0 <= numbers[name] <= limit - 1:
+            raise ValueError(
+                f"{source}: {name} = {numbers[name]:g} lies outside the {width}x{height} px image of image_size"
+            )
+
+
 @functools.lru_cache(maxsize=4)
 def _undistortion_maps(k: tuple[float, ...], distortion: tuple[float, ...], size: tuple[int, int]):
     # Every frame of a capture has the same size: build the remap tables once, not per frame.
@@ -176,7 +208,32 @@ def _undistortion_maps(k: tuple[float, ...], distortion: tuple[float, ...], size
 
 def read_frame(path: str | os.PathLike, scale: float) -> torch.Tensor:
     """RGB frame ``(1, 3, H·scale, W·scale)`` in [0, 1], area-resampled."""
-    image = decode_image(path, cv2.IMREAD_COLOR)
+    return _as_frame(decode_image(path, cv2.IMREAD_COLOR), scale)
+
+
+def read_frames(paths: Mapping[int, Path], scale: float) -> dict[int, torch.Tensor]:
+    """The frames ``{index: path}`` as :func:`read_frame` reads them, all of one resolution.
+
+    ``ValueError`` naming the first file whose size differs from the first frame's: a run has one
+    resolution (its intrinsics, kernels and tiles are one frame size's).
+    """
+    frames, first = {}, None
+    for index, path in paths.items():
+        image = decode_image(path, cv2.IMREAD_COLOR)
+        size = image.shape[:2]
+        if first is None:
+            first = (path, size)
+        elif size != first[1]:
+            (height, width), (first_height, first_width) = size, first[1]
+            raise ValueError(
+                f"frame {path} is {width}x{height} px, {Path(first[0]).name} (the first) {first_width}x{first_height} "
+                "px: frames of one resolution per run (leave the odd one out with frames=)"
+            )
+        frames[index] = _as_frame(image, scale)
+    return frames
+
+
+def _as_frame(image: np.ndarray, scale: float) -> torch.Tensor:
     if scale != 1:
         image = cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
     rgb = cv2.cvtColor(image, cv2.COLOR_BGR2RGB).astype(np.float32) / 255.0

@@ -46,7 +46,7 @@ from imuedge.imu.io import (
 from imuedge.io import atomic_path
 from imuedge.methods import RESTORERS, TRAINING_FREE_METHODS, make_restorer
 from imuedge.paths import existing_checkpoint
-from imuedge.real.calibration import Calibration, luminance, read_frame
+from imuedge.real.calibration import Calibration, luminance, read_frame, read_frames
 from imuedge.real.clipping import CLIPPED, keep_clipped
 from imuedge.real.consistency import (
     ScaleEstimate,
@@ -70,6 +70,7 @@ from imuedge.real.outputs import (
     rgb,
     write_image,
 )
+from imuedge.real.plausibility import check_clocks, check_predicted_blur
 from imuedge.real.refine import MotionCorrection, needed, refine_burst, search_support
 from imuedge.real.response import decode, encode
 from imuedge.real.rolling import blur_lengths
@@ -239,9 +240,10 @@ def load_frames(request: DeblurRequest) -> LoadedFrames:
     settings = resolve_settings(request, calibration)
     indices = list(range(len(capture.frames))) if request.frames is None else list(request.frames)
     scale = float(settings["scale"])
-    images = {index: calibration.undistort(read_frame(capture.images[index], scale)) for index in indices}
+    frames = read_frames({index: capture.images[index] for index in indices}, scale)
+    images = {index: calibration.undistort(frame) for index, frame in frames.items()}
     size = tuple(next(iter(images.values())).shape[-2:])
-    return LoadedFrames(
+    loaded = LoadedFrames(
         calibration,
         capture,
         remap_axes(capture.imu, axes),
@@ -253,6 +255,23 @@ def load_frames(request: DeblurRequest) -> LoadedFrames:
         size,
         calibration.intrinsics(size),
     )
+    _check_plausible(loaded, request)
+    return loaded
+
+
+def _check_plausible(loaded: LoadedFrames, request: DeblurRequest) -> None:
+    # Before any search: the frames reach the log at an offset the run may try (widen=3 as
+    # estimate_time_offset's), and the blur the log predicts at the offset it starts from fits the frames.
+    settings = loaded.settings
+    low, high = (float(v) for v in settings["offset_search"])
+    reach = (low - 3 * (high - low), high + 3 * (high - low))
+    start = float(np.mean(settings["offset_search"])) if settings["offset_prior"] is None else settings["offset_prior"]
+    if request.time_offset is not None:
+        reach, start = (request.time_offset, request.time_offset), request.time_offset
+    check_clocks(loaded.capture, loaded.sensor_log, loaded.indices, loaded.size, reach)
+    scale = _given_scale(loaded, request) or 1.0
+    log = scale_rates(loaded.sensor_log, scale)
+    check_predicted_blur(log, loaded.capture, loaded.indices, loaded.intrinsics, loaded.size, float(start))
 
 
 def frames_in_log(

@@ -13,6 +13,7 @@ frame_start_s: null        # input=<photo>: exposure start of its first row, cam
 exposure_s: null           # input=<photo>: exposure time (s)
 calibration: ???           # device YAML (imuedge.real.Calibration): image_size, fx, fy, cx, cy, axes, readout_s, crop
 out: ???                   # output folder
+overwrite: false           # an out folder holding an earlier run's outputs (report.json, <frame>_deblurred.png ...) is refused; true: they are deleted (report.json first) just before this run writes its first frame, so one run's outputs are never mixed with another's
 time_offset: auto          # auto: estimated from the frames | seconds, camera_time = imu_time + time_offset
 gyro_scale: null           # null: the calibration file's (default 1) | auto: measured by registering consecutive frames | a number
 method: hl                 # hl (hyper-Laplacian; the twins: +3.3 / +2.4 dB) | tls (the shipped small model) | wiener | fstep (training-free f⁰) | checkpoint | blurred

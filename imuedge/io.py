@@ -49,6 +49,52 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         temporary.unlink(missing_ok=True)
 
 
+@contextlib.contextmanager
+def _interrupt_deferred() -> Iterator[None]:
+    # Ctrl-C inside the block is held until it ends (then raised): a few renames stay all or none.
+    # Signal handlers can only be set from the main thread; elsewhere the block runs as it is.
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda number, frame: held.append(number))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if held:
+        raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def atomic_paths(paths: Sequence[str | os.PathLike]) -> Iterator[list[Path]]:
+    """:func:`atomic_path` for files that belong together: all of them appear, or none.
+
+    Yields a temporary path beside each; once the block succeeds they are moved onto their paths
+    together, with Ctrl-C held until the last move (an error or Ctrl-C in the block moves none).
+    """
+    targets = [Path(path) for path in paths]
+    temporaries: list[Path] = []
+    try:
+        for target in targets:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            handle, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix, dir=target.parent)
+            os.close(handle)
+            temporaries.append(Path(name))
+        yield list(temporaries)
+        mode = 0o666 & ~_current_umask()
+        with _interrupt_deferred():
+            for temporary, target in zip(temporaries, targets, strict=True):
+                os.chmod(temporary, mode)
+                os.replace(temporary, target)
+    finally:
+        for temporary in temporaries:
+            temporary.unlink(missing_ok=True)
+
+
 def markdown_table(header: Sequence[object], rows: Iterable[Sequence[object]]) -> list[str]:
     """Lines of a Markdown table; ``None`` cells are left empty.
 

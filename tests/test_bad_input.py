@@ -66,6 +66,9 @@ def inputs(tmp_path: Path) -> Path:
     (tmp_path / "calibration_crop.yaml").write_text(
         calibration.replace("crop: [0, 378, 4032, 2268]", "crop: [0, 900, 4032, 2268]")
     )
+    (tmp_path / "earlier_run").mkdir()
+    for name in ("report.json", "0001_deblurred.png", "0001_panel.jpg"):
+        (tmp_path / "earlier_run" / name).write_text(SENTINEL)
     (tmp_path / "out").mkdir()
     (tmp_path / "out" / "earlier.txt").write_text(SENTINEL)
     return tmp_path
@@ -285,6 +288,39 @@ CASES = [
         ["input={t}/images/a.png", "calibration={t}/calibration_crop.yaml", "out={t}/out", RUN],
         ["calibration_crop.yaml", "crop [0, 900, 4032, 2268]", "must lie inside image_size [4032, 3024]"],
     ),
+    ("imuedge-deblur", "empty out", [*DEBLUR[:2], "out=", RUN], ["out= is empty"]),
+    ("imuedge-deblur", "out not writable", [*DEBLUR[:2], "out=/sys/x", RUN], ["out=/sys/x is not writable"]),
+    ("imuedge-deblur", "out a file", [*DEBLUR[:2], "out={t}/good.csv", RUN], ["good.csv is a file, not a folder"]),
+    ("imuedge-deblur", "out the input photo", [*DEBLUR[:2], "out={t}/images/a.png", RUN], ["is the input photo"]),
+    ("imuedge-deblur", "out the photo's folder", [*DEBLUR[:2], "out={t}/images", RUN], ["the input photo's folder"]),
+    (
+        "imuedge-deblur",
+        "out inside the capture",
+        ["input={t}/empty", "calibration={t}/calibration.yaml", "out={t}/empty/frames", RUN],
+        ["out=", "is inside the input capture folder"],
+    ),
+    (
+        "imuedge-deblur",
+        "out of an earlier run",
+        [*DEBLUR[:2], "out={t}/earlier_run", RUN],
+        ["earlier_run holds an earlier run's outputs (report.json and 2 more)", "overwrite=true"],
+    ),
+    (
+        "imuedge-deblur",
+        "overwrite not a boolean",
+        [*DEBLUR, "overwrite=sometimes"],
+        ["overwrite must be true or false"],
+    ),
+    ("imuedge-deblur", "no frame", [*DEBLUR, "frames=[]"], ["frames=[] selects no frame"]),
+    ("imuedge-deblur", "negative frame", [*DEBLUR, "frames=[-1]"], ["frames=[-1]", "not a frame index"]),
+    ("imuedge-deblur", "frame twice", [*DEBLUR, "frames=[0,0]"], ["frames=[0, 0]", "more than once"]),
+    ("imuedge-deblur", "frames not a list", [*DEBLUR, "frames=3"], ["frames must be a list of frame indices"]),
+    (
+        "imuedge-deblur",
+        "frame out of range",
+        [*DEBLUR, "imu_log={t}/good.csv", "frame_start_s=0.1", "exposure_s=0.02", "frames=[99]"],
+        ["frames=[99]: frame 99 is out of range", "has 1 frame(s), 0 to 0"],
+    ),
     ("imuedge-deblur", "wrong type", [*DEBLUR, "time_offset=soon"], ["time_offset", "number"]),
     ("imuedge-deblur", "NaN", [*DEBLUR, "scale=nan"], ["scale", "finite"]),
     ("imuedge-deblur", "negative", [*DEBLUR, "scale=-0.5"], ["scale", "> 0"]),
@@ -319,6 +355,8 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(inputs, command, case, 
     results = [p for p in written if p != "earlier.txt" and not p.startswith("run/.hydra/") and not p.endswith(".log")]
     assert results == [], results
     assert (inputs / "out" / "earlier.txt").read_text() == SENTINEL
+    assert all(path.read_text() == SENTINEL for path in (inputs / "earlier_run").iterdir())
+    assert not (inputs / "empty" / "frames").exists()
 
 
 def test_every_command_and_kind_of_bad_input_is_covered():

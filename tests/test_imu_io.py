@@ -11,6 +11,7 @@ import torch
 
 from imuedge import imu_to_kernel, pinhole_intrinsics
 from imuedge.imu.io import (
+    CoverageError,
     FrameTimes,
     IMULog,
     axis_matrix,
@@ -263,6 +264,35 @@ def test_coverage_errors():
     check_coverage(log, (0.2, 0.3))
     with pytest.raises(ValueError, match=r"outside the IMU log log.txt, which spans \[0.000000, 1.000000\]"):
         check_coverage(log, (0.95, 1.05))
+
+
+def test_a_gap_of_missing_samples_inside_a_window_is_refused_beyond_a_few_periods():
+    # 200 Hz with 350 ms missing after 0.5 s, and a little jitter elsewhere.
+    time = np.arange(0.0, 2.0, 0.005)
+    time = time[(time < 0.5) | (time > 0.85)]
+    time = time + np.random.default_rng(0).uniform(0, 0.002, size=time.size)
+    log = IMULog(time, np.zeros((time.size, 3)), source="log.csv")
+    check_coverage(log, (0.2, 0.25))  # jitter: tolerated
+    check_coverage(log, (0.9, 1.3))
+    message = (
+        r"exposure \[0.480000, 0.520000\] s: the IMU log log.csv has a gap of 3[56]\d ms .*one every 5.0 ms elsewhere"
+    )
+    with pytest.raises(CoverageError, match=message):
+        check_coverage(log, (0.48, 0.52))
+    # A window that only touches the gap: the motion there is a guess too.
+    with pytest.raises(ValueError, match="gap of 3[56]"):
+        check_coverage(log, (0.84, 0.9))
+    check_coverage(log, (0.84, 0.9), max_gap=None)  # a span of many exposures, each checked on its own
+    # A step of 4 periods is tolerated (a few dropped samples), one of 5 is not.
+    steady = np.arange(0.0, 1.0, 0.01)
+    for missing, refused in ((3, False), (4, True)):
+        kept = np.delete(steady, np.arange(50, 50 + missing))
+        short = IMULog(kept, np.zeros((kept.size, 3)))
+        if refused:
+            with pytest.raises(CoverageError, match="gap of 50 ms"):
+                check_coverage(short, (0.45, 0.6))
+        else:
+            check_coverage(short, (0.45, 0.6))
 
 
 def test_imu_trace_of_a_constant_pan_gives_the_analytic_blur_length():

@@ -76,3 +76,35 @@ def test_an_image_file_cut_short_is_refused_by_name(tmp_path, suffix):
             cut_short.write_bytes(data[:cut])
             with pytest.raises(ValueError, match=rf"^image file .*{cut_short.name} is truncated: its (JPEG|PNG)"):
                 decode_image(cut_short)
+
+
+def test_files_that_belong_together_appear_all_or_none(tmp_path, monkeypatch):
+    import signal
+
+    from imuedge.io import atomic_paths
+
+    paths = [tmp_path / f"{name}.txt" for name in "abc"]
+    # An interruption while they are written: none appears, no temporary stays.
+    with pytest.raises(KeyboardInterrupt):
+        with atomic_paths(paths) as temporaries:
+            temporaries[0].write_text("a")
+            raise KeyboardInterrupt
+    assert list(tmp_path.iterdir()) == []
+    # Ctrl-C between two of the moves: held until the last one, then raised.
+    replace = os.replace
+    moved = []
+
+    def replace_and_interrupt(source, target):
+        replace(source, target)
+        moved.append(target)
+        if len(moved) == 1:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    monkeypatch.setattr(os, "replace", replace_and_interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        with atomic_paths(paths) as temporaries:
+            for temporary, name in zip(temporaries, "abc", strict=True):
+                temporary.write_text(name)
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["a.txt", "b.txt", "c.txt"]
+    assert [path.read_text() for path in paths] == ["a", "b", "c"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

@@ -21,6 +21,8 @@ from imuedge.data.deadleaves import dead_leaves
 from imuedge.imu.io import FrameTimes, IMULog
 from imuedge.paths import shared_dir
 from imuedge.real import Calibration, burst_consistency, compare_with_blurred, make_restorer, register_frames
+from imuedge.real.capture import deblur_capture
+from imuedge.real.output_folder import FRAME_OUTPUTS
 from imuedge.real.response import decode, encode
 from imuedge.real.rolling import RotationTrack, frame_span, reference_time, rolling_shutter_blur, row_homographies
 
@@ -676,7 +678,13 @@ def test_a_frame_whose_predicted_blur_is_under_a_pixel_is_passed_through_and_say
     # The same frames at full strength (about 5 px of blur) are deblurred; passthrough_px=0 never passes.
     for overrides in (("gyro_scale=1.0",), ("gyro_scale=0.05", "passthrough_px=0")):
         cfg = _deblur_cfg(
-            capture, calibration, tmp_path / "again", "time_offset=0.004", "consistency=false", *overrides
+            capture,
+            calibration,
+            tmp_path / "again",
+            "time_offset=0.004",
+            "consistency=false",
+            "overwrite=true",
+            *overrides,
         )
         report = deblur_cli.run(cfg)
         assert report["passed_through"] == [] and not any(frame["passed_through"] for frame in report["frames"])
@@ -757,7 +765,7 @@ def test_deblur_command_on_one_photo_with_a_csv_log(tmp_path):
     assert [frame["file"] for frame in report["frames"]] == ["0001.png"] and report["burst_consistency"] == []
     assert (out / "0001_deblurred.png").is_file()
     with pytest.raises(ValueError, match="is a photo: it needs frame_start_s=, exposure_s="):
-        deblur_cli.run(_deblur_cfg(photo, calibration, out, f"imu_log={log}"))
+        deblur_cli.run(_deblur_cfg(photo, calibration, tmp_path / "again", f"imu_log={log}"))
 
 
 def test_deblur_command_takes_axes_and_readout_from_a_gcsv_header(tmp_path):
@@ -908,6 +916,91 @@ def test_a_truncated_or_odd_sized_frame_is_refused_by_name_before_any_work(tmp_p
     with pytest.raises(ValueError, match=message):
         deblur_cli.run(_deblur_cfg(capture, calibration, out, "method=blurred"))
     assert not out.exists()
+
+
+def _drop_samples(capture: Path, start: float, end: float) -> None:
+    # The capture's log without its samples between start and end (seconds): a gap.
+    events = (capture / "imu" / "imu.txt").read_text().splitlines()
+    kept = [line for line in events if not start < int(line.split()[1]) * 1e-9 < end]
+    (capture / "imu" / "imu.txt").write_text("\n".join(kept) + "\n")
+
+
+def test_a_frame_whose_exposure_has_a_gap_in_the_log_is_skipped_with_the_reason(tmp_path, capsys):
+    # 350 ms missing from 0.21 s: frames 1 and 2 (exposed from 0.25 s and 0.35 s) lie in the gap,
+    # frame 0 (0.15-0.20 s) does not; the offset search runs on what is left.
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    _drop_samples(capture, 0.21, 0.56)
+    for offset in (f"time_offset={OFFSET}", "offset_search=[-0.01,0.02]"):
+        report = deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / offset[:6], "method=blurred", offset))
+        assert [row["frame"] for row in report["frames"]] == [0]
+        assert [row["frame"] for row in report["skipped_frames"]] == [1, 2]
+        assert all("has a gap of 355 ms" in row["reason"] for row in report["skipped_frames"])
+    assert "skipped frame 1 (0002.png): exposure [" in capsys.readouterr().out
+    # 2 s missing, every frame in it: refused with the reason, nothing written.
+    capture, calibration = _synthetic_capture(tmp_path / "gap")
+    _drop_samples(capture, 0.1, 0.56)
+    message = r"no frame of .* can be deblurred at time_offset=0.0040 s: 3 skipped, frame 0 \(0001.png\): .*has a gap"
+    with pytest.raises(ValueError, match=message):
+        deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "out", "method=blurred", f"time_offset={OFFSET}"))
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_run_never_mixes_its_outputs_with_an_earlier_run_s(tmp_path):
+    # A second run into a folder that holds a run's outputs is refused before any work; with
+    # overwrite=true the earlier run's files go (frames 0 and 1's too), other files stay.
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    out = tmp_path / "out"
+    common = ("method=blurred", f"time_offset={OFFSET}", "consistency=false")
+    deblur_cli.run(_deblur_cfg(capture, calibration, out, *common))
+    (out / "notes.txt").write_text("mine")
+    before = {path.name: path.stat().st_mtime_ns for path in out.iterdir()}
+    assert {"report.json", "0001_deblurred.png", "0003_panel.jpg"} <= set(before)
+    message = r"out=.*out holds an earlier run's outputs \(report.json and 12 more\): .* overwrite=true"
+    with pytest.raises(ValueError, match=message):
+        deblur_cli.run(_deblur_cfg(capture, calibration, out, *common, "frames=[2]"))
+    assert {path.name: path.stat().st_mtime_ns for path in out.iterdir()} == before
+    report = deblur_cli.run(_deblur_cfg(capture, calibration, out, *common, "frames=[2]", "overwrite=true"))
+    assert [row["frame"] for row in report["frames"]] == [2]
+    names = sorted(path.name for path in out.iterdir())
+    assert names == ["0003" + suffix for suffix in sorted(FRAME_OUTPUTS)] + ["notes.txt", "report.json"]
+
+
+@pytest.mark.parametrize(
+    ("where", "message"),
+    [
+        ("", "out= is empty"),
+        ("capture/images", "is inside the input capture folder"),
+        ("capture", "is inside the input capture folder"),
+        ("capture/device.yaml", "device.yaml is a file, not a folder"),
+    ],
+)
+def test_an_output_folder_that_would_do_harm_is_refused_by_the_library_call_too(tmp_path, where, message):
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    cfg = _deblur_cfg(capture, calibration, tmp_path / where if where else "", "method=blurred")
+    before = sorted(path.relative_to(tmp_path) for path in tmp_path.rglob("*"))
+    with pytest.raises(ValueError, match=message):
+        deblur_capture(cfg)
+    assert sorted(path.relative_to(tmp_path) for path in tmp_path.rglob("*")) == before
+
+
+def test_ctrl_c_while_a_frame_is_written_leaves_the_frames_before_it_whole_and_none_of_it(tmp_path, monkeypatch):
+    # Interrupted between the second frame's files: the first frame has its four, the second none.
+    from imuedge.real import outputs
+
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    out, encode_file, calls = tmp_path / "out", outputs._encode, []
+
+    def interrupted(file, image, path):
+        calls.append(path.name)
+        if len(calls) == 6:  # the second frame's second file
+            raise KeyboardInterrupt
+        encode_file(file, image, path)
+
+    monkeypatch.setattr(outputs, "_encode", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        deblur_cli.run(_deblur_cfg(capture, calibration, out, "method=blurred", f"time_offset={OFFSET}"))
+    assert calls[4:6] == ["0002_deblurred.png", "0002_edges.png"]
+    assert sorted(path.name for path in out.iterdir()) == sorted("0001" + suffix for suffix in FRAME_OUTPUTS)
 
 
 def _photo_log(capture: Path, path: Path, header: str = "t,gx,gy,gz", time_factor: float = 1.0, rate_factor=1.0):

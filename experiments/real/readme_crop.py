@@ -134,6 +134,7 @@ def main() -> None:
         f"calibration={args.work / 'capture' / 'device.yaml'}",
         f"out={args.work / 'out'}",
         "threads=1",
+        "overwrite=true",  # a rerun replaces its own outputs
     ]
     with initialize_config_module(version_base="1.3", config_module="imuedge.conf"):
         report = deblur_capture(compose("deblur", overrides=overrides))

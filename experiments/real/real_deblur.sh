@@ -25,13 +25,13 @@ results=experiments/results/real
 run_capture() {  # name input calibration settings...
   local name=$1 input=$2 calibration=$3; shift 3
   mkdir -p "$results/$name"
-  imuedge-deblur "input=$input" "calibration=$calibration" method=tls "out=outputs/real/$name/tls" \
+  imuedge-deblur "input=$input" "calibration=$calibration" method=tls "out=outputs/real/$name/tls" overwrite=true \
     "hydra.run.dir=outputs/real/$name/tls/run" "$@"
   cp "outputs/real/$name/tls/report.json" "$results/$name/tls.json"
   offset=$(python -c "import json; print(json.load(open('$results/$name/tls.json'))['time_offset_s'])")
   for method in wiener hl fstep blurred; do
     imuedge-deblur "input=$input" "calibration=$calibration" "method=$method" "time_offset=$offset" \
-      "out=outputs/real/$name/$method" "hydra.run.dir=outputs/real/$name/$method/run" "$@"
+      "out=outputs/real/$name/$method" overwrite=true "hydra.run.dir=outputs/real/$name/$method/run" "$@"
     cp "outputs/real/$name/$method/report.json" "$results/$name/$method.json"
   done
 }

@@ -250,6 +250,7 @@ def run_method(folder: Path, method: str, offset: str, out: Path, extra: list[st
         f"time_offset={offset}",
         f"consistency={str(consistency).lower()}",
         "threads=1",
+        "overwrite=true",  # a rerun replaces its own outputs
     ]
     with initialize_config_module(version_base="1.3", config_module="imuedge.conf"):
         cfg = compose("deblur", overrides=overrides)

@@ -14,7 +14,8 @@ from omegaconf import DictConfig, OmegaConf
 from imuedge._checks import check_choice, check_int, check_number, check_odd_size
 from imuedge.methods import EVAL_METHODS
 from imuedge.methods import REAL_METHODS as DEBLUR_METHODS  # the methods of imuedge-deblur
-from imuedge.real.settings import check_deblur_settings
+from imuedge.real.output_folder import check_output_folder
+from imuedge.real.settings import check_deblur_settings, check_frames
 from imuedge.threads import check_threads
 
 
@@ -103,12 +104,18 @@ def check_deblur(cfg: DictConfig) -> None:
         cfg[key]
     if not Path(str(cfg.input)).exists():
         raise FileNotFoundError(f"input={cfg.input}: no such capture folder or photo")
+    if not isinstance(cfg.get("overwrite", False), bool):
+        raise ValueError(f"overwrite must be true or false, got {cfg.overwrite!r}")
+    check_output_folder(cfg.out, str(cfg.input), cfg.get("overwrite", False))
     read_yaml_mapping(str(cfg.calibration), "calibration file")
     check_choice("method", cfg.method, DEBLUR_METHODS)
     check_checkpoint_argument(cfg.method, cfg.checkpoint)
     if cfg.get("imu_log") is not None and not Path(str(cfg.imu_log)).is_file():
         raise FileNotFoundError(f"imu_log={cfg.imu_log}: no such file")
     check_deblur_settings(cfg)
+    if cfg.get("frames") is not None:
+        frames = cfg.frames
+        check_frames(OmegaConf.to_container(frames) if OmegaConf.is_config(frames) else frames)
     check_number("chroma_nsr", cfg.chroma_nsr)
     if cfg.time_offset != "auto":
         check_number("time_offset", cfg.time_offset, minimum=-float("inf"))

@@ -55,9 +55,11 @@ import torch
 # The log and frame-timing types live in their own modules; importable from here too.
 from imuedge.imu.log import IMULog as IMULog
 from imuedge.imu.log import scale_rates as scale_rates
+from imuedge.imu.timing import GAP_TOLERANCE as GAP_TOLERANCE
 from imuedge.imu.timing import MIN_SAMPLES_PER_EXPOSURE as MIN_SAMPLES_PER_EXPOSURE
 from imuedge.imu.timing import READOUT_DIRECTIONS as READOUT_DIRECTIONS
 from imuedge.imu.timing import Capture as Capture
+from imuedge.imu.timing import CoverageError as CoverageError
 from imuedge.imu.timing import FrameTimes as FrameTimes
 from imuedge.imu.timing import check_coverage as check_coverage
 from imuedge.imu.timing import exposure_window as exposure_window
@@ -617,6 +619,7 @@ def imu_trace(
     window: tuple[float, float],
     use_accel: bool = False,
     dtype: torch.dtype = torch.float64,
+    max_gap: float | None = GAP_TOLERANCE,
 ) -> dict[str, torch.Tensor]:
     """Keyword arguments of :func:`imuedge.imu_to_kernel` for one exposure window of a real log.
 
@@ -629,11 +632,12 @@ def imu_trace(
         use_accel: integrate the accelerometer (needs gravity removed; module docstring); the
             default passes zero acceleration, i.e. rotation-only blur.
         dtype: of ``gyro``/``accel``; timestamps and exposure are float64.
+        max_gap: longest step between samples in the window, in sample periods (:func:`check_coverage`).
 
     Returns:
         ``{"timestamps": (1, T), "gyro": (1, T, 3), "accel": (1, T, 3), "exposure": (1, 2)}``.
     """
-    check_coverage(log, window)
+    check_coverage(log, window, max_gap=max_gap)
     opened, closed = window
     first = max(int(np.searchsorted(log.time, opened, side="right")) - 1, 0)
     last = min(int(np.searchsorted(log.time, closed, side="left")) + 1, log.time.size)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 
@@ -50,10 +51,15 @@ class IMULog:
                 raise ValueError(f"{self.source}: the accelerometer samples contain NaN or Inf")
             object.__setattr__(self, "accel", accel)
 
+    @functools.cached_property
+    def period(self) -> float:
+        """Median gyroscope sample period, seconds (computed once)."""
+        return float(np.median(np.diff(self.time)))
+
     @property
     def rate_hz(self) -> float:
         """Median gyroscope sample rate."""
-        return float(1.0 / np.median(np.diff(self.time)))
+        return 1.0 / self.period
 
 
 def scale_rates(log: IMULog, scale: float) -> IMULog:

@@ -22,6 +22,13 @@ from imuedge.imu.log import IMULog
 READOUT_DIRECTIONS = ("top_to_bottom", "bottom_to_top", "left_to_right", "right_to_left")
 #: Fewest gyroscope samples that must fall inside (or bracket) an exposure window.
 MIN_SAMPLES_PER_EXPOSURE = 2
+#: Longest step between two samples inside (or bracketing) a window, in the log's median sample
+#: periods: beyond it the motion there is not measured, and interpolating across it is a guess.
+GAP_TOLERANCE = 4.0
+
+
+class CoverageError(ValueError):
+    """A log does not cover a window: it lies outside the log, or the log has a gap inside it."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -127,15 +134,31 @@ def exposure_window(
     return float(opened), float(closed)
 
 
-def check_coverage(log: IMULog, window: tuple[float, float], what: str = "exposure") -> None:
-    """Raise ``ValueError`` unless the log spans ``window`` with enough samples to integrate it."""
+def check_coverage(
+    log: IMULog, window: tuple[float, float], what: str = "exposure", max_gap: float | None = GAP_TOLERANCE
+) -> None:
+    """Raise :class:`CoverageError` unless the log spans ``window`` with enough samples to integrate it.
+
+    Enough: two samples inside or bracketing it, none of their steps over ``max_gap`` median sample
+    periods (a gap of missing samples; ``None``: not checked, for a span that holds many exposures).
+    """
     opened, closed = window
     if opened < log.time[0] or closed > log.time[-1]:
-        raise ValueError(
+        raise CoverageError(
             f"{what} [{opened:.6f}, {closed:.6f}] s (IMU clock) lies outside the IMU log {log.source}, which spans "
             f"[{log.time[0]:.6f}, {log.time[-1]:.6f}] s; check time_offset or drop the frame"
         )
     # Samples inside the window plus the two that bracket it.
     inside = int(((log.time > opened) & (log.time < closed)).sum()) + 2
     if inside < MIN_SAMPLES_PER_EXPOSURE:
-        raise ValueError(f"{what} [{opened:.6f}, {closed:.6f}] s has only {inside} IMU sample(s) around it")
+        raise CoverageError(f"{what} [{opened:.6f}, {closed:.6f}] s has only {inside} IMU sample(s) around it")
+    first = max(int(np.searchsorted(log.time, opened, side="right")) - 1, 0)
+    last = min(int(np.searchsorted(log.time, closed, side="left")), log.time.size - 1)
+    steps = np.diff(log.time[first : last + 1])
+    if max_gap is not None and steps.size and steps.max() > max_gap * log.period:
+        where = first + int(np.argmax(steps))
+        raise CoverageError(
+            f"{what} [{opened:.6f}, {closed:.6f}] s: the IMU log {log.source} has a gap of {steps.max() * 1000:.0f} ms "
+            f"(no sample from {log.time[where]:.6f} to {log.time[where + 1]:.6f} s; one every "
+            f"{log.period * 1000:.1f} ms elsewhere, {max_gap:g} periods tolerated)"
+        )

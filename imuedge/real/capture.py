@@ -34,6 +34,7 @@ from imuedge.edges import CannyEdgeHead
 from imuedge.imu.io import (
     DEFAULT_UNITS,
     Capture,
+    CoverageError,
     IMULog,
     check_coverage,
     exposure_window,
@@ -61,6 +62,7 @@ from imuedge.real.consistency import (
 from imuedge.real.deblur import deblur_frame, fitting_kernel_size, frame_kernels, rectified_frame
 from imuedge.real.echoes import tile_echoes
 from imuedge.real.flat import keep_flat
+from imuedge.real.output_folder import check_output_folder, clear_earlier_outputs
 from imuedge.real.outputs import (
     at_native_size,
     at_output_size,
@@ -68,13 +70,13 @@ from imuedge.real.outputs import (
     kernels_on_photo,
     panel,
     rgb,
-    write_image,
+    write_images,
 )
 from imuedge.real.plausibility import check_clocks, check_predicted_blur
 from imuedge.real.refine import MotionCorrection, needed, refine_burst, search_support
 from imuedge.real.response import decode, encode
 from imuedge.real.rolling import blur_lengths
-from imuedge.real.settings import DEBLUR_SETTINGS, check_deblur_settings
+from imuedge.real.settings import DEBLUR_SETTINGS, check_deblur_settings, check_frames
 from imuedge.real.time_offset import (
     KERNEL_SCALES,
     KernelScaleEstimate,
@@ -122,6 +124,7 @@ class DeblurRequest:
     imu_units: dict = dataclasses.field(default_factory=lambda: dict(DEFAULT_UNITS))
     frame_start_s: float | None = None
     exposure_s: float | None = None
+    overwrite: bool = False
     tuning: dict = dataclasses.field(default_factory=dict)
 
     @classmethod
@@ -132,6 +135,8 @@ class DeblurRequest:
         offset, scale = values.get("time_offset", "auto"), values.get("gyro_scale")
         frames, log = values.get("frames"), values.get("imu_log")
         plain = {field.name: values[field.name] for field in dataclasses.fields(cls) if field.name in values}
+        if values.get("out") is None or not str(values["out"]).strip():  # Path("") would be the current folder
+            check_output_folder(values.get("out"), str(values["input"]))
         plain.update(
             input=Path(str(values["input"])),
             calibration=Path(str(values["calibration"])),
@@ -140,7 +145,7 @@ class DeblurRequest:
             options=dict((values.get("options") or {}).get(method) or {}),
             time_offset=None if str(offset) == "auto" else float(offset),
             gyro_scale=None if scale is None else "auto" if str(scale) == "auto" else float(scale),
-            frames=None if frames is None else tuple(int(i) for i in frames),
+            frames=None if frames is None else tuple(check_frames(frames)),
             imu_log=None if log is None else Path(str(log)),
             tuning={key: values.get(key) for key in DEBLUR_SETTINGS},
         )
@@ -238,7 +243,7 @@ def load_frames(request: DeblurRequest) -> LoadedFrames:
     axes = calibration.axes if calibration.axes is not None else (log_axes or "XYZ")
     axes_source = "calibration" if calibration.axes is not None else ("log" if log_axes else "default")
     settings = resolve_settings(request, calibration)
-    indices = list(range(len(capture.frames))) if request.frames is None else list(request.frames)
+    indices = _frame_indices(request, len(capture.frames))
     scale = float(settings["scale"])
     frames = read_frames({index: capture.images[index] for index in indices}, scale)
     images = {index: calibration.undistort(frame) for index, frame in frames.items()}
@@ -257,6 +262,20 @@ def load_frames(request: DeblurRequest) -> LoadedFrames:
     )
     _check_plausible(loaded, request)
     return loaded
+
+
+def _frame_indices(request: DeblurRequest, count: int) -> list[int]:
+    # frames=: every frame by default; else indices of the capture's frames, each once.
+    if request.frames is None:
+        return list(range(count))
+    check_frames(request.frames)
+    outside = [index for index in request.frames if index >= count]
+    if outside:
+        raise ValueError(
+            f"frames={list(request.frames)}: frame {outside[0]} is out of range; input={request.input} has "
+            f"{count} frame(s), 0 to {count - 1}"
+        )
+    return list(request.frames)
 
 
 def _check_plausible(loaded: LoadedFrames, request: DeblurRequest) -> None:
@@ -284,7 +303,7 @@ def frames_in_log(
         try:
             check_coverage(log, exposure_window(capture.frames, index, None, capture.frames.lines(size), time_offset))
             covered.append(index)
-        except ValueError as error:
+        except CoverageError as error:
             skipped.append({"frame": index, "file": capture.images[index].name, "reason": str(error)})
     return covered, skipped
 
@@ -460,7 +479,11 @@ def estimate_motion(loaded: LoadedFrames, request: DeblurRequest) -> MotionEstim
     for entry in skipped:
         print(f"skipped frame {entry['frame']} ({entry['file']}): {entry['reason']}")
     if not covered:
-        raise ValueError(f"no frame of {request.input} lies inside the IMU log at time_offset={offset:.4f} s")
+        first = skipped[0]
+        raise ValueError(
+            f"no frame of {request.input} can be deblurred at time_offset={offset:.4f} s: {len(skipped)} skipped, "
+            f"frame {first['frame']} ({first['file']}): {first['reason']}"
+        )
     started = time.perf_counter()
     corrections, refinement, kernel_size = _refine(loaded, log, offset, covered, kernel_size)
     seconds["refine"] = time.perf_counter() - started
@@ -671,10 +694,8 @@ def _write_frame(loaded: LoadedFrames, request: DeblurRequest, index: int, writt
     # The edges of the working-scale frame (the panel's), brought to the output size: Canny on the
     # native-size output finds almost nothing, as the correction there is a working-scale one.
     out, stem, image = request.out, loaded.capture.images[index].stem, loaded.images[index]
+    # All four files or none (a Ctrl-C on the way leaves no frame without its edges or panel).
     probability, edges = head.detect(luminance(deblurred))
-    write_image(out / f"{stem}_deblurred.png", rgb(written))
-    write_image(out / f"{stem}_edges.png", at_output_size(edges, written)[0, 0].numpy())
-    write_image(out / f"{stem}_edge_probability.png", at_output_size(probability, written)[0, 0].numpy())
     centres = tile_centres(*loaded.size, *loaded.settings["grid"]).numpy()  # where the panel draws each kernel
     drawn = kernels_on_photo(rgb(image), kernels[:, :, 0].float(), centres)
     columns = [
@@ -683,7 +704,13 @@ def _write_frame(loaded: LoadedFrames, request: DeblurRequest, index: int, writt
         (f"deblurred ({request.method})", rgb(deblurred)),
         ("edges", edges[0, 0].numpy()),
     ]
-    write_image(out / f"{stem}_panel.jpg", panel(columns))
+    files = {
+        "_deblurred.png": rgb(written),
+        "_edges.png": at_output_size(edges, written)[0, 0].numpy(),
+        "_edge_probability.png": at_output_size(probability, written)[0, 0].numpy(),
+        "_panel.jpg": panel(columns),
+    }
+    write_images({out / f"{stem}{suffix}": array for suffix, array in files.items()})
 
 
 def deblur_frames(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurRequest) -> DeblurredFrames:
@@ -694,6 +721,8 @@ def deblur_frames(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurR
     torch's thread count follows the free cores, counted before every frame (:mod:`imuedge.threads`).
     """
     follower = ThreadFollower(request.threads, every=1)
+    if request.overwrite:  # the earlier run's outputs go just before this run's first frame is written
+        clear_earlier_outputs(request.out)
     natively = deconvolve_natively(request.method, loaded.settings, motion.kernel_size)
     restorers = make_restorers(request, motion.kernel_size, float(loaded.settings["scale"]) if natively else 1.0)
     head = CannyEdgeHead()
@@ -732,7 +761,11 @@ def score_burst(
                 used = "gyro"
                 print(f"frames {a}-{b}: {error}; registered with the gyro instead")
         if homography is None:
-            homography = frame_homography(motion.registration_log, times[a], times[b], loaded.intrinsics).float()
+            try:
+                homography = frame_homography(motion.registration_log, times[a], times[b], loaded.intrinsics).float()
+            except CoverageError as error:
+                print(f"frames {a}-{b}: not compared: {error}")
+                continue
         row = {"frames": [a, b], "registration": used}
         row["blurred"] = burst_consistency(images[a], images[b], homography)
         row[request.method] = burst_consistency(frames.outputs[a], frames.outputs[b], homography)
@@ -892,6 +925,7 @@ def deblur_capture(cfg: DictConfig | Mapping) -> dict:
     layouts (:func:`imuedge.deconv.timed_fft_layouts`).
     """
     request = DeblurRequest.from_config(cfg)
+    check_output_folder(request.out, request.input, request.overwrite)
     with timed_fft_layouts():
         started = time.perf_counter()
         # threads: auto (the command's default) uses the cores other processes leave free and counts again

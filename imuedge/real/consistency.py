@@ -15,7 +15,7 @@ from kornia.filters import gaussian_blur2d
 from kornia.geometry.transform import warp_perspective
 
 from imuedge.edges import CannyEdgeHead
-from imuedge.imu.io import IMULog, check_coverage, scale_rates
+from imuedge.imu.io import CoverageError, IMULog, check_coverage, scale_rates
 from imuedge.metrics.align import ncc as correlation
 from imuedge.metrics.matching import correspond_pixels
 from imuedge.real.calibration import luminance
@@ -241,7 +241,12 @@ def estimate_gyro_scale(
     times = reference_times(capture_frames, indices, size, time_offset)
 
     def covered(a: int, b: int) -> bool:
-        return bool(log.time[0] <= times[a] and times[b] <= log.time[-1])
+        # Inside the log, with no gap of it between the two frames.
+        try:
+            check_coverage(log, (min(times[a], times[b]), max(times[a], times[b])))
+        except CoverageError:
+            return False
+        return True
 
     pairs = [(a, a + 1) for a in indices if a + 1 in images and covered(a, a + 1)]
     if not pairs:

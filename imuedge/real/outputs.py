@@ -3,11 +3,13 @@
 The correction a method makes at the working scale is added to the photo at its own size
 (:func:`at_native_size`); the edge maps are the working scale's, brought to the output size
 (:func:`at_output_size`); the panel shows the blurred frame, its tile kernels drawn on it, the
-deblurred frame and its edges. Every file is written atomically.
+deblurred frame and its edges. Every file is written atomically, and a frame's files as a unit
+(:func:`write_images`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 import cv2
@@ -15,17 +17,31 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
-from imuedge.io import atomic_path
+from imuedge.io import atomic_paths
 
 
 def write_image(path: Path, image: np.ndarray) -> None:
     """``image`` ``(H, W)`` grey or ``(H, W, 3)`` RGB in [0, 1], as 8 bits at ``path`` (atomically)."""
+    write_images({path: image})
+
+
+def write_images(images: Mapping[Path, np.ndarray]) -> None:
+    """Each ``{path: image}`` as :func:`write_image` writes it, as one unit: all of them, or none.
+
+    Every file is encoded to a temporary beside it first, then all are moved into place together
+    (:func:`imuedge.io.atomic_paths`): an error or Ctrl-C on the way leaves no partial set.
+    """
+    with atomic_paths(list(images)) as temporaries:
+        for (path, image), temporary in zip(images.items(), temporaries, strict=True):
+            _encode(temporary, image, path)
+
+
+def _encode(file: Path, image: np.ndarray, path: Path) -> None:
     array = (np.clip(image, 0, 1) * 255).round().astype(np.uint8)
     if array.ndim == 3:
         array = cv2.cvtColor(array, cv2.COLOR_RGB2BGR)
-    with atomic_path(path) as tmp:
-        if not cv2.imwrite(str(tmp), array):
-            raise OSError(f"could not write {path}")
+    if not cv2.imwrite(str(file), array):
+        raise OSError(f"could not write {path}")
 
 
 def rgb(image: torch.Tensor) -> np.ndarray:

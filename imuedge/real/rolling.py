@@ -32,7 +32,7 @@ import torch.nn.functional as F
 from imuedge._checks import check_image, check_int, check_shape, check_tensor
 from imuedge.blur_spectra import tile_centres
 from imuedge.geometry import imu_to_poses
-from imuedge.imu.io import FrameTimes, IMULog, exposure_window, imu_trace
+from imuedge.imu.io import GAP_TOLERANCE, FrameTimes, IMULog, exposure_window, imu_trace
 from imuedge.kernels import kernel_from_homographies
 
 #: Spacing of the pose track: poses are looked up at the nearest track time (20 µs: at 3 rad/s
@@ -47,17 +47,22 @@ class RotationTrack:
         log: gyroscope log with axes in the camera frame (:func:`imuedge.imu.io.remap_axes`).
         span: ``(start, end)`` on the IMU clock, inside the log.
         step: grid spacing in seconds.
+        max_gap: longest step between log samples in the span, in sample periods
+            (:func:`imuedge.imu.io.check_coverage`; ``None`` for a span that holds many exposures,
+            each checked on its own).
 
     ``rotation(t)`` is ``R_t`` with ``X_t = R_t X_start`` for a static point (the convention of
     :func:`imuedge.imu_to_poses`), at the grid time nearest to ``t``.
     """
 
-    def __init__(self, log: IMULog, span: tuple[float, float], step: float = TRACK_STEP_S):
+    def __init__(
+        self, log: IMULog, span: tuple[float, float], step: float = TRACK_STEP_S, max_gap: float | None = GAP_TOLERANCE
+    ):
         start, end = span
         if not end > start:
             raise ValueError(f"span must have end > start, got {span}")
         count = max(int(np.ceil((end - start) / step)) + 1, 2)
-        trace = imu_trace(log, (start, end))
+        trace = imu_trace(log, (start, end), max_gap=max_gap)
         rotation, _ = imu_to_poses(**trace, num_poses=count, substeps=1)
         self.start, self.end = float(start), float(end)
         self.step = (self.end - self.start) / (count - 1)

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
+from numbers import Integral
 
 from imuedge._checks import check_int, check_number, check_odd_size
 
@@ -46,6 +47,31 @@ DEBLUR_SETTINGS: dict[str, object] = {
 
 #: Transfer curves of stored frames (:mod:`imuedge.real.response`); a number is a pure gamma.
 RESPONSES = ("srgb", "linear")
+
+
+def check_frames(frames: object) -> list[int]:
+    """``frames=``: a non-empty list of frame indices (whole numbers >= 0), each once; returns them as ints.
+
+    Examples:
+        >>> check_frames([0, 2])
+        [0, 2]
+        >>> check_frames([])
+        Traceback (most recent call last):
+        ...
+        ValueError: frames=[] selects no frame: leave frames out (null) for every frame, or list indices
+    """
+    if isinstance(frames, (str, bytes)) or not isinstance(frames, Sequence):
+        raise ValueError(f"frames must be a list of frame indices, e.g. frames=[0,2], got {frames!r}")
+    values = list(frames)
+    if not values:
+        raise ValueError("frames=[] selects no frame: leave frames out (null) for every frame, or list indices")
+    wrong = [value for value in values if isinstance(value, bool) or not isinstance(value, Integral) or value < 0]
+    if wrong:
+        raise ValueError(f"frames={values}: {wrong[0]!r} is not a frame index (a whole number >= 0)")
+    repeated = sorted({value for value in values if values.count(value) > 1})
+    if repeated:
+        raise ValueError(f"frames={values}: frame {repeated[0]} is listed more than once")
+    return [int(value) for value in values]
 
 
 def check_deblur_settings(settings: Mapping, source: str = "imuedge-deblur") -> None:

@@ -41,7 +41,7 @@ from imuedge.blur_spectra import (
     tile_centres,
     tile_spectra,
 )
-from imuedge.imu.io import FrameTimes, IMULog, exposure_window, scale_rates
+from imuedge.imu.io import CoverageError, FrameTimes, IMULog, check_coverage, exposure_window, scale_rates
 from imuedge.kernels import KernelSupportError
 from imuedge.real.rolling import RotationTrack, tile_kernels
 from imuedge.score_curve import parabola_peak, read_score_curve
@@ -58,7 +58,9 @@ class OffsetEstimate:
     widening); ``frames`` the frames scored at one offset at least; ``per_frame`` each frame's own
     reading (``frame``, ``time_offset``, ``interval``, ``observable``, ``reason``), for offsets
     that may drift over a burst; ``offsets`` and ``scores`` the curve (sorted), with
-    ``frame_counts`` frames scored at each offset.
+    ``frame_counts`` frames scored at each offset. ``best_score`` is the tiles' mean consistency at
+    the coarse grid's best offset, not centred: a point kernel (no blur) scores 0, so a best no
+    higher says that the blur the log predicts fits the frames at no offset.
     """
 
     time_offset: float
@@ -74,6 +76,7 @@ class OffsetEstimate:
     prior: float = 0.0
     best: float = 0.0
     source: str = "estimated"
+    best_score: float = float("nan")
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -105,7 +108,8 @@ class _Scorer:
                 exposure_window(frames, index, None, lines, high)[0],
                 exposure_window(frames, index, None, lines, low)[1],
             )
-            self.tracks.append(RotationTrack(log, span) if high >= low else None)
+            # Over every offset searched: a gap of the log is checked per exposure (scores), not here.
+            self.tracks.append(RotationTrack(log, span, max_gap=None) if high >= low else None)
         self.cache: dict[tuple[int, float], np.ndarray | None] = {}
 
     def covers(self, offsets: np.ndarray) -> np.ndarray:
@@ -124,6 +128,9 @@ class _Scorer:
                 key = (row, round(float(offset), 9))
                 if key not in self.cache:
                     try:
+                        check_coverage(
+                            self.log, exposure_window(self.frames, index, None, self.frames.lines(size), float(offset))
+                        )
                         kernels = tile_kernels(
                             self.log,
                             self.frames,
@@ -135,8 +142,9 @@ class _Scorer:
                             float(offset),
                             track=self.tracks[row],
                         )
-                    except KernelSupportError:
-                        self.cache[key] = None  # this frame's blur leaves the support here: not scored
+                    except (KernelSupportError, CoverageError):
+                        # its blur leaves the support here, or a gap of the log lies in its exposure: not scored
+                        self.cache[key] = None
                     else:
                         flat = kernels.reshape(-1, 1, self.kernel_size, self.kernel_size)
                         self.cache[key] = spectra_consistency(self.spectra[row], flat).numpy()
@@ -315,15 +323,14 @@ def estimate_time_offset(
     prior = (low + high) / 2 if prior is None else float(prior)
     limits, allowed = _check_search(images, log, frames, indices, (low, high), step, tile_size, kernel_size, widen)
     prior = float(np.clip(prior, *allowed))  # a prior the log cannot cover at all would leave no frame
-    width = high - low
-    reach = (max(low - widen * width, allowed[0]), min(high + widen * width, allowed[1]))
+    reach = (max(low - widen * (high - low), allowed[0]), min(high + widen * (high - low), allowed[1]))
     sizes = [tuple(image.shape[-2:]) for image in images]
     spectra = _frame_spectra(images, grid, tile_size)
     scorer = _Scorer(spectra, sizes, log, frames, indices, intrinsics, grid, kernel_size, limits, reach)
     coarse, raw, valid, reading, (low, high) = _widening_search(
         scorer, (low, high), step, reach, z, max_interval, resolution, prior
     )
-    means = _tile_means(raw, valid)
+    means, best_score = _tile_means(raw, valid), float(raw[valid[:, reading.best], reading.best].mean())
     scores = np.where(valid, raw - means, 0.0)
     best, interval = float(coarse[reading.best]), _span(coarse, reading, step)
     reason = _reason(reading, valid, coarse, prior, (low, high), widen)
@@ -349,6 +356,7 @@ def estimate_time_offset(
         prior=prior,
         best=estimate,
         source="prior" if reason else "estimated",
+        best_score=best_score,
     )
 
 

@@ -1003,6 +1003,38 @@ def test_ctrl_c_while_a_frame_is_written_leaves_the_frames_before_it_whole_and_n
     assert sorted(path.name for path in out.iterdir()) == sorted("0001" + suffix for suffix in FRAME_OUTPUTS)
 
 
+def test_a_calibration_whose_blur_does_not_fit_the_frames_is_warned_about(tmp_path, capsys):
+    # The x and y axes swapped: every other check passes, but the kernels the log predicts fit the
+    # frames' blur no better than no blur does (the offset search's best scores -0.22 against 0.62).
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    swapped = tmp_path / "swapped.yaml"
+    swapped.write_text(calibration.read_text().replace("axes: XYZ", "axes: YXZ"))
+    common = ("method=blurred", "consistency=false")
+    right = deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "right", *common, "offset_search=[-0.01,0.02]"))
+    assert right["blur_fit"]["fits"] and right["blur_fit"]["score"] > 0.5 and right["blur_fit"]["warning"] is None
+    assert "warning" not in capsys.readouterr().out
+    for name, offset in (("search", "offset_search=[-0.01,0.02]"), ("given", f"time_offset={OFFSET}")):
+        report = deblur_cli.run(_deblur_cfg(capture, swapped, tmp_path / name, *common, offset))
+        fit = report["blur_fit"]
+        assert fit["fits"] is False and fit["score"] < 0 and fit["no_blur_score"] == 0
+        measured = "the offset search's best score" if name == "search" else "the frames' mean residual blur"
+        assert fit["measured_by"] == measured
+        assert json.loads((tmp_path / name / "report.json").read_text())["blur_fit"] == fit
+        printed = capsys.readouterr().out
+        assert "warning: the blur the IMU log predicts fits the frames no better than no blur" in printed
+        assert "check the calibration's axes, fx/fy and image_size" in printed
+
+
+def test_a_kernel_larger_than_the_frames_is_refused_before_the_searches(tmp_path):
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    message = (
+        r"kernel_size of 201 px at the working scale, larger than the 160x120 px frames: .* check fx/fy and image_size"
+    )
+    with pytest.raises(ValueError, match=message):
+        deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "out", "method=blurred", "kernel_size=201"))
+    assert not (tmp_path / "out").exists()
+
+
 def _photo_log(capture: Path, path: Path, header: str = "t,gx,gy,gz", time_factor: float = 1.0, rate_factor=1.0):
     # The synthetic capture's log as a CSV, its clock 10 s later (a log's clock seldom starts at 0),
     # its times x time_factor and rates x rate_factor.

@@ -72,7 +72,7 @@ from imuedge.real.outputs import (
     rgb,
     write_images,
 )
-from imuedge.real.plausibility import check_clocks, check_predicted_blur
+from imuedge.real.plausibility import blur_fit, check_clocks, check_predicted_blur
 from imuedge.real.refine import MotionCorrection, needed, refine_burst, search_support
 from imuedge.real.response import decode, encode
 from imuedge.real.rolling import blur_lengths
@@ -190,6 +190,7 @@ class MotionEstimate:
     corrections: dict[int, MotionCorrection]
     refinement: dict | None
     seconds: dict[str, float]
+    blur_fit: dict | None = None  # the offset search's: whether the log's blur fits the frames (None: offset given)
 
     def frame_model(self, frames, index: int) -> tuple[IMULog, object, float]:
         """Frame ``index``'s log, frame timing and offset with its correction applied."""
@@ -331,6 +332,7 @@ def _kernel_support(loaded: LoadedFrames, request: DeblurRequest) -> int:
     # offsets it searches first (a widened search skips blurs that do not fit). Fills in the
     # settings' auto kernel support and offset tiles.
     settings = loaded.settings
+    given = "kernel_size" if settings["kernel_size"] != "auto" else "the blur the log predicts needs a kernel"
     if settings["kernel_size"] == "auto":
         scale_auto = request.gyro_scale == "auto"
         largest = max(KERNEL_SCALES) if scale_auto else _given_scale(loaded, request)
@@ -344,9 +346,16 @@ def _kernel_support(loaded: LoadedFrames, request: DeblurRequest) -> int:
             tuple(settings["grid"]),
             offsets,
         )
-    kernel_size = int(settings["kernel_size"])
-    if settings["offset_tile_size"] == "auto":
-        settings["offset_tile_size"] = max(128, 32 * math.ceil(kernel_size / 32))
+    kernel_size, side = int(settings["kernel_size"]), min(loaded.size)
+    if kernel_size > side:  # no tile of the frame could hold such a blur
+        height, width = loaded.size
+        raise ValueError(
+            f"{given} of {kernel_size} px at the working scale, larger than the {width}x{height} px frames: a blur "
+            "that long is no camera shake; check fx/fy and image_size in the calibration, the gyroscope's unit "
+            "and the exposure (or lower kernel_size)"
+        )
+    if settings["offset_tile_size"] == "auto":  # a tile of the frame, that holds the kernel
+        settings["offset_tile_size"] = min(max(128, 32 * math.ceil(kernel_size / 32)), side)
     check_int("offset_tile_size", settings["offset_tile_size"], kernel_size)
     return kernel_size
 
@@ -472,6 +481,9 @@ def estimate_motion(loaded: LoadedFrames, request: DeblurRequest) -> MotionEstim
     seconds: dict[str, float] = {}
     kernel_size = _kernel_support(loaded, request)
     offset, offset_estimate, gyro_scale, kernel, registration = _scale_and_offset(loaded, request, kernel_size, seconds)
+    fit = None if offset_estimate is None else blur_fit(offset_estimate.best_score, "the offset search's best score")
+    if fit and fit["warning"]:
+        print(fit["warning"])
     source = "estimated" if kernel else ("given" if request.gyro_scale is not None else "calibration")
     log = scale_rates(loaded.sensor_log, gyro_scale)
     registration_log = scale_rates(loaded.sensor_log, registration.gyro_scale) if registration else log
@@ -502,6 +514,7 @@ def estimate_motion(loaded: LoadedFrames, request: DeblurRequest) -> MotionEstim
         corrections,
         refinement,
         seconds,
+        fit,
     )
 
 
@@ -912,7 +925,17 @@ def make_report(
         }
     )
     _summaries(report, pairs, request.method)
+    report["blur_fit"] = motion.blur_fit or _blur_fit_of_frames(frames.per_frame)
     return report
+
+
+def _blur_fit_of_frames(rows: list[dict]) -> dict:
+    # A given offset: the frames' residual blur (the same score, at that offset), printed here.
+    scored = [row["residual_blur"]["blurred"] for row in rows if "residual_blur" in row]
+    fit = blur_fit(float(np.mean(scored)) if scored else None, "the frames' mean residual blur")
+    if fit["warning"]:
+        print(fit["warning"])
+    return fit
 
 
 def deblur_capture(cfg: DictConfig | Mapping) -> dict:

@@ -100,3 +100,34 @@ def check_predicted_blur(
         f"the IMU log {log.source} predicts a blur of {blur:.0f} px (median over the frames) in frames of "
         f"{size[1]}x{size[0]} px, more than half their diagonal: {likely}"
     )
+
+
+#: What a point kernel (no blur) scores in :func:`imuedge.blur_spectra.spectra_consistency`, and the
+#: margin a log's kernels must beat it by: on the twins of the shared captures the offset search's
+#: best scored 0.16 (MARS) and 0.50 (SHIELD), on the synthetic capture 0.62, and -0.22 with its
+#: x and y axes swapped.
+NO_BLUR_SCORE, BLUR_FIT_MARGIN = 0.0, 0.05
+
+
+def blur_fit(score: float | None, measured_by: str) -> dict:
+    """Whether the blur the log predicts fits the frames: its kernels' score beats no blur's.
+
+    ``score``: the tiles' mean consistency of the kernels with the frames' blur (the offset
+    search's best, or the frames' residual blur when the offset is given). Not fitting is a
+    warning, not an error: the axes, fx/fy or image_size are likely wrong (each of them leaves
+    every other check satisfied), but a scene without texture scores low too.
+    """
+    fits = None if score is None or not np.isfinite(score) else bool(score > NO_BLUR_SCORE + BLUR_FIT_MARGIN)
+    warning = None
+    if fits is False:
+        warning = (
+            f"warning: the blur the IMU log predicts fits the frames no better than no blur ({measured_by} "
+            f"{score:.3f}, no blur {NO_BLUR_SCORE:g}): check the calibration's axes, fx/fy and image_size"
+        )
+    return {
+        "score": score,
+        "measured_by": measured_by,
+        "no_blur_score": NO_BLUR_SCORE,
+        "fits": fits,
+        "warning": warning,
+    }

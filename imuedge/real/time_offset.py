@@ -147,7 +147,9 @@ class _Scorer:
                         self.cache[key] = None
                     else:
                         flat = kernels.reshape(-1, 1, self.kernel_size, self.kernel_size)
-                        self.cache[key] = spectra_consistency(self.spectra[row], flat).numpy()
+                        consistency = spectra_consistency(self.spectra[row], flat).numpy()
+                        # A blur the homographies cannot draw (a focal length far too short) scores NaN: not scored.
+                        self.cache[key] = consistency if np.isfinite(consistency).all() else None
                 if self.cache[key] is None:
                     covered[row, column] = False
                 else:
@@ -224,6 +226,12 @@ def _widening_search(
     while True:
         coarse = np.arange(low, high + 1e-12, step)
         raw, valid = scorer.scores(coarse)
+        if not valid.any():  # every frame's blur leaves the support (or its exposure a gap of the log)
+            raise ValueError(
+                f"no tile could be scored at any time offset in [{low:.4f}, {high:.4f}] s: the blur the log "
+                f"predicts does not fit kernel_size={scorer.kernel_size} px; check fx/fy and image_size in the "
+                "calibration, the gyroscope's unit and the exposure"
+            )
         scores = np.where(valid, raw - _tile_means(raw, valid), 0.0)
         reading = read_score_curve(scores, valid, z, max_interval, resolution)
         scored = np.flatnonzero(valid.any(0))

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import sys
 import tempfile
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
@@ -125,23 +126,25 @@ def read_yaml_mapping(path: str | os.PathLike, what: str) -> dict:
     return values
 
 
-def _jpeg_is_complete(data: bytes) -> bool:
+def _jpeg_damage(data: bytes) -> str | None:
     # Walks the markers from SOI: segments by their length, entropy-coded data (where 0xFF is
-    # stuffed as FF 00 and restart markers stand alone) byte by byte to the next marker, until EOI.
-    # A file cut short ends before it; data after EOI (a camera's trailer) is not read.
+    # stuffed as FF 00 and restart markers stand alone) to the next marker, until EOI. Returns
+    # None for a whole file (data after EOI, a camera's trailer, is not read), else what is wrong.
     position = 2
     while True:
         position = data.find(b"\xff", position)
         if position < 0 or position + 1 >= len(data):
-            return False
+            return "truncated: its JPEG data end before the end-of-image marker"
         marker = data[position + 1]
         if marker == 0xD9:
-            return True
+            return None
         if marker in (0x00, 0x01, 0xFF) or 0xD0 <= marker <= 0xD7:
             position += 1 if marker == 0xFF else 2
             continue
+        if marker < 0xC0:  # no JPEG marker has this code: the data are damaged here
+            return f"damaged: no JPEG marker reads FF {marker:02X} (byte {position})"
         if position + 4 > len(data):
-            return False
+            return "truncated: its JPEG data end before the end-of-image marker"
         position += 2 + int.from_bytes(data[position + 2 : position + 4], "big")
 
 
@@ -157,15 +160,43 @@ def _png_is_complete(data: bytes) -> bool:
 
 
 def check_complete_image(path: str | os.PathLike) -> None:
-    """``ValueError`` naming ``path`` when a JPEG or PNG file is cut short (it ends before its end marker).
+    """``ValueError`` naming ``path`` when a JPEG or PNG file is cut short (it ends before its end
+    marker), or a JPEG's markers are damaged.
 
     OpenCV decodes such a file without an error, the rows past the cut grey; other formats pass.
     """
     data = Path(path).read_bytes()
-    if data[:2] == b"\xff\xd8" and not _jpeg_is_complete(data):
-        raise ValueError(f"image file {path} is truncated: its JPEG data end before the end-of-image marker")
+    damage = _jpeg_damage(data) if data[:2] == b"\xff\xd8" else None
+    if damage:
+        raise ValueError(f"image file {path} is {damage}")
     if data[:8] == b"\x89PNG\r\n\x1a\n" and not _png_is_complete(data):
         raise ValueError(f"image file {path} is truncated: its PNG chunks end before IEND")
+
+
+#: What libjpeg and libpng write on stderr for a damaged file that OpenCV still decodes (or not).
+DECODER_DAMAGE = ("Corrupt JPEG data", "Premature end of JPEG file", "libpng error", "libpng warning: IDAT")
+
+
+@contextlib.contextmanager
+def _decoder_messages() -> Iterator[list[str]]:
+    # The C decoders report damage on the process's stderr (fd 2), not to Python: read it there.
+    # Lines that are not damage go on to stderr as they would have.
+    messages: list[str] = []
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield messages
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            lines = [line for line in sink.read().decode(errors="replace").splitlines() if line.strip()]
+            messages.extend(line for line in lines if line.startswith(DECODER_DAMAGE))
+            for line in lines:
+                if not line.startswith(DECODER_DAMAGE):
+                    print(line, file=sys.stderr)
 
 
 def decode_image(path: str | os.PathLike, flags: int | None = None) -> np.ndarray:
@@ -174,7 +205,8 @@ def decode_image(path: str | os.PathLike, flags: int | None = None) -> np.ndarra
     The one reader of the package's image files (photos, BSDS500 images, images to deblur): a
     missing file is a ``FileNotFoundError`` and an undecodable one a ``ValueError``, both naming
     the file, where ``cv2.imread`` would return ``None``; so is a JPEG or PNG cut short
-    (:func:`check_complete_image`), which OpenCV would decode grey past the cut.
+    (:func:`check_complete_image`), which OpenCV would decode grey past the cut, and one whose
+    decoder reports damage (:data:`DECODER_DAMAGE`, on stderr, where OpenCV leaves it).
     """
     import cv2
 
@@ -182,9 +214,12 @@ def decode_image(path: str | os.PathLike, flags: int | None = None) -> np.ndarra
     if not path.is_file():
         raise FileNotFoundError(f"image file {path} does not exist")
     check_complete_image(path)
-    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED if flags is None else flags)
+    with _decoder_messages() as damage:
+        image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED if flags is None else flags)
     if image is None:
-        raise ValueError(f"image file {path} could not be decoded")
+        raise ValueError(f"image file {path} could not be decoded" + (f" ({damage[0]})" if damage else ""))
+    if damage:
+        raise ValueError(f"image file {path} is damaged: {damage[0]}")
     return image
 
 

@@ -60,6 +60,8 @@ def inputs(tmp_path: Path) -> Path:
     (tmp_path / "header_only.csv").write_text("t,gx,gy,gz\n")
     jpeg = cv2.imencode(".jpg", np.random.default_rng(0).integers(0, 255, (64, 64, 3), dtype=np.uint8))[1].tobytes()
     (tmp_path / "truncated.jpg").write_bytes(jpeg[: len(jpeg) // 2])
+    half = len(jpeg) // 2
+    (tmp_path / "damaged.jpg").write_bytes(jpeg[:half] + b"\x00" * 200 + jpeg[half + 200 :])
     calibration = (tmp_path / "calibration.yaml").read_text()
     for name, old, new in (("inf", "fx: 3064.88728", "fx: .inf"), ("nan", "cx: 1527.35538", "cx: .nan")):
         (tmp_path / f"calibration_{name}.yaml").write_text(calibration.replace(old, new))
@@ -272,6 +274,12 @@ CASES = [
     ),
     (
         "imuedge-deblur",
+        "damaged photo",
+        ["input={t}/damaged.jpg", *DEBLUR[1:], "imu_log={t}/good.csv", "frame_start_s=0.1", "exposure_s=0.02"],
+        ["damaged.jpg", "is damaged: Corrupt JPEG data"],
+    ),
+    (
+        "imuedge-deblur",
         "Inf in the calibration",
         ["input={t}/images/a.png", "calibration={t}/calibration_inf.yaml", "out={t}/out", RUN],
         ["calibration_inf.yaml", "fx must be a finite number, got inf"],
@@ -324,6 +332,7 @@ CASES = [
     ("imuedge-deblur", "wrong type", [*DEBLUR, "time_offset=soon"], ["time_offset", "number"]),
     ("imuedge-deblur", "NaN", [*DEBLUR, "scale=nan"], ["scale", "finite"]),
     ("imuedge-deblur", "negative", [*DEBLUR, "scale=-0.5"], ["scale", "> 0"]),
+    ("imuedge-deblur", "scale above 1", [*DEBLUR, "scale=4"], ["scale must be in (0, 1], got 4"]),
     ("imuedge-deblur", "wrong shape", [*DEBLUR, "grid=[3]"], ["grid"]),
     ("imuedge-deblur", "even size", [*DEBLUR, "kernel_size=64"], ["kernel_size", "odd"]),
     ("imuedge-deblur", "unknown option", [*DEBLUR, "method=sharpen"], ["method", "tls"]),

@@ -108,3 +108,27 @@ def test_files_that_belong_together_appear_all_or_none(tmp_path, monkeypatch):
     assert sorted(path.name for path in tmp_path.iterdir()) == ["a.txt", "b.txt", "c.txt"]
     assert [path.read_text() for path in paths] == ["a", "b", "c"]
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_a_damaged_image_is_refused_in_one_line_with_what_its_decoder_saw(tmp_path, capfd):
+    # libjpeg and libpng write damage on stderr and OpenCV decodes on (or returns nothing): the
+    # message is the error's, and nothing else reaches stderr.
+    import cv2
+    import numpy as np
+
+    from imuedge.io import decode_image
+
+    image = (np.random.default_rng(0).random((48, 64, 3)) * 255).astype(np.uint8)
+    jpeg, png = (bytearray(cv2.imencode(suffix, image)[1].tobytes()) for suffix in (".jpg", ".png"))
+    cases = {
+        "marker.jpg": (jpeg, len(jpeg) // 2, b"\xff\x12" * 8, r"is damaged: no JPEG marker reads FF 12"),
+        "zeros.jpg": (jpeg, len(jpeg) // 2, b"\x00" * 200, r"is damaged: Corrupt JPEG data"),
+        "crc.png": (png, 100, b"\x00" * 10, r"could not be decoded \(libpng error: IDAT: CRC error\)"),
+    }
+    for name, (data, at, patch, message) in cases.items():
+        damaged = bytearray(data)
+        damaged[at : at + len(patch)] = patch
+        (tmp_path / name).write_bytes(bytes(damaged))
+        with pytest.raises(ValueError, match=rf"^image file .*{name} {message}"):
+            decode_image(tmp_path / name)
+    assert capfd.readouterr().err == ""

@@ -67,6 +67,10 @@ def test_calibration_rescales_and_crops_intrinsics():
         ({"image_size": [2, 2], "fx": float("inf"), "fy": 1, "cx": 0, "cy": 0}, "fx must be a finite number, got inf"),
         ({"image_size": [2, 2], "fx": 1, "fy": 1, "cx": float("nan"), "cy": 0}, "cx must be a finite number, got nan"),
         ({"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "readout_s": float("inf")}, "readout_s must be a"),
+        (
+            {"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "readout_s": 24.5},
+            r"readout_s must be in \[0, 0.5\] s, got 24.5 \(24.5 looks like ms: 0.0245 s\)",
+        ),
         ({"image_size": [float("inf"), 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0}, "must be finite numbers"),
         (
             {"image_size": [40, 30], "fx": 1, "fy": 1, "cx": 10, "cy": 10, "crop": [10, 0, 40, 30]},
@@ -1076,7 +1080,10 @@ def test_frame_times_in_another_unit_than_the_log_s_are_refused_naming_the_units
     capture, calibration = _synthetic_capture(tmp_path / "capture")
     photo, out = capture / "images" / "0001.png", tmp_path / "out"
     in_ms = _photo_log(capture, tmp_path / "ms.csv", time_factor=1000.0)
-    message = r"no frame lies inside the IMU log .*ms.csv .*x 1000 puts the frames inside: the log's times look like ms"
+    message = (
+        r"no frame lies inside the IMU log .*ms.csv .*x 1000 puts the frame times inside it: they look like "
+        r"us read as ns, or the log.s like ms read as s \(check imu_units.time"
+    )
     with pytest.raises(ValueError, match=message):
         deblur_cli.run(_deblur_cfg(photo, calibration, out, *_photo_overrides(capture, in_ms)))
     # Told so (the header's t[ms], or imu_units.time=ms), the same log covers the photo.

@@ -17,6 +17,9 @@ from imuedge.imu.io import READOUT_DIRECTIONS, axis_matrix
 from imuedge.io import decode_image, read_yaml_mapping
 from imuedge.real.settings import DEBLUR_SETTINGS
 
+#: Longest rolling-shutter readout a camera makes, seconds (phones and action cameras: 5 to 40 ms).
+MAX_READOUT_S = 0.5
+
 
 @dataclasses.dataclass(frozen=True)
 class Calibration:
@@ -87,8 +90,9 @@ class Calibration:
         if axes is not None:
             axes = axes if isinstance(axes, str) else tuple(tuple(float(v) for v in row) for row in axes)
             axis_matrix(axes if isinstance(axes, str) else np.array(axes))  # validates
-        if readout is not None and readout < 0:
-            raise ValueError(f"{source}: readout_s must be >= 0, got {readout}")
+        if readout is not None and not 0 <= readout <= MAX_READOUT_S:
+            hint = f" ({readout:g} looks like ms: {readout / 1000:g} s)" if readout > MAX_READOUT_S else ""
+            raise ValueError(f"{source}: readout_s must be in [0, {MAX_READOUT_S:g}] s, got {readout}{hint}")
         if not gyro_scale > 0:
             raise ValueError(f"{source}: gyro_scale must be > 0, got {gyro_scale}")
         direction = values.get("readout_direction", "top_to_bottom")

@@ -15,9 +15,17 @@ import torch
 from imuedge.imu.io import Capture, IMULog, exposure_window
 from imuedge.real.rolling import blur_lengths
 
-#: Factors between two clocks that a unit mix-up gives, nearest first: times in ms, µs or ns read
-#: as s (the frames' x 1e-3 … fit the log), or the log's (the frames' x 1e3 … fit).
-_UNIT_FACTORS = {1e-3: "ms", 1e3: "ms", 1e-6: "us", 1e6: "us", 1e-9: "ns", 1e9: "ns"}
+#: Factors between two clocks that a unit mix-up gives, nearest first.
+_UNIT_FACTORS = (1e-3, 1e3, 1e-6, 1e6, 1e-9, 1e9)
+_SECONDS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+
+
+def _misread(factor: float) -> str:
+    # The unit mix-up that makes a clock `factor` x what it is read as ("ms read as s" for 1e-3),
+    # read in s or ns first: the units the settings and the frame files use.
+    pairs = [(true, read) for read in ("s", "ns", "ms", "us") for true in _SECONDS]
+    true, read = next((t, r) for t, r in pairs if np.isclose(_SECONDS[t] / _SECONDS[r], factor))
+    return f"{true} read as {read}"
 
 
 def _overlaps(capture: Capture, log: IMULog, indices: Sequence[int], lines: int, reach: tuple[float, float]) -> bool:
@@ -47,12 +55,13 @@ def check_clocks(capture: Capture, log: IMULog, indices: Sequence[int], size: tu
     )
     if ((starts >= log.time[0]) & (starts <= log.time[-1])).any():
         raise ValueError(text + "; the frames lie inside it at offset 0: check time_offset or offset_search")
-    for factor, unit in _UNIT_FACTORS.items():
+    for factor in _UNIT_FACTORS:
         scaled = starts * factor
         if ((scaled >= log.time[0]) & (scaled <= log.time[-1])).any():
-            whose = ("the frame times", "the log's") if factor < 1 else ("the log's times", "the frame times")
-            looks = f"{whose[0]} look like {unit}, {whose[1]} like s"
-            text += f"; x {factor:g} puts the frames inside: {looks} (check imu_units.time or the frame times)"
+            text += (
+                f"; x {factor:g} puts the frame times inside it: they look like {_misread(factor)}, or the "
+                f"log's like {_misread(1 / factor)} (check imu_units.time or the frame times' unit)"
+            )
             break
     raise ValueError(text)
 

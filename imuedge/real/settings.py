@@ -82,6 +82,8 @@ def check_deblur_settings(settings: Mapping, source: str = "imuedge-deblur") -> 
         check_int("offset_tile_size", settings["offset_tile_size"], 16)
     if settings.get("scale") is not None:
         check_number("scale", settings["scale"])
+        if float(settings["scale"]) > 1:  # the frames brought down for the searches, never up
+            raise ValueError(f"scale must be in (0, 1], got {settings['scale']} ({source})")
     if settings.get("offset_prior") is not None:
         check_number("offset_prior", settings["offset_prior"], -math.inf)
     if settings.get("offset_step") is not None:

@@ -53,6 +53,24 @@ def inputs(tmp_path: Path) -> Path:
     times = np.arange(100) * 0.005
     (tmp_path / "nan.csv").write_text("t,gx,gy,gz\n" + "".join(f"{t},nan,0,0\n" for t in times))
     (tmp_path / "backwards.csv").write_text("t,gx,gy,gz\n" + "".join(f"{t},0.1,0,0\n" for t in times[::-1]))
+    shake = np.stack((0.3 * np.sin(2 * np.pi * 4 * times), 0.2 + 0 * times, 0.05 + 0 * times), 1)
+    rows = lambda rates: "".join(f"{t},{x},{y},{z}\n" for t, (x, y, z) in zip(times, rates, strict=True))  # noqa: E731
+    (tmp_path / "good.csv").write_text("t,gx,gy,gz\n" + rows(shake))
+    (tmp_path / "degrees.csv").write_text("t,gx,gy,gz\n" + rows(np.degrees(shake)))
+    (tmp_path / "header_only.csv").write_text("t,gx,gy,gz\n")
+    jpeg = cv2.imencode(".jpg", np.random.default_rng(0).integers(0, 255, (64, 64, 3), dtype=np.uint8))[1].tobytes()
+    (tmp_path / "truncated.jpg").write_bytes(jpeg[: len(jpeg) // 2])
+    half = len(jpeg) // 2
+    (tmp_path / "damaged.jpg").write_bytes(jpeg[:half] + b"\x00" * 200 + jpeg[half + 200 :])
+    calibration = (tmp_path / "calibration.yaml").read_text()
+    for name, old, new in (("inf", "fx: 3064.88728", "fx: .inf"), ("nan", "cx: 1527.35538", "cx: .nan")):
+        (tmp_path / f"calibration_{name}.yaml").write_text(calibration.replace(old, new))
+    (tmp_path / "calibration_crop.yaml").write_text(
+        calibration.replace("crop: [0, 378, 4032, 2268]", "crop: [0, 900, 4032, 2268]")
+    )
+    (tmp_path / "earlier_run").mkdir()
+    for name in ("report.json", "0001_deblurred.png", "0001_panel.jpg"):
+        (tmp_path / "earlier_run" / name).write_text(SENTINEL)
     (tmp_path / "out").mkdir()
     (tmp_path / "out" / "earlier.txt").write_text(SENTINEL)
     return tmp_path
@@ -224,9 +242,97 @@ CASES = [
         [*DEBLUR, "imu_log={t}/backwards.csv", "frame_start_s=0.1", "exposure_s=0.05"],
         ["backwards.csv", "strictly increasing"],
     ),
+    (
+        "imuedge-deblur",
+        "gyro in deg/s",
+        [*DEBLUR, "imu_log={t}/degrees.csv", "frame_start_s=0.1", "exposure_s=0.05"],
+        ["degrees.csv", "look like deg/s; set imu_units.gyro=deg/s"],
+    ),
+    (
+        "imuedge-deblur",
+        "gyro in deg/s, gyro_scale=auto",
+        [*DEBLUR, "imu_log={t}/degrees.csv", "frame_start_s=0.1", "exposure_s=0.05", "gyro_scale=auto"],
+        ["degrees.csv", "look like deg/s; set imu_units.gyro=deg/s"],
+    ),
+    (
+        "imuedge-deblur",
+        "header-only IMU log",
+        [*DEBLUR, "imu_log={t}/header_only.csv", "frame_start_s=0.1", "exposure_s=0.05"],
+        ["header_only.csv", "a header but no data rows"],
+    ),
+    (
+        "imuedge-deblur",
+        "exposure in ms",
+        [*DEBLUR, "imu_log={t}/good.csv", "frame_start_s=0.1", "exposure_s=20"],
+        ["exposure_s=20", "20 looks like ms"],
+    ),
+    (
+        "imuedge-deblur",
+        "truncated photo",
+        ["input={t}/truncated.jpg", *DEBLUR[1:], "imu_log={t}/good.csv", "frame_start_s=0.1", "exposure_s=0.02"],
+        ["truncated.jpg", "is truncated"],
+    ),
+    (
+        "imuedge-deblur",
+        "damaged photo",
+        ["input={t}/damaged.jpg", *DEBLUR[1:], "imu_log={t}/good.csv", "frame_start_s=0.1", "exposure_s=0.02"],
+        ["damaged.jpg", "is damaged: Corrupt JPEG data"],
+    ),
+    (
+        "imuedge-deblur",
+        "Inf in the calibration",
+        ["input={t}/images/a.png", "calibration={t}/calibration_inf.yaml", "out={t}/out", RUN],
+        ["calibration_inf.yaml", "fx must be a finite number, got inf"],
+    ),
+    (
+        "imuedge-deblur",
+        "NaN in the calibration",
+        ["input={t}/images/a.png", "calibration={t}/calibration_nan.yaml", "out={t}/out", RUN],
+        ["calibration_nan.yaml", "cx must be a finite number, got nan"],
+    ),
+    (
+        "imuedge-deblur",
+        "crop outside the image",
+        ["input={t}/images/a.png", "calibration={t}/calibration_crop.yaml", "out={t}/out", RUN],
+        ["calibration_crop.yaml", "crop [0, 900, 4032, 2268]", "must lie inside image_size [4032, 3024]"],
+    ),
+    ("imuedge-deblur", "empty out", [*DEBLUR[:2], "out=", RUN], ["out= is empty"]),
+    ("imuedge-deblur", "out not writable", [*DEBLUR[:2], "out=/sys/x", RUN], ["out=/sys/x is not writable"]),
+    ("imuedge-deblur", "out a file", [*DEBLUR[:2], "out={t}/good.csv", RUN], ["good.csv is a file, not a folder"]),
+    ("imuedge-deblur", "out the input photo", [*DEBLUR[:2], "out={t}/images/a.png", RUN], ["is the input photo"]),
+    ("imuedge-deblur", "out the photo's folder", [*DEBLUR[:2], "out={t}/images", RUN], ["the input photo's folder"]),
+    (
+        "imuedge-deblur",
+        "out inside the capture",
+        ["input={t}/empty", "calibration={t}/calibration.yaml", "out={t}/empty/frames", RUN],
+        ["out=", "is inside the input capture folder"],
+    ),
+    (
+        "imuedge-deblur",
+        "out of an earlier run",
+        [*DEBLUR[:2], "out={t}/earlier_run", RUN],
+        ["earlier_run holds an earlier run's outputs (report.json and 2 more)", "overwrite=true"],
+    ),
+    (
+        "imuedge-deblur",
+        "overwrite not a boolean",
+        [*DEBLUR, "overwrite=sometimes"],
+        ["overwrite must be true or false"],
+    ),
+    ("imuedge-deblur", "no frame", [*DEBLUR, "frames=[]"], ["frames=[] selects no frame"]),
+    ("imuedge-deblur", "negative frame", [*DEBLUR, "frames=[-1]"], ["frames=[-1]", "not a frame index"]),
+    ("imuedge-deblur", "frame twice", [*DEBLUR, "frames=[0,0]"], ["frames=[0, 0]", "more than once"]),
+    ("imuedge-deblur", "frames not a list", [*DEBLUR, "frames=3"], ["frames must be a list of frame indices"]),
+    (
+        "imuedge-deblur",
+        "frame out of range",
+        [*DEBLUR, "imu_log={t}/good.csv", "frame_start_s=0.1", "exposure_s=0.02", "frames=[99]"],
+        ["frames=[99]: frame 99 is out of range", "has 1 frame(s), 0 to 0"],
+    ),
     ("imuedge-deblur", "wrong type", [*DEBLUR, "time_offset=soon"], ["time_offset", "number"]),
     ("imuedge-deblur", "NaN", [*DEBLUR, "scale=nan"], ["scale", "finite"]),
     ("imuedge-deblur", "negative", [*DEBLUR, "scale=-0.5"], ["scale", "> 0"]),
+    ("imuedge-deblur", "scale above 1", [*DEBLUR, "scale=4"], ["scale must be in (0, 1], got 4"]),
     ("imuedge-deblur", "wrong shape", [*DEBLUR, "grid=[3]"], ["grid"]),
     ("imuedge-deblur", "even size", [*DEBLUR, "kernel_size=64"], ["kernel_size", "odd"]),
     ("imuedge-deblur", "unknown option", [*DEBLUR, "method=sharpen"], ["method", "tls"]),
@@ -258,6 +364,8 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(inputs, command, case, 
     results = [p for p in written if p != "earlier.txt" and not p.startswith("run/.hydra/") and not p.endswith(".log")]
     assert results == [], results
     assert (inputs / "out" / "earlier.txt").read_text() == SENTINEL
+    assert all(path.read_text() == SENTINEL for path in (inputs / "earlier_run").iterdir())
+    assert not (inputs / "empty" / "frames").exists()
 
 
 def test_every_command_and_kind_of_bad_input_is_covered():

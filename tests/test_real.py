@@ -21,6 +21,8 @@ from imuedge.data.deadleaves import dead_leaves
 from imuedge.imu.io import FrameTimes, IMULog
 from imuedge.paths import shared_dir
 from imuedge.real import Calibration, burst_consistency, compare_with_blurred, make_restorer, register_frames
+from imuedge.real.capture import deblur_capture
+from imuedge.real.output_folder import FRAME_OUTPUTS
 from imuedge.real.response import decode, encode
 from imuedge.real.rolling import RotationTrack, frame_span, reference_time, rolling_shutter_blur, row_homographies
 
@@ -48,7 +50,7 @@ def test_calibration_rescales_and_crops_intrinsics():
         ({"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "focal": 3}, r"unknown key\(s\) \['focal'\]"),
         ({"image_size": [2, 2], "fx": -1, "fy": 1, "cx": 0, "cy": 0}, "fx and fy must be > 0"),
         ({"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "axes": "XXZ"}, "orientation must be"),
-        ({"image_size": [2, 2], "fx": "a", "fy": 1, "cx": 0, "cy": 0}, "must be numbers"),
+        ({"image_size": [2, 2], "fx": "a", "fy": 1, "cx": 0, "cy": 0}, "must be finite numbers"),
         ({"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "gyro_scale": 0}, "gyro_scale must be > 0"),
         (
             {"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "readout_direction": "up"},
@@ -62,6 +64,23 @@ def test_calibration_rescales_and_crops_intrinsics():
             {"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "distortion": "barrel"},
             "distortion must be a list of numbers",
         ),
+        ({"image_size": [2, 2], "fx": float("inf"), "fy": 1, "cx": 0, "cy": 0}, "fx must be a finite number, got inf"),
+        ({"image_size": [2, 2], "fx": 1, "fy": 1, "cx": float("nan"), "cy": 0}, "cx must be a finite number, got nan"),
+        ({"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "readout_s": float("inf")}, "readout_s must be a"),
+        (
+            {"image_size": [2, 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0, "readout_s": 24.5},
+            r"readout_s must be in \[0, 0.5\] s, got 24.5 \(24.5 looks like ms: 0.0245 s\)",
+        ),
+        ({"image_size": [float("inf"), 2], "fx": 1, "fy": 1, "cx": 0, "cy": 0}, "must be finite numbers"),
+        (
+            {"image_size": [40, 30], "fx": 1, "fy": 1, "cx": 10, "cy": 10, "crop": [10, 0, 40, 30]},
+            r"crop \[10, 0, 40, 30\] \(top, left, height, width\) must lie inside image_size \[40, 30\]",
+        ),
+        (
+            {"image_size": [40, 30], "fx": 1, "fy": 1, "cx": 10, "cy": 10, "crop": [0, -2, 40, 20]},
+            "must lie inside image_size",
+        ),
+        ({"image_size": [40, 30], "fx": 1, "fy": 1, "cx": 300, "cy": 10}, "cx = 300 lies outside the 30x40 px image"),
     ],
 )
 def test_calibration_bad_values(values, message):
@@ -570,7 +589,8 @@ def test_deblur_threads_setting_is_applied_and_reported_per_frame(tmp_path, monk
 
 def test_deblur_command_with_a_given_offset_outside_the_log_says_so(tmp_path):
     capture, calibration = _synthetic_capture(tmp_path / "capture")
-    with pytest.raises(ValueError, match="no frame of .* lies inside the IMU log at time_offset=5.0000 s"):
+    message = r"no frame lies inside the IMU log .* at any time offset in \[5, 5\] s: .*check time_offset"
+    with pytest.raises(ValueError, match=message):
         deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "out", "method=blurred", "time_offset=5.0"))
     assert not (tmp_path / "out" / "report.json").exists()
 
@@ -677,7 +697,13 @@ def test_a_frame_whose_predicted_blur_is_under_a_pixel_is_passed_through_and_say
     # The same frames at full strength (about 5 px of blur) are deblurred; passthrough_px=0 never passes.
     for overrides in (("gyro_scale=1.0",), ("gyro_scale=0.05", "passthrough_px=0")):
         cfg = _deblur_cfg(
-            capture, calibration, tmp_path / "again", "time_offset=0.004", "consistency=false", *overrides
+            capture,
+            calibration,
+            tmp_path / "again",
+            "time_offset=0.004",
+            "consistency=false",
+            "overwrite=true",
+            *overrides,
         )
         report = deblur_cli.run(cfg)
         assert report["passed_through"] == [] and not any(frame["passed_through"] for frame in report["frames"])
@@ -758,7 +784,7 @@ def test_deblur_command_on_one_photo_with_a_csv_log(tmp_path):
     assert [frame["file"] for frame in report["frames"]] == ["0001.png"] and report["burst_consistency"] == []
     assert (out / "0001_deblurred.png").is_file()
     with pytest.raises(ValueError, match="is a photo: it needs frame_start_s=, exposure_s="):
-        deblur_cli.run(_deblur_cfg(photo, calibration, out, f"imu_log={log}"))
+        deblur_cli.run(_deblur_cfg(photo, calibration, tmp_path / "again", f"imu_log={log}"))
 
 
 def test_deblur_command_takes_axes_and_readout_from_a_gcsv_header(tmp_path):
@@ -891,3 +917,194 @@ def test_a_frame_s_colour_survives_a_strongly_regularised_chroma_filter():
     for nsr in (0.01, 0.5):
         restored = deblur_frame(frame, kernels, make_restorer("hl", {}), make_restorer("wiener", {"nsr": nsr}))
         torch.testing.assert_close(restored, frame, atol=2e-3, rtol=0)
+
+
+def test_a_truncated_or_odd_sized_frame_is_refused_by_name_before_any_work(tmp_path):
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    out, frame = tmp_path / "out", capture / "images" / "0002.png"
+    whole = frame.read_bytes()
+    frame.write_bytes(whole[: len(whole) // 2])
+    with pytest.raises(ValueError, match=r"^image file .*0002.png is truncated"):
+        deblur_cli.run(_deblur_cfg(capture, calibration, out, "method=blurred"))
+    # The run without it is the run of the others.
+    report = deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "others", "method=blurred", "frames=[0,2]"))
+    assert [row["frame"] for row in report["frames"]] == [0, 2]
+    image = cv2.imdecode(np.frombuffer(whole, np.uint8), cv2.IMREAD_COLOR)
+    cv2.imwrite(str(frame), cv2.resize(image, (WIDTH // 2, HEIGHT // 2)))
+    message = r"^frame .*0002.png is 80x60 px, 0001.png \(the first\) 160x120 px: frames of one resolution per run"
+    with pytest.raises(ValueError, match=message):
+        deblur_cli.run(_deblur_cfg(capture, calibration, out, "method=blurred"))
+    assert not out.exists()
+
+
+def _drop_samples(capture: Path, start: float, end: float) -> None:
+    # The capture's log without its samples between start and end (seconds): a gap.
+    events = (capture / "imu" / "imu.txt").read_text().splitlines()
+    kept = [line for line in events if not start < int(line.split()[1]) * 1e-9 < end]
+    (capture / "imu" / "imu.txt").write_text("\n".join(kept) + "\n")
+
+
+def test_a_frame_whose_exposure_has_a_gap_in_the_log_is_skipped_with_the_reason(tmp_path, capsys):
+    # 350 ms missing from 0.21 s: frames 1 and 2 (exposed from 0.25 s and 0.35 s) lie in the gap,
+    # frame 0 (0.15-0.20 s) does not; the offset search runs on what is left.
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    _drop_samples(capture, 0.21, 0.56)
+    for offset in (f"time_offset={OFFSET}", "offset_search=[-0.01,0.02]"):
+        report = deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / offset[:6], "method=blurred", offset))
+        assert [row["frame"] for row in report["frames"]] == [0]
+        assert [row["frame"] for row in report["skipped_frames"]] == [1, 2]
+        assert all("has a gap of 355 ms" in row["reason"] for row in report["skipped_frames"])
+    assert "skipped frame 1 (0002.png): exposure [" in capsys.readouterr().out
+    # 2 s missing, every frame in it: refused with the reason, nothing written.
+    capture, calibration = _synthetic_capture(tmp_path / "gap")
+    _drop_samples(capture, 0.1, 0.56)
+    message = r"no frame of .* can be deblurred at time_offset=0.0040 s: 3 skipped, frame 0 \(0001.png\): .*has a gap"
+    with pytest.raises(ValueError, match=message):
+        deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "out", "method=blurred", f"time_offset={OFFSET}"))
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_run_never_mixes_its_outputs_with_an_earlier_run_s(tmp_path):
+    # A second run into a folder that holds a run's outputs is refused before any work; with
+    # overwrite=true the earlier run's files go (frames 0 and 1's too), other files stay.
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    out = tmp_path / "out"
+    common = ("method=blurred", f"time_offset={OFFSET}", "consistency=false")
+    deblur_cli.run(_deblur_cfg(capture, calibration, out, *common))
+    (out / "notes.txt").write_text("mine")
+    before = {path.name: path.stat().st_mtime_ns for path in out.iterdir()}
+    assert {"report.json", "0001_deblurred.png", "0003_panel.jpg"} <= set(before)
+    message = r"out=.*out holds an earlier run's outputs \(report.json and 12 more\): .* overwrite=true"
+    with pytest.raises(ValueError, match=message):
+        deblur_cli.run(_deblur_cfg(capture, calibration, out, *common, "frames=[2]"))
+    assert {path.name: path.stat().st_mtime_ns for path in out.iterdir()} == before
+    report = deblur_cli.run(_deblur_cfg(capture, calibration, out, *common, "frames=[2]", "overwrite=true"))
+    assert [row["frame"] for row in report["frames"]] == [2]
+    names = sorted(path.name for path in out.iterdir())
+    assert names == ["0003" + suffix for suffix in sorted(FRAME_OUTPUTS)] + ["notes.txt", "report.json"]
+
+
+@pytest.mark.parametrize(
+    ("where", "message"),
+    [
+        ("", "out= is empty"),
+        ("capture/images", "is inside the input capture folder"),
+        ("capture", "is inside the input capture folder"),
+        ("capture/device.yaml", "device.yaml is a file, not a folder"),
+    ],
+)
+def test_an_output_folder_that_would_do_harm_is_refused_by_the_library_call_too(tmp_path, where, message):
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    cfg = _deblur_cfg(capture, calibration, tmp_path / where if where else "", "method=blurred")
+    before = sorted(path.relative_to(tmp_path) for path in tmp_path.rglob("*"))
+    with pytest.raises(ValueError, match=message):
+        deblur_capture(cfg)
+    assert sorted(path.relative_to(tmp_path) for path in tmp_path.rglob("*")) == before
+
+
+def test_ctrl_c_while_a_frame_is_written_leaves_the_frames_before_it_whole_and_none_of_it(tmp_path, monkeypatch):
+    # Interrupted between the second frame's files: the first frame has its four, the second none.
+    from imuedge.real import outputs
+
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    out, encode_file, calls = tmp_path / "out", outputs._encode, []
+
+    def interrupted(file, image, path):
+        calls.append(path.name)
+        if len(calls) == 6:  # the second frame's second file
+            raise KeyboardInterrupt
+        encode_file(file, image, path)
+
+    monkeypatch.setattr(outputs, "_encode", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        deblur_cli.run(_deblur_cfg(capture, calibration, out, "method=blurred", f"time_offset={OFFSET}"))
+    assert calls[4:6] == ["0002_deblurred.png", "0002_edges.png"]
+    assert sorted(path.name for path in out.iterdir()) == sorted("0001" + suffix for suffix in FRAME_OUTPUTS)
+
+
+def test_a_calibration_whose_blur_does_not_fit_the_frames_is_warned_about(tmp_path, capsys):
+    # The x and y axes swapped: every other check passes, but the kernels the log predicts fit the
+    # frames' blur no better than no blur does (the offset search's best scores -0.22 against 0.62).
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    swapped = tmp_path / "swapped.yaml"
+    swapped.write_text(calibration.read_text().replace("axes: XYZ", "axes: YXZ"))
+    common = ("method=blurred", "consistency=false")
+    right = deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "right", *common, "offset_search=[-0.01,0.02]"))
+    assert right["blur_fit"]["fits"] and right["blur_fit"]["score"] > 0.5 and right["blur_fit"]["warning"] is None
+    assert "warning" not in capsys.readouterr().out
+    for name, offset in (("search", "offset_search=[-0.01,0.02]"), ("given", f"time_offset={OFFSET}")):
+        report = deblur_cli.run(_deblur_cfg(capture, swapped, tmp_path / name, *common, offset))
+        fit = report["blur_fit"]
+        assert fit["fits"] is False and fit["score"] < 0 and fit["no_blur_score"] == 0
+        measured = "the offset search's best score" if name == "search" else "the frames' mean residual blur"
+        assert fit["measured_by"] == measured
+        assert json.loads((tmp_path / name / "report.json").read_text())["blur_fit"] == fit
+        printed = capsys.readouterr().out
+        assert "warning: the blur the IMU log predicts fits the frames no better than no blur" in printed
+        assert "check the calibration's axes, fx/fy and image_size" in printed
+
+
+def test_a_kernel_larger_than_the_frames_is_refused_before_the_searches(tmp_path):
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    message = (
+        r"kernel_size of 201 px at the working scale, larger than the 160x120 px frames: .* check fx/fy and image_size"
+    )
+    with pytest.raises(ValueError, match=message):
+        deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "out", "method=blurred", "kernel_size=201"))
+    assert not (tmp_path / "out").exists()
+
+
+def _photo_log(capture: Path, path: Path, header: str = "t,gx,gy,gz", time_factor: float = 1.0, rate_factor=1.0):
+    # The synthetic capture's log as a CSV, its clock 10 s later (a log's clock seldom starts at 0),
+    # its times x time_factor and rates x rate_factor.
+    rows = [line.split() for line in (capture / "imu" / "imu.txt").read_text().splitlines()]
+    lines = [
+        f"{(int(t) * 1e-9 + 10) * time_factor:.9f}," + ",".join(f"{float(v) * rate_factor:.6f}" for v in values)
+        for _, t, *values in rows
+    ]
+    path.write_text(header + "\n" + "\n".join(lines) + "\n")
+    return path
+
+
+def _photo_overrides(capture: Path, log: Path, *more: str) -> tuple[str, ...]:
+    start = int((capture / "images" / "images.txt").read_text().split()[0]) * 1e-9 + 10
+    return (f"imu_log={log}", f"frame_start_s={start}", f"exposure_s={EXPOSURE}", "method=blurred", *more)
+
+
+def test_a_log_in_deg_s_is_refused_before_any_work_naming_the_unit(tmp_path):
+    # The rates in deg/s read as rad/s: the header's unit honoured, without one the setting named;
+    # gyro_scale=auto says the same, not a tiles error; x 57.3 through the calibration's gyro_scale
+    # (rates the reader cannot tell) is seen by the blur it predicts.
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    photo, out = capture / "images" / "0001.png", tmp_path / "out"
+    plain = _photo_log(capture, tmp_path / "plain.csv", rate_factor=180 / np.pi)
+    for extra in ((), ("gyro_scale=auto",)):
+        with pytest.raises(ValueError, match="look like deg/s; set imu_units.gyro=deg/s"):
+            deblur_cli.run(_deblur_cfg(photo, calibration, out, *_photo_overrides(capture, plain, *extra)))
+    said = _photo_log(capture, tmp_path / "said.csv", "t,gx[deg/s],gy[deg/s],gz[deg/s]", rate_factor=180 / np.pi)
+    right = deblur_cli.run(
+        _deblur_cfg(photo, calibration, tmp_path / "said", *_photo_overrides(capture, said, f"time_offset={OFFSET}"))
+    )
+    assert 3 < right["frames"][0]["predicted_blur_px"] < 20  # the capture's own blur, about 5 px
+    with pytest.raises(ValueError, match=r"predicts a blur of \d+ px .* 160x120 px.*look like deg/s read as rad/s"):
+        deblur_cli.run(_deblur_cfg(capture, calibration, out, "method=blurred", "gyro_scale=57.3"))
+    assert not out.exists()
+
+
+def test_frame_times_in_another_unit_than_the_log_s_are_refused_naming_the_units(tmp_path):
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    photo, out = capture / "images" / "0001.png", tmp_path / "out"
+    in_ms = _photo_log(capture, tmp_path / "ms.csv", time_factor=1000.0)
+    message = (
+        r"no frame lies inside the IMU log .*ms.csv .*x 1000 puts the frame times inside it: they look like "
+        r"us read as ns, or the log.s like ms read as s \(check imu_units.time"
+    )
+    with pytest.raises(ValueError, match=message):
+        deblur_cli.run(_deblur_cfg(photo, calibration, out, *_photo_overrides(capture, in_ms)))
+    # Told so (the header's t[ms], or imu_units.time=ms), the same log covers the photo.
+    told = _photo_log(capture, tmp_path / "told.csv", "t[ms],gx,gy,gz", time_factor=1000.0)
+    report = deblur_cli.run(
+        _deblur_cfg(photo, calibration, tmp_path / "told", *_photo_overrides(capture, told, f"time_offset={OFFSET}"))
+    )
+    assert [frame["frame"] for frame in report["frames"]] == [0]
+    assert not out.exists()

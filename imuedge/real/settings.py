@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
+from numbers import Integral
 
 from imuedge._checks import check_int, check_number, check_odd_size
 
@@ -48,6 +49,31 @@ DEBLUR_SETTINGS: dict[str, object] = {
 RESPONSES = ("srgb", "linear")
 
 
+def check_frames(frames: object) -> list[int]:
+    """``frames=``: a non-empty list of frame indices (whole numbers >= 0), each once; returns them as ints.
+
+    Examples:
+        >>> check_frames([0, 2])
+        [0, 2]
+        >>> check_frames([])
+        Traceback (most recent call last):
+        ...
+        ValueError: frames=[] selects no frame: leave frames out (null) for every frame, or list indices
+    """
+    if isinstance(frames, (str, bytes)) or not isinstance(frames, Sequence):
+        raise ValueError(f"frames must be a list of frame indices, e.g. frames=[0,2], got {frames!r}")
+    values = list(frames)
+    if not values:
+        raise ValueError("frames=[] selects no frame: leave frames out (null) for every frame, or list indices")
+    wrong = [value for value in values if isinstance(value, bool) or not isinstance(value, Integral) or value < 0]
+    if wrong:
+        raise ValueError(f"frames={values}: {wrong[0]!r} is not a frame index (a whole number >= 0)")
+    repeated = sorted({value for value in values if values.count(value) > 1})
+    if repeated:
+        raise ValueError(f"frames={values}: frame {repeated[0]} is listed more than once")
+    return [int(value) for value in values]
+
+
 def check_deblur_settings(settings: Mapping, source: str = "imuedge-deblur") -> None:
     """The settings of :data:`DEBLUR_SETTINGS` in ``settings``; ``None`` = unset, ``auto`` where allowed."""
     if settings.get("kernel_size") not in (None, "auto"):
@@ -56,6 +82,8 @@ def check_deblur_settings(settings: Mapping, source: str = "imuedge-deblur") -> 
         check_int("offset_tile_size", settings["offset_tile_size"], 16)
     if settings.get("scale") is not None:
         check_number("scale", settings["scale"])
+        if float(settings["scale"]) > 1:  # the frames brought down for the searches, never up
+            raise ValueError(f"scale must be in (0, 1], got {settings['scale']} ({source})")
     if settings.get("offset_prior") is not None:
         check_number("offset_prior", settings["offset_prior"], -math.inf)
     if settings.get("offset_step") is not None:

@@ -304,8 +304,8 @@ CASES = [
     (
         "imuedge-deblur",
         "out inside the capture",
-        ["input={t}/empty", "calibration={t}/calibration.yaml", "out={t}/empty/frames", RUN],
-        ["out=", "is inside the input capture folder"],
+        ["input={t}/empty", "calibration={t}/calibration.yaml", "out={t}/empty/images/x", RUN],
+        ["out=", "is inside the input capture's frames folder"],
     ),
     (
         "imuedge-deblur",

@@ -394,8 +394,9 @@ def test_the_run_step_by_step_is_the_command_s_run(tmp_path):
     )
 
     capture, calibration = _synthetic_capture(tmp_path / "capture")
-    # One thread for both runs: FFTs on other thread counts differ in the last bits.
-    common = ("method=wiener", "offset_search=[-0.01,0.02]", "threads=1")
+    # One thread for both runs: FFTs on other thread counts differ in the last bits. The calibration's
+    # gyro scale: a measured one carries those last bits (the FFT layouts differ) into every kernel.
+    common = ("method=wiener", "offset_search=[-0.01,0.02]", "threads=1", "gyro_scale=null")
     cfg = _deblur_cfg(capture, calibration, tmp_path / "steps", *common)
     request = DeblurRequest.from_config(cfg)
     torch.set_num_threads(1)
@@ -988,8 +989,8 @@ def test_a_run_never_mixes_its_outputs_with_an_earlier_run_s(tmp_path):
     ("where", "message"),
     [
         ("", "out= is empty"),
-        ("capture/images", "is inside the input capture folder"),
-        ("capture", "is inside the input capture folder"),
+        ("capture/images", "is inside the input capture's frames folder"),
+        ("capture", "is the input capture folder"),
         ("capture/device.yaml", "device.yaml is a file, not a folder"),
     ],
 )
@@ -1000,6 +1001,16 @@ def test_an_output_folder_that_would_do_harm_is_refused_by_the_library_call_too(
     with pytest.raises(ValueError, match=message):
         deblur_capture(cfg)
     assert sorted(path.relative_to(tmp_path) for path in tmp_path.rglob("*")) == before
+
+
+def test_a_folder_of_its_own_inside_a_capture_is_a_fine_output_folder(tmp_path):
+    # Only the capture folder itself and its frames folders would feed outputs back in as frames.
+    from imuedge.real.output_folder import check_output_folder
+
+    capture, _ = _synthetic_capture(tmp_path / "capture")
+    check_output_folder(capture / "out" / "hl", capture)
+    with pytest.raises(ValueError, match="frames folder"):
+        check_output_folder(capture / "images" / "hl", capture)
 
 
 def test_ctrl_c_while_a_frame_is_written_leaves_the_frames_before_it_whole_and_none_of_it(tmp_path, monkeypatch):

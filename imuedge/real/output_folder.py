@@ -15,6 +15,10 @@ from pathlib import Path
 #: What a run writes per frame, after the frame file's stem, and the run's report.
 FRAME_OUTPUTS = ("_deblurred.png", "_edges.png", "_edge_probability.png", "_panel.jpg")
 REPORT = "report.json"
+#: Where a capture folder's frames are read from (:data:`imuedge.imu.io.LAYOUTS`: DeepGyro, MARS):
+#: outputs there, or in the capture folder itself, would be read as frames by the next run. A
+#: folder of its own inside the capture (``<capture>/out``) is fine.
+FRAME_FOLDERS = ("images", "video_frames")
 
 
 def earlier_outputs(out: str | os.PathLike) -> list[Path]:
@@ -30,17 +34,15 @@ def earlier_outputs(out: str | os.PathLike) -> list[Path]:
 
 def _input_folder(source: Path) -> tuple[Path, str]:
     # The folder outputs must stay out of: a capture folder and all below it, or a photo's own folder.
-    return (
-        (source, "inside the input capture folder") if source.is_dir() else (source.parent, "the input photo's folder")
-    )
+    return (source, "the input capture folder") if source.is_dir() else (source.parent, "the input photo's folder")
 
 
 def check_output_folder(out: str | os.PathLike | None, source: str | os.PathLike, overwrite: bool = False) -> None:
     """``ValueError`` naming ``out=`` unless the run can write its outputs there without harm.
 
     Refused: an empty name (the current folder, by accident), a file (the input photo among them),
-    a folder the run cannot write or create, the input capture folder or one inside it (the next
-    run would read the outputs as frames), the input photo's own folder, and a folder holding an
+    a folder the run cannot write or create, the input capture folder or its frames folder (the
+    next run would read the outputs as frames), the input photo's own folder, and a folder holding an
     earlier run's outputs (:func:`earlier_outputs`) unless ``overwrite``.
     """
     if out is None or not str(out).strip():
@@ -51,10 +53,11 @@ def check_output_folder(out: str | os.PathLike | None, source: str | os.PathLike
         what = "the input photo" if target == input_path else "a file"
         raise ValueError(f"out={out} is {what}, not a folder: name the output folder")
     folder, where = _input_folder(input_path)
-    if target == folder or (input_path.is_dir() and folder in target.parents):
-        raise ValueError(
-            f"out={out} is {where} {folder}: the outputs would be read as its frames; write them elsewhere"
-        )
+    frames = [folder / name for name in FRAME_FOLDERS] if input_path.is_dir() else []
+    inside = next((f for f in frames if target == f or f in target.parents), None)
+    if target == folder or inside is not None:
+        what = f"{where} {folder}" if inside is None else f"inside the input capture's frames folder {inside}"
+        raise ValueError(f"out={out} is {what}: the outputs would be read as its frames; write them elsewhere")
     existing = target
     while not existing.exists():
         existing = existing.parent

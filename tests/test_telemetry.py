@@ -1,0 +1,114 @@
+"""A clip's own gyro: the ``.gcsv`` beside it, or the telemetry embedded in it (telemetry-parser)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from imuedge.imu.io import IMULog, axis_matrix
+from imuedge.imu.telemetry import (
+    GYROFLOW_TO_CAMERA,
+    ClipTelemetry,
+    orientation_string,
+    read_clip_telemetry,
+    sidecar_gcsv,
+)
+from imuedge.paths import shared_dir
+
+GOPRO_CLIP = shared_dir() / "real" / "gopro-max" / "max-heromode.mp4"
+needs_gopro = pytest.mark.skipif(not GOPRO_CLIP.is_file(), reason="the shared GoPro clip (../shared/real) is absent")
+
+
+def _write_gcsv(path, rates_deg, tscale=0.001, orientation="YxZ", readout_ms="15.5"):
+    # Raw gyro counts of 0.01 deg/s per unit (gscale in rad/s per unit), accelerometer in g / 1000.
+    gscale = float(np.radians(0.01))
+    lines = [
+        "GYROFLOW IMU LOG",
+        "version,1.3",
+        "id,test_logger",
+        f"orientation,{orientation}",
+        "vendor,potatocam",
+        f"frame_readout_time,{readout_ms}",
+        f"tscale,{tscale}",
+        f"gscale,{gscale!r}",
+        "ascale,0.001",
+        "t,gx,gy,gz,ax,ay,az",
+    ]
+    for i, rate in enumerate(rates_deg):
+        lines.append(f"{i * 5},{round(rate[0] / 0.01)},{round(rate[1] / 0.01)},{round(rate[2] / 0.01)},0,-1000,0")
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_a_gcsv_beside_the_clip_is_read_in_seconds_and_rad_per_s(tmp_path):
+    clip = tmp_path / "walk.mp4"
+    clip.write_bytes(b"not a real video: the .gcsv wins before the file is opened")
+    rates = np.tile([10.0, -20.0, 5.0], (40, 1))  # deg/s
+    _write_gcsv(sidecar_gcsv(clip), rates)
+    telemetry = read_clip_telemetry(clip)
+    assert telemetry.source == str(tmp_path / "walk.gcsv")
+    assert telemetry.imu.time[:3] == pytest.approx([0.0, 0.005, 0.010])  # t in ms × tscale 0.001
+    assert telemetry.imu.rate_hz == pytest.approx(200.0)
+    assert telemetry.imu.gyro[0] == pytest.approx(np.radians([10.0, -20.0, 5.0]))
+    assert telemetry.imu.accel[0] == pytest.approx([0.0, -9.80665, 0.0])  # ascale is in g
+    assert telemetry.readout_s == pytest.approx(0.0155)  # frame_readout_time is in ms
+    assert (telemetry.camera, telemetry.model) == ("potatocam", "test_logger")
+    assert telemetry.exposure_s(np.array([0.05])) is None  # a .gcsv holds no exposures
+    # The orientation takes the sensor to Gyroflow's frame, then GYROFLOW_TO_CAMERA to the camera's.
+    expected = axis_matrix(GYROFLOW_TO_CAMERA) @ axis_matrix("YxZ")
+    assert axis_matrix(telemetry.axes) == pytest.approx(expected)
+
+
+def test_orientation_string_inverts_axis_matrix():
+    for letters in ("XYZ", "yxz", "YxZ", "zXy"):
+        assert orientation_string(axis_matrix(letters)) == letters
+
+
+def test_exposures_are_matched_to_frames_by_time_and_a_frame_outside_them_is_refused():
+    log = IMULog(np.linspace(0, 1, 11), np.zeros((11, 3)))
+    telemetry = ClipTelemetry(
+        log,
+        None,
+        None,
+        None,
+        None,
+        "clip.mp4",
+        exposure_times=np.array([0.0, 0.1, 0.2]),
+        exposures=np.array([1.0, 2.0, 3.0]),
+    )
+    assert telemetry.exposure_s(np.array([0.04, 0.06, 0.21])) == pytest.approx([1, 2, 3])
+    with pytest.raises(ValueError, match=r"^clip.mp4: no exposure sample near the frame at 0.900 s"):
+        telemetry.exposure_s(np.array([0.1, 0.9]))
+    assert dataclasses.replace(telemetry, exposures=None).exposure_s(np.array([0.1])) is None
+
+
+def test_a_file_without_telemetry_or_gcsv_is_refused_in_one_line(tmp_path):
+    clip = tmp_path / "plain.mp4"
+    clip.write_bytes(b"\x00\x00\x00\x18ftypmp42" + bytes(64))
+    with pytest.raises(ValueError) as error:
+        read_clip_telemetry(clip)
+    message = str(error.value)
+    assert "\n" not in message
+    assert message.startswith(f"{clip}: no plain.gcsv beside it and no embedded telemetry")
+    with pytest.raises(FileNotFoundError, match="video .*missing.mp4 does not exist"):
+        read_clip_telemetry(tmp_path / "missing.mp4")
+
+
+@needs_gopro
+def test_the_shared_gopro_clip_gives_its_gyro_in_rad_per_s_and_its_exposures():
+    telemetry = read_clip_telemetry(GOPRO_CLIP)
+    assert (telemetry.camera, telemetry.model) == ("GoPro", "GoPro Max")
+    assert telemetry.axes == GYROFLOW_TO_CAMERA
+    assert telemetry.imu.rate_hz == pytest.approx(197, abs=2)
+    speed = np.linalg.norm(telemetry.imu.gyro, axis=1)
+    assert np.median(speed) == pytest.approx(np.radians(11.4), rel=0.05)  # ~0.2 rad/s, not deg/s
+    assert np.abs(telemetry.imu.gyro).max() == pytest.approx(np.radians(96), rel=0.02)  # one axis at most
+    assert telemetry.imu.time[-1] == pytest.approx(10.54, abs=0.05)  # the clip's 10.5 s
+    frames = np.arange(315) / (30000 / 1001)
+    exposures = telemetry.exposure_s(frames)
+    assert exposures.shape == (315,)
+    assert 0.5e-3 < exposures.min() and exposures.max() < 1.05e-3
+    # Gravity in the camera frame: an upright, walking camera's accelerometer points up (-y).
+    gravity = axis_matrix(telemetry.axes) @ telemetry.imu.accel.mean(axis=0)
+    assert gravity[1] < -0.8 * np.linalg.norm(gravity)

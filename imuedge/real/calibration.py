@@ -15,6 +15,7 @@ from kornia.color import rgb_to_grayscale
 
 from imuedge.imu.io import READOUT_DIRECTIONS, axis_matrix
 from imuedge.io import decode_image, read_yaml_mapping
+from imuedge.real.lens_profile import COEFFICIENT_COUNTS, read_lens_profile
 from imuedge.real.settings import DEBLUR_SETTINGS
 
 
@@ -36,12 +37,19 @@ class Calibration:
         readout_direction: how the rolling-shutter readout runs in the stored frames, one of
             :data:`imuedge.imu.io.READOUT_DIRECTIONS` (``left_to_right``/``right_to_left`` for a
             phone's portrait video, whose lines are the sensor's rows turned by 90°).
-        distortion: OpenCV lens-distortion coefficients ``[k1, k2, p1, p2, k3]`` of the calibrated
-            image (``None``: a pinhole lens). Frames are undistorted (:meth:`undistort`) before
-            their blur is modelled, since a rotation moves pixels by a homography only in the
-            undistorted image.
+        distortion: OpenCV lens-distortion coefficients of the calibrated image, in
+            :attr:`distortion_model` (``None``: a pinhole lens). Frames are undistorted
+            (:meth:`undistort`) before their blur is modelled, since a rotation moves pixels by a
+            homography only in the undistorted image.
+        distortion_model: ``"brown_conrady"`` (OpenCV's standard model, ``[k1, k2, p1, p2, k3]``,
+            4, 5 or 8 coefficients) or ``"fisheye"`` (OpenCV's fisheye model, ``[k1, k2, k3, k4]``,
+            as Gyroflow's lens profiles give it; :mod:`imuedge.real.lens_profile`).
         deblur: ``imuedge-deblur`` settings for this device's captures (keys of
             :data:`DEBLUR_SETTINGS`), used where the command line leaves them out.
+
+    A calibration file may name a Gyroflow lens profile, ``lens_profile: <file.json>`` (relative to
+    the file), whose values fill the keys the file does not give; or be the profile itself
+    (:meth:`from_yaml` of a ``.json``).
     """
 
     image_size: tuple[int, int]
@@ -56,9 +64,13 @@ class Calibration:
     readout_direction: str = "top_to_bottom"
     distortion: tuple[float, ...] | None = None
     deblur: Mapping = dataclasses.field(default_factory=dict)
+    distortion_model: str = "brown_conrady"
 
     @classmethod
-    def from_mapping(cls, values: Mapping, source: str = "calibration") -> Calibration:
+    def from_mapping(cls, values: Mapping, source: str = "calibration", folder: str | os.PathLike = ".") -> Calibration:
+        """``folder``: where a ``lens_profile`` path is relative to (the calibration file's folder)."""
+        if "lens_profile" in values:
+            values = _with_lens_profile(values, Path(folder), source)
         fields = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(values) - fields)
         if unknown:
@@ -93,17 +105,8 @@ class Calibration:
         if direction not in READOUT_DIRECTIONS:
             choices = ", ".join(READOUT_DIRECTIONS)
             raise ValueError(f"{source}: readout_direction must be one of {choices}, got {direction!r}")
-        distortion = values.get("distortion")
-        if distortion is not None:
-            try:
-                distortion = tuple(float(v) for v in distortion)
-            except (TypeError, ValueError):
-                raise ValueError(f"{source}: distortion must be a list of numbers [k1, k2, p1, p2, k3]") from None
-            if len(distortion) not in (4, 5, 8) or not np.isfinite(distortion).all():
-                raise ValueError(
-                    f"{source}: distortion must hold 4, 5 or 8 finite OpenCV coefficients [k1, k2, p1, p2, k3, ...], "
-                    f"got {len(distortion)}"
-                )
+        model = values.get("distortion_model", "brown_conrady")
+        distortion = _distortion(values.get("distortion"), model, source)
         deblur = dict(values.get("deblur") or {})
         unknown = sorted(set(deblur) - set(DEBLUR_SETTINGS))
         if unknown:
@@ -117,12 +120,17 @@ class Calibration:
             readout_direction=direction,
             distortion=distortion,
             deblur=deblur,
+            distortion_model=model,
             **numbers,
         )  # type: ignore[arg-type]
 
     @classmethod
     def from_yaml(cls, path: str | os.PathLike) -> Calibration:
-        return cls.from_mapping(read_yaml_mapping(path, "calibration file"), str(Path(path)))
+        """A calibration file (YAML), or a Gyroflow lens profile (``.json``) on its own."""
+        path = Path(path)
+        if path.suffix.lower() == ".json":
+            return cls.from_mapping(read_lens_profile(path).calibration_values(), str(path))
+        return cls.from_mapping(read_yaml_mapping(path, "calibration file"), str(path), path.parent)
 
     def axis_matrix(self) -> np.ndarray:
         """IMU → camera: :attr:`axes`, the identity when the calibration gives none."""
@@ -153,13 +161,14 @@ class Calibration:
         Same size and intrinsics (:meth:`intrinsics`); pixels that map outside the frame repeat
         its edge (black there would be a strong false edge that the deblurring rings on and the
         burst consistency reads as disagreement). The identity without ``distortion``. The
-        coefficients act on normalised coordinates, so they hold at every scale.
+        coefficients act on normalised coordinates, so they hold at every scale; a fisheye lens
+        (:attr:`distortion_model`) through ``cv2.fisheye``.
         """
         if self.distortion is None:
             return image
         size = tuple(image.shape[-2:])
         k = tuple(self.intrinsics(size).flatten().tolist())
-        map_x, map_y = _undistortion_maps(k, self.distortion, size)
+        map_x, map_y = _undistortion_maps(k, self.distortion, size, self.distortion_model)
         pixels = np.ascontiguousarray(image[0].permute(1, 2, 0).float().numpy())
         flat = cv2.remap(pixels, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         flat = flat.reshape(*size, -1)
@@ -167,11 +176,47 @@ class Calibration:
 
 
 @functools.lru_cache(maxsize=4)
-def _undistortion_maps(k: tuple[float, ...], distortion: tuple[float, ...], size: tuple[int, int]):
+def _undistortion_maps(
+    k: tuple[float, ...], distortion: tuple[float, ...], size: tuple[int, int], model: str = "brown_conrady"
+):
     # Every frame of a capture has the same size: build the remap tables once, not per frame.
     k_matrix = np.array(k, dtype=np.float64).reshape(3, 3)
     coefficients = np.asarray(distortion, dtype=np.float64)
+    if model == "fisheye":
+        return cv2.fisheye.initUndistortRectifyMap(
+            k_matrix, coefficients, np.eye(3), k_matrix, (size[1], size[0]), cv2.CV_32FC1
+        )
     return cv2.initUndistortRectifyMap(k_matrix, coefficients, None, k_matrix, (size[1], size[0]), cv2.CV_32FC1)
+
+
+def _distortion(distortion, model: str, source: str) -> tuple[float, ...] | None:
+    # The coefficients as floats, as many as the model takes.
+    if model not in COEFFICIENT_COUNTS:
+        raise ValueError(f"{source}: distortion_model must be one of {sorted(COEFFICIENT_COUNTS)}, got {model!r}")
+    if distortion is None:
+        return None
+    *most, last = (str(n) for n in COEFFICIENT_COUNTS[model])
+    counts = f"{', '.join(most)} or {last}" if most else last
+    names = "[k1, k2, k3, k4]" if model == "fisheye" else "[k1, k2, p1, p2, k3, ...]"
+    try:
+        distortion = tuple(float(v) for v in distortion)
+    except (TypeError, ValueError):
+        raise ValueError(f"{source}: distortion must be a list of numbers {names}") from None
+    if len(distortion) not in COEFFICIENT_COUNTS[model] or not np.isfinite(distortion).all():
+        raise ValueError(
+            f"{source}: distortion must hold {counts} finite OpenCV {model} coefficients {names}, got {len(distortion)}"
+        )
+    return distortion
+
+
+def _with_lens_profile(values: Mapping, folder: Path, source: str) -> dict:
+    # The calibration's keys over the profile's: the profile fills what the file does not give.
+    name = values["lens_profile"]
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"{source}: lens_profile must be the path of a Gyroflow lens-profile JSON file, got {name!r}")
+    path = Path(name) if Path(name).is_absolute() else folder / name
+    given = {key: value for key, value in values.items() if key != "lens_profile"}
+    return {**read_lens_profile(path).calibration_values(), **given}
 
 
 def read_frame(path: str | os.PathLike, scale: float) -> torch.Tensor:

@@ -100,6 +100,7 @@ def test_the_shared_gopro_clip_gives_its_gyro_in_rad_per_s_and_its_exposures():
     telemetry = read_clip_telemetry(GOPRO_CLIP)
     assert (telemetry.camera, telemetry.model) == ("GoPro", "GoPro Max")
     assert telemetry.axes == GYROFLOW_TO_CAMERA
+    assert telemetry.readout_s == pytest.approx(0.0206, abs=1e-4)  # GPMF SROT, 20.6 ms
     assert telemetry.imu.rate_hz == pytest.approx(197, abs=2)
     speed = np.linalg.norm(telemetry.imu.gyro, axis=1)
     assert np.median(speed) == pytest.approx(np.radians(11.4), rel=0.05)  # ~0.2 rad/s, not deg/s

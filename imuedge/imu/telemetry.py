@@ -26,6 +26,9 @@ What the parser's output means, and where each fact comes from (telemetry-parser
 * Timestamps start at 0 with the first gyro sample of the telemetry track, which starts with the
   video (the metadata track and the video share the file's timeline); the gyro's own latency is
   not in the file, which is why ``imuedge-deblur`` searches the offset.
+* The rolling-shutter readout where the file states it: GoPro's ``SROT`` ("Sensor Read Out Time
+  (in ms)", GoPro's GPMF documentation), which telemetry-parser's GoPro reader takes as the frame
+  readout time; its Python module does not expose that, so the tag is read from ``telemetry()``.
 * Per-frame exposure comes from the ``Exposure`` stream of ``telemetry()`` where the camera writes
   one (GoPro's ``SHUT``): its ``Data`` in the stated ``Unit``, placed in time by each payload's
   ``TimestampUs`` (microseconds on the gyro's clock: the gyro payloads carry the same stamps).
@@ -231,6 +234,20 @@ def _payloads(parser) -> list[dict]:
         return []
 
 
+#: GPMF's ``SROT`` tag (sensor readout, ms) as telemetry-parser names an unknown FourCC.
+GOPRO_READOUT_TAG = "0x53524f54"
+
+
+def _readout(path: Path, streams: list[dict]) -> float | None:
+    stated = [s["Default"][GOPRO_READOUT_TAG] for s in streams if GOPRO_READOUT_TAG in s.get("Default", {})]
+    if not stated:
+        return None
+    readout_ms = stated[0]
+    if isinstance(readout_ms, bool) or not isinstance(readout_ms, int | float) or not 0 <= readout_ms < 1000:
+        raise ValueError(f"{path}: the telemetry's sensor readout time (SROT) {readout_ms!r} is not a number of ms")
+    return float(readout_ms) * 1e-3 or None
+
+
 def _from_embedded(path: Path, gcsv: Path) -> ClipTelemetry:
     parser, samples = _parser(path, gcsv)
     streams = _payloads(parser)
@@ -239,7 +256,7 @@ def _from_embedded(path: Path, gcsv: Path) -> ClipTelemetry:
     return ClipTelemetry(
         imu=_imu(path, samples),
         axes=GYROFLOW_TO_CAMERA,
-        readout_s=None,  # telemetry-parser's Python module does not expose it
+        readout_s=_readout(path, streams),
         camera=parser.camera or None,
         model=parser.model or None,
         source=f"{path} (embedded telemetry)",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -194,3 +195,12 @@ def test_a_profile_that_is_not_json_and_a_bad_model_in_yaml_are_refused(tmp_path
         Calibration.from_mapping({**values, "distortion_model": "kannala"})
     with pytest.raises(ValueError, match=r"distortion must hold 4 finite OpenCV fisheye coefficients"):
         Calibration.from_mapping({**values, "distortion_model": "fisheye", "distortion": [0.1, 0, 0, 0, 0]})
+
+
+def test_shipped_gopro_max_calibration_loads_at_the_clips_size():
+    calibration = Calibration.from_yaml(Path(__file__).resolve().parents[1] / "experiments/real/gopro_max_hero.yaml")
+    assert calibration.distortion_model == "fisheye" and len(calibration.distortion) == 4
+    k = calibration.intrinsics((480, 848)).numpy()
+    assert (k[0, 0], k[1, 1]) == pytest.approx((368.67, 370.77), abs=0.01)
+    assert (k[0, 2], k[1, 2]) == pytest.approx((423.5, 239.5))
+    assert calibration.axes is None and calibration.readout_s is None  # both from the clip's telemetry

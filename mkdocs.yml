@@ -24,6 +24,7 @@ nav:
   - The camera–IMU delay: delay.md
   - The paper's experiments: paper-suite.md
   - Real photos: real-photos.md
+  - Your own footage: footage.md
   - Performance: performance.md
   - Deviations from the paper: deviations.md
   - Development: development.md

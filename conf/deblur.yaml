@@ -1,18 +1,19 @@
 # imuedge-deblur: deblur real photos with the camera's gyroscope log (rolling shutter, tiles, time offset)
 #   imuedge-deblur input=../shared/real/deepgyro-shield calibration=experiments/real/deepgyro_shield.yaml out=outputs/shield
 #   imuedge-deblur input=... calibration=... time_offset=0.0078 method=wiener out=...
+#   imuedge-deblur input=clip.mp4 calibration=camera.yaml frames=0:300:10 out=outputs/clip_deblurred.mp4
 defaults:
   - options: default          # each method's settings (conf/options/default.yaml), shared with imuedge-eval
   - _self_
   - override hydra/job_logging: imuedge
 
-input: ???                 # capture folder (DeepGyro: images/ imu/; MARS logger: video_frames/ gyro_accel.csv) or one photo
-imu_log: null              # input=<photo>: its IMU log (.gcsv, Android sensor-event .txt, or CSV t,gx,gy,gz[,ax,ay,az])
+input: ???                 # capture folder (DeepGyro: images/ imu/; MARS logger: video_frames/ gyro_accel.csv), one photo, or a video file (anything FFmpeg reads; its gyro: a .gcsv of its name beside it, else the camera's embedded telemetry)
+imu_log: null              # input=<photo>: its IMU log (.gcsv, Android sensor-event .txt, or CSV t,gx,gy,gz[,ax,ay,az]); input=<video>: overrides its telemetry
 imu_units: {time: s, gyro: rad/s, accel: m/s^2}   # of a CSV log (time: s|ms|us|ns, gyro: rad/s|deg/s, accel: m/s^2|g)
 frame_start_s: null        # input=<photo>: exposure start of its first row, camera clock (s)
-exposure_s: null           # input=<photo>: exposure time (s)
+exposure_s: null           # input=<photo>: exposure time (s); input=<video>: one exposure for every frame, overriding the per-frame exposure of its metadata (needed where it has none)
 calibration: ???           # device YAML (imuedge.real.Calibration): image_size, fx, fy, cx, cy, axes, readout_s, crop
-out: ???                   # output folder
+out: ???                   # output folder (PNG frames, report.json) | <name>.mp4 (or .mov) for a video input: the deblurred clip, lossless, each frame at its input timestamp; report.json and the panels in the folder <name> beside it
 time_offset: auto          # auto: estimated from the frames | seconds, camera_time = imu_time + time_offset
 gyro_scale: null           # null: the calibration file's (default 1) | auto: measured by registering consecutive frames | a number
 method: hl                 # hl (hyper-Laplacian; the twins: +3.3 / +2.4 dB) | tls (the shipped small model) | wiener | fstep (training-free f⁰) | checkpoint | blurred
@@ -24,7 +25,7 @@ threads: auto              # torch threads: auto = the cores other processes lea
 scale: null                # working scale of the frames, intrinsics follow [0.5]
 kernel_size: null          # odd kernel support at the working scale, or auto: the largest blur the log predicts [auto]
 grid: null                 # tiles: rows, columns, each with its own kernel [[3, 4]]
-frames: null               # frame indices to use (null: all; those outside the IMU log are skipped)
+frames: null               # frames to use: an index, a range start:stop[:step] (stop excluded, e.g. 0:300:10, ::30, -50:), or a list of both ([0,5,10:20]); null: all; those outside the IMU log are skipped
 offset_search: null        # seconds searched first by time_offset=auto; it widens where the optimum sits at an end [[-0.02, 0.07]]
 offset_step: null          # coarse step, refined on a 5x finer grid [0.002]
 offset_prior: null         # seconds used when the frames do not pin the offset down (0 for a camera and IMU on one clock); null: the search's centre [null]

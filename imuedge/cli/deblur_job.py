@@ -9,7 +9,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
-from imuedge.real.capture import deblur_capture, describe_offset
+from imuedge.real.capture import deblur_capture, describe_offset, output_folder
 from imuedge.real.refine import describe_refinement
 
 
@@ -51,7 +51,9 @@ def print_summary(report: dict, out: Path) -> None:
         for measure, gain in report.get("prediction_gain", {}).items():
             spread = "" if gain["interval"] is None else " [{:+.4f}, {:+.4f}]".format(*gain["interval"])
             print(f"  prediction {measure} gain over blurred {gain['mean']:+.4f}{spread}: {gain['verdict']}")
-    print(f"wrote {out / 'report.json'}")
+    if report.get("output_video"):
+        print(f"wrote {report['output_video']} ({len(report['frames'])} frame(s) at their input timestamps)")
+    print(f"wrote {output_folder(out) / 'report.json'}")
 
 
 def print_verdict(report: dict) -> None:

@@ -93,6 +93,20 @@ def check_eval(cfg: DictConfig) -> None:
     check_data(cfg.data)
 
 
+def check_footage(cfg: DictConfig) -> None:
+    """``imuedge-deblur``'s ``frames=`` (indices, ranges, steps), a video input FFmpeg opens, ``out=<x>.mp4``
+    only for a video input (PyAV only: no frame is decoded)."""
+    from imuedge.real.selection import parse_frames
+    from imuedge.real.video import VIDEO_SUFFIXES, check_clip, is_clip
+
+    parse_frames(OmegaConf.to_container(cfg.frames) if OmegaConf.is_config(cfg.frames) else cfg.frames)
+    clip = is_clip(str(cfg.input))
+    if clip:
+        check_clip(str(cfg.input), f"input={cfg.input}")
+    if Path(str(cfg.out)).suffix.lower() in VIDEO_SUFFIXES and not clip:
+        raise ValueError(f"out={cfg.out}: a video is written for a video input only; give a folder for PNG frames")
+
+
 def check_deblur(cfg: DictConfig) -> None:
     """``imuedge-deblur``: the paths it reads and the numbers that shape the run."""
     from imuedge.io import read_yaml_mapping
@@ -102,7 +116,8 @@ def check_deblur(cfg: DictConfig) -> None:
     for key in ("input", "calibration", "out"):
         cfg[key]
     if not Path(str(cfg.input)).exists():
-        raise FileNotFoundError(f"input={cfg.input}: no such capture folder or photo")
+        raise FileNotFoundError(f"input={cfg.input}: no such capture folder, photo or video")
+    check_footage(cfg)
     read_yaml_mapping(str(cfg.calibration), "calibration file")
     check_choice("method", cfg.method, DEBLUR_METHODS)
     check_checkpoint_argument(cfg.method, cfg.checkpoint)

@@ -18,7 +18,7 @@ import dataclasses
 import json
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, MutableMapping
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +46,7 @@ from imuedge.imu.io import (
 from imuedge.io import atomic_path
 from imuedge.methods import RESTORERS, TRAINING_FREE_METHODS, make_restorer
 from imuedge.paths import existing_checkpoint
-from imuedge.real.calibration import Calibration, luminance, read_frame
+from imuedge.real.calibration import Calibration, luminance
 from imuedge.real.clipping import CLIPPED, keep_clipped
 from imuedge.real.consistency import (
     ScaleEstimate,
@@ -61,6 +61,8 @@ from imuedge.real.consistency import (
 from imuedge.real.deblur import deblur_frame, fitting_kernel_size, frame_kernels, rectified_frame
 from imuedge.real.echoes import tile_echoes
 from imuedge.real.flat import keep_flat
+from imuedge.real.footage import load_clip
+from imuedge.real.frame_store import ClipFrames, FolderFrames, LazyFrames, SpilledFrames
 from imuedge.real.outputs import (
     at_native_size,
     at_output_size,
@@ -73,6 +75,7 @@ from imuedge.real.outputs import (
 from imuedge.real.refine import MotionCorrection, needed, refine_burst, search_support
 from imuedge.real.response import decode, encode
 from imuedge.real.rolling import blur_lengths
+from imuedge.real.selection import FrameEntry, describe_frames, parse_frames, select_frames
 from imuedge.real.settings import DEBLUR_SETTINGS, check_deblur_settings
 from imuedge.real.time_offset import (
     KERNEL_SCALES,
@@ -81,6 +84,7 @@ from imuedge.real.time_offset import (
     estimate_kernel_scale,
     estimate_time_offset,
 )
+from imuedge.real.video import VIDEO_SUFFIXES, ClipInfo, ClipWriter, DecodedFrames, is_clip
 from imuedge.threads import ThreadFollower, apply_threads
 
 #: What :func:`imuedge.real.consistency.cross_frame_prediction` measures, per pair of frames.
@@ -113,7 +117,7 @@ class DeblurRequest:
     chroma_nsr: float = 0.01
     fast_fft: bool = False
     threads: int | str | None = None
-    frames: tuple[int, ...] | None = None
+    frames: tuple[FrameEntry, ...] | None = None  # indices and ranges (imuedge.real.selection)
     output_size: str = "native"
     consistency: bool = True
     registration: str = "images"
@@ -139,16 +143,28 @@ class DeblurRequest:
             options=dict((values.get("options") or {}).get(method) or {}),
             time_offset=None if str(offset) == "auto" else float(offset),
             gyro_scale=None if scale is None else "auto" if str(scale) == "auto" else float(scale),
-            frames=None if frames is None else tuple(int(i) for i in frames),
+            frames=parse_frames(frames),
             imu_log=None if log is None else Path(str(log)),
             tuning={key: values.get(key) for key in DEBLUR_SETTINGS},
         )
         return cls(**plain)
 
 
+#: Frames a clip's working-scale mappings hold at once (consecutive pairs are compared).
+CLIP_FRAME_CACHE = 4
+
+
 @dataclasses.dataclass
 class LoadedFrames:
-    """Result of :func:`load_frames`: the capture and its frames at the working scale, with the settings."""
+    """Result of :func:`load_frames`: the capture and its frames at the working scale, with the settings.
+
+    ``images`` and ``greys`` are mappings ``index -> tensor`` read on first access
+    (:class:`imuedge.real.frame_store.LazyFrames`): a capture folder's are all read by
+    :func:`load_frames` and kept, a clip's are read from its decoded frames as they are needed,
+    at most :data:`CLIP_FRAME_CACHE` held. ``source`` reads a frame at any scale as it was stored;
+    ``clip`` is the video stream of a clip (``None`` for a folder or a photo), ``sources`` where its
+    gyro, exposure and readout came from.
+    """
 
     calibration: Calibration
     capture: Capture
@@ -157,13 +173,27 @@ class LoadedFrames:
     axes_source: str
     settings: dict  # the resolved DEBLUR_SETTINGS; estimate_motion fills in the auto ones
     indices: list[int]  # the frames asked for
-    images: dict[int, torch.Tensor]
+    images: Mapping[int, torch.Tensor]
     size: tuple[int, int]
     intrinsics: torch.Tensor
-    greys: dict[int, torch.Tensor] = dataclasses.field(init=False)  # float64 luminance: every search scores these
+    source: FolderFrames | ClipFrames | None = None
+    clip: ClipInfo | None = None
+    sources: dict = dataclasses.field(default_factory=dict)
+    greys: Mapping[int, torch.Tensor] = dataclasses.field(init=False)  # float64 luminance: every search scores these
 
     def __post_init__(self) -> None:
-        self.greys = {index: luminance(self.images[index]).double() for index in self.indices}
+        if self.source is None:
+            self.source = FolderFrames(self.capture.images)
+        cache = getattr(self.images, "cache", None)
+        self.greys = LazyFrames(lambda index: luminance(self.images[index]).double(), self.indices, cache)
+
+    def stored(self, index: int, scale: float) -> torch.Tensor:
+        """Frame ``index`` at ``scale`` as stored (not undistorted): RGB ``(1, 3, H, W)`` in [0, 1]."""
+        return self.source.read(index, scale)
+
+    def close(self) -> None:
+        """Remove a clip's decoded frames (a folder's: nothing to do)."""
+        self.source.close()
 
 
 @dataclasses.dataclass
@@ -195,19 +225,36 @@ class MotionEstimate:
 class DeblurredFrames:
     """Result of :func:`deblur_frames`: each frame's output and its (rectified) blurred source, working scale."""
 
-    outputs: dict[int, torch.Tensor]
-    sources: dict[int, torch.Tensor]
+    outputs: MutableMapping[int, torch.Tensor]  # a clip's: SpilledFrames, in files
+    sources: MutableMapping[int, torch.Tensor]
     per_frame: list[dict]
     output_size: list[int]
 
+    def close(self) -> None:
+        """Remove the files a clip's results were kept in."""
+        for held in (self.outputs, self.sources):
+            if isinstance(held, SpilledFrames):
+                held.close()
 
-def _load_input(request: DeblurRequest, calibration: Calibration) -> tuple[Capture, str | None]:
-    # A capture folder, or one photo with imu_log=<file>, frame_start_s= and exposure_s=. Also
-    # returns the log's own axis mapping (a .gcsv header's orientation), used when the
-    # calibration gives none; a .gcsv's frame_readout_time likewise stands in for readout_s.
+
+def _load_input(request: DeblurRequest, calibration: Calibration) -> tuple[Capture, str | None, object]:
+    # A capture folder, a video clip (imuedge.real.footage), or one photo with imu_log=<file>,
+    # frame_start_s= and exposure_s=. Also returns the log's own axis mapping (a .gcsv header's
+    # orientation, a clip's telemetry), used when the calibration gives none; a .gcsv's
+    # frame_readout_time likewise stands in for readout_s. The third value is the Clip, or None.
     source, direction = request.input, calibration.readout_direction
     if not source.is_file():
-        return load_capture(source, readout=calibration.readout_s, direction=direction), None
+        return load_capture(source, readout=calibration.readout_s, direction=direction), None, None
+    if is_clip(source):
+        if request.frame_start_s is not None:
+            raise ValueError(
+                f"frame_start_s= is for a photo; the frames of input={source} are timed by their "
+                "timestamps (give time_offset= to shift them against the gyro)"
+            )
+        clip = load_clip(
+            source, calibration.readout_s, direction, request.imu_log, request.imu_units, request.exposure_s
+        )
+        return clip.capture, clip.axes, clip
     given = {"imu_log": request.imu_log, "frame_start_s": request.frame_start_s, "exposure_s": request.exposure_s}
     missing = [key for key, value in given.items() if value is None]
     if missing:
@@ -215,7 +262,7 @@ def _load_input(request: DeblurRequest, calibration: Calibration) -> tuple[Captu
     log, facts = read_log_file(request.imu_log, request.imu_units)
     readout = calibration.readout_s if calibration.readout_s is not None else facts.readout_s
     photo = load_photo(source, log, float(request.frame_start_s), float(request.exposure_s), readout or 0.0, direction)
-    return photo, facts.axes
+    return photo, facts.axes, None
 
 
 def resolve_settings(request: DeblurRequest, calibration: Calibration) -> dict:
@@ -231,16 +278,27 @@ def resolve_settings(request: DeblurRequest, calibration: Calibration) -> dict:
 
 
 def load_frames(request: DeblurRequest) -> LoadedFrames:
-    """Step 1: the capture, its calibration and settings, and the asked-for frames at the working scale."""
+    """Step 1: the capture, its calibration and settings, and the asked-for frames at the working scale.
+
+    A clip's asked-for frames are decoded once here (:class:`imuedge.real.video.DecodedFrames`,
+    removed by :meth:`LoadedFrames.close`); a folder's are read and kept.
+    """
     calibration = Calibration.from_yaml(request.calibration)
-    capture, log_axes = _load_input(request, calibration)
+    capture, log_axes, clip = _load_input(request, calibration)
     axes = calibration.axes if calibration.axes is not None else (log_axes or "XYZ")
     axes_source = "calibration" if calibration.axes is not None else ("log" if log_axes else "default")
     settings = resolve_settings(request, calibration)
-    indices = list(range(len(capture.frames))) if request.frames is None else list(request.frames)
+    indices = select_frames(request.frames, len(capture.frames), f"input={request.input}")
     scale = float(settings["scale"])
-    images = {index: calibration.undistort(read_frame(capture.images[index], scale)) for index in indices}
-    size = tuple(next(iter(images.values())).shape[-2:])
+    if clip is None:
+        source, cache = FolderFrames(capture.images), None
+    else:
+        source, cache = ClipFrames(DecodedFrames(clip.info, indices, f"input={request.input}")), CLIP_FRAME_CACHE
+    images = LazyFrames(lambda index: calibration.undistort(source.read(index, scale)), indices, cache)
+    if clip is None:
+        for index in indices:  # every photo read now: a bad one fails before the searches
+            images[index]
+    size = tuple(images[indices[0]].shape[-2:])
     return LoadedFrames(
         calibration,
         capture,
@@ -252,6 +310,9 @@ def load_frames(request: DeblurRequest) -> LoadedFrames:
         images,
         size,
         calibration.intrinsics(size),
+        source,
+        None if clip is None else clip.info,
+        {} if clip is None else clip.sources,
     )
 
 
@@ -505,7 +566,7 @@ def make_restorers(request: DeblurRequest, kernel_size: int, scale: float = 1.0)
     return restore, make_restorer("wiener", chroma, fast_fft=request.fast_fft)
 
 
-def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurRequest, index: int, restorers, head):
+def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurRequest, index: int, restorers, writers):
     # One frame: deblurred at the working scale, its outputs written; returns (output, source, its report row).
     settings, frames = loaded.settings, loaded.capture.frames
     frame_log, frame_times, frame_offset = motion.frame_model(frames, index)
@@ -515,7 +576,7 @@ def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurReq
     lengths = blur_lengths(frame_log, frame_times, index, loaded.intrinsics, loaded.size, grid, frame_offset)
     blur_px = float(lengths.max()) / float(settings["scale"])
     if blur_px < float(settings["passthrough_px"]):
-        return _pass_through(loaded, request, index, head, blur_px)
+        return _pass_through(loaded, request, index, writers, blur_px)
     model = (frame_log, frame_times, index, frame_offset)
     natively = deconvolve_natively(request.method, settings, motion.kernel_size)
     started = time.perf_counter()
@@ -546,9 +607,9 @@ def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurReq
         )
         if settings["fallback"] == "blurred":
             row["fallback"] = "blurred"
-            written = read_frame(loaded.capture.images[index], 1) if request.output_size == "native" else image
+            written = loaded.stored(index, 1) if request.output_size == "native" else image
             deblurred = source
-    _write_frame(loaded, request, index, written, deblurred, kernels, head)
+    _write_frame(loaded, index, written, deblurred, kernels, writers)
     return deblurred, source, row, list(written.shape[-2:])
 
 
@@ -558,7 +619,7 @@ def _at_photo_size(loaded: LoadedFrames, request: DeblurRequest, model, restorer
     # working frame the output brought down; else the working scale's correction added to the photo.
     log, timing, index, offset = model
     settings = loaded.settings
-    native = loaded.calibration.undistort(read_frame(loaded.capture.images[index], 1))
+    native = loaded.calibration.undistort(loaded.stored(index, 1))
     size = tuple(native.shape[-2:])
     intrinsics = loaded.calibration.intrinsics(size)
     if natively:
@@ -624,7 +685,7 @@ def _restore(image, intrinsics, kernel_size: int, model, settings: Mapping, rest
     return kernels, source, deblurred
 
 
-def _pass_through(loaded: LoadedFrames, request: DeblurRequest, index: int, head, blur_px: float):
+def _pass_through(loaded: LoadedFrames, request: DeblurRequest, index: int, writers, blur_px: float):
     # A frame whose predicted blur is under `passthrough_px`: written as it was stored (no
     # undistortion, no rectification, no deconvolution), said so in the console and the report.
     image, name = loaded.images[index], loaded.capture.images[index].name
@@ -632,12 +693,10 @@ def _pass_through(loaded: LoadedFrames, request: DeblurRequest, index: int, head
         f"frame {index} ({name}): predicted blur {blur_px:.2f} px < passthrough_px="
         f"{loaded.settings['passthrough_px']:g}: passed through"
     )
-    stored = read_frame(
-        loaded.capture.images[index], 1 if request.output_size == "native" else loaded.settings["scale"]
-    )
+    stored = loaded.stored(index, 1 if request.output_size == "native" else loaded.settings["scale"])
     kernels = torch.zeros(*loaded.settings["grid"], 1, 3, 3, dtype=torch.float64)
     kernels[..., 1, 1] = 1.0  # the panel draws a point: no blur
-    _write_frame(loaded, request, index, stored, image, kernels, head)
+    _write_frame(loaded, index, stored, image, kernels, writers)
     row = {
         "frame": index,
         "file": name,
@@ -648,12 +707,35 @@ def _pass_through(loaded: LoadedFrames, request: DeblurRequest, index: int, head
     return image, image, row, list(stored.shape[-2:])
 
 
-def _write_frame(loaded: LoadedFrames, request: DeblurRequest, index: int, written, deblurred, kernels, head) -> None:
+def output_folder(out: Path) -> Path:
+    """Where a run writes its ``report.json`` and per-frame files: ``out``, or for ``out=<name>.mp4``
+    (a video, :data:`imuedge.real.video.VIDEO_SUFFIXES`) the folder ``<name>`` beside the video.
+
+    Examples:
+        >>> output_folder(Path("results/walk.mp4")).as_posix(), output_folder(Path("results/shield")).as_posix()
+        ('results/walk', 'results/shield')
+    """
+    return out.with_suffix("") if writes_video(out) else out
+
+
+@dataclasses.dataclass
+class _FrameWriters:
+    # What each frame's outputs go through: the edge detector, the folder, and the video (out=<x>.mp4).
+    head: CannyEdgeHead
+    method: str
+    folder: Path
+    video: ClipWriter | None = None
+
+
+def _write_frame(loaded: LoadedFrames, index: int, written, deblurred, kernels, writers: _FrameWriters) -> None:
     # The edges of the working-scale frame (the panel's), brought to the output size: Canny on the
     # native-size output finds almost nothing, as the correction there is a working-scale one.
-    out, stem, image = request.out, loaded.capture.images[index].stem, loaded.images[index]
-    probability, edges = head.detect(luminance(deblurred))
-    write_image(out / f"{stem}_deblurred.png", rgb(written))
+    out, stem, image = writers.folder, loaded.capture.images[index].stem, loaded.images[index]
+    probability, edges = writers.head.detect(luminance(deblurred))
+    if writers.video is None:
+        write_image(out / f"{stem}_deblurred.png", rgb(written))
+    else:  # the clip's frame, at its own timestamp
+        writers.video.write(rgb(written), loaded.capture.images[index].pts)
     write_image(out / f"{stem}_edges.png", at_output_size(edges, written)[0, 0].numpy())
     write_image(out / f"{stem}_edge_probability.png", at_output_size(probability, written)[0, 0].numpy())
     centres = tile_centres(*loaded.size, *loaded.settings["grid"]).numpy()  # where the panel draws each kernel
@@ -661,7 +743,7 @@ def _write_frame(loaded: LoadedFrames, request: DeblurRequest, index: int, writt
     columns = [
         ("blurred", rgb(image)),
         ("kernels", drawn),
-        (f"deblurred ({request.method})", rgb(deblurred)),
+        (f"deblurred ({writers.method})", rgb(deblurred)),
         ("edges", edges[0, 0].numpy()),
     ]
     write_image(out / f"{stem}_panel.jpg", panel(columns))
@@ -677,15 +759,38 @@ def deblur_frames(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurR
     follower = ThreadFollower(request.threads, every=1)
     natively = deconvolve_natively(request.method, loaded.settings, motion.kernel_size)
     restorers = make_restorers(request, motion.kernel_size, float(loaded.settings["scale"]) if natively else 1.0)
-    head = CannyEdgeHead()
-    result = DeblurredFrames({}, {}, [], list(loaded.size))
-    for index in track(motion.covered, description=f"deblurring ({request.method})"):
-        follower.tick()
-        output, source, row, size = _deblur_one(loaded, motion, request, index, restorers, head)
-        result.outputs[index], result.sources[index] = output, source
-        result.per_frame.append(row)
-        result.output_size = size
+    writers = _FrameWriters(CannyEdgeHead(), request.method, output_folder(request.out), _video_writer(loaded, request))
+    # A clip's results wait in files for the scores of consecutive frames; a folder's few in memory.
+    bounded = loaded.clip is not None
+    result = DeblurredFrames(*(SpilledFrames() if bounded else {} for _ in range(2)), [], list(loaded.size))
+    try:
+        for index in track(motion.covered, description=f"deblurring ({request.method})"):
+            follower.tick()
+            output, source, row, size = _deblur_one(loaded, motion, request, index, restorers, writers)
+            result.outputs[index], result.sources[index] = output, source
+            if loaded.clip is not None:
+                frame = loaded.capture.images[index]
+                row = {**row, "pts": frame.pts, "time_s": float(loaded.capture.frames.start[index])}
+                row["exposure_s"] = float(loaded.capture.frames.exposure[index])
+            result.per_frame.append(row)
+            result.output_size = size
+    except BaseException as error:
+        # Ctrl-C: the frames so far make a complete video (the command says so); an error: none.
+        if writers.video is not None:
+            writers.video.close(keep=isinstance(error, KeyboardInterrupt))
+        raise
+    if writers.video is not None:
+        writers.video.close()
     return result
+
+
+def _video_writer(loaded: LoadedFrames, request: DeblurRequest) -> ClipWriter | None:
+    # out=<name>.mp4: the frames into one video on the input clip's time base, each at its pts.
+    if not writes_video(request.out):
+        return None
+    if loaded.clip is None:
+        raise ValueError(f"out={request.out}: a video is written for a video input only; give a folder for PNG frames")
+    return ClipWriter(request.out, loaded.clip.time_base, loaded.clip.rate)
 
 
 def score_burst(
@@ -859,8 +964,32 @@ def make_report(
             },
         }
     )
+    if loaded.clip is not None:
+        report["video"] = _clip_report(loaded, request)
+        if writes_video(request.out):
+            report["output_video"] = str(request.out)
     _summaries(report, pairs, request.method)
     return report
+
+
+def writes_video(out: Path) -> bool:
+    """Whether ``out=`` names a video file (:data:`imuedge.real.video.VIDEO_SUFFIXES`) rather than a folder."""
+    return out.suffix.lower() in VIDEO_SUFFIXES
+
+
+def _clip_report(loaded: LoadedFrames, request: DeblurRequest) -> dict:
+    # A clip's stream and where its gyro, exposure and readout came from; each frame's pts is in its row.
+    clip = loaded.clip
+    return {
+        "codec": clip.codec,
+        "size": list(clip.size),
+        "frame_count": len(clip),
+        "time_base": str(clip.time_base),
+        "frame_rate": None if clip.rate is None else float(clip.rate),
+        "frames_asked": describe_frames(request.frames),
+        "timing": "exposure start of the first line = the frame's pts (imuedge.real.footage)",
+        **loaded.sources,
+    }
 
 
 def deblur_capture(cfg: DictConfig | Mapping) -> dict:
@@ -880,15 +1009,23 @@ def deblur_capture(cfg: DictConfig | Mapping) -> dict:
         # and 1 thread 37 s. Without the key (a library caller's mapping) torch's setting is left alone.
         if request.threads is not None:
             apply_threads(request.threads)
-        loaded = load_frames(request)
-        # A bad method or checkpoint fails before the searches (the restorer itself needs their kernel support).
-        check_choice("method", request.method, list(RESTORERS))
-        if request.method == "checkpoint":
-            existing_checkpoint(request.checkpoint)
-        motion = estimate_motion(loaded, request)
-        frames = deblur_frames(loaded, motion, request)
-        pairs = score_burst(loaded, motion, frames, request)
-        report = make_report(loaded, motion, frames, pairs, request, time.perf_counter() - started)
-    with atomic_path(request.out / "report.json") as tmp:
+        loaded, frames = load_frames(request), None
+        try:
+            # A bad method, checkpoint or video output fails before the searches (the restorer
+            # itself needs their kernel support).
+            check_choice("method", request.method, list(RESTORERS))
+            if request.method == "checkpoint":
+                existing_checkpoint(request.checkpoint)
+            if writes_video(request.out) and loaded.clip is None:
+                _video_writer(loaded, request)  # refuses
+            motion = estimate_motion(loaded, request)
+            frames = deblur_frames(loaded, motion, request)
+            pairs = score_burst(loaded, motion, frames, request)
+            report = make_report(loaded, motion, frames, pairs, request, time.perf_counter() - started)
+        finally:  # a clip's decoded frames and results are removed, whatever happened
+            loaded.close()
+            if frames is not None:
+                frames.close()
+    with atomic_path(output_folder(request.out) / "report.json") as tmp:
         tmp.write_text(json.dumps(report, indent=1) + "\n")
     return report

@@ -1,0 +1,244 @@
+"""Video files as ``imuedge-deblur`` input and output (issue 44 item 1), on a clip the tests write.
+
+The clip: a dead-leaves scene per frame, blurred with the exact rolling-shutter blur of a simulated
+gyro log, encoded losslessly (libx264rgb, crf 0) through PyAV on a 90 kHz time base, with the log
+beside it as a Gyroflow ``.gcsv`` of the clip's name (rates in milli-degrees per second, as the
+header's ``gscale`` says, on Gyroflow's axes) and a calibration file without axes (the log's are used).
+"""
+
+from __future__ import annotations
+
+import fractions
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import av
+import numpy as np
+import pytest
+import torch
+from hydra import compose, initialize_config_module
+
+from imuedge.cli import deblur as deblur_cli
+from imuedge.cli.settings import check_deblur
+from imuedge.data.deadleaves import dead_leaves
+from imuedge.imu.io import FrameTimes, IMULog, axis_matrix
+from imuedge.imu.telemetry import GYROFLOW_TO_CAMERA
+from imuedge.real import Calibration
+from imuedge.real.capture import CLIP_FRAME_CACHE, DeblurRequest, deblur_frames, estimate_motion, load_frames
+from imuedge.real.rolling import RotationTrack, frame_span, reference_time, rolling_shutter_blur, row_homographies
+from imuedge.real.selection import parse_frames, select_frames
+from imuedge.real.video import ClipWriter, DecodedFrames, probe_clip
+
+FOCAL, WIDTH, HEIGHT, EXPOSURE, READOUT = 150.0, 160, 120, 0.03, 0.02
+TIME_BASE = fractions.Fraction(1, 90000)
+PERIOD = 9000  # pts between frames: 10 frames per second
+
+
+def _rates(time: np.ndarray) -> np.ndarray:
+    return np.stack((0.4 * np.sin(2 * np.pi * 5 * time), 1.2 + 0.8 * np.sin(2 * np.pi * 9 * time), 0.2 + 0 * time), 1)
+
+
+def _synthetic_clip(root: Path, count: int = 4, blur: bool = True) -> dict:
+    """``clip.mp4`` (``count`` blurred frames, pts ``3000 + i · PERIOD``), ``clip.gcsv`` beside it, ``device.yaml``.
+
+    Returns the paths, the pts written and the sharp and blurred frames (float RGB ``(H, W, 3)``, 8-bit levels).
+    """
+    root.mkdir(parents=True, exist_ok=True)
+    pts = 3000 + PERIOD * np.arange(count)
+    frames = FrameTimes(pts * float(TIME_BASE), EXPOSURE, READOUT)
+    time = np.arange(-0.1, 0.15 + count * 0.1, 0.005)
+    log = IMULog(time, _rates(time))
+    calibration = {"image_size": [HEIGHT, WIDTH], "fx": FOCAL, "fy": FOCAL, "cx": (WIDTH - 1) / 2}
+    calibration.update({"cy": (HEIGHT - 1) / 2, "readout_s": READOUT})
+    k = Calibration.from_mapping(calibration).intrinsics((HEIGHT, WIDTH))
+    rng = np.random.default_rng(1)
+    writer = ClipWriter(root / "clip.mp4", TIME_BASE, fractions.Fraction(10))
+    sharp, blurred = [], []
+    for index in range(count):
+        scene = torch.from_numpy(dead_leaves(WIDTH, rng)[0][:HEIGHT]).double()[None, None]
+        tint = torch.tensor([0.9, 1.0, 0.8], dtype=torch.float64)[None, :, None, None]
+        recorded = scene * tint
+        if blur:
+            track = RotationTrack(log, frame_span(frames, index, HEIGHT, 0.0))
+            rows = frames.start[index] + torch.arange(HEIGHT, dtype=torch.float64) * READOUT / HEIGHT
+            t_ref = reference_time(frames, index, HEIGHT, 0.0)
+            recorded = rolling_shutter_blur(scene, row_homographies(track, k, rows, EXPOSURE, t_ref, 32)) * tint
+        stored = (recorded[0].permute(1, 2, 0).numpy().clip(0, 1) * 255).round().astype(np.uint8)
+        writer.write(stored, int(pts[index]))
+        sharp.append((scene * tint)[0].permute(1, 2, 0).numpy())
+        blurred.append(stored / 255.0)
+    writer.close()
+    # In Gyroflow's normalised IMU frame (camera = (-y, -x, -z) of it: imuedge.imu.telemetry), in
+    # milli-degrees per second, which the header's gscale scales back.
+    degrees = np.degrees(log.gyro @ axis_matrix(GYROFLOW_TO_CAMERA)) * 1000
+    header = ["GYROFLOW IMU LOG", "version,1.3", "id,imuedge_test", "orientation,XYZ", "tscale,0.001"]
+    header += [f"gscale,{np.pi / 180 / 1000!r}", "ascale,1", "t,gx,gy,gz"]
+    rows = [f"{t * 1000:.3f},{w[0]:.3f},{w[1]:.3f},{w[2]:.3f}" for t, w in zip(log.time, degrees, strict=True)]
+    (root / "clip.gcsv").write_text("\n".join(header + rows) + "\n")
+    (root / "device.yaml").write_text("\n".join(f"{key}: {value}" for key, value in calibration.items()) + "\n")
+    return {"clip": root / "clip.mp4", "calibration": root / "device.yaml", "pts": pts, "log": log, "sharp": sharp}
+
+
+def _cfg(clip: dict, out: Path, *overrides: str):
+    with initialize_config_module(version_base="1.3", config_module="imuedge.conf"):
+        return compose(
+            "deblur",
+            overrides=[
+                f"input={clip['clip']}",
+                f"calibration={clip['calibration']}",
+                f"out={out}",
+                f"exposure_s={EXPOSURE}",
+                "time_offset=0",
+                "gyro_scale=1",
+                "scale=1.0",
+                "kernel_size=41",
+                "grid=[2,2]",
+                "offset_tile_size=64",
+                *overrides,
+            ],
+        )
+
+
+def _decode(path: Path) -> tuple[fractions.Fraction, list[int], list[np.ndarray]]:
+    with av.open(str(path)) as container:
+        stream = container.streams.video[0]
+        frames = [(frame.pts, frame.to_ndarray(format="rgb24") / 255.0) for frame in container.decode(stream)]
+        return fractions.Fraction(stream.time_base), [p for p, _ in frames], [image for _, image in frames]
+
+
+def _psnr(image: np.ndarray, sharp: np.ndarray, margin: int = 12) -> float:
+    error = (image - sharp)[margin:-margin, margin:-margin]
+    return float(10 * np.log10(1 / np.mean(error**2)))
+
+
+def test_a_clip_round_trips_its_timestamps_and_units_and_its_deblurred_frames_gain_over_the_blurred(tmp_path):
+    clip = _synthetic_clip(tmp_path / "capture")
+    out = tmp_path / "results" / "clip_deblurred.mp4"
+    report = deblur_cli.run(_cfg(clip, out, "method=wiener"))
+    # The frames as read: their pts, their exposure start (the pts time), and the .gcsv's deg/s as rad/s.
+    request = DeblurRequest.from_config(_cfg(clip, out))
+    loaded = load_frames(request)
+    try:
+        np.testing.assert_array_equal(loaded.clip.pts, clip["pts"])
+        np.testing.assert_allclose(loaded.capture.frames.start, clip["pts"] / 90000, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(loaded.sensor_log.gyro, clip["log"].gyro, atol=1e-4)
+        np.testing.assert_allclose(loaded.sensor_log.time, clip["log"].time, atol=1e-9)
+    finally:
+        loaded.close()
+    # The written clip: the input's time base and pts, every frame; the report beside it names them.
+    time_base, pts, frames = _decode(out)
+    assert time_base == TIME_BASE and pts == clip["pts"].tolist()
+    assert json.loads((out.parent / "clip_deblurred" / "report.json").read_text()) == report
+    assert [row["pts"] for row in report["frames"]] == clip["pts"].tolist()
+    assert report["video"]["time_base"] == "1/90000" and report["output_video"] == str(out)
+    assert report["video"]["gyro"].endswith("clip.gcsv") and report["video"]["exposure"].startswith("exposure_s=")
+    assert all(row["exposure_s"] == EXPOSURE for row in report["frames"])
+    assert sorted(p.name for p in (out.parent / "clip_deblurred").glob("clip_000000_*")) == [
+        "clip_000000_edge_probability.png",
+        "clip_000000_edges.png",
+        "clip_000000_panel.jpg",
+    ]
+    # Exact kernels: the deblurred frames are >= 2 dB nearer the sharp scenes than the blurred ones.
+    _, _, blurred = _decode(clip["clip"])
+    gain = np.mean([_psnr(d, s) - _psnr(b, s) for d, b, s in zip(frames, blurred, clip["sharp"], strict=True)])
+    assert gain >= 2.0, gain  # measured 5.7 dB (6.2, 6.1, 5.3, 5.4 per frame)
+
+
+@pytest.fixture(scope="module")
+def long_clip(tmp_path_factory) -> dict:
+    """10 frames (unblurred: the frames' content does not matter to what is counted)."""
+    return _synthetic_clip(tmp_path_factory.mktemp("long"), count=10, blur=False)
+
+
+def test_frames_takes_indices_ranges_and_steps():
+    assert parse_frames("0:300:10") == (slice(0, 300, 10),) and parse_frames(None) is None
+    assert parse_frames(5) == (5,) and parse_frames([0, "4:6", "::3"]) == (0, slice(4, 6), slice(None, None, 3))
+    assert select_frames(parse_frames("0:300:10"), 25) == [0, 10, 20]
+    assert select_frames(parse_frames([0, "4:6", "-1"]), 10) == [0, 4, 5, 9]
+    for bad, words in (("1:2:0", "step"), ("a:b", "integers"), ([], "empty"), ("1:2:3:4", "start:stop:step")):
+        with pytest.raises(ValueError, match=words):
+            parse_frames(bad)
+    with pytest.raises(ValueError, match="index 12 is outside input=x's 10 frame"):
+        select_frames((12,), 10, "input=x")
+    with pytest.raises(ValueError, match="picks none"):
+        select_frames(parse_frames("20:30"), 10)
+
+
+def test_frames_ranges_pick_the_frames_with_their_pts_in_and_out(long_clip, tmp_path):
+    out = tmp_path / "picked.mp4"
+    # passthrough_px above every frame's blur: each frame is passed through, as stored.
+    report = deblur_cli.run(_cfg(long_clip, out, "passthrough_px=1000", "frames=1:9:3", "consistency=false"))
+    picked = long_clip["pts"][[1, 4, 7]].tolist()
+    assert [row["frame"] for row in report["frames"]] == [1, 4, 7]
+    assert [row["pts"] for row in report["frames"]] == picked and report["video"]["frames_asked"] == ["1:9:3"]
+    assert [row["time_s"] for row in report["frames"]] == [p / 90000 for p in picked]
+    time_base, pts, frames = _decode(out)
+    assert time_base == TIME_BASE and pts == picked
+    # A passed-through frame is the input's, through a lossless round trip: bit for bit.
+    assert all(row["passed_through"] for row in report["frames"])
+    _, _, originals = _decode(long_clip["clip"])
+    for frame, index in zip(frames, (1, 4, 7), strict=True):
+        np.testing.assert_array_equal(frame, originals[index])
+
+
+def test_a_clip_s_frames_are_decoded_once_and_never_all_held(long_clip, tmp_path):
+    # 10 frames, each read by several steps: at most CLIP_FRAME_CACHE at the working scale at once,
+    # none kept for being decoded, and the clip decoded in one pass up to the last frame asked for.
+    request = DeblurRequest.from_config(_cfg(long_clip, tmp_path / "out", "method=wiener", "frames=0:9"))
+    loaded = load_frames(request)
+    decoded = loaded.source.decoded
+    assert decoded.decoded == 9 and sorted(p.name for p in decoded.folder.iterdir())[-1] == "0000008.npy"
+    assert loaded.images.held == 1  # the first frame, for its size
+    motion = estimate_motion(loaded, request)
+    frames = deblur_frames(loaded, motion, request)
+    from imuedge.real.capture import score_burst
+
+    assert len(score_burst(loaded, motion, frames, request)) == 8
+    assert loaded.images.peak <= CLIP_FRAME_CACHE and loaded.greys.peak <= CLIP_FRAME_CACHE
+    assert len(frames.outputs) == 9 and frames.outputs._held.__len__() <= 2  # the rest in files
+    folders = [decoded.folder, frames.outputs.folder, frames.sources.folder]
+    loaded.close()
+    frames.close()
+    assert not any(folder.exists() for folder in folders)
+    with pytest.raises(KeyError, match="not among the frames asked for"):
+        DecodedFrames(probe_clip(long_clip["clip"]), [2]).read(3)
+
+
+def test_a_bad_video_is_refused_in_one_line_naming_it(long_clip, tmp_path):
+    garbage = tmp_path / "garbage.mp4"
+    garbage.write_bytes(b"\x00not a video" * 100)
+    cut = tmp_path / "cut.mp4"
+    cut.write_bytes(long_clip["clip"].read_bytes()[:2000])
+    for path in (garbage, cut):
+        cfg = _cfg({**long_clip, "clip": path}, tmp_path / "out")
+        with pytest.raises(ValueError, match=f"input={path}: FFmpeg cannot read it as a video") as caught:
+            check_deblur(cfg)
+        assert "\n" not in str(caught.value)
+    with pytest.raises(FileNotFoundError, match="input=.*missing.mp4: no such capture folder, photo or video"):
+        check_deblur(_cfg({**long_clip, "clip": tmp_path / "missing.mp4"}, tmp_path / "out"))
+    # Without its .gcsv and without embedded telemetry: refused naming the clip, before any frame is decoded.
+    bare = tmp_path / "bare.mp4"
+    bare.write_bytes(long_clip["clip"].read_bytes())
+    with pytest.raises(ValueError, match="bare.mp4: no bare.gcsv beside it"):
+        deblur_cli.run(_cfg({**long_clip, "clip": bare}, tmp_path / "out"))
+    # A video output needs a video input; frames= malformed: both before any work.
+    with pytest.raises(ValueError, match="out=.*x.mp4: a video is written for a video input only"):
+        check_deblur(_cfg({**long_clip, "clip": tmp_path}, tmp_path / "x.mp4"))
+    with pytest.raises(ValueError, match="frames: the step"):
+        check_deblur(_cfg(long_clip, tmp_path / "out", "frames=0:9:0"))
+    assert not (tmp_path / "out").exists() and not (tmp_path / "x.mp4").exists()
+
+
+def test_an_undecodable_clip_is_a_usage_error_of_the_command(tmp_path):
+    garbage = tmp_path / "garbage.mov"
+    garbage.write_bytes(b"\x00\x00\x00\x18ftypmp42" + bytes(range(256)) * 8)
+    (tmp_path / "device.yaml").write_text("image_size: [120, 160]\nfx: 150\nfy: 150\ncx: 79.5\ncy: 59.5\n")
+    command = Path(sys.executable).parent / "imuedge-deblur"
+    argv = [str(command), f"input={garbage}", f"calibration={tmp_path / 'device.yaml'}", f"out={tmp_path / 'out'}"]
+    result = subprocess.run(argv, capture_output=True, text=True, timeout=120)
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert result.returncode == 2 and len(lines) == 1 and "Traceback" not in result.stderr, result.stderr
+    assert f"input={garbage}: FFmpeg cannot read it as a video" in lines[0]
+    assert not (tmp_path / "out").exists()

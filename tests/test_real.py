@@ -752,7 +752,9 @@ def test_deblur_command_takes_axes_and_readout_from_a_gcsv_header(tmp_path):
     # so the photo deblurs exactly as with the camera-frame CSV log and the full calibration.
     capture, calibration = _synthetic_capture(tmp_path / "capture")
     events = [line.split() for line in (capture / "imu" / "imu.txt").read_text().splitlines()]
-    # orientation "YXz": camera = (sensor_y, sensor_x, -sensor_z), so sensor = (cam_y, cam_x, -cam_z)
+    # orientation "YXz" takes the sensor to Gyroflow's standard frame, n = (s_y, s_x, -s_z), and
+    # that frame is the camera's by GYROFLOW_TO_CAMERA "yxz", camera = (-n_y, -n_x, -n_z): in all,
+    # camera = (-s_x, -s_y, s_z) ("xyZ"), so sensor = (-cam_x, -cam_y, cam_z).
     gcsv = [
         "GYROFLOW IMU LOG",
         "version,1.3",
@@ -763,7 +765,7 @@ def test_deblur_command_takes_axes_and_readout_from_a_gcsv_header(tmp_path):
         "gscale,1",
         "t,gx,gy,gz",
     ]
-    gcsv += [f"{e[1]},{e[3]},{e[2]},{-float(e[4]):.6f}" for e in events]
+    gcsv += [f"{e[1]},{-float(e[2]):.6f},{-float(e[3]):.6f},{e[4]}" for e in events]
     log = tmp_path / "log.gcsv"
     log.write_text("\n".join(gcsv) + "\n")
     csv_log = tmp_path / "log.csv"
@@ -779,7 +781,7 @@ def test_deblur_command_takes_axes_and_readout_from_a_gcsv_header(tmp_path):
     common = ("method=wiener", f"frame_start_s={start}", f"exposure_s={EXPOSURE}", f"time_offset={OFFSET}")
     report = deblur_cli.run(_deblur_cfg(photo, bare, tmp_path / "gcsv", f"imu_log={log}", *common))
     reference = deblur_cli.run(_deblur_cfg(photo, calibration, tmp_path / "csv", f"imu_log={csv_log}", *common))
-    assert (report["axes"], report["axes_source"]) == ("YXz", "log")
+    assert (report["axes"], report["axes_source"]) == ("xyZ", "log")
     assert (reference["axes"], reference["axes_source"]) == ("XYZ", "calibration")
     assert report["frames"][0]["kernel_extent_px"] == reference["frames"][0]["kernel_extent_px"]
     ours = cv2.imread(str(tmp_path / "gcsv" / "0001_deblurred.png")).astype(int)

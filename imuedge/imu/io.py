@@ -418,22 +418,57 @@ def load_capture(folder: str | os.PathLike, readout: float | None = None, direct
     return Capture(images, frames.with_readout(readout, direction), imu, layout)
 
 
+#: IMU → camera for Gyroflow's standard IMU frame. Gyroflow's documentation ("IMU orientation",
+#: gyroflow-docs ``docs/logging/orientation.md``): with the lens forward and level, its x axis points
+#: up, y to the left and z backwards; the camera frame here is x right, y down, z forward, so
+#: camera = (−y, −x, −z) of it. A ``.gcsv``'s ``orientation`` and telemetry-parser's
+#: ``normalized_imu()`` both take a sensor's axes to that frame.
+GYROFLOW_TO_CAMERA = "yxz"
+
+
+def orientation_string(matrix: np.ndarray) -> str:
+    """The three letters of a signed permutation matrix (the inverse of :func:`axis_matrix`).
+
+    Examples:
+        >>> orientation_string(axis_matrix("yxz") @ axis_matrix("YxZ"))
+        'Xyz'
+    """
+    letters = []
+    for row in np.asarray(matrix):
+        column = int(np.argmax(np.abs(row)))
+        letters.append("XYZ"[column] if row[column] > 0 else "xyz"[column])
+    return "".join(letters)
+
+
+def gyroflow_axes(orientation: str) -> str:
+    """IMU → camera of a log in Gyroflow's convention: its ``orientation`` (sensor → Gyroflow's
+    standard frame), then :data:`GYROFLOW_TO_CAMERA`."""
+    return orientation_string(axis_matrix(GYROFLOW_TO_CAMERA) @ axis_matrix(orientation))
+
+
 @dataclasses.dataclass(frozen=True)
 class LogFacts:
     """What a single log file says about its camera beyond the samples (``None``: it does not say).
 
-    ``axes``: an orientation string for :func:`axis_matrix` (a ``.gcsv`` header's ``orientation``);
-    ``readout_s``: the rolling-shutter readout in seconds (a ``.gcsv``'s ``frame_readout_time``).
+    ``axes``: an orientation string for :func:`axis_matrix` (a ``.gcsv`` header's ``orientation``
+    turned on to the camera frame, :func:`gyroflow_axes`); ``readout_s``: the rolling-shutter
+    readout in seconds (a ``.gcsv``'s ``frame_readout_time``).
     """
 
     axes: str | None = None
     readout_s: float | None = None
 
 
+def gcsv_facts(header: dict[str, str]) -> LogFacts:
+    """What a ``.gcsv`` header (:func:`read_gcsv`) says of the camera: axes and readout (``None`` where absent)."""
+    orientation = header.get("orientation") or None
+    readout = header.get("frame_readout_time")  # milliseconds, validated by read_gcsv
+    return LogFacts(gyroflow_axes(orientation) if orientation else None, float(readout) * 1e-3 if readout else None)
+
+
 def _gcsv_entry(path: Path, units: dict) -> tuple[IMULog, LogFacts]:
     log, header = read_gcsv(path)
-    readout = header.get("frame_readout_time")
-    return log, LogFacts(header.get("orientation") or None, float(readout) * 1e-3 if readout else None)  # ms
+    return log, gcsv_facts(header)
 
 
 def _android_entry(path: Path, units: dict) -> tuple[IMULog, LogFacts]:

@@ -16,13 +16,14 @@ What the parser's output means, and where each fact comes from (telemetry-parser
   a stream whose stated ``Unit`` is ``rad/s`` by 180/π and one in ``g`` by 9.80665 and leaves
   ``deg/s`` and ``m/s²`` as they are. A stream that states any other unit would pass through
   unconverted, so it is refused here (:data:`GYRO_UNITS_NORMALISED`, :data:`ACCEL_UNITS_NORMALISED`).
-* The axes are Gyroflow's normalised IMU frame: each camera's own axes turned by the orientation
-  the file states (GoPro's ``MTRX``/``ORIN``) or the parser knows for the model. Gyroflow feeds
-  that frame to its integrator as ``(−g_y, g_x, g_z)`` and turns the result into a camera rotation
-  with the x axis mirrored; undone, the camera frame of :mod:`imuedge.geometry` (x right, y down,
-  z forward) is ``(−g_y, −g_x, −g_z)``: the orientation :data:`GYROFLOW_TO_CAMERA` ``"yxz"``. On
-  the shared GoPro MAX clip the accelerometer then points up (−y) while the camera walks upright,
-  and the image's horizontal shift between frames follows ``−g_x`` (the pan).
+* The axes are Gyroflow's standard IMU frame: each camera's own axes turned by the orientation
+  the file states (GoPro's ``MTRX``/``ORIN``) or the parser knows for the model (``src/util.rs``
+  applies it). Gyroflow's documentation defines that frame (:data:`imuedge.imu.io.GYROFLOW_TO_CAMERA`):
+  with the lens forward and level, x points up, y left, z backwards, so the camera frame of
+  :mod:`imuedge.geometry` (x right, y down, z forward) is ``(−g_y, −g_x, −g_z)``, the orientation
+  ``"yxz"``; Gyroflow's own code agrees (its integrator takes ``(−g_y, g_x, g_z)`` and mirrors x
+  into the image). On the shared GoPro MAX clip the accelerometer then points up (−y) while the
+  camera walks upright, and the image's horizontal shift between frames follows ``−g_x`` (the pan).
 * Timestamps start at 0 with the first gyro sample of the telemetry track, which starts with the
   video (the metadata track and the video share the file's timeline); the gyro's own latency is
   not in the file, which is why ``imuedge-deblur`` searches the offset.
@@ -46,11 +47,11 @@ from pathlib import Path
 
 import numpy as np
 
-from imuedge.imu.io import TIME_UNITS, axis_matrix, read_gcsv
+from imuedge.imu.io import GYROFLOW_TO_CAMERA, TIME_UNITS, gcsv_facts, read_gcsv
+from imuedge.imu.io import orientation_string as orientation_string
 from imuedge.imu.log import IMULog
 
-#: IMU → camera for Gyroflow's normalised IMU frame (module docstring).
-GYROFLOW_TO_CAMERA = "yxz"
+__all__ = ["GYROFLOW_TO_CAMERA", "ClipTelemetry", "orientation_string", "read_clip_telemetry", "sidecar_gcsv"]
 #: Gyroscope units a stream may state for ``normalized_imu()`` to return deg/s.
 GYRO_UNITS_NORMALISED = ("rad/s", "deg/s", "°/s")
 #: Accelerometer units a stream may state for ``normalized_imu()`` to return m/s².
@@ -134,28 +135,15 @@ def read_clip_telemetry(video_path: str | os.PathLike) -> ClipTelemetry:
 
 def _from_gcsv(path: Path) -> ClipTelemetry:
     log, header = read_gcsv(path)
-    readout = header.get("frame_readout_time")  # milliseconds (validated by read_gcsv)
-    orientation = header.get("orientation") or None
-    if orientation is not None:
-        # The orientation takes the sensor to Gyroflow's normalised frame; then on to the camera's.
-        orientation = orientation_string(axis_matrix(GYROFLOW_TO_CAMERA) @ axis_matrix(orientation))
+    facts = gcsv_facts(header)
     return ClipTelemetry(
         imu=log,
-        axes=orientation,
-        readout_s=float(readout) * 1e-3 if readout else None,
+        axes=facts.axes,
+        readout_s=facts.readout_s,
         camera=header.get("vendor") or None,
         model=header.get("id") or None,
         source=str(path),
     )
-
-
-def orientation_string(matrix: np.ndarray) -> str:
-    """The three-letter orientation of a signed permutation matrix (the inverse of :func:`axis_matrix`)."""
-    letters = []
-    for row in np.asarray(matrix):
-        column = int(np.argmax(np.abs(row)))
-        letters.append("XYZ"[column] if row[column] > 0 else "xyz"[column])
-    return "".join(letters)
 
 
 def _parser(path: Path, gcsv: Path):

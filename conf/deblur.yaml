@@ -30,6 +30,7 @@ offset_search: null        # seconds searched first by time_offset=auto; it wide
 offset_step: null          # coarse step, refined on a 5x finer grid [0.002]
 offset_prior: null         # seconds used when the frames do not pin the offset down (0 for a camera and IMU on one clock); null: the search's centre [null]
 offset_tile_size: null     # side of the tiles scored by the offset and scale searches (>= kernel_size), or auto [auto]
+search_frames: null        # the offset, gyro-scale and refinement searches score at most this many of the frames, spread evenly (every frame is still deblurred); 0: all [24]
 rectify: null              # undo the rolling shutter's skew line by line before deblurring (kernels about each line's mid-exposure) [true]
 refine: null               # offset, gyro scale, bias and exposure checked against the frames' blur: none | burst (one correction) | frame (then each frame) [none]
 refine_criterion: null     # how refine scores a correction: spectra (the tiles' spectra against the kernels) | echoes (edges repeated in the frames deblurred with them: sees ghosts; the gyro scale only, a deblur per candidate) [spectra]

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import fractions
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -176,8 +177,10 @@ def test_frames_ranges_pick_the_frames_with_their_pts_in_and_out(long_clip, tmp_
     assert [row["time_s"] for row in report["frames"]] == [p / 90000 for p in picked]
     time_base, pts, frames = _decode(out)
     assert time_base == TIME_BASE and pts == picked
-    # A passed-through frame is the input's, through a lossless round trip: bit for bit.
+    # A passed-through frame is the input's, through a lossless round trip: bit for bit; a clip's
+    # passed-through frames get no edges or panel (they would be the input's).
     assert all(row["passed_through"] for row in report["frames"])
+    assert sorted(p.name for p in (tmp_path / "picked").iterdir()) == ["report.json"]
     _, _, originals = _decode(long_clip["clip"])
     for frame, index in zip(frames, (1, 4, 7), strict=True):
         np.testing.assert_array_equal(frame, originals[index])
@@ -186,7 +189,8 @@ def test_frames_ranges_pick_the_frames_with_their_pts_in_and_out(long_clip, tmp_
 def test_a_clip_s_frames_are_decoded_once_and_never_all_held(long_clip, tmp_path):
     # 10 frames, each read by several steps: at most CLIP_FRAME_CACHE at the working scale at once,
     # none kept for being decoded, and the clip decoded in one pass up to the last frame asked for.
-    request = DeblurRequest.from_config(_cfg(long_clip, tmp_path / "out", "method=wiener", "frames=0:9"))
+    overrides = ("passthrough_px=1000", "registration=gyro", "frames=0:9")  # every step, cheaply
+    request = DeblurRequest.from_config(_cfg(long_clip, tmp_path / "out", *overrides))
     loaded = load_frames(request)
     decoded = loaded.source.decoded
     assert decoded.decoded == 9 and sorted(p.name for p in decoded.folder.iterdir())[-1] == "0000008.npy"
@@ -242,3 +246,16 @@ def test_an_undecodable_clip_is_a_usage_error_of_the_command(tmp_path):
     assert result.returncode == 2 and len(lines) == 1 and "Traceback" not in result.stderr, result.stderr
     assert f"input={garbage}: FFmpeg cannot read it as a video" in lines[0]
     assert not (tmp_path / "out").exists()
+
+
+def test_the_searches_score_search_frames_of_the_frames_and_every_frame_is_deblurred(long_clip, tmp_path):
+    searches = ("time_offset=auto", "offset_search=[-0.01,0.01]", "search_frames=3")
+    report = deblur_cli.run(_cfg(long_clip, tmp_path / "out", "passthrough_px=1000", "consistency=false", *searches))
+    assert report["time_offset_frames"] == [0, 4, 9] and report["settings"]["search_frames"] == 3
+    assert [row["frame"] for row in report["frames"]] == list(range(10))
+
+
+def test_a_clip_too_large_for_the_temporary_folder_is_refused_before_decoding(long_clip, monkeypatch):
+    monkeypatch.setattr("shutil.disk_usage", lambda path: shutil._ntuple_diskusage(10**9, 10**9 - 1000, 1000))
+    with pytest.raises(ValueError, match=r"video .*clip.mp4: its 10 frame\(s\) asked for need 0.0 GB"):
+        DecodedFrames(probe_clip(long_clip["clip"]), range(10))

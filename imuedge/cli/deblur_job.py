@@ -32,6 +32,10 @@ def print_summary(report: dict, out: Path) -> None:
         scale = detail["scale"]
         print(f"the sharpening is made at {w} x {h} (scale {scale:g}) and added to the {width} x {height} frames")
     print_verdict(report)
+    passed = report.get("passed_through", [])
+    if passed and not report.get("echoes_mean"):  # print_verdict names them where some were deblurred
+        limit = report["settings"]["passthrough_px"]
+        print(f"passed through (predicted blur under {limit:g} px): {len(passed)} of {len(report['frames'])} frame(s)")
     residual = report.get("residual_blur_mean")
     if residual and report["method"] != "blurred":
         print(

@@ -32,6 +32,11 @@ name importable from here (on first use: importing the package stays cheap):
    (:class:`~imuedge.real.capture.DeblurRequest`, ``load_frames``, ``estimate_motion``,
    ``deblur_frames``, ``score_burst``, ``make_report``); what each frame writes is
    :mod:`imuedge.real.outputs`.
+8. Video clips: :mod:`imuedge.real.video` decodes a clip's frames with their timestamps (PyAV)
+   and writes a deblurred clip with the same ones; :mod:`imuedge.real.footage` makes a clip a
+   capture (frame timing from the timestamps, the gyro and exposures from its telemetry);
+   :mod:`imuedge.real.frame_store` reads frames on demand with a bounded cache;
+   :mod:`imuedge.real.selection` parses ``frames=`` (indices, ranges, steps).
 
 The log readers (DeepGyro, MARS logger, Gyroflow ``.gcsv``, CSV) are in :mod:`imuedge.imu.io`, frame timing in
 :mod:`imuedge.imu.timing`.
@@ -71,6 +76,9 @@ _EXPORTS = {
         "make_report",
     ],
     "imuedge.real.refine": ["refine_motion", "refine_burst", "MotionCorrection"],
+    "imuedge.real.video": ["probe_clip", "ClipWriter", "DecodedFrames"],
+    "imuedge.real.footage": ["load_clip"],
+    "imuedge.real.selection": ["parse_frames", "select_frames"],
     "imuedge.real.echoes": ["echo_score", "tile_echoes"],
     "imuedge.imu.io": ["scale_rates"],  # a log transform, used by every step here
 }

@@ -179,11 +179,13 @@ class LoadedFrames:
     source: FolderFrames | ClipFrames | None = None
     clip: ClipInfo | None = None
     sources: dict = dataclasses.field(default_factory=dict)
+    auto_kernel: bool = dataclasses.field(init=False)  # kernel_size=auto (estimate_motion replaces it by a number)
     greys: Mapping[int, torch.Tensor] = dataclasses.field(init=False)  # float64 luminance: every search scores these
 
     def __post_init__(self) -> None:
         if self.source is None:
             self.source = FolderFrames(self.capture.images)
+        self.auto_kernel = self.settings.get("kernel_size") == "auto"
         cache = getattr(self.images, "cache", None)
         self.greys = LazyFrames(lambda index: luminance(self.images[index]).double(), self.indices, cache)
 
@@ -349,9 +351,23 @@ def describe_offset(report: dict) -> str:
     )
 
 
+def searched_frames(indices: list[int], limit: int) -> list[int]:
+    """The frames the searches score (``search_frames``): ``indices``, or ``limit`` of them spread evenly (0: all).
+
+    Examples:
+        >>> searched_frames(list(range(100)), 5), searched_frames([3, 4, 5], 5), searched_frames([1, 2], 0)
+        ([0, 25, 50, 74, 99], [3, 4, 5], [1, 2])
+    """
+    if not limit or len(indices) <= limit:
+        return list(indices)
+    picks = np.round(np.linspace(0, len(indices) - 1, int(limit))).astype(int)
+    return [indices[pick] for pick in dict.fromkeys(picks.tolist())]
+
+
 def _kernel_support(loaded: LoadedFrames, request: DeblurRequest) -> int:
     # kernel_size=auto: the blurs the run models, at the largest gyro scale it may try, over the
-    # offsets it searches first (a widened search skips blurs that do not fit). Fills in the
+    # offsets it searches first (a widened search skips blurs that do not fit), on the searched
+    # frames (the others are fitted at the offset found: _covering_support). Fills in the
     # settings' auto kernel support and offset tiles.
     settings = loaded.settings
     if settings["kernel_size"] == "auto":
@@ -361,7 +377,7 @@ def _kernel_support(loaded: LoadedFrames, request: DeblurRequest) -> int:
         settings["kernel_size"] = fitting_kernel_size(
             scale_rates(loaded.sensor_log, largest),
             loaded.capture.frames,
-            loaded.indices,
+            searched_frames(loaded.indices, int(settings["search_frames"])),
             loaded.intrinsics,
             loaded.size,
             tuple(settings["grid"]),
@@ -371,6 +387,22 @@ def _kernel_support(loaded: LoadedFrames, request: DeblurRequest) -> int:
     if settings["offset_tile_size"] == "auto":
         settings["offset_tile_size"] = max(128, 32 * math.ceil(kernel_size / 32))
     check_int("offset_tile_size", settings["offset_tile_size"], kernel_size)
+    return kernel_size
+
+
+def _covering_support(loaded: LoadedFrames, log: IMULog, offset: float, covered: list[int], kernel_size: int) -> int:
+    # kernel_size=auto was fitted on the searched frames; every covered frame is deblurred: the
+    # support grows to the longest blur of the others at the offset found (tiles to hold it).
+    settings = loaded.settings
+    searched = set(searched_frames(loaded.indices, int(settings["search_frames"])))
+    others = [index for index in covered if index not in searched]
+    if not loaded.auto_kernel or not others:
+        return kernel_size
+    grid = tuple(settings["grid"])
+    fitted = fitting_kernel_size(log, loaded.capture.frames, others, loaded.intrinsics, loaded.size, grid, [offset])
+    if fitted > kernel_size:
+        kernel_size = settings["kernel_size"] = fitted
+        settings["offset_tile_size"] = max(int(settings["offset_tile_size"]), 32 * math.ceil(kernel_size / 32))
     return kernel_size
 
 
@@ -387,7 +419,8 @@ def _scale_and_offset(loaded: LoadedFrames, request: DeblurRequest, kernel_size:
     # turn: the kernel scale at the given offset (or the middle of the search), the offset at that
     # scale, then the kernel scale again at the offset found.
     settings, frames = loaded.settings, loaded.capture.frames
-    greys = [loaded.greys[index] for index in loaded.indices]
+    searched = searched_frames(loaded.indices, int(settings["search_frames"]))
+    greys = [loaded.greys[index] for index in searched]
     tiles = {
         "grid": tuple(settings["grid"]),
         "tile_size": int(settings["offset_tile_size"]),
@@ -397,13 +430,15 @@ def _scale_and_offset(loaded: LoadedFrames, request: DeblurRequest, kernel_size:
 
     def kernel_scale(at_offset: float) -> KernelScaleEstimate:
         return estimate_kernel_scale(
-            greys, loaded.sensor_log, frames, loaded.intrinsics, at_offset, indices=loaded.indices, **tiles
+            greys, loaded.sensor_log, frames, loaded.intrinsics, at_offset, indices=searched, **tiles
         )
 
     started = time.perf_counter()
     gyro_scale, registration, kernel = _given_scale(loaded, request), None, None
     if request.gyro_scale == "auto":
-        registration = estimate_gyro_scale(loaded.images, loaded.sensor_log, frames, loaded.intrinsics, probe)
+        # The searched frames and their successors: the consecutive pairs it registers.
+        paired = {index: loaded.images[index] for a in searched for index in (a, a + 1) if index in loaded.images}
+        registration = estimate_gyro_scale(paired, loaded.sensor_log, frames, loaded.intrinsics, probe)
         kernel = kernel_scale(probe)
         gyro_scale = kernel.gyro_scale
     seconds["gyro_scale"] = time.perf_counter() - started
@@ -415,7 +450,7 @@ def _scale_and_offset(loaded: LoadedFrames, request: DeblurRequest, kernel_size:
             scale_rates(loaded.sensor_log, gyro_scale),
             frames,
             loaded.intrinsics,
-            indices=loaded.indices,
+            indices=searched,
             search=tuple(settings["offset_search"]),
             step=float(settings["offset_step"]),
             prior=settings["offset_prior"],
@@ -433,20 +468,23 @@ def _scale_and_offset(loaded: LoadedFrames, request: DeblurRequest, kernel_size:
 
 def _refine(loaded: LoadedFrames, log: IMULog, offset: float, covered: list[int], kernel_size: int):
     # refine: the offset, gyro scale, bias, exposure and readout checked against the frames' blur
-    # (imuedge.real.refine). Returns each frame's correction, the report's entry and the kernel
+    # (imuedge.real.refine), on the covered frames among the searched ones (the others get the
+    # burst's correction). Returns each frame's correction, the report's entry and the kernel
     # support the corrected blurs need.
     settings = loaded.settings
     corrections = {index: MotionCorrection() for index in covered}
     if settings["refine"] == "none":
         return corrections, None, kernel_size
     support, tile = search_support(kernel_size, int(settings["offset_tile_size"]), loaded.size)
+    searched = set(searched_frames(loaded.indices, int(settings["search_frames"])))
+    scored = [index for index in covered if index in searched] or searched_frames(covered, len(searched))
     burst, own = refine_burst(
-        [loaded.greys[index] for index in covered],
+        [loaded.greys[index] for index in scored],
         log,
         loaded.capture.frames,
         loaded.intrinsics,
         offset,
-        covered,
+        scored,
         settings["refine"] == "frame",
         grid=tuple(settings["grid"]),
         kernel_size=support,
@@ -503,6 +541,7 @@ def estimate_motion(loaded: LoadedFrames, request: DeblurRequest) -> MotionEstim
         print(f"skipped frame {entry['frame']} ({entry['file']}): {entry['reason']}")
     if not covered:
         raise ValueError(f"no frame of {request.input} lies inside the IMU log at time_offset={offset:.4f} s")
+    kernel_size = _covering_support(loaded, log, offset, covered, kernel_size)
     started = time.perf_counter()
     corrections, refinement, kernel_size = _refine(loaded, log, offset, covered, kernel_size)
     seconds["refine"] = time.perf_counter() - started
@@ -687,16 +726,20 @@ def _restore(image, intrinsics, kernel_size: int, model, settings: Mapping, rest
 
 def _pass_through(loaded: LoadedFrames, request: DeblurRequest, index: int, writers, blur_px: float):
     # A frame whose predicted blur is under `passthrough_px`: written as it was stored (no
-    # undistortion, no rectification, no deconvolution), said so in the console and the report.
+    # undistortion, no rectification, no deconvolution), said so in the console and the report (a
+    # clip's hundreds of frames: in the report and the summary's count, the progress bar unbroken).
     image, name = loaded.images[index], loaded.capture.images[index].name
-    print(
-        f"frame {index} ({name}): predicted blur {blur_px:.2f} px < passthrough_px="
-        f"{loaded.settings['passthrough_px']:g}: passed through"
-    )
+    if loaded.clip is None:
+        print(
+            f"frame {index} ({name}): predicted blur {blur_px:.2f} px < passthrough_px="
+            f"{loaded.settings['passthrough_px']:g}: passed through"
+        )
     stored = loaded.stored(index, 1 if request.output_size == "native" else loaded.settings["scale"])
     kernels = torch.zeros(*loaded.settings["grid"], 1, 3, 3, dtype=torch.float64)
     kernels[..., 1, 1] = 1.0  # the panel draws a point: no blur
-    _write_frame(loaded, index, stored, image, kernels, writers)
+    # A clip's passed-through frame: its output only. Its edges and panel would be the input's, and
+    # Canny takes seconds a frame (kornia's hysteresis) where nothing else is done to it.
+    _write_frame(loaded, index, stored, image, kernels, writers, details=loaded.clip is None)
     row = {
         "frame": index,
         "file": name,
@@ -727,15 +770,18 @@ class _FrameWriters:
     video: ClipWriter | None = None
 
 
-def _write_frame(loaded: LoadedFrames, index: int, written, deblurred, kernels, writers: _FrameWriters) -> None:
-    # The edges of the working-scale frame (the panel's), brought to the output size: Canny on the
-    # native-size output finds almost nothing, as the correction there is a working-scale one.
+def _write_frame(loaded: LoadedFrames, index: int, written, deblurred, kernels, writers: _FrameWriters, details=True):
+    # The output, then (details) the edges of the working-scale frame (the panel's), brought to the
+    # output size (Canny on the native-size output finds almost nothing, as the correction there is
+    # a working-scale one), and the panel.
     out, stem, image = writers.folder, loaded.capture.images[index].stem, loaded.images[index]
-    probability, edges = writers.head.detect(luminance(deblurred))
     if writers.video is None:
         write_image(out / f"{stem}_deblurred.png", rgb(written))
     else:  # the clip's frame, at its own timestamp
         writers.video.write(rgb(written), loaded.capture.images[index].pts)
+    if not details:
+        return
+    probability, edges = writers.head.detect(luminance(deblurred))
     write_image(out / f"{stem}_edges.png", at_output_size(edges, written)[0, 0].numpy())
     write_image(out / f"{stem}_edge_probability.png", at_output_size(probability, written)[0, 0].numpy())
     centres = tile_centres(*loaded.size, *loaded.settings["grid"]).numpy()  # where the panel draws each kernel

@@ -12,6 +12,9 @@ from imuedge._checks import check_int, check_number, check_odd_size
 #: kernel support: the largest blur the log predicts (:func:`fitting_kernel_size`); ``auto``
 #: offset tiles: the kernel support rounded up to a multiple of 32, at least 128. ``offset_prior``:
 #: the offset used when the frames do not pin it down (``None``: the centre of ``offset_search``).
+#: ``search_frames``: the most frames the offset, gyro-scale and refinement searches score, spread
+#: evenly over the frames asked for (a clip's offset is one number: a few dozen frames pin it as
+#: well as hundreds, at a few seconds each; every frame is still deblurred); 0: all of them.
 #: ``passthrough_px``: a frame whose predicted blur at the photo's size is under this is written as
 #: stored (0: never). ``deconvolve_at``: where the frames are deconvolved once the motion is
 #: known: ``native`` (the photo's own size, kernels drawn there), ``working`` (the working scale's
@@ -39,6 +42,7 @@ DEBLUR_SETTINGS: dict[str, object] = {
     "clipped_reach": 0,
     "flat_keep": 0,
     "passthrough_px": 1.0,
+    "search_frames": 24,
     "deconvolve_at": "working",
     "native_max_kernel": 151,
     "fallback": "none",
@@ -66,6 +70,8 @@ def check_deblur_settings(settings: Mapping, source: str = "imuedge-deblur") -> 
         check_number("flat_keep", settings["flat_keep"], inclusive=True)
     if settings.get("passthrough_px") is not None:
         check_number("passthrough_px", settings["passthrough_px"], inclusive=True)
+    if settings.get("search_frames") is not None:
+        check_int("search_frames", settings["search_frames"], 0)
     if settings.get("clipped_reach") is not None:
         check_int("clipped_reach", settings["clipped_reach"], 0)
     if settings.get("refine") not in (None, "none", "burst", "frame"):

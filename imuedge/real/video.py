@@ -3,8 +3,10 @@
 * :func:`probe_clip`: the first video stream's time base, size, and every frame's presentation
   timestamp (``pts``, in presentation order) from the container's packets, without decoding.
 * :class:`DecodedFrames`: the frames a run asks for, decoded once in one pass and kept as raw
-  8-bit RGB files in a temporary folder; each read gives a fresh array, so no frame stays in
-  memory because it was decoded, and the searches that read every frame several times read files
+  8-bit RGB files in a temporary folder (``TMPDIR``; ``H · W · 3`` bytes a frame, checked against
+  the free space before decoding: 1.2 MB for 848 × 480, 6.2 MB for 1080p); each read gives a
+  fresh array, so no frame stays in memory because it was decoded, and the steps that read a
+  frame several times (the searches, the deblurring at the photo's size, the scores) read a file
   instead of decoding the clip again (a seek decodes from the previous key frame). The folder is
   removed by :meth:`DecodedFrames.close` (or when the object is collected).
 * :class:`ClipWriter`: frames appended in order with the input's ``pts`` on the input's time
@@ -20,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import fractions
 import os
+import shutil
 import tempfile
 from collections.abc import Iterable
 from pathlib import Path
@@ -133,7 +136,19 @@ class DecodedFrames:
             self.close()
             raise
 
+    def _check_space(self, what: str) -> None:
+        # Raw frames: H · W · 3 bytes each. Refused before decoding where the folder cannot hold them.
+        needed = len(self.indices) * self.clip.size[0] * self.clip.size[1] * 3
+        free = shutil.disk_usage(self.folder).free
+        if needed > 0.9 * free:
+            raise ValueError(
+                f"{what}: its {len(self.indices)} frame(s) asked for need {needed / 1e9:.1f} GB decoded in "
+                f"{self.folder.parent}, which has {free / 1e9:.1f} GB free; ask for fewer (frames=0:600, "
+                "frames=::2) or point TMPDIR at a larger disk"
+            )
+
     def _decode(self, what: str) -> None:
+        self._check_space(what)
         wanted, last = set(self.indices), max(self.indices, default=-1)
         with _open(self.clip.path, what) as container:
             stream = container.streams.video[0]

@@ -3,7 +3,8 @@
 The clip: a dead-leaves scene per frame, blurred with the exact rolling-shutter blur of a simulated
 gyro log, encoded losslessly (libx264rgb, crf 0) through PyAV on a 90 kHz time base, with the log
 beside it as a Gyroflow ``.gcsv`` of the clip's name (rates in milli-degrees per second, as the
-header's ``gscale`` says, on Gyroflow's axes) and a calibration file without axes (the log's are used).
+header's ``gscale`` says, on Gyroflow's axes), and the lens as a calibration file without axes (the
+log's are used) and as a Gyroflow lens profile calibrated at twice the clip's size.
 """
 
 from __future__ import annotations
@@ -79,7 +80,21 @@ def _synthetic_clip(root: Path, count: int = 4, blur: bool = True) -> dict:
     rows = [f"{t * 1000:.3f},{w[0]:.3f},{w[1]:.3f},{w[2]:.3f}" for t, w in zip(log.time, degrees, strict=True)]
     (root / "clip.gcsv").write_text("\n".join(header + rows) + "\n")
     (root / "device.yaml").write_text("\n".join(f"{key}: {value}" for key, value in calibration.items()) + "\n")
-    return {"clip": root / "clip.mp4", "calibration": root / "device.yaml", "pts": pts, "log": log, "sharp": sharp}
+    # The same lens as a Gyroflow lens profile, calibrated at twice the clip's size (a pinhole:
+    # OpenCV's standard model without distortion), its readout in milliseconds.
+    profile = {
+        "name": "Test_Cam_320x240",
+        "calib_dimension": {"w": 2 * WIDTH, "h": 2 * HEIGHT},
+        "frame_readout_time": READOUT * 1000,
+        "distortion_model": "opencv_standard",
+        "fisheye_params": {
+            "camera_matrix": [[2 * FOCAL, 0.0, WIDTH - 0.5], [0.0, 2 * FOCAL, HEIGHT - 0.5], [0.0, 0.0, 1.0]],
+            "distortion_coeffs": [0.0, 0.0, 0.0, 0.0, 0.0],
+        },
+    }
+    (root / "lens.json").write_text(json.dumps(profile))
+    paths = {"clip": root / "clip.mp4", "calibration": root / "device.yaml", "profile": root / "lens.json"}
+    return {**paths, "pts": pts, "log": log, "sharp": sharp}
 
 
 def _cfg(clip: dict, out: Path, *overrides: str):
@@ -116,6 +131,7 @@ def _psnr(image: np.ndarray, sharp: np.ndarray, margin: int = 12) -> float:
 
 def test_a_clip_round_trips_its_timestamps_and_units_and_its_deblurred_frames_gain_over_the_blurred(tmp_path):
     clip = _synthetic_clip(tmp_path / "capture")
+    clip["calibration"] = clip["profile"]  # the lens profile is the calibration
     out = tmp_path / "results" / "clip_deblurred.mp4"
     report = deblur_cli.run(_cfg(clip, out, "method=wiener"))
     # The frames as read: their pts, their exposure start (the pts time), and the .gcsv's deg/s as rad/s.
@@ -126,6 +142,7 @@ def test_a_clip_round_trips_its_timestamps_and_units_and_its_deblurred_frames_ga
         np.testing.assert_allclose(loaded.capture.frames.start, clip["pts"] / 90000, rtol=0, atol=1e-12)
         np.testing.assert_allclose(loaded.sensor_log.gyro, clip["log"].gyro, atol=1e-4)
         np.testing.assert_allclose(loaded.sensor_log.time, clip["log"].time, atol=1e-9)
+        assert loaded.capture.frames.readout.tolist() == [READOUT] * 4 and loaded.intrinsics[0, 0] == FOCAL
     finally:
         loaded.close()
     # The written clip: the input's time base and pts, every frame; the report beside it names them.

@@ -276,3 +276,24 @@ def test_a_clip_too_large_for_the_temporary_folder_is_refused_before_decoding(lo
     monkeypatch.setattr("shutil.disk_usage", lambda path: shutil._ntuple_diskusage(10**9, 10**9 - 1000, 1000))
     with pytest.raises(ValueError, match=r"video .*clip.mp4: its 10 frame\(s\) asked for need 0.0 GB"):
         DecodedFrames(probe_clip(long_clip["clip"]), range(10))
+
+
+def test_imu_log_overrides_the_clip_s_telemetry_and_a_clip_without_exposures_needs_exposure_s(long_clip, tmp_path):
+    # The clip alone (its .gcsv renamed): imu_log= names the log; its orientation maps the axes
+    # (sensor -> Gyroflow's frame, then yxz to the camera's).
+    clip = tmp_path / "walk.mp4"
+    clip.write_bytes(long_clip["clip"].read_bytes())
+    log = tmp_path / "logger.gcsv"
+    log.write_text(long_clip["clip"].with_suffix(".gcsv").read_text())
+    fast = ("passthrough_px=1000", "consistency=false", "frames=0:2")
+    report = deblur_cli.run(_cfg({**long_clip, "clip": clip}, tmp_path / "out", f"imu_log={log}", *fast))
+    assert report["video"]["gyro"] == f"imu_log={log}" and report["axes"] == "yxz" and report["axes_source"] == "log"
+    assert len(report["frames"]) == 2
+    cfg = _cfg(long_clip, tmp_path / "none", *fast)
+    cfg.exposure_s = None
+    with pytest.raises(ValueError, match=r"clip.mp4: the clip's metadata gives no exposure time; give exposure_s="):
+        deblur_cli.run(cfg)
+    cfg.exposure_s, cfg.frame_start_s = EXPOSURE, 1.0
+    with pytest.raises(ValueError, match="frame_start_s= is for a photo"):
+        deblur_cli.run(cfg)
+    assert not (tmp_path / "none").exists()

@@ -113,3 +113,29 @@ def test_the_shared_gopro_clip_gives_its_gyro_in_rad_per_s_and_its_exposures():
     # Gravity in the camera frame: an upright, walking camera's accelerometer points up (-y).
     gravity = axis_matrix(telemetry.axes) @ telemetry.imu.accel.mean(axis=0)
     assert gravity[1] < -0.8 * np.linalg.norm(gravity)
+
+
+@needs_gopro
+def test_the_gopro_axes_make_the_image_pan_the_way_the_gyro_turns():
+    # The horizontal shift between consecutive frames (phase correlation) against the one the gyro
+    # predicts through telemetry.axes for a pinhole of f = 369 px: a turn about the camera's y axis
+    # (down) moves the scene by -f * angle. The clip is stabilised (HyperSmooth), which removes most
+    # of the shake but not the walk's turns, so the correlation is moderate but clearly positive.
+    import av
+    import cv2
+
+    telemetry = read_clip_telemetry(GOPRO_CLIP)
+    times, shifts, previous = [], [], None
+    with av.open(str(GOPRO_CLIP)) as container:
+        for frame in container.decode(video=0):
+            grey = cv2.cvtColor(frame.to_ndarray(format="rgb24"), cv2.COLOR_RGB2GRAY).astype(np.float32)
+            if previous is not None:
+                shifts.append(cv2.phaseCorrelate(previous, grey)[0][0])
+                times.append(float(frame.time))
+            previous = grey
+    camera_rates = telemetry.imu.gyro @ axis_matrix(telemetry.axes).T
+    angle = np.concatenate([[0.0], np.cumsum(np.diff(telemetry.imu.time) * camera_rates[1:, 1])])
+    times = np.array(times)
+    turned = np.interp(times, telemetry.imu.time, angle) - np.interp(times - 1001 / 30000, telemetry.imu.time, angle)
+    correlation = np.corrcoef(-369.0 * turned, shifts)[0, 1]
+    assert correlation > 0.5, correlation  # 0.64 with "yxz"; -0.64 with the x axis turned the other way

@@ -139,3 +139,76 @@ def test_the_gopro_axes_make_the_image_pan_the_way_the_gyro_turns():
     turned = np.interp(times, telemetry.imu.time, angle) - np.interp(times - 1001 / 30000, telemetry.imu.time, angle)
     correlation = np.corrcoef(-369.0 * turned, shifts)[0, 1]
     assert correlation > 0.5, correlation  # 0.64 with "yxz"; -0.64 with the x axis turned the other way
+
+
+class _FakeParser:
+    # telemetry_parser.Parser's Python surface, with made-up streams: 100 Hz gyro at 30 deg/s about
+    # x, two payloads of 3 exposures each, 0.1 s apart, stamped 10 ms after the gyro's.
+    streams: list = []
+    imu: list = []
+
+    def __init__(self, path: str):
+        self.camera, self.model = "Potato", "Cam 1"
+
+    def normalized_imu(self):
+        return self.imu
+
+    def telemetry(self):
+        return self.streams
+
+
+def _fake_streams(exposure_unit="ms", exposure_data=((2.0, 2.0, 4.0), (4.0, 8.0, 8.0)), gyro_unit="rad/s"):
+    streams = [{"Default": {"Name": "Potato"}}]
+    for index, data in enumerate(exposure_data):
+        stamp = 1_000_000 + index * 100_000
+        streams.append(
+            {
+                "Gyroscope": {"Unit": gyro_unit, "TimestampUs": stamp, "Data": []},
+                "Accelerometer": {"Unit": "g", "TimestampUs": stamp, "Data": []},
+                "Exposure": {"Unit": exposure_unit, "TimestampUs": stamp + 10_000, "Data": list(data)},
+            }
+        )
+    return streams
+
+
+@pytest.fixture
+def fake_parser(monkeypatch, tmp_path):
+    import telemetry_parser
+
+    _FakeParser.imu = [{"timestamp_ms": 10.0 * i, "gyro": (30.0, 0.0, 0.0), "accl": (9.8, 0.0, 0.0)} for i in range(21)]
+    _FakeParser.streams = _fake_streams()
+    monkeypatch.setattr(telemetry_parser, "Parser", _FakeParser)
+    clip = tmp_path / "clip.mp4"
+    clip.write_bytes(b"")
+    return clip
+
+
+def test_embedded_telemetry_is_read_in_the_units_the_parser_states(fake_parser):
+    telemetry = read_clip_telemetry(fake_parser)
+    assert (telemetry.camera, telemetry.model, telemetry.axes) == ("Potato", "Cam 1", GYROFLOW_TO_CAMERA)
+    assert telemetry.imu.rate_hz == pytest.approx(100.0)
+    assert telemetry.imu.gyro[0] == pytest.approx([np.radians(30.0), 0.0, 0.0])  # deg/s -> rad/s
+    assert telemetry.imu.accel[0] == pytest.approx([9.8, 0.0, 0.0])  # m/s² as given
+    # Exposures in ms, at 10 ms after each gyro payload, spread over the payload (0.1 s / 3).
+    assert telemetry.exposure_times == pytest.approx(
+        [0.01, 0.01 + 0.1 / 3, 0.01 + 0.2 / 3, 0.11, 0.11 + 0.1 / 3, 0.11 + 0.2 / 3]
+    )
+    assert telemetry.exposure_s(np.array([0.0, 0.08, 0.19])) == pytest.approx([2e-3, 4e-3, 8e-3])
+
+
+def test_embedded_telemetry_in_units_the_parser_does_not_convert_is_refused(fake_parser):
+    _FakeParser.streams = _fake_streams(gyro_unit="rpm")
+    with pytest.raises(ValueError, match=r"clip.mp4: the telemetry's Gyroscope states unit\(s\) \['rpm'\]"):
+        read_clip_telemetry(fake_parser)
+    _FakeParser.streams = _fake_streams(exposure_unit="lines")
+    with pytest.raises(ValueError, match=r"clip.mp4: the telemetry's exposure unit \['lines'\] is not one of"):
+        read_clip_telemetry(fake_parser)
+    _FakeParser.imu = []
+    _FakeParser.streams = _fake_streams()
+    with pytest.raises(ValueError, match=r"clip.mp4: no clip.gcsv beside it .*holds no IMU samples"):
+        read_clip_telemetry(fake_parser)
+
+
+def test_exposures_that_are_not_plain_numbers_are_not_guessed(fake_parser):
+    _FakeParser.streams = _fake_streams(exposure_data=([{"t": 0.0, "v": 1.0}], [{"t": 0.1, "v": 1.0}]))
+    assert read_clip_telemetry(fake_parser).exposure_s(np.array([0.05])) is None

@@ -186,32 +186,39 @@ def _imu(path: Path, samples: list[dict]) -> IMULog:
     return IMULog(time, gyro, accel, f"{path} (embedded telemetry)")
 
 
-def _exposures(path: Path, streams: list[dict]) -> tuple[np.ndarray, np.ndarray] | None:
+def _exposures(path: Path, streams: list[dict], imu: IMULog) -> tuple[np.ndarray, np.ndarray] | None:
     # Each payload's Exposure values, spread from its TimestampUs to the next payload's (the last
-    # payload at the previous spacing), on the clock whose zero is the first gyro payload's stamp.
+    # payload at the previous spacing, a lone one over the gyro's span), on the clock whose zero is
+    # the first gyro payload's stamp. None where the camera writes no plain numbers with stamps
+    # (then the exposure must come from the command line: nothing is guessed).
     payloads = [s for s in streams if isinstance(s.get("Exposure"), dict) and s["Exposure"].get("Data")]
     if not payloads or any("TimestampUs" not in s["Exposure"] for s in payloads):
+        return None
+    try:
+        values = [np.asarray(s["Exposure"]["Data"], dtype=np.float64) for s in payloads]
+    except (TypeError, ValueError):
+        return None
+    if any(v.ndim != 1 for v in values):
         return None
     units = {str(s["Exposure"].get("Unit", "")) for s in payloads}
     if len(units) != 1 or next(iter(units)) not in EXPOSURE_UNITS:
         raise ValueError(
             f"{path}: the telemetry's exposure unit {sorted(units)} is not one of {sorted(EXPOSURE_UNITS)}"
         )
-    scale = EXPOSURE_UNITS[next(iter(units))]
+    values = np.concatenate(values) * EXPOSURE_UNITS[next(iter(units))]
+    if not np.isfinite(values).all() or (values <= 0).any():
+        raise ValueError(f"{path}: the telemetry's exposure values are not all positive numbers")
     gyro_stamps = [s["Gyroscope"]["TimestampUs"] for s in streams if "TimestampUs" in s.get("Gyroscope", {})]
     zero = gyro_stamps[0] if gyro_stamps else payloads[0]["Exposure"]["TimestampUs"]
     starts = np.array([s["Exposure"]["TimestampUs"] for s in payloads], dtype=np.float64)
     counts = [len(s["Exposure"]["Data"]) for s in payloads]
-    spans = np.diff(starts)
-    last_span = spans[-1] / counts[-2] * counts[-1] if spans.size else 0.0
+    spans = list(np.diff(starts))
+    last_span = spans[-1] / counts[-2] * counts[-1] if spans else (imu.time[-1] - imu.time[0]) * 1e6
     times = [
         start + np.arange(count) * span / count
         for start, count, span in zip(starts, counts, [*spans, last_span], strict=True)
     ]
-    values = np.concatenate([np.asarray(s["Exposure"]["Data"], dtype=np.float64).ravel() for s in payloads])
-    if values.size != sum(counts) or not np.isfinite(values).all() or (values <= 0).any():
-        raise ValueError(f"{path}: the telemetry's exposure values are not positive numbers, one per sample")
-    return (np.concatenate(times) - zero) * 1e-6, values * scale
+    return (np.concatenate(times) - zero) * 1e-6, values
 
 
 def _payloads(parser) -> list[dict]:
@@ -240,9 +247,10 @@ def _from_embedded(path: Path, gcsv: Path) -> ClipTelemetry:
     parser, samples = _parser(path, gcsv)
     streams = _payloads(parser)
     _check_units(path, streams)
-    exposures = _exposures(path, streams)
+    imu = _imu(path, samples)
+    exposures = _exposures(path, streams, imu)
     return ClipTelemetry(
-        imu=_imu(path, samples),
+        imu=imu,
         axes=GYROFLOW_TO_CAMERA,
         readout_s=_readout(path, streams),
         camera=parser.camera or None,

@@ -195,7 +195,8 @@ def test_frames_ranges_pick_the_frames_with_their_pts_in_and_out(long_clip, tmp_
     time_base, pts, frames = _decode(out)
     assert time_base == TIME_BASE and pts == picked
     # A passed-through frame is the input's, through a lossless round trip: bit for bit; a clip's
-    # passed-through frames get no edges or panel (they would be the input's).
+    # passed-through frames get no edges or panel (they would be the input's), and keep no results
+    # (their image stands for them).
     assert all(row["passed_through"] for row in report["frames"])
     assert sorted(p.name for p in (tmp_path / "picked").iterdir()) == ["report.json"]
     _, _, originals = _decode(long_clip["clip"])
@@ -206,7 +207,7 @@ def test_frames_ranges_pick_the_frames_with_their_pts_in_and_out(long_clip, tmp_
 def test_a_clip_s_frames_are_decoded_once_and_never_all_held(long_clip, tmp_path):
     # 10 frames, each read by several steps: at most CLIP_FRAME_CACHE at the working scale at once,
     # none kept for being decoded, and the clip decoded in one pass up to the last frame asked for.
-    overrides = ("passthrough_px=1000", "registration=gyro", "frames=0:9")  # every step, cheaply
+    overrides = ("method=blurred", "passthrough_px=0", "registration=gyro", "frames=0:9")  # every step, cheaply
     request = DeblurRequest.from_config(_cfg(long_clip, tmp_path / "out", *overrides))
     loaded = load_frames(request)
     decoded = loaded.source.decoded
@@ -218,7 +219,7 @@ def test_a_clip_s_frames_are_decoded_once_and_never_all_held(long_clip, tmp_path
 
     assert len(score_burst(loaded, motion, frames, request)) == 8
     assert loaded.images.peak <= CLIP_FRAME_CACHE and loaded.greys.peak <= CLIP_FRAME_CACHE
-    assert len(frames.outputs) == 9 and frames.outputs._held.__len__() <= 2  # the rest in files
+    assert len(frames.outputs) == 9 and len(frames.outputs._held) <= 2  # the others in files
     folders = [decoded.folder, frames.outputs.folder, frames.sources.folder]
     loaded.close()
     frames.close()
@@ -285,10 +286,11 @@ def test_imu_log_overrides_the_clip_s_telemetry_and_a_clip_without_exposures_nee
     clip.write_bytes(long_clip["clip"].read_bytes())
     log = tmp_path / "logger.gcsv"
     log.write_text(long_clip["clip"].with_suffix(".gcsv").read_text())
-    fast = ("passthrough_px=1000", "consistency=false", "frames=0:2")
+    fast = ("passthrough_px=1000", "frames=0:2")
     report = deblur_cli.run(_cfg({**long_clip, "clip": clip}, tmp_path / "out", f"imu_log={log}", *fast))
     assert report["video"]["gyro"] == f"imu_log={log}" and report["axes"] == "yxz" and report["axes_source"] == "log"
-    assert len(report["frames"]) == 2
+    # Two passed-through frames: their pair is not scored (outputs = inputs, nothing to measure).
+    assert len(report["frames"]) == 2 and report["burst_consistency"] == []
     cfg = _cfg(long_clip, tmp_path / "none", *fast)
     cfg.exposure_s = None
     with pytest.raises(ValueError, match=r"clip.mp4: the clip's metadata gives no exposure time; give exposure_s="):

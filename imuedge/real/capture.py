@@ -232,6 +232,12 @@ class DeblurredFrames:
     per_frame: list[dict]
     output_size: list[int]
 
+    def results_of(self, images: Mapping, *indices: int) -> tuple[dict, dict]:
+        """``(outputs, sources)`` of ``indices``; a frame without results (a clip's passed-through
+        frame, whose output and source are its image) gives ``images[index]`` for both."""
+        outputs = {i: self.outputs[i] if i in self.outputs else images[i] for i in indices}
+        return outputs, {i: self.sources[i] if i in self.sources else images[i] for i in indices}
+
     def close(self) -> None:
         """Remove the files a clip's results were kept in."""
         for held in (self.outputs, self.sources):
@@ -813,7 +819,8 @@ def deblur_frames(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurR
         for index in track(motion.covered, description=f"deblurring ({request.method})"):
             follower.tick()
             output, source, row, size = _deblur_one(loaded, motion, request, index, restorers, writers)
-            result.outputs[index], result.sources[index] = output, source
+            if not (bounded and row["passed_through"]):  # a clip's passed-through frame: its image (results_of)
+                result.outputs[index], result.sources[index] = output, source
             if loaded.clip is not None:
                 frame = loaded.capture.images[index]
                 row = {**row, "pts": frame.pts, "time_s": float(loaded.capture.frames.start[index])}
@@ -847,15 +854,19 @@ def score_burst(
     Per pair: :func:`imuedge.real.burst_consistency` of the blurred and of the deblurred frames under
     one registration (``images``: from the blurred frames; a pair ECC cannot register falls back
     to the gyro, printed and recorded), and each one's next-frame prediction
-    (:func:`imuedge.real.consistency.cross_frame_prediction`).
+    (:func:`imuedge.real.consistency.cross_frame_prediction`). A clip's pairs of two passed-through
+    frames are left out (their outputs are their inputs: nothing to measure, and seconds a pair),
+    the others scored under a progress bar.
     """
     if not request.consistency:
         return []
     images, rows, covered = loaded.images, [], motion.covered
     times = reference_times(loaded.capture.frames, covered, loaded.size, motion.time_offset)
-    for a, b in zip(covered[:-1], covered[1:], strict=True):
-        if b != a + 1:
-            continue
+    pairs = [(a, b) for a, b in zip(covered[:-1], covered[1:], strict=True) if b == a + 1]
+    if loaded.clip is not None:
+        passed = {row["frame"] for row in frames.per_frame if row.get("passed_through")}
+        pairs = track([(a, b) for a, b in pairs if not {a, b} <= passed], description="scoring consecutive frames")
+    for a, b in pairs:
         used, homography = request.registration, None
         if used == "images":
             try:
@@ -867,7 +878,8 @@ def score_burst(
             homography = frame_homography(motion.registration_log, times[a], times[b], loaded.intrinsics).float()
         row = {"frames": [a, b], "registration": used}
         row["blurred"] = burst_consistency(images[a], images[b], homography)
-        row[request.method] = burst_consistency(frames.outputs[a], frames.outputs[b], homography)
+        outputs, sources = frames.results_of(images, a, b)
+        row[request.method] = burst_consistency(outputs[a], outputs[b], homography)
         # Frame a's estimate of the scene, blurred as frame b was, against frame b as recorded.
         b_log, b_times, b_offset = motion.frame_model(loaded.capture.frames, b)
         predict = {
@@ -880,7 +892,7 @@ def score_burst(
         }
         row["prediction"] = {
             name: cross_frame_prediction(estimate, images[b], homography, **predict)
-            for name, estimate in (("blurred", frames.sources[a]), (request.method, frames.outputs[a]))
+            for name, estimate in (("blurred", sources[a]), (request.method, outputs[a]))
         }
         rows.append(row)
     return rows

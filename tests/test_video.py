@@ -31,7 +31,7 @@ from imuedge.real import Calibration
 from imuedge.real.capture import CLIP_FRAME_CACHE, DeblurRequest, deblur_frames, estimate_motion, load_frames
 from imuedge.real.rolling import RotationTrack, frame_span, reference_time, rolling_shutter_blur, row_homographies
 from imuedge.real.selection import parse_frames, select_frames
-from imuedge.real.video import ClipWriter, DecodedFrames, probe_clip
+from imuedge.real.video import ClipWriter, DecodedFrames, is_clip, probe_clip
 
 FOCAL, WIDTH, HEIGHT, EXPOSURE, READOUT = 150.0, 160, 120, 0.03, 0.02
 TIME_BASE = fractions.Fraction(1, 90000)
@@ -245,6 +245,9 @@ def test_a_bad_video_is_refused_in_one_line_naming_it(long_clip, tmp_path):
     bare.write_bytes(long_clip["clip"].read_bytes())
     with pytest.raises(ValueError, match="bare.mp4: no bare.gcsv beside it"):
         deblur_cli.run(_cfg({**long_clip, "clip": bare}, tmp_path / "out"))
+    # A still image is a photo, whatever FFmpeg could make of it.
+    (tmp_path / "still.tif").write_bytes(b"II*\x00")
+    assert is_clip(garbage) and not is_clip(tmp_path / "still.tif") and not is_clip(tmp_path)
     # A video output needs a video input; frames= malformed: both before any work.
     with pytest.raises(ValueError, match="out=.*x.mp4: a video is written for a video input only"):
         check_deblur(_cfg({**long_clip, "clip": tmp_path}, tmp_path / "x.mp4"))

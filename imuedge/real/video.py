@@ -35,8 +35,9 @@ LOSSLESS_ENCODER = ("libx264rgb", {"crf": "0", "preset": "veryfast"})
 #: Output suffixes written as a video (``out=<name><suffix>``): the MP4 / QuickTime muxer, which
 #: keeps the input's time base (Matroska's would round every timestamp to milliseconds).
 VIDEO_SUFFIXES = (".mp4", ".mov")
-#: Suffixes of single photos; any other input file is opened as a video.
-PHOTO_SUFFIXES = (".jpg", ".jpeg", ".png")
+#: Suffixes of still images, read as a photo (which takes .jpg/.jpeg/.png, and refuses the others
+#: by name, where FFmpeg would open them as a one-frame video); any other input file is a video.
+PHOTO_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp", ".webp", ".heic", ".dng")
 
 
 def is_clip(path: str | os.PathLike) -> bool:

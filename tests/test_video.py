@@ -302,3 +302,25 @@ def test_imu_log_overrides_the_clip_s_telemetry_and_a_clip_without_exposures_nee
     with pytest.raises(ValueError, match="frame_start_s= is for a photo"):
         deblur_cli.run(cfg)
     assert not (tmp_path / "none").exists()
+
+
+def test_an_interrupted_run_leaves_a_complete_video_of_the_frames_so_far_and_an_error_none(
+    long_clip, tmp_path, monkeypatch
+):
+    from imuedge.real import capture
+
+    real = capture._deblur_one
+
+    def stop_at_frame_2(loaded, motion, request, index, *rest):
+        if index == 2:
+            raise stop
+        return real(loaded, motion, request, index, *rest)
+
+    monkeypatch.setattr(capture, "_deblur_one", stop_at_frame_2)
+    for stop, kept in ((KeyboardInterrupt(), True), (RuntimeError("boom"), False)):
+        out = tmp_path / f"{kept}.mp4"
+        with pytest.raises(type(stop)):
+            deblur_cli.run(_cfg(long_clip, out, "passthrough_px=1000", "frames=0:5", "consistency=false"))
+        assert out.exists() == kept and not list(tmp_path.glob(f".{kept}.*"))  # no temporary file left
+        if kept:
+            assert _decode(out)[1] == long_clip["pts"][:2].tolist()

@@ -294,6 +294,9 @@ def test_imu_log_overrides_the_clip_s_telemetry_and_a_clip_without_exposures_nee
     assert report["video"]["gyro"] == f"imu_log={log}" and report["axes"] == "yxz" and report["axes_source"] == "log"
     # Two passed-through frames: their pair is not scored (outputs = inputs, nothing to measure).
     assert len(report["frames"]) == 2 and report["burst_consistency"] == []
+    # out= a folder: the frames as PNG, named after the clip and the frame's index.
+    written = sorted(p.name for p in (tmp_path / "out").iterdir())
+    assert written == ["report.json", "walk_000000_deblurred.png", "walk_000001_deblurred.png"]
     cfg = _cfg(long_clip, tmp_path / "none", *fast)
     cfg.exposure_s = None
     with pytest.raises(ValueError, match=r"clip.mp4: the clip's metadata gives no exposure time; give exposure_s="):

@@ -1,18 +1,19 @@
 # imuedge-deblur: deblur real photos with the camera's gyroscope log (rolling shutter, tiles, time offset)
 #   imuedge-deblur input=../shared/real/deepgyro-shield calibration=experiments/real/deepgyro_shield.yaml out=outputs/shield
 #   imuedge-deblur input=... calibration=... time_offset=0.0078 method=wiener out=...
+#   imuedge-deblur input=clip.mp4 calibration=camera.yaml frames=0:300:10 out=outputs/clip_deblurred.mp4
 defaults:
   - options: default          # each method's settings (conf/options/default.yaml), shared with imuedge-eval
   - _self_
   - override hydra/job_logging: imuedge
 
-input: ???                 # capture folder (DeepGyro: images/ imu/; MARS logger: video_frames/ gyro_accel.csv) or one photo
-imu_log: null              # input=<photo>: its IMU log (.gcsv, Android sensor-event .txt, or CSV t,gx,gy,gz[,ax,ay,az])
+input: ???                 # capture folder (DeepGyro: images/ imu/; MARS logger: video_frames/ gyro_accel.csv), one photo, or a video file (anything FFmpeg reads; its gyro: a .gcsv of its name beside it, else the camera's embedded telemetry)
+imu_log: null              # input=<photo>: its IMU log (.gcsv, Android sensor-event .txt, or CSV t,gx,gy,gz[,ax,ay,az]); input=<video>: overrides its telemetry
 imu_units: {time: s, gyro: rad/s, accel: m/s^2}   # of a CSV log (time: s|ms|us|ns, gyro: rad/s|deg/s, accel: m/s^2|g)
 frame_start_s: null        # input=<photo>: exposure start of its first row, camera clock (s)
-exposure_s: null           # input=<photo>: exposure time (s)
+exposure_s: null           # input=<photo>: exposure time (s); input=<video>: one exposure for every frame, overriding the per-frame exposure of its metadata (needed where it has none)
 calibration: ???           # device YAML (imuedge.real.Calibration): image_size, fx, fy, cx, cy, axes, readout_s, crop
-out: ???                   # output folder
+out: ???                   # output folder (PNG frames, report.json) | <name>.mp4 (or .mov) for a video input: the deblurred clip, lossless, each frame at its input timestamp; report.json and the panels in the folder <name> beside it
 overwrite: false           # an out folder holding an earlier run's outputs (report.json, <frame>_deblurred.png ...) is refused; true: they are deleted (report.json first) just before this run writes its first frame, so one run's outputs are never mixed with another's
 time_offset: auto          # auto: estimated from the frames | seconds, camera_time = imu_time + time_offset
 gyro_scale: auto           # auto: the factor on the rates whose kernels explain the frames' blur (the calibration's where the frames do not pin it down) | null: the calibration file's (default 1) | a number
@@ -25,11 +26,12 @@ threads: auto              # torch threads: auto = the cores other processes lea
 scale: null                # working scale of the frames, intrinsics follow [0.5]
 kernel_size: null          # odd kernel support at the working scale, or auto: the largest blur the log predicts [auto]
 grid: null                 # tiles: rows, columns, each with its own kernel [[3, 4]]
-frames: null               # frame indices to use (null: all; those outside the IMU log are skipped)
+frames: null               # frames to use: an index, a range start:stop[:step] (stop excluded, e.g. 0:300:10, ::30, -50:), or a list of both ([0,5,10:20]); null: all; those outside the IMU log are skipped
 offset_search: null        # seconds searched first by time_offset=auto; it widens where the optimum sits at an end [[-0.02, 0.07]]
 offset_step: null          # coarse step, refined on a 5x finer grid [0.002]
 offset_prior: null         # seconds used when the frames do not pin the offset down (0 for a camera and IMU on one clock); null: the search's centre [null]
 offset_tile_size: null     # side of the tiles scored by the offset and scale searches (>= kernel_size), or auto [auto]
+search_frames: null        # the offset, gyro-scale and refinement searches score at most this many of the frames, spread evenly (every frame is still deblurred); 0: all [24]
 rectify: null              # undo the rolling shutter's skew line by line before deblurring (kernels about each line's mid-exposure) [true]
 refine: null               # offset, gyro scale, bias and exposure checked against the frames' blur: none | burst (one correction) | frame (then each frame) [none]
 refine_criterion: null     # how refine scores a correction: spectra (the tiles' spectra against the kernels) | echoes (edges repeated in the frames deblurred with them: sees ghosts; the gyro scale only, a deblur per candidate) [spectra]

@@ -15,7 +15,7 @@ from imuedge._checks import check_choice, check_int, check_number, check_odd_siz
 from imuedge.methods import EVAL_METHODS
 from imuedge.methods import REAL_METHODS as DEBLUR_METHODS  # the methods of imuedge-deblur
 from imuedge.real.output_folder import check_output_folder
-from imuedge.real.settings import check_deblur_settings, check_frames
+from imuedge.real.settings import check_deblur_settings
 from imuedge.threads import check_threads
 
 
@@ -94,6 +94,20 @@ def check_eval(cfg: DictConfig) -> None:
     check_data(cfg.data)
 
 
+def check_footage(cfg: DictConfig) -> None:
+    """``imuedge-deblur``'s ``frames=`` (indices, ranges, steps), a video input FFmpeg opens, ``out=<x>.mp4``
+    only for a video input (PyAV only: no frame is decoded)."""
+    from imuedge.real.selection import parse_frames
+    from imuedge.real.video import VIDEO_SUFFIXES, check_clip, is_clip
+
+    parse_frames(OmegaConf.to_container(cfg.frames) if OmegaConf.is_config(cfg.frames) else cfg.frames)
+    clip = is_clip(str(cfg.input))
+    if clip:
+        check_clip(str(cfg.input), f"input={cfg.input}")
+    if Path(str(cfg.out)).suffix.lower() in VIDEO_SUFFIXES and not clip:
+        raise ValueError(f"out={cfg.out}: a video is written for a video input only; give a folder for PNG frames")
+
+
 def check_deblur(cfg: DictConfig) -> None:
     """``imuedge-deblur``: the paths it reads and the numbers that shape the run."""
     from imuedge.io import read_yaml_mapping
@@ -103,7 +117,8 @@ def check_deblur(cfg: DictConfig) -> None:
     for key in ("input", "calibration", "out"):
         cfg[key]
     if not Path(str(cfg.input)).exists():
-        raise FileNotFoundError(f"input={cfg.input}: no such capture folder or photo")
+        raise FileNotFoundError(f"input={cfg.input}: no such capture folder, photo or video")
+    check_footage(cfg)
     if not isinstance(cfg.get("overwrite", False), bool):
         raise ValueError(f"overwrite must be true or false, got {cfg.overwrite!r}")
     check_output_folder(cfg.out, str(cfg.input), cfg.get("overwrite", False))
@@ -113,9 +128,6 @@ def check_deblur(cfg: DictConfig) -> None:
     if cfg.get("imu_log") is not None and not Path(str(cfg.imu_log)).is_file():
         raise FileNotFoundError(f"imu_log={cfg.imu_log}: no such file")
     check_deblur_settings(cfg)
-    if cfg.get("frames") is not None:
-        frames = cfg.frames
-        check_frames(OmegaConf.to_container(frames) if OmegaConf.is_config(frames) else frames)
     check_number("chroma_nsr", cfg.chroma_nsr)
     if cfg.time_offset != "auto":
         check_number("time_offset", cfg.time_offset, minimum=-float("inf"))

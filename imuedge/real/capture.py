@@ -18,7 +18,7 @@ import dataclasses
 import json
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, MutableMapping
 from pathlib import Path
 
 import numpy as np
@@ -47,7 +47,7 @@ from imuedge.imu.io import (
 from imuedge.io import atomic_path
 from imuedge.methods import RESTORERS, TRAINING_FREE_METHODS, make_restorer
 from imuedge.paths import existing_checkpoint
-from imuedge.real.calibration import Calibration, luminance, read_frame, read_frames
+from imuedge.real.calibration import Calibration, luminance, read_frames
 from imuedge.real.clipping import CLIPPED, keep_clipped
 from imuedge.real.consistency import (
     ScaleEstimate,
@@ -62,7 +62,9 @@ from imuedge.real.consistency import (
 from imuedge.real.deblur import deblur_frame, fitting_kernel_size, frame_kernels, rectified_frame
 from imuedge.real.echoes import tile_echoes
 from imuedge.real.flat import keep_flat
-from imuedge.real.output_folder import check_output_folder, clear_earlier_outputs
+from imuedge.real.footage import load_clip
+from imuedge.real.frame_store import ClipFrames, FolderFrames, LazyFrames, SpilledFrames
+from imuedge.real.output_folder import check_output_folder, clear_earlier_outputs, output_folder, writes_video
 from imuedge.real.outputs import (
     at_native_size,
     at_output_size,
@@ -76,7 +78,8 @@ from imuedge.real.plausibility import blur_fit, check_clocks, check_predicted_bl
 from imuedge.real.refine import MotionCorrection, needed, refine_burst, search_support
 from imuedge.real.response import decode, encode
 from imuedge.real.rolling import blur_lengths
-from imuedge.real.settings import DEBLUR_SETTINGS, check_deblur_settings, check_frames
+from imuedge.real.selection import FrameEntry, describe_frames, parse_frames, select_frames
+from imuedge.real.settings import DEBLUR_SETTINGS, check_deblur_settings
 from imuedge.real.time_offset import (
     KERNEL_SCALES,
     KernelScaleEstimate,
@@ -84,6 +87,7 @@ from imuedge.real.time_offset import (
     estimate_kernel_scale,
     estimate_time_offset,
 )
+from imuedge.real.video import ClipInfo, ClipWriter, DecodedFrames, is_clip
 from imuedge.threads import ThreadFollower, apply_threads
 
 #: What :func:`imuedge.real.consistency.cross_frame_prediction` measures, per pair of frames.
@@ -116,7 +120,7 @@ class DeblurRequest:
     chroma_nsr: float = 0.01
     fast_fft: bool = False
     threads: int | str | None = None
-    frames: tuple[int, ...] | None = None
+    frames: tuple[FrameEntry, ...] | None = None  # indices and ranges (imuedge.real.selection)
     output_size: str = "native"
     consistency: bool = True
     registration: str = "images"
@@ -145,16 +149,28 @@ class DeblurRequest:
             options=dict((values.get("options") or {}).get(method) or {}),
             time_offset=None if str(offset) == "auto" else float(offset),
             gyro_scale=None if scale is None else "auto" if str(scale) == "auto" else float(scale),
-            frames=None if frames is None else tuple(check_frames(frames)),
+            frames=parse_frames(frames),
             imu_log=None if log is None else Path(str(log)),
             tuning={key: values.get(key) for key in DEBLUR_SETTINGS},
         )
         return cls(**plain)
 
 
+#: Frames a clip's working-scale mappings hold at once (consecutive pairs are compared).
+CLIP_FRAME_CACHE = 4
+
+
 @dataclasses.dataclass
 class LoadedFrames:
-    """Result of :func:`load_frames`: the capture and its frames at the working scale, with the settings."""
+    """Result of :func:`load_frames`: the capture and its frames at the working scale, with the settings.
+
+    ``images`` and ``greys`` are mappings ``index -> tensor`` read on first access
+    (:class:`imuedge.real.frame_store.LazyFrames`): a capture folder's are all read by
+    :func:`load_frames` and kept, a clip's are read from its decoded frames as they are needed,
+    at most :data:`CLIP_FRAME_CACHE` held. ``source`` reads a frame at any scale as it was stored;
+    ``clip`` is the video stream of a clip (``None`` for a folder or a photo), ``sources`` where its
+    gyro, exposure and readout came from.
+    """
 
     calibration: Calibration
     capture: Capture
@@ -163,13 +179,29 @@ class LoadedFrames:
     axes_source: str
     settings: dict  # the resolved DEBLUR_SETTINGS; estimate_motion fills in the auto ones
     indices: list[int]  # the frames asked for
-    images: dict[int, torch.Tensor]
+    images: Mapping[int, torch.Tensor]
     size: tuple[int, int]
     intrinsics: torch.Tensor
-    greys: dict[int, torch.Tensor] = dataclasses.field(init=False)  # float64 luminance: every search scores these
+    source: FolderFrames | ClipFrames | None = None
+    clip: ClipInfo | None = None
+    sources: dict = dataclasses.field(default_factory=dict)
+    auto_kernel: bool = dataclasses.field(init=False)  # kernel_size=auto (estimate_motion replaces it by a number)
+    greys: Mapping[int, torch.Tensor] = dataclasses.field(init=False)  # float64 luminance: every search scores these
 
     def __post_init__(self) -> None:
-        self.greys = {index: luminance(self.images[index]).double() for index in self.indices}
+        if self.source is None:
+            self.source = FolderFrames(self.capture.images)
+        self.auto_kernel = self.settings.get("kernel_size") == "auto"
+        cache = getattr(self.images, "cache", None)
+        self.greys = LazyFrames(lambda index: luminance(self.images[index]).double(), self.indices, cache)
+
+    def stored(self, index: int, scale: float) -> torch.Tensor:
+        """Frame ``index`` at ``scale`` as stored (not undistorted): RGB ``(1, 3, H, W)`` in [0, 1]."""
+        return self.source.read(index, scale)
+
+    def close(self) -> None:
+        """Remove a clip's decoded frames (a folder's: nothing to do)."""
+        self.source.close()
 
 
 @dataclasses.dataclass
@@ -202,19 +234,42 @@ class MotionEstimate:
 class DeblurredFrames:
     """Result of :func:`deblur_frames`: each frame's output and its (rectified) blurred source, working scale."""
 
-    outputs: dict[int, torch.Tensor]
-    sources: dict[int, torch.Tensor]
+    outputs: MutableMapping[int, torch.Tensor]  # a clip's: SpilledFrames, in files
+    sources: MutableMapping[int, torch.Tensor]
     per_frame: list[dict]
     output_size: list[int]
 
+    def results_of(self, images: Mapping, *indices: int) -> tuple[dict, dict]:
+        """``(outputs, sources)`` of ``indices``; a frame without results (a clip's passed-through
+        frame, whose output and source are its image) gives ``images[index]`` for both."""
+        outputs = {i: self.outputs[i] if i in self.outputs else images[i] for i in indices}
+        return outputs, {i: self.sources[i] if i in self.sources else images[i] for i in indices}
 
-def _load_input(request: DeblurRequest, calibration: Calibration) -> tuple[Capture, str | None]:
-    # A capture folder, or one photo with imu_log=<file>, frame_start_s= and exposure_s=. Also
-    # returns the log's own axis mapping (a .gcsv header's orientation), used when the
-    # calibration gives none; a .gcsv's frame_readout_time likewise stands in for readout_s.
+    def close(self) -> None:
+        """Remove the files a clip's results were kept in."""
+        for held in (self.outputs, self.sources):
+            if isinstance(held, SpilledFrames):
+                held.close()
+
+
+def _load_input(request: DeblurRequest, calibration: Calibration) -> tuple[Capture, str | None, object]:
+    # A capture folder, a video clip (imuedge.real.footage), or one photo with imu_log=<file>,
+    # frame_start_s= and exposure_s=. Also returns the log's own axis mapping (a .gcsv header's
+    # orientation, a clip's telemetry), used when the calibration gives none; a .gcsv's
+    # frame_readout_time likewise stands in for readout_s. The third value is the Clip, or None.
     source, direction = request.input, calibration.readout_direction
     if not source.is_file():
-        return load_capture(source, readout=calibration.readout_s, direction=direction), None
+        return load_capture(source, readout=calibration.readout_s, direction=direction), None, None
+    if is_clip(source):
+        if request.frame_start_s is not None:
+            raise ValueError(
+                f"frame_start_s= is for a photo; the frames of input={source} are timed by their "
+                "timestamps (give time_offset= to shift them against the gyro)"
+            )
+        clip = load_clip(
+            source, calibration.readout_s, direction, request.imu_log, request.imu_units, request.exposure_s
+        )
+        return clip.capture, clip.axes, clip
     given = {"imu_log": request.imu_log, "frame_start_s": request.frame_start_s, "exposure_s": request.exposure_s}
     missing = [key for key, value in given.items() if value is None]
     if missing:
@@ -222,7 +277,7 @@ def _load_input(request: DeblurRequest, calibration: Calibration) -> tuple[Captu
     log, facts = read_log_file(request.imu_log, request.imu_units)
     readout = calibration.readout_s if calibration.readout_s is not None else facts.readout_s
     photo = load_photo(source, log, float(request.frame_start_s), float(request.exposure_s), readout or 0.0, direction)
-    return photo, facts.axes
+    return photo, facts.axes, None
 
 
 def resolve_settings(request: DeblurRequest, calibration: Calibration) -> dict:
@@ -238,17 +293,29 @@ def resolve_settings(request: DeblurRequest, calibration: Calibration) -> dict:
 
 
 def load_frames(request: DeblurRequest) -> LoadedFrames:
-    """Step 1: the capture, its calibration and settings, and the asked-for frames at the working scale."""
+    """Step 1: the capture, its calibration and settings, and the asked-for frames at the working scale.
+
+    A clip's asked-for frames are decoded once here (:class:`imuedge.real.video.DecodedFrames`,
+    removed by :meth:`LoadedFrames.close`); a folder's are read and kept.
+    """
     calibration = Calibration.from_yaml(request.calibration)
-    capture, log_axes = _load_input(request, calibration)
+    capture, log_axes, clip = _load_input(request, calibration)
     axes = calibration.axes if calibration.axes is not None else (log_axes or "XYZ")
     axes_source = "calibration" if calibration.axes is not None else ("log" if log_axes else "default")
     settings = resolve_settings(request, calibration)
-    indices = _frame_indices(request, len(capture.frames))
+    indices = select_frames(request.frames, len(capture.frames), f"input={request.input}")
     scale = float(settings["scale"])
-    frames = read_frames({index: capture.images[index] for index in indices}, scale)
-    images = {index: calibration.undistort(frame) for index, frame in frames.items()}
-    size = tuple(next(iter(images.values())).shape[-2:])
+    if clip is None:
+        source, cache = FolderFrames(capture.images), None
+        # Every photo decoded now: a damaged one, or one of another resolution, fails before the searches.
+        read_frames({index: capture.images[index] for index in indices}, scale)
+    else:
+        source, cache = ClipFrames(DecodedFrames(clip.info, indices, f"input={request.input}")), CLIP_FRAME_CACHE
+    images = LazyFrames(lambda index: calibration.undistort(source.read(index, scale)), indices, cache)
+    if clip is None:
+        for index in indices:  # kept: a burst of photos stays in memory
+            images[index]
+    size = tuple(images[indices[0]].shape[-2:])
     loaded = LoadedFrames(
         calibration,
         capture,
@@ -260,23 +327,12 @@ def load_frames(request: DeblurRequest) -> LoadedFrames:
         images,
         size,
         calibration.intrinsics(size),
+        source,
+        None if clip is None else clip.info,
+        {} if clip is None else clip.sources,
     )
     _check_plausible(loaded, request)
     return loaded
-
-
-def _frame_indices(request: DeblurRequest, count: int) -> list[int]:
-    # frames=: every frame by default; else indices of the capture's frames, each once.
-    if request.frames is None:
-        return list(range(count))
-    check_frames(request.frames)
-    outside = [index for index in request.frames if index >= count]
-    if outside:
-        raise ValueError(
-            f"frames={list(request.frames)}: frame {outside[0]} is out of range; input={request.input} has "
-            f"{count} frame(s), 0 to {count - 1}"
-        )
-    return list(request.frames)
 
 
 def _check_plausible(loaded: LoadedFrames, request: DeblurRequest) -> None:
@@ -327,9 +383,23 @@ def describe_offset(report: dict) -> str:
     )
 
 
+def searched_frames(indices: list[int], limit: int) -> list[int]:
+    """The frames the searches score (``search_frames``): ``indices``, or ``limit`` of them spread evenly (0: all).
+
+    Examples:
+        >>> searched_frames(list(range(100)), 5), searched_frames([3, 4, 5], 5), searched_frames([1, 2], 0)
+        ([0, 25, 50, 74, 99], [3, 4, 5], [1, 2])
+    """
+    if not limit or len(indices) <= limit:
+        return list(indices)
+    picks = np.round(np.linspace(0, len(indices) - 1, int(limit))).astype(int)
+    return [indices[pick] for pick in dict.fromkeys(picks.tolist())]
+
+
 def _kernel_support(loaded: LoadedFrames, request: DeblurRequest) -> int:
     # kernel_size=auto: the blurs the run models, at the largest gyro scale it may try, over the
-    # offsets it searches first (a widened search skips blurs that do not fit). Fills in the
+    # offsets it searches first (a widened search skips blurs that do not fit), on the searched
+    # frames (the others are fitted at the offset found: _covering_support). Fills in the
     # settings' auto kernel support and offset tiles.
     settings = loaded.settings
     given = "kernel_size" if settings["kernel_size"] != "auto" else "the blur the log predicts needs a kernel"
@@ -340,7 +410,7 @@ def _kernel_support(loaded: LoadedFrames, request: DeblurRequest) -> int:
         settings["kernel_size"] = fitting_kernel_size(
             scale_rates(loaded.sensor_log, largest),
             loaded.capture.frames,
-            loaded.indices,
+            searched_frames(loaded.indices, int(settings["search_frames"])),
             loaded.intrinsics,
             loaded.size,
             tuple(settings["grid"]),
@@ -360,6 +430,22 @@ def _kernel_support(loaded: LoadedFrames, request: DeblurRequest) -> int:
     return kernel_size
 
 
+def _covering_support(loaded: LoadedFrames, log: IMULog, offset: float, covered: list[int], kernel_size: int) -> int:
+    # kernel_size=auto was fitted on the searched frames; every covered frame is deblurred: the
+    # support grows to the longest blur of the others at the offset found (tiles to hold it).
+    settings = loaded.settings
+    searched = set(searched_frames(loaded.indices, int(settings["search_frames"])))
+    others = [index for index in covered if index not in searched]
+    if not loaded.auto_kernel or not others:
+        return kernel_size
+    grid = tuple(settings["grid"])
+    fitted = fitting_kernel_size(log, loaded.capture.frames, others, loaded.intrinsics, loaded.size, grid, [offset])
+    if fitted > kernel_size:
+        kernel_size = settings["kernel_size"] = fitted
+        settings["offset_tile_size"] = max(int(settings["offset_tile_size"]), 32 * math.ceil(kernel_size / 32))
+    return kernel_size
+
+
 def _given_scale(loaded: LoadedFrames, request: DeblurRequest) -> float | None:
     if request.gyro_scale is None:
         return loaded.calibration.gyro_scale
@@ -373,7 +459,8 @@ def _scale_and_offset(loaded: LoadedFrames, request: DeblurRequest, kernel_size:
     # turn: the kernel scale at the given offset (or the middle of the search), the offset at that
     # scale, then the kernel scale again at the offset found.
     settings, frames = loaded.settings, loaded.capture.frames
-    greys = [loaded.greys[index] for index in loaded.indices]
+    searched = searched_frames(loaded.indices, int(settings["search_frames"]))
+    greys = [loaded.greys[index] for index in searched]
     tiles = {
         "grid": tuple(settings["grid"]),
         "tile_size": int(settings["offset_tile_size"]),
@@ -383,15 +470,17 @@ def _scale_and_offset(loaded: LoadedFrames, request: DeblurRequest, kernel_size:
 
     def kernel_scale(at_offset: float) -> KernelScaleEstimate:
         return estimate_kernel_scale(
-            greys, loaded.sensor_log, frames, loaded.intrinsics, at_offset, indices=loaded.indices, **tiles
+            greys, loaded.sensor_log, frames, loaded.intrinsics, at_offset, indices=searched, **tiles
         )
 
     started = time.perf_counter()
     gyro_scale, registration, kernel = _given_scale(loaded, request), None, None
     if request.gyro_scale == "auto":
-        covered = frames_in_log(loaded.capture, loaded.sensor_log, loaded.indices, loaded.size, probe)[0]
-        if any(index + 1 in covered for index in covered):  # a pair to register
-            registration = estimate_gyro_scale(loaded.images, loaded.sensor_log, frames, loaded.intrinsics, probe)
+        covered = frames_in_log(loaded.capture, loaded.sensor_log, searched, loaded.size, probe)[0]
+        # The searched frames and their successors: the consecutive pairs it registers.
+        paired = {index: loaded.images[index] for a in covered for index in (a, a + 1) if index in loaded.images}
+        if any(index + 1 in paired for index in covered):
+            registration = estimate_gyro_scale(paired, loaded.sensor_log, frames, loaded.intrinsics, probe)
         unfit = _kernel_scale_unfit(loaded, covered, tiles["tile_size"])
         kernel = _not_estimated(loaded, unfit) if unfit else kernel_scale(probe)
         gyro_scale = _scale_used(kernel, loaded.calibration.gyro_scale)
@@ -404,7 +493,7 @@ def _scale_and_offset(loaded: LoadedFrames, request: DeblurRequest, kernel_size:
             scale_rates(loaded.sensor_log, gyro_scale),
             frames,
             loaded.intrinsics,
-            indices=loaded.indices,
+            indices=searched,
             search=tuple(settings["offset_search"]),
             step=float(settings["offset_step"]),
             prior=settings["offset_prior"],
@@ -444,20 +533,23 @@ def _scale_used(kernel: KernelScaleEstimate, prior: float) -> float:
 
 def _refine(loaded: LoadedFrames, log: IMULog, offset: float, covered: list[int], kernel_size: int):
     # refine: the offset, gyro scale, bias, exposure and readout checked against the frames' blur
-    # (imuedge.real.refine). Returns each frame's correction, the report's entry and the kernel
+    # (imuedge.real.refine), on the covered frames among the searched ones (the others get the
+    # burst's correction). Returns each frame's correction, the report's entry and the kernel
     # support the corrected blurs need.
     settings = loaded.settings
     corrections = {index: MotionCorrection() for index in covered}
     if settings["refine"] == "none":
         return corrections, None, kernel_size
     support, tile = search_support(kernel_size, int(settings["offset_tile_size"]), loaded.size)
+    searched = set(searched_frames(loaded.indices, int(settings["search_frames"])))
+    scored = [index for index in covered if index in searched] or searched_frames(covered, len(searched))
     burst, own = refine_burst(
-        [loaded.greys[index] for index in covered],
+        [loaded.greys[index] for index in scored],
         log,
         loaded.capture.frames,
         loaded.intrinsics,
         offset,
-        covered,
+        scored,
         settings["refine"] == "frame",
         grid=tuple(settings["grid"]),
         kernel_size=support,
@@ -523,6 +615,7 @@ def estimate_motion(loaded: LoadedFrames, request: DeblurRequest) -> MotionEstim
             f"no frame of {request.input} can be deblurred at time_offset={offset:.4f} s: {len(skipped)} skipped, "
             f"frame {first['frame']} ({first['file']}): {first['reason']}"
         )
+    kernel_size = _covering_support(loaded, log, offset, covered, kernel_size)
     started = time.perf_counter()
     corrections, refinement, kernel_size = _refine(loaded, log, offset, covered, kernel_size)
     seconds["refine"] = time.perf_counter() - started
@@ -587,7 +680,7 @@ def make_restorers(request: DeblurRequest, kernel_size: int, scale: float = 1.0)
     return restore, make_restorer("wiener", chroma, fast_fft=request.fast_fft)
 
 
-def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurRequest, index: int, restorers, head):
+def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurRequest, index: int, restorers, writers):
     # One frame: deblurred at the working scale, its outputs written; returns (output, source, its report row).
     settings, frames = loaded.settings, loaded.capture.frames
     frame_log, frame_times, frame_offset = motion.frame_model(frames, index)
@@ -597,7 +690,7 @@ def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurReq
     lengths = blur_lengths(frame_log, frame_times, index, loaded.intrinsics, loaded.size, grid, frame_offset)
     blur_px = float(lengths.max()) / float(settings["scale"])
     if blur_px < float(settings["passthrough_px"]):
-        return _pass_through(loaded, request, index, head, blur_px)
+        return _pass_through(loaded, request, index, writers, blur_px)
     model = (frame_log, frame_times, index, frame_offset)
     natively = deconvolve_natively(request.method, settings, motion.kernel_size)
     started = time.perf_counter()
@@ -628,9 +721,9 @@ def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurReq
         )
         if settings["fallback"] == "blurred":
             row["fallback"] = "blurred"
-            written = read_frame(loaded.capture.images[index], 1) if request.output_size == "native" else image
+            written = loaded.stored(index, 1) if request.output_size == "native" else image
             deblurred = source
-    _write_frame(loaded, request, index, written, deblurred, kernels, head)
+    _write_frame(loaded, index, written, deblurred, kernels, writers)
     return deblurred, source, row, list(written.shape[-2:])
 
 
@@ -640,7 +733,7 @@ def _at_photo_size(loaded: LoadedFrames, request: DeblurRequest, model, restorer
     # working frame the output brought down; else the working scale's correction added to the photo.
     log, timing, index, offset = model
     settings = loaded.settings
-    native = loaded.calibration.undistort(read_frame(loaded.capture.images[index], 1))
+    native = loaded.calibration.undistort(loaded.stored(index, 1))
     size = tuple(native.shape[-2:])
     intrinsics = loaded.calibration.intrinsics(size)
     if natively:
@@ -706,20 +799,22 @@ def _restore(image, intrinsics, kernel_size: int, model, settings: Mapping, rest
     return kernels, source, deblurred
 
 
-def _pass_through(loaded: LoadedFrames, request: DeblurRequest, index: int, head, blur_px: float):
+def _pass_through(loaded: LoadedFrames, request: DeblurRequest, index: int, writers, blur_px: float):
     # A frame whose predicted blur is under `passthrough_px`: written as it was stored (no
-    # undistortion, no rectification, no deconvolution), said so in the console and the report.
+    # undistortion, no rectification, no deconvolution), said so in the console and the report (a
+    # clip's hundreds of frames: in the report and the summary's count, the progress bar unbroken).
     image, name = loaded.images[index], loaded.capture.images[index].name
-    print(
-        f"frame {index} ({name}): predicted blur {blur_px:.2f} px < passthrough_px="
-        f"{loaded.settings['passthrough_px']:g}: passed through"
-    )
-    stored = read_frame(
-        loaded.capture.images[index], 1 if request.output_size == "native" else loaded.settings["scale"]
-    )
+    if loaded.clip is None:
+        print(
+            f"frame {index} ({name}): predicted blur {blur_px:.2f} px < passthrough_px="
+            f"{loaded.settings['passthrough_px']:g}: passed through"
+        )
+    stored = loaded.stored(index, 1 if request.output_size == "native" else loaded.settings["scale"])
     kernels = torch.zeros(*loaded.settings["grid"], 1, 3, 3, dtype=torch.float64)
     kernels[..., 1, 1] = 1.0  # the panel draws a point: no blur
-    _write_frame(loaded, request, index, stored, image, kernels, head)
+    # A clip's passed-through frame: its output only. Its edges and panel would be the input's, and
+    # Canny takes seconds a frame (kornia's hysteresis) where nothing else is done to it.
+    _write_frame(loaded, index, stored, image, kernels, writers, details=loaded.clip is None)
     row = {
         "frame": index,
         "file": name,
@@ -730,27 +825,44 @@ def _pass_through(loaded: LoadedFrames, request: DeblurRequest, index: int, head
     return image, image, row, list(stored.shape[-2:])
 
 
-def _write_frame(loaded: LoadedFrames, request: DeblurRequest, index: int, written, deblurred, kernels, head) -> None:
-    # The edges of the working-scale frame (the panel's), brought to the output size: Canny on the
-    # native-size output finds almost nothing, as the correction there is a working-scale one.
-    out, stem, image = request.out, loaded.capture.images[index].stem, loaded.images[index]
-    # All four files or none (a Ctrl-C on the way leaves no frame without its edges or panel).
-    probability, edges = head.detect(luminance(deblurred))
+@dataclasses.dataclass
+class _FrameWriters:
+    # What each frame's outputs go through: the edge detector, the folder, and the video (out=<x>.mp4).
+    head: CannyEdgeHead
+    method: str
+    folder: Path
+    video: ClipWriter | None = None
+
+
+def _write_frame(loaded: LoadedFrames, index: int, written, deblurred, kernels, writers: _FrameWriters, details=True):
+    # The output, then (details) the edges of the working-scale frame (the panel's), brought to the
+    # output size (Canny on the native-size output finds almost nothing, as the correction there is
+    # a working-scale one), and the panel: all of a frame's files or none (a Ctrl-C on the way leaves
+    # no frame without its edges or panel); a clip's frame goes into the video once they are written.
+    out, stem, image = writers.folder, loaded.capture.images[index].stem, loaded.images[index]
+    files = {} if writers.video is not None else {"_deblurred.png": rgb(written)}
+    if details:
+        files.update(_frame_details(loaded, image, written, deblurred, kernels, writers))
+    write_images({out / f"{stem}{suffix}": array for suffix, array in files.items()})
+    if writers.video is not None:  # the clip's frame, at its own timestamp
+        writers.video.write(rgb(written), loaded.capture.images[index].pts)
+
+
+def _frame_details(loaded: LoadedFrames, image, written, deblurred, kernels, writers: _FrameWriters) -> dict:
+    probability, edges = writers.head.detect(luminance(deblurred))
     centres = tile_centres(*loaded.size, *loaded.settings["grid"]).numpy()  # where the panel draws each kernel
     drawn = kernels_on_photo(rgb(image), kernels[:, :, 0].float(), centres)
     columns = [
         ("blurred", rgb(image)),
         ("kernels", drawn),
-        (f"deblurred ({request.method})", rgb(deblurred)),
+        (f"deblurred ({writers.method})", rgb(deblurred)),
         ("edges", edges[0, 0].numpy()),
     ]
-    files = {
-        "_deblurred.png": rgb(written),
+    return {
         "_edges.png": at_output_size(edges, written)[0, 0].numpy(),
         "_edge_probability.png": at_output_size(probability, written)[0, 0].numpy(),
         "_panel.jpg": panel(columns),
     }
-    write_images({out / f"{stem}{suffix}": array for suffix, array in files.items()})
 
 
 def deblur_frames(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurRequest) -> DeblurredFrames:
@@ -762,18 +874,42 @@ def deblur_frames(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurR
     """
     follower = ThreadFollower(request.threads, every=1)
     if request.overwrite:  # the earlier run's outputs go just before this run's first frame is written
-        clear_earlier_outputs(request.out)
+        clear_earlier_outputs(output_folder(request.out))
     natively = deconvolve_natively(request.method, loaded.settings, motion.kernel_size)
     restorers = make_restorers(request, motion.kernel_size, float(loaded.settings["scale"]) if natively else 1.0)
-    head = CannyEdgeHead()
-    result = DeblurredFrames({}, {}, [], list(loaded.size))
-    for index in track(motion.covered, description=f"deblurring ({request.method})"):
-        follower.tick()
-        output, source, row, size = _deblur_one(loaded, motion, request, index, restorers, head)
-        result.outputs[index], result.sources[index] = output, source
-        result.per_frame.append(row)
-        result.output_size = size
+    writers = _FrameWriters(CannyEdgeHead(), request.method, output_folder(request.out), _video_writer(loaded, request))
+    # A clip's results wait in files for the scores of consecutive frames; a folder's few in memory.
+    bounded = loaded.clip is not None
+    result = DeblurredFrames(*(SpilledFrames() if bounded else {} for _ in range(2)), [], list(loaded.size))
+    try:
+        for index in track(motion.covered, description=f"deblurring ({request.method})"):
+            follower.tick()
+            output, source, row, size = _deblur_one(loaded, motion, request, index, restorers, writers)
+            if not (bounded and row["passed_through"]):  # a clip's passed-through frame: its image (results_of)
+                result.outputs[index], result.sources[index] = output, source
+            if loaded.clip is not None:
+                frame = loaded.capture.images[index]
+                row = {**row, "pts": frame.pts, "time_s": float(loaded.capture.frames.start[index])}
+                row["exposure_s"] = float(loaded.capture.frames.exposure[index])
+            result.per_frame.append(row)
+            result.output_size = size
+    except BaseException as error:
+        # Ctrl-C: the frames so far make a complete video (the command says so); an error: none.
+        if writers.video is not None:
+            writers.video.close(keep=isinstance(error, KeyboardInterrupt))
+        raise
+    if writers.video is not None:
+        writers.video.close()
     return result
+
+
+def _video_writer(loaded: LoadedFrames, request: DeblurRequest) -> ClipWriter | None:
+    # out=<name>.mp4: the frames into one video on the input clip's time base, each at its pts.
+    if not writes_video(request.out):
+        return None
+    if loaded.clip is None:
+        raise ValueError(f"out={request.out}: a video is written for a video input only; give a folder for PNG frames")
+    return ClipWriter(request.out, loaded.clip.time_base, loaded.clip.rate)
 
 
 def score_burst(
@@ -784,15 +920,19 @@ def score_burst(
     Per pair: :func:`imuedge.real.burst_consistency` of the blurred and of the deblurred frames under
     one registration (``images``: from the blurred frames; a pair ECC cannot register falls back
     to the gyro, printed and recorded), and each one's next-frame prediction
-    (:func:`imuedge.real.consistency.cross_frame_prediction`).
+    (:func:`imuedge.real.consistency.cross_frame_prediction`). A clip's pairs of two passed-through
+    frames are left out (their outputs are their inputs: nothing to measure, and seconds a pair),
+    the others scored under a progress bar.
     """
     if not request.consistency:
         return []
     images, rows, covered = loaded.images, [], motion.covered
     times = reference_times(loaded.capture.frames, covered, loaded.size, motion.time_offset)
-    for a, b in zip(covered[:-1], covered[1:], strict=True):
-        if b != a + 1:
-            continue
+    pairs = [(a, b) for a, b in zip(covered[:-1], covered[1:], strict=True) if b == a + 1]
+    if loaded.clip is not None:
+        passed = {row["frame"] for row in frames.per_frame if row.get("passed_through")}
+        pairs = track([(a, b) for a, b in pairs if not {a, b} <= passed], description="scoring consecutive frames")
+    for a, b in pairs:
         used, homography = request.registration, None
         if used == "images":
             try:
@@ -808,7 +948,8 @@ def score_burst(
                 continue
         row = {"frames": [a, b], "registration": used}
         row["blurred"] = burst_consistency(images[a], images[b], homography)
-        row[request.method] = burst_consistency(frames.outputs[a], frames.outputs[b], homography)
+        outputs, sources = frames.results_of(images, a, b)
+        row[request.method] = burst_consistency(outputs[a], outputs[b], homography)
         # Frame a's estimate of the scene, blurred as frame b was, against frame b as recorded.
         b_log, b_times, b_offset = motion.frame_model(loaded.capture.frames, b)
         predict = {
@@ -821,7 +962,7 @@ def score_burst(
         }
         row["prediction"] = {
             name: cross_frame_prediction(estimate, images[b], homography, **predict)
-            for name, estimate in (("blurred", frames.sources[a]), (request.method, frames.outputs[a]))
+            for name, estimate in (("blurred", sources[a]), (request.method, outputs[a]))
         }
         rows.append(row)
     return rows
@@ -952,6 +1093,10 @@ def make_report(
             },
         }
     )
+    if loaded.clip is not None:
+        report["video"] = _clip_report(loaded, request)
+        if writes_video(request.out):
+            report["output_video"] = str(request.out)
     _summaries(report, pairs, request.method)
     report["blur_fit"] = motion.blur_fit or _blur_fit_of_frames(frames.per_frame)
     return report
@@ -964,6 +1109,21 @@ def _blur_fit_of_frames(rows: list[dict]) -> dict:
     if fit["warning"]:
         print(fit["warning"])
     return fit
+
+
+def _clip_report(loaded: LoadedFrames, request: DeblurRequest) -> dict:
+    # A clip's stream and where its gyro, exposure and readout came from; each frame's pts is in its row.
+    clip = loaded.clip
+    return {
+        "codec": clip.codec,
+        "size": list(clip.size),
+        "frame_count": len(clip),
+        "time_base": str(clip.time_base),
+        "frame_rate": None if clip.rate is None else float(clip.rate),
+        "frames_asked": describe_frames(request.frames),
+        "timing": "exposure start of the first line = the frame's pts (imuedge.real.footage)",
+        **loaded.sources,
+    }
 
 
 def deblur_capture(cfg: DictConfig | Mapping) -> dict:
@@ -984,15 +1144,23 @@ def deblur_capture(cfg: DictConfig | Mapping) -> dict:
         # and 1 thread 37 s. Without the key (a library caller's mapping) torch's setting is left alone.
         if request.threads is not None:
             apply_threads(request.threads)
-        loaded = load_frames(request)
-        # A bad method or checkpoint fails before the searches (the restorer itself needs their kernel support).
-        check_choice("method", request.method, list(RESTORERS))
-        if request.method == "checkpoint":
-            existing_checkpoint(request.checkpoint)
-        motion = estimate_motion(loaded, request)
-        frames = deblur_frames(loaded, motion, request)
-        pairs = score_burst(loaded, motion, frames, request)
-        report = make_report(loaded, motion, frames, pairs, request, time.perf_counter() - started)
-    with atomic_path(request.out / "report.json") as tmp:
+        loaded, frames = load_frames(request), None
+        try:
+            # A bad method, checkpoint or video output fails before the searches (the restorer
+            # itself needs their kernel support).
+            check_choice("method", request.method, list(RESTORERS))
+            if request.method == "checkpoint":
+                existing_checkpoint(request.checkpoint)
+            if writes_video(request.out) and loaded.clip is None:
+                _video_writer(loaded, request)  # refuses
+            motion = estimate_motion(loaded, request)
+            frames = deblur_frames(loaded, motion, request)
+            pairs = score_burst(loaded, motion, frames, request)
+            report = make_report(loaded, motion, frames, pairs, request, time.perf_counter() - started)
+        finally:  # a clip's decoded frames and results are removed, whatever happened
+            loaded.close()
+            if frames is not None:
+                frames.close()
+    with atomic_path(output_folder(request.out) / "report.json") as tmp:
         tmp.write_text(json.dumps(report, indent=1) + "\n")
     return report

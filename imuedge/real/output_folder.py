@@ -32,6 +32,35 @@ def earlier_outputs(out: str | os.PathLike) -> list[Path]:
     return sorted(found, key=lambda path: (path.name != REPORT, path.name))
 
 
+def writes_video(out: str | os.PathLike) -> bool:
+    """Whether ``out=`` names a video file (:data:`imuedge.real.video.VIDEO_SUFFIXES`) rather than a folder."""
+    from imuedge.real.video import VIDEO_SUFFIXES  # PyAV, no torch
+
+    return Path(out).suffix.lower() in VIDEO_SUFFIXES
+
+
+def output_folder(out: str | os.PathLike) -> Path:
+    """Where a run writes its ``report.json`` and per-frame files: ``out``, or for ``out=<name>.mp4``
+    (a video, :data:`imuedge.real.video.VIDEO_SUFFIXES`) the folder ``<name>`` beside the video.
+
+    Examples:
+        >>> output_folder("results/walk.mp4").as_posix(), output_folder("results/shield").as_posix()
+        ('results/walk', 'results/shield')
+    """
+    out = Path(out)
+    return out.with_suffix("") if writes_video(out) else out
+
+
+def _check_video(video: Path, overwrite: bool) -> None:
+    # out=<name>.mp4: the video may not be a folder, nor an earlier run's video unless overwrite.
+    if video.is_dir():
+        raise ValueError(
+            f"out={video} is a folder, not a video file: name the video (out=<name>.mp4) or drop the suffix"
+        )
+    if video.exists() and not overwrite:
+        raise ValueError(f"out={video} holds an earlier run's video: choose another name, or add overwrite=true")
+
+
 def _input_folder(source: Path) -> tuple[Path, str]:
     # The folder outputs must stay out of: a capture folder and all below it, or a photo's own folder.
     return (source, "the input capture folder") if source.is_dir() else (source.parent, "the input photo's folder")
@@ -48,6 +77,9 @@ def check_output_folder(out: str | os.PathLike | None, source: str | os.PathLike
     if out is None or not str(out).strip():
         raise ValueError("out= is empty: name the output folder (out=<folder>)")
     out, source = Path(out), Path(source)
+    if writes_video(out):  # the video, then the folder beside it that holds the report and panels
+        _check_video(out, overwrite)
+        out = output_folder(out)
     target, input_path = out.resolve(), source.resolve()
     if out.exists() and not out.is_dir():
         what = "the input photo" if target == input_path else "a file"

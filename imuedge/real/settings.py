@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
-from numbers import Integral
+from collections.abc import Mapping
 
 from imuedge._checks import check_int, check_number, check_odd_size
 
@@ -13,6 +12,9 @@ from imuedge._checks import check_int, check_number, check_odd_size
 #: kernel support: the largest blur the log predicts (:func:`fitting_kernel_size`); ``auto``
 #: offset tiles: the kernel support rounded up to a multiple of 32, at least 128. ``offset_prior``:
 #: the offset used when the frames do not pin it down (``None``: the centre of ``offset_search``).
+#: ``search_frames``: the most frames the offset, gyro-scale and refinement searches score, spread
+#: evenly over the frames asked for (a clip's offset is one number: a few dozen frames pin it as
+#: well as hundreds, at a few seconds each; every frame is still deblurred); 0: all of them.
 #: ``passthrough_px``: a frame whose predicted blur at the photo's size is under this is written as
 #: stored (0: never). ``deconvolve_at``: where the frames are deconvolved once the motion is
 #: known: ``native`` (the photo's own size, kernels drawn there), ``working`` (the working scale's
@@ -40,6 +42,7 @@ DEBLUR_SETTINGS: dict[str, object] = {
     "clipped_reach": 0,
     "flat_keep": 0,
     "passthrough_px": 1.0,
+    "search_frames": 24,
     "deconvolve_at": "working",
     "native_max_kernel": 151,
     "fallback": "none",
@@ -47,31 +50,6 @@ DEBLUR_SETTINGS: dict[str, object] = {
 
 #: Transfer curves of stored frames (:mod:`imuedge.real.response`); a number is a pure gamma.
 RESPONSES = ("srgb", "linear")
-
-
-def check_frames(frames: object) -> list[int]:
-    """``frames=``: a non-empty list of frame indices (whole numbers >= 0), each once; returns them as ints.
-
-    Examples:
-        >>> check_frames([0, 2])
-        [0, 2]
-        >>> check_frames([])
-        Traceback (most recent call last):
-        ...
-        ValueError: frames=[] selects no frame: leave frames out (null) for every frame, or list indices
-    """
-    if isinstance(frames, (str, bytes)) or not isinstance(frames, Sequence):
-        raise ValueError(f"frames must be a list of frame indices, e.g. frames=[0,2], got {frames!r}")
-    values = list(frames)
-    if not values:
-        raise ValueError("frames=[] selects no frame: leave frames out (null) for every frame, or list indices")
-    wrong = [value for value in values if isinstance(value, bool) or not isinstance(value, Integral) or value < 0]
-    if wrong:
-        raise ValueError(f"frames={values}: {wrong[0]!r} is not a frame index (a whole number >= 0)")
-    repeated = sorted({value for value in values if values.count(value) > 1})
-    if repeated:
-        raise ValueError(f"frames={values}: frame {repeated[0]} is listed more than once")
-    return [int(value) for value in values]
 
 
 def check_deblur_settings(settings: Mapping, source: str = "imuedge-deblur") -> None:
@@ -94,6 +72,8 @@ def check_deblur_settings(settings: Mapping, source: str = "imuedge-deblur") -> 
         check_number("flat_keep", settings["flat_keep"], inclusive=True)
     if settings.get("passthrough_px") is not None:
         check_number("passthrough_px", settings["passthrough_px"], inclusive=True)
+    if settings.get("search_frames") is not None:
+        check_int("search_frames", settings["search_frames"], 0)
     if settings.get("clipped_reach") is not None:
         check_int("clipped_reach", settings["clipped_reach"], 0)
     if settings.get("refine") not in (None, "none", "burst", "frame"):

@@ -157,7 +157,7 @@ class DecodedFrames:
             index = -1
             try:
                 for index, frame in enumerate(container.decode(stream)):
-                    if index > last:
+                    if index > last or index >= len(self.clip):  # past the frames asked for (or the index)
                         break
                     self.decoded += 1
                     if frame.pts is not None and frame.pts != self.clip.pts[index]:

@@ -58,6 +58,7 @@ from imuedge.real.consistency import (
     frame_homography,
     reference_times,
     register_frames,
+    registrable_pairs,
 )
 from imuedge.real.deblur import deblur_frame, fitting_kernel_size, frame_kernels, rectified_frame
 from imuedge.real.echoes import tile_echoes
@@ -479,7 +480,7 @@ def _scale_and_offset(loaded: LoadedFrames, request: DeblurRequest, kernel_size:
         covered = frames_in_log(loaded.capture, loaded.sensor_log, searched, loaded.size, probe)[0]
         # The searched frames and their successors: the consecutive pairs it registers.
         paired = {index: loaded.images[index] for a in covered for index in (a, a + 1) if index in loaded.images}
-        if any(index + 1 in paired for index in covered):
+        if registrable_pairs(paired, loaded.size, loaded.sensor_log, frames, probe):
             registration = estimate_gyro_scale(paired, loaded.sensor_log, frames, loaded.intrinsics, probe)
         unfit = _kernel_scale_unfit(loaded, covered, tiles["tile_size"])
         kernel = _not_estimated(loaded, unfit) if unfit else kernel_scale(probe)

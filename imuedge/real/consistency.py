@@ -204,6 +204,25 @@ class ScaleEstimate:
     ncc: tuple[float, ...]  # mean NCC over the pairs at each scale
 
 
+def registrable_pairs(
+    indices, size: tuple[int, int], log: IMULog, capture_frames, time_offset: float
+) -> list[tuple[int, int]]:
+    """The pairs ``(i, i + 1)`` of ``indices`` the gyro can register: both reference times inside the
+    log, with no gap of it between them (:func:`estimate_gyro_scale` scores these)."""
+    indices = sorted(indices)
+    times = reference_times(capture_frames, indices, size, time_offset)
+
+    def covered(a: int, b: int) -> bool:
+        try:
+            check_coverage(log, (min(times[a], times[b]), max(times[a], times[b])))
+        except CoverageError:
+            return False
+        return True
+
+    present = set(indices)
+    return [(a, a + 1) for a in indices if a + 1 in present and covered(a, a + 1)]
+
+
 def estimate_gyro_scale(
     images: Mapping[int, torch.Tensor],
     log: IMULog,
@@ -239,16 +258,7 @@ def estimate_gyro_scale(
     indices = sorted(images)
     size = tuple(next(iter(images.values())).shape[-2:])
     times = reference_times(capture_frames, indices, size, time_offset)
-
-    def covered(a: int, b: int) -> bool:
-        # Inside the log, with no gap of it between the two frames.
-        try:
-            check_coverage(log, (min(times[a], times[b]), max(times[a], times[b])))
-        except CoverageError:
-            return False
-        return True
-
-    pairs = [(a, a + 1) for a in indices if a + 1 in images and covered(a, a + 1)]
+    pairs = registrable_pairs(indices, size, log, capture_frames, time_offset)
     if not pairs:
         raise ValueError(f"estimate_gyro_scale needs two consecutive frames inside the IMU log, got frames {indices}")
     greys = {index: luminance(images[index]).float() for index in indices}

@@ -268,3 +268,18 @@ def test_too_few_tiles_at_the_best_offset_is_not_observable():
     images, log, frames = _capture(0.0, frames_count=1)
     estimate = estimate_time_offset(images, log, frames, _intrinsics(), grid=(1, 2), tile_size=128, kernel_size=41)
     assert not estimate.observable and "too few" in estimate.reason
+
+
+def test_a_log_that_starts_just_before_the_frames_is_searched_to_its_first_sample():
+    # A clip's gyro starting 0.1 s before its first frame: at the offset that opens a frame on the
+    # log's first sample, opened − (opened − t0) rounds to a hair before t0 for most frame times
+    # (here 2/30 s): the search must clip to the log, not raise that the exposure lies outside it.
+    shaken = _shake()
+    log = IMULog(shaken.time - 0.1, shaken.gyro)
+    frames = FrameTimes(2 / 30 + np.arange(3) * 0.1, EXPOSURE, READOUT)
+    assert frames.start[0] - (frames.start[0] - log.time[0]) < log.time[0]  # the rounding this is about
+    images = _blurred_frames(log, frames, _intrinsics(), 0.0)
+    estimate = estimate_time_offset(
+        images, log, frames, _intrinsics(), search=(-0.03, 0.03), grid=(2, 2), tile_size=128, kernel_size=41
+    )
+    assert abs(estimate.time_offset) < 0.003 and estimate.observable, estimate.reason

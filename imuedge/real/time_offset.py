@@ -109,6 +109,9 @@ class _Scorer:
                 exposure_window(frames, index, None, lines, low)[1],
             )
             # Over every offset searched: a gap of the log is checked per exposure (scores), not here.
+            # Clipped to the log: at the offset where the exposure opens on the log's first sample,
+            # opened − (opened − t0) can round to a hair before t0.
+            span = (max(span[0], float(log.time[0])), min(span[1], float(log.time[-1])))
             self.tracks.append(RotationTrack(log, span, max_gap=None) if high >= low else None)
         self.cache: dict[tuple[int, float], np.ndarray | None] = {}
 

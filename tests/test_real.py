@@ -716,7 +716,8 @@ def test_a_frame_whose_predicted_blur_is_under_a_pixel_is_passed_through_and_say
 def test_deblur_command_on_the_shared_deepgyro_burst(tmp_path):
     # Issue 23's acceptance run, the README's generic command (the settings come from the
     # calibration file): the offset of this constant-rotation burst is reported as not observable
-    # with a wide interval, every pair is registered from the images, outputs are full size.
+    # with an interval as wide as the search (which a flat curve holding the prior does not widen),
+    # every pair is registered from the images, outputs are full size.
     with initialize_config_module(version_base="1.3", config_module="imuedge.conf"):
         cfg = compose(
             "deblur",
@@ -724,9 +725,10 @@ def test_deblur_command_on_the_shared_deepgyro_burst(tmp_path):
         )
     report = deblur_cli.run(cfg)
     low, high = report["time_offset_interval_s"]
-    assert not report["time_offset_observable"] and high - low > 0.1 and report["time_offset_reason"]
     search = report["time_offset_search_s"]
-    assert search[0] < report["time_offset_s"] < search[1]  # the best offset is not a bound
+    assert not report["time_offset_observable"] and report["time_offset_reason"]
+    assert high - low > 0.9 * (search[1] - search[0]) and report["time_offset_source"] == "prior"
+    assert search[0] < report["time_offset_s"] < search[1]  # the prior, not a bound
     assert {row["registration"] for row in report["burst_consistency"]} == {"images"}
     assert report["output_size"] == [1080, 1920] and report["settings"]["scale"] == 0.25
     assert set(report["burst_consistency_gain"]) == {"ncc", "edge_f"}

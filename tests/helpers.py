@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import lightning as L
+import numpy as np
 import torch
 from kornia.filters import gaussian_blur2d
 
@@ -59,3 +60,26 @@ def quiet_trainer(root, **overrides) -> L.Trainer:
         "default_root_dir": root,
     }
     return L.Trainer(**{**settings, **overrides})
+
+
+def lens_spots(k, size: tuple[int, int], xd, yd) -> torch.Tensor:
+    """Gaussian spots (σ 1.2 px) at the distorted normalised points ``(xd, yd)`` through intrinsics
+    ``k``: a frame as a lens would show them, RGB ``(1, 3, H, W)`` float64."""
+    grid_y, grid_x = np.mgrid[0 : size[0], 0 : size[1]]
+    frame = np.zeros(size)
+    for x, y in zip(k[0, 0] * xd + k[0, 2], k[1, 1] * yd + k[1, 2], strict=True):
+        frame += np.exp(-((grid_x - x) ** 2 + (grid_y - y) ** 2) / (2 * 1.2**2))
+    return torch.from_numpy(frame)[None, None].expand(1, 3, -1, -1)
+
+
+def spot_centroids(flat: np.ndarray, expected: np.ndarray, reach: int = 4) -> np.ndarray:
+    """The intensity centroid of ``flat`` within ``reach`` px of each expected ``(x, y)``, ``(N, 2)``."""
+    grid_y, grid_x = np.mgrid[0 : flat.shape[0], 0 : flat.shape[1]]
+    centroids = []
+    for x, y in expected:
+        window = (np.abs(grid_x - x) <= reach) & (np.abs(grid_y - y) <= reach)
+        weights = flat[window]
+        centroids.append(
+            [(grid_x[window] * weights).sum() / weights.sum(), (grid_y[window] * weights).sum() / weights.sum()]
+        )
+    return np.array(centroids)

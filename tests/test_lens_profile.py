@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
+from helpers import lens_spots, spot_centroids
 
 from imuedge.real.calibration import Calibration
 from imuedge.real.lens_profile import read_lens_profile
@@ -105,20 +105,12 @@ def test_fisheye_undistortion_puts_each_point_where_the_pinhole_projects_it():
     xs, ys = np.meshgrid(np.linspace(-0.7, 0.7, 3), np.linspace(-0.55, 0.55, 3))
     xs, ys = xs.ravel(), ys.ravel()
     xd, yd = _fisheye(xs, ys, *coefficients)
-    grid_y, grid_x = np.mgrid[0 : size[0], 0 : size[1]]
-    frame = np.zeros(size)
-    for x, y in zip(k[0, 0] * xd + k[0, 2], k[1, 1] * yd + k[1, 2], strict=True):
-        frame += np.exp(-((grid_x - x) ** 2 + (grid_y - y) ** 2) / (2 * 1.2**2))
-    image = torch.from_numpy(frame)[None, None].expand(1, 3, -1, -1)
+    image = lens_spots(k, size, xd, yd)
     flat = calibration.undistort(image)[0, 0].double().numpy()
     expected = np.stack((k[0, 0] * xs + k[0, 2], k[1, 1] * ys + k[1, 2]), 1)
     moved = np.hypot(k[0, 0] * (xd - xs), k[1, 1] * (yd - ys))
     assert moved.max() > 5.0  # the lens matters at this strength
-    for x, y in expected:
-        window = (np.abs(grid_x - x) <= 4) & (np.abs(grid_y - y) <= 4)
-        weights = flat[window]
-        centroid = np.array([(grid_x[window] * weights).sum(), (grid_y[window] * weights).sum()]) / weights.sum()
-        assert np.hypot(*(centroid - (x, y))) < 0.25
+    assert np.hypot(*(spot_centroids(flat, expected) - expected).T).max() < 0.25
     # The same coefficients read as Brown-Conrady move the dots elsewhere: the model is used.
     brown = Calibration.from_mapping({**calibration.__dict__, "distortion_model": "brown_conrady", "deblur": {}})
     other = brown.undistort(image)[0, 0].double().numpy()

@@ -12,6 +12,7 @@ import cv2
 import numpy as np
 import pytest
 import torch
+from helpers import lens_spots, spot_centroids
 from hydra import compose, initialize_config_module
 
 from imuedge import kernel_blur
@@ -108,21 +109,13 @@ def test_undistort_puts_each_point_where_the_pinhole_projects_it():
     xs, ys = np.meshgrid(np.linspace(-0.6, 0.6, 3), np.linspace(-0.45, 0.45, 3))
     xs, ys = xs.ravel(), ys.ravel()
     xd, yd = _brown_conrady(xs, ys, *coefficients)
-    grid_y, grid_x = np.mgrid[0 : size[0], 0 : size[1]]
-    frame = np.zeros(size)
-    for x, y in zip(k[0, 0] * xd + k[0, 2], k[1, 1] * yd + k[1, 2], strict=True):
-        frame += np.exp(-((grid_x - x) ** 2 + (grid_y - y) ** 2) / (2 * 1.2**2))
-    image = torch.from_numpy(frame)[None, None].expand(1, 3, -1, -1)
+    image = lens_spots(k, size, xd, yd)
     flat = calibration.undistort(image)[0, 0].double().numpy()
     assert flat.shape == size
     expected = np.stack((k[0, 0] * xs + k[0, 2], k[1, 1] * ys + k[1, 2]), 1)
     moved = np.hypot(k[0, 0] * (xd - xs), k[1, 1] * (yd - ys))
     assert moved.max() > 4.0  # the lens matters at this strength
-    for x, y in expected:
-        window = (np.abs(grid_x - x) <= 4) & (np.abs(grid_y - y) <= 4)
-        weights = flat[window]
-        centroid = np.array([(grid_x[window] * weights).sum(), (grid_y[window] * weights).sum()]) / weights.sum()
-        assert np.hypot(*(centroid - (x, y))) < 0.25
+    assert np.hypot(*(spot_centroids(flat, expected) - expected).T).max() < 0.25
     # Pixels from outside the frame repeat its edge instead of turning black.
     bright = calibration.undistort(torch.ones(1, 3, *size, dtype=torch.float64))
     assert float(bright.min()) > 0.999

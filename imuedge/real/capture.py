@@ -165,10 +165,10 @@ CLIP_FRAME_CACHE = 4
 class LoadedFrames:
     """Result of :func:`load_frames`: the capture and its frames at the working scale, with the settings.
 
-    ``images`` and ``greys`` are mappings ``index -> tensor`` read on first access
-    (:class:`imuedge.real.frame_store.LazyFrames`): a capture folder's are all read by
-    :func:`load_frames` and kept, a clip's are read from its decoded frames as they are needed,
-    at most :data:`CLIP_FRAME_CACHE` held. ``source`` reads a frame at any scale as it was stored;
+    ``images`` and ``greys`` are mappings ``index -> tensor``: a capture folder's images are all read
+    by :func:`load_frames` and kept (a dict), a clip's are read from its decoded frames as they are
+    needed (:class:`imuedge.real.frame_store.LazyFrames`), at most :data:`CLIP_FRAME_CACHE` held;
+    ``greys`` are made on first access. ``source`` reads a frame at any scale as it was stored;
     ``clip`` is the video stream of a clip (``None`` for a folder or a photo), ``sources`` where its
     gyro, exposure and readout came from.
     """
@@ -307,15 +307,14 @@ def load_frames(request: DeblurRequest) -> LoadedFrames:
     indices = select_frames(request.frames, len(capture.frames), f"input={request.input}")
     scale = float(settings["scale"])
     if clip is None:
-        source, cache = FolderFrames(capture.images), None
-        # Every photo decoded now: a damaged one, or one of another resolution, fails before the searches.
-        read_frames({index: capture.images[index] for index in indices}, scale)
+        # Every photo decoded once, now, and kept: a damaged one, or one of another resolution, fails
+        # before the searches.
+        source = FolderFrames(capture.images)
+        frames = read_frames({index: capture.images[index] for index in indices}, scale)
+        images = {index: calibration.undistort(frame) for index, frame in frames.items()}
     else:
-        source, cache = ClipFrames(DecodedFrames(clip.info, indices, f"input={request.input}")), CLIP_FRAME_CACHE
-    images = LazyFrames(lambda index: calibration.undistort(source.read(index, scale)), indices, cache)
-    if clip is None:
-        for index in indices:  # kept: a burst of photos stays in memory
-            images[index]
+        source = ClipFrames(DecodedFrames(clip.info, indices, f"input={request.input}"))
+        images = LazyFrames(lambda index: calibration.undistort(source.read(index, scale)), indices, CLIP_FRAME_CACHE)
     size = tuple(images[indices[0]].shape[-2:])
     loaded = LoadedFrames(
         calibration,

@@ -11,6 +11,7 @@ import torch
 
 from imuedge import imu_to_kernel, pinhole_intrinsics
 from imuedge.imu.io import (
+    DEFAULT_UNITS,
     CoverageError,
     FrameTimes,
     IMULog,
@@ -334,6 +335,37 @@ def test_load_capture_deepgyro_layout(tmp_path):
         load_capture(tmp_path / "shot")
     with pytest.raises(ValueError, match=r"3 image file\(s\) but timing for 2 frame\(s\)"):
         load_capture(_tiny_deepgyro(tmp_path / "bad", frames=3), readout=0.02)
+
+
+def _tiny_mars(root: Path, gyro_label: str = "gx", rate: float = 0.1) -> Path:
+    (root / "video_frames").mkdir(parents=True)
+    for index in range(2):
+        (root / "video_frames" / f"{index}.jpg").write_bytes(b"")
+    _write(
+        root / "movie_metadata.csv",
+        "Timestamp[nanosec],Exposure time[nanosec],Frame readout time[nanosec]\n"
+        "1000000000,20000000,5000000\n1033000000,20000000,5000000\n",
+    )
+    header = f"Timestamp[nanosec],{gyro_label},gy,gz\n"
+    _write(root / "gyro_accel.csv", header + "".join(f"{900_000_000 + 10_000_000 * i},0,{rate},0\n" for i in range(30)))
+    return root
+
+
+def test_load_capture_mars_layout_honours_imu_units(tmp_path):
+    # The logger writes ns and rad/s; a log written in deg/s (its header silent on it) is read as the
+    # user says, a header's unit wins over the default, and a contradiction is refused.
+    plain = load_capture(_tiny_mars(tmp_path / "plain"))
+    np.testing.assert_allclose(plain.imu.time[:2], [0.9, 0.91])
+    np.testing.assert_allclose(plain.imu.gyro[0], [0.0, 0.1, 0.0])
+    degrees = load_capture(_tiny_mars(tmp_path / "deg", rate=5.7), units={"gyro": "deg/s"})
+    np.testing.assert_allclose(degrees.imu.gyro[0, 1], math.radians(5.7))
+    said = load_capture(_tiny_mars(tmp_path / "said", "gx[deg/s]", rate=5.7))
+    np.testing.assert_allclose(said.imu.gyro[0, 1], math.radians(5.7))
+    with pytest.raises(ValueError, match=r"header says the time column\(s\) are in ns but imu_units.time=ms"):
+        load_capture(tmp_path / "plain", units={"time": "ms"})
+    with pytest.raises(ValueError, match=r"imu_units \{'gyro': 'deg/s'\} do not apply: imu/imu.txt holds Android"):
+        load_capture(_tiny_deepgyro(tmp_path / "shot"), readout=0.02, units={"gyro": "deg/s"})
+    assert load_capture(tmp_path / "shot", readout=0.02, units=dict(DEFAULT_UNITS)).layout == "deepgyro"
 
 
 def test_load_capture_unknown_layout_and_missing_folder(tmp_path):

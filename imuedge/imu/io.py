@@ -509,7 +509,12 @@ def detect_layout(folder: str | os.PathLike) -> str:
     )
 
 
-def load_capture(folder: str | os.PathLike, readout: float | None = None, direction: str = "top_to_bottom") -> Capture:
+def load_capture(
+    folder: str | os.PathLike,
+    readout: float | None = None,
+    direction: str = "top_to_bottom",
+    units: dict | None = None,
+) -> Capture:
     """Frames, timing and IMU log of a capture folder in one of :data:`LAYOUTS`.
 
     Args:
@@ -517,10 +522,19 @@ def load_capture(folder: str | os.PathLike, readout: float | None = None, direct
         readout: rolling-shutter readout in seconds; required by the ``deepgyro`` layout (its
             files do not hold it), and overrides the ``mars`` metadata when given.
         direction: how the readout runs in the stored frames (:data:`READOUT_DIRECTIONS`).
+        units: ``imu_units`` changed from :data:`DEFAULT_UNITS` (the ``mars`` layout's CSV log;
+            its time defaults to ns, the logger's). Android sensor events (``deepgyro``) are in
+            rad/s and ns by Android's definition: other units for them are refused.
     """
     folder = Path(folder)
     layout = detect_layout(folder)
+    changed = {key: value for key, value in (units or {}).items() if DEFAULT_UNITS.get(key) != value}
     if layout == "deepgyro":
+        if changed:
+            raise ValueError(
+                f"{folder}: imu_units {changed} do not apply: imu/imu.txt holds Android sensor events, "
+                "in rad/s and ns by Android's definition (drop imu_units)"
+            )
         if readout is None:
             raise ValueError(f"{folder}: the deepgyro layout needs the readout time (calibration 'readout_s')")
         frames = read_deepgyro_frames(folder / "images" / "images.txt", readout)
@@ -528,7 +542,8 @@ def load_capture(folder: str | os.PathLike, readout: float | None = None, direct
         images = _images(folder / "images")
     else:
         frames = read_mars_frames(folder / "movie_metadata.csv")
-        imu = read_imu_csv(folder / "gyro_accel.csv", time_unit="ns")
+        given = {**DEFAULT_UNITS, "time": "ns", **changed}
+        imu = read_imu_csv(folder / "gyro_accel.csv", given["time"], given["gyro"], given["accel"])
         images = _images(folder / "video_frames")
     return Capture(images, frames.with_readout(readout, direction), imu, layout)
 

@@ -260,7 +260,8 @@ def _load_input(request: DeblurRequest, calibration: Calibration) -> tuple[Captu
     # frame_readout_time likewise stands in for readout_s. The third value is the Clip, or None.
     source, direction = request.input, calibration.readout_direction
     if not source.is_file():
-        return load_capture(source, readout=calibration.readout_s, direction=direction), None, None
+        capture = load_capture(source, calibration.readout_s, direction, request.imu_units)
+        return capture, None, None
     if is_clip(source):
         if request.frame_start_s is not None:
             raise ValueError(

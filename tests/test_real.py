@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -82,11 +83,37 @@ def test_calibration_rescales_and_crops_intrinsics():
             "must lie inside image_size",
         ),
         ({"image_size": [40, 30], "fx": 1, "fy": 1, "cx": 300, "cy": 10}, "cx = 300 lies outside the 30x40 px image"),
+        # SHIELD's intrinsics with image_size 2x: the principal point at a quarter of the frame.
+        (
+            {"image_size": [2160, 3840], "fx": 1558.7, "fy": 1558.7, "cx": 939.7, "cy": 518.4},
+            r"cx = 939.7 lies 26% of the width from the centre of the 3840x2160 px image_size .*: are image_size",
+        ),
+        # fx / 10: a field of view no rectilinear lens has; a fisheye's limit is wider, still exceeded.
+        (
+            {"image_size": [1080, 1920], "fx": 155.9, "fy": 1558.7, "cx": 939.7, "cy": 518.4},
+            r"fx = 155.9 px gives a 162° field of view across the 1920 px of image_size, more than a brown_conrady",
+        ),
+        (
+            {"image_size": [480, 848], "fx": 36.9, "fy": 36.9, "cx": 423.5, "cy": 239.5, "distortion_model": "fisheye"},
+            r"fx = 36.9 px gives a \d+° field of view across the 848 px .* more than a fisheye lens sees \(250°\)",
+        ),
     ],
 )
 def test_calibration_bad_values(values, message):
     with pytest.raises(ValueError, match=message):
         Calibration.from_mapping(values, "device.yaml")
+
+
+def test_calibration_camera_checks_pass_real_cameras():
+    # The shipped calibrations (a phone, a cropped phone, an action camera's fisheye at 98° and
+    # beyond) and a wide fisheye whose field is 200°, at the limits' right side.
+    for name in ("deepgyro_shield", "mars_logger", "gopro_max_hero"):
+        Calibration.from_yaml(SHIELD_CALIBRATION.parent / f"{name}.yaml")
+    fisheye = {"image_size": [480, 848], "fy": 243.0, "cx": 423.5, "cy": 239.5, "distortion_model": "fisheye"}
+    Calibration.from_mapping({**fisheye, "fx": 848 / 2 / math.radians(100)})
+    Calibration.from_mapping(
+        {"image_size": [1080, 1920], "fx": 960 / math.tan(math.radians(74)), "fy": 1500, "cx": 1000, "cy": 500}
+    )
 
 
 def _brown_conrady(x: np.ndarray, y: np.ndarray, k1, k2, p1, p2, k3):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 import os
 from collections.abc import Mapping
 from pathlib import Path
@@ -117,6 +118,7 @@ class Calibration:
         unknown = sorted(set(deblur) - set(DEBLUR_SETTINGS))
         if unknown:
             raise ValueError(f"{source}: unknown deblur setting(s) {unknown}; allowed: {sorted(DEBLUR_SETTINGS)}")
+        _check_camera(source, size, numbers, model)
         return cls(
             size,
             axes=axes,
@@ -208,6 +210,37 @@ def _check_inside(source: str, size: tuple[int, int], crop, numbers: Mapping[str
         if not 0 <= numbers[name] <= limit - 1:
             raise ValueError(
                 f"{source}: {name} = {numbers[name]:g} lies outside the {width}x{height} px image of image_size"
+            )
+
+
+#: How far a lens's optical centre may lie from the image's centre, × the image's width / height:
+#: calibrated cameras put it within a few %; 25 % is a calibration for another image size.
+MAX_CENTRE_OFFSET = 0.2
+#: The widest field of view (degrees, across the image) a lens model describes: a rectilinear
+#: (pinhole) lens stretches the corners without bound towards 180°; a fisheye reaches past it.
+MAX_FIELD_OF_VIEW = {"brown_conrady": 150.0, "fisheye": 250.0}
+
+
+def _check_camera(source: str, size: tuple[int, int], numbers: Mapping[str, float], model: str) -> None:
+    # Numbers that parse but describe no camera: intrinsics measured on another image size
+    # (image_size 2x puts the principal point at a quarter of the frame), a focal length in
+    # other units or off by 10 (a field of view no lens of that model has).
+    height, width = size
+    hint = "are image_size [H, W] and fx/fy/cx/cy in pixels of that same image?"
+    for centre, name, extent in (("cx", "width", width), ("cy", "height", height)):
+        offset = abs(numbers[centre] - (extent - 1) / 2) / extent
+        if offset > MAX_CENTRE_OFFSET:
+            raise ValueError(
+                f"{source}: {centre} = {numbers[centre]:g} lies {offset:.0%} of the {name} from the centre of the "
+                f"{width}x{height} px image_size (a lens's optical centre is within a few %): {hint}"
+            )
+    for focal, extent in (("fx", width), ("fy", height)):
+        half = extent / 2 / numbers[focal]  # tan of the half angle (pinhole), the half angle (fisheye)
+        field = 2 * math.degrees(half if model == "fisheye" else math.atan(half))
+        if field > MAX_FIELD_OF_VIEW[model]:
+            raise ValueError(
+                f"{source}: {focal} = {numbers[focal]:g} px gives a {field:.0f}° field of view across the {extent} px "
+                f"of image_size, more than a {model} lens sees ({MAX_FIELD_OF_VIEW[model]:.0f}°): {hint}"
             )
 
 

@@ -52,6 +52,7 @@ from imuedge.real.clipping import CLIPPED, keep_clipped
 from imuedge.real.consistency import (
     ScaleEstimate,
     burst_consistency,
+    check_axis_signs,
     compare_with_blurred,
     cross_frame_prediction,
     estimate_gyro_scale,
@@ -75,7 +76,7 @@ from imuedge.real.outputs import (
     rgb,
     write_images,
 )
-from imuedge.real.plausibility import blur_fit, check_clocks, check_predicted_blur
+from imuedge.real.plausibility import blur_fit, check_axes, check_clocks, check_predicted_blur
 from imuedge.real.refine import MotionCorrection, needed, refine_burst, search_support
 from imuedge.real.response import decode, encode
 from imuedge.real.rolling import blur_lengths
@@ -591,12 +592,30 @@ def _criterion_settings(criterion: str) -> dict:
     return {"criterion": criterion}
 
 
+def _check_axes(loaded: LoadedFrames, request: DeblurRequest) -> None:
+    # Before any search: a reversed axis mirrors every kernel about it, and every search after
+    # it fits the wrong blur. Scored at the given offset, else the prior or the search's centre.
+    settings = loaded.settings
+    offset = request.time_offset
+    if offset is None:
+        prior = settings["offset_prior"]
+        offset = float(prior) if prior is not None else float(np.mean(settings["offset_search"]))
+    searched = searched_frames(loaded.indices, int(settings["search_frames"]))
+    paired = {index: loaded.images[index] for a in searched for index in (a, a + 1) if index in loaded.images}
+    scale = request.gyro_scale if isinstance(request.gyro_scale, (int, float)) else loaded.calibration.gyro_scale
+    log = scale_rates(loaded.sensor_log, float(scale))
+    check = check_axis_signs(paired, log, loaded.capture.frames, loaded.intrinsics, offset)
+    check_axes(check, loaded.axes, loaded.axes_source)
+
+
 def estimate_motion(loaded: LoadedFrames, request: DeblurRequest) -> MotionEstimate:
     """Step 2: the time offset and gyro scale (estimated or given), the frames the log covers, the refinement.
 
     Prints each skipped frame with its reason; ``ValueError`` when the log covers none.
     """
     seconds: dict[str, float] = {}
+    if loaded.settings["check_axes"]:
+        _check_axes(loaded, request)
     kernel_size = _kernel_support(loaded, request)
     offset, offset_estimate, gyro_scale, kernel, registration = _scale_and_offset(loaded, request, kernel_size, seconds)
     fit = None if offset_estimate is None else blur_fit(offset_estimate.best_score, "the offset search's best score")

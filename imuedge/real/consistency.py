@@ -295,3 +295,63 @@ def reference_times(capture_frames, indices, image_size: tuple[int, int], time_o
     """Reference time (IMU clock) of each frame of ``image_size = (H, W)``: the middle line's mid-exposure."""
     lines = capture_frames.lines(image_size)
     return {index: reference_time(capture_frames, index, lines, time_offset) for index in indices}
+
+
+@dataclasses.dataclass(frozen=True)
+class AxisCheck:
+    """Result of :func:`check_axis_signs`: the mean NCC of the registered pairs with the log as given
+    (``given``), with each camera axis reversed in turn (``reversed``, x y z), and with no rotation
+    (``still``); ``reversed_better`` the axes whose reversal registers every-pair-better beyond the
+    pairs' spread; ``pairs`` how many pairs were scored."""
+
+    given: float
+    reversed: tuple[float, float, float]
+    still: float
+    reversed_better: tuple[str, ...]
+    pairs: int
+
+
+def check_axis_signs(
+    images: Mapping[int, torch.Tensor],
+    log: IMULog,
+    capture_frames,
+    intrinsics: torch.Tensor,
+    time_offset: float,
+    z: float = 2.0,
+    agreeing: float = 0.8,
+    border: int = 16,
+) -> AxisCheck | None:
+    """Do consecutive frames register better with one of the gyro's camera axes reversed?
+
+    A sign wrong in the IMU → camera axes turns the predicted motion the wrong way about that axis:
+    the blur is predicted mirrored and the deblur makes ghosts. Between two frames of a burst the
+    camera turns far more than the blur's length, so the frames themselves show the sign: warping
+    each frame onto the next with the log as given, and with each axis reversed, the better
+    registration is the right sign. An axis is named only when its reversal registers better on
+    a share ``agreeing`` of the pairs at least and on average by more than ``z`` standard errors
+    over them (and by 0.005 NCC at least), so a rotation too small to be seen about an axis (the
+    roll of the MARS capture) names nothing: there its reversal is not observable. ``None`` with
+    fewer than two registrable pairs.
+    """
+    indices = sorted(images)
+    size = tuple(next(iter(images.values())).shape[-2:])
+    pairs = registrable_pairs(indices, size, log, capture_frames, time_offset)
+    if len(pairs) < 2:
+        return None
+    times = reference_times(capture_frames, indices, size, time_offset)
+    greys = {index: luminance(images[index]).float() for index in indices}
+    variants = [np.eye(3)] + [np.diag([-1.0 if i == axis else 1.0 for i in range(3)]) for axis in range(3)]
+    variants.append(np.zeros((3, 3)))
+    ncc = np.zeros((len(pairs), len(variants)))
+    for row, (a, b) in enumerate(pairs):
+        target = greys[b][0, 0].numpy()
+        for column, flip in enumerate(variants):
+            turned = IMULog(log.time, log.gyro @ flip, None, log.source)
+            warped, mask = _warp_onto(greys[a], frame_homography(turned, times[a], times[b], intrinsics), border)
+            ncc[row, column] = correlation(warped[0, 0].numpy()[mask], target[mask]) if mask.sum() > 100 else -1.0
+    gain = ncc[:, 1:4] - ncc[:, :1]
+    spread = gain.std(0, ddof=1) / np.sqrt(len(pairs))
+    most = (gain > 0).mean(0) >= agreeing
+    better = tuple("xyz"[i] for i in range(3) if most[i] and gain[:, i].mean() > max(z * spread[i], 0.005))
+    mean = ncc.mean(0)
+    return AxisCheck(float(mean[0]), tuple(float(v) for v in mean[1:4]), float(mean[4]), better, len(pairs))

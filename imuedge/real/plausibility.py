@@ -13,6 +13,7 @@ import numpy as np
 import torch
 
 from imuedge.imu.io import Capture, IMULog, exposure_window
+from imuedge.real.consistency import AxisCheck
 from imuedge.real.rolling import blur_lengths
 
 #: Factors between two clocks that a unit mix-up gives, nearest first.
@@ -140,3 +141,23 @@ def blur_fit(score: float | None, measured_by: str) -> dict:
         "fits": fits,
         "warning": warning,
     }
+
+
+def check_axes(check: AxisCheck | None, axes, source: str) -> None:
+    """Refuse a run whose IMU → camera axes register consecutive frames worse than with an axis
+    reversed (:func:`imuedge.real.consistency.check_axis_signs`): its kernels would be mirrored
+    about that axis. ``axes``: the mapping used, ``source`` where it came from."""
+    if check is None or not check.reversed_better:
+        return
+    named = check.reversed_better
+    scores = ", ".join(f"{axis} reversed {check.reversed['xyz'.index(axis)]:.3f}" for axis in named)
+    if isinstance(axes, str):
+        fixed = "".join(c.swapcase() if "xyz"[i] in named else c for i, c in enumerate(axes))
+        fix = f"axes: {fixed}"
+    else:
+        fix = f"axes with row(s) {', '.join(named)} negated"
+    raise ValueError(
+        f"axes {axes!r} ({source}): consecutive frames register better with the camera's {' and '.join(named)} "
+        f"axis reversed (NCC {scores} against {check.given:.3f} as given, {check.pairs} pairs): "
+        f"a sign looks wrong; try {fix} in the calibration (check_axes=false runs as given)"
+    )

@@ -26,7 +26,8 @@ from imuedge._checks import check_int, check_number, check_odd_size
 #: frames' transfer curve, undone before deblurring (the blur adds light) and applied again after;
 #: ``linear`` (deblur the stored values) by default: on the twins of both captures, decoding sRGB
 #: first cost HL 0.4 and 1.8 dB (docs/real-photos.md), and the learned network was trained on blur
-#: of stored values.
+#: of stored values. ``check_axes``: refuse axes that register consecutive frames worse than with
+#: one axis reversed (:func:`imuedge.real.consistency.check_axis_signs`).
 DEBLUR_SETTINGS: dict[str, object] = {
     "scale": 0.5,
     "kernel_size": "auto",
@@ -46,6 +47,7 @@ DEBLUR_SETTINGS: dict[str, object] = {
     "deconvolve_at": "working",
     "native_max_kernel": 151,
     "fallback": "none",
+    "check_axes": True,
 }
 
 #: Transfer curves of stored frames (:mod:`imuedge.real.response`); a number is a pure gamma.
@@ -66,8 +68,9 @@ def check_deblur_settings(settings: Mapping, source: str = "imuedge-deblur") -> 
         check_number("offset_prior", settings["offset_prior"], -math.inf)
     if settings.get("offset_step") is not None:
         check_number("offset_step", settings["offset_step"])
-    if settings.get("rectify") not in (None, True, False):
-        raise ValueError(f"rectify must be true or false, got {settings['rectify']!r} ({source})")
+    for name in ("rectify", "check_axes"):
+        if settings.get(name) not in (None, True, False):
+            raise ValueError(f"{name} must be true or false, got {settings[name]!r} ({source})")
     if settings.get("flat_keep") is not None:
         check_number("flat_keep", settings["flat_keep"], inclusive=True)
     if settings.get("passthrough_px") is not None:

@@ -65,6 +65,10 @@ def inputs(tmp_path: Path) -> Path:
     calibration = (tmp_path / "calibration.yaml").read_text()
     for name, old, new in (("inf", "fx: 3064.88728", "fx: .inf"), ("nan", "cx: 1527.35538", "cx: .nan")):
         (tmp_path / f"calibration_{name}.yaml").write_text(calibration.replace(old, new))
+    (tmp_path / "calibration_size2x.yaml").write_text(
+        calibration.replace("image_size: [4032, 3024]", "image_size: [8064, 6048]")
+    )
+    (tmp_path / "calibration_fx10.yaml").write_text(calibration.replace("fx: 3064.88728", "fx: 306.488728"))
     (tmp_path / "calibration_crop.yaml").write_text(
         calibration.replace("crop: [0, 378, 4032, 2268]", "crop: [0, 900, 4032, 2268]")
     )
@@ -295,6 +299,18 @@ CASES = [
         "crop outside the image",
         ["input={t}/images/a.png", "calibration={t}/calibration_crop.yaml", "out={t}/out", RUN],
         ["calibration_crop.yaml", "crop [0, 900, 4032, 2268]", "must lie inside image_size [4032, 3024]"],
+    ),
+    (
+        "imuedge-deblur",
+        "image_size 2x",
+        ["input={t}/images/a.png", "calibration={t}/calibration_size2x.yaml", "out={t}/out", RUN],
+        ["calibration_size2x.yaml", "cx = 1527.36 lies 25% of the width from the centre", "are image_size"],
+    ),
+    (
+        "imuedge-deblur",
+        "fx / 10",
+        ["input={t}/images/a.png", "calibration={t}/calibration_fx10.yaml", "out={t}/out", RUN],
+        ["calibration_fx10.yaml", "fx = 306.489 px gives a 157° field of view across the 3024 px"],
     ),
     ("imuedge-deblur", "empty out", [*DEBLUR[:2], "out=", RUN], ["out= is empty"]),
     ("imuedge-deblur", "out not writable", [*DEBLUR[:2], "out=/sys/x", RUN], ["out=/sys/x is not writable"]),

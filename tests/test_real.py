@@ -781,6 +781,41 @@ def test_gyro_scale_of_a_synthetic_burst_is_recovered():
         estimate_gyro_scale({0: images[0], 2: images[2]}, log, frames, k, 0.0)
 
 
+def test_a_reversed_axis_is_found_by_registering_consecutive_frames():
+    # Four frames of one scene turning with the log: the log as given registers them best; with the
+    # camera's x or y axis reversed the reversal registers better and is named, with the fix.
+    from kornia.geometry.transform import warp_perspective
+
+    from imuedge.real import frame_homography, reference_times
+    from imuedge.real.consistency import check_axis_signs
+    from imuedge.real.plausibility import check_axes
+
+    time = np.arange(0.0, 0.6, 0.005)
+    rates = np.stack((0.4 + 0.3 * np.sin(2 * np.pi * 3 * time), 0.9 + 0 * time, 0.1 + 0 * time), 1)
+    log = IMULog(time, rates)
+    frames = FrameTimes(0.1 + np.arange(4) * 0.08, 0.01, 0.0)
+    k = Calibration.from_mapping(
+        {"image_size": [HEIGHT, WIDTH], "fx": FOCAL, "fy": FOCAL, "cx": (WIDTH - 1) / 2, "cy": (HEIGHT - 1) / 2}
+    ).intrinsics((HEIGHT, WIDTH))
+    scene = torch.from_numpy(dead_leaves(WIDTH, np.random.default_rng(3))[0][:HEIGHT]).float()[None, None]
+    times = reference_times(frames, [0, 1, 2, 3], (HEIGHT, WIDTH), 0.0)
+    images = {}
+    for index in range(4):
+        h = frame_homography(log, times[0], times[index], k).float()[None] if index else torch.eye(3)[None]
+        images[index] = warp_perspective(scene, h, (HEIGHT, WIDTH), align_corners=True).expand(1, 3, -1, -1)
+    right = check_axis_signs(images, log, frames, k, 0.0, border=8)
+    assert right.reversed_better == () and right.pairs == 3 and right.given > max(right.reversed[:2])
+    check_axes(right, "XYZ", "calibration")  # nothing to refuse
+    for axis, fixed in ((0, "axes: XYZ"), (1, "axes: XYZ")):
+        flipped = IMULog(time, rates * np.where(np.arange(3) == axis, -1.0, 1.0))
+        check = check_axis_signs(images, flipped, frames, k, 0.0, border=8)
+        assert check.reversed_better == ("xyz"[axis],)
+        letters = "".join(c.lower() if i == axis else c for i, c in enumerate("XYZ"))
+        with pytest.raises(ValueError, match=f"axes '{letters}' .*camera's {'xyz'[axis]} axis reversed.*try {fixed}"):
+            check_axes(check, letters, "calibration")
+    assert check_axis_signs({0: images[0], 1: images[1]}, log, frames, k, 0.0) is None  # one pair: no verdict
+
+
 def test_deblur_command_on_one_photo_with_a_csv_log(tmp_path):
     capture, calibration = _synthetic_capture(tmp_path / "capture")
     rows = ["t,gx,gy,gz"] + [
@@ -1143,3 +1178,22 @@ def test_frame_times_in_another_unit_than_the_log_s_are_refused_naming_the_units
     )
     assert [frame["frame"] for frame in report["frames"]] == [0]
     assert not out.exists()
+
+
+@pytest.mark.skipif(not REAL.is_dir(), reason="the shared real captures (../shared/real) are not on this machine")
+@pytest.mark.parametrize("axes", ["Yxz", "yXz", "yxZ"])
+def test_a_reversed_axis_of_the_shield_capture_is_refused(tmp_path, axes):
+    # The SHIELD calibration's axes "yxz" with one sign reversed: the run stops before any search,
+    # naming the axis and the calibration's own mapping as the fix.
+    from imuedge.real.capture import DeblurRequest, estimate_motion, load_frames
+
+    calibration = tmp_path / "shield.yaml"
+    calibration.write_text(SHIELD_CALIBRATION.read_text().replace("axes: yxz", f"axes: {axes}"))
+    assert f"axes: {axes}" in calibration.read_text()
+    request = DeblurRequest.from_config(
+        {"input": str(REAL / "deepgyro-shield"), "calibration": str(calibration), "out": str(tmp_path / "out")}
+    )
+    loaded = load_frames(request)
+    axis = "xyz"[next(i for i, c in enumerate(axes) if c.isupper())]  # the camera axis reversed
+    with pytest.raises(ValueError, match=f"camera's {axis} axis reversed .*try axes: yxz in the calibration"):
+        estimate_motion(loaded, request)

@@ -108,6 +108,25 @@ def markdown_table(header: Sequence[object], rows: Iterable[Sequence[object]]) -
     return lines + ["| " + " | ".join(cell(v) for v in row) + " |" for row in rows]
 
 
+def significant(value: object, digits: int = 4, keep: Sequence[str] = ()) -> object:
+    """``value`` with every float in it (nested dicts, lists, tuples) rounded to ``digits`` significant
+    digits: what a report's reader can use (an NCC to 1e-4, an offset to 10 µs), not the float's noise.
+    Entries under a key in ``keep`` stay as they are (timestamps: 4 digits of 12.345678 s lose the frame).
+
+    Examples:
+        >>> report = {"offset_s": 0.02059154816955225, "scores": [0.988368809, 801.0], "time_s": 12.3456789}
+        >>> significant(report, keep=["time_s"])
+        {'offset_s': 0.02059, 'scores': [0.9884, 801.0], 'time_s': 12.3456789}
+    """
+    if isinstance(value, float):
+        return float(f"{value:.{digits}g}") if value == value and abs(value) != float("inf") else value
+    if isinstance(value, dict):
+        return {key: item if key in keep else significant(item, digits, keep) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [significant(item, digits, keep) for item in value]
+    return value
+
+
 def read_yaml_mapping(path: str | os.PathLike, what: str) -> dict:
     """The mapping of keys in a YAML file; a missing file, bad YAML or no mapping raise naming ``what`` and the file."""
     from omegaconf import OmegaConf

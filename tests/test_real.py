@@ -21,9 +21,10 @@ from imuedge.baselines import wiener_deconv
 from imuedge.cli import deblur as deblur_cli
 from imuedge.data.deadleaves import dead_leaves
 from imuedge.imu.io import FrameTimes, IMULog
+from imuedge.io import significant
 from imuedge.paths import shared_dir
 from imuedge.real import Calibration, burst_consistency, compare_with_blurred, make_restorer, register_frames
-from imuedge.real.capture import deblur_capture
+from imuedge.real.capture import REPORT_EXACT, deblur_capture
 from imuedge.real.output_folder import FRAME_OUTPUTS
 from imuedge.real.response import decode, encode
 from imuedge.real.rolling import RotationTrack, frame_span, reference_time, rolling_shutter_blur, row_homographies
@@ -435,9 +436,9 @@ def test_the_run_step_by_step_is_the_command_s_run(tmp_path):
     whole = deblur_capture(_deblur_cfg(capture, calibration, tmp_path / "whole", *common))
 
     def untimed(value: dict) -> dict:
-        # Floats to 5 significant digits: the command times its FFT layouts (transposed where faster),
-        # the steps here run them as they are, and the two differ in the last bits.
-        value = json.loads(json.dumps(value), parse_float=lambda text: float(f"{float(text):.5g}"))
+        # The command's report is rounded (imuedge.io.significant), the steps' is not: rounded alike.
+        # (The command times its FFT layouts, transposed where faster, and they differ in the last bits.)
+        value = significant(json.loads(json.dumps(value)), keep=REPORT_EXACT)
         value.pop("timing_s")
         for frame in value["frames"]:
             frame.pop("deblur_s"), frame.pop("threads")  # threads=auto follows the free cores

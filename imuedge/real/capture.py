@@ -44,7 +44,7 @@ from imuedge.imu.io import (
     remap_axes,
     scale_rates,
 )
-from imuedge.io import atomic_path
+from imuedge.io import atomic_path, significant
 from imuedge.methods import RESTORERS, TRAINING_FREE_METHODS, make_restorer
 from imuedge.paths import existing_checkpoint
 from imuedge.real.calibration import Calibration, luminance, read_frames
@@ -590,6 +590,10 @@ def _criterion_settings(criterion: str) -> dict:
     if criterion == "echoes":
         return {"criterion": "echoes", "parameters": ("scale",), "rounds": 1}
     return {"criterion": criterion}
+
+
+#: Report entries :func:`imuedge.io.significant` leaves unrounded: a clip's frame timestamps.
+REPORT_EXACT = ("time_s",)
 
 
 def _check_axes(loaded: LoadedFrames, request: DeblurRequest) -> None:
@@ -1176,7 +1180,10 @@ def deblur_capture(cfg: DictConfig | Mapping) -> dict:
             motion = estimate_motion(loaded, request)
             frames = deblur_frames(loaded, motion, request)
             pairs = score_burst(loaded, motion, frames, request)
+            # Rounded to what a reader can use (4 significant digits; a clip's frame times exact),
+            # the file and the returned dict alike.
             report = make_report(loaded, motion, frames, pairs, request, time.perf_counter() - started)
+            report = significant(report, keep=REPORT_EXACT)
         finally:  # a clip's decoded frames and results are removed, whatever happened
             loaded.close()
             if frames is not None:

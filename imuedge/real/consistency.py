@@ -319,6 +319,7 @@ def check_axis_signs(
     time_offset: float,
     z: float = 2.0,
     agreeing: float = 0.8,
+    registered: float = 0.5,
     border: int = 16,
 ) -> AxisCheck | None:
     """Do consecutive frames register better with one of the gyro's camera axes reversed?
@@ -329,9 +330,10 @@ def check_axis_signs(
     each frame onto the next with the log as given, and with each axis reversed, the better
     registration is the right sign. An axis is named only when its reversal registers better on
     a share ``agreeing`` of the pairs at least and on average by more than ``z`` standard errors
-    over them (and by 0.005 NCC at least), so a rotation too small to be seen about an axis (the
-    roll of the MARS capture) names nothing: there its reversal is not observable. ``None`` with
-    fewer than two registrable pairs.
+    over them (and by 0.005 NCC at least), and only when the reversal registers the frames (mean
+    NCC ≥ ``registered``: frames of different scenes register with nothing). A rotation too small
+    to be seen about an axis (the roll of the MARS capture) names nothing: there its reversal is not
+    observable. ``None`` with fewer than two registrable pairs.
     """
     indices = sorted(images)
     size = tuple(next(iter(images.values())).shape[-2:])
@@ -351,7 +353,8 @@ def check_axis_signs(
             ncc[row, column] = correlation(warped[0, 0].numpy()[mask], target[mask]) if mask.sum() > 100 else -1.0
     gain = ncc[:, 1:4] - ncc[:, :1]
     spread = gain.std(0, ddof=1) / np.sqrt(len(pairs))
-    most = (gain > 0).mean(0) >= agreeing
-    better = tuple("xyz"[i] for i in range(3) if most[i] and gain[:, i].mean() > max(z * spread[i], 0.005))
     mean = ncc.mean(0)
+    # Only a reversal that registers the frames (overlapping views of one scene) is evidence.
+    most = ((gain > 0).mean(0) >= agreeing) & (mean[1:4] >= registered)
+    better = tuple("xyz"[i] for i in range(3) if most[i] and gain[:, i].mean() > max(z * spread[i], 0.005))
     return AxisCheck(float(mean[0]), tuple(float(v) for v in mean[1:4]), float(mean[4]), better, len(pairs))

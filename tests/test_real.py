@@ -1198,3 +1198,35 @@ def test_a_reversed_axis_of_the_shield_capture_is_refused(tmp_path, axes):
     axis = "xyz"[next(i for i, c in enumerate(axes) if c.isupper())]  # the camera axis reversed
     with pytest.raises(ValueError, match=f"camera's {axis} axis reversed .*try axes: yxz in the calibration"):
         estimate_motion(loaded, request)
+
+
+def test_gyro_scale_auto_falls_back_on_the_frames_motion_where_the_blur_is_flat():
+    # The blur's curve first; where it is flat the registration of consecutive frames, if its pairs
+    # agree, the frames register and the blur does not rule it out; else the calibration's.
+    from imuedge.real.capture import _scale_choice
+    from imuedge.real.consistency import ScaleEstimate, registration_unpinned, registration_warning
+    from imuedge.real.time_offset import KernelScaleEstimate
+
+    curve = ((0.6, 1.0, 1.6), (0.1, 0.1, 0.1))
+    flat = KernelScaleEstimate(1.25, (0.925, 1.625), False, "flat", *curve)  # the real MARS burst's
+    pinned = KernelScaleEstimate(1.16, (1.125, 1.175), True, "", *curve)
+    pairs = ((2, 3), (3, 4), (4, 5))
+    moving = ScaleEstimate(1.196, 0.034, pairs, (1.15, 1.2, 1.24), (1.1, 1.2, 1.3), (0.988, 0.9884, 0.988))
+    assert _scale_choice(pinned, 1.0, moving) == (1.16, "estimated")
+    assert _scale_choice(flat, 1.0, moving) == (
+        1.196,
+        "registration (the blur's estimate is not observable; the frames' motion is)",
+    )
+    assert _scale_choice(flat, 1.0, None)[0] == 1.0
+    for bad, reason in (
+        (ScaleEstimate(1.196, 0.08, pairs, (), (1.2,), (0.99,)), "the pairs disagree"),
+        (ScaleEstimate(1.196, 0.01, pairs, (), (1.2,), (0.2,)), "the frames do not register"),
+        (ScaleEstimate(1.196, 0.01, pairs[:1], (), (1.2,), (0.99,)), "one pair"),
+        (ScaleEstimate(2.07, 0.01, pairs, (), (2.0,), (0.99,)), "at an end of the search"),
+        (ScaleEstimate(1.7, 0.01, pairs, (), (1.7,), (0.99,)), ""),  # pinned, but the blur rules 1.7 out
+    ):
+        assert reason in registration_unpinned(bad) and _scale_choice(flat, 1.0, bad)[0] == 1.0
+    # fx / 2 on SHIELD: the frames move 1.79 x the prediction; 1.09 x (its real calibration) is no news.
+    fx_half = ScaleEstimate(2.073, 0.039, pairs, (), (2.0,), (0.99,))
+    assert "move 1.79x or more what the gyro predicts" in registration_warning(fx_half, 1.16)
+    assert registration_warning(ScaleEstimate(1.269, 0.027, pairs, (), (1.2,), (0.95,)), 1.16) == ""

@@ -60,6 +60,8 @@ from imuedge.real.consistency import (
     reference_times,
     register_frames,
     registrable_pairs,
+    registration_unpinned,
+    registration_warning,
 )
 from imuedge.real.deblur import deblur_frame, fitting_kernel_size, frame_kernels, rectified_frame
 from imuedge.real.echoes import tile_echoes
@@ -485,7 +487,7 @@ def _scale_and_offset(loaded: LoadedFrames, request: DeblurRequest, kernel_size:
             registration = estimate_gyro_scale(paired, loaded.sensor_log, frames, loaded.intrinsics, probe)
         unfit = _kernel_scale_unfit(loaded, covered, tiles["tile_size"])
         kernel = _not_estimated(loaded, unfit) if unfit else kernel_scale(probe)
-        gyro_scale = _scale_used(kernel, loaded.calibration.gyro_scale)
+        gyro_scale = _scale_used(kernel, loaded.calibration.gyro_scale, registration)
     seconds["gyro_scale"] = time.perf_counter() - started
     started, offset_estimate = time.perf_counter(), None
     offset = request.time_offset
@@ -506,7 +508,7 @@ def _scale_and_offset(loaded: LoadedFrames, request: DeblurRequest, kernel_size:
     if kernel is not None and kernel.scales and offset_estimate is not None:
         started = time.perf_counter()
         kernel = kernel_scale(offset)
-        gyro_scale = _scale_used(kernel, loaded.calibration.gyro_scale)
+        gyro_scale = _scale_used(kernel, loaded.calibration.gyro_scale, registration)
         seconds["gyro_scale"] += time.perf_counter() - started
     return offset, offset_estimate, gyro_scale, kernel, registration
 
@@ -527,10 +529,23 @@ def _not_estimated(loaded: LoadedFrames, reason: str) -> KernelScaleEstimate:
     return KernelScaleEstimate(prior, (prior, prior), False, f"not measured: {reason}", (), ())
 
 
-def _scale_used(kernel: KernelScaleEstimate, prior: float) -> float:
-    # A scale the curve does not pin down keeps its prior (the calibration's), as the offset does:
-    # on the real MARS burst the best of a flat curve was 1.25 with [0.93, 1.63] as good.
-    return kernel.gyro_scale if kernel.observable else prior
+def _scale_choice(kernel: KernelScaleEstimate, prior: float, registration: ScaleEstimate | None) -> tuple[float, str]:
+    # The gyro scale used and why. The blur's own curve first (it drives the kernels); where it
+    # does not pin the scale down, the motion between consecutive frames does when it can and the
+    # blur does not rule it out (on the real MARS burst the blur's curve is flat over [0.93, 1.63]
+    # while the frames register at 1.196 +- 0.034, and the door handles come out single); else
+    # the calibration's, as an offset keeps its prior.
+    if kernel.observable:
+        return kernel.gyro_scale, "estimated"
+    unpinned = "registration not run" if registration is None else registration_unpinned(registration)
+    low, high = kernel.interval if kernel.scales else (-math.inf, math.inf)
+    if not unpinned and low <= registration.gyro_scale <= high:
+        return registration.gyro_scale, "registration (the blur's estimate is not observable; the frames' motion is)"
+    return prior, "calibration (the frames' estimate is not observable)"
+
+
+def _scale_used(kernel: KernelScaleEstimate, prior: float, registration: ScaleEstimate | None) -> float:
+    return _scale_choice(kernel, prior, registration)[0]
 
 
 def _refine(loaded: LoadedFrames, log: IMULog, offset: float, covered: list[int], kernel_size: int):
@@ -627,7 +642,9 @@ def estimate_motion(loaded: LoadedFrames, request: DeblurRequest) -> MotionEstim
         print(fit["warning"])
     source = "given" if request.gyro_scale not in (None, "auto") else "calibration"
     if kernel is not None:
-        source = "estimated" if kernel.observable else "calibration (the frames' estimate is not observable)"
+        source = _scale_choice(kernel, loaded.calibration.gyro_scale, registration)[1]
+    if registration is not None and (warning := registration_warning(registration, gyro_scale)):
+        print(warning)
     log = scale_rates(loaded.sensor_log, gyro_scale)
     registration_log = scale_rates(loaded.sensor_log, registration.gyro_scale) if registration else log
     covered, skipped = frames_in_log(loaded.capture, log, loaded.indices, loaded.size, offset)
@@ -1027,6 +1044,10 @@ def _motion_report(motion: MotionEstimate, request: DeblurRequest) -> dict:
             else {"scales": list(kernel.scales), "scores": list(kernel.scores)},
             "gyro_scale_registration": None if registration is None else registration.gyro_scale,
             "gyro_scale_registration_uncertainty": None if registration is None else registration.uncertainty,
+            "gyro_scale_registration_unpinned": None if registration is None else registration_unpinned(registration),
+            "gyro_scale_warning": None
+            if registration is None
+            else registration_warning(registration, motion.gyro_scale) or None,
             "gyro_scale_registration_curve": None
             if registration is None
             else {"scales": list(registration.scales), "ncc": list(registration.ncc)},

@@ -6,7 +6,7 @@ Also the gyro scale that registers consecutive frames best (:func:`estimate_gyro
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import cv2
 import numpy as np
@@ -291,18 +291,79 @@ def estimate_gyro_scale(
     )
 
 
+#: Where :func:`estimate_gyro_scale`'s coarse search ends: a best factor beyond these is at its edge.
+REGISTRATION_RANGE = (0.5, 2.0)
+
+
+def registration_unpinned(
+    estimate: ScaleEstimate, max_uncertainty: float = 0.05, min_ncc: float = 0.5, edge: float = 0.1
+) -> str:
+    """Why :func:`estimate_gyro_scale`'s factor is not pinned down ("" when it is): fewer than two
+    pairs, pairs that disagree by more than ``max_uncertainty``, frames that do not register (best
+    mean NCC under ``min_ncc``: different scenes, or no overlap), a best within ``edge`` of the
+    search's ends."""
+    if len(estimate.pairs) < 2:
+        return "one pair of frames"
+    if estimate.uncertainty > max_uncertainty:
+        return f"the pairs disagree (+-{estimate.uncertainty:.3f})"
+    if max(estimate.ncc) < min_ncc:
+        return f"the frames do not register (best NCC {max(estimate.ncc):.2f})"
+    low, high = REGISTRATION_RANGE
+    if not low + edge < estimate.gyro_scale < high - edge:
+        return f"the best, {estimate.gyro_scale:.3f}, is at an end of the search [{low:g}, {high:g}]"
+    return ""
+
+
+def registration_warning(estimate: ScaleEstimate, used: float, ratio: float = 1.33) -> str:
+    """A warning ("" for none) when consecutive frames move ``ratio`` × more or less than the gyro
+    scale ``used`` predicts, the pairs agreeing: the focal length (``fx``, ``image_size``) or the
+    gyro's unit is off, and every kernel with it. Frames that do not register say nothing."""
+    spread_ok = len(estimate.pairs) >= 2 and estimate.uncertainty <= 0.05 and max(estimate.ncc) >= 0.5
+    factor = estimate.gyro_scale / used
+    if not spread_ok or 1 / ratio <= factor <= ratio:
+        return ""
+    edge = " or more" if estimate.gyro_scale >= REGISTRATION_RANGE[1] - 0.1 else ""
+    return (
+        f"warning: consecutive frames move {factor:.2f}x{edge} what the gyro predicts at gyro_scale {used:.3f} "
+        f"(registration {estimate.gyro_scale:.3f} +- {estimate.uncertainty:.3f}): check fx/fy and image_size "
+        "in the calibration and the gyro's unit; the kernels are drawn from the same numbers"
+    )
+
+
 def reference_times(capture_frames, indices, image_size: tuple[int, int], time_offset: float) -> dict[int, float]:
     """Reference time (IMU clock) of each frame of ``image_size = (H, W)``: the middle line's mid-exposure."""
     lines = capture_frames.lines(image_size)
     return {index: reference_time(capture_frames, index, lines, time_offset) for index in indices}
 
 
+def _scaled_focal(intrinsics: torch.Tensor, factor: float) -> torch.Tensor:
+    scaled = intrinsics.clone()
+    scaled[0, 0] *= factor
+    scaled[1, 1] *= factor
+    return scaled
+
+
+def _shrunk(image: torch.Tensor, factor: float) -> torch.Tensor:
+    if factor >= 1.0:
+        return image
+    size = tuple(max(8, round(side * factor)) for side in image.shape[-2:])
+    return torch.nn.functional.interpolate(image, size=size, mode="area")
+
+
+def _scaled_intrinsics(intrinsics: torch.Tensor, factor: float) -> torch.Tensor:
+    # Pixel centres: x' = (x + 1/2) f - 1/2, as Calibration.intrinsics scales them.
+    scaled = intrinsics.clone()
+    scaled[:2, :2] *= factor
+    scaled[:2, 2] = (intrinsics[:2, 2] + 0.5) * factor - 0.5
+    return scaled
+
+
 @dataclasses.dataclass(frozen=True)
 class AxisCheck:
     """Result of :func:`check_axis_signs`: the mean NCC of the registered pairs with the log as given
     (``given``), with each camera axis reversed in turn (``reversed``, x y z), and with no rotation
-    (``still``); ``reversed_better`` the axes whose reversal registers every-pair-better beyond the
-    pairs' spread; ``pairs`` how many pairs were scored."""
+    (``still``); ``reversed_better`` the axis whose reversal registers best among those that register
+    better than as given beyond the pairs' spread (empty: none); ``pairs`` how many pairs were scored."""
 
     given: float
     reversed: tuple[float, float, float]
@@ -320,6 +381,9 @@ def check_axis_signs(
     z: float = 2.0,
     agreeing: float = 0.8,
     registered: float = 0.5,
+    gains: Sequence[float] = (0.5, 0.71, 1.0, 1.41, 2.0),
+    focals: Sequence[float] = tuple(2 ** (k / 4) for k in range(-8, 9)),
+    longest: int = 320,
     border: int = 16,
 ) -> AxisCheck | None:
     """Do consecutive frames register better with one of the gyro's camera axes reversed?
@@ -328,12 +392,15 @@ def check_axis_signs(
     the blur is predicted mirrored and the deblur makes ghosts. Between two frames of a burst the
     camera turns far more than the blur's length, so the frames themselves show the sign: warping
     each frame onto the next with the log as given, and with each axis reversed, the better
-    registration is the right sign. An axis is named only when its reversal registers better on
-    a share ``agreeing`` of the pairs at least and on average by more than ``z`` standard errors
-    over them (and by 0.005 NCC at least), and only when the reversal registers the frames (mean
-    NCC ≥ ``registered``: frames of different scenes register with nothing). A rotation too small
-    to be seen about an axis (the roll of the MARS capture) names nothing: there its reversal is not
-    observable. ``None`` with fewer than two registrable pairs.
+    registration is the right sign. Each variant is scored at its best of ``gains`` on the rates
+    and ``focals`` on the focal length (¼ to 4 ×; the two errors that change the blur's size, the
+    focal length also its perspective: fx off by 2 made a reversed roll register better at the
+    given one), on frames shrunk to ``longest`` px a side. An axis is named only when its reversal
+    registers better on a share ``agreeing`` of the pairs at least, on average by more than ``z``
+    standard errors over them (and by 0.005 NCC at least), and registers the frames (mean NCC ≥
+    ``registered``: frames of different scenes register with nothing); of several, the best one.
+    A rotation too small to be seen about an axis (the roll of the MARS capture) names nothing:
+    there its reversal is not observable. ``None`` with fewer than two registrable pairs.
     """
     indices = sorted(images)
     size = tuple(next(iter(images.values())).shape[-2:])
@@ -341,20 +408,35 @@ def check_axis_signs(
     if len(pairs) < 2:
         return None
     times = reference_times(capture_frames, indices, size, time_offset)
-    greys = {index: luminance(images[index]).float() for index in indices}
+    # At most `longest` px a side: a sign shows at any size, and every variant tries 21 gains.
+    shrink = min(1.0, longest / max(size))
+    greys = {index: _shrunk(luminance(images[index]).float(), shrink) for index in indices}
+    intrinsics = _scaled_intrinsics(intrinsics, shrink)
     variants = [np.eye(3)] + [np.diag([-1.0 if i == axis else 1.0 for i in range(3)]) for axis in range(3)]
     variants.append(np.zeros((3, 3)))
     ncc = np.zeros((len(pairs), len(variants)))
     for row, (a, b) in enumerate(pairs):
         target = greys[b][0, 0].numpy()
+        span = (min(times[a], times[b]), max(times[a], times[b]))
         for column, flip in enumerate(variants):
-            turned = IMULog(log.time, log.gyro @ flip, None, log.source)
-            warped, mask = _warp_onto(greys[a], frame_homography(turned, times[a], times[b], intrinsics), border)
-            ncc[row, column] = correlation(warped[0, 0].numpy()[mask], target[mask]) if mask.sum() > 100 else -1.0
+            best = -1.0  # each variant at its best gain: a focal length or gain error is not a sign
+            for gain in gains if column < 4 else (1.0,):
+                # A coarse track (0.5 ms): the turn between two frames, not the path within an exposure.
+                track = RotationTrack(IMULog(log.time, gain * log.gyro @ flip, None, log.source), span, 5e-4)
+                turn = track.rotation(times[b]) @ track.rotation(times[a]).T
+                for focal in focals if gain == 1.0 and column < 4 else (1.0,):
+                    k = _scaled_focal(intrinsics, focal)
+                    warped, mask = _warp_onto(greys[a], k @ turn @ torch.linalg.inv(k), border)
+                    if mask.sum() > 100:
+                        best = max(best, correlation(warped[0, 0].numpy()[mask], target[mask]))
+            ncc[row, column] = best
     gain = ncc[:, 1:4] - ncc[:, :1]
     spread = gain.std(0, ddof=1) / np.sqrt(len(pairs))
     mean = ncc.mean(0)
     # Only a reversal that registers the frames (overlapping views of one scene) is evidence.
     most = ((gain > 0).mean(0) >= agreeing) & (mean[1:4] >= registered)
-    better = tuple("xyz"[i] for i in range(3) if most[i] and gain[:, i].mean() > max(z * spread[i], 0.005))
+    passing = [i for i in range(3) if most[i] and gain[:, i].mean() > max(z * spread[i], 0.005)]
+    # One sign at a time: with y reversed on MARS, reversing z also registers better than the
+    # given axes (it offsets part of the wrong turn); the best reversal is the one to make.
+    better = tuple("xyz"[i] for i in sorted(passing, key=lambda i: -gain[:, i].mean())[:1])
     return AxisCheck(float(mean[0]), tuple(float(v) for v in mean[1:4]), float(mean[4]), better, len(pairs))

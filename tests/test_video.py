@@ -327,3 +327,47 @@ def test_an_interrupted_run_leaves_a_complete_video_of_the_frames_so_far_and_an_
         assert out.exists() == kept and not list(tmp_path.glob(f".{kept}.*"))  # no temporary file left
         if kept:
             assert _decode(out)[1] == long_clip["pts"][:2].tolist()
+
+
+def test_the_output_video_keeps_the_source_s_sound_over_its_frames(tmp_path):
+    # A source with video (pts 0, 9000, ... of 1/90000) and AAC sound; three of its frames written
+    # with their pts: the sound packets of their span come along byte for byte, the others do not.
+    source = tmp_path / "with_sound.mp4"
+    with av.open(str(source), "w") as container:
+        video = container.add_stream("libx264rgb", rate=10)
+        video.width, video.height, video.pix_fmt = 32, 32, "rgb24"
+        sound = container.add_stream("aac", rate=8000)
+        sound.layout = "mono"
+        for index in range(10):
+            frame = av.VideoFrame.from_ndarray(np.full((32, 32, 3), 20 * index, np.uint8), format="rgb24")
+            frame.pts = index
+            for packet in video.encode(frame):
+                container.mux(packet)
+        tone = np.sin(2 * np.pi * 440 * np.arange(8000) / 8000).astype(np.float32)[None]
+        for start in range(0, 8000, 1024):
+            chunk = av.AudioFrame.from_ndarray(
+                np.ascontiguousarray(tone[:, start : start + 1024]), format="flt", layout="mono"
+            )
+            chunk.sample_rate, chunk.pts = 8000, start
+            for packet in sound.encode(chunk):
+                container.mux(packet)
+        for stream in (video, sound):
+            for packet in stream.encode():
+                container.mux(packet)
+    writer = ClipWriter(tmp_path / "out.mp4", TIME_BASE, fractions.Fraction(10), audio_from=source)
+    for index in (3, 4, 5):
+        writer.write(np.zeros((32, 32, 3), np.uint8), index * PERIOD)
+    writer.close()
+
+    def sound_packets(path: Path) -> list[tuple[float, bytes]]:
+        with av.open(str(path)) as container:
+            return [
+                (float(p.pts * p.time_base), bytes(p))
+                for p in container.demux(container.streams.audio[0])
+                if p.pts is not None and p.size
+            ]
+
+    copied, original = sound_packets(tmp_path / "out.mp4"), sound_packets(source)
+    assert copied and all(0.3 <= time < 0.6 for time, _ in copied)
+    assert copied == [(time, data) for time, data in original if 0.3 <= time < 0.6]
+    assert _decode(tmp_path / "out.mp4")[1] == [3 * PERIOD, 4 * PERIOD, 5 * PERIOD]

@@ -950,7 +950,7 @@ def _video_writer(loaded: LoadedFrames, request: DeblurRequest) -> ClipWriter | 
         return None
     if loaded.clip is None:
         raise ValueError(f"out={request.out}: a video is written for a video input only; give a folder for PNG frames")
-    return ClipWriter(request.out, loaded.clip.time_base, loaded.clip.rate)
+    return ClipWriter(request.out, loaded.clip.time_base, loaded.clip.rate, audio_from=loaded.clip.path)
 
 
 def score_burst(

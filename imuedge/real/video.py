@@ -188,15 +188,18 @@ class DecodedFrames:
 
 
 class ClipWriter:
-    """A video written frame by frame with given ``pts`` on ``time_base`` (:data:`LOSSLESS_ENCODER`).
+    """A video written frame by frame with given ``pts`` on ``time_base`` (:data:`LOSSLESS_ENCODER`),
+    with the audio of ``audio_from`` (the source clip) over the frames' time span copied unchanged.
 
     Frames must come in increasing ``pts``; the file is written to a temporary name beside ``path``
     and moved onto it by :meth:`close` (``keep=False`` removes it: an interrupted run leaves no
     half-written video under the final name).
     """
 
-    def __init__(self, path: str | os.PathLike, time_base: fractions.Fraction, rate=None) -> None:
-        self.path = Path(path)
+    def __init__(
+        self, path: str | os.PathLike, time_base: fractions.Fraction, rate=None, audio_from: Path | None = None
+    ) -> None:
+        self.path, self.audio_from, self.audio = Path(path), audio_from, []
         self.path.parent.mkdir(parents=True, exist_ok=True)
         handle, name = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=self.path.suffix, dir=self.path.parent)
         os.close(handle)
@@ -213,6 +216,25 @@ class ClipWriter:
         self.stream = self.container.add_stream(encoder, rate=self.rate, options=dict(options))
         self.stream.width, self.stream.height, self.stream.pix_fmt = width, height, "rgb24"
         self.stream.time_base = self.stream.codec_context.time_base = self.time_base
+        if self.audio_from is not None:  # the source's sound, copied as it is (its pts are the clip's)
+            with av.open(str(self.audio_from)) as source:
+                self.audio = [self.container.add_stream_from_template(s) for s in source.streams.audio]
+
+    def _copy_audio(self) -> None:
+        # The source's audio packets over the written frames' time span (first to last frame,
+        # plus one frame), each on its own stream; the video keeps the source's pts, so they line up.
+        if not self.audio or not self.pts:
+            return
+        start = float(self.pts[0] * self.time_base)
+        end = float(self.pts[-1] * self.time_base) + (float(1 / self.rate) if self.rate else 0.0)
+        with av.open(str(self.audio_from)) as source:
+            streams = list(source.streams.audio)
+            for packet in source.demux(streams):
+                if packet.pts is None or packet.dts is None:
+                    continue
+                if start <= float(packet.pts * packet.time_base) < end:
+                    packet.stream = self.audio[streams.index(packet.stream)]
+                    self.container.mux(packet)
 
     def write(self, image: np.ndarray, pts: int) -> None:
         """Append ``image`` ``(H, W, 3)`` RGB (uint8, or float in [0, 1]) at ``pts``."""
@@ -232,6 +254,7 @@ class ClipWriter:
             if self.stream is not None and keep:
                 for packet in self.stream.encode():
                     self.container.mux(packet)
+                self._copy_audio()
             self.container.close()
             if keep and self.pts:
                 os.chmod(self.temporary, 0o644)

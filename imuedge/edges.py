@@ -35,16 +35,41 @@ import functools
 import math
 from collections.abc import Sequence
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from kornia.color import rgb_to_grayscale
 from kornia.filters import canny, gaussian_blur2d, get_gaussian_kernel1d, spatial_gradient
+from scipy import ndimage
 from torch import nn
 
 from imuedge._checks import check_choice, check_image
 
 #: What the soft edge probability is made of (:class:`CannyEdgeHead`'s ``soft``).
 SOFT_MAPS = ("nms", "gradient")
+
+
+def track_edges(marked: torch.Tensor) -> torch.Tensor:
+    """Canny's hysteresis of a thresholded map ``(B, 1, H, W)`` (0 below the low threshold, 0.5 weak,
+    1 strong, :func:`kornia.filters.canny` with ``hysteresis=False``): 1 on every pixel 8-connected to
+    a strong one through pixels above the low threshold, else 0.
+
+    The map Kornia's hysteresis makes, by one connected-component labelling
+    (:func:`scipy.ndimage.label`) instead of a dilation per step along the longest chain.
+
+    Examples:
+        >>> marked = torch.tensor([[[[1.0, 0.5, 0.5, 0.0, 0.5]]]])
+        >>> track_edges(marked).flatten().tolist()
+        [1.0, 1.0, 1.0, 0.0, 0.0]
+    """
+    above = (marked > 0).cpu().numpy()
+    strong = (marked >= 1).cpu().numpy()
+    structure = np.zeros((3, 3, 3, 3), dtype=bool)
+    structure[1, 1] = True  # 8-connected within each image, never across the batch or channels
+    labels, _ = ndimage.label(above, structure=structure)
+    kept = np.unique(labels[strong])
+    tracked = np.isin(labels, kept[kept > 0])
+    return torch.from_numpy(tracked).to(device=marked.device, dtype=marked.dtype)
 
 
 def _check_grey_or_rgb(image: torch.Tensor) -> None:
@@ -299,15 +324,19 @@ class CannyEdgeHead(nn.Module):
 
     def _canny(self, image: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         _check_grey_or_rgb(image)
-        return canny(
+        # On the CPU the hysteresis is one labelling (track_edges), not Kornia's loop of dilations,
+        # which runs once per pixel of the longest weak chain (8-19 s a 1080p frame); the same map.
+        labelled = self.hysteresis and image.device.type == "cpu" and not torch.jit.is_tracing()
+        magnitude, edges = canny(
             image,
             self.low_threshold,
             self.high_threshold,
             self.kernel_size,
             self.sigma,
-            hysteresis=self.hysteresis,
+            hysteresis=self.hysteresis and not labelled,
             eps=self.eps,
         )
+        return magnitude, track_edges(edges) if labelled else edges
 
     @torch.no_grad()
     def binary(self, image: torch.Tensor) -> torch.Tensor:

@@ -217,3 +217,38 @@ def test_suppressed_logits_equal_kornias_canny_pixel_for_pixel_with_the_gradient
         kept = (ridge > 0).sum(dim=1)
         assert torch.equal(kept, torch.ones(32, dtype=kept.dtype)) and (ridge[:, 14:18] > 0).any(dim=1).all()
         torch.testing.assert_close(ridge.amax(dim=1), kornias_ridge.amax(dim=1), rtol=0, atol=1e-5)
+
+
+def test_labelled_hysteresis_is_kornias():
+    # track_edges (one labelling) against Kornia's loop of dilations, on a textured batch and on a
+    # long weak spiral fed by one strong pixel; the batch's images never connect to each other.
+    from kornia.filters import canny
+
+    from imuedge.edges import track_edges
+
+    images = torch.stack([textured_image(96, seed=seed)[0] for seed in range(3)])
+    head = CannyEdgeHead()
+    settings = (head.low_threshold, head.high_threshold, head.kernel_size, head.sigma)
+    reference = canny(images, *settings, hysteresis=True, eps=head.eps)[1]
+    assert torch.equal(head.binary(images), reference) and 0 < float(reference.mean()) < 0.5
+    marked = torch.zeros(2, 1, 41, 41)
+    for turn in range(0, 20, 4):  # concentric square rings of weak pixels, each joined to the next
+        marked[0, 0, turn, turn : 41 - turn] = marked[0, 0, 40 - turn, turn : 41 - turn] = 0.5
+        marked[0, 0, turn : 41 - turn, turn] = marked[0, 0, turn : 41 - turn, 40 - turn] = 0.5
+        if turn < 16:
+            marked[0, 0, 20, turn : turn + 5] = 0.5
+    marked[0, 0, 30, 2] = 0.5  # a weak pixel alone, between two rings: dropped
+    marked[1] = marked[0]
+    marked[0, 0, 20, 20] = 1.0  # strong in the centre of image 0 only, joined to the innermost ring
+    marked[0, 0, 17:20, 20] = 0.5
+    tracked = track_edges(marked)
+    low, high = marked > 0, marked >= 1
+    strong = high.to(torch.uint8)
+    previous = strong ^ 1
+    while (previous != strong).any():  # Kornia's rule, step by step
+        previous = strong
+        padded = torch.nn.functional.pad(strong, (1, 1, 1, 1))
+        rows = padded[..., 1:-1] | padded[..., :-2] | padded[..., 2:]
+        strong = (rows[..., 1:-1, :] | rows[..., :-2, :] | rows[..., 2:, :]) & low
+    assert torch.equal(tracked, strong.float()) and tracked[0].sum() > 300 and tracked[1].sum() == 0
+    assert tracked[0, 0, 30, 2] == 0 and tracked[0, 0, 0, 0] == 1

@@ -231,7 +231,8 @@ def _mid_exposure_poses(track, intrinsics, frames: FrameTimes, index: int, opene
 def rectify_lines(image: torch.Tensor, poses: torch.Tensor, frames: FrameTimes) -> torch.Tensor:
     """A rolling-shutter frame moved line by line to its reference time: ``b(q) = g(M_{l(q)} q)``.
 
-    Each pixel ``q`` is sampled (bilinearly, edges repeated) where its line's mid-exposure pose
+    Each pixel ``q`` is sampled (bilinearly, the frame mirrored past its edges: repeating each line's
+    edge pixel drew its noise as horizontal lines down a border) where its line's mid-exposure pose
     ``M_l`` (:func:`line_poses`) saw it, taking the line of ``q`` itself for that of its source (the
     motion along the readout within one exposure is a few lines). What is left is each line's blur
     about its own mid-exposure, which changes slowly down the frame, so the tiles' kernels
@@ -255,7 +256,7 @@ def rectify_lines(image: torch.Tensor, poses: torch.Tensor, frames: FrameTimes) 
     source = mapped[..., :2] / mapped[..., 2:]
     scale = torch.tensor([2.0 / max(width - 1, 1), 2.0 / max(height - 1, 1)], dtype=torch.float64)
     grid = (source * scale - 1.0).to(image.dtype)[None]
-    return F.grid_sample(image, grid, mode="bilinear", padding_mode="border", align_corners=True)
+    return F.grid_sample(image, grid, mode="bilinear", padding_mode="reflection", align_corners=True)
 
 
 def tile_kernels(

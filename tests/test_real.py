@@ -782,13 +782,15 @@ def test_gyro_scale_of_a_synthetic_burst_is_recovered():
         estimate_gyro_scale({0: images[0], 2: images[2]}, log, frames, k, 0.0)
 
 
-def test_a_reversed_axis_is_found_by_registering_consecutive_frames():
+def test_wrong_axes_are_found_by_registering_consecutive_frames():
     # Four frames of one scene turning with the log: the log as given registers them best; with the
-    # camera's x or y axis reversed the reversal registers better and is named, with the fix.
+    # camera's x axis reversed, or x and y swapped, another mapping registers better and is named
+    # with the fix.
     from kornia.geometry.transform import warp_perspective
 
+    from imuedge.imu.io import remap_axes
     from imuedge.real import frame_homography, reference_times
-    from imuedge.real.consistency import check_axis_signs
+    from imuedge.real.consistency import check_axes_against_frames
     from imuedge.real.plausibility import check_axes
 
     time = np.arange(0.0, 0.6, 0.005)
@@ -804,17 +806,16 @@ def test_a_reversed_axis_is_found_by_registering_consecutive_frames():
     for index in range(4):
         h = frame_homography(log, times[0], times[index], k).float()[None] if index else torch.eye(3)[None]
         images[index] = warp_perspective(scene, h, (HEIGHT, WIDTH), align_corners=True).expand(1, 3, -1, -1)
-    right = check_axis_signs(images, log, frames, k, 0.0, border=8)
-    assert right.reversed_better == () and right.pairs == 3 and right.given > max(right.reversed[:2])
+    right = check_axes_against_frames(images, log, frames, k, 0.0)
+    assert not right.better and right.pairs == 3 and right.given > 0.9
     check_axes(right, "XYZ", "calibration")  # nothing to refuse
-    for axis, fixed in ((0, "axes: XYZ"), (1, "axes: XYZ")):
-        flipped = IMULog(time, rates * np.where(np.arange(3) == axis, -1.0, 1.0))
-        check = check_axis_signs(images, flipped, frames, k, 0.0, border=8)
-        assert check.reversed_better == ("xyz"[axis],)
-        letters = "".join(c.lower() if i == axis else c for i, c in enumerate("XYZ"))
-        with pytest.raises(ValueError, match=f"axes '{letters}' .*camera's {'xyz'[axis]} axis reversed.*try {fixed}"):
-            check_axes(check, letters, "calibration")
-    assert check_axis_signs({0: images[0], 1: images[1]}, log, frames, k, 0.0) is None  # one pair: no verdict
+    # The sensor's axes are the camera's; a calibration that says otherwise reads the log wrong.
+    for axes, fixed, what in (("xYZ", "XYZ", "camera's x axis reversed"), ("YXZ", "XYZ", "axes mapped as 'XYZ'")):
+        check = check_axes_against_frames(images, remap_axes(log, axes), frames, k, 0.0)
+        assert check.better and check.best > check.given
+        with pytest.raises(ValueError, match=f"axes '{axes}' .*register better with the {what} .*try axes: {fixed} in"):
+            check_axes(check, axes, "calibration")
+    assert check_axes_against_frames({0: images[0], 1: images[1]}, log, frames, k, 0.0) is None  # one pair
 
 
 def test_deblur_command_on_one_photo_with_a_csv_log(tmp_path):

@@ -52,7 +52,7 @@ from imuedge.real.clipping import CLIPPED, keep_clipped
 from imuedge.real.consistency import (
     ScaleEstimate,
     burst_consistency,
-    check_axis_signs,
+    check_axes_against_frames,
     compare_with_blurred,
     cross_frame_prediction,
     estimate_gyro_scale,
@@ -623,7 +623,7 @@ def _check_axes(loaded: LoadedFrames, request: DeblurRequest) -> None:
     paired = {index: loaded.images[index] for a in searched for index in (a, a + 1) if index in loaded.images}
     scale = request.gyro_scale if isinstance(request.gyro_scale, (int, float)) else loaded.calibration.gyro_scale
     log = scale_rates(loaded.sensor_log, float(scale))
-    check = check_axis_signs(paired, log, loaded.capture.frames, loaded.intrinsics, offset)
+    check = check_axes_against_frames(paired, log, loaded.capture.frames, loaded.intrinsics, offset)
     check_axes(check, loaded.axes, loaded.axes_source)
 
 

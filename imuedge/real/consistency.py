@@ -6,6 +6,7 @@ Also the gyro scale that registers consecutive frames best (:func:`estimate_gyro
 from __future__ import annotations
 
 import dataclasses
+import itertools
 from collections.abc import Mapping, Sequence
 
 import cv2
@@ -343,6 +344,17 @@ def _scaled_focal(intrinsics: torch.Tensor, factor: float) -> torch.Tensor:
     return scaled
 
 
+def _registered_ncc(first: np.ndarray, second: np.ndarray, homography: np.ndarray, border: int) -> float:
+    # NCC of `first` warped by `homography` (OpenCV: the same pixel map as _warp_onto, 2500 of them
+    # a check) against `second` over the overlap, `border` px in from its edge; -1 without one.
+    height, width = second.shape
+    warped = cv2.warpPerspective(
+        first, homography, (width, height), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=np.nan
+    )
+    inside = cv2.erode(np.isfinite(warped).astype(np.uint8), np.ones((2 * border + 1,) * 2, np.uint8)).astype(bool)
+    return correlation(warped[inside], second[inside]) if inside.sum() > 100 else -1.0
+
+
 def _shrunk(image: torch.Tensor, factor: float) -> torch.Tensor:
     if factor >= 1.0:
         return image
@@ -358,21 +370,43 @@ def _scaled_intrinsics(intrinsics: torch.Tensor, factor: float) -> torch.Tensor:
     return scaled
 
 
+def _signed_permutations() -> list[np.ndarray]:
+    # The 48 ways to map three axes onto three with signs, the identity first.
+    found = [np.eye(3)]
+    for order in itertools.permutations(range(3)):
+        for signs in itertools.product((1.0, -1.0), repeat=3):
+            matrix = np.zeros((3, 3))
+            matrix[range(3), order] = signs
+            if not np.array_equal(matrix, np.eye(3)):
+                found.append(matrix)
+    return found
+
+
+def _changed_turn(turn: torch.Tensor, change: np.ndarray) -> torch.Tensor:
+    # The turn between two frames had the rates been `change @ rates`: exact for a rotation
+    # (P R Pᵀ); for a reflection P = −Q the turn about the reversed axis, Q Rᵀ Qᵀ (exact while
+    # the axis of the turn holds still between the two frames, nearly so 30–250 ms apart).
+    matrix = torch.as_tensor(change, dtype=turn.dtype)
+    if np.linalg.det(change) > 0:
+        return matrix @ turn @ matrix.T
+    return -matrix @ turn.T @ -matrix.T
+
+
 @dataclasses.dataclass(frozen=True)
 class AxisCheck:
-    """Result of :func:`check_axis_signs`: the mean NCC of the registered pairs with the log as given
-    (``given``), with each camera axis reversed in turn (``reversed``, x y z), and with no rotation
-    (``still``); ``reversed_better`` the axis whose reversal registers best among those that register
-    better than as given beyond the pairs' spread (empty: none); ``pairs`` how many pairs were scored."""
+    """Result of :func:`check_axes_against_frames`: the mean NCC of the registered pairs with the
+    log's camera axes as given (``given``), and of the best of the 47 other signed permutations of
+    them (``best``, ``change``: camera rates ``change @`` the given ones); ``better`` whether that
+    one registers better beyond the pairs' spread; ``pairs`` how many pairs were scored."""
 
     given: float
-    reversed: tuple[float, float, float]
-    still: float
-    reversed_better: tuple[str, ...]
+    best: float
+    change: tuple[tuple[float, ...], ...]
+    better: bool
     pairs: int
 
 
-def check_axis_signs(
+def check_axes_against_frames(
     images: Mapping[int, torch.Tensor],
     log: IMULog,
     capture_frames,
@@ -384,59 +418,61 @@ def check_axis_signs(
     gains: Sequence[float] = (0.5, 0.71, 1.0, 1.41, 2.0),
     focals: Sequence[float] = tuple(2 ** (k / 4) for k in range(-8, 9)),
     longest: int = 320,
-    border: int = 16,
+    most_pairs: int = 6,
+    border: int = 8,
 ) -> AxisCheck | None:
-    """Do consecutive frames register better with one of the gyro's camera axes reversed?
+    """Do consecutive frames register better with the gyro's camera axes swapped or reversed?
 
-    A sign wrong in the IMU → camera axes turns the predicted motion the wrong way about that axis:
-    the blur is predicted mirrored and the deblur makes ghosts. Between two frames of a burst the
-    camera turns far more than the blur's length, so the frames themselves show the sign: warping
-    each frame onto the next with the log as given, and with each axis reversed, the better
-    registration is the right sign. Each variant is scored at its best of ``gains`` on the rates
-    and ``focals`` on the focal length (¼ to 4 ×; the two errors that change the blur's size, the
-    focal length also its perspective: fx off by 2 made a reversed roll register better at the
-    given one), on frames shrunk to ``longest`` px a side. An axis is named only when its reversal
-    registers better on a share ``agreeing`` of the pairs at least, on average by more than ``z``
-    standard errors over them (and by 0.005 NCC at least), and registers the frames (mean NCC ≥
-    ``registered``: frames of different scenes register with nothing); of several, the best one.
-    A rotation too small to be seen about an axis (the roll of the MARS capture) names nothing:
-    there its reversal is not observable. ``None`` with fewer than two registrable pairs.
+    A wrong IMU → camera mapping turns the predicted motion the wrong way: the blur is predicted
+    mirrored or across itself, and the deblur makes ghosts. Between two frames of a burst the
+    camera turns far more than the blur's length, so the frames themselves show the mapping:
+    warping each frame onto the next with the log as given, and with each of the 47 other signed
+    permutations of its axes, the best registration is the right mapping. Each is scored at its
+    best of ``gains`` on the rates, and the given axes and the three best others also at their best
+    of ``focals`` on the focal length (¼ to 4 ×; the focal length changes a turn's perspective too:
+    fx off by 2 made a reversed roll register better at the given one), on frames shrunk to
+    ``longest`` px a side, over at most ``most_pairs`` pairs spread over the burst. The best other
+    mapping is ``better`` only when it registers better on a share ``agreeing`` of the pairs, on
+    average by more than ``z`` standard errors over them (and by 0.005 NCC at least), and registers
+    the frames (mean NCC ≥ ``registered``: frames of different scenes register with nothing). A
+    rotation too small to be seen about an axis (the roll of the MARS capture) decides nothing:
+    there its sign is not observable. ``None`` with fewer than two registrable pairs.
     """
     indices = sorted(images)
     size = tuple(next(iter(images.values())).shape[-2:])
     pairs = registrable_pairs(indices, size, log, capture_frames, time_offset)
     if len(pairs) < 2:
         return None
+    pairs = [pairs[i] for i in np.unique(np.linspace(0, len(pairs) - 1, most_pairs).round().astype(int))]
     times = reference_times(capture_frames, indices, size, time_offset)
-    # At most `longest` px a side: a sign shows at any size, and every variant tries 21 gains.
-    shrink = min(1.0, longest / max(size))
-    greys = {index: _shrunk(luminance(images[index]).float(), shrink) for index in indices}
+    shrink = min(1.0, longest / max(size))  # a mapping shows at any size; 48 of them are scored
+    greys = {index: _shrunk(luminance(images[index]).float(), shrink)[0, 0].numpy() for index in indices}
     intrinsics = _scaled_intrinsics(intrinsics, shrink)
-    variants = [np.eye(3)] + [np.diag([-1.0 if i == axis else 1.0 for i in range(3)]) for axis in range(3)]
-    variants.append(np.zeros((3, 3)))
-    ncc = np.zeros((len(pairs), len(variants)))
-    for row, (a, b) in enumerate(pairs):
-        target = greys[b][0, 0].numpy()
+    changes = _signed_permutations()
+    turns = []  # per pair, per gain: the turn between the two frames (0.5-ms track: not the path within an exposure)
+    for a, b in pairs:
         span = (min(times[a], times[b]), max(times[a], times[b]))
-        for column, flip in enumerate(variants):
-            best = -1.0  # each variant at its best gain: a focal length or gain error is not a sign
-            for gain in gains if column < 4 else (1.0,):
-                # A coarse track (0.5 ms): the turn between two frames, not the path within an exposure.
-                track = RotationTrack(IMULog(log.time, gain * log.gyro @ flip, None, log.source), span, 5e-4)
-                turn = track.rotation(times[b]) @ track.rotation(times[a]).T
-                for focal in focals if gain == 1.0 and column < 4 else (1.0,):
-                    k = _scaled_focal(intrinsics, focal)
-                    warped, mask = _warp_onto(greys[a], k @ turn @ torch.linalg.inv(k), border)
-                    if mask.sum() > 100:
-                        best = max(best, correlation(warped[0, 0].numpy()[mask], target[mask]))
-            ncc[row, column] = best
-    gain = ncc[:, 1:4] - ncc[:, :1]
-    spread = gain.std(0, ddof=1) / np.sqrt(len(pairs))
-    mean = ncc.mean(0)
-    # Only a reversal that registers the frames (overlapping views of one scene) is evidence.
-    most = ((gain > 0).mean(0) >= agreeing) & (mean[1:4] >= registered)
-    passing = [i for i in range(3) if most[i] and gain[:, i].mean() > max(z * spread[i], 0.005)]
-    # One sign at a time: with y reversed on MARS, reversing z also registers better than the
-    # given axes (it offsets part of the wrong turn); the best reversal is the one to make.
-    better = tuple("xyz"[i] for i in sorted(passing, key=lambda i: -gain[:, i].mean())[:1])
-    return AxisCheck(float(mean[0]), tuple(float(v) for v in mean[1:4]), float(mean[4]), better, len(pairs))
+        tracks = [RotationTrack(IMULog(log.time, gain * log.gyro, None, log.source), span, 5e-4) for gain in gains]
+        turns.append([track.rotation(times[b]) @ track.rotation(times[a]).T for track in tracks])
+
+    def score(row: int, change: np.ndarray, focal_range: Sequence[float]) -> float:
+        (a, b), best = pairs[row], -1.0
+        for gain, turn in zip(gains, turns[row], strict=True):
+            for focal in focal_range if gain == 1.0 else (1.0,):
+                k = _scaled_focal(intrinsics, focal)
+                homography = (k @ _changed_turn(turn, change) @ torch.linalg.inv(k)).numpy()
+                best = max(best, _registered_ncc(greys[a], greys[b], homography, border))
+        return best
+
+    ncc = np.array([[score(row, change, (1.0,)) for change in changes] for row in range(len(pairs))])
+    top = [0] + [int(i) + 1 for i in np.argsort(-ncc[:, 1:].mean(0))[:3]]
+    for column in top:  # the given axes and the three best others at every focal length too
+        ncc[:, column] = [score(row, changes[column], focals) for row in range(len(pairs))]
+    best = max(top[1:], key=lambda column: ncc[:, column].mean())
+    gain = ncc[:, best] - ncc[:, 0]
+    spread = gain.std(ddof=1) / np.sqrt(len(pairs))
+    better = bool(
+        (gain > 0).mean() >= agreeing and ncc[:, best].mean() >= registered and gain.mean() > max(z * spread, 0.005)
+    )
+    change = tuple(tuple(float(v) for v in row) for row in changes[best])
+    return AxisCheck(float(ncc[:, 0].mean()), float(ncc[:, best].mean()), change, better, len(pairs))

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
-from imuedge.imu.io import Capture, IMULog, exposure_window
+from imuedge.imu.io import Capture, IMULog, axis_matrix, exposure_window, orientation_string
 from imuedge.real.consistency import AxisCheck
 from imuedge.real.rolling import blur_lengths
 
@@ -144,20 +144,21 @@ def blur_fit(score: float | None, measured_by: str) -> dict:
 
 
 def check_axes(check: AxisCheck | None, axes, source: str) -> None:
-    """Refuse a run whose IMU → camera axes register consecutive frames worse than with an axis
-    reversed (:func:`imuedge.real.consistency.check_axis_signs`): its kernels would be mirrored
-    about that axis. ``axes``: the mapping used, ``source`` where it came from."""
-    if check is None or not check.reversed_better:
+    """Refuse a run whose IMU → camera axes register consecutive frames worse than another signed
+    permutation of them does (:func:`imuedge.real.consistency.check_axes_against_frames`): its
+    kernels would be mirrored or turned. ``axes``: the mapping used, ``source`` where it came from."""
+    if check is None or not check.better:
         return
-    named = check.reversed_better
-    scores = ", ".join(f"{axis} reversed {check.reversed['xyz'.index(axis)]:.3f}" for axis in named)
-    if isinstance(axes, str):
-        fixed = "".join(c.swapcase() if "xyz"[i] in named else c for i, c in enumerate(axes))
-        fix = f"axes: {fixed}"
+    given = np.asarray(axis_matrix(axes if isinstance(axes, str) else np.asarray(axes)))
+    fixed = orientation_string(np.asarray(check.change) @ given)
+    change = np.asarray(check.change)
+    if np.array_equal(np.abs(change), np.eye(3)):
+        turned = [axis for axis, sign in zip("xyz", np.diag(change), strict=True) if sign < 0]
+        what = f"the camera's {' and '.join(turned)} axis reversed"
     else:
-        fix = f"axes with row(s) {', '.join(named)} negated"
+        what = f"the axes mapped as {fixed!r}"
     raise ValueError(
-        f"axes {axes!r} ({source}): consecutive frames register better with the camera's {' and '.join(named)} "
-        f"axis reversed (NCC {scores} against {check.given:.3f} as given, {check.pairs} pairs): "
-        f"a sign looks wrong; try {fix} in the calibration (check_axes=false runs as given)"
+        f"axes {axes if isinstance(axes, str) else orientation_string(given)!r} ({source}): consecutive frames "
+        f"register better with {what} (NCC {check.best:.3f} against {check.given:.3f} as given, {check.pairs} pairs): "
+        f"try axes: {fixed} in the calibration (check_axes=false runs as given)"
     )

@@ -27,7 +27,7 @@ from imuedge._checks import check_int, check_number, check_odd_size
 #: ``linear`` (deblur the stored values) by default: on the twins of both captures, decoding sRGB
 #: first cost HL 0.4 and 1.8 dB (docs/real-photos.md), and the learned network was trained on blur
 #: of stored values. ``check_axes``: refuse axes that register consecutive frames worse than with
-#: one axis reversed (:func:`imuedge.real.consistency.check_axis_signs`).
+#: another signed permutation of them (:func:`imuedge.real.consistency.check_axes_against_frames`).
 DEBLUR_SETTINGS: dict[str, object] = {
     "scale": 0.5,
     "kernel_size": "auto",

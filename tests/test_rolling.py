@@ -234,17 +234,19 @@ def test_rectifying_a_global_shutter_frame_changes_nothing():
     torch.testing.assert_close(rectify_lines(exact, poses, frames), exact, atol=1e-9, rtol=0)
 
 
-def test_rectifying_fills_past_the_border_with_the_mirrored_frame_not_each_line_s_edge_pixel():
+def test_rectifying_fills_past_the_border_by_repeating_each_line_s_edge_pixel_or_mirroring():
     # Every line's source 6 px left of it: the first 6 columns come from outside the frame. Repeating
-    # each line's edge pixel there drew a constant run per line, its noise a stack of horizontal
-    # lines down SHIELD's left border; the frame mirrored at its edge keeps the lines' own texture.
+    # each line's edge pixel there draws a constant run per line (its noise a stack of horizontal
+    # lines down SHIELD's left border in the photo shown); mirrored, the lines keep their texture.
     image = torch.rand(1, 1, 12, 20, dtype=torch.float64)
     frames = FrameTimes(np.zeros(1), 0.01, 0.0)
     shift = torch.eye(3, dtype=torch.float64)
     shift[0, 2] = -6.0
-    rectified = rectify_lines(image, shift.expand(12, 3, 3), frames)
+    rectified = rectify_lines(image, shift.expand(12, 3, 3), frames, "reflection")
     torch.testing.assert_close(rectified[..., 6:], image[..., :14], atol=1e-9, rtol=0)
     torch.testing.assert_close(rectified[..., :6], image[..., 1:7].flip(-1), atol=1e-9, rtol=0)
+    repeated = rectify_lines(image, shift.expand(12, 3, 3), frames)  # the frames deblurred: smooth
+    torch.testing.assert_close(repeated[..., :6], image[..., :1].expand(-1, -1, -1, 6), atol=1e-9, rtol=0)
 
 
 @pytest.mark.parametrize("direction", ["top_to_bottom", "right_to_left"])

@@ -782,8 +782,8 @@ def _at_photo_size(loaded: LoadedFrames, request: DeblurRequest, model, restorer
         written = _restore(native, intrinsics, support, model, settings, restorers, 1 / float(settings["scale"]))[2]
         deblurred = F.interpolate(written, size=loaded.size, mode="area")
     else:
-        if settings["rectify"]:
-            native = rectified_frame(native, log, timing, index, intrinsics, offset)
+        if settings["rectify"]:  # the photo shown: mirrored past its edges (no lines of edge pixels)
+            native = rectified_frame(native, log, timing, index, intrinsics, offset, "reflection")
         written = at_native_size(deblurred, source, native)
     return (written if request.output_size == "native" else deblurred), deblurred
 

@@ -85,14 +85,20 @@ def frame_kernels(
 
 
 def rectified_frame(
-    image: torch.Tensor, log: IMULog, capture_frames, index: int, intrinsics: torch.Tensor, time_offset: float
+    image: torch.Tensor,
+    log: IMULog,
+    capture_frames,
+    index: int,
+    intrinsics: torch.Tensor,
+    time_offset: float,
+    padding: str = "border",
 ) -> torch.Tensor:
-    """Frame ``index`` moved line by line to its reference time (:func:`imuedge.real.rolling.rectify_lines`),
-    at the size of ``image`` with ``intrinsics`` for that size."""
+    """Frame ``index`` moved line by line to its reference time (:func:`imuedge.real.rolling.rectify_lines`,
+    ``padding`` past its edges), at the size of ``image`` with ``intrinsics`` for that size."""
     lines = capture_frames.lines(tuple(image.shape[-2:]))
     track = RotationTrack(log, frame_span(capture_frames, index, lines, time_offset))
     poses = line_poses(track, intrinsics, capture_frames, index, lines, time_offset)
-    return rectify_lines(image, poses, capture_frames)
+    return rectify_lines(image, poses, capture_frames, padding)
 
 
 def fitting_kernel_size(

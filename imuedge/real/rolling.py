@@ -228,20 +228,25 @@ def _mid_exposure_poses(track, intrinsics, frames: FrameTimes, index: int, opene
     return row_homographies(track, intrinsics, middle, 0.0, t_ref, 2)[:, 0]
 
 
-def rectify_lines(image: torch.Tensor, poses: torch.Tensor, frames: FrameTimes) -> torch.Tensor:
+def rectify_lines(
+    image: torch.Tensor, poses: torch.Tensor, frames: FrameTimes, padding: str = "border"
+) -> torch.Tensor:
     """A rolling-shutter frame moved line by line to its reference time: ``b(q) = g(M_{l(q)} q)``.
 
-    Each pixel ``q`` is sampled (bilinearly, the frame mirrored past its edges: repeating each line's
-    edge pixel drew its noise as horizontal lines down a border) where its line's mid-exposure pose
-    ``M_l`` (:func:`line_poses`) saw it, taking the line of ``q`` itself for that of its source (the
-    motion along the readout within one exposure is a few lines). What is left is each line's blur
-    about its own mid-exposure, which changes slowly down the frame, so the tiles' kernels
-    (``tile_kernels(..., rectified=True)``) hold across each tile.
+    Each pixel ``q`` is sampled (bilinearly; past the frame's edges as ``padding`` says) where its
+    line's mid-exposure pose ``M_l`` (:func:`line_poses`) saw it, taking the line of ``q`` itself
+    for that of its source (the motion along the readout within one exposure is a few lines). What
+    is left is each line's blur about its own mid-exposure, which changes slowly down the frame, so
+    the tiles' kernels (``tile_kernels(..., rectified=True)``) hold across each tile.
 
     Args:
         image: ``(1, C, H, W)`` blurred frame.
         poses: ``(L, 3, 3)`` from :func:`line_poses`, ``L`` = ``frames.lines((H, W))``.
         frames: the capture's frame timing (its readout direction).
+        padding: :func:`torch.nn.functional.grid_sample`'s ``padding_mode``: ``border`` repeats
+            each line's edge pixel (smooth, the best PSNR on the twins: the frames the deblur works
+            on); ``reflection`` mirrors the frame (for a photo shown: a repeated edge pixel draws
+            its noise as horizontal lines down the border).
     """
     check_image("image", image)
     height, width = image.shape[-2:]
@@ -256,7 +261,7 @@ def rectify_lines(image: torch.Tensor, poses: torch.Tensor, frames: FrameTimes) 
     source = mapped[..., :2] / mapped[..., 2:]
     scale = torch.tensor([2.0 / max(width - 1, 1), 2.0 / max(height - 1, 1)], dtype=torch.float64)
     grid = (source * scale - 1.0).to(image.dtype)[None]
-    return F.grid_sample(image, grid, mode="bilinear", padding_mode="reflection", align_corners=True)
+    return F.grid_sample(image, grid, mode="bilinear", padding_mode=padding, align_corners=True)
 
 
 def tile_kernels(

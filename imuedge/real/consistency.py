@@ -432,11 +432,12 @@ def check_axes_against_frames(
     of ``focals`` on the focal length (¼ to 4 ×; the focal length changes a turn's perspective too:
     fx off by 2 made a reversed roll register better at the given one), on frames shrunk to
     ``longest`` px a side, over at most ``most_pairs`` pairs spread over the burst. The best other
-    mapping is ``better`` only when it registers better on a share ``agreeing`` of the pairs, on
-    average by more than ``z`` standard errors over them (and by 0.005 NCC at least), and registers
-    the frames (mean NCC ≥ ``registered``: frames of different scenes register with nothing). A
-    rotation too small to be seen about an axis (the roll of the MARS capture) decides nothing:
-    there its sign is not observable. ``None`` with fewer than two registrable pairs.
+    mapping is ``better`` only when it registers better on a share ``agreeing`` of the pairs that
+    tell (NCC apart by over 0.002), on average by more than ``z`` standard errors over all of them
+    (and by 0.005 NCC at least), and registers the frames (mean NCC ≥ ``registered``: frames of
+    different scenes register with nothing). A rotation too small to be seen about an axis (the
+    roll of the MARS capture) decides nothing: there its sign is not observable. ``None`` with
+    fewer than two registrable pairs.
     """
     indices = sorted(images)
     size = tuple(next(iter(images.values())).shape[-2:])
@@ -471,8 +472,10 @@ def check_axes_against_frames(
     best = max(top[1:], key=lambda column: ncc[:, column].mean())
     gain = ncc[:, best] - ncc[:, 0]
     spread = gain.std(ddof=1) / np.sqrt(len(pairs))
-    better = bool(
-        (gain > 0).mean() >= agreeing and ncc[:, best].mean() >= registered and gain.mean() > max(z * spread, 0.005)
-    )
+    # A pair whose frames barely turn about the axes in question says nothing either way (|gain|
+    # under 0.002): the share that agrees is counted over the others.
+    telling = np.abs(gain) > 0.002
+    agrees = telling.sum() >= 2 and (gain[telling] > 0).mean() >= agreeing
+    better = bool(agrees and ncc[:, best].mean() >= registered and gain.mean() > max(z * spread, 0.005))
     change = tuple(tuple(float(v) for v in row) for row in changes[best])
     return AxisCheck(float(ncc[:, 0].mean()), float(ncc[:, best].mean()), change, better, len(pairs))

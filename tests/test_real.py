@@ -1227,6 +1227,10 @@ def test_gyro_scale_auto_falls_back_on_the_frames_motion_where_the_blur_is_flat(
         (ScaleEstimate(1.7, 0.01, pairs, (), (1.7,), (0.99,)), ""),  # pinned, but the blur rules 1.7 out
     ):
         assert reason in registration_unpinned(bad) and _scale_choice(flat, 1.0, bad)[0] == 1.0
+    # A registration inside the blur's interval but far from the calibration (stabilised footage) is not used.
+    far = KernelScaleEstimate(1.0, (0.6, 1.6), False, "flat", *curve)
+    assert _scale_choice(far, 1.0, ScaleEstimate(0.7, 0.01, pairs, (), (0.7,), (0.99,)))[0] == 1.0
+    assert _scale_choice(far, 1.0, ScaleEstimate(1.3, 0.01, pairs, (), (1.3,), (0.99,)))[0] == 1.3
     # fx / 2 on SHIELD: the frames move 1.79 x the prediction; 1.09 x (its real calibration) is no news.
     fx_half = ScaleEstimate(2.073, 0.039, pairs, (), (2.0,), (0.99,))
     assert "move 1.79x or more what the gyro predicts" in registration_warning(fx_half, 1.16)

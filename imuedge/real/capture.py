@@ -539,7 +539,9 @@ def _scale_choice(kernel: KernelScaleEstimate, prior: float, registration: Scale
         return kernel.gyro_scale, "estimated"
     unpinned = "registration not run" if registration is None else registration_unpinned(registration)
     low, high = kernel.interval if kernel.scales else (-math.inf, math.inf)
-    if not unpinned and low <= registration.gyro_scale <= high:
+    # A correction, not a replacement: frames that move far from the prediction say more of the
+    # footage (stabilised in the camera: the GoPro clip registers at 0.4) than of the kernels.
+    if not unpinned and low <= registration.gyro_scale <= high and not registration_warning(registration, prior):
         return registration.gyro_scale, "registration (the blur's estimate is not observable; the frames' motion is)"
     return prior, "calibration (the frames' estimate is not observable)"
 

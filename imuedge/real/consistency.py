@@ -318,7 +318,9 @@ def registration_unpinned(
 def registration_warning(estimate: ScaleEstimate, used: float, ratio: float = 1.33) -> str:
     """A warning ("" for none) when consecutive frames move ``ratio`` × more or less than the gyro
     scale ``used`` predicts, the pairs agreeing: the focal length (``fx``, ``image_size``) or the
-    gyro's unit is off, and every kernel with it. Frames that do not register say nothing."""
+    gyro's unit is off, and every kernel with it, or the footage was stabilised in the camera (the
+    shared GoPro clip, HyperSmooth on, registers at 0.4: its frames are moved, not its blur).
+    Frames that do not register say nothing."""
     spread_ok = len(estimate.pairs) >= 2 and estimate.uncertainty <= 0.05 and max(estimate.ncc) >= 0.5
     factor = estimate.gyro_scale / used
     if not spread_ok or 1 / ratio <= factor <= ratio:
@@ -327,7 +329,8 @@ def registration_warning(estimate: ScaleEstimate, used: float, ratio: float = 1.
     return (
         f"warning: consecutive frames move {factor:.2f}x{edge} what the gyro predicts at gyro_scale {used:.3f} "
         f"(registration {estimate.gyro_scale:.3f} +- {estimate.uncertainty:.3f}): check fx/fy and image_size "
-        "in the calibration and the gyro's unit; the kernels are drawn from the same numbers"
+        "in the calibration and the gyro's unit, whose errors the kernels share; footage stabilised in the "
+        "camera moves less than the camera turns (its blur still follows the gyro)"
     )
 
 

@@ -1235,3 +1235,34 @@ def test_gyro_scale_auto_falls_back_on_the_frames_motion_where_the_blur_is_flat(
     fx_half = ScaleEstimate(2.073, 0.039, pairs, (), (2.0,), (0.99,))
     assert "move 1.79x or more what the gyro predicts" in registration_warning(fx_half, 1.16)
     assert registration_warning(ScaleEstimate(1.269, 0.027, pairs, (), (1.2,), (0.95,)), 1.16) == ""
+
+
+@pytest.mark.skipif(not REAL.is_dir(), reason="the shared real captures (../shared/real) are not on this machine")
+def test_axes_the_mars_frames_register_alike_under_are_told_apart_by_the_blur(tmp_path):
+    # MARS barely rolls: with its y and z axes swapped and turned ("yzx") the frames still register
+    # nearly as well (NCC 0.968 against 0.991), and the tiles' blur decides (consistency 0.058
+    # against 0.157); its own axes pass.
+    from imuedge.real.capture import DeblurRequest, estimate_motion, load_frames
+
+    source = Path(__file__).resolve().parents[1] / "experiments" / "real" / "mars_logger.yaml"
+    for axes, refused in (("yzx", True), ("Xyz", False)):
+        calibration = tmp_path / f"mars_{axes}.yaml"
+        calibration.write_text(source.read_text().replace("axes: Xyz", f"axes: {axes}"))
+        request = DeblurRequest.from_config(
+            {
+                "input": str(REAL / "mars-logger"),
+                "calibration": str(calibration),
+                "out": str(tmp_path / "out"),
+                "time_offset": 0.0,
+                "gyro_scale": 1.196,
+                "refine": "none",
+            }
+        )
+        loaded = load_frames(request)
+        if refused:
+            with pytest.raises(
+                ValueError, match=r"the frames' blur fits the axes mapped as 'Xyz' better .*try axes: Xyz"
+            ):
+                estimate_motion(loaded, request)
+        else:
+            assert estimate_motion(loaded, request).gyro_scale == 1.196

@@ -90,6 +90,7 @@ from imuedge.real.time_offset import (
     OffsetEstimate,
     estimate_kernel_scale,
     estimate_time_offset,
+    tile_blur_consistency,
 )
 from imuedge.real.video import ClipInfo, ClipWriter, DecodedFrames, is_clip
 from imuedge.threads import ThreadFollower, apply_threads
@@ -613,7 +614,7 @@ def _criterion_settings(criterion: str) -> dict:
 REPORT_EXACT = ("time_s",)
 
 
-def _check_axes(loaded: LoadedFrames, request: DeblurRequest) -> None:
+def _check_axes(loaded: LoadedFrames, request: DeblurRequest, kernel_size: int) -> None:
     # Before any search: a reversed axis mirrors every kernel about it, and every search after
     # it fits the wrong blur. Scored at the given offset, else the prior or the search's centre.
     settings = loaded.settings
@@ -626,7 +627,37 @@ def _check_axes(loaded: LoadedFrames, request: DeblurRequest) -> None:
     scale = request.gyro_scale if isinstance(request.gyro_scale, (int, float)) else loaded.calibration.gyro_scale
     log = scale_rates(loaded.sensor_log, float(scale))
     check = check_axes_against_frames(paired, log, loaded.capture.frames, loaded.intrinsics, offset)
-    check_axes(check, loaded.axes, loaded.axes_source)
+    blur = None
+    if check is not None and not check.better and check.best > check.given - 0.01 and check.best >= 0.5:
+        # Frames that register (NCC >= 0.5), alike under both mappings (a small turn about the axes
+        # they differ in): the frames' blur decides between them, tile by tile.
+        blur = _blur_preference(loaded, log, np.asarray(check.change), searched, offset, kernel_size)
+    check_axes(check, loaded.axes, loaded.axes_source, blur)
+
+
+def _blur_preference(loaded, log, change, searched, offset, kernel_size) -> tuple[float, float, int, bool]:
+    # (mean consistency of the tiles as given, with the axes changed, tiles scored by both, whether
+    # the change explains the blur better by over 2 paired standard errors and 0.01).
+    settings, greys = loaded.settings, [loaded.greys[index] for index in searched]
+    tile_size = min(int(settings["offset_tile_size"]), *loaded.size)
+    if tile_size < kernel_size:  # frames too small for tiles that hold the blur: no evidence
+        return 0.0, 0.0, 0, False
+    tiles = {"grid": tuple(settings["grid"]), "tile_size": tile_size, "kernel_size": kernel_size}
+    changed = IMULog(log.time, log.gyro @ change.T, None, log.source)
+    given, scored = tile_blur_consistency(
+        greys, log, loaded.capture.frames, loaded.intrinsics, offset, searched, **tiles
+    )
+    other, scored_too = tile_blur_consistency(
+        greys, changed, loaded.capture.frames, loaded.intrinsics, offset, searched, **tiles
+    )
+    both = scored & scored_too
+    if both.sum() < 4:
+        return 0.0, 0.0, int(both.sum()), False
+    gain = other[both] - given[both]
+    spread = gain.std(ddof=1) / np.sqrt(gain.size)
+    # Only a blur the changed kernels explain (by 0.05, blur_fit's margin over no blur) is evidence.
+    better = gain.mean() > max(2 * spread, 0.01) and other[both].mean() >= 0.05
+    return float(given[both].mean()), float(other[both].mean()), int(both.sum()), bool(better)
 
 
 def estimate_motion(loaded: LoadedFrames, request: DeblurRequest) -> MotionEstimate:
@@ -635,9 +666,9 @@ def estimate_motion(loaded: LoadedFrames, request: DeblurRequest) -> MotionEstim
     Prints each skipped frame with its reason; ``ValueError`` when the log covers none.
     """
     seconds: dict[str, float] = {}
-    if loaded.settings["check_axes"]:
-        _check_axes(loaded, request)
     kernel_size = _kernel_support(loaded, request)
+    if loaded.settings["check_axes"]:
+        _check_axes(loaded, request, kernel_size)
     offset, offset_estimate, gyro_scale, kernel, registration = _scale_and_offset(loaded, request, kernel_size, seconds)
     fit = None if offset_estimate is None else blur_fit(offset_estimate.best_score, "the offset search's best score")
     if fit and fit["warning"]:

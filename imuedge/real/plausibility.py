@@ -143,11 +143,13 @@ def blur_fit(score: float | None, measured_by: str) -> dict:
     }
 
 
-def check_axes(check: AxisCheck | None, axes, source: str) -> None:
+def check_axes(check: AxisCheck | None, axes, source: str, blur: tuple | None = None) -> None:
     """Refuse a run whose IMU → camera axes register consecutive frames worse than another signed
-    permutation of them does (:func:`imuedge.real.consistency.check_axes_against_frames`): its
-    kernels would be mirrored or turned. ``axes``: the mapping used, ``source`` where it came from."""
-    if check is None or not check.better:
+    permutation of them does (:func:`imuedge.real.consistency.check_axes_against_frames`), or, where
+    the frames register alike under both, whose kernels explain the frames' blur worse (``blur``:
+    the tiles' mean consistency as given and changed, the tiles, whether the change is better):
+    its kernels would be mirrored or turned. ``axes``: the mapping used, ``source`` where it came from."""
+    if check is None or not (check.better or (blur is not None and blur[3])):
         return
     given = np.asarray(axis_matrix(axes if isinstance(axes, str) else np.asarray(axes)))
     fixed = orientation_string(np.asarray(check.change) @ given)
@@ -157,8 +159,17 @@ def check_axes(check: AxisCheck | None, axes, source: str) -> None:
         what = f"the camera's {' and '.join(turned)} axis reversed"
     else:
         what = f"the axes mapped as {fixed!r}"
+    if check.better:
+        evidence = (
+            f"consecutive frames register better with {what} (NCC {check.best:.3f} against {check.given:.3f} "
+            f"as given, {check.pairs} pairs)"
+        )
+    else:
+        evidence = (
+            f"the frames' blur fits {what} better (consistency {blur[1]:.3f} against {blur[0]:.3f} as given, "
+            f"{blur[2]} tiles; consecutive frames register alike: NCC {check.best:.3f} against {check.given:.3f})"
+        )
     raise ValueError(
-        f"axes {axes if isinstance(axes, str) else orientation_string(given)!r} ({source}): consecutive frames "
-        f"register better with {what} (NCC {check.best:.3f} against {check.given:.3f} as given, {check.pairs} pairs): "
+        f"axes {axes if isinstance(axes, str) else orientation_string(given)!r} ({source}): {evidence}: "
         f"try axes: {fixed} in the calibration (check_axes=false runs as given)"
     )

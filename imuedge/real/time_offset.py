@@ -161,6 +161,43 @@ class _Scorer:
         return values.reshape(-1, offsets.size), valid
 
 
+def tile_blur_consistency(
+    images: Sequence[torch.Tensor],
+    log: IMULog,
+    frames: FrameTimes,
+    intrinsics: torch.Tensor,
+    time_offset: float,
+    indices: Sequence[int] | None = None,
+    grid: tuple[int, int] = (3, 4),
+    tile_size: int = 128,
+    kernel_size: int = 65,
+) -> tuple[np.ndarray, np.ndarray]:
+    """How well the log's kernels at ``time_offset`` explain each tile's blur, every tile of every frame
+    inside the log (:func:`spectra_consistency`, the offset search's score): ``(scores, scored)``,
+    ``(frames · tiles,)`` each, in the order of ``images``; a frame outside the log, or a tile whose
+    blur leaves ``kernel_size``, is not scored (0, ``False``)."""
+    indices = frame_indices(images, indices)
+    limits = [
+        _offset_range(log, frames, i, frames.lines(tuple(im.shape[-2:]))) for im, i in zip(images, indices, strict=True)
+    ]
+    sizes = [tuple(image.shape[-2:]) for image in images]
+    at = [(time_offset, time_offset) if low <= time_offset <= high else (1.0, 0.0) for low, high in limits]
+    scorer = _Scorer(
+        _frame_spectra(images, grid, tile_size),
+        sizes,
+        log,
+        frames,
+        indices,
+        intrinsics,
+        grid,
+        kernel_size,
+        at,
+        (time_offset, time_offset),
+    )
+    scores, scored = scorer.scores(np.array([float(time_offset)]))
+    return scores[:, 0], scored[:, 0]
+
+
 def frame_indices(images: Sequence[torch.Tensor], indices: Sequence[int] | None) -> list[int]:
     """Which frame of the capture each image is (``0, 1, …`` by default), checked: one per image."""
     indices = list(range(len(images))) if indices is None else list(indices)

@@ -325,7 +325,8 @@ class CannyEdgeHead(nn.Module):
     def _canny(self, image: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         _check_grey_or_rgb(image)
         # On the CPU the hysteresis is one labelling (track_edges), not Kornia's loop of dilations,
-        # which runs once per pixel of the longest weak chain (8-19 s a 1080p frame); the same map.
+        # which runs once per pixel of the longest weak chain: the same map, 0.14 s against 0.6-0.8 s
+        # on the shared 1080p frames (experiments/results/hysteresis_benchmark.md).
         labelled = self.hysteresis and image.device.type == "cpu" and not torch.jit.is_tracing()
         magnitude, edges = canny(
             image,

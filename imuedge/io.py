@@ -4,6 +4,7 @@ command-line tools (torch-free; NumPy and OpenCV are imported when a reader is c
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import sys
 import tempfile
@@ -119,7 +120,7 @@ def significant(value: object, digits: int = 4, keep: Sequence[str] = ()) -> obj
         {'offset_s': 0.02059, 'scores': [0.9884, 801.0], 'time_s': 12.3456789}
     """
     if isinstance(value, float):
-        return float(f"{value:.{digits}g}") if value == value and abs(value) != float("inf") else value
+        return float(f"{value:.{digits}g}") if math.isfinite(value) else value
     if isinstance(value, dict):
         return {key: item if key in keep else significant(item, digits, keep) for key, item in value.items()}
     if isinstance(value, (list, tuple)):

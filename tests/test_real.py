@@ -755,26 +755,35 @@ def test_deblur_command_on_the_shared_deepgyro_burst(tmp_path):
     assert set(report["burst_consistency_gain"]) == {"ncc", "edge_f"}
 
 
-def test_gyro_scale_of_a_synthetic_burst_is_recovered():
-    # One scene seen by three frames that turn with the log; the log handed to the estimator reads
-    # 1/1.25 of the true rates (a gain error): the registration of consecutive frames finds 1.25.
+def _turning_burst(rates: np.ndarray, time: np.ndarray, count: int) -> tuple[IMULog, FrameTimes, torch.Tensor, dict]:
+    # One dead-leaves scene seen by `count` frames 80 ms apart that turn with the log (no blur):
+    # the log, the frame timing, the intrinsics and the frames {index: (1, 3, H, W)}.
     from kornia.geometry.transform import warp_perspective
 
-    from imuedge.real import estimate_gyro_scale, frame_homography, reference_times, scale_rates
+    from imuedge.real import frame_homography, reference_times
 
-    time = np.arange(0.0, 0.6, 0.005)
-    rates = np.stack((0.3 * np.sin(2 * np.pi * 3 * time), 0.9 + 0 * time, 0.1 + 0 * time), 1)
     log = IMULog(time, rates)
-    frames = FrameTimes(0.1 + np.arange(3) * 0.08, 0.01, 0.0)
+    frames = FrameTimes(0.1 + np.arange(count) * 0.08, 0.01, 0.0)
     k = Calibration.from_mapping(
         {"image_size": [HEIGHT, WIDTH], "fx": FOCAL, "fy": FOCAL, "cx": (WIDTH - 1) / 2, "cy": (HEIGHT - 1) / 2}
     ).intrinsics((HEIGHT, WIDTH))
     scene = torch.from_numpy(dead_leaves(WIDTH, np.random.default_rng(3))[0][:HEIGHT]).float()[None, None]
-    times = reference_times(frames, [0, 1, 2], (HEIGHT, WIDTH), 0.0)
+    times = reference_times(frames, list(range(count)), (HEIGHT, WIDTH), 0.0)
     images = {}
-    for index in range(3):
+    for index in range(count):
         h = frame_homography(log, times[0], times[index], k).float()[None] if index else torch.eye(3)[None]
         images[index] = warp_perspective(scene, h, (HEIGHT, WIDTH), align_corners=True).expand(1, 3, -1, -1)
+    return log, frames, k, images
+
+
+def test_gyro_scale_of_a_synthetic_burst_is_recovered():
+    # One scene seen by three frames that turn with the log; the log handed to the estimator reads
+    # 1/1.25 of the true rates (a gain error): the registration of consecutive frames finds 1.25.
+    from imuedge.real import estimate_gyro_scale, scale_rates
+
+    time = np.arange(0.0, 0.6, 0.005)
+    rates = np.stack((0.3 * np.sin(2 * np.pi * 3 * time), 0.9 + 0 * time, 0.1 + 0 * time), 1)
+    log, frames, k, images = _turning_burst(rates, time, 3)
     estimate = estimate_gyro_scale(images, scale_rates(log, 1 / 1.25), frames, k, 0.0, border=8)
     assert estimate.gyro_scale == pytest.approx(1.25, abs=0.03)
     assert estimate.pairs == ((0, 1), (1, 2)) and len(estimate.scales) == len(estimate.ncc)
@@ -786,26 +795,13 @@ def test_wrong_axes_are_found_by_registering_consecutive_frames():
     # Four frames of one scene turning with the log: the log as given registers them best; with the
     # camera's x axis reversed, or x and y swapped, another mapping registers better and is named
     # with the fix.
-    from kornia.geometry.transform import warp_perspective
-
     from imuedge.imu.io import remap_axes
-    from imuedge.real import frame_homography, reference_times
     from imuedge.real.consistency import check_axes_against_frames
     from imuedge.real.plausibility import check_axes
 
     time = np.arange(0.0, 0.6, 0.005)
     rates = np.stack((0.4 + 0.3 * np.sin(2 * np.pi * 3 * time), 0.9 + 0 * time, 0.1 + 0 * time), 1)
-    log = IMULog(time, rates)
-    frames = FrameTimes(0.1 + np.arange(4) * 0.08, 0.01, 0.0)
-    k = Calibration.from_mapping(
-        {"image_size": [HEIGHT, WIDTH], "fx": FOCAL, "fy": FOCAL, "cx": (WIDTH - 1) / 2, "cy": (HEIGHT - 1) / 2}
-    ).intrinsics((HEIGHT, WIDTH))
-    scene = torch.from_numpy(dead_leaves(WIDTH, np.random.default_rng(3))[0][:HEIGHT]).float()[None, None]
-    times = reference_times(frames, [0, 1, 2, 3], (HEIGHT, WIDTH), 0.0)
-    images = {}
-    for index in range(4):
-        h = frame_homography(log, times[0], times[index], k).float()[None] if index else torch.eye(3)[None]
-        images[index] = warp_perspective(scene, h, (HEIGHT, WIDTH), align_corners=True).expand(1, 3, -1, -1)
+    log, frames, k, images = _turning_burst(rates, time, 4)
     right = check_axes_against_frames(images, log, frames, k, 0.0)
     assert not right.better and right.pairs == 3 and right.given > 0.9
     check_axes(right, "XYZ", "calibration")  # nothing to refuse

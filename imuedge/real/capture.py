@@ -228,6 +228,7 @@ class MotionEstimate:
     refinement: dict | None
     seconds: dict[str, float]
     blur_fit: dict | None = None  # the offset search's: whether the log's blur fits the frames (None: offset given)
+    scale_warning: str | None = None  # frames that move far from what the gyro scale predicts (registration_warning)
 
     def frame_model(self, frames, index: int) -> tuple[IMULog, object, float]:
         """Frame ``index``'s log, frame timing and offset with its correction applied."""
@@ -480,15 +481,15 @@ def _scale_and_offset(loaded: LoadedFrames, request: DeblurRequest, kernel_size:
 
     started = time.perf_counter()
     gyro_scale, registration, kernel = _given_scale(loaded, request), None, None
+    source = "given" if request.gyro_scale not in (None, "auto") else "calibration"
     if request.gyro_scale == "auto":
         covered = frames_in_log(loaded.capture, loaded.sensor_log, searched, loaded.size, probe)[0]
-        # The searched frames and their successors: the consecutive pairs it registers.
-        paired = {index: loaded.images[index] for a in covered for index in (a, a + 1) if index in loaded.images}
+        paired = _with_successors(loaded, covered)
         if registrable_pairs(paired, loaded.size, loaded.sensor_log, frames, probe):
             registration = estimate_gyro_scale(paired, loaded.sensor_log, frames, loaded.intrinsics, probe)
         unfit = _kernel_scale_unfit(loaded, covered, tiles["tile_size"])
         kernel = _not_estimated(loaded, unfit) if unfit else kernel_scale(probe)
-        gyro_scale = _scale_used(kernel, loaded.calibration.gyro_scale, registration)
+        gyro_scale, source = _scale_choice(kernel, loaded.calibration.gyro_scale, registration)
     seconds["gyro_scale"] = time.perf_counter() - started
     started, offset_estimate = time.perf_counter(), None
     offset = request.time_offset
@@ -509,9 +510,14 @@ def _scale_and_offset(loaded: LoadedFrames, request: DeblurRequest, kernel_size:
     if kernel is not None and kernel.scales and offset_estimate is not None:
         started = time.perf_counter()
         kernel = kernel_scale(offset)
-        gyro_scale = _scale_used(kernel, loaded.calibration.gyro_scale, registration)
+        gyro_scale, source = _scale_choice(kernel, loaded.calibration.gyro_scale, registration)
         seconds["gyro_scale"] += time.perf_counter() - started
-    return offset, offset_estimate, gyro_scale, kernel, registration
+    return offset, offset_estimate, gyro_scale, source, kernel, registration
+
+
+def _with_successors(loaded: LoadedFrames, indices) -> dict[int, torch.Tensor]:
+    # The frames `indices` and the ones after them: the consecutive pairs a registration scores.
+    return {index: loaded.images[index] for a in indices for index in (a, a + 1) if index in loaded.images}
 
 
 def _kernel_scale_unfit(loaded: LoadedFrames, covered: list[int], tile_size: int) -> str:
@@ -545,10 +551,6 @@ def _scale_choice(kernel: KernelScaleEstimate, prior: float, registration: Scale
     if not unpinned and low <= registration.gyro_scale <= high and not registration_warning(registration, prior):
         return registration.gyro_scale, "registration (the blur's estimate is not observable; the frames' motion is)"
     return prior, "calibration (the frames' estimate is not observable)"
-
-
-def _scale_used(kernel: KernelScaleEstimate, prior: float, registration: ScaleEstimate | None) -> float:
-    return _scale_choice(kernel, prior, registration)[0]
 
 
 def _refine(loaded: LoadedFrames, log: IMULog, offset: float, covered: list[int], kernel_size: int):
@@ -623,7 +625,7 @@ def _check_axes(loaded: LoadedFrames, request: DeblurRequest, kernel_size: int) 
         prior = settings["offset_prior"]
         offset = float(prior) if prior is not None else float(np.mean(settings["offset_search"]))
     searched = searched_frames(loaded.indices, int(settings["search_frames"]))
-    paired = {index: loaded.images[index] for a in searched for index in (a, a + 1) if index in loaded.images}
+    paired = _with_successors(loaded, searched)
     scale = request.gyro_scale if isinstance(request.gyro_scale, (int, float)) else loaded.calibration.gyro_scale
     log = scale_rates(loaded.sensor_log, float(scale))
     check = check_axes_against_frames(paired, log, loaded.capture.frames, loaded.intrinsics, offset)
@@ -644,13 +646,11 @@ def _blur_preference(loaded, log, change, searched, offset, kernel_size) -> tupl
         return 0.0, 0.0, 0, False
     tiles = {"grid": tuple(settings["grid"]), "tile_size": tile_size, "kernel_size": kernel_size}
     changed = IMULog(log.time, log.gyro @ change.T, None, log.source)
-    given, scored = tile_blur_consistency(
-        greys, log, loaded.capture.frames, loaded.intrinsics, offset, searched, **tiles
+    logs = (log, changed)
+    scores, scored = tile_blur_consistency(
+        greys, logs, loaded.capture.frames, loaded.intrinsics, offset, searched, **tiles
     )
-    other, scored_too = tile_blur_consistency(
-        greys, changed, loaded.capture.frames, loaded.intrinsics, offset, searched, **tiles
-    )
-    both = scored & scored_too
+    (given, other), both = scores.T, scored.all(axis=1)
     if both.sum() < 4:
         return 0.0, 0.0, int(both.sum()), False
     gain = other[both] - given[both]
@@ -669,15 +669,14 @@ def estimate_motion(loaded: LoadedFrames, request: DeblurRequest) -> MotionEstim
     kernel_size = _kernel_support(loaded, request)
     if loaded.settings["check_axes"]:
         _check_axes(loaded, request, kernel_size)
-    offset, offset_estimate, gyro_scale, kernel, registration = _scale_and_offset(loaded, request, kernel_size, seconds)
+    scale_and_offset = _scale_and_offset(loaded, request, kernel_size, seconds)
+    offset, offset_estimate, gyro_scale, source, kernel, registration = scale_and_offset
     fit = None if offset_estimate is None else blur_fit(offset_estimate.best_score, "the offset search's best score")
     if fit and fit["warning"]:
         print(fit["warning"])
-    source = "given" if request.gyro_scale not in (None, "auto") else "calibration"
-    if kernel is not None:
-        source = _scale_choice(kernel, loaded.calibration.gyro_scale, registration)[1]
-    if registration is not None and (warning := registration_warning(registration, gyro_scale)):
-        print(warning)
+    scale_warning = "" if registration is None else registration_warning(registration, gyro_scale)
+    if scale_warning:
+        print(scale_warning)
     log = scale_rates(loaded.sensor_log, gyro_scale)
     registration_log = scale_rates(loaded.sensor_log, registration.gyro_scale) if registration else log
     covered, skipped = frames_in_log(loaded.capture, log, loaded.indices, loaded.size, offset)
@@ -709,6 +708,7 @@ def estimate_motion(loaded: LoadedFrames, request: DeblurRequest) -> MotionEstim
         refinement,
         seconds,
         fit,
+        scale_warning or None,
     )
 
 
@@ -1078,9 +1078,7 @@ def _motion_report(motion: MotionEstimate, request: DeblurRequest) -> dict:
             "gyro_scale_registration": None if registration is None else registration.gyro_scale,
             "gyro_scale_registration_uncertainty": None if registration is None else registration.uncertainty,
             "gyro_scale_registration_unpinned": None if registration is None else registration_unpinned(registration),
-            "gyro_scale_warning": None
-            if registration is None
-            else registration_warning(registration, motion.gyro_scale) or None,
+            "gyro_scale_warning": motion.scale_warning,
             "gyro_scale_registration_curve": None
             if registration is None
             else {"scales": list(registration.scales), "ncc": list(registration.ncc)},

@@ -296,19 +296,26 @@ def estimate_gyro_scale(
 REGISTRATION_RANGE = (0.5, 2.0)
 
 
-def registration_unpinned(
-    estimate: ScaleEstimate, max_uncertainty: float = 0.05, min_ncc: float = 0.5, edge: float = 0.1
-) -> str:
-    """Why :func:`estimate_gyro_scale`'s factor is not pinned down ("" when it is): fewer than two
-    pairs, pairs that disagree by more than ``max_uncertainty``, frames that do not register (best
-    mean NCC under ``min_ncc``: different scenes, or no overlap), a best within ``edge`` of the
-    search's ends."""
+def _registration_unread(estimate: ScaleEstimate, max_uncertainty: float = 0.05, min_ncc: float = 0.5) -> str:
+    # Why the registration says nothing of the motion ("" when it does): fewer than two pairs,
+    # pairs that disagree by more than `max_uncertainty`, frames that do not register (best mean
+    # NCC under `min_ncc`: different scenes, or no overlap).
     if len(estimate.pairs) < 2:
         return "one pair of frames"
     if estimate.uncertainty > max_uncertainty:
         return f"the pairs disagree (+-{estimate.uncertainty:.3f})"
     if max(estimate.ncc) < min_ncc:
         return f"the frames do not register (best NCC {max(estimate.ncc):.2f})"
+    return ""
+
+
+def registration_unpinned(estimate: ScaleEstimate, edge: float = 0.1) -> str:
+    """Why :func:`estimate_gyro_scale`'s factor is not pinned down ("" when it is): fewer than two
+    pairs, pairs that disagree by more than 0.05, frames that do not register (best mean NCC under
+    0.5: different scenes, or no overlap), a best within ``edge`` of the search's ends."""
+    unread = _registration_unread(estimate)
+    if unread:
+        return unread
     low, high = REGISTRATION_RANGE
     if not low + edge < estimate.gyro_scale < high - edge:
         return f"the best, {estimate.gyro_scale:.3f}, is at an end of the search [{low:g}, {high:g}]"
@@ -321,9 +328,8 @@ def registration_warning(estimate: ScaleEstimate, used: float, ratio: float = 1.
     gyro's unit is off, and every kernel with it, or the footage was stabilised in the camera (the
     shared GoPro clip, HyperSmooth on, registers at 0.4: its frames are moved, not its blur).
     Frames that do not register say nothing."""
-    spread_ok = len(estimate.pairs) >= 2 and estimate.uncertainty <= 0.05 and max(estimate.ncc) >= 0.5
     factor = estimate.gyro_scale / used
-    if not spread_ok or 1 / ratio <= factor <= ratio:
+    if _registration_unread(estimate) or 1 / ratio <= factor <= ratio:
         return ""
     edge = " or more" if estimate.gyro_scale >= REGISTRATION_RANGE[1] - 0.1 else ""
     return (
@@ -338,13 +344,6 @@ def reference_times(capture_frames, indices, image_size: tuple[int, int], time_o
     """Reference time (IMU clock) of each frame of ``image_size = (H, W)``: the middle line's mid-exposure."""
     lines = capture_frames.lines(image_size)
     return {index: reference_time(capture_frames, index, lines, time_offset) for index in indices}
-
-
-def _scaled_focal(intrinsics: torch.Tensor, factor: float) -> torch.Tensor:
-    scaled = intrinsics.clone()
-    scaled[0, 0] *= factor
-    scaled[1, 1] *= factor
-    return scaled
 
 
 def _registered_ncc(first: np.ndarray, second: np.ndarray, homography: np.ndarray, border: int) -> float:
@@ -365,11 +364,12 @@ def _shrunk(image: torch.Tensor, factor: float) -> torch.Tensor:
     return torch.nn.functional.interpolate(image, size=size, mode="area")
 
 
-def _scaled_intrinsics(intrinsics: torch.Tensor, factor: float) -> torch.Tensor:
-    # Pixel centres: x' = (x + 1/2) f - 1/2, as Calibration.intrinsics scales them.
+def _scaled_intrinsics(intrinsics: torch.Tensor, size: float = 1.0, focal: float = 1.0) -> torch.Tensor:
+    # The frame resized by `size` (pixel centres: x' = (x + 1/2) s - 1/2, as Calibration.intrinsics
+    # scales them), the focal length then times `focal`.
     scaled = intrinsics.clone()
-    scaled[:2, :2] *= factor
-    scaled[:2, 2] = (intrinsics[:2, 2] + 0.5) * factor - 0.5
+    scaled[:2, :2] *= size * focal
+    scaled[:2, 2] = (intrinsics[:2, 2] + 0.5) * size - 0.5
     return scaled
 
 
@@ -451,7 +451,7 @@ def check_axes_against_frames(
     times = reference_times(capture_frames, indices, size, time_offset)
     shrink = min(1.0, longest / max(size))  # a mapping shows at any size; 48 of them are scored
     greys = {index: _shrunk(luminance(images[index]).float(), shrink)[0, 0].numpy() for index in indices}
-    intrinsics = _scaled_intrinsics(intrinsics, shrink)
+    intrinsics = _scaled_intrinsics(intrinsics, size=shrink)
     changes = _signed_permutations()
     turns = []  # per pair, per gain: the turn between the two frames (0.5-ms track: not the path within an exposure)
     for a, b in pairs:
@@ -463,7 +463,7 @@ def check_axes_against_frames(
         (a, b), best = pairs[row], -1.0
         for gain, turn in zip(gains, turns[row], strict=True):
             for focal in focal_range if gain == 1.0 else (1.0,):
-                k = _scaled_focal(intrinsics, focal)
+                k = _scaled_intrinsics(intrinsics, focal=focal)
                 homography = (k @ _changed_turn(turn, change) @ torch.linalg.inv(k)).numpy()
                 best = max(best, _registered_ncc(greys[a], greys[b], homography, border))
         return best

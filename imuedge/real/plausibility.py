@@ -151,9 +151,8 @@ def check_axes(check: AxisCheck | None, axes, source: str, blur: tuple | None = 
     its kernels would be mirrored or turned. ``axes``: the mapping used, ``source`` where it came from."""
     if check is None or not (check.better or (blur is not None and blur[3])):
         return
-    given = np.asarray(axis_matrix(axes if isinstance(axes, str) else np.asarray(axes)))
-    fixed = orientation_string(np.asarray(check.change) @ given)
-    change = np.asarray(check.change)
+    given, change = axis_matrix(axes if isinstance(axes, str) else np.asarray(axes)), np.asarray(check.change)
+    fixed = orientation_string(change @ given)
     if np.array_equal(np.abs(change), np.eye(3)):
         turned = [axis for axis, sign in zip("xyz", np.diag(change), strict=True) if sign < 0]
         what = f"the camera's {' and '.join(turned)} axis reversed"

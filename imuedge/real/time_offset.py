@@ -163,7 +163,7 @@ class _Scorer:
 
 def tile_blur_consistency(
     images: Sequence[torch.Tensor],
-    log: IMULog,
+    logs: Sequence[IMULog],
     frames: FrameTimes,
     intrinsics: torch.Tensor,
     time_offset: float,
@@ -172,30 +172,22 @@ def tile_blur_consistency(
     tile_size: int = 128,
     kernel_size: int = 65,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """How well the log's kernels at ``time_offset`` explain each tile's blur, every tile of every frame
-    inside the log (:func:`spectra_consistency`, the offset search's score): ``(scores, scored)``,
-    ``(frames · tiles,)`` each, in the order of ``images``; a frame outside the log, or a tile whose
-    blur leaves ``kernel_size``, is not scored (0, ``False``)."""
+    """How well each log's kernels at ``time_offset`` explain each tile's blur, every tile of every
+    frame (:func:`spectra_consistency`, the offset search's score; the tiles' spectra computed once
+    for all the logs): ``(scores, scored)``, ``(frames · tiles, logs)`` each, in the order of
+    ``images``; a frame outside a log, or a tile whose blur leaves ``kernel_size``, is not scored
+    (0, ``False``)."""
     indices = frame_indices(images, indices)
-    limits = [
-        _offset_range(log, frames, i, frames.lines(tuple(im.shape[-2:]))) for im, i in zip(images, indices, strict=True)
-    ]
-    sizes = [tuple(image.shape[-2:]) for image in images]
-    at = [(time_offset, time_offset) if low <= time_offset <= high else (1.0, 0.0) for low, high in limits]
-    scorer = _Scorer(
-        _frame_spectra(images, grid, tile_size),
-        sizes,
-        log,
-        frames,
-        indices,
-        intrinsics,
-        grid,
-        kernel_size,
-        at,
-        (time_offset, time_offset),
-    )
-    scores, scored = scorer.scores(np.array([float(time_offset)]))
-    return scores[:, 0], scored[:, 0]
+    sizes, spectra = [tuple(image.shape[-2:]) for image in images], _frame_spectra(images, grid, tile_size)
+    offset, columns = np.array([float(time_offset)]), []
+    for log in logs:
+        limits = [_offset_range(log, frames, i, frames.lines(size)) for size, i in zip(sizes, indices, strict=True)]
+        at = [
+            (offset[0], offset[0]) if low <= offset[0] <= high else (1.0, 0.0) for low, high in limits
+        ]  # (1, 0): none
+        scorer = _Scorer(spectra, sizes, log, frames, indices, intrinsics, grid, kernel_size, at, (offset[0],) * 2)
+        columns.append(scorer.scores(offset))
+    return np.concatenate([c[0] for c in columns], axis=1), np.concatenate([c[1] for c in columns], axis=1)
 
 
 def frame_indices(images: Sequence[torch.Tensor], indices: Sequence[int] | None) -> list[int]:
@@ -468,29 +460,9 @@ def estimate_kernel_scale(
     if not kept:
         raise ValueError(f"no frame lies inside the IMU log {log.source} at time_offset={time_offset:.4f} s")
     images, indices = [image for image, _ in kept], [index for _, index in kept]
-    sizes, spectra = [tuple(image.shape[-2:]) for image in images], _frame_spectra(images, grid, tile_size)
-    at_offset = [(offset[0], offset[0])] * len(kept)
-    columns, scored = [], []
-    for scale in candidates:  # the rotation tracks change with the scale, the tiles' spectra do not
-        scorer = _Scorer(
-            spectra,
-            sizes,
-            scale_rates(log, float(scale)),
-            frames,
-            indices,
-            intrinsics,
-            grid,
-            kernel_size,
-            at_offset,
-            at_offset[0],
-        )
-        column, valid_column = scorer.scores(offset)
-        columns.append(column[:, 0])
-        scored.append(valid_column[:, 0])
-    scores, valid = (
-        np.stack(columns, axis=1),
-        np.stack(scored, axis=1),
-    )  # (tiles, scales); a blur off the support: not scored
+    logs = [scale_rates(log, float(scale)) for scale in candidates]  # the tiles' spectra are the same for all
+    tiles = {"grid": grid, "tile_size": tile_size, "kernel_size": kernel_size}
+    scores, valid = tile_blur_consistency(images, logs, frames, intrinsics, offset[0], indices, **tiles)
     if not valid.any():
         raise ValueError(f"no tile's blur fits kernel_size={kernel_size} at any of the scales; raise kernel_size")
     reading = read_score_curve(scores, valid, z, 0.5, resolution)

@@ -38,6 +38,7 @@ refine_criterion: null     # how refine scores a correction: spectra (the tiles'
 passthrough_px: null       # a frame whose predicted blur (pixels at the photo's own size) is under this is written as stored, and the report says so; 0: never [1.0]
 flat_keep: null            # keep the blurred frame where its texture is within this many times its noise's (flat regions: no detail, only amplified noise); 0: off [0]
 clipped_reach: null        # pixels (working scale) around clipped ones where the blurred frame is kept, feathered; 0: off [0]
+clipped_data: null         # clipped pixels in the data term: bound (a lower bound of their light, HL) or exact [bound]
 response: null             # the frames' transfer curve, undone before deblurring and applied again after: linear (deblur the stored values) | srgb | a gamma [linear]
 deconvolve_at: null        # where the frames are deconvolved once the motion is known: native (the photo's own size) | working (the scale's correction added to the photo) | auto: native for training-free methods whose blur there fits native_max_kernel [working]
 native_max_kernel: null    # auto deconvolves at the photo's size only where its kernel support there is at most this (px) [151]

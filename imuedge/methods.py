@@ -44,7 +44,12 @@ def _hyper_laplacian(options: dict, fast_fft: bool = False, **_: Any) -> Restore
     from imuedge.baselines import hyper_laplacian_deconv
 
     options.setdefault("fast_fft", fast_fft)
-    return lambda blurred, kernel: hyper_laplacian_deconv(blurred, kernel, **options)
+
+    def restore(blurred: torch.Tensor, kernel: torch.Tensor, clipped: torch.Tensor | None = None) -> torch.Tensor:
+        return hyper_laplacian_deconv(blurred, kernel, clipped=clipped, **options)
+
+    restore.takes_clipped = True  # its data term can leave clipped pixels one-sided (real photos)
+    return restore
 
 
 def _trained(

@@ -138,6 +138,40 @@ def test_hl_lowers_its_objective_below_the_input_and_wiener():
     assert objective(longer) < hl
 
 
+def test_hl_with_clipped_pixels_as_lower_bounds_lowers_its_one_sided_objective():
+    # A highlight whose blur clips at 1: there the data says "at least 1". With those pixels given,
+    # HL minimises the one-sided objective better than HL that takes the clipped values as exact,
+    # and its reblur comes nearer to the bound; with no pixel clipped it is plain HL.
+    gen = torch.Generator().manual_seed(0)
+    sharp = torch.full((1, 1, 64, 64), 0.4, dtype=torch.float64)
+    sharp[..., 10:50, 20:24] = 0.15
+    sharp[..., 30:33, 40:43] = 8.0
+    kernel = torch.zeros(1, 1, 15, 15, dtype=torch.float64)
+    kernel[0, 0, 7, 1:14] = 1 / 13
+    noise = 0.003 * torch.randn(sharp.shape, generator=gen, dtype=sharp.dtype)
+    blurred = (kernel_blur(sharp, kernel, "circular") + noise).clamp(0, 1)
+    clipped = blurred >= 0.999
+    assert 20 < int(clipped.sum()) < 100
+
+    def objective(f: torch.Tensor) -> float:
+        residual = kernel_blur(f, kernel, "circular") - blurred
+        residual = torch.where(clipped, (-residual).clamp_min(0), residual)
+        gx, gy = f.roll(-1, -1) - f, f.roll(-1, -2) - f
+        return (1e3 * residual.square().sum() + gx.abs().pow(2 / 3).sum() + gy.abs().pow(2 / 3).sum()).item()
+
+    exact = hyper_laplacian_deconv(blurred, kernel, boundary="circular", inner_iters=2)
+    bound = hyper_laplacian_deconv(blurred, kernel, boundary="circular", inner_iters=2, clipped=clipped)
+    # Measured: 523 against 462; the worst shortfall below the bound 0.064 against 0.036.
+    assert objective(bound) < 0.95 * objective(exact)
+    shortfall = {
+        name: float((blurred - kernel_blur(f, kernel, "circular"))[clipped].max())
+        for name, f in (("exact", exact), ("bound", bound))
+    }
+    assert shortfall["bound"] < 0.8 * shortfall["exact"]
+    none = hyper_laplacian_deconv(blurred, kernel, boundary="circular", clipped=torch.zeros_like(clipped))
+    torch.testing.assert_close(none, hyper_laplacian_deconv(blurred, kernel, boundary="circular"))
+
+
 @pytest.mark.parametrize("boundary", ["taper", "pad", "circular"])
 def test_batched_items_equal_items_alone(boundary):
     images = torch.cat([textured_image(48, seed=s, dtype=torch.float64) for s in (0, 1)]).expand(2, 2, 48, 48)
@@ -202,6 +236,7 @@ _BAD = [
     (hyper_laplacian_deconv, (_IMAGE, _KERNEL), {"inner_iters": 0}, ValueError, "inner_iters"),
     (hyper_laplacian_deconv, (_IMAGE, _KERNEL), {"inner_iters": 1.0}, TypeError, "inner_iters"),
     (hyper_laplacian_deconv, (_IMAGE, _KERNEL), {"boundary": "same"}, ValueError, "boundary"),
+    (hyper_laplacian_deconv, (_IMAGE, _KERNEL), {"clipped": _IMAGE[..., :12, :] > 0.5}, ValueError, "clipped"),
     (hyper_laplacian_prox, (torch.arange(3), 1.0), {}, TypeError, "v"),
     (hyper_laplacian_prox, (torch.rand(3), 0.0), {}, ValueError, "beta"),
     (hyper_laplacian_prox, (torch.rand(3), 1.0), {"alpha": 2.0}, ValueError, "alpha"),

@@ -977,6 +977,31 @@ def test_a_frame_s_colour_survives_a_strongly_regularised_chroma_filter():
         torch.testing.assert_close(restored, frame, atol=2e-3, rtol=0)
 
 
+def test_each_tile_s_restorer_gets_the_clipped_pixels_of_its_own_crop():
+    # A restorer that marks what it is told is clipped (+0.1 there): after blending, the frame's
+    # luminance is up by 0.1 exactly on the clipped block, nowhere else; one that does not take
+    # the mask is called as before.
+    from kornia.color import rgb_to_ycbcr
+
+    from imuedge.real.deblur import deblur_frame
+
+    frame = 0.3 + 0.4 * torch.rand(1, 3, 64, 96, generator=torch.Generator().manual_seed(0))
+    clipped = torch.zeros(1, 1, 64, 96, dtype=torch.bool)
+    clipped[..., 20:30, 50:70] = True
+    kernels = torch.zeros(2, 3, 1, 5, 5)
+    kernels[..., 2, 2] = 1.0
+
+    def marking(crops, tile_kernels, clipped=None):
+        return crops + 0.1 * clipped.to(crops.dtype)
+
+    marking.takes_clipped = True
+    keep = make_restorer("blurred")
+    marked = deblur_frame(frame, kernels, marking, keep, clipped=clipped)
+    lift = rgb_to_ycbcr(marked)[:, :1] - rgb_to_ycbcr(frame)[:, :1]
+    torch.testing.assert_close(lift, 0.1 * clipped.float(), atol=1e-5, rtol=0)
+    torch.testing.assert_close(deblur_frame(frame, kernels, keep, keep, clipped=clipped), frame, atol=1e-5, rtol=0)
+
+
 def test_a_truncated_or_odd_sized_frame_is_refused_by_name_before_any_work(tmp_path):
     capture, calibration = _synthetic_capture(tmp_path / "capture")
     out, frame = tmp_path / "out", capture / "images" / "0002.png"

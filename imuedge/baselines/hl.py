@@ -16,7 +16,14 @@ as long as ``β < beta_max`` (1, 2√2, … 256: six values), ``inner_iters`` al
 * **f-step** (quadratic, solved by the FFT):
   ``F̂ = [conj(K̂) Ĝ + (β/λ) F(∂_xᵀ w_x + ∂_yᵀ w_y)] / [|K̂|² + (β/λ)(|∂̂_x|² + |∂̂_y|²)]``.
 
-``f`` starts at ``g``. Images are in [0, 1]; the default ``λ = 2000`` is the value the notes confirm
+``f`` starts at ``g``. **Clipped pixels** (``clipped``) recorded only a lower bound of their light:
+their data term becomes one-sided, ``(λ/2) max(0, g − k ⊛ f)²``, so a blurred highlight is not
+forced to the flat top the sensor clipped it to (Whyte et al., IJCV 2014, leave such pixels out of
+the data term). It is minimised by majorisation: before each f-step, a clipped pixel's ``g`` is
+replaced by ``max(g, k ⊛ f)`` of the current estimate (the bound met where it already holds), which
+keeps the f-step an FFT solve and never raises the objective.
+
+Images are in [0, 1]; the default ``λ = 2000`` is the value the notes confirm
 for [0, 1] intensities (``example.py`` of the ``mingyang-tu/fastdeconv-deblur`` port, with
 ``α = 2/3``). Scaling the image by ``s`` scales the data term by ``s²`` and the prior by ``s^α``,
 so the same result on ``[0, 255]`` needs ``λ · 255^(α − 2)``. A larger ``λ`` trusts the data more
@@ -179,6 +186,7 @@ def hyper_laplacian_deconv(
     inner_iters: int = 1,
     boundary: str = "taper",
     fast_fft: bool = False,
+    clipped: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Krishnan & Fergus hyper-Laplacian deconvolution with the kernel known (module docstring).
 
@@ -197,6 +205,8 @@ def hyper_laplacian_deconv(
             (``scipy.fft.next_fast_len``), as :func:`imuedge.deconv.fft_deconv` does: a tile of a
             1080p frame with a 200-px kernel solved 1.5-2 x faster; the solution differs slightly
             near the borders.
+        clipped: ``(B, 1 or C, H, W)`` bool, ``True`` where ``blurred`` is clipped (its value a
+            lower bound, module docstring); ``None``: every pixel's value is exact.
 
     Returns:
         ``(B, C, H, W)`` estimate of the sharp image (not clipped).
@@ -218,6 +228,19 @@ def hyper_laplacian_deconv(
     check_int("inner_iters", inner_iters, 1)
 
     height, width = blurred.shape[-2:]
+    if clipped is not None:
+        if (
+            not isinstance(clipped, torch.Tensor)
+            or clipped.dtype != torch.bool
+            or clipped.dim() != 4
+            or clipped.shape[-2:] != blurred.shape[-2:]
+        ):
+            got = f"{getattr(clipped, 'dtype', type(clipped).__name__)} {tuple(getattr(clipped, 'shape', ()))}"
+            raise ValueError(
+                f"clipped must be a bool (B, 1 or C, H, W) mask of blurred's size, got {got} "
+                f"for blurred {tuple(blurred.shape)}"
+            )
+        clipped = clipped if bool(clipped.any()) else None  # nothing clipped: plain HL, no extra FFTs
     data, pad = blurred, 0
     if boundary != "circular":
         pad = kernel.shape[-1]  # fft_deconv's default padding
@@ -227,6 +250,8 @@ def hyper_laplacian_deconv(
         data = F.pad(blurred, (pad, pad + extra[1], pad, pad + extra[0]), mode="replicate")
         if boundary == "taper":
             data = edgetaper(data, kernel, num_tapers=_NUM_TAPERS)
+        if clipped is not None:  # the padding is made up: exact there
+            clipped = F.pad(clipped, (pad, pad + extra[1], pad, pad + extra[0]))
     size = (data.shape[-2], data.shape[-1])
     otf = kernel_to_otf(kernel, size)
     data_numerator = otf.conj() * torch.fft.rfft2(data)
@@ -240,6 +265,9 @@ def hyper_laplacian_deconv(
         for _ in range(inner_iters):
             gx, gy = _grad(estimate)
             wx, wy = hyper_laplacian_prox(gx, beta, alpha), hyper_laplacian_prox(gy, beta, alpha)
+            if clipped is not None and estimate is not data:  # the bound, majorised at the estimate
+                reblurred = torch.fft.irfft2(otf * torch.fft.rfft2(estimate), s=size)
+                data_numerator = otf.conj() * torch.fft.rfft2(torch.where(clipped, reblurred.maximum(data), data))
             numerator = data_numerator + ratio * torch.fft.rfft2(_grad_adjoint(wx, wy))
             estimate = torch.fft.irfft2(numerator / denominator, s=size)
     if pad:

@@ -48,7 +48,7 @@ from imuedge.io import atomic_path, significant
 from imuedge.methods import RESTORERS, TRAINING_FREE_METHODS, make_restorer
 from imuedge.paths import existing_checkpoint
 from imuedge.real.calibration import Calibration, luminance, read_frames
-from imuedge.real.clipping import CLIPPED, keep_clipped
+from imuedge.real.clipping import CLIPPED, clipped_mask, keep_clipped
 from imuedge.real.consistency import (
     ScaleEstimate,
     burst_consistency,
@@ -769,12 +769,20 @@ def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurReq
     natively = deconvolve_natively(request.method, settings, motion.kernel_size)
     started = time.perf_counter()
     # The working scale's kernels and source always: the panel draws them and the scores use them.
+    clipped = _clipped_share(loaded, index)
     kernels, source, deblurred = _restore(
-        image, loaded.intrinsics, motion.kernel_size, model, settings, restorers, deblur=not natively
+        image,
+        loaded.intrinsics,
+        motion.kernel_size,
+        model,
+        settings,
+        restorers,
+        deblur=not natively,
+        clipped=None if clipped is None else clipped(tuple(image.shape[-2:])),
     )
     written = deblurred
     if natively or (request.output_size == "native" and float(settings["scale"]) != 1):
-        written, deblurred = _at_photo_size(loaded, request, model, restorers, source, deblurred, natively)
+        written, deblurred = _at_photo_size(loaded, request, model, restorers, source, deblurred, natively, clipped)
     seconds = time.perf_counter() - started
     row = {
         "frame": index,
@@ -801,7 +809,9 @@ def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurReq
     return deblurred, source, row, list(written.shape[-2:])
 
 
-def _at_photo_size(loaded: LoadedFrames, request: DeblurRequest, model, restorers, source, deblurred, natively):
+def _at_photo_size(
+    loaded: LoadedFrames, request: DeblurRequest, model, restorers, source, deblurred, natively, clipped
+):
     # The output at the photo's own size, and the working-scale frame the scores and edges use.
     # natively: deconvolved there (kernels drawn at that size, every pixel's detail restored), the
     # working frame the output brought down; else the working scale's correction added to the photo.
@@ -812,7 +822,9 @@ def _at_photo_size(loaded: LoadedFrames, request: DeblurRequest, model, restorer
     intrinsics = loaded.calibration.intrinsics(size)
     if natively:
         support = fitting_kernel_size(log, timing, [index], intrinsics, size, tuple(settings["grid"]), [offset])
-        written = _restore(native, intrinsics, support, model, settings, restorers, 1 / float(settings["scale"]))[2]
+        share = None if clipped is None else clipped(size)
+        scale = 1 / float(settings["scale"])
+        written = _restore(native, intrinsics, support, model, settings, restorers, scale, clipped=share)[2]
         deblurred = F.interpolate(written, size=loaded.size, mode="area")
     else:
         if settings["rectify"]:  # the photo shown: mirrored past its edges (no lines of edge pixels)
@@ -851,10 +863,30 @@ def deconvolve_natively(method: str, settings: Mapping, kernel_size: int) -> boo
     return method in TRAINING_FREE_METHODS and fits
 
 
-def _restore(image, intrinsics, kernel_size: int, model, settings: Mapping, restorers, scale: float = 1, deblur=True):
+def _clipped_share(loaded: LoadedFrames, index: int):
+    # size -> the share of clipped pixels of the stored frame in each pixel of its undistorted frame
+    # at that size (a pixel with any clipped pixel in it saw at least its value: a lower bound), or
+    # None without any (or with clipped_data=exact).
+    if loaded.settings["clipped_data"] != "bound":
+        return None
+    stored = clipped_mask(loaded.stored(index, 1))
+    if not bool(stored.any()):
+        return None
+
+    def share(size: tuple[int, int]) -> torch.Tensor:
+        at_size = stored if tuple(stored.shape[-2:]) == size else F.interpolate(stored, size=size, mode="area")
+        return loaded.calibration.undistort(at_size)
+
+    return share
+
+
+def _restore(
+    image, intrinsics, kernel_size: int, model, settings: Mapping, restorers, scale=1, deblur=True, clipped=None
+):
     # One frame at the size of `image` (intrinsics to match): its tile kernels, the (rectified)
     # source and the deblurred frame (None without `deblur`), through `response`'s curve, with
-    # clipped / flat regions kept (clipped_reach is in working pixels: x `scale` here).
+    # clipped / flat regions kept (clipped_reach is in working pixels: x `scale` here). `clipped`:
+    # the share of clipped stored pixels in each of image's (None: none, or clipped_data=exact).
     log, timing, index, offset = model
     rectify, response = bool(settings["rectify"]), settings["response"]
     size = tuple(image.shape[-2:])
@@ -867,7 +899,11 @@ def _restore(image, intrinsics, kernel_size: int, model, settings: Mapping, rest
     # float32 throughout: the network computes in it anyway, and float64 doubled the chroma Wiener's
     # FFTs (the frames move by float32 rounding, under an 8-bit step). Through `response`'s curve
     # (default linear: the stored values), the outputs and every score on encoded values.
-    deblurred = encode(deblur_frame(decode(source.float(), response), kernels, *restorers), response)
+    # Clipped pixels: a lower bound of their light in HL's data term (clipped_data=bound).
+    if clipped is not None:
+        clipped = rectified_frame(clipped, log, timing, index, intrinsics, offset) if rectify else clipped
+        clipped = clipped > 0.01
+    deblurred = encode(deblur_frame(decode(source.float(), response), kernels, *restorers, clipped=clipped), response)
     deblurred = keep_clipped(deblurred, source.float(), round(int(settings["clipped_reach"]) * scale))
     deblurred = keep_flat(deblurred, source.float(), float(settings["flat_keep"]))
     return kernels, source, deblurred
@@ -1023,7 +1059,10 @@ def score_burst(
         row = {"frames": [a, b], "registration": used}
         row["blurred"] = burst_consistency(images[a], images[b], homography)
         outputs, sources = frames.results_of(images, a, b)
-        row[request.method] = burst_consistency(outputs[a], outputs[b], homography)
+        # The outputs under a registration of their own: they are rectified to their reference
+        # times and their edges sit where the kernels put them, not where the blurred frames' do.
+        own = _own_registration(outputs[a], outputs[b], homography) if used == "images" else homography
+        row[request.method] = burst_consistency(outputs[a], outputs[b], own)
         # Frame a's estimate of the scene, blurred as frame b was, against frame b as recorded.
         b_log, b_times, b_offset = motion.frame_model(loaded.capture.frames, b)
         predict = {
@@ -1040,6 +1079,13 @@ def score_burst(
         }
         rows.append(row)
     return rows
+
+
+def _own_registration(first: torch.Tensor, second: torch.Tensor, fallback: torch.Tensor) -> torch.Tensor:
+    try:
+        return register_frames(first, second).float()
+    except ValueError:
+        return fallback
 
 
 def _motion_report(motion: MotionEstimate, request: DeblurRequest) -> dict:

@@ -19,6 +19,7 @@ def deblur_frame(
     restore: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
     chroma_restore: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] | None = None,
     margin: int | None = None,
+    clipped: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Deblur an RGB frame ``(1, 3, H, W)`` tile by tile, every tile with its own kernel.
 
@@ -36,6 +37,9 @@ def deblur_frame(
             each tile with its kernel, e.g. a Wiener restorer (which filters channels alike, so each
             tile's kernel spectrum and taper are computed once for the two).
         margin: context pixels around each tile; ``None`` = ``k // 2 + 16``.
+        clipped: ``(1, 1, H, W)`` bool, the clipped pixels (:func:`imuedge.real.clipping.clipped_mask`),
+            given to a ``restore`` that takes them (``restore.takes_clipped``: HL's one-sided data
+            term there) as its ``clipped=`` argument, tile by tile.
     """
     size = kernels.shape[-1]
     margin = size // 2 + 16 if margin is None else margin
@@ -49,7 +53,15 @@ def deblur_frame(
 
     chroma = channel_by_channel if chroma_restore is None else chroma_restore
     kernels = kernels.to(image.dtype)
-    y = blend_tiles(ycbcr[:, :1], kernels, restore, margin)
+    if clipped is not None and getattr(restore, "takes_clipped", False):
+        # The mask travels with the luminance as a second channel, so each tile gets its own crop.
+        def with_clipped(crops: torch.Tensor, kernels: torch.Tensor) -> torch.Tensor:
+            restored = restore(crops[:, :1], kernels, clipped=crops[:, 1:] > 0.5)
+            return torch.cat((restored, crops[:, 1:]), dim=1)
+
+        y = blend_tiles(torch.cat((ycbcr[:, :1], clipped.to(ycbcr.dtype)), 1), kernels, with_clipped, margin)[:, :1]
+    else:
+        y = blend_tiles(ycbcr[:, :1], kernels, restore, margin)
 
     def about_mean(crops: torch.Tensor, kernels: torch.Tensor) -> torch.Tensor:
         # A Wiener filter scales a crop's mean by 1 / (1 + nsr): the colour differences pulled

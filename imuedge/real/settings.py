@@ -41,6 +41,7 @@ DEBLUR_SETTINGS: dict[str, object] = {
     "refine": "none",
     "refine_criterion": "spectra",
     "clipped_reach": 0,
+    "clipped_data": "bound",
     "flat_keep": 0,
     "passthrough_px": 1.0,
     "search_frames": 24,
@@ -77,6 +78,8 @@ def check_deblur_settings(settings: Mapping, source: str = "imuedge-deblur") -> 
         check_number("passthrough_px", settings["passthrough_px"], inclusive=True)
     if settings.get("search_frames") is not None:
         check_int("search_frames", settings["search_frames"], 0)
+    if settings.get("clipped_data") not in (None, "bound", "exact"):
+        raise ValueError(f"clipped_data must be bound or exact, got {settings['clipped_data']!r} ({source})")
     if settings.get("clipped_reach") is not None:
         check_int("clipped_reach", settings["clipped_reach"], 0)
     if settings.get("refine") not in (None, "none", "burst", "frame"):

@@ -40,7 +40,7 @@ flat_keep: null            # keep the blurred frame where its texture is within 
 clipped_reach: null        # pixels (working scale) around clipped ones where the blurred frame is kept, feathered; 0: off [0]
 clipped_data: null         # clipped pixels in the data term: bound (a lower bound of their light, HL) or exact [bound]
 response: null             # the frames' transfer curve, undone before deblurring and applied again after: linear (deblur the stored values) | srgb | a gamma [linear]
-deconvolve_at: null        # where the frames are deconvolved once the motion is known: native (the photo's own size) | working (the scale's correction added to the photo) | auto: native for training-free methods whose blur there fits native_max_kernel [working]
+deconvolve_at: null        # where the frames are deconvolved once the motion is known: bands (the working scale's output for the coarse band, the photo's own size for the fine) | native (the photo's own size) | working (the scale's correction added to the photo) | auto: native for training-free methods whose blur there fits native_max_kernel [bands]
 native_max_kernel: null    # auto deconvolves at the photo's size only where its kernel support there is at most this (px) [151]
 fallback: null             # a frame whose output repeats its edges more than the input (echoes) is flagged; blurred: the input is kept for it [none]
 output_size: native        # native: the deblurred photo at the input's size (the working scale's correction added) | working

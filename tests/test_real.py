@@ -522,7 +522,7 @@ def test_deconvolving_at_the_photo_s_own_size_restores_more_than_the_working_sca
     # the sharp frames than the working scale's correction added to the photo, and said so.
     capture, calibration = _synthetic_capture(tmp_path / "capture")
     psnr = {}
-    for where in ("native", "working"):
+    for where in ("native", "working", "bands"):
         out = tmp_path / where
         cfg = _deblur_cfg(
             capture,
@@ -539,6 +539,8 @@ def test_deconvolving_at_the_photo_s_own_size_restores_more_than_the_working_sca
         assert report["deconvolved_at"] == where and report["output_size"] == [HEIGHT, WIDTH]
         psnr[where] = np.mean([_psnr_to_sharp(capture, out, stem) for stem in ("0001", "0002", "0003")])
     assert psnr["native"] > psnr["working"] + 0.5, psnr  # measured 33.43 against 32.50 dB
+    # bands: the working output's coarse band, the photo-size solve's fine one: 34.59 dB, above both.
+    assert psnr["bands"] > psnr["native"] + 0.5, psnr
     # auto: the photo's size where the blur there fits native_max_kernel, else the working scale.
     for limit, where in ((151, "native"), (9, "working")):
         cfg = _deblur_cfg(
@@ -554,7 +556,9 @@ def test_deconvolving_at_the_photo_s_own_size_restores_more_than_the_working_sca
             f"native_max_kernel={limit}",
         )
         assert deblur_cli.run(cfg)["deconvolved_at"] == where
-    assert "deconvolved at the photos' own 160 x 120" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "deconvolved at the photos' own 160 x 120" in printed
+    assert "deconvolved at 80 x 60 for the coarse detail and at the photos' own 160 x 120 for the fine" in printed
 
 
 def test_exact_grids_give_the_per_tile_reference_frames_and_fast_grids_differ_little(tmp_path):

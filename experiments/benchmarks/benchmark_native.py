@@ -4,7 +4,9 @@ Runs :func:`imuedge.real.deblur_capture` on one frame of a capture (default the 
 burst, 1920 × 1080, frame 3) with the default method and a given time offset (no search, no
 burst scores), in these layouts, each ``--repeats`` times, alternating:
 
-* ``native``: ``deconvolve_at=native``, kernels drawn at the photo's size (the default);
+* ``bands``: ``deconvolve_at=bands`` (the default): the working scale's output for the coarse
+  band, a deconvolution at the photo's size (fast FFT sizes) for the fine one;
+* ``native``: ``deconvolve_at=native``, kernels drawn at the photo's size;
 * ``native, fast grids``: the same with ``fast_fft=true`` (Fourier solves padded to fast sizes);
 * ``working``: ``deconvolve_at=working``, the working scale's correction added to the photo.
 
@@ -40,6 +42,7 @@ CAPTURES = {
     "mars_logger": ("mars-logger", "experiments/real/mars_logger.yaml", 0.0),
 }
 LAYOUTS = {
+    "bands": ["deconvolve_at=bands"],
     "native": ["deconvolve_at=native"],
     "native, fast grids": ["deconvolve_at=native", "fast_fft=true"],
     "working": ["deconvolve_at=working"],
@@ -96,7 +99,7 @@ def main() -> None:
                 "deblur_s_median": round(frame_s, 1),
                 "deblur_s_all": [round(v[0], 1) for v in values],
                 "call_s_median": round(statistics.median(v[1] for v in values), 1),
-                "target_met": frame_s <= TARGET_SECONDS if name.startswith("native") else None,
+                "target_met": frame_s <= TARGET_SECONDS if name != "working" else None,
             }
         )
     header = f"# One 1080p frame at the photo's own size ({args.capture} frame {args.frame})"

@@ -27,6 +27,12 @@ def print_summary(report: dict, out: Path) -> None:
     if report.get("deconvolved_at") == "native" and detail and size != detail["working_size"]:
         (h, w), (height, width) = detail["working_size"], size
         print(f"deconvolved at the photos' own {width} x {height}; the searches and scores at {w} x {h}")
+    elif report.get("deconvolved_at") == "bands" and detail and size != detail["working_size"]:
+        (h, w), (height, width) = detail["working_size"], size
+        print(
+            f"deconvolved at {w} x {h} for the coarse detail and at the photos' own {width} x {height} for the "
+            "fine; the searches and scores at the first"
+        )
     elif detail and size != detail["working_size"]:
         (h, w), (height, width) = detail["working_size"], size
         scale = detail["scale"]

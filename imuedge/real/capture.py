@@ -72,6 +72,7 @@ from imuedge.real.output_folder import check_output_folder, clear_earlier_output
 from imuedge.real.outputs import (
     at_native_size,
     at_output_size,
+    coarse_and_fine,
     kernel_extent,
     kernels_on_photo,
     panel,
@@ -735,6 +736,18 @@ def native_options(method: str, options: Mapping, scale: float) -> dict:
     return {**options, name: float(options.get(name, default)) * scale**power}
 
 
+def site_restorers(request: DeblurRequest, kernel_size: int, scale: float, site: str) -> dict:
+    """The restorers of each size a frame is deconvolved at (:func:`deconvolution_site`): ``working``
+    always (the panel's frame and scores), ``native`` with the photo-size weights, ``bands`` (its
+    fine band) with the working ones and fast FFT sizes (``fast_fft``: it only gives the fine band)."""
+    restorers = {"working": make_restorers(request, kernel_size)}
+    if site == "native":
+        restorers["native"] = make_restorers(request, kernel_size, scale)
+    if site == "bands":
+        restorers["bands"] = make_restorers(dataclasses.replace(request, fast_fft=True), kernel_size)
+    return restorers
+
+
 def make_restorers(request: DeblurRequest, kernel_size: int, scale: float = 1.0):
     """The method's restorer for kernels up to ``kernel_size``, and the chroma's (a Wiener filter; blurred: none).
 
@@ -766,7 +779,7 @@ def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurReq
     if blur_px < float(settings["passthrough_px"]):
         return _pass_through(loaded, request, index, writers, blur_px)
     model = (frame_log, frame_times, index, frame_offset)
-    natively = deconvolve_natively(request.method, settings, motion.kernel_size)
+    site = deconvolution_site(request.method, settings, motion.kernel_size)
     started = time.perf_counter()
     # The working scale's kernels and source always: the panel draws them and the scores use them.
     clipped = _clipped_share(loaded, index)
@@ -776,13 +789,13 @@ def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurReq
         motion.kernel_size,
         model,
         settings,
-        restorers,
-        deblur=not natively,
+        restorers["working"],
+        deblur=site != "native",
         clipped=None if clipped is None else clipped(tuple(image.shape[-2:])),
     )
     written = deblurred
-    if natively or (request.output_size == "native" and float(settings["scale"]) != 1):
-        written, deblurred = _at_photo_size(loaded, request, model, restorers, source, deblurred, natively, clipped)
+    if site != "working" or (request.output_size == "native" and float(settings["scale"]) != 1):
+        written, deblurred = _at_photo_size(loaded, request, model, restorers, source, deblurred, site, clipped)
     seconds = time.perf_counter() - started
     row = {
         "frame": index,
@@ -809,27 +822,32 @@ def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurReq
     return deblurred, source, row, list(written.shape[-2:])
 
 
-def _at_photo_size(
-    loaded: LoadedFrames, request: DeblurRequest, model, restorers, source, deblurred, natively, clipped
-):
+def _at_photo_size(loaded: LoadedFrames, request: DeblurRequest, model, restorers, source, deblurred, site, clipped):
     # The output at the photo's own size, and the working-scale frame the scores and edges use.
-    # natively: deconvolved there (kernels drawn at that size, every pixel's detail restored), the
-    # working frame the output brought down; else the working scale's correction added to the photo.
+    # native: deconvolved there (kernels drawn at that size, every pixel's detail restored), the
+    # working frame the output brought down; working: the working scale's correction added to the
+    # photo; bands: the working output's coarse band and the photo-size deconvolution's fine band.
     log, timing, index, offset = model
     settings = loaded.settings
-    native = loaded.calibration.undistort(loaded.stored(index, 1))
-    size = tuple(native.shape[-2:])
+    stored = loaded.calibration.undistort(loaded.stored(index, 1))
+    size = tuple(stored.shape[-2:])
     intrinsics = loaded.calibration.intrinsics(size)
-    if natively:
+    if site != "working":
         support = fitting_kernel_size(log, timing, [index], intrinsics, size, tuple(settings["grid"]), [offset])
         share = None if clipped is None else clipped(size)
         scale = 1 / float(settings["scale"])
-        written = _restore(native, intrinsics, support, model, settings, restorers, scale, clipped=share)[2]
-        deblurred = F.interpolate(written, size=loaded.size, mode="area")
-    else:
+        native = _restore(stored, intrinsics, support, model, settings, restorers[site], scale, clipped=share)[2]
+    if site != "native":
         if settings["rectify"]:  # the photo shown: mirrored past its edges (no lines of edge pixels)
-            native = rectified_frame(native, log, timing, index, intrinsics, offset, "reflection")
-        written = at_native_size(deblurred, source, native)
+            stored = rectified_frame(stored, log, timing, index, intrinsics, offset, "reflection")
+        corrected = at_native_size(deblurred, source, stored)
+    written = {
+        "native": lambda: native,
+        "working": lambda: corrected,
+        "bands": lambda: coarse_and_fine(corrected, native, 1 / float(settings["scale"])),
+    }[site]()
+    if site != "working":
+        deblurred = F.interpolate(written, size=loaded.size, mode="area")
     return (written if request.output_size == "native" else deblurred), deblurred
 
 
@@ -845,9 +863,12 @@ def _frame_scores(source, deblurred, kernels, method: str, settings: Mapping, ke
     return {"residual_blur": residual, "echoes": echoes, "worse_than_input": worse}
 
 
-def deconvolve_natively(method: str, settings: Mapping, kernel_size: int) -> bool:
-    """Whether frames are deconvolved at the photo's own size (``deconvolve_at``).
+def deconvolution_site(method: str, settings: Mapping, kernel_size: int) -> str:
+    """Where frames are deconvolved (``deconvolve_at``): ``working``, ``native`` or ``bands``.
 
+    ``bands``: at both, the working scale's output for the coarse band and the photo's size (with
+    the working weights: its kernel null space lies in the coarse band, which it does not give) for
+    the fine one (:func:`imuedge.real.outputs.coarse_and_fine`); a network keeps the working scale.
     ``native`` / ``working`` as said; ``auto``: native for a training-free method whose blur at the
     photo's size (``kernel_size``, the working support, / ``scale``) fits ``native_max_kernel``. A
     network keeps the working scale, where its kernels were trained; a longer blur too: on the
@@ -856,11 +877,11 @@ def deconvolve_natively(method: str, settings: Mapping, kernel_size: int) -> boo
     """
     where = settings["deconvolve_at"]
     if float(settings["scale"]) == 1 or where == "working":
-        return False
-    if where == "native":
-        return True
+        return "working"
+    if where in ("native", "bands"):
+        return where if where == "native" or method in TRAINING_FREE_METHODS else "working"
     fits = kernel_size / float(settings["scale"]) <= int(settings["native_max_kernel"])
-    return method in TRAINING_FREE_METHODS and fits
+    return "native" if method in TRAINING_FREE_METHODS and fits else "working"
 
 
 def _clipped_share(loaded: LoadedFrames, index: int):
@@ -985,8 +1006,8 @@ def deblur_frames(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurR
     follower = ThreadFollower(request.threads, every=1)
     if request.overwrite:  # the earlier run's outputs go just before this run's first frame is written
         clear_earlier_outputs(output_folder(request.out))
-    natively = deconvolve_natively(request.method, loaded.settings, motion.kernel_size)
-    restorers = make_restorers(request, motion.kernel_size, float(loaded.settings["scale"]) if natively else 1.0)
+    site = deconvolution_site(request.method, loaded.settings, motion.kernel_size)
+    restorers = site_restorers(request, motion.kernel_size, float(loaded.settings["scale"]), site)
     writers = _FrameWriters(CannyEdgeHead(), request.method, output_folder(request.out), _video_writer(loaded, request))
     # A clip's results wait in files for the scores of consecutive frames; a folder's few in memory.
     bounded = loaded.clip is not None
@@ -1178,7 +1199,8 @@ def make_report(
 ) -> dict:
     """Step 5: the run's ``report.json`` (what ``docs/real-photos.md`` describes), as a dict."""
     settings, axes = loaded.settings, loaded.axes
-    natively = deconvolve_natively(request.method, settings, motion.kernel_size)
+    site = deconvolution_site(request.method, settings, motion.kernel_size)
+    scale = float(settings["scale"])
     report = {
         "input": str(request.input),
         "calibration": str(request.calibration),
@@ -1192,10 +1214,9 @@ def make_report(
             "output_size": frames.output_size,
             # The deblurred detail is the working scale's, whatever size the output is written at.
             "detail_resolution": {"working_size": list(loaded.size), "scale": float(settings["scale"])},
-            "deconvolved_at": "native" if natively else "working",
-            "method_options": native_options(
-                request.method, request.options, float(settings["scale"]) if natively else 1
-            ),
+            "deconvolved_at": site,
+            # At the photo's size (native; bands' fine band: the working weights) or the working scale.
+            "method_options": native_options(request.method, request.options, scale if site == "native" else 1),
             "settings": {key: list(v) if isinstance(v, (list, tuple)) else v for key, v in settings.items()},
             "working_size": list(loaded.size),
             "grid": list(settings["grid"]),

@@ -9,12 +9,14 @@ deblurred frame and its edges. Every file is written atomically, and a frame's f
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from pathlib import Path
 
 import cv2
 import numpy as np
 import torch
+from kornia.filters import gaussian_blur2d
 from torch.nn import functional as F
 
 from imuedge.io import atomic_paths
@@ -95,6 +97,29 @@ def at_native_size(deblurred: torch.Tensor, blurred: torch.Tensor, native: torch
     size = native.shape[-2:]
     correction = F.interpolate(deblurred.float() - blurred.float(), size=size, mode="bicubic", align_corners=False)
     return (native.float() + correction).clamp(0, 1)
+
+
+def coarse_and_fine(coarse: torch.Tensor, fine: torch.Tensor, sigma: float) -> torch.Tensor:
+    """``coarse``'s band below a Gaussian of ``sigma`` px and ``fine``'s above it, two ``(1, C, H, W)`` frames.
+
+    ``G_σ ⊛ coarse + (fine − G_σ ⊛ fine)``: the working scale's output (``coarse``, at the photo's
+    size) holds the coarse band well, a weakly regularised deconvolution at the photo's size
+    (``fine``) the detail the working scale cannot, and its kernel null space (bands some 80 px
+    apart under a 150-280 px blur) lies in the coarse band it does not give. ``sigma`` = 1 / the
+    working scale (one working pixel). On the full-size SHIELD twin: PSNR as the working scale's,
+    edge F at σ = 1 up 70 % (experiments/results/real/history.md).
+
+    Examples:
+        >>> frame = torch.rand(1, 3, 32, 32)
+        >>> torch.allclose(coarse_and_fine(frame, frame, 2.0), frame, atol=1e-6)
+        True
+    """
+    size = 2 * math.ceil(3 * sigma) + 1
+
+    def low(image: torch.Tensor) -> torch.Tensor:
+        return gaussian_blur2d(image.float(), (size, size), (sigma, sigma), border_type="reflect")
+
+    return (low(coarse) + fine.float() - low(fine)).clamp(0, 1)
 
 
 def at_output_size(edge_map: torch.Tensor, output: torch.Tensor) -> torch.Tensor:

@@ -17,10 +17,12 @@ from imuedge._checks import check_int, check_number, check_odd_size
 #: well as hundreds, at a few seconds each; every frame is still deblurred); 0: all of them.
 #: ``passthrough_px``: a frame whose predicted blur at the photo's size is under this is written as
 #: stored (0: never). ``deconvolve_at``: where the frames are deconvolved once the motion is
-#: known: ``native`` (the photo's own size, kernels drawn there), ``working`` (the working scale's
-#: correction added to the photo; the default: on the full-size twins of both captures the photo's
-#: size did not beat it on edges), ``auto``: native for the training-free methods whose blur at the
-#: photo's size fits ``native_max_kernel`` px. ``fallback``:
+#: known: ``bands`` (the default: the working scale's output for the coarse band and the photo's
+#: size for the fine one; on the full-size twins told the gyro gain × 1.1, SHIELD 21.57 dB and edge
+#: F 0.32 / 0.46 at σ 1 / 2 against the working scale's 21.55 and 0.18 / 0.40, MARS 32.39 and
+#: 0.89 / 0.94 against 31.74 and 0.89 / 0.94), ``native`` (the photo's own size, kernels drawn
+#: there), ``working`` (the working scale's correction added to the photo), ``auto``: native for
+#: the training-free methods whose blur at the photo's size fits ``native_max_kernel`` px. ``fallback``:
 #: ``blurred`` keeps the input for a frame whose output repeats its edges more than the input does
 #: (:mod:`imuedge.real.echoes`); ``none`` flags it only. ``response``: the
 #: frames' transfer curve, undone before deblurring (the blur adds light) and applied again after;
@@ -45,7 +47,7 @@ DEBLUR_SETTINGS: dict[str, object] = {
     "flat_keep": 0,
     "passthrough_px": 1.0,
     "search_frames": 24,
-    "deconvolve_at": "working",
+    "deconvolve_at": "bands",
     "native_max_kernel": 151,
     "fallback": "none",
     "check_axes": True,
@@ -84,8 +86,10 @@ def check_deblur_settings(settings: Mapping, source: str = "imuedge-deblur") -> 
         check_int("clipped_reach", settings["clipped_reach"], 0)
     if settings.get("refine") not in (None, "none", "burst", "frame"):
         raise ValueError(f"refine must be none, burst or frame, got {settings['refine']!r} ({source})")
-    if settings.get("deconvolve_at") not in (None, "auto", "native", "working"):
-        raise ValueError(f"deconvolve_at must be auto, native or working, got {settings['deconvolve_at']!r} ({source})")
+    if settings.get("deconvolve_at") not in (None, "auto", "bands", "native", "working"):
+        raise ValueError(
+            f"deconvolve_at must be auto, bands, native or working, got {settings['deconvolve_at']!r} ({source})"
+        )
     if settings.get("native_max_kernel") is not None:
         check_int("native_max_kernel", settings["native_max_kernel"], 3)
     if settings.get("fallback") not in (None, "none", "blurred"):

@@ -744,7 +744,9 @@ def site_restorers(request: DeblurRequest, kernel_size: int, scale: float, site:
     if site == "native":
         restorers["native"] = make_restorers(request, kernel_size, scale)
     if site == "bands":
-        restorers["bands"] = make_restorers(dataclasses.replace(request, fast_fft=True), kernel_size)
+        # Its luminance only: the colour differences are the working scale's (coarse_and_fine).
+        restore = make_restorers(dataclasses.replace(request, fast_fft=True), kernel_size)[0]
+        restorers["bands"] = (restore, make_restorer("blurred"))
     return restorers
 
 
@@ -836,7 +838,10 @@ def _at_photo_size(loaded: LoadedFrames, request: DeblurRequest, model, restorer
         support = fitting_kernel_size(log, timing, [index], intrinsics, size, tuple(settings["grid"]), [offset])
         share = None if clipped is None else clipped(size)
         scale = 1 / float(settings["scale"])
-        native = _restore(stored, intrinsics, support, model, settings, restorers[site], scale, clipped=share)[2]
+        # bands: mirrored past the frame's edges (its fine band would carry the repeated edge pixels' lines).
+        padding = "reflection" if site == "bands" else "border"
+        restorers = restorers[site]
+        native = _restore(stored, intrinsics, support, model, settings, restorers, scale, True, share, padding)[2]
     if site != "native":
         if settings["rectify"]:  # the photo shown: mirrored past its edges (no lines of edge pixels)
             stored = rectified_frame(stored, log, timing, index, intrinsics, offset, "reflection")
@@ -902,7 +907,16 @@ def _clipped_share(loaded: LoadedFrames, index: int):
 
 
 def _restore(
-    image, intrinsics, kernel_size: int, model, settings: Mapping, restorers, scale=1, deblur=True, clipped=None
+    image,
+    intrinsics,
+    kernel_size: int,
+    model,
+    settings: Mapping,
+    restorers,
+    scale=1,
+    deblur=True,
+    clipped=None,
+    padding="border",
 ):
     # One frame at the size of `image` (intrinsics to match): its tile kernels, the (rectified)
     # source and the deblurred frame (None without `deblur`), through `response`'s curve, with
@@ -914,7 +928,7 @@ def _restore(
     kernels = frame_kernels(log, timing, index, intrinsics, size, tuple(settings["grid"]), kernel_size, offset, rectify)
     # rectify: the rolling shutter's skew undone line by line first, so each tile's kernel holds
     # across the tile (it drifts with the skew otherwise) and tiles blend without ghosts.
-    source = rectified_frame(image, log, timing, index, intrinsics, offset) if rectify else image
+    source = rectified_frame(image, log, timing, index, intrinsics, offset, padding) if rectify else image
     if not deblur:
         return kernels, source, None
     # float32 throughout: the network computes in it anyway, and float64 doubled the chroma Wiener's

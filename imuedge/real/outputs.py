@@ -16,6 +16,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import torch
+from kornia.color import rgb_to_ycbcr, ycbcr_to_rgb
 from kornia.filters import gaussian_blur2d
 from torch.nn import functional as F
 
@@ -100,26 +101,28 @@ def at_native_size(deblurred: torch.Tensor, blurred: torch.Tensor, native: torch
 
 
 def coarse_and_fine(coarse: torch.Tensor, fine: torch.Tensor, sigma: float) -> torch.Tensor:
-    """``coarse``'s band below a Gaussian of ``sigma`` px and ``fine``'s above it, two ``(1, C, H, W)`` frames.
+    """``coarse``'s luminance below a Gaussian of ``sigma`` px and ``fine``'s above it; ``coarse``'s colour.
 
-    ``G_σ ⊛ coarse + (fine − G_σ ⊛ fine)``: the working scale's output (``coarse``, at the photo's
-    size) holds the coarse band well, a weakly regularised deconvolution at the photo's size
-    (``fine``) the detail the working scale cannot, and its kernel null space (bands some 80 px
-    apart under a 150-280 px blur) lies in the coarse band it does not give. ``sigma`` = 1 / the
-    working scale (one working pixel). On the full-size SHIELD twin: PSNR as the working scale's,
-    edge F at σ = 1 up 70 % (experiments/results/real/history.md).
+    Two RGB ``(1, 3, H, W)`` frames in YCbCr: ``Y = G_σ ⊛ Y_coarse + (Y_fine − G_σ ⊛ Y_fine)``, the
+    colour differences ``coarse``'s. The working scale's output (``coarse``, at the photo's size)
+    holds the coarse band well, a weakly regularised deconvolution at the photo's size (``fine``)
+    the detail the working scale cannot, and its kernel null space (bands some 80 px apart under a
+    150-280 px blur) lies in the coarse band it does not give; colour carries little detail and
+    its fine band is mostly noise. ``sigma`` = 1 / the working scale (one working pixel).
 
     Examples:
         >>> frame = torch.rand(1, 3, 32, 32)
-        >>> torch.allclose(coarse_and_fine(frame, frame, 2.0), frame, atol=1e-6)
+        >>> torch.allclose(coarse_and_fine(frame, frame, 2.0), frame, atol=1e-5)
         True
     """
     size = 2 * math.ceil(3 * sigma) + 1
+    coarse, fine = rgb_to_ycbcr(coarse.float()), rgb_to_ycbcr(fine.float())[:, :1]
 
     def low(image: torch.Tensor) -> torch.Tensor:
-        return gaussian_blur2d(image.float(), (size, size), (sigma, sigma), border_type="reflect")
+        return gaussian_blur2d(image, (size, size), (sigma, sigma), border_type="reflect")
 
-    return (low(coarse) + fine.float() - low(fine)).clamp(0, 1)
+    luma = low(coarse[:, :1]) + fine - low(fine)
+    return ycbcr_to_rgb(torch.cat((luma, coarse[:, 1:]), dim=1)).clamp(0, 1)
 
 
 def at_output_size(edge_map: torch.Tensor, output: torch.Tensor) -> torch.Tensor:

@@ -1139,6 +1139,13 @@ def test_a_calibration_whose_blur_does_not_fit_the_frames_is_warned_about(tmp_pa
         printed = capsys.readouterr().out
         assert "warning: the blur the IMU log predicts fits the frames no better than no blur" in printed
         assert "check the calibration's axes, fx/fy and image_size" in printed
+    # Rates a twentieth as fast: kernels of about a pixel, which no score tells from no blur: not
+    # checked, and said why (the GoPro clip's sub-pixel blur was warned about as not fitting).
+    short = ("offset_search=[-0.01,0.02]", "gyro_scale=0.05", "passthrough_px=0")
+    report = deblur_cli.run(_deblur_cfg(capture, swapped, tmp_path / "short", *common, *short))
+    assert report["blur_fit"]["fits"] is None and report["blur_fit"]["warning"] is None
+    assert report["blur_fit"]["reason"].startswith("the blur the log predicts (at most ")
+    assert "warning" not in capsys.readouterr().out
 
 
 def test_a_kernel_larger_than_the_frames_is_refused_before_the_searches(tmp_path):

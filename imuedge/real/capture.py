@@ -661,6 +661,29 @@ def _blur_preference(loaded, log, change, searched, offset, kernel_size) -> tupl
     return float(given[both].mean()), float(other[both].mean()), int(both.sum()), bool(better)
 
 
+def _longest_blur(loaded: LoadedFrames, log: IMULog, indices, offset: float) -> float | None:
+    # The longest blur (working pixels) the log predicts on frames `indices` (None: none covered).
+    lengths = []
+    for index in indices:
+        try:
+            lengths.append(
+                float(
+                    blur_lengths(
+                        log,
+                        loaded.capture.frames,
+                        index,
+                        loaded.intrinsics,
+                        loaded.size,
+                        tuple(loaded.settings["grid"]),
+                        offset,
+                    ).max()
+                )
+            )
+        except ValueError:
+            continue  # outside the log at this offset
+    return max(lengths) if lengths else None
+
+
 def estimate_motion(loaded: LoadedFrames, request: DeblurRequest) -> MotionEstimate:
     """Step 2: the time offset and gyro scale (estimated or given), the frames the log covers, the refinement.
 
@@ -672,7 +695,10 @@ def estimate_motion(loaded: LoadedFrames, request: DeblurRequest) -> MotionEstim
         _check_axes(loaded, request, kernel_size)
     scale_and_offset = _scale_and_offset(loaded, request, kernel_size, seconds)
     offset, offset_estimate, gyro_scale, source, kernel, registration = scale_and_offset
-    fit = None if offset_estimate is None else blur_fit(offset_estimate.best_score, "the offset search's best score")
+    fit = None
+    if offset_estimate is not None:
+        longest = _longest_blur(loaded, scale_rates(loaded.sensor_log, gyro_scale), offset_estimate.frames, offset)
+        fit = blur_fit(offset_estimate.best_score, "the offset search's best score", longest)
     if fit and fit["warning"]:
         print(fit["warning"])
     scale_warning = "" if registration is None else registration_warning(registration, gyro_scale)

@@ -117,17 +117,26 @@ def check_predicted_blur(
 #: best scored 0.16 (MARS) and 0.50 (SHIELD), on the synthetic capture 0.62, and -0.22 with its
 #: x and y axes swapped.
 NO_BLUR_SCORE, BLUR_FIT_MARGIN = 0.0, 0.05
+#: Below this predicted blur (working pixels, the longest of the frames scored) the kernels are
+#: points at the working scale: no score tells them from no blur (the GoPro clip: 0.66 px at most).
+CHECKABLE_BLUR_PX = 2.0
 
 
-def blur_fit(score: float | None, measured_by: str) -> dict:
+def blur_fit(score: float | None, measured_by: str, longest_px: float | None = None) -> dict:
     """Whether the blur the log predicts fits the frames: its kernels' score beats no blur's.
 
     ``score``: the tiles' mean consistency of the kernels with the frames' blur (the offset
     search's best, or the frames' residual blur when the offset is given). Not fitting is a
     warning, not an error: the axes, fx/fy or image_size are likely wrong (each of them leaves
-    every other check satisfied), but a scene without texture scores low too.
+    every other check satisfied), but a scene without texture scores low too. ``longest_px``:
+    the longest blur the log predicts on the frames scored, working pixels; under
+    :data:`CHECKABLE_BLUR_PX` nothing is checked (``fits`` ``None``, the ``reason`` says why).
     """
     fits = None if score is None or not np.isfinite(score) else bool(score > NO_BLUR_SCORE + BLUR_FIT_MARGIN)
+    reason = ""
+    if longest_px is not None and longest_px < CHECKABLE_BLUR_PX:
+        fits = None
+        reason = f"the blur the log predicts (at most {longest_px:.2f} px) is too short to tell from no blur"
     warning = None
     if fits is False:
         warning = (
@@ -139,6 +148,7 @@ def blur_fit(score: float | None, measured_by: str) -> dict:
         "measured_by": measured_by,
         "no_blur_score": NO_BLUR_SCORE,
         "fits": fits,
+        "reason": reason,
         "warning": warning,
     }
 

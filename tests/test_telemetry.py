@@ -113,6 +113,7 @@ def test_the_shared_gopro_clip_gives_its_gyro_in_rad_per_s_and_its_exposures():
     # Gravity in the camera frame: an upright, walking camera's accelerometer points up (-y).
     gravity = axis_matrix(telemetry.axes) @ telemetry.imu.accel.mean(axis=0)
     assert gravity[1] < -0.8 * np.linalg.norm(gravity)
+    assert telemetry.stabilisation == "HS HLevel"  # HyperSmooth on (the README of ../shared/real)
 
 
 @needs_gopro
@@ -194,6 +195,21 @@ def test_embedded_telemetry_is_read_in_the_units_the_parser_states(fake_parser):
         [0.01, 0.01 + 0.1 / 3, 0.01 + 0.2 / 3, 0.11, 0.11 + 0.1 / 3, 0.11 + 0.2 / 3]
     )
     assert telemetry.exposure_s(np.array([0.0, 0.08, 0.19])) == pytest.approx([2e-3, 4e-3, 8e-3])
+    assert telemetry.stabilisation is None  # the file says nothing of it
+
+
+@pytest.mark.parametrize(
+    ("tags", "expected"),
+    [
+        ({"0x45495345": "Y", "0x45495341": "HS HLevel"}, "HS HLevel"),
+        ({"0x45495345": "N", "0x45495341": "HS HLevel"}, None),
+        ({"0x45495345": "Y"}, "on"),
+    ],
+)
+def test_the_camera_s_own_stabilisation_is_read_where_the_file_says_it_was_on(fake_parser, tags, expected):
+    # GPMF's EISE (on: "Y") and EISA (which); a stabilised clip's frames move less than the camera turns.
+    _FakeParser.streams = [{"Default": {"Name": "Potato", **tags}}, *_fake_streams()[1:]]
+    assert read_clip_telemetry(fake_parser).stabilisation == expected
 
 
 def test_embedded_telemetry_in_units_the_parser_does_not_convert_is_refused(fake_parser):

@@ -74,6 +74,9 @@ class ClipTelemetry:
         exposure_times: ``(N,)`` seconds on the clip's clock of the camera's exposure samples, or
             ``None`` where it writes none.
         exposures: ``(N,)`` their exposure times in seconds.
+        stabilisation: the camera's own stabilisation where the file says it was on (GoPro's
+            ``EISE`` "Y" with ``EISA``, e.g. ``"HS HLevel"``: HyperSmooth), else ``None``. Its frames
+            are moved after capture: they move less between frames than the camera turned.
     """
 
     imu: IMULog
@@ -84,6 +87,7 @@ class ClipTelemetry:
     source: str
     exposure_times: np.ndarray | None = None
     exposures: np.ndarray | None = None
+    stabilisation: str | None = None
 
     def exposure_s(self, frame_times: np.ndarray) -> np.ndarray | None:
         """Per frame the exposure the camera wrote nearest in time to ``frame_times`` (seconds on the
@@ -231,6 +235,17 @@ def _payloads(parser) -> list[dict]:
 
 #: GPMF's ``SROT`` tag (sensor readout, ms) as telemetry-parser names an unknown FourCC.
 GOPRO_READOUT_TAG = "0x53524f54"
+#: GPMF's ``EISE`` (electronic stabilisation on: "Y" / "N") and ``EISA`` (which: "HS HLevel", …).
+GOPRO_STABILISATION_TAGS = ("0x45495345", "0x45495341")
+
+
+def _stabilisation(streams: list[dict]) -> str | None:
+    enabled, kind = GOPRO_STABILISATION_TAGS
+    for stream in streams:
+        tags = stream.get("Default", {})
+        if str(tags.get(enabled, "")).strip().upper() == "Y":
+            return str(tags.get(kind, "on")).strip() or "on"
+    return None
 
 
 def _readout(path: Path, streams: list[dict]) -> float | None:
@@ -258,4 +273,5 @@ def _from_embedded(path: Path, gcsv: Path) -> ClipTelemetry:
         source=f"{path} (embedded telemetry)",
         exposure_times=None if exposures is None else exposures[0],
         exposures=None if exposures is None else exposures[1],
+        stabilisation=_stabilisation(streams),
     )

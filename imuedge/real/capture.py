@@ -702,6 +702,14 @@ def estimate_motion(loaded: LoadedFrames, request: DeblurRequest) -> MotionEstim
     if fit and fit["warning"]:
         print(fit["warning"])
     scale_warning = "" if registration is None else registration_warning(registration, gyro_scale)
+    stabilised = loaded.sources.get("stabilisation")
+    if scale_warning and stabilised:  # expected: the camera moved its frames after capture
+        print(
+            f"the clip was stabilised in the camera ({stabilised!r}): its frames move "
+            f"{registration.gyro_scale:.2f}x what the gyro predicts between frames, as expected; "
+            "the blur inside each frame is the gyro's"
+        )
+        scale_warning = ""
     if scale_warning:
         print(scale_warning)
     log = scale_rates(loaded.sensor_log, gyro_scale)

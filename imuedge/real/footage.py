@@ -69,6 +69,8 @@ def _gyro(path: Path, imu_log: Path | None, units: dict):
 
     telemetry = read_clip_telemetry(path)
     sources = {"gyro": telemetry.source, "camera": telemetry.camera, "model": telemetry.model}
+    if telemetry.stabilisation:
+        sources["stabilisation"] = telemetry.stabilisation
     return telemetry.imu, telemetry.axes, telemetry.readout_s, telemetry.exposure_s, sources
 
 

@@ -76,7 +76,9 @@ def main() -> None:
 
 
 def _mean(frames: list[dict]) -> dict:
-    return {key: round(float(np.mean([f[key] for f in frames])), 4) for key in ("psnr", "edge_f_sigma1", "edge_f_sigma2")}
+    return {
+        key: round(float(np.mean([f[key] for f in frames])), 4) for key in ("psnr", "edge_f_sigma1", "edge_f_sigma2")
+    }
 
 
 if __name__ == "__main__":

@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "experiments" / "benchmarks" / "gpu_check.sh"
 
@@ -16,6 +18,8 @@ def test_gpu_check_parses():
     subprocess.run(["bash", "-n", str(SCRIPT)], check=True)
 
 
+# Slow (about 30 s: every benchmark of the script on the CPU): `python -m pytest -m slow`.
+@pytest.mark.slow
 def test_gpu_check_dry_run_on_the_cpu_writes_its_tables(tmp_path):
     environment = {
         **os.environ,

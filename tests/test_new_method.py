@@ -17,6 +17,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import pytest
 import torch
 
 BIN = Path(sys.executable).parent
@@ -81,6 +82,8 @@ def _run(command: str, *args: str, cwd: Path) -> subprocess.CompletedProcess:
     return result
 
 
+# Slow (about 30 s: a training, an evaluation and a prediction run): `python -m pytest -m slow`.
+@pytest.mark.slow
 def test_a_toy_method_from_one_module_and_one_yaml_trains_scores_and_predicts(tmp_path):
     (tmp_path / "toy_method.py").write_text(TOY_MODULE)
     config = tmp_path / "my_conf"

@@ -19,7 +19,7 @@ time_offset: auto          # auto: estimated from the frames | seconds, camera_t
 gyro_scale: auto           # auto: the factor on the rates whose kernels explain the frames' blur (the calibration's where the frames do not pin it down) | null: the calibration file's (default 1) | a number
 method: hl                 # hl (hyper-Laplacian; the twins: +3.3 / +2.4 dB) | tls (the shipped small model) | wiener | fstep (training-free f⁰) | checkpoint | blurred
 checkpoint: null           # an imuedge-train .ckpt, for method=checkpoint
-chroma_nsr: 0.01           # the method deblurs the luminance; the colour differences get a Wiener filter
+chroma_nsr: 0.1            # the method deblurs the luminance; the colour differences get a Wiener filter with this nsr (0.01 left purple and blue fringes on SHIELD's books; 0.1 costs 0.05 dB on the colour twin)
 fast_fft: false            # false: every tile solved on its exact grid (the per-tile frames) | true: padded to a fast FFT size, ~1.25 x faster, frames differ near tile borders (max 0.035)
 threads: auto              # torch threads: auto = the cores other processes leave free, counted again before every frame (imuedge.threads) | N
 # Null: the calibration file's `deblur:` section, else imuedge.real.DEBLUR_SETTINGS (in brackets).

@@ -123,7 +123,7 @@ class DeblurRequest:
     checkpoint: str | None = None
     time_offset: float | None = None
     gyro_scale: float | str | None = None
-    chroma_nsr: float = 0.01
+    chroma_nsr: float = 0.1
     fast_fft: bool = False
     threads: int | str | None = None
     frames: tuple[FrameEntry, ...] | None = None  # indices and ranges (imuedge.real.selection)

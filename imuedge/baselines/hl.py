@@ -258,18 +258,19 @@ def hyper_laplacian_deconv(
     kernel_power = spectral_power(otf)
     difference_power = _difference_power(size, data)
 
-    estimate = data
+    estimate, spectrum = data, None  # the estimate's spectrum once an f-step has made one
     for beta in _beta_schedule(beta_init, beta_rate, beta_max):
         ratio = beta / lam_b
         denominator = kernel_power + ratio * difference_power
         for _ in range(inner_iters):
             gx, gy = _grad(estimate)
             wx, wy = hyper_laplacian_prox(gx, beta, alpha), hyper_laplacian_prox(gy, beta, alpha)
-            if clipped is not None and estimate is not data:  # the bound, majorised at the estimate
-                reblurred = torch.fft.irfft2(otf * torch.fft.rfft2(estimate), s=size)
+            if clipped is not None and spectrum is not None:  # the bound, majorised at the estimate
+                reblurred = torch.fft.irfft2(otf * spectrum, s=size)
                 data_numerator = otf.conj() * torch.fft.rfft2(torch.where(clipped, reblurred.maximum(data), data))
             numerator = data_numerator + ratio * torch.fft.rfft2(_grad_adjoint(wx, wy))
-            estimate = torch.fft.irfft2(numerator / denominator, s=size)
+            spectrum = numerator / denominator
+            estimate = torch.fft.irfft2(spectrum, s=size)
     if pad:
         estimate = estimate[..., pad : pad + height, pad : pad + width]
     return estimate

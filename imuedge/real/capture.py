@@ -79,7 +79,7 @@ from imuedge.real.outputs import (
     rgb,
     write_images,
 )
-from imuedge.real.plausibility import blur_fit, check_axes, check_clocks, check_predicted_blur
+from imuedge.real.plausibility import blur_fit, check_axes, check_clocks, check_predicted_blur, predicted_blurs
 from imuedge.real.refine import MotionCorrection, needed, refine_burst, search_support
 from imuedge.real.response import decode, encode
 from imuedge.real.rolling import blur_lengths
@@ -661,29 +661,6 @@ def _blur_preference(loaded, log, change, searched, offset, kernel_size) -> tupl
     return float(given[both].mean()), float(other[both].mean()), int(both.sum()), bool(better)
 
 
-def _longest_blur(loaded: LoadedFrames, log: IMULog, indices, offset: float) -> float | None:
-    # The longest blur (working pixels) the log predicts on frames `indices` (None: none covered).
-    lengths = []
-    for index in indices:
-        try:
-            lengths.append(
-                float(
-                    blur_lengths(
-                        log,
-                        loaded.capture.frames,
-                        index,
-                        loaded.intrinsics,
-                        loaded.size,
-                        tuple(loaded.settings["grid"]),
-                        offset,
-                    ).max()
-                )
-            )
-        except ValueError:
-            continue  # outside the log at this offset
-    return max(lengths) if lengths else None
-
-
 def estimate_motion(loaded: LoadedFrames, request: DeblurRequest) -> MotionEstimate:
     """Step 2: the time offset and gyro scale (estimated or given), the frames the log covers, the refinement.
 
@@ -697,8 +674,11 @@ def estimate_motion(loaded: LoadedFrames, request: DeblurRequest) -> MotionEstim
     offset, offset_estimate, gyro_scale, source, kernel, registration = scale_and_offset
     fit = None
     if offset_estimate is not None:
-        longest = _longest_blur(loaded, scale_rates(loaded.sensor_log, gyro_scale), offset_estimate.frames, offset)
-        fit = blur_fit(offset_estimate.best_score, "the offset search's best score", longest)
+        log, grid = scale_rates(loaded.sensor_log, gyro_scale), tuple(loaded.settings["grid"])
+        blurs = predicted_blurs(
+            log, loaded.capture.frames, offset_estimate.frames, loaded.intrinsics, loaded.size, grid, offset
+        )
+        fit = blur_fit(offset_estimate.best_score, "the offset search's best score", max(blurs.values(), default=None))
     if fit and fit["warning"]:
         print(fit["warning"])
     scale_warning = "" if registration is None else registration_warning(registration, gyro_scale)
@@ -818,7 +798,9 @@ def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurReq
     site = deconvolution_site(request.method, settings, motion.kernel_size)
     started = time.perf_counter()
     # The working scale's kernels and source always: the panel draws them and the scores use them.
-    clipped = _clipped_share(loaded, index)
+    needs_photo = site != "working" or (request.output_size == "native" and float(settings["scale"]) != 1)
+    stored = loaded.stored(index, 1) if needs_photo or settings["clipped_data"] == "bound" else None
+    clipped = _clipped_share(loaded, stored)
     kernels, source, deblurred = _restore(
         image,
         loaded.intrinsics,
@@ -830,8 +812,9 @@ def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurReq
         clipped=None if clipped is None else clipped(tuple(image.shape[-2:])),
     )
     written = deblurred
-    if site != "working" or (request.output_size == "native" and float(settings["scale"]) != 1):
-        written, deblurred = _at_photo_size(loaded, request, model, restorers, source, deblurred, site, clipped)
+    if needs_photo:
+        photo = (stored, clipped)
+        written, deblurred = _at_photo_size(loaded, request, model, restorers, source, deblurred, site, photo)
     seconds = time.perf_counter() - started
     row = {
         "frame": index,
@@ -858,14 +841,15 @@ def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurReq
     return deblurred, source, row, list(written.shape[-2:])
 
 
-def _at_photo_size(loaded: LoadedFrames, request: DeblurRequest, model, restorers, source, deblurred, site, clipped):
-    # The output at the photo's own size, and the working-scale frame the scores and edges use.
-    # native: deconvolved there (kernels drawn at that size, every pixel's detail restored), the
-    # working frame the output brought down; working: the working scale's correction added to the
-    # photo; bands: the working output's coarse band and the photo-size deconvolution's fine band.
+def _at_photo_size(loaded: LoadedFrames, request: DeblurRequest, model, restorers, source, deblurred, site, photo):
+    # The output at the photo's own size, and the working-scale frame the scores and edges use;
+    # `photo`: the stored frame and its clipped share (_clipped_share). native: deconvolved there
+    # (kernels drawn at that size, every pixel's detail restored), the working frame the output
+    # brought down; working: the working scale's correction added to the photo; bands: the working
+    # output's coarse band and the photo-size deconvolution's fine band.
     log, timing, index, offset = model
-    settings = loaded.settings
-    stored = loaded.calibration.undistort(loaded.stored(index, 1))
+    settings, (stored, clipped) = loaded.settings, photo
+    stored = loaded.calibration.undistort(stored)
     size = tuple(stored.shape[-2:])
     intrinsics = loaded.calibration.intrinsics(size)
     if site != "working":
@@ -874,20 +858,22 @@ def _at_photo_size(loaded: LoadedFrames, request: DeblurRequest, model, restorer
         scale = 1 / float(settings["scale"])
         # bands: mirrored past the frame's edges (its fine band would carry the repeated edge pixels' lines).
         padding = "reflection" if site == "bands" else "border"
-        restorers = restorers[site]
-        native = _restore(stored, intrinsics, support, model, settings, restorers, scale, True, share, padding)[2]
-    if site != "native":
-        if settings["rectify"]:  # the photo shown: mirrored past its edges (no lines of edge pixels)
-            stored = rectified_frame(stored, log, timing, index, intrinsics, offset, "reflection")
-        corrected = at_native_size(deblurred, source, stored)
-    written = {
-        "native": lambda: native,
-        "working": lambda: corrected,
-        "bands": lambda: coarse_and_fine(corrected, native, 1 / float(settings["scale"])),
-    }[site]()
-    if site != "working":
-        deblurred = F.interpolate(written, size=loaded.size, mode="area")
+        native = _restore(stored, intrinsics, support, model, settings, restorers[site], scale, True, share, padding)[2]
+        if site == "native":
+            deblurred = _working(native, loaded)
+            return (native if request.output_size == "native" else deblurred), deblurred
+    if settings["rectify"]:  # the photo shown: mirrored past its edges (no lines of edge pixels)
+        stored = rectified_frame(stored, log, timing, index, intrinsics, offset, "reflection")
+    written = at_native_size(deblurred, source, stored)
+    if site == "bands":
+        written = coarse_and_fine(written, native, 1 / float(settings["scale"]))
+        deblurred = _working(written, loaded)
     return (written if request.output_size == "native" else deblurred), deblurred
+
+
+def _working(photo: torch.Tensor, loaded: LoadedFrames) -> torch.Tensor:
+    # A photo-size output brought down to the working size (the scores and edges).
+    return F.interpolate(photo, size=loaded.size, mode="area")
 
 
 def _frame_scores(source, deblurred, kernels, method: str, settings: Mapping, kernel_size: int) -> dict:
@@ -923,13 +909,13 @@ def deconvolution_site(method: str, settings: Mapping, kernel_size: int) -> str:
     return "native" if method in TRAINING_FREE_METHODS and fits else "working"
 
 
-def _clipped_share(loaded: LoadedFrames, index: int):
+def _clipped_share(loaded: LoadedFrames, stored: torch.Tensor | None):
     # size -> the share of clipped pixels of the stored frame in each pixel of its undistorted frame
     # at that size (a pixel with any clipped pixel in it saw at least its value: a lower bound), or
     # None without any (or with clipped_data=exact).
-    if loaded.settings["clipped_data"] != "bound":
+    if loaded.settings["clipped_data"] != "bound" or stored is None:
         return None
-    stored = clipped_mask(loaded.stored(index, 1))
+    stored = clipped_mask(stored)
     if not bool(stored.any()):
         return None
 
@@ -970,7 +956,7 @@ def _restore(
     # (default linear: the stored values), the outputs and every score on encoded values.
     # Clipped pixels: a lower bound of their light in HL's data term (clipped_data=bound).
     if clipped is not None:
-        clipped = rectified_frame(clipped, log, timing, index, intrinsics, offset) if rectify else clipped
+        clipped = rectified_frame(clipped, log, timing, index, intrinsics, offset, padding) if rectify else clipped
         clipped = clipped > 0.01
     deblurred = encode(deblur_frame(decode(source.float(), response), kernels, *restorers, clipped=clipped), response)
     deblurred = keep_clipped(deblurred, source.float(), round(int(settings["clipped_reach"]) * scale))

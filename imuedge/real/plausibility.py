@@ -78,6 +78,18 @@ def _turned(log: IMULog, window: tuple[float, float]) -> float:
 TURN_LIMIT = 0.25
 
 
+def predicted_blurs(log: IMULog, frames, indices, intrinsics, size, grid, time_offset: float) -> dict[int, float]:
+    """Per frame of ``indices`` the longest blur (pixels at ``size``) the log predicts over its
+    ``grid`` of tiles (:func:`imuedge.real.rolling.blur_lengths`); frames outside the log left out."""
+    blurs = {}
+    for index in indices:
+        try:
+            blurs[index] = float(blur_lengths(log, frames, index, intrinsics, size, grid, time_offset).max())
+        except ValueError:
+            continue  # outside the log at this offset: frames_in_log skips it, with its reason
+    return blurs
+
+
 def check_predicted_blur(
     log: IMULog, capture: Capture, indices: Sequence[int], intrinsics: torch.Tensor, size, time_offset: float
 ) -> None:
@@ -86,16 +98,12 @@ def check_predicted_blur(
     No photo worth deblurring moves that far while exposed; rates 57 x too large (deg/s read as
     rad/s) do. The message says which unit the rates then look like.
     """
-    lengths, angles = [], []
-    lines = capture.frames.lines(size)
-    for index in indices:
-        try:
-            lengths.append(float(blur_lengths(log, capture.frames, index, intrinsics, size, (2, 2), time_offset).max()))
-        except ValueError:
-            continue  # outside the log at this offset: frames_in_log skips it, with its reason
-        angles.append(_turned(log, exposure_window(capture.frames, index, None, lines, time_offset)))
-    if not lengths:
+    blurs = predicted_blurs(log, capture.frames, indices, intrinsics, size, (2, 2), time_offset)
+    if not blurs:
         return
+    lines = capture.frames.lines(size)
+    lengths = list(blurs.values())
+    angles = [_turned(log, exposure_window(capture.frames, index, None, lines, time_offset)) for index in blurs]
     blur, half_diagonal = float(np.median(lengths)), 0.5 * float(np.hypot(*size))
     if not blur > half_diagonal:
         return

@@ -179,14 +179,12 @@ def tile_blur_consistency(
     (0, ``False``)."""
     indices = frame_indices(images, indices)
     sizes, spectra = [tuple(image.shape[-2:]) for image in images], _frame_spectra(images, grid, tile_size)
-    offset, columns = np.array([float(time_offset)]), []
+    offset, columns = float(time_offset), []
     for log in logs:
         limits = [_offset_range(log, frames, i, frames.lines(size)) for size, i in zip(sizes, indices, strict=True)]
-        at = [
-            (offset[0], offset[0]) if low <= offset[0] <= high else (1.0, 0.0) for low, high in limits
-        ]  # (1, 0): none
-        scorer = _Scorer(spectra, sizes, log, frames, indices, intrinsics, grid, kernel_size, at, (offset[0],) * 2)
-        columns.append(scorer.scores(offset))
+        at = [(offset, offset) if low <= offset <= high else (1.0, 0.0) for low, high in limits]  # (1, 0): none
+        scorer = _Scorer(spectra, sizes, log, frames, indices, intrinsics, grid, kernel_size, at, (offset, offset))
+        columns.append(scorer.scores(np.array([offset])))
     return np.concatenate([c[0] for c in columns], axis=1), np.concatenate([c[1] for c in columns], axis=1)
 
 

@@ -38,6 +38,8 @@ refine_criterion: null     # how refine scores a correction: spectra (the tiles'
 passthrough_px: null       # a frame whose predicted blur (pixels at the photo's own size) is under this is written as stored, and the report says so; 0: never [1.0]
 flat_keep: null            # keep the blurred frame where its texture is within this many times its noise's (flat regions: no detail, only amplified noise); 0: off [0]
 clipped_reach: null        # pixels (working scale) around clipped ones where the blurred frame is kept, feathered; 0: off [0]
+kernel_fit: null           # each tile's gyro kernel refitted to the frame's own blur, seeded and held by the gyro's: image or none [none]
+kernel_fit_prior: null     # the fit's pull towards the gyro kernel (relative to the tile's edge evidence) [1.0]
 clipped_data: null         # clipped pixels in the data term: bound (a lower bound of their light, HL) or exact [bound]
 response: null             # the frames' transfer curve, undone before deblurring and applied again after: linear (deblur the stored values) | srgb | a gamma [linear]
 deconvolve_at: null        # where the frames are deconvolved once the motion is known: bands (the working scale's output for the coarse band, the photo's own size for the fine) | native (the photo's own size) | working (the scale's correction added to the photo) | auto: native for training-free methods whose blur there fits native_max_kernel [bands]

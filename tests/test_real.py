@@ -1298,3 +1298,25 @@ def test_axes_the_mars_frames_register_alike_under_are_told_apart_by_the_blur(tm
                 estimate_motion(loaded, request)
         else:
             assert estimate_motion(loaded, request).gyro_scale == 1.196
+
+
+def test_kernel_fit_moves_kernels_a_wrong_gyro_gain_drew_towards_the_frames_blur(tmp_path):
+    # The gyro's rates taken × 1.3 (kernels 30 % too long): refitted to the frames (kernel_fit=image),
+    # the outputs come closer to the sharp frames and the report says the kernels moved; with the
+    # true gain they move less (median NCC to the gyro's: 0.94 against 0.97).
+    capture, calibration = _synthetic_capture(tmp_path / "capture")
+    psnr, moved = {}, {}
+    for name, extra in (
+        ("wrong", ("gyro_scale=1.3",)),
+        ("fit", ("gyro_scale=1.3", "kernel_fit=image")),
+        ("exact", ("kernel_fit=image",)),
+    ):
+        out = tmp_path / name
+        report = deblur_cli.run(
+            _deblur_cfg(capture, calibration, out, "method=hl", f"time_offset={OFFSET}", "consistency=false", *extra)
+        )
+        psnr[name] = np.mean([_psnr_to_sharp(capture, out, stem) for stem in ("0001", "0002", "0003")])
+        moved[name] = [frame.get("kernel_fit_ncc") for frame in report["frames"]]
+    assert moved["wrong"] == [None, None, None]
+    assert psnr["fit"] > psnr["wrong"] + 0.5, psnr  # measured 29.92 -> 31.30 dB (true gain: 34.15)
+    assert np.mean([m["median"] for m in moved["fit"]]) < np.mean([m["median"] for m in moved["exact"]]), moved

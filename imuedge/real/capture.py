@@ -45,6 +45,7 @@ from imuedge.imu.io import (
     scale_rates,
 )
 from imuedge.io import atomic_path, significant
+from imuedge.kernels import kernel_ncc
 from imuedge.methods import RESTORERS, TRAINING_FREE_METHODS, make_restorer
 from imuedge.paths import existing_checkpoint
 from imuedge.real.calibration import Calibration, luminance, read_frames
@@ -63,7 +64,14 @@ from imuedge.real.consistency import (
     registration_unpinned,
     registration_warning,
 )
-from imuedge.real.deblur import deblur_frame, fitting_kernel_size, frame_kernels, rectified_frame
+from imuedge.real.deblur import (
+    carry_kernel_fit,
+    deblur_frame,
+    fit_frame_kernels,
+    fitting_kernel_size,
+    frame_kernels,
+    rectified_frame,
+)
 from imuedge.real.echoes import tile_echoes
 from imuedge.real.flat import keep_flat
 from imuedge.real.footage import load_clip
@@ -801,6 +809,7 @@ def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurReq
     needs_photo = site != "working" or (request.output_size == "native" and float(settings["scale"]) != 1)
     stored = loaded.stored(index, 1) if needs_photo or settings["clipped_data"] == "bound" else None
     clipped = _clipped_share(loaded, stored)
+    fit_working, fit_photo, fitted = _kernel_fitters(settings, restorers["working"][0])
     kernels, source, deblurred = _restore(
         image,
         loaded.intrinsics,
@@ -810,11 +819,14 @@ def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurReq
         restorers["working"],
         deblur=site != "native",
         clipped=None if clipped is None else clipped(tuple(image.shape[-2:])),
+        kernel_fit=fit_working,
     )
     written = deblurred
     if needs_photo:
         photo = (stored, clipped)
-        written, deblurred = _at_photo_size(loaded, request, model, restorers, source, deblurred, site, photo)
+        written, deblurred = _at_photo_size(
+            loaded, request, model, restorers, source, deblurred, site, photo, fit_photo
+        )
     seconds = time.perf_counter() - started
     row = {
         "frame": index,
@@ -826,6 +838,7 @@ def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurReq
         "clipped_fraction": round(float((image >= CLIPPED).any(1).float().mean()), 4),
         "predicted_blur_px": round(blur_px, 2),
         "passed_through": False,
+        **_kernel_fit_row(fitted),
     }
     if row["worse_than_input"]:
         print(
@@ -841,12 +854,43 @@ def _deblur_one(loaded: LoadedFrames, motion: MotionEstimate, request: DeblurReq
     return deblurred, source, row, list(written.shape[-2:])
 
 
-def _at_photo_size(loaded: LoadedFrames, request: DeblurRequest, model, restorers, source, deblurred, site, photo):
+def _kernel_fitters(settings: Mapping, restore):
+    # kernel_fit=image: (the working scale's kernels refitted to the frame, the photo size's gyro
+    # kernels carrying that change, the record of both); (None, None, {}) otherwise.
+    if settings["kernel_fit"] != "image":
+        return None, None, {}
+    record = {}
+
+    def at_working(kernels: torch.Tensor, source: torch.Tensor) -> torch.Tensor:
+        record["gyro"] = kernels
+        prior = float(settings["kernel_fit_prior"])
+        record["fitted"] = fit_frame_kernels(source, kernels, restore, prior_weight=prior).to(kernels.dtype)
+        return record["fitted"]
+
+    def at_photo(kernels: torch.Tensor, source: torch.Tensor) -> torch.Tensor:
+        return carry_kernel_fit(kernels, record["gyro"], record["fitted"], 1 / float(settings["scale"]))
+
+    return at_working, at_photo, record
+
+
+def _kernel_fit_row(record: Mapping) -> dict:
+    # How far the fit moved the frame's tile kernels from the gyro's: their NCC, lowest and median.
+    if not record:
+        return {}
+    gyro, fitted = (record[key].reshape(-1, 1, *record[key].shape[-2:]) for key in ("gyro", "fitted"))
+    ncc = kernel_ncc(fitted.double(), gyro.double())
+    return {"kernel_fit_ncc": {"min": round(float(ncc.min()), 3), "median": round(float(ncc.median()), 3)}}
+
+
+def _at_photo_size(
+    loaded: LoadedFrames, request: DeblurRequest, model, restorers, source, deblurred, site, photo, carry=None
+):
     # The output at the photo's own size, and the working-scale frame the scores and edges use;
     # `photo`: the stored frame and its clipped share (_clipped_share). native: deconvolved there
     # (kernels drawn at that size, every pixel's detail restored), the working frame the output
     # brought down; working: the working scale's correction added to the photo; bands: the working
-    # output's coarse band and the photo-size deconvolution's fine band.
+    # output's coarse band and the photo-size deconvolution's fine band. `carry`: the kernel fit's
+    # change brought to the photo's size (_kernel_fitters).
     log, timing, index, offset = model
     settings, (stored, clipped) = loaded.settings, photo
     stored = loaded.calibration.undistort(stored)
@@ -858,7 +902,9 @@ def _at_photo_size(loaded: LoadedFrames, request: DeblurRequest, model, restorer
         scale = 1 / float(settings["scale"])
         # bands: mirrored past the frame's edges (its fine band would carry the repeated edge pixels' lines).
         padding = "reflection" if site == "bands" else "border"
-        native = _restore(stored, intrinsics, support, model, settings, restorers[site], scale, True, share, padding)[2]
+        native = _restore(
+            stored, intrinsics, support, model, settings, restorers[site], scale, True, share, padding, carry
+        )[2]
         if site == "native":
             deblurred = _working(native, loaded)
             return (native if request.output_size == "native" else deblurred), deblurred
@@ -937,11 +983,13 @@ def _restore(
     deblur=True,
     clipped=None,
     padding="border",
+    kernel_fit=None,
 ):
     # One frame at the size of `image` (intrinsics to match): its tile kernels, the (rectified)
     # source and the deblurred frame (None without `deblur`), through `response`'s curve, with
     # clipped / flat regions kept (clipped_reach is in working pixels: x `scale` here). `clipped`:
     # the share of clipped stored pixels in each of image's (None: none, or clipped_data=exact).
+    # `kernel_fit(kernels, decoded source) -> kernels`: the gyro's kernels replaced before the deblur.
     log, timing, index, offset = model
     rectify, response = bool(settings["rectify"]), settings["response"]
     size = tuple(image.shape[-2:])
@@ -949,6 +997,8 @@ def _restore(
     # rectify: the rolling shutter's skew undone line by line first, so each tile's kernel holds
     # across the tile (it drifts with the skew otherwise) and tiles blend without ghosts.
     source = rectified_frame(image, log, timing, index, intrinsics, offset, padding) if rectify else image
+    if kernel_fit is not None:
+        kernels = kernel_fit(kernels, decode(source.float(), response))
     if not deblur:
         return kernels, source, None
     # float32 throughout: the network computes in it anyway, and float64 doubled the chroma Wiener's

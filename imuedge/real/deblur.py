@@ -9,8 +9,17 @@ import torch
 from kornia.color import rgb_to_ycbcr, ycbcr_to_rgb
 
 from imuedge.imu.io import IMULog
+from imuedge.kernel_fit import fit_kernels, resample_kernel
 from imuedge.kernels import KernelSupportError
-from imuedge.real.rolling import RotationTrack, blend_tiles, frame_span, line_poses, rectify_lines, tile_kernels
+from imuedge.real.rolling import (
+    RotationTrack,
+    blend_tiles,
+    frame_span,
+    line_poses,
+    map_tile_kernels,
+    rectify_lines,
+    tile_kernels,
+)
 
 
 def deblur_frame(
@@ -71,6 +80,36 @@ def deblur_frame(
 
     cbcr = blend_tiles(ycbcr[:, 1:], kernels, about_mean, margin)
     return ycbcr_to_rgb(torch.cat((y, cbcr), dim=1)).clamp(0, 1)
+
+
+def fit_frame_kernels(
+    image: torch.Tensor,
+    kernels: torch.Tensor,
+    restore: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
+    margin: int | None = None,
+    **options,
+) -> torch.Tensor:
+    """Each tile's kernel of ``kernels`` ``(rows, cols, 1, k, k)`` refitted to the blur of ``image``
+    ``(1, 3, H, W)`` (its luminance, on the crops :func:`deblur_frame` deconvolves), seeded and held
+    by the gyro's: :func:`imuedge.kernel_fit.fit_kernels` with ``restore`` as its latent step and ``options``."""
+    margin = kernels.shape[-1] // 2 + 16 if margin is None else margin
+    luminance = rgb_to_ycbcr(image)[:, :1]
+
+    def fit(crops: torch.Tensor, prior: torch.Tensor) -> torch.Tensor:
+        return fit_kernels(crops, prior, restore, **options)
+
+    return map_tile_kernels(luminance, kernels.to(image.dtype), fit, margin)
+
+
+def carry_kernel_fit(kernels: torch.Tensor, gyro: torch.Tensor, fitted: torch.Tensor, factor: float) -> torch.Tensor:
+    """The gyro's kernels at a size ``factor`` × the working one (``kernels``, ``(rows, cols, 1, K, K)``)
+    corrected by what the fit changed at the working size (``fitted − gyro``, drawn ``factor`` × finer):
+    the gyro's sharp line stays where the fit kept it, the fit's change is added; ``≥ 0``, summing to 1."""
+    rows, cols, _, size, _ = kernels.shape
+    change = (fitted - gyro).to(kernels.dtype).reshape(rows * cols, 1, *gyro.shape[-2:])
+    corrected = kernels.reshape(rows * cols, 1, size, size) + resample_kernel(change, factor, size)
+    corrected = corrected.clamp_min(0)
+    return (corrected / corrected.flatten(1).sum(1).clamp_min(1e-12).view(-1, 1, 1, 1)).view(kernels.shape)
 
 
 def frame_kernels(

@@ -441,27 +441,57 @@ def blend_tiles(
     Returns:
         ``(1, C, H, W)``.
     """
-    check_image("image", image)
-    check_tensor("kernels", kernels)
-    check_shape("kernels", kernels, ("rows", "cols", 1, "k", "k"))
-    _, _, height, width = image.shape
-    rows, cols, _, size, _ = kernels.shape
-    margin = size if margin is None else check_int("margin", margin, 0)
-    centres = tile_centres(height, width, rows, cols)
-    weight_y = _hat_weights(rows, height, centres[:, 0, 1])
-    weight_x = _hat_weights(cols, width, centres[0, :, 0])
-    y_spans = [_support(weights, margin, height) for weights in weight_y]
-    x_spans = [_support(weights, margin, width) for weights in weight_x]
-    groups: dict[tuple[int, int], list[tuple[int, int]]] = {}
-    for i, (y0, y1) in enumerate(y_spans):
-        for j, (x0, x1) in enumerate(x_spans):
-            groups.setdefault((y1 - y0, x1 - x0), []).append((i, j))
+    layout = _TileLayout(image, kernels, margin)
     output = torch.zeros_like(image)
-    for members in groups.values():
-        crops = torch.cat([image[..., slice(*y_spans[i]), slice(*x_spans[j])] for i, j in members])
-        restored = operation(crops, torch.stack([kernels[i, j] for i, j in members]).to(image.dtype))
+    for members, crops, group_kernels in layout.groups():
+        restored = operation(crops, group_kernels)
         for (i, j), tile in zip(members, restored, strict=True):
-            (y0, y1), (x0, x1) = y_spans[i], x_spans[j]
-            weight = (weight_y[i, y0:y1, None] * weight_x[j, None, x0:x1]).to(image.dtype)
+            (y0, y1), (x0, x1) = layout.y_spans[i], layout.x_spans[j]
+            weight = (layout.weight_y[i, y0:y1, None] * layout.weight_x[j, None, x0:x1]).to(image.dtype)
             output[..., y0:y1, x0:x1] += weight * tile
     return output
+
+
+def map_tile_kernels(
+    image: torch.Tensor,
+    kernels: torch.Tensor,
+    operation: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
+    margin: int | None = None,
+) -> torch.Tensor:
+    """New kernels ``(rows, cols, 1, k, k)``: ``operation(crops, kernels) → kernels`` on the crops
+    :func:`blend_tiles` deconvolves (each tile's region and ``margin`` pixels of context), e.g. a
+    kernel fit (:func:`imuedge.kernel_fit.fit_kernels`)."""
+    layout = _TileLayout(image, kernels, margin)
+    output = kernels.clone()
+    for members, crops, group_kernels in layout.groups():
+        for (i, j), kernel in zip(members, operation(crops, group_kernels), strict=True):
+            output[i, j] = kernel.to(kernels.dtype)
+    return output
+
+
+class _TileLayout:
+    # The tiles of blend_tiles: each one's crop span (rows, columns) with its margin, its blending
+    # weights, and the tiles grouped by crop size (one batch each).
+    def __init__(self, image: torch.Tensor, kernels: torch.Tensor, margin: int | None):
+        check_image("image", image)
+        check_tensor("kernels", kernels)
+        check_shape("kernels", kernels, ("rows", "cols", 1, "k", "k"))
+        _, _, height, width = image.shape
+        rows, cols, _, size, _ = kernels.shape
+        margin = size if margin is None else check_int("margin", margin, 0)
+        centres = tile_centres(height, width, rows, cols)
+        self.weight_y = _hat_weights(rows, height, centres[:, 0, 1])
+        self.weight_x = _hat_weights(cols, width, centres[0, :, 0])
+        self.y_spans = [_support(weights, margin, height) for weights in self.weight_y]
+        self.x_spans = [_support(weights, margin, width) for weights in self.weight_x]
+        self.image, self.kernels = image, kernels
+
+    def groups(self):
+        # (members [(i, j)], their crops (B, C, h, w), their kernels (B, 1, k, k)) per crop size.
+        sizes: dict[tuple[int, int], list[tuple[int, int]]] = {}
+        for i, (y0, y1) in enumerate(self.y_spans):
+            for j, (x0, x1) in enumerate(self.x_spans):
+                sizes.setdefault((y1 - y0, x1 - x0), []).append((i, j))
+        for members in sizes.values():
+            crops = torch.cat([self.image[..., slice(*self.y_spans[i]), slice(*self.x_spans[j])] for i, j in members])
+            yield members, crops, torch.stack([self.kernels[i, j] for i, j in members]).to(self.image.dtype)

@@ -51,6 +51,8 @@ DEBLUR_SETTINGS: dict[str, object] = {
     "native_max_kernel": 151,
     "fallback": "none",
     "check_axes": True,
+    "kernel_fit": "none",
+    "kernel_fit_prior": 1.0,
 }
 
 #: Transfer curves of stored frames (:mod:`imuedge.real.response`); a number is a pure gamma.
@@ -94,6 +96,10 @@ def check_deblur_settings(settings: Mapping, source: str = "imuedge-deblur") -> 
         check_int("native_max_kernel", settings["native_max_kernel"], 3)
     if settings.get("fallback") not in (None, "none", "blurred"):
         raise ValueError(f"fallback must be none or blurred, got {settings['fallback']!r} ({source})")
+    if settings.get("kernel_fit") not in (None, "none", "image"):
+        raise ValueError(f"kernel_fit must be none or image, got {settings['kernel_fit']!r} ({source})")
+    if settings.get("kernel_fit_prior") is not None:
+        check_number("kernel_fit_prior", settings["kernel_fit_prior"], inclusive=True)
     if settings.get("refine_criterion") not in (None, "spectra", "echoes"):
         raise ValueError(f"refine_criterion must be spectra or echoes, got {settings['refine_criterion']!r} ({source})")
     response = settings.get("response")

@@ -104,6 +104,11 @@ def _best_wall_time(argv: list[str], repeats: int = 2) -> float:
     return best
 
 
+@pytest.fixture(scope="module")
+def torch_import_time() -> float:
+    return _best_wall_time([sys.executable, "-c", "import torch"])
+
+
 @pytest.mark.parametrize(
     "argv",
     [
@@ -117,12 +122,16 @@ def _best_wall_time(argv: list[str], repeats: int = 2) -> float:
         ["imuedge-data-stats", "imu=nonexistent"],
     ],
 )
-def test_usage_errors_come_back_fast(argv):
-    # Against `python -c pass` in the same run (the machines are noisy): within 1.5 s of it, so the
-    # command checks its arguments before it imports torch.
+def test_usage_errors_come_back_fast(argv, torch_import_time):
+    # The command checks its arguments before it imports torch: its time over `python -c pass`
+    # under 60 % of torch's import over it, both timed in this run (the machines are noisy: an
+    # absolute 1.5 s failed at 1.58 under load). Measured with two jobs on the 2 cores: 0.6 s against 2.5 s.
     baseline = _best_wall_time([sys.executable, "-c", "pass"])
     elapsed = _best_wall_time([str(BIN / argv[0]), *argv[1:]])
-    assert elapsed - baseline < 1.5, f"{argv[0]} took {elapsed:.2f} s (python -c pass: {baseline:.2f} s)"
+    torch_time = torch_import_time - baseline
+    assert elapsed - baseline < 0.6 * torch_time, (
+        f"{argv[0]} took {elapsed:.2f} s (python -c pass: {baseline:.2f} s, import torch: {torch_import_time:.2f} s)"
+    )
 
 
 def test_ctrl_c_is_one_line_that_says_what_was_left(capsys):

@@ -1303,7 +1303,8 @@ def test_axes_the_mars_frames_register_alike_under_are_told_apart_by_the_blur(tm
 def test_kernel_fit_moves_kernels_a_wrong_gyro_gain_drew_towards_the_frames_blur(tmp_path):
     # The gyro's rates taken × 1.3 (kernels 30 % too long): refitted to the frames (kernel_fit=image),
     # the outputs come closer to the sharp frames and the report says the kernels moved; with the
-    # true gain they move less (median NCC to the gyro's: 0.94 against 0.97).
+    # true gain they move less (median NCC to the gyro's: 0.96 against 0.98; tiles that took the
+    # fitted kernel, by the echoes: 7 of 12 against 6).
     capture, calibration = _synthetic_capture(tmp_path / "capture")
     psnr, moved = {}, {}
     for name, extra in (
@@ -1316,7 +1317,7 @@ def test_kernel_fit_moves_kernels_a_wrong_gyro_gain_drew_towards_the_frames_blur
             _deblur_cfg(capture, calibration, out, "method=hl", f"time_offset={OFFSET}", "consistency=false", *extra)
         )
         psnr[name] = np.mean([_psnr_to_sharp(capture, out, stem) for stem in ("0001", "0002", "0003")])
-        moved[name] = [frame.get("kernel_fit_ncc") for frame in report["frames"]]
+        moved[name] = [frame.get("kernel_fit") for frame in report["frames"]]
     assert moved["wrong"] == [None, None, None]
-    assert psnr["fit"] > psnr["wrong"] + 0.5, psnr  # measured 29.92 -> 31.30 dB (true gain: 34.15)
-    assert np.mean([m["median"] for m in moved["fit"]]) < np.mean([m["median"] for m in moved["exact"]]), moved
+    assert psnr["fit"] > psnr["wrong"] + 0.5, psnr  # measured 29.92 -> 30.96 dB (true gain: 34.58)
+    assert np.mean([m["ncc_median"] for m in moved["fit"]]) < np.mean([m["ncc_median"] for m in moved["exact"]]), moved

@@ -874,12 +874,15 @@ def _kernel_fitters(settings: Mapping, restore):
 
 
 def _kernel_fit_row(record: Mapping) -> dict:
-    # How far the fit moved the frame's tile kernels from the gyro's: their NCC, lowest and median.
+    # How far the fit moved the frame's tile kernels from the gyro's: the tiles that took the fitted
+    # kernel (it echoed less), and the kernels' NCC to the gyro's over all tiles, lowest and median.
     if not record:
         return {}
-    gyro, fitted = (record[key].reshape(-1, 1, *record[key].shape[-2:]) for key in ("gyro", "fitted"))
-    ncc = kernel_ncc(fitted.double(), gyro.double())
-    return {"kernel_fit_ncc": {"min": round(float(ncc.min()), 3), "median": round(float(ncc.median()), 3)}}
+    gyro, fitted = (record[key].reshape(-1, 1, *record[key].shape[-2:]).double() for key in ("gyro", "fitted"))
+    ncc = kernel_ncc(fitted, gyro)
+    taken = int(((fitted - gyro).abs().flatten(1).amax(1) > 1e-6).sum())  # float32 round trips aside
+    fit = {"tiles": len(ncc), "tiles_fitted": taken, "ncc_min": float(ncc.min()), "ncc_median": float(ncc.median())}
+    return {"kernel_fit": {key: round(value, 3) for key, value in fit.items()}}
 
 
 def _at_photo_size(

@@ -10,6 +10,7 @@ from kornia.color import rgb_to_ycbcr, ycbcr_to_rgb
 
 from imuedge.imu.io import IMULog
 from imuedge.kernel_fit import fit_kernels, resample_kernel
+from imuedge.real.echoes import echo_score
 from imuedge.kernels import KernelSupportError
 from imuedge.real.rolling import (
     RotationTrack,
@@ -87,16 +88,27 @@ def fit_frame_kernels(
     kernels: torch.Tensor,
     restore: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
     margin: int | None = None,
+    choose: bool = True,
     **options,
 ) -> torch.Tensor:
     """Each tile's kernel of ``kernels`` ``(rows, cols, 1, k, k)`` refitted to the blur of ``image``
     ``(1, 3, H, W)`` (its luminance, on the crops :func:`deblur_frame` deconvolves), seeded and held
-    by the gyro's: :func:`imuedge.kernel_fit.fit_kernels` with ``restore`` as its latent step and ``options``."""
+    by the gyro's: :func:`imuedge.kernel_fit.fit_kernels` with ``restore`` as its latent step and ``options``.
+
+    ``choose``: a tile keeps its fitted kernel only where the tile deblurred with it echoes less
+    (:func:`imuedge.real.echoes.echo_score`, reach half the kernel support) than with the gyro's;
+    where the gyro kernel is right the fit only adds its own noise (0.4 dB on the full-size twins).
+    """
     margin = kernels.shape[-1] // 2 + 16 if margin is None else margin
     luminance = rgb_to_ycbcr(image)[:, :1]
+    reach = max(4, kernels.shape[-1] // 2)
 
     def fit(crops: torch.Tensor, prior: torch.Tensor) -> torch.Tensor:
-        return fit_kernels(crops, prior, restore, **options)
+        fitted = fit_kernels(crops, prior, restore, **options)
+        if not choose:
+            return fitted
+        fewer = echo_score(restore(crops, fitted), reach) < echo_score(restore(crops, prior), reach)
+        return torch.where(fewer.view(-1, 1, 1, 1).to(fitted.device), fitted, prior)
 
     return map_tile_kernels(luminance, kernels.to(image.dtype), fit, margin)
 

@@ -10,8 +10,8 @@ from kornia.color import rgb_to_ycbcr, ycbcr_to_rgb
 
 from imuedge.imu.io import IMULog
 from imuedge.kernel_fit import fit_kernels, resample_kernel
-from imuedge.real.echoes import echo_score
 from imuedge.kernels import KernelSupportError
+from imuedge.real.echoes import echo_score
 from imuedge.real.rolling import (
     RotationTrack,
     blend_tiles,

@@ -157,3 +157,17 @@ def test_a_wrong_kind_of_value_is_echoed_and_a_misspelt_checkpoint_names_the_shi
         check_int("limit", "5", 1)
     with pytest.raises(FileNotFoundError, match=r"or a shipped model \(small\), got 'smal'"):
         existing_checkpoint("smal")
+
+
+def test_a_single_frame_run_is_told_where_its_gyro_scale_came_from():
+    from imuedge.cli.deblur_job import single_frame_scale_hint
+
+    fell_back = {
+        "gyro_scale_source": "calibration (the frames' estimate is not observable)",
+        "gyro_scale_registration": None,
+        "frames": [{"frame": 5}],
+    }
+    assert "give gyro_scale= from a run on the whole burst" in single_frame_scale_hint(fell_back)
+    assert single_frame_scale_hint({**fell_back, "frames": [{}, {}]}) == ""  # a burst had its pairs
+    assert single_frame_scale_hint({**fell_back, "gyro_scale_source": "given"}) == ""
+    assert single_frame_scale_hint({**fell_back, "gyro_scale_registration": 1.2}) == ""

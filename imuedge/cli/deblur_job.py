@@ -13,11 +13,25 @@ from imuedge.real.capture import deblur_capture, describe_offset, output_folder
 from imuedge.real.refine import describe_refinement
 
 
+def single_frame_scale_hint(report: dict) -> str:
+    """A line (or "") for a run whose gyro scale fell back to the calibration's with no pair of frames
+    to measure the motion by: one frame of a burst gets the calibration's gain, not the burst's (MARS
+    frame 5 alone ran at 1.0 instead of the burst's 1.196, and its door handles came out doubled)."""
+    fell_back = str(report.get("gyro_scale_source", "")).startswith("calibration (the frames' estimate")
+    if not fell_back or report.get("gyro_scale_registration") is not None or len(report.get("frames", [])) != 1:
+        return ""
+    return (
+        "one frame: no pair of frames to measure the gyro scale by their motion, so the calibration's is used; "
+        "for one frame of a burst, give gyro_scale= from a run on the whole burst\n"
+    )
+
+
 def print_summary(report: dict, out: Path) -> None:
     """The lines ``imuedge-deblur`` prints after a run: scale, offset, timing, consistency and its gains."""
     consistency = report["burst_consistency"]
     total = report["timing_s"]["total"]
     print(f"gyro scale {report['gyro_scale']:.3f}; time offset {describe_offset(report)}")
+    print(single_frame_scale_hint(report), end="")
     if report.get("motion_refinement"):
         print(describe_refinement(report["motion_refinement"]))
     skipped = report.get("skipped_frames", [])

@@ -33,7 +33,7 @@ import torch.nn.functional as F
 
 from imuedge._checks import check_image, check_int, check_kernel, check_number
 
-__all__ = ["fit_kernels", "kernel_support", "kernel_update", "resample_kernel", "strong_gradients"]
+__all__ = ["fit_kernels", "halve_kernel", "kernel_support", "kernel_update", "resample_kernel", "strong_gradients"]
 
 
 def _gradients(image: torch.Tensor) -> torch.Tensor:
@@ -231,3 +231,19 @@ def resample_kernel(kernel: torch.Tensor, factor: float, size: int) -> torch.Ten
     grid = torch.stack(torch.meshgrid(position, position, indexing="xy"), dim=-1)
     sampled = F.grid_sample(kernel, grid.expand(kernel.shape[0], -1, -1, -1), align_corners=True)
     return sampled / factor**2
+
+
+def halve_kernel(kernel: torch.Tensor) -> torch.Tensor:
+    """``kernel`` ``(B, 1, K, K)`` (centred, odd ``K``) drawn on a grid 2 × coarser, its centre on the
+    coarse centre (a [1/4, 1/2, 1/4] filter, then every second pixel from the centre), summing to 1."""
+    size = kernel.shape[-1]
+    centre = size // 2
+    lead = centre % 2  # the centre on an even index, so that it lands on a coarse pixel
+    padded = F.pad(kernel, (lead, 1, lead, 1))
+    taps = torch.tensor([0.25, 0.5, 0.25], dtype=kernel.dtype, device=kernel.device)
+    rows = F.conv2d(padded, taps.view(1, 1, 1, 3), stride=(1, 2), padding=(0, 1))
+    coarse = F.conv2d(rows, taps.view(1, 1, 3, 1), stride=(2, 1), padding=(1, 0))
+    middle = (centre + lead) // 2
+    half = min(middle, coarse.shape[-1] - 1 - middle)
+    coarse = coarse[..., middle - half : middle + half + 1, middle - half : middle + half + 1]
+    return coarse / coarse.flatten(1).sum(1).clamp_min(1e-12).view(-1, 1, 1, 1)

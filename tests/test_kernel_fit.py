@@ -149,3 +149,31 @@ def test_fit_refuses_bad_input():
         fit_kernels(torch.rand(3, 3, dtype=torch.float64), arc(0.2, 0.6), make_restorer("wiener"))
     with pytest.raises(ValueError, match="rounds"):
         fit_kernels(torch.rand(1, 1, 64, 64, dtype=torch.float64), arc(0.2, 0.6), make_restorer("wiener"), rounds=-1)
+
+
+def test_halve_kernel_keeps_the_centre_and_halves_the_spread():
+    from imuedge.kernel_fit import halve_kernel
+
+    for size in (135, 137):  # the centre on an even and on an odd index
+        line = torch.zeros(1, 1, size, size, dtype=torch.float64)
+        line[0, 0, size // 2, size // 2 - 30 : size // 2 + 31] = 1 / 61
+        coarse = halve_kernel(line)
+        columns = torch.arange(coarse.shape[-1], dtype=torch.float64)
+        profile = coarse[0, 0].sum(0)
+        mean = float((profile * columns).sum())
+        spread = float((profile * (columns - mean) ** 2).sum()) ** 0.5
+        assert coarse.shape[-1] % 2 == 1 and mean == pytest.approx(coarse.shape[-1] // 2)
+        assert spread == pytest.approx(((61**2 - 1) / 12) ** 0.5 / 2, rel=0.01)
+        assert float(coarse.sum()) == pytest.approx(1.0)
+
+
+def test_a_large_kernel_is_fitted_at_half_the_size_and_kept_without_edges():
+    # A support over COARSE_FIT_ABOVE goes through the half-size fit: no edges, no change.
+    from imuedge.real.deblur import COARSE_FIT_ABOVE, fit_frame_kernels
+
+    size = COARSE_FIT_ABOVE + 10
+    kernels = torch.zeros(1, 2, 1, size, size, dtype=torch.float64)
+    kernels[..., size // 2, size // 2 - 20 : size // 2 + 21] = 1 / 41
+    flat = torch.full((1, 3, 200, 300), 0.5, dtype=torch.float64)
+    fitted = fit_frame_kernels(flat, kernels, make_restorer("wiener", {"nsr": 0.01}), rounds=1)
+    torch.testing.assert_close(fitted, kernels)

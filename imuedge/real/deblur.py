@@ -6,10 +6,11 @@ import math
 from collections.abc import Callable
 
 import torch
+import torch.nn.functional as F
 from kornia.color import rgb_to_ycbcr, ycbcr_to_rgb
 
 from imuedge.imu.io import IMULog
-from imuedge.kernel_fit import fit_kernels, resample_kernel
+from imuedge.kernel_fit import fit_kernels, halve_kernel, resample_kernel
 from imuedge.kernels import KernelSupportError
 from imuedge.real.echoes import echo_score
 from imuedge.real.rolling import (
@@ -83,6 +84,13 @@ def deblur_frame(
     return ycbcr_to_rgb(torch.cat((y, cbcr), dim=1)).clamp(0, 1)
 
 
+#: A kernel support over this many working pixels is fitted on the frame brought down 2 × and the
+#: change carried back (:func:`carry_kernel_fit`): on the full-size SHIELD twin 21.36 dB and edge F
+#: 0.191 / 0.410 against the working-size fit's 21.21 and 0.179 / 0.366 (the gyro's: 21.53, 0.180 /
+#: 0.403), with a quarter of the pixels and half the kernel.
+COARSE_FIT_ABOVE = 63
+
+
 def fit_frame_kernels(
     image: torch.Tensor,
     kernels: torch.Tensor,
@@ -93,24 +101,41 @@ def fit_frame_kernels(
 ) -> torch.Tensor:
     """Each tile's kernel of ``kernels`` ``(rows, cols, 1, k, k)`` refitted to the blur of ``image``
     ``(1, 3, H, W)`` (its luminance, on the crops :func:`deblur_frame` deconvolves), seeded and held
-    by the gyro's: :func:`imuedge.kernel_fit.fit_kernels` with ``restore`` as its latent step and ``options``.
+    by the gyro's: :func:`imuedge.kernel_fit.fit_kernels` with ``restore`` as its latent step and
+    ``options``; a support over :data:`COARSE_FIT_ABOVE` px is fitted at half the size.
 
     ``choose``: a tile keeps its fitted kernel only where the tile deblurred with it echoes less
     (:func:`imuedge.real.echoes.echo_score`, reach half the kernel support) than with the gyro's;
     where the gyro kernel is right the fit only adds its own noise (0.4 dB on the full-size twins).
     """
-    margin = kernels.shape[-1] // 2 + 16 if margin is None else margin
+    size = kernels.shape[-1]
+    margin = size // 2 + 16 if margin is None else margin
     luminance = rgb_to_ycbcr(image)[:, :1]
-    reach = max(4, kernels.shape[-1] // 2)
+    kernels = kernels.to(image.dtype)
 
     def fit(crops: torch.Tensor, prior: torch.Tensor) -> torch.Tensor:
-        fitted = fit_kernels(crops, prior, restore, **options)
-        if not choose:
-            return fitted
-        fewer = echo_score(restore(crops, fitted), reach) < echo_score(restore(crops, prior), reach)
-        return torch.where(fewer.view(-1, 1, 1, 1).to(fitted.device), fitted, prior)
+        return fit_kernels(crops, prior, restore, **options)
 
-    return map_tile_kernels(luminance, kernels.to(image.dtype), fit, margin)
+    if size > COARSE_FIT_ABOVE:
+        height, width = luminance.shape[-2:]
+        small = F.interpolate(luminance, size=(height // 2, width // 2), mode="area")
+        rows, cols = kernels.shape[:2]
+        coarse = halve_kernel(kernels.reshape(rows * cols, 1, size, size))
+        coarse = coarse.reshape(rows, cols, 1, *coarse.shape[-2:])
+        # Context as deblur_frame gives a kernel of the coarse size (half the working margin lost bars' fits).
+        context = coarse.shape[-1] // 2 + 16
+        fitted = carry_kernel_fit(kernels, coarse, map_tile_kernels(small, coarse, fit, context), 2.0)
+    else:
+        fitted = map_tile_kernels(luminance, kernels, fit, margin)
+    if not choose:
+        return fitted
+    reach = max(4, size // 2)
+
+    def fewer_echoes(crops: torch.Tensor, prior: torch.Tensor, candidate: torch.Tensor) -> torch.Tensor:
+        fewer = echo_score(restore(crops, candidate), reach) < echo_score(restore(crops, prior), reach)
+        return torch.where(fewer.view(-1, 1, 1, 1).to(candidate.device), candidate, prior)
+
+    return map_tile_kernels(luminance, kernels, fewer_echoes, margin, fitted)
 
 
 def carry_kernel_fit(kernels: torch.Tensor, gyro: torch.Tensor, fitted: torch.Tensor, factor: float) -> torch.Tensor:

@@ -32,6 +32,7 @@ import torch
 import torch.nn.functional as F
 
 from imuedge._checks import check_image, check_int, check_kernel, check_number
+from imuedge.deconv.fft import kernel_to_otf
 
 __all__ = ["fit_kernels", "halve_kernel", "kernel_support", "kernel_update", "resample_kernel", "strong_gradients"]
 
@@ -76,13 +77,8 @@ class _Convolution:
         self.shape = (self.height + size, self.width + size)
         self.spectrum = torch.fft.rfft2(grads, s=self.shape)
 
-    def _otf(self, kernel: torch.Tensor) -> torch.Tensor:
-        half = self.size // 2
-        padded = F.pad(kernel, (0, self.shape[1] - self.size, 0, self.shape[0] - self.size))
-        return torch.fft.rfft2(padded.roll((-half, -half), dims=(-2, -1)))
-
     def forward(self, kernel: torch.Tensor) -> torch.Tensor:
-        full = torch.fft.irfft2(self.spectrum * self._otf(kernel), s=self.shape)
+        full = torch.fft.irfft2(self.spectrum * kernel_to_otf(kernel, self.shape), s=self.shape)
         return full[..., : self.height, : self.width] * self.mask
 
     def adjoint(self, residual: torch.Tensor) -> torch.Tensor:
@@ -110,11 +106,11 @@ def kernel_update(
     prior: torch.Tensor,
     support: torch.Tensor,
     mask: torch.Tensor,
-    prior_weight: float = 0.3,
+    prior_weight: float = 1.0,
     l2_weight: float = 0.01,
     iterations: int = 25,
-    floor: float = 0.02,
-    smooth_weight: float = 0.0,
+    floor: float = 0.1,
+    smooth_weight: float = 0.1,
 ) -> torch.Tensor:
     """The kernel step: ``min_k Σ_d ‖M (∂_d x ⊛ k − ∂_d y)‖² + α ‖k − prior‖² + β ‖k‖²`` (conjugate
     gradients from ``prior``), then ``k ≥ 0`` inside ``support``, values under ``floor`` × its peak
@@ -185,7 +181,6 @@ def fit_kernels(
     if reach is None:
         extent = _extent(prior)
         reach = max(2, int(round(0.2 * extent)))
-    support = kernel_support(prior, reach)
     height, width = blurred.shape[-2:]
     half = size // 2
     mask = torch.zeros(1, 1, height, width, dtype=blurred.dtype, device=blurred.device)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
-from imuedge.real.capture import deblur_capture, describe_offset, output_folder
+from imuedge.real.capture import CALIBRATION_FALLBACK, deblur_capture, describe_offset, output_folder
 from imuedge.real.refine import describe_refinement
 
 
@@ -17,7 +17,7 @@ def single_frame_scale_hint(report: dict) -> str:
     """A line (or "") for a run whose gyro scale fell back to the calibration's with no pair of frames
     to measure the motion by: one frame of a burst gets the calibration's gain, not the burst's (MARS
     frame 5 alone ran at 1.0 instead of the burst's 1.196, and its door handles came out doubled)."""
-    fell_back = str(report.get("gyro_scale_source", "")).startswith("calibration (the frames' estimate")
+    fell_back = report.get("gyro_scale_source") == CALIBRATION_FALLBACK
     if not fell_back or report.get("gyro_scale_registration") is not None or len(report.get("frames", [])) != 1:
         return ""
     return (

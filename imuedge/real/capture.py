@@ -545,6 +545,10 @@ def _not_estimated(loaded: LoadedFrames, reason: str) -> KernelScaleEstimate:
     return KernelScaleEstimate(prior, (prior, prior), False, f"not measured: {reason}", (), ())
 
 
+#: gyro_scale=auto's source where neither the blur nor the frames' motion pinned the scale down.
+CALIBRATION_FALLBACK = "calibration (the frames' estimate is not observable)"
+
+
 def _scale_choice(kernel: KernelScaleEstimate, prior: float, registration: ScaleEstimate | None) -> tuple[float, str]:
     # The gyro scale used and why. The blur's own curve first (it drives the kernels); where it
     # does not pin the scale down, the motion between consecutive frames does when it can and the
@@ -559,7 +563,7 @@ def _scale_choice(kernel: KernelScaleEstimate, prior: float, registration: Scale
     # footage (stabilised in the camera: the GoPro clip registers at 0.4) than of the kernels.
     if not unpinned and low <= registration.gyro_scale <= high and not registration_warning(registration, prior):
         return registration.gyro_scale, "registration (the blur's estimate is not observable; the frames' motion is)"
-    return prior, "calibration (the frames' estimate is not observable)"
+    return prior, CALIBRATION_FALLBACK
 
 
 def _refine(loaded: LoadedFrames, log: IMULog, offset: float, covered: list[int], kernel_size: int):

@@ -147,6 +147,20 @@ def test_recall_at_precision_50():
     assert np.isnan(recall_at_precision(recall, precision * 0.5))  # P never reaches 0.5
 
 
+def test_recall_at_precision_ignores_a_point_that_found_nothing():
+    # The highest threshold finds no boundary: recall 0 with precision exactly 0.5 (as some committed
+    # rows had); R50 read 0.0 off it instead of the crossing.
+    recall = np.array([0.9, 0.7, 0.4, 0.1, 0.0])
+    precision = np.array([0.3, 0.45, 0.55, 0.9, 0.5])
+    assert recall_at_precision(recall, precision) == pytest.approx(0.55)
+    # Any order of the points, and a curve whose precision dips back under 0.5: the first crossing
+    # from the largest recall.
+    order = np.array([3, 0, 4, 2, 1])
+    assert recall_at_precision(recall[order], precision[order]) == pytest.approx(0.55)
+    dipping = np.array([0.3, 0.6, 0.48, 0.9, 0.5])
+    assert recall_at_precision(recall, dipping) == pytest.approx(0.9 + (0.2 / 0.3) * (0.7 - 0.9))
+
+
 # ---- matching --------------------------------------------------------------------------------
 
 

@@ -115,13 +115,24 @@ def average_precision(recall: np.ndarray, precision: np.ndarray) -> float:
 
 
 def recall_at_precision(recall: np.ndarray, precision: np.ndarray, level: float = 0.5) -> float:
-    """Dollár's R50: recall at precision ``max(min P, level)`` on the curve (NaN beyond max P)."""
-    p_unique, first = np.unique(np.asarray(precision, dtype=np.float64), return_index=True)
-    r_unique = np.asarray(recall, dtype=np.float64)[first]
-    target = max(float(p_unique[0]), level)
-    if target > p_unique[-1]:
+    """Dollár's R50: the recall where the curve, walked from its largest recall, first reaches
+    precision ``level`` (linear in precision between the two points about it); the largest recall
+    when every point is at or above ``level``; NaN when none is. Points with recall 0 (no boundary
+    found, whatever precision the benchmark gives them) are no point of the curve."""
+    recall = np.asarray(recall, dtype=np.float64)
+    precision = np.asarray(precision, dtype=np.float64)
+    order = np.argsort(-recall, kind="stable")
+    recall, precision = recall[order], precision[order]
+    found = recall > 0
+    recall, precision = recall[found], precision[found]
+    reached = np.flatnonzero(precision >= level)
+    if reached.size == 0:
         return float("nan")
-    return float(np.interp(target, p_unique, r_unique))
+    i = int(reached[0])
+    if i == 0:
+        return float(recall[0])
+    share = (level - precision[i - 1]) / (precision[i] - precision[i - 1])
+    return float(recall[i - 1] + share * (recall[i] - recall[i - 1]))
 
 
 @dataclass

@@ -20,7 +20,7 @@ gyro_scale: auto           # auto: the factor on the rates whose kernels explain
 method: hl                 # hl (hyper-Laplacian; the twins: +3.3 / +2.4 dB) | tls (the shipped small model) | wiener | fstep (training-free f⁰) | checkpoint | blurred
 checkpoint: null           # an imuedge-train .ckpt, for method=checkpoint
 chroma_nsr: 0.1            # the method deblurs the luminance; the colour differences get a Wiener filter with this nsr (0.01 left purple and blue fringes on SHIELD's books; 0.1 costs 0.05 dB on the colour twin)
-fast_fft: false            # false: every tile solved on its exact grid (the per-tile frames) | true: padded to a fast FFT size, ~1.25 x faster, frames differ near tile borders (max 0.035)
+fast_fft: true             # true: each solve padded to a fast FFT size (~1.25 x faster; frames differ near tile borders, max 0.035) | false: every tile on its exact grid (the per-tile frames)
 threads: auto              # torch threads: auto = the cores other processes leave free, counted again before every frame (imuedge.threads) | N
 # Null: the calibration file's `deblur:` section, else imuedge.real.DEBLUR_SETTINGS (in brackets).
 scale: null                # working scale of the frames, intrinsics follow [0.5]
@@ -38,7 +38,7 @@ refine_criterion: null     # how refine scores a correction: spectra (the tiles'
 passthrough_px: null       # a frame whose predicted blur (pixels at the photo's own size) is under this is written as stored, and the report says so; 0: never [1.0]
 flat_keep: null            # keep the blurred frame where its texture is within this many times its noise's (flat regions: no detail, only amplified noise); 0: off [0]
 clipped_reach: null        # pixels (working scale) around clipped ones where the blurred frame is kept, feathered; 0: off [0]
-kernel_fit: null           # each tile's gyro kernel refitted to the frame's own blur, seeded and held by the gyro's: image or none [none]
+kernel_fit: null           # each tile's gyro kernel refitted to the frame's own blur, seeded and held by the gyro's: image or none [image]
 kernel_fit_prior: null     # the fit's pull towards the gyro kernel (relative to the tile's edge evidence) [1.0]
 clipped_data: null         # clipped pixels in the data term: bound (a lower bound of their light, HL) or exact [bound]
 response: null             # the frames' transfer curve, undone before deblurring and applied again after: linear (deblur the stored values) | srgb | a gamma [linear]

@@ -17,10 +17,11 @@ as the seed and as a prior (the IMU-aided line: Joshi et al. 2010, Šindelář &
 they mean the same on any tile: ``prior_weight=1`` weighs the gyro kernel like one full copy of the
 tile's edge evidence. A tile without strong edges keeps the gyro kernel (nothing to fit).
 
-Measured (``tests/test_kernel_fit.py``; a 60-px line on a 448² dead-leaves scene, the defaults
-chosen there): an exact gyro kernel loses 0.7 dB of HL's 24.8 (the fitted kernel's wiggles along
-the path), a gain error of 0.9 / 1.1 goes from 20.1 / 19.4 dB to 24.1 / 23.5. An offset error (a
-window moved along a curved path) is not recovered: the offset search's job
+Measured (``tests/test_kernel_fit.py``'s curved 31-px path on a 224² dead-leaves scene, HL, the
+defaults: 4 rounds of 12 CG iterations, which score as 8 of 25 did in a third of the time): an
+exact gyro kernel keeps 34.79 of HL's 34.92 dB; a gain error of 0.8 / 1.2 goes from 28.4 / 27.0 dB
+to 31.0 / 32.3 (34.8 with the true kernel), an exposure 0.75 × too short from 27.4 to 29.0. An
+offset error (a window moved along a curved path) is not recovered: the offset search's job
 (:mod:`imuedge.real.time_offset`).
 """
 
@@ -84,7 +85,8 @@ class _Convolution:
     def adjoint(self, residual: torch.Tensor) -> torch.Tensor:
         # Σ_d Σ_x r_d[x] g_d[x − u] for every offset u of the kernel (a correlation), summed over d.
         spectrum = torch.fft.rfft2(residual * self.mask, s=self.shape)
-        full = torch.fft.irfft2(self.spectrum.conj() * spectrum, s=self.shape).sum(1, keepdim=True)
+        # Summed over d before the inverse transform (linear): one image-sized FFT instead of two.
+        full = torch.fft.irfft2((self.spectrum.conj() * spectrum).sum(1, keepdim=True), s=self.shape)
         half = self.size // 2
         return full.roll((half, half), dims=(-2, -1))[..., : self.size, : self.size]
 
@@ -108,7 +110,7 @@ def kernel_update(
     mask: torch.Tensor,
     prior_weight: float = 1.0,
     l2_weight: float = 0.01,
-    iterations: int = 25,
+    iterations: int = 12,
     floor: float = 0.1,
     smooth_weight: float = 0.1,
 ) -> torch.Tensor:
@@ -160,7 +162,7 @@ def fit_kernels(
     blurred: torch.Tensor,
     prior: torch.Tensor,
     restore: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
-    rounds: int = 8,
+    rounds: int = 4,
     keep: float = 0.05,
     prior_weight: float = 1.0,
     reach: int | None = None,

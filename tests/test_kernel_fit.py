@@ -13,7 +13,7 @@ from imuedge.data.deadleaves import dead_leaves
 from imuedge.kernel_fit import _Convolution, fit_kernels, kernel_support, resample_kernel, strong_gradients
 from imuedge.kernels import kernel_ncc
 from imuedge.methods import make_restorer
-from imuedge.real.deblur import carry_kernel_fit
+from imuedge.real.deblur import carry_kernel_fit, fit_window
 
 SIZE = 31
 
@@ -177,3 +177,13 @@ def test_a_large_kernel_is_fitted_at_half_the_size_and_kept_without_edges():
     flat = torch.full((1, 3, 200, 300), 0.5, dtype=torch.float64)
     fitted = fit_frame_kernels(flat, kernels, make_restorer("wiener", {"nsr": 0.01}), rounds=1)
     torch.testing.assert_close(fitted, kernels)
+
+
+def test_fit_window_holds_the_kernels_with_room_and_no_more_than_their_support():
+    kernels = torch.zeros(1, 2, 1, 41, 41, dtype=torch.float64)
+    kernels[0, 0, 0, 20, 16:25] = 1 / 9  # a 9-px line about the centre
+    kernels[0, 1, 0, 20, 20] = 1
+    # reach 4 from the centre, room ceil(0.4 x 9) = 4 on each side
+    assert fit_window(kernels) == 2 * (4 + 4) + 1
+    kernels[0, 1, 0, 3, 20] = 0.5  # a tile's kernel reaching 17 px from the centre
+    assert fit_window(kernels) == 41

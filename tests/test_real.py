@@ -563,8 +563,8 @@ def test_deconvolving_at_the_photo_s_own_size_restores_more_than_the_working_sca
 
 def test_exact_grids_give_the_per_tile_reference_frames_and_fast_grids_differ_little(tmp_path):
     # Ours on the synthetic capture three ways: the per-tile path before issue 24 (one tile per network
-    # call, exact grids, batch norm as its own layer), today's default exact grids (the same frames to
-    # 8-bit rounding) and fast grids (fast_fft=true: a small change near tile borders).
+    # call, exact grids, batch norm as its own layer), exact grids (fast_fft=false: the same frames to
+    # 8-bit rounding) and fast grids (the default: a small change near tile borders).
     from benchmarks.benchmark_real import reference_path
 
     capture, calibration = _synthetic_capture(tmp_path / "capture")
@@ -572,8 +572,8 @@ def test_exact_grids_give_the_per_tile_reference_frames_and_fast_grids_differ_li
     outs = {name: tmp_path / name for name in ("reference", "exact", "fast")}
     with reference_path():
         deblur_cli.run(_deblur_cfg(capture, calibration, outs["reference"], *settings, "fast_fft=false"))
-    exact = deblur_cli.run(_deblur_cfg(capture, calibration, outs["exact"], *settings))
-    fast = deblur_cli.run(_deblur_cfg(capture, calibration, outs["fast"], *settings, "fast_fft=true"))
+    exact = deblur_cli.run(_deblur_cfg(capture, calibration, outs["exact"], *settings, "fast_fft=false"))
+    fast = deblur_cli.run(_deblur_cfg(capture, calibration, outs["fast"], *settings))
     assert exact["fast_fft"] is False and fast["fast_fft"] is True
 
     def frames(name):
@@ -950,8 +950,16 @@ def test_deblur_command_refines_the_gyro_scale_by_the_echoes_when_asked(tmp_path
 def test_a_frame_whose_output_echoes_more_than_its_input_is_flagged_and_kept_with_fallback(tmp_path, capsys):
     # Rates x 2.5: kernels far too long, so the deblurred frames repeat their edges (reversed copies)
     # more than the blurred ones; each is flagged, and fallback=blurred writes the stored frame instead.
+    # (The default kernel fit mends kernels this wrong: sharper on 3 of 3, so it is off here.)
     capture, calibration = _synthetic_capture(tmp_path / "capture")
-    common = ("method=hl", "time_offset=0.004", "gyro_scale=2.5", "consistency=false", "kernel_size=61")
+    common = (
+        "method=hl",
+        "time_offset=0.004",
+        "gyro_scale=2.5",
+        "consistency=false",
+        "kernel_size=61",
+        "kernel_fit=none",
+    )
     report = deblur_cli.run(_deblur_cfg(capture, calibration, tmp_path / "flag", *common))
     assert report["worse_than_input"] == [0, 1, 2] and report["echoes_fewer"] == 0
     assert "verdict: sharper on 0 of 3 frame(s) by the echoes" in capsys.readouterr().out
@@ -1301,16 +1309,16 @@ def test_axes_the_mars_frames_register_alike_under_are_told_apart_by_the_blur(tm
 
 
 def test_kernel_fit_moves_kernels_a_wrong_gyro_gain_drew_towards_the_frames_blur(tmp_path):
-    # The gyro's rates taken × 1.3 (kernels 30 % too long): refitted to the frames (kernel_fit=image),
-    # the outputs come closer to the sharp frames and the report says the kernels moved; with the
-    # true gain they move less (median NCC to the gyro's: 0.96 against 0.98; tiles that took the
-    # fitted kernel, by the echoes: 7 of 12 against 6).
+    # The gyro's rates taken × 1.3 (kernels 30 % too long): refitted to the frames (kernel_fit=image,
+    # the default), the outputs come closer to the sharp frames and the report says the kernels
+    # moved; with the true gain they move less (median NCC to the gyro's: 0.94 against 0.98; tiles
+    # that took the fitted kernel, by the echoes: 7 of 12 against 4).
     capture, calibration = _synthetic_capture(tmp_path / "capture")
     psnr, moved = {}, {}
     for name, extra in (
-        ("wrong", ("gyro_scale=1.3",)),
-        ("fit", ("gyro_scale=1.3", "kernel_fit=image")),
-        ("exact", ("kernel_fit=image",)),
+        ("wrong", ("gyro_scale=1.3", "kernel_fit=none")),
+        ("fit", ("gyro_scale=1.3",)),  # the default
+        ("exact", ()),
     ):
         out = tmp_path / name
         report = deblur_cli.run(
@@ -1319,5 +1327,5 @@ def test_kernel_fit_moves_kernels_a_wrong_gyro_gain_drew_towards_the_frames_blur
         psnr[name] = np.mean([_psnr_to_sharp(capture, out, stem) for stem in ("0001", "0002", "0003")])
         moved[name] = [frame.get("kernel_fit") for frame in report["frames"]]
     assert moved["wrong"] == [None, None, None]
-    assert psnr["fit"] > psnr["wrong"] + 0.5, psnr  # measured 29.92 -> 30.96 dB (true gain: 34.58)
+    assert psnr["fit"] > psnr["wrong"] + 0.5, psnr  # measured 29.92 -> 30.89 dB (true gain: 34.60)
     assert np.mean([m["ncc_median"] for m in moved["fit"]]) < np.mean([m["ncc_median"] for m in moved["exact"]]), moved

@@ -132,7 +132,7 @@ class DeblurRequest:
     time_offset: float | None = None
     gyro_scale: float | str | None = None
     chroma_nsr: float = 0.1
-    fast_fft: bool = False
+    fast_fft: bool = True
     threads: int | str | None = None
     frames: tuple[FrameEntry, ...] | None = None  # indices and ranges (imuedge.real.selection)
     output_size: str = "native"

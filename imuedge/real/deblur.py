@@ -84,11 +84,12 @@ def deblur_frame(
     return ycbcr_to_rgb(torch.cat((y, cbcr), dim=1)).clamp(0, 1)
 
 
-#: A kernel support over this many working pixels is fitted on the frame brought down 2 × and the
-#: change carried back (:func:`carry_kernel_fit`): on the full-size SHIELD twin 21.36 dB and edge F
-#: 0.191 / 0.410 against the working-size fit's 21.21 and 0.179 / 0.366 (the gyro's: 21.53, 0.180 /
-#: 0.403), with a quarter of the pixels and half the kernel.
-COARSE_FIT_ABOVE = 63
+#: A kernel window (:func:`fit_window`) over this many working pixels is fitted (and chosen) on the frame brought down
+#: 2 × and the change carried back (:func:`carry_kernel_fit`): on the full-size SHIELD twin 21.36 dB
+#: and edge F 0.191 / 0.410 against the working-size fit's 21.21 and 0.179 / 0.366 (the gyro's: 21.53,
+#: 0.180 / 0.403), with a quarter of the pixels and half the kernel; on the real MARS burst (supports
+#: of 51) its command takes 91 s against 177 s at the working size (86 s without the fit).
+COARSE_FIT_ABOVE = 31
 
 
 def fit_frame_kernels(
@@ -102,40 +103,63 @@ def fit_frame_kernels(
     """Each tile's kernel of ``kernels`` ``(rows, cols, 1, k, k)`` refitted to the blur of ``image``
     ``(1, 3, H, W)`` (its luminance, on the crops :func:`deblur_frame` deconvolves), seeded and held
     by the gyro's: :func:`imuedge.kernel_fit.fit_kernels` with ``restore`` as its latent step and
-    ``options``; a support over :data:`COARSE_FIT_ABOVE` px is fitted at half the size.
+    ``options``, on the centred window that holds the kernels (:func:`fit_window`); a window over
+    :data:`COARSE_FIT_ABOVE` px is fitted and chosen at half the size.
 
     ``choose``: a tile keeps its fitted kernel only where the tile deblurred with it echoes less
     (:func:`imuedge.real.echoes.echo_score`, reach half the kernel support) than with the gyro's;
     where the gyro kernel is right the fit only adds its own noise (0.4 dB on the full-size twins).
     """
-    size = kernels.shape[-1]
-    margin = size // 2 + 16 if margin is None else margin
+    full = kernels.shape[-1]
     luminance = rgb_to_ycbcr(image)[:, :1]
-    kernels = kernels.to(image.dtype)
+    # The fit works on the smallest centred window that holds the kernels with room to grow: a
+    # support sized for the largest blur of a burst costs a short blur's fit several times over.
+    size = fit_window(kernels)
+    trim = (full - size) // 2
+    kernels = kernels[..., trim : full - trim, trim : full - trim].to(image.dtype)
+    # The crops keep the context of the whole support (a smaller one brought SHIELD's bars back).
+    margin = full // 2 + 16 if margin is None else margin
 
     def fit(crops: torch.Tensor, prior: torch.Tensor) -> torch.Tensor:
         return fit_kernels(crops, prior, restore, **options)
 
-    if size > COARSE_FIT_ABOVE:
-        height, width = luminance.shape[-2:]
-        small = F.interpolate(luminance, size=(height // 2, width // 2), mode="area")
-        rows, cols = kernels.shape[:2]
-        coarse = halve_kernel(kernels.reshape(rows * cols, 1, size, size))
-        coarse = coarse.reshape(rows, cols, 1, *coarse.shape[-2:])
-        # Context as deblur_frame gives a kernel of the coarse size (half the working margin lost bars' fits).
-        context = coarse.shape[-1] // 2 + 16
-        fitted = carry_kernel_fit(kernels, coarse, map_tile_kernels(small, coarse, fit, context), 2.0)
-    else:
-        fitted = map_tile_kernels(luminance, kernels, fit, margin)
-    if not choose:
-        return fitted
-    reach = max(4, size // 2)
-
     def fewer_echoes(crops: torch.Tensor, prior: torch.Tensor, candidate: torch.Tensor) -> torch.Tensor:
+        reach = max(4, prior.shape[-1] // 2)
         fewer = echo_score(restore(crops, candidate), reach) < echo_score(restore(crops, prior), reach)
         return torch.where(fewer.view(-1, 1, 1, 1).to(candidate.device), candidate, prior)
 
-    return map_tile_kernels(luminance, kernels, fewer_echoes, margin, fitted)
+    def fit_and_choose(image: torch.Tensor, gyro: torch.Tensor, context: int) -> torch.Tensor:
+        fitted = map_tile_kernels(image, gyro, fit, context)
+        return map_tile_kernels(image, gyro, fewer_echoes, context, fitted) if choose else fitted
+
+    if size <= COARSE_FIT_ABOVE:
+        return F.pad(fit_and_choose(luminance, kernels, margin), (trim, trim, trim, trim))
+    height, width = luminance.shape[-2:]
+    small = F.interpolate(luminance, size=(height // 2, width // 2), mode="area")
+    rows, cols = kernels.shape[:2]
+    coarse = halve_kernel(kernels.reshape(rows * cols, 1, size, size))
+    coarse = coarse.reshape(rows, cols, 1, *coarse.shape[-2:])
+    # Context as deblur_frame gives the whole support at the coarse size (half the working margin
+    # lost bars' fits); the choice is made there too (a quarter of the working size's pixels).
+    context = full // 4 + 16
+    carried = carry_kernel_fit(kernels, coarse, fit_and_choose(small, coarse, context), 2.0)
+    return F.pad(carried, (trim, trim, trim, trim))
+
+
+def fit_window(kernels: torch.Tensor, room: float = 0.4) -> int:
+    """The odd side of the centred window that holds every tile's kernel of ``kernels``
+    ``(rows, cols, 1, K, K)`` (its mass over 2 % of its peak) plus ``room`` × the longest kernel's
+    extent on each side (the fit's support grows by a fifth of it a round), at most ``K``."""
+    size = kernels.shape[-1]
+    flat = kernels.reshape(-1, size, size)
+    on = (flat > 0.02 * flat.flatten(1).amax(1).view(-1, 1, 1)).any(0)
+    rows, cols = on.any(1).nonzero().flatten(), on.any(0).nonzero().flatten()
+    if rows.numel() == 0:
+        return size
+    centre = size // 2
+    reach = max(int((rows - centre).abs().max()), int((cols - centre).abs().max()))
+    extent = max(int(rows.max() - rows.min()), int(cols.max() - cols.min())) + 1
+    return min(size, 2 * (reach + max(2, math.ceil(room * extent))) + 1)
 
 
 def carry_kernel_fit(kernels: torch.Tensor, gyro: torch.Tensor, fitted: torch.Tensor, factor: float) -> torch.Tensor:

@@ -51,7 +51,7 @@ DEBLUR_SETTINGS: dict[str, object] = {
     "native_max_kernel": 151,
     "fallback": "none",
     "check_axes": True,
-    "kernel_fit": "none",
+    "kernel_fit": "image",
     "kernel_fit_prior": 1.0,
 }
 

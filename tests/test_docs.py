@@ -87,3 +87,41 @@ def test_pytest_runs_the_docstring_examples_of_the_package():
 
     options = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["pytest"]["ini_options"]
     assert "--doctest-modules" in options["addopts"] and "imuedge" in options["testpaths"]
+
+
+def _documented_defaults(page: Path, section: str) -> dict[str, str]:
+    # The rows "| `a`, `b` | default a, default b | meaning |" of a page's settings table.
+    text = page.read_text().split(f"## {section}", 1)[1].split("\n## ", 1)[0]
+    defaults = {}
+    for row in re.findall(r"^\| (`[^|]+`) \| ([^|]+) \|", text, flags=re.MULTILINE):
+        names = re.findall(r"`([a-z_]+)`", row[0])
+        # Split the defaults on the commas outside brackets ([3, 4] is one value).
+        values = [v.strip() for v in re.split(r",\s*(?![^\[]*\])", row[1].strip())]
+        assert len(names) == len(values), f"{page.name}: row {row} names {len(names)} settings, {len(values)} defaults"
+        defaults.update(zip(names, values, strict=True))
+    return defaults
+
+
+def _as_documented(value) -> str:
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_as_documented(v) for v in value) + "]"
+    return str(value)
+
+
+def test_the_real_photo_settings_table_names_the_defaults_of_the_code():
+    import yaml
+
+    from imuedge.real.settings import DEBLUR_SETTINGS
+
+    documented = _documented_defaults(ROOT / "docs" / "real-photos.md", "Settings")
+    command = yaml.safe_load((ROOT / "conf" / "deblur.yaml").read_text())
+    assert len(documented) >= 25
+    for name, text in documented.items():
+        # A setting of DEBLUR_SETTINGS is null in the command's YAML (the calibration file may set it).
+        code = DEBLUR_SETTINGS[name] if name in DEBLUR_SETTINGS else command[name]
+        shown = text.replace("`", "").replace("−", "-")
+        assert shown == _as_documented(code), f"docs/real-photos.md: {name} documented {text}, the code has {code!r}"

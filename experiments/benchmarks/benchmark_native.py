@@ -4,10 +4,12 @@ Runs :func:`imuedge.real.deblur_capture` on one frame of a capture (default the 
 burst, 1920 × 1080, frame 3) with the default method and a given time offset (no search, no
 burst scores), in these layouts, each ``--repeats`` times, alternating:
 
-* ``bands``: ``deconvolve_at=bands`` (the default): the working scale's output for the coarse
-  band, a deconvolution at the photo's size (fast FFT sizes) for the fine one;
-* ``native``: ``deconvolve_at=native``, kernels drawn at the photo's size;
-* ``native, fast grids``: the same with ``fast_fft=true`` (Fourier solves padded to fast sizes);
+* ``bands`` (the defaults: ``deconvolve_at=bands``, ``kernel_fit=image``, ``fast_fft=true``): the
+  working scale's output for the coarse band, a deconvolution at the photo's size for the fine one,
+  each tile's kernel refitted to the frame first; and the same with the gyro's kernels
+  (``kernel_fit=none``);
+* ``native``: ``deconvolve_at=native``, kernels drawn at the photo's size, with fast and with exact
+  FFT grids (``fast_fft=false``);
 * ``working``: ``deconvolve_at=working``, the working scale's correction added to the photo.
 
 It reports the median of each layout's per-frame deblur time (the report's ``deblur_s``: kernels,
@@ -42,9 +44,10 @@ CAPTURES = {
     "mars_logger": ("mars-logger", "experiments/real/mars_logger.yaml", 0.0),
 }
 LAYOUTS = {
-    "bands": ["deconvolve_at=bands"],
+    "bands (the default: kernel fit, fast grids)": [],
+    "bands, the gyro's kernels": ["kernel_fit=none"],
+    "native, exact grids": ["deconvolve_at=native", "fast_fft=false"],
     "native": ["deconvolve_at=native"],
-    "native, fast grids": ["deconvolve_at=native", "fast_fft=true"],
     "working": ["deconvolve_at=working"],
 }
 TARGET_SECONDS = 20.0  # issue 43: a 1920 x 1080 frame with the default method, on 2 cores
@@ -85,7 +88,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as scratch:
         for repeat in range(args.repeats):
             for name, extra in LAYOUTS.items():
-                out = Path(scratch) / f"{name.replace(', ', '_').replace(' ', '_')}_{repeat}"
+                out = Path(scratch) / f"layout{list(LAYOUTS).index(name)}_{repeat}"
                 times[name].append(
                     run_once(args.real, args.capture, args.frame, out, [*extra, f"threads={args.threads}"])
                 )

@@ -475,3 +475,44 @@ def test_fast_solver_matches_the_reference_solver_at_99_thresholds():
     np.testing.assert_array_equal(fast.sum_p, ref.sum_p)
     # cntP is a union over annotators and may differ between equally good matchings.
     assert abs(summarize([fast]).ods_f - summarize([ref]).ods_f) < 1e-3
+
+
+def _counts(name: str, matched: np.ndarray, found: np.ndarray) -> ImageCounts:
+    # One image's counts at 3 thresholds: 20 true boundary pixels, `found` detections of which
+    # `matched` are true.
+    thr = np.array([0.25, 0.5, 0.75])
+    return ImageCounts(name, thr, matched, np.full(3, 20), matched, found)
+
+
+def test_ods_gain_is_the_summaries_difference_with_a_paired_bootstrap_interval():
+    from imuedge.metrics.bsds import ods_gain
+
+    rng = np.random.default_rng(3)
+    names = [f"im{i}" for i in range(12)]
+    plain = [_counts(n, np.array([12, 9, 4]), np.array([30, 16, 6])) for n in names]
+    # Better on every image by a varying amount: more matches among as many detections.
+    better = [_counts(n, np.array([12, 9, 4]) + rng.integers(1, 4, 3), np.array([30, 16, 6])) for n in names]
+    result = ods_gain(better, plain, resamples=400)
+    assert result["gain"] == pytest.approx(summarize(better).ods_f - summarize(plain).ods_f)
+    low, high = result["interval"]
+    assert 0 < low <= result["gain"] <= high and result["verdict"] == "above" and result["images"] == 12
+    # The same counts: no gain and no spread; mixed images (better on half, worse on half): within.
+    assert ods_gain(plain, plain, resamples=50)["interval"] == [0.0, 0.0]
+    worse = [_counts(n, np.array([8, 6, 2]), np.array([30, 16, 6])) for n in names]
+    mixed = better[:6] + worse[6:]
+    # (measured: -0.039 [-0.119, +0.038]: the images disagree, so the interval holds 0)
+    assert ods_gain(mixed, plain, resamples=400)["verdict"] == "within the spread"
+    assert ods_gain(plain, better, resamples=400)["verdict"] == "below"
+
+
+def test_ods_gain_refuses_images_that_are_not_paired():
+    from imuedge.metrics.bsds import ods_gain
+
+    a = [_counts("x", np.array([1, 1, 1]), np.array([2, 2, 2]))]
+    b = [_counts("y", np.array([1, 1, 1]), np.array([2, 2, 2]))]
+    with pytest.raises(ValueError, match="first apart: x"):
+        ods_gain(a, b)
+    with pytest.raises(ValueError, match="same images"):
+        ods_gain(a, a + a)
+    with pytest.raises(ValueError, match="level"):
+        ods_gain(a, a, level=1.5)

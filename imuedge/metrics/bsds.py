@@ -210,6 +210,48 @@ def summarize(counts: Sequence[ImageCounts]) -> BenchmarkSummary:
     )
 
 
+def ods_gain(
+    counts: Sequence[ImageCounts],
+    reference: Sequence[ImageCounts],
+    resamples: int = 2000,
+    level: float = 0.95,
+    seed: int = 0,
+) -> dict:
+    """ODS of ``counts`` minus ODS of ``reference`` on the same images, with a paired bootstrap interval.
+
+    Each resample draws the images with replacement and recomputes both ODS from the drawn images'
+    summed counts (ODS is a ratio of sums, not a mean over images), so the interval holds the
+    spread of the images a benchmark happened to have. Returns ``{"gain", "interval", "level",
+    "images", "verdict"}``, ``verdict`` ``"above"`` / ``"below"`` only where the percentile interval
+    excludes 0, else ``"within the spread"``.
+    """
+    if len(counts) != len(reference) or len(counts) == 0:
+        raise ValueError(f"counts and reference must score the same images, got {len(counts)} and {len(reference)}")
+    names, reference_names = [c.name for c in counts], [c.name for c in reference]
+    if names != reference_names:
+        odd = next(a for a, b in zip(names, reference_names, strict=True) if a != b)
+        raise ValueError(f"counts and reference must list the same images in the same order; first apart: {odd}")
+    if not 0 < level < 1:
+        raise ValueError(f"level must be in (0, 1), got {level!r}")
+    thresh = counts[0].thresholds
+    draws = np.random.default_rng(seed).integers(0, len(counts), (resamples, len(counts)))
+    weights = np.stack([np.bincount(row, minlength=len(counts)) for row in draws]).astype(np.float64)
+
+    def ods(sets: Sequence[ImageCounts], weight: np.ndarray) -> np.ndarray:
+        totals = {
+            key: weight @ np.stack([getattr(c, key) for c in sets]).astype(np.float64)
+            for key in ("cnt_r", "sum_r", "cnt_p", "sum_p")
+        }
+        recall, precision = rates(totals["cnt_r"], totals["sum_r"]), rates(totals["cnt_p"], totals["sum_p"])
+        return np.array([max_f(thresh, r, p)[3] for r, p in zip(recall, precision, strict=True)])
+
+    gain = float(summarize(counts).ods_f - summarize(reference).ods_f)
+    spread = ods(counts, weights) - ods(reference, weights)
+    low, high = (float(v) for v in np.quantile(spread, [(1 - level) / 2, (1 + level) / 2]))
+    verdict = "above" if low > 0 else "below" if high < 0 else "within the spread"
+    return {"gain": gain, "interval": [low, high], "level": level, "images": len(counts), "verdict": verdict}
+
+
 def evaluate_image(
     pb: np.ndarray,
     ground_truth: Sequence[np.ndarray],

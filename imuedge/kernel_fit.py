@@ -169,12 +169,14 @@ def fit_kernels(
     l2_weight: float = 0.01,
     floor: float = 0.1,
     smooth_weight: float = 0.1,
+    latent: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Kernels ``(B, 1, K, K)`` that fit the blur of ``blurred`` ``(B, 1, h, w)``, seeded and held by ``prior``.
 
     ``restore(blurred, kernels)``: the latent step (e.g. :func:`imuedge.methods.make_restorer`'s HL).
     ``reach``: how far (pixels) the fitted kernel may extend past the prior's support (``None``: a
-    fifth of the prior's extent, at least 2). Module docstring for the steps.
+    fifth of the prior's extent, at least 2). ``latent``: the first round's ``restore(blurred,
+    prior)`` where the caller has it already. Module docstring for the steps.
     """
     check_image("blurred", blurred)
     check_kernel(prior, blurred, "blurred")
@@ -191,8 +193,9 @@ def fit_kernels(
         return prior
     blurred_grads = _gradients(blurred) * mask
     kernel = prior
-    for _ in range(rounds):
-        latent = restore(blurred, kernel)
+    for round_ in range(rounds):
+        if round_ > 0 or latent is None:
+            latent = restore(blurred, kernel)
         latent_grads = strong_gradients(latent, keep, mask > 0)
         # The support follows the kernel: grown by `reach` about the current one each round.
         support = kernel_support(kernel, reach)

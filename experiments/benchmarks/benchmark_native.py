@@ -87,8 +87,8 @@ def main() -> None:
     times: dict[str, list[tuple[float, float]]] = {name: [] for name in LAYOUTS}
     with tempfile.TemporaryDirectory() as scratch:
         for repeat in range(args.repeats):
-            for name, extra in LAYOUTS.items():
-                out = Path(scratch) / f"layout{list(LAYOUTS).index(name)}_{repeat}"
+            for index, (name, extra) in enumerate(LAYOUTS.items()):
+                out = Path(scratch) / f"layout{index}_{repeat}"
                 times[name].append(
                     run_once(args.real, args.capture, args.frame, out, [*extra, f"threads={args.threads}"])
                 )

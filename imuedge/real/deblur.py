@@ -10,7 +10,7 @@ import torch.nn.functional as F
 from kornia.color import rgb_to_ycbcr, ycbcr_to_rgb
 
 from imuedge.imu.io import IMULog
-from imuedge.kernel_fit import fit_kernels, halve_kernel, resample_kernel
+from imuedge.kernel_fit import fit_kernels, halve_kernel, kernel_support, resample_kernel
 from imuedge.kernels import KernelSupportError
 from imuedge.real.echoes import echo_score
 from imuedge.real.rolling import (
@@ -120,20 +120,17 @@ def fit_frame_kernels(
     # The crops keep the context of the whole support (a smaller one brought SHIELD's bars back).
     margin = full // 2 + 16 if margin is None else margin
 
-    def fit(crops: torch.Tensor, prior: torch.Tensor) -> torch.Tensor:
-        return fit_kernels(crops, prior, restore, **options)
-
-    def fewer_echoes(crops: torch.Tensor, prior: torch.Tensor, candidate: torch.Tensor) -> torch.Tensor:
+    def fit_and_choose(crops: torch.Tensor, prior: torch.Tensor) -> torch.Tensor:
+        gyro_latent = restore(crops, prior)  # the fit's first latent and the choice's reference
+        fitted = fit_kernels(crops, prior, restore, latent=gyro_latent, **options)
+        if not choose:
+            return fitted
         reach = max(4, prior.shape[-1] // 2)
-        fewer = echo_score(restore(crops, candidate), reach) < echo_score(restore(crops, prior), reach)
-        return torch.where(fewer.view(-1, 1, 1, 1).to(candidate.device), candidate, prior)
-
-    def fit_and_choose(image: torch.Tensor, gyro: torch.Tensor, context: int) -> torch.Tensor:
-        fitted = map_tile_kernels(image, gyro, fit, context)
-        return map_tile_kernels(image, gyro, fewer_echoes, context, fitted) if choose else fitted
+        fewer = echo_score(restore(crops, fitted), reach) < echo_score(gyro_latent, reach)
+        return torch.where(fewer.view(-1, 1, 1, 1).to(fitted.device), fitted, prior)
 
     if size <= COARSE_FIT_ABOVE:
-        return F.pad(fit_and_choose(luminance, kernels, margin), (trim, trim, trim, trim))
+        return F.pad(map_tile_kernels(luminance, kernels, fit_and_choose, margin), (trim, trim, trim, trim))
     height, width = luminance.shape[-2:]
     small = F.interpolate(luminance, size=(height // 2, width // 2), mode="area")
     rows, cols = kernels.shape[:2]
@@ -142,7 +139,7 @@ def fit_frame_kernels(
     # Context as deblur_frame gives the whole support at the coarse size (half the working margin
     # lost bars' fits); the choice is made there too (a quarter of the working size's pixels).
     context = full // 4 + 16
-    carried = carry_kernel_fit(kernels, coarse, fit_and_choose(small, coarse, context), 2.0)
+    carried = carry_kernel_fit(kernels, coarse, map_tile_kernels(small, coarse, fit_and_choose, context), 2.0)
     return F.pad(carried, (trim, trim, trim, trim))
 
 
@@ -151,8 +148,7 @@ def fit_window(kernels: torch.Tensor, room: float = 0.4) -> int:
     ``(rows, cols, 1, K, K)`` (its mass over 2 % of its peak) plus ``room`` × the longest kernel's
     extent on each side (the fit's support grows by a fifth of it a round), at most ``K``."""
     size = kernels.shape[-1]
-    flat = kernels.reshape(-1, size, size)
-    on = (flat > 0.02 * flat.flatten(1).amax(1).view(-1, 1, 1)).any(0)
+    on = kernel_support(kernels.reshape(-1, 1, size, size), 0)[:, 0].any(0)
     rows, cols = on.any(1).nonzero().flatten(), on.any(0).nonzero().flatten()
     if rows.numel() == 0:
         return size

@@ -455,19 +455,16 @@ def blend_tiles(
 def map_tile_kernels(
     image: torch.Tensor,
     kernels: torch.Tensor,
-    operation: Callable[..., torch.Tensor],
+    operation: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
     margin: int | None = None,
-    *others: torch.Tensor,
 ) -> torch.Tensor:
-    """New kernels ``(rows, cols, 1, k, k)``: ``operation(crops, kernels, *others) → kernels`` on the
-    crops :func:`blend_tiles` deconvolves (each tile's region and ``margin`` pixels of context), e.g.
-    a kernel fit (:func:`imuedge.kernel_fit.fit_kernels`); ``others``: more ``(rows, cols, 1, k', k')``
-    kernels, each tile's given beside its own (e.g. candidates to choose from)."""
+    """New kernels ``(rows, cols, 1, k, k)``: ``operation(crops, kernels) → kernels`` on the crops
+    :func:`blend_tiles` deconvolves (each tile's region and ``margin`` pixels of context), e.g. a
+    kernel fit (:func:`imuedge.kernel_fit.fit_kernels`)."""
     layout = _TileLayout(image, kernels, margin)
     output = kernels.clone()
     for members, crops, group_kernels in layout.groups():
-        extra = [torch.stack([other[i, j] for i, j in members]).to(image.dtype) for other in others]
-        for (i, j), kernel in zip(members, operation(crops, group_kernels, *extra), strict=True):
+        for (i, j), kernel in zip(members, operation(crops, group_kernels), strict=True):
             output[i, j] = kernel.to(kernels.dtype)
     return output
 
